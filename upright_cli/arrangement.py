@@ -1,0 +1,359 @@
+"""Arrangement files: the objects on the tray and the contacts between them (SPEC §1–§2).
+
+An arrangement YAML is validated against a schema (unknown keys, types, ranges), then each
+object is placed — at its parent's reference point plus ``offset`` in the parent's frame, with
+its ``orientation`` relative to the parent, then lowered along the parent's z axis until it
+just touches the parent — and every listed contact is located by
+:func:`upright_cli.geometry.contact_patch`. Every problem raises :class:`ArrangementError`
+naming the file, the object or contact, and the field.
+
+Choices where the SPEC is silent (kept here so users can find them):
+
+- ``offset`` and poses refer to an object's reference point, the centre of its bounding box
+  (for the wedge this is not its centroid).
+- ``support_inset`` moves each contact point toward the centroid of *its own contact patch*.
+  For an object on a single patch this is the object's centroid projected on the contact
+  plane; for an object bridging several supports (the arch's top block) it keeps every inset
+  point on the supporting face instead of pushing it off the edge of a narrow support.
+  An inset that reaches a patch's centroid is an error (there would be no support left).
+- Every object except fixtures needs a contact listed with its parent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from . import geometry
+from .errors import ArrangementError
+
+TRAY = "tray"
+#: The tray: a cuboid whose top face is the plane z = 0 of frame e [m].
+TRAY_SIDE_LENGTHS = (0.285, 0.285, 0.02)
+
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+NonNeg = Annotated[float, Field(ge=0)]
+Pos = Annotated[float, Field(gt=0)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ObjectSpec(_Strict):
+    """One object as written in the file."""
+
+    name: str
+    shape: Literal["cuboid", "cylinder", "wedge"]
+    radius: Pos | None = None
+    height: Pos | None = None
+    side_lengths: Annotated[list[Pos], Field(min_length=3, max_length=3)] | None = None
+    mass: Pos
+    com_offset: Vec3 = [0.0, 0.0, 0.0]
+    inertia: list[float] | list[Vec3] | None = None
+    parent: str
+    offset: Annotated[list[float], Field(min_length=2, max_length=2)] = [0.0, 0.0]
+    orientation: Annotated[list[float], Field(min_length=4, max_length=4)] = [0.0, 0.0, 0.0, 1.0]
+    fixture: bool = False
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        if not v.strip():
+            raise ValueError("must not be empty")
+        if v == TRAY:
+            raise ValueError(f"'{TRAY}' is reserved for the end effector")
+        return v
+
+
+class ContactSpec(_Strict):
+    """One contact pair as written in the file."""
+
+    between: Annotated[list[str], Field(min_length=2, max_length=2)]
+    mu: NonNeg
+    mu_margin: NonNeg = 0.0
+    support_inset: NonNeg = 0.0
+
+
+class ArrangementSpec(_Strict):
+    description: str = ""
+    objects: Annotated[list[ObjectSpec], Field(min_length=1)]
+    contacts: list[ContactSpec] = []
+
+
+@dataclass(frozen=True)
+class Body:
+    """A placed object. Everything is expressed in the tray frame e.
+
+    C_eo: object orientation, shape (3, 3)
+    r_oe_e: reference point (bounding-box centre) position, shape (3,) [m]
+    com_e: centre of mass, shape (3,) [m]
+    inertia_e: inertia about the CoM, shape (3, 3) [kg m²]
+    poly: contact polyhedron in e
+    """
+
+    name: str
+    shape: str
+    dims: tuple[float, ...]  # (lx, ly, lz) or (radius, height)
+    mass: float
+    parent: str
+    fixture: bool
+    C_eo: np.ndarray
+    r_oe_e: np.ndarray
+    com_e: np.ndarray
+    inertia_e: np.ndarray
+    poly: geometry.Polyhedron
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A contact pair and its patch, in e. The force at each point acts on ``second``.
+
+    points: overlap-polygon vertices, shape (k, 3) [m]
+    points_inset: the same moved ``inset`` toward the patch centroid, shape (k, 3) [m]
+    normal: unit normal from ``first`` into ``second``, shape (3,)
+    t1, t2: tangent basis (t1 × t2 = normal), each shape (3,)
+    """
+
+    first: str
+    second: str
+    mu: float
+    mu_margin: float
+    inset: float
+    points: np.ndarray
+    points_inset: np.ndarray
+    normal: np.ndarray
+    t1: np.ndarray
+    t2: np.ndarray
+
+    @property
+    def pair(self) -> tuple[str, str]:
+        return (self.first, self.second)
+
+    @property
+    def label(self) -> str:
+        return f"{self.first}-{self.second}"
+
+
+@dataclass(frozen=True)
+class Arrangement:
+    """A validated arrangement: bodies in placement order (parents first) and contacts."""
+
+    name: str
+    source: str
+    text: str
+    description: str
+    bodies: tuple[Body, ...]
+    contacts: tuple[Contact, ...]
+
+    def body(self, name: str) -> Body:
+        return next(b for b in self.bodies if b.name == name)
+
+    @property
+    def balanced_bodies(self) -> tuple[Body, ...]:
+        """The bodies the balancing constraints apply to (everything but fixtures)."""
+        return tuple(b for b in self.bodies if not b.fixture)
+
+
+def tray_polyhedron() -> geometry.Polyhedron:
+    """The tray in e: top face at z = 0."""
+    return geometry.cuboid(TRAY_SIDE_LENGTHS).transformed(np.eye(3), np.array([0, 0, -TRAY_SIDE_LENGTHS[2] / 2]))
+
+
+def _quat_to_matrix(q: list[float]) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_quat(q).as_matrix()  # scalar-last [x, y, z, w]
+
+
+def _pydantic_error(source: str, raw: Any, err: ValidationError) -> ArrangementError:
+    e = err.errors()[0]
+    loc = list(e["loc"])
+    item = None
+    if len(loc) >= 2 and loc[0] in ("objects", "contacts") and isinstance(loc[1], int):
+        entries = raw.get(loc[0]) if isinstance(raw, dict) else None
+        entry = entries[loc[1]] if isinstance(entries, list) and loc[1] < len(entries) else None
+        if loc[0] == "objects":
+            name = entry.get("name") if isinstance(entry, dict) else None
+            item = f"object '{name}'" if isinstance(name, str) else f"object #{loc[1] + 1}"
+        else:
+            between = entry.get("between") if isinstance(entry, dict) else None
+            item = f"contact {between}" if isinstance(between, list) else f"contact #{loc[1] + 1}"
+        loc = loc[2:]
+    field = ".".join(str(p) for p in loc if not isinstance(p, int)) or None
+    if e["type"] == "extra_forbidden":
+        problem = "unknown key"
+    elif e["type"] == "missing":
+        problem = "required but missing"
+    else:
+        problem = f"{e['msg'].lower()} (got {e['input']!r})"
+    return ArrangementError(source, item, field, problem)
+
+
+def load_arrangement(path: str | Path) -> Arrangement:
+    """Read, validate and place an arrangement file."""
+    path = Path(path)
+    source = str(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ArrangementError(source, None, None, f"cannot read file ({exc.strerror})") from None
+    return parse_arrangement(text, source=source, name=path.stem)
+
+
+def parse_arrangement(text: str, source: str = "<string>", name: str = "arrangement") -> Arrangement:
+    """Validate and place an arrangement given as YAML text."""
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise ArrangementError(source, None, None, f"not valid YAML{where}") from None
+    if not isinstance(raw, dict):
+        raise ArrangementError(source, None, None, "expected a mapping with 'objects' and 'contacts'")
+    try:
+        spec = ArrangementSpec.model_validate(raw)
+    except ValidationError as exc:
+        raise _pydantic_error(source, raw, exc) from None
+    bodies = _place_bodies(source, spec)
+    contacts = _find_contacts(source, spec, bodies)
+    return Arrangement(name, source, text, spec.description, tuple(bodies.values()), tuple(contacts))
+
+
+def _shape_dims(source: str, o: ObjectSpec) -> tuple[float, ...]:
+    item = f"object '{o.name}'"
+    needed = {"cuboid": ("side_lengths",), "wedge": ("side_lengths",), "cylinder": ("radius", "height")}[o.shape]
+    for key in ("side_lengths", "radius", "height"):
+        value = getattr(o, key)
+        if key in needed and value is None:
+            raise ArrangementError(source, item, key, f"required for shape '{o.shape}'")
+        if key not in needed and value is not None:
+            raise ArrangementError(source, item, key, f"not used by shape '{o.shape}'")
+    return tuple(o.side_lengths) if o.shape != "cylinder" else (o.radius, o.height)
+
+
+def _local_geometry(o: ObjectSpec, dims) -> tuple[geometry.Polyhedron, geometry.MassProperties]:
+    if o.shape == "cuboid":
+        return geometry.cuboid(dims), geometry.cuboid_mass_properties(dims)
+    if o.shape == "cylinder":
+        return geometry.cylinder(*dims), geometry.cylinder_mass_properties(*dims)
+    return geometry.wedge(dims), geometry.wedge_mass_properties(dims)
+
+
+def _inertia(source: str, o: ObjectSpec, default: np.ndarray) -> np.ndarray:
+    if o.inertia is None:
+        return o.mass * default
+    item = f"object '{o.name}'"
+    I = np.diag(o.inertia) if len(o.inertia) == 3 and not isinstance(o.inertia[0], list) else np.array(o.inertia)
+    if I.shape != (3, 3):
+        raise ArrangementError(source, item, "inertia", "expected 3 values (diagonal) or a 3x3 matrix")
+    if not np.allclose(I, I.T, atol=1e-12) or np.linalg.eigvalsh(I).min() <= 0:
+        raise ArrangementError(source, item, "inertia", "must be symmetric positive definite")
+    return I
+
+
+def _placement_order(source: str, spec: ArrangementSpec) -> list[ObjectSpec]:
+    by_name: dict[str, ObjectSpec] = {}
+    for o in spec.objects:
+        if o.name in by_name:
+            raise ArrangementError(source, f"object '{o.name}'", "name", "duplicate name")
+        by_name[o.name] = o
+    for o in spec.objects:
+        if o.parent != TRAY and o.parent not in by_name:
+            raise ArrangementError(source, f"object '{o.name}'", "parent", f"unknown object '{o.parent}'")
+    order: list[ObjectSpec] = []
+    state: dict[str, int] = {}  # 1 visiting, 2 placed
+
+    def visit(o: ObjectSpec, chain: list[str]):
+        if state.get(o.name) == 2:
+            return
+        if state.get(o.name) == 1:
+            cycle = " -> ".join(chain[chain.index(o.name) :] + [o.name])
+            raise ArrangementError(source, f"object '{o.name}'", "parent", f"parent cycle {cycle}")
+        state[o.name] = 1
+        if o.parent != TRAY:
+            visit(by_name[o.parent], chain + [o.name])
+        state[o.name] = 2
+        order.append(o)
+
+    for o in spec.objects:
+        visit(o, [])
+    return order
+
+
+def _place_bodies(source: str, spec: ArrangementSpec) -> dict[str, Body]:
+    tray = tray_polyhedron()
+    frames: dict[str, tuple[np.ndarray, np.ndarray, geometry.Polyhedron]] = {
+        TRAY: (np.eye(3), np.array([0.0, 0.0, -TRAY_SIDE_LENGTHS[2] / 2]), tray)
+    }
+    bodies: dict[str, Body] = {}
+    for o in _placement_order(source, spec):
+        item = f"object '{o.name}'"
+        dims = _shape_dims(source, o)
+        q = np.asarray(o.orientation)
+        if abs(np.linalg.norm(q) - 1) > 1e-3:
+            raise ArrangementError(source, item, "orientation", f"quaternion must have unit norm (norm {np.linalg.norm(q):.4g})")
+        poly_o, mp = _local_geometry(o, dims)
+        C_ep, r_pe_e, parent_poly = frames[o.parent]
+        C_eo = C_ep @ _quat_to_matrix(list(q / np.linalg.norm(q)))
+        up = C_ep[:, 2]
+        r0 = r_pe_e + C_ep @ np.array([o.offset[0], o.offset[1], 0.0])
+        h = geometry.rest_height(parent_poly, poly_o.transformed(C_eo, r0), up)
+        if h is None:
+            raise ArrangementError(source, item, "offset", f"object is not above its parent '{o.parent}' at this offset")
+        r_oe_e = r0 + h * up
+        poly = poly_o.transformed(C_eo, r_oe_e)
+        com_e = r_oe_e + C_eo @ (mp.centroid + np.asarray(o.com_offset))
+        I_o = _inertia(source, o, mp.inertia_unit)
+        body = Body(o.name, o.shape, dims, o.mass, o.parent, o.fixture, C_eo, r_oe_e, com_e, C_eo @ I_o @ C_eo.T, poly)
+        for other_name, (_, _, other_poly) in frames.items():
+            sep, _ = geometry.separation(other_poly, poly)
+            if sep < -geometry.TOUCH_TOL:
+                raise ArrangementError(source, item, "offset", f"penetrates '{other_name}' by {-sep * 1e3:.3g} mm")
+        frames[o.name] = (C_eo, r_oe_e, poly)
+        bodies[o.name] = body
+    return bodies
+
+
+def _find_contacts(source: str, spec: ArrangementSpec, bodies: dict[str, Body]) -> list[Contact]:
+    polys = {TRAY: tray_polyhedron(), **{n: b.poly for n, b in bodies.items()}}
+    contacts: list[Contact] = []
+    seen: set[frozenset[str]] = set()
+    for c in spec.contacts:
+        item = f"contact [{c.between[0]}, {c.between[1]}]"
+        first, second = c.between
+        for n in c.between:
+            if n not in polys:
+                raise ArrangementError(source, item, "between", f"unknown object '{n}'")
+        if first == second:
+            raise ArrangementError(source, item, "between", "an object cannot touch itself")
+        if frozenset(c.between) in seen:
+            raise ArrangementError(source, item, "between", "pair listed twice")
+        seen.add(frozenset(c.between))
+        if c.mu_margin > c.mu:
+            raise ArrangementError(source, item, "mu_margin", f"larger than mu ({c.mu_margin} > {c.mu})")
+        sep, patch = geometry.contact_patch(polys[first], polys[second])
+        if patch is None:
+            why = f"gap of {sep * 1e3:.3g} mm" if sep > 0 else "no supporting face"
+            raise ArrangementError(source, item, "between", f"these objects do not touch ({why})")
+        centre = geometry.polygon_centroid(patch.points, patch.t1, patch.t2)
+        to_centre = centre - patch.points
+        dist = np.linalg.norm(to_centre, axis=1)
+        if c.support_inset > 0 and dist.min() <= c.support_inset:
+            raise ArrangementError(
+                source, item, "support_inset", f"{c.support_inset} m is larger than the support (patch radius {dist.min():.4g} m)"
+            )
+        safe = np.where(dist > 0, dist, 1.0)
+        points_inset = patch.points + c.support_inset * to_centre / safe[:, None]
+        contacts.append(Contact(first, second, c.mu, c.mu_margin, c.support_inset, patch.points, points_inset,
+                                patch.normal, patch.t1, patch.t2))
+    for b in bodies.values():
+        if not b.fixture and frozenset((b.parent, b.name)) not in seen:
+            raise ArrangementError(source, f"object '{b.name}'", "parent",
+                                   f"no contact lists [{b.parent}, {b.name}]; add one with its mu")
+    return contacts

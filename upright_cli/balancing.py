@@ -1,0 +1,357 @@
+"""Balancing constraints: Newton–Euler equations of every object and friction pyramids (SPEC §3).
+
+For object o (mass m, CoM c and inertia I about the CoM, both in the tray frame e) and the EE
+kinematic state (C_we, omega_e, alpha_e, a_e), the gravito-inertial wrench is
+
+    GI_o = [ m (a_e + alpha × c + omega × (omega × c) - C_weᵀ g) ]
+           [ I alpha + omega × (I omega)                         ]
+
+and the contact wrench is linear in the force vector xi with constant coefficients, so the
+equality rows are the residual ``h = GI(kin) - F xi`` (6 rows per object). Forces are stored in
+each contact's own frame: ``[f_n, f_t1, f_t2]`` for a frictional contact (three variables) or
+``[f_n]`` when mu = 0. A force acts on the contact's second body; the first receives its
+opposite (eq. 5), so one variable per contact point serves both objects.
+
+Inequalities are written as values that must be ≥ 0: for each frictional contact the inner
+pyramid ``mu f_n ∓ f_t1 ∓ f_t2 ≥ 0`` (4 rows, which imply f_n ≥ 0), for a frictionless one
+``f_n ≥ 0``. They are linear in xi with the constant matrix ``D``.
+
+Everything is vectorised over a leading axis of N nodes; the constant matrices are built once.
+
+Rotation Jacobians are with respect to a right (body-frame) perturbation
+``C_we ← C_we Exp(dtheta)``, the convention of pinocchio's LOCAL frame Jacobians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, NamedTuple
+
+import numpy as np
+
+from .arrangement import Arrangement
+from .errors import UprightError
+
+GRAVITY_W = np.array([0.0, 0.0, -9.81])
+Mode = Literal["none", "upward", "full", "robust", "aligned"]
+MODES: tuple[str, ...] = ("none", "upward", "full", "robust", "aligned")
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """Skew-symmetric matrices [v]× with [v]× w = v × w: v shape (..., 3) -> (..., 3, 3)."""
+    v = np.asarray(v)
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
+    return S
+
+
+class KinematicState(NamedTuple):
+    """EE kinematic state at N nodes, everything expressed in e.
+
+    C_we: EE orientation, shape (N, 3, 3)
+    omega_e: angular velocity, shape (N, 3) [rad/s]
+    alpha_e: angular acceleration, shape (N, 3) [rad/s²]
+    a_e: classical linear acceleration of the EE origin, shape (N, 3) [m/s²]
+    """
+
+    C_we: np.ndarray
+    omega_e: np.ndarray
+    alpha_e: np.ndarray
+    a_e: np.ndarray
+
+    @classmethod
+    def at_rest(cls, C_we: np.ndarray) -> KinematicState:
+        """Still EE with orientation(s) C_we, shape (3, 3) or (N, 3, 3)."""
+        C = np.asarray(C_we, float).reshape(-1, 3, 3)
+        z = np.zeros((len(C), 3))
+        return cls(C, z, z.copy(), z.copy())
+
+
+class KinematicJacobians(NamedTuple):
+    """Derivatives of constraint rows (N, rows) with respect to each kinematic quantity.
+
+    Each is shape (N, rows, 3); ``theta`` is the right perturbation of C_we.
+    """
+
+    theta: np.ndarray
+    omega: np.ndarray
+    alpha: np.ndarray
+    a: np.ndarray
+
+
+@dataclass(frozen=True)
+class ContactForceLayout:
+    """Where each contact point's force lives in xi.
+
+    index: first variable of each point, shape (P,)
+    dim: 1 (frictionless, f = f_n n) or 3 (``[f_n, f_t1, f_t2]``), shape (P,)
+    mu: friction coefficient used by the pyramid, shape (P,)
+    points: contact points in e, shape (P, 3) [m]
+    basis: columns (n, t1, t2) per point, shape (P, 3, 3)
+    contact: index into ``Arrangement.contacts`` per point, shape (P,)
+    """
+
+    index: np.ndarray
+    dim: np.ndarray
+    mu: np.ndarray
+    points: np.ndarray
+    basis: np.ndarray
+    contact: np.ndarray
+
+    @property
+    def n_xi(self) -> int:
+        return int(self.dim.sum())
+
+    def forces_e(self, xi: np.ndarray) -> np.ndarray:
+        """Force at each point in e from xi (N, n_xi) -> (N, P, 3) [N]."""
+        xi = np.atleast_2d(xi)
+        out = np.zeros((xi.shape[0], len(self.dim), 3))
+        for p, (i, d) in enumerate(zip(self.index, self.dim)):
+            out[:, p] = xi[:, i : i + d] @ self.basis[p, :, :d].T
+        return out
+
+
+def force_layout(arr: Arrangement, mu_per_contact, inset: bool) -> ContactForceLayout:
+    """Lay out the force variables: one per point and dimension, contact by contact.
+
+    mu_per_contact: friction coefficient of each entry of ``arr.contacts``; 0 gives scalar forces.
+    inset: use the inset contact points.
+    """
+    index, dim, mu, points, basis, contact = [], [], [], [], [], []
+    k = 0
+    for ci, (c, m) in enumerate(zip(arr.contacts, mu_per_contact)):
+        d = 3 if m > 0 else 1
+        pts = c.points_inset if inset else c.points
+        B = np.column_stack([c.normal, c.t1, c.t2])
+        for p in pts:
+            index.append(k)
+            dim.append(d)
+            mu.append(float(m))
+            points.append(p)
+            basis.append(B)
+            contact.append(ci)
+            k += d
+    return ContactForceLayout(np.array(index, int), np.array(dim, int), np.array(mu), np.array(points).reshape(-1, 3),
+                              np.array(basis).reshape(-1, 3, 3), np.array(contact, int))
+
+
+def contact_wrench_matrix(arr: Arrangement, layout: ContactForceLayout) -> np.ndarray:
+    """F, shape (6 n_obj, n_xi): contact wrench ``[Σ s f; Σ s (p - c) × f]`` on each balanced
+    object (force then torque about its CoM, in e) per unit of each force variable."""
+    bodies = arr.balanced_bodies
+    row = {b.name: 6 * i for i, b in enumerate(bodies)}
+    F = np.zeros((6 * len(bodies), layout.n_xi))
+    for p in range(len(layout.dim)):
+        c = arr.contacts[layout.contact[p]]
+        i, d = layout.index[p], layout.dim[p]
+        for name, s in ((c.second, 1.0), (c.first, -1.0)):
+            if name not in row:  # the tray or a fixture: no equations of its own
+                continue
+            r = row[name]
+            lever = layout.points[p] - arr.body(name).com_e
+            cols = s * layout.basis[p, :, :d]
+            F[r : r + 3, i : i + d] = cols
+            F[r + 3 : r + 6, i : i + d] = np.cross(lever, cols.T).T
+    return F
+
+
+def pyramid_matrix(layout: ContactForceLayout) -> np.ndarray:
+    """D, shape (n_ineq, n_xi): ``D xi ≥ 0`` is the inner friction pyramid of every frictional
+    point (rows ``mu f_n - s1 f_t1 - s2 f_t2`` for s1, s2 = ±1) and ``f_n ≥ 0`` of every
+    frictionless one."""
+    rows = []
+    signs = np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]], float)
+    for i, d, mu in zip(layout.index, layout.dim, layout.mu):
+        if d == 1:
+            r = np.zeros(layout.n_xi)
+            r[i] = 1.0
+            rows.append(r)
+        else:
+            for s in signs:
+                r = np.zeros(layout.n_xi)
+                r[i], r[i + 1], r[i + 2] = mu, -s[0], -s[1]
+                rows.append(r)
+    return np.array(rows).reshape(-1, layout.n_xi)
+
+
+@dataclass(frozen=True)
+class BalancingConstraints:
+    """The balancing constraints of one arrangement in one mode.
+
+    mass: shape (n_obj,) [kg]; com_e: shape (n_obj, 3) [m]; inertia_e: shape (n_obj, 3, 3)
+    F: contact wrench matrix, shape (n_eq, n_xi) (only for force modes)
+    D: inequality matrix, shape (n_ineq, n_xi)
+    """
+
+    mode: str
+    arrangement: Arrangement
+    layout: ContactForceLayout
+    mass: np.ndarray
+    com_e: np.ndarray
+    inertia_e: np.ndarray
+    F: np.ndarray
+    D: np.ndarray
+
+    @property
+    def n_xi(self) -> int:
+        return self.layout.n_xi
+
+    @property
+    def n_eq(self) -> int:
+        return {"none": 0, "upward": 2, "aligned": 2}.get(self.mode, 6 * len(self.mass))
+
+    @property
+    def n_ineq(self) -> int:
+        return {"none": 0, "upward": 0, "aligned": 1}.get(self.mode, self.D.shape[0])
+
+    # ---- equalities ----------------------------------------------------------------------
+
+    def gravito_inertial(self, kin: KinematicState) -> np.ndarray:
+        """GI(kin), shape (N, 6 n_obj): the left-hand side of every object's Newton–Euler rows."""
+        m, c, I = self.mass, self.com_e, self.inertia_e
+        w, al = kin.omega_e, kin.alpha_e
+        g_e = np.einsum("nji,j->ni", kin.C_we, GRAVITY_W)
+        a_o = (kin.a_e[:, None, :] + np.cross(al[:, None, :], c[None]) +
+               np.cross(w[:, None, :], np.cross(w[:, None, :], c[None])))  # (N, n_obj, 3)
+        newton = m[None, :, None] * (a_o - g_e[:, None, :])
+        Iw = np.einsum("oij,nj->noi", I, w)
+        euler = np.einsum("oij,nj->noi", I, al) + np.cross(w[:, None, :], Iw)
+        return np.concatenate([newton, euler], axis=2).reshape(len(w), -1)
+
+    def equality(self, kin: KinematicState, xi: np.ndarray | None = None) -> np.ndarray:
+        """Residual of the equality rows, shape (N, n_eq); zero when balanced."""
+        if self.mode == "none":
+            return np.zeros((len(kin.C_we), 0))
+        if self.mode == "upward":
+            return kin.C_we[:, 2, :2].copy()  # x, y of C_weᵀ e_z
+        if self.mode == "aligned":
+            g_e = np.einsum("nji,j->ni", kin.C_we, GRAVITY_W)
+            return (kin.a_e - g_e)[:, :2]
+        return self.gravito_inertial(kin) - np.atleast_2d(xi) @ self.F.T
+
+    def equality_jacobians(self, kin: KinematicState) -> KinematicJacobians:
+        """d(equality)/d(kinematics), each shape (N, n_eq, 3). The force Jacobian is ``-F``
+        (constant; see :meth:`equality_force_jacobian`)."""
+        N = len(kin.C_we)
+        g_e = np.einsum("nji,j->ni", kin.C_we, GRAVITY_W)
+        if self.mode == "none":
+            z = np.zeros((N, 0, 3))
+            return KinematicJacobians(z, z, z, z)
+        if self.mode == "upward":
+            z_e = kin.C_we[:, 2, :]  # C_weᵀ e_z; perturbed: z_e + z_e × dtheta
+            z = np.zeros((N, 2, 3))
+            return KinematicJacobians(skew(z_e)[:, :2], z, z.copy(), z.copy())
+        if self.mode == "aligned":
+            z = np.zeros((N, 2, 3))
+            return KinematicJacobians(-skew(g_e)[:, :2], z, z.copy(), np.broadcast_to(np.eye(3)[:2], (N, 2, 3)).copy())
+        m, c, I = self.mass, self.com_e, self.inertia_e
+        w, n_obj = kin.omega_e, len(m)
+        J = [np.zeros((N, n_obj, 6, 3)) for _ in range(4)]
+        Jth, Jw, Jal, Ja = J
+        Jth[:, :, :3] = -m[None, :, None, None] * skew(g_e)[:, None]
+        Ja[:, :, :3] = m[None, :, None, None] * np.eye(3)
+        Jal[:, :, :3] = -m[None, :, None, None] * skew(c)[None]
+        Jal[:, :, 3:] = I[None]
+        wc = np.einsum("ni,oi->no", w, c)
+        Jw[:, :, :3] = m[None, :, None, None] * (
+            np.einsum("ni,oj->noij", w, c) + wc[..., None, None] * np.eye(3) - 2 * np.einsum("oi,nj->noij", c, w))
+        Iw = np.einsum("oij,nj->noi", I, w)
+        Jw[:, :, 3:] = np.einsum("nij,ojk->noik", skew(w), I) - skew(Iw)
+        return KinematicJacobians(*(j.reshape(N, 6 * n_obj, 3) for j in J))
+
+    def equality_force_jacobian(self) -> np.ndarray:
+        """d(equality)/d(xi), shape (n_eq, n_xi), the same at every node."""
+        if self.mode in ("none", "upward", "aligned"):
+            return np.zeros((self.n_eq, self.n_xi))
+        return -self.F
+
+    # ---- inequalities --------------------------------------------------------------------
+
+    def inequality(self, kin: KinematicState, xi: np.ndarray | None = None) -> np.ndarray:
+        """Inequality rows, shape (N, n_ineq); each must be ≥ 0."""
+        N = len(kin.C_we)
+        if self.mode in ("none", "upward"):
+            return np.zeros((N, 0))
+        if self.mode == "aligned":
+            g_e = np.einsum("nji,j->ni", kin.C_we, GRAVITY_W)
+            return (kin.a_e - g_e)[:, 2:]  # the tray pushes up along its normal
+        return np.atleast_2d(xi) @ self.D.T
+
+    def inequality_jacobians(self, kin: KinematicState) -> KinematicJacobians:
+        """d(inequality)/d(kinematics), each shape (N, n_ineq, 3)."""
+        N = len(kin.C_we)
+        z = np.zeros((N, self.n_ineq, 3))
+        if self.mode != "aligned":
+            return KinematicJacobians(z, z, z, z)
+        g_e = np.einsum("nji,j->ni", kin.C_we, GRAVITY_W)
+        return KinematicJacobians(-skew(g_e)[:, 2:], z, z.copy(), np.broadcast_to(np.eye(3)[2:], (N, 1, 3)).copy())
+
+    def inequality_force_jacobian(self) -> np.ndarray:
+        """d(inequality)/d(xi), shape (n_ineq, n_xi)."""
+        if self.mode in ("full", "robust"):
+            return self.D
+        return np.zeros((self.n_ineq, self.n_xi))
+
+    # ---- helpers -------------------------------------------------------------------------
+
+    def static_forces(self, kin: KinematicState) -> np.ndarray | None:
+        """Smallest-norm forces satisfying every equality and inequality at each node, shape
+        (N, n_xi), or None when some node admits none (the objects cannot stay balanced)."""
+        import qpsolvers
+        from scipy import sparse
+
+        if self.n_xi == 0:
+            return np.zeros((len(kin.C_we), 0))
+        b = self.gravito_inertial(kin)
+        out = []
+        P = sparse.identity(self.n_xi, format="csc")
+        G = sparse.csc_matrix(-self.D)
+        A = sparse.csc_matrix(self.F)
+        for k in range(len(b)):
+            xi = qpsolvers.solve_qp(P, np.zeros(self.n_xi), G, np.zeros(len(self.D)), A, b[k], solver="clarabel")
+            if xi is None:
+                return None
+            out.append(xi)
+        return np.array(out)
+
+
+def mode_mu(arr: Arrangement, mode: str, mu_min=None) -> list[float]:
+    """The friction coefficient each contact uses in ``mode``: mu - mu_margin in ``full``, the
+    minimum statically-feasible value in ``robust`` (computed when ``mu_min`` is None)."""
+    if mode == "full":
+        return [c.mu - c.mu_margin for c in arr.contacts]
+    if mode == "robust":
+        if mu_min is None:
+            from .friction import minimum_friction
+
+            mu_min = minimum_friction(arr).mu_per_contact
+        return list(mu_min)
+    return [0.0 for _ in arr.contacts]
+
+
+def balancing_constraints(arr: Arrangement, mode: str, mu_min=None) -> BalancingConstraints:
+    """Build the constraints of ``arr`` in ``mode`` (one of :data:`MODES`).
+
+    ``full`` uses mu - mu_margin; ``robust`` the minimum statically-feasible mu per contact
+    (scalar forces where it is 0). Both use the inset contact points.
+    """
+    if mode not in MODES:
+        raise UprightError(f"unknown constraint mode '{mode}' (choose from {', '.join(MODES)})")
+    force_mode = mode in ("full", "robust")
+    # modes without forces get an empty layout (zip over no coefficients)
+    layout = force_layout(arr, mode_mu(arr, mode, mu_min) if force_mode else [], inset=True)
+    bodies = arr.balanced_bodies
+    mass = np.array([b.mass for b in bodies])
+    com = np.array([b.com_e for b in bodies]).reshape(-1, 3)
+    inertia = np.array([b.inertia_e for b in bodies]).reshape(-1, 3, 3)
+    F = contact_wrench_matrix(arr, layout) if force_mode else np.zeros((0, 0))
+    D = pyramid_matrix(layout) if force_mode else np.zeros((0, 0))
+    return BalancingConstraints(mode, arr, layout, mass, com, inertia, F, D)
+
+
+__all__ = [
+    "MODES", "KinematicState", "KinematicJacobians", "BalancingConstraints",
+    "balancing_constraints", "force_layout", "contact_wrench_matrix", "pyramid_matrix", "skew",
+]

@@ -1,0 +1,23 @@
+"""The package's exception types. Everything a user can cause derives from :class:`UprightError`."""
+
+
+class UprightError(Exception):
+    """Root of every error the library raises on bad input or an impossible request."""
+
+
+class ArrangementError(UprightError):
+    """An arrangement file is malformed or physically inconsistent.
+
+    The message is one line: ``FILE: ITEM: field 'FIELD': PROBLEM``, where ITEM names the
+    object or contact (``object 'bottle'``, ``contact [tray, bottle]``) and FIELD the key.
+    """
+
+    def __init__(self, source: str, item: str | None, field: str | None, problem: str):
+        self.source, self.item, self.field, self.problem = source, item, field, problem
+        parts = [source]
+        if item:
+            parts.append(item)
+        if field:
+            parts.append(f"field '{field}'")
+        parts.append(problem)
+        super().__init__(": ".join(parts))
