@@ -36,7 +36,7 @@ from .balancing import contact_wrench_matrix, force_layout, pyramid_matrix
 Cone = Literal["pyramid", "exact"]
 G = 9.81
 #: Bisection stops when the bracket on a coefficient is narrower than this.
-MU_TOL = 1e-7
+MU_TOL = 1e-9
 #: Above this no friction coefficient makes the arrangement balance at rest.
 MU_MAX = 1e3
 
@@ -123,7 +123,8 @@ def _bisect(feasible, lo: float, hi: float) -> float:
 def tilt_from_d(d: np.ndarray) -> tuple[float, float]:
     """(roll, pitch) [rad] of the tray whose up direction in e is ∝ (d_x, d_y, 1)."""
     u = np.r_[d, 1.0] / math.hypot(d[0], d[1], 1.0)
-    return math.atan2(u[1], u[2]), -math.asin(u[0])
+    u[np.abs(u) < 1e-12] = 0.0  # solver round-off, not a tilt
+    return math.atan2(u[1], u[2]) + 0.0, -math.asin(u[0]) + 0.0
 
 
 def minimum_friction(arr: Arrangement, cone: Cone = "pyramid") -> MinFriction:

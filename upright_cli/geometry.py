@@ -51,6 +51,11 @@ class Polyhedron:
         return self.face_normals, b
 
 
+def _cross2(a: np.ndarray, b: np.ndarray) -> float:
+    """z component of the cross product of two 2-D vectors."""
+    return a[0] * b[1] - a[1] * b[0]
+
+
 def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v)
 
@@ -101,7 +106,7 @@ def wedge(side_lengths) -> Polyhedron:
     lx, ly, lz = side_lengths
     # (z, x) coordinates, counter-clockwise seen from +y
     tri = np.array([[-lz, -lx], [-lz, lx], [lz, -lx]]) / 2
-    if np.cross(tri[1] - tri[0], tri[2] - tri[0]) < 0:
+    if _cross2(tri[1] - tri[0], tri[2] - tri[0]) < 0:
         tri = tri[::-1]
     return prism(tri, 1, ly)
 
@@ -194,7 +199,7 @@ def _hull2d(points: np.ndarray) -> np.ndarray:
     def half(seq):
         out: list[np.ndarray] = []
         for p in seq:
-            while len(out) >= 2 and np.cross(out[-1] - out[-2], p - out[-2]) <= 1e-14:
+            while len(out) >= 2 and _cross2(out[-1] - out[-2], p - out[-2]) <= 1e-14:
                 out.pop()
             out.append(p)
         return out
@@ -210,7 +215,7 @@ def clip_convex(subject: np.ndarray, clip: np.ndarray) -> np.ndarray:
     out = [np.asarray(p, float) for p in subject]
     for i in range(len(clip)):
         a, b = clip[i], clip[(i + 1) % len(clip)]
-        side = [np.cross(b - a, p - a) for p in out]
+        side = [_cross2(b - a, p - a) for p in out]
         pts, out = out, []
         for j, p in enumerate(pts):
             q, sp, sq = pts[(j + 1) % len(pts)], side[j], side[(j + 1) % len(pts)]

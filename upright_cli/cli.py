@@ -1,0 +1,158 @@
+"""Command-line interface: a thin layer over the library.
+
+Library errors (:class:`UprightError`) become one-line messages with exit status 2.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import sys
+
+import click
+
+from . import __version__
+from .errors import UprightError
+
+
+class UserError(click.ClickException):
+    """A problem with the user's input: one line on stderr, exit status 2."""
+
+    exit_code = 2
+
+    def show(self, file=None):
+        click.echo(f"Error: {self.format_message()}", err=True, file=file)
+
+
+def translate_errors(f):
+    """Turn library errors raised by a command into :class:`UserError`."""
+
+    @functools.wraps(f)
+    def wrapper(*args, **kwargs):
+        try:
+            return f(*args, **kwargs)
+        except UprightError as exc:
+            raise UserError(str(exc)) from None
+
+    return wrapper
+
+
+def _table(rows: list[dict]) -> str:
+    import pandas as pd
+
+    return pd.DataFrame(rows).to_string(index=False)
+
+
+def _vec(v, scale: float = 1.0, digits: int = 4) -> str:
+    return "(" + ", ".join(f"{x * scale + 0.0:.{digits}f}" for x in v) + ")"
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="upright")
+def main():
+    """upright: plan and simulate a mobile manipulator that balances objects on its tray.
+
+    Arrangement files (arrangements/*.yaml) describe the objects on the tray; see
+    `upright inspect FILE` for what the tool makes of one.
+    """
+
+
+@main.command()
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of tables.")
+@translate_errors
+def inspect(file, as_json):
+    """Show the objects and contacts of an arrangement FILE.
+
+    Objects: mass [kg], CoM [m] and inertia about the CoM [kg m²] in the tray frame, parent.
+    Contacts: pair, contact points [m] (after the support inset), normal, mu and mu after
+    the margin.
+    """
+    from .arrangement import load_arrangement
+
+    arr = load_arrangement(file)
+    objects = [
+        {"name": b.name, "shape": b.shape, "mass": b.mass, "parent": b.parent, "fixture": b.fixture,
+         "com": b.com_e.tolist(), "inertia": b.inertia_e.tolist()}
+        for b in arr.bodies
+    ]
+    contacts = [
+        {"between": [c.first, c.second], "points": c.points_inset.tolist(), "points_raw": c.points.tolist(),
+         "normal": c.normal.tolist(), "mu": c.mu, "mu_after_margin": c.mu - c.mu_margin, "support_inset": c.inset}
+        for c in arr.contacts
+    ]
+    if as_json:
+        click.echo(json.dumps({"arrangement": arr.name, "description": arr.description,
+                               "objects": objects, "contacts": contacts}, indent=2))
+        return
+    click.echo(f"{arr.name}: {arr.description}".rstrip(": "))
+    click.echo("\nObjects (tray frame)")
+    click.echo(_table([
+        {"name": o["name"], "shape": o["shape"], "mass [kg]": f"{o['mass']:.4g}", "parent": o["parent"]
+         + (" (fixture)" if o["fixture"] else ""), "CoM [mm]": _vec(o["com"], 1e3, 1),
+         "inertia diag [kg mm²]": _vec([o["inertia"][i][i] for i in range(3)], 1e6, 1),
+         "off-diag (xy, xz, yz)": _vec([o["inertia"][0][1], o["inertia"][0][2], o["inertia"][1][2]], 1e6, 1)}
+        for o in objects
+    ]))
+    click.echo("\nContacts (points after the support inset, tray frame)")
+    rows = []
+    for c in contacts:
+        for i, p in enumerate(c["points"]):
+            first = i == 0
+            rows.append({"between": "-".join(c["between"]) if first else "", "point [mm]": _vec(p, 1e3, 1),
+                         "normal": _vec(c["normal"], 1, 3) if first else "",
+                         "mu": f"{c['mu']:.3g}" if first else "",
+                         "mu - margin": f"{c['mu_after_margin']:.3g}" if first else ""})
+    click.echo(_table(rows))
+
+
+@main.command("min-friction")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--cone", type=click.Choice(["pyramid", "exact"]), default="pyramid", show_default=True,
+              help="Friction cone: the inner pyramid (as in the paper and robust mode) or exact "
+                   "circular cones (a second-order cone program).")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
+@translate_errors
+def min_friction(file, cone, as_json):
+    """Minimum statically-feasible friction coefficients of an arrangement FILE.
+
+    The smallest coefficient of every contact pair for which some tray tilt (roll, pitch)
+    balances all objects at rest — what `--constraints robust` plans with. 0 whenever all
+    support planes are parallel.
+    """
+    from .arrangement import load_arrangement
+    from .friction import minimum_friction
+
+    arr = load_arrangement(file)
+    res = minimum_friction(arr, cone)
+    finite = math.isfinite(res.mu_min)
+    num = lambda x: x if math.isfinite(x) else None  # noqa: E731  JSON has no inf/nan
+    if as_json:
+        click.echo(json.dumps({
+            "arrangement": arr.name,
+            "cone": cone,
+            "mu_min": num(res.mu_min),
+            "tilt_deg": {"roll": num(math.degrees(res.roll)) if finite else None,
+                         "pitch": num(math.degrees(res.pitch)) if finite else None},
+            "contacts": [{"between": [c.first, c.second], "mu": c.mu, "mu_min": num(m)}
+                         for c, m in zip(arr.contacts, res.mu_per_contact)],
+            "feasible_with_measured_mu": res.feasible_with_measured_mu,
+        }, indent=2))
+        return
+    click.echo(f"{arr.name}: minimum statically-feasible friction ({cone} cones)")
+    click.echo(_table([{"between": c.label, "measured mu": f"{c.mu:.4g}", "minimum mu": f"{m:.4f}"}
+                       for c, m in zip(arr.contacts, res.mu_per_contact)]))
+    if finite:
+        click.echo(f"tray tilt: roll {math.degrees(res.roll) + 0.0:.3f} deg, pitch {math.degrees(res.pitch) + 0.0:.3f} deg")
+    else:
+        click.echo("no friction coefficient balances this arrangement at rest at any tilt below 90 deg")
+    if res.feasible_with_measured_mu:
+        click.echo("balanced at rest with the measured mu: yes")
+    else:
+        click.echo("balanced at rest with the measured mu: NO - the measured friction cannot hold this "
+                   "arrangement still at any tilt")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
