@@ -24,6 +24,7 @@ Rotation Jacobians are with respect to a right (body-frame) perturbation
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Literal, NamedTuple
 
@@ -310,7 +311,9 @@ class BalancingConstraints:
         G = sparse.csc_matrix(-self.D)
         A = sparse.csc_matrix(self.F)
         for k in range(len(b)):
-            xi = qpsolvers.solve_qp(P, np.zeros(self.n_xi), G, np.zeros(len(self.D)), A, b[k], solver="clarabel")
+            with warnings.catch_warnings():  # infeasibility is an answer here, not a warning
+                warnings.simplefilter("ignore")
+                xi = qpsolvers.solve_qp(P, np.zeros(self.n_xi), G, np.zeros(len(self.D)), A, b[k], solver="clarabel")
             if xi is None:
                 return None
             out.append(xi)

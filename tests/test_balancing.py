@@ -1,0 +1,194 @@
+"""Balancing constraints: static feasibility with physical thresholds, finite-difference Jacobians."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from upright_cli.arrangement import load_arrangement, parse_arrangement
+from upright_cli.balancing import MODES, KinematicState, balancing_constraints
+from upright_cli.errors import UprightError
+
+ARR = Path(__file__).resolve().parent.parent / "arrangements"
+SHIPPED = ["bottle", "arch", "cups", "dice", "box", "wedge"]
+G = 9.81
+
+
+@pytest.fixture(scope="module")
+def arrangements():
+    return {n: load_arrangement(ARR / f"{n}.yaml") for n in SHIPPED}
+
+
+def Ry(deg):
+    return Rotation.from_euler("y", deg, degrees=True).as_matrix()
+
+
+def tall_box(mu=1.0, a=0.06, h=0.2):
+    return parse_arrangement(f"""
+objects:
+  - {{name: box, shape: cuboid, side_lengths: [{a}, {a}, {h}], mass: 0.5, parent: tray}}
+contacts:
+  - {{between: [tray, box], mu: {mu}}}
+""")
+
+
+def assert_balanced(bc, kin, xi):
+    """Residuals within the interior-point solver's tolerance, for forces of order 1 N."""
+    assert np.max(np.abs(bc.equality(kin, xi))) < 1e-7
+    assert np.min(bc.inequality(kin, xi), initial=0.0) > -1e-7
+
+
+@pytest.mark.parametrize("mode", ["full", "robust"])
+@pytest.mark.parametrize("name", SHIPPED)
+def test_level_and_still_is_balanced(arrangements, name, mode):
+    arr = arrangements[name]
+    bc = balancing_constraints(arr, mode)
+    if name == "wedge":  # needs friction: hold the tray at the tilt min-friction found
+        from upright_cli.friction import minimum_friction
+
+        r = minimum_friction(arr)
+        kin = KinematicState.at_rest(Rotation.from_euler("YX", [r.pitch, r.roll]).as_matrix())
+    else:
+        kin = KinematicState.at_rest(np.eye(3))
+    xi = bc.static_forces(kin)
+    assert xi is not None
+    assert_balanced(bc, kin, xi)
+    # the normal forces carry the total weight: Σ f_z over tray contacts = g Σ m
+    f = bc.layout.forces_e(xi)[0]
+    on_tray = np.array([arr.contacts[c].first == "tray" for c in bc.layout.contact])
+    total = (kin.C_we[0] @ f[on_tray].sum(axis=0))[2]
+    assert total == pytest.approx(G * sum(b.mass for b in arr.balanced_bodies), rel=1e-8)
+
+
+def test_tipping_angle():
+    """A box of half-width a/2 with CoM at height h/2 tips when tan(tilt) > a/h (friction 1 so it
+    cannot slide first). Check 0.3° either side of atan(a/h) = 16.70°."""
+    bc = balancing_constraints(tall_box(mu=1.0), "full")
+    tip = np.degrees(np.arctan(0.06 / 0.2))
+    assert bc.static_forces(KinematicState.at_rest(Ry(tip - 0.3))) is not None
+    assert bc.static_forces(KinematicState.at_rest(Ry(tip + 0.3))) is None
+
+
+def test_sliding_angle_of_shipped_box(arrangements):
+    """box.yaml in full mode plans with mu = 0.2 - 0.02 = 0.18; along a pyramid edge direction
+    (pitch about y, tangential force along t1 = x) it slides at atan(0.18) = 10.20°, before its
+    tipping angle atan((0.03 - 0.005/√2) / 0.1) = 14.8° with the inset."""
+    bc = balancing_constraints(arrangements["box"], "full")
+    slide = np.degrees(np.arctan(0.18))
+    assert bc.static_forces(KinematicState.at_rest(Ry(slide - 0.2))) is not None
+    assert bc.static_forces(KinematicState.at_rest(Ry(slide + 0.2))) is None
+    robust = balancing_constraints(arrangements["box"], "robust")  # mu = 0: only level works
+    assert robust.static_forces(KinematicState.at_rest(Ry(0.5))) is None
+
+
+def test_tipping_of_shipped_bottle_with_inset(arrangements):
+    """The bottle's patch corners sit 0.030 m from its axis after the inset, its CoM 0.1275 m up:
+    with ample friction it tips at atan(0.030 / 0.1275) = 13.24° about y."""
+    arr = arrangements["bottle"]
+    bc = balancing_constraints(arr, "robust", mu_min=[2.0])
+    tip = np.degrees(np.arctan(0.030 / 0.1275))
+    assert bc.static_forces(KinematicState.at_rest(Ry(tip - 0.2))) is not None
+    assert bc.static_forces(KinematicState.at_rest(Ry(tip + 0.2))) is None
+
+
+def test_horizontal_acceleration_needs_friction(arrangements):
+    """Level tray accelerating along x: the box needs |a_x| ≤ mu g (mu = 0.18 in full mode)."""
+    bc = balancing_constraints(arrangements["box"], "full")
+
+    def kin(ax):
+        k = KinematicState.at_rest(np.eye(3))
+        return k._replace(a_e=np.array([[ax, 0.0, 0.0]]))
+
+    assert bc.static_forces(kin(0.95 * 0.18 * G)) is not None
+    assert bc.static_forces(kin(1.05 * 0.18 * G)) is None
+
+
+def test_vertical_acceleration_scales_normal_force(arrangements):
+    bc = balancing_constraints(arrangements["bottle"], "robust")
+    kin = KinematicState.at_rest(np.eye(3))._replace(a_e=np.array([[0, 0, 3.0]]))
+    xi = bc.static_forces(kin)
+    assert xi.sum() == pytest.approx(0.827 * (G + 3.0), rel=1e-9)  # scalar normal forces
+
+
+def test_tilt_aligned_with_gravito_inertial_acceleration_needs_no_friction(arrangements):
+    """Tilted by φ while accelerating at g tan φ toward the tilt, the gravito-inertial
+    acceleration a - g is along the tray normal: frictionless (robust) forces balance the box,
+    and the `aligned` residual is zero. Without the acceleration they do not."""
+    arr = arrangements["box"]
+    phi = 8.0
+    C = Ry(phi)
+    a_w = np.array([G * np.tan(np.radians(phi)), 0, 0])
+    moving = KinematicState(C[None], np.zeros((1, 3)), np.zeros((1, 3)), (C.T @ a_w)[None])
+    robust = balancing_constraints(arr, "robust")
+    assert robust.static_forces(moving) is not None
+    assert robust.static_forces(KinematicState.at_rest(C)) is None
+    aligned = balancing_constraints(arr, "aligned")
+    np.testing.assert_allclose(aligned.equality(moving), 0, atol=1e-12)
+    assert aligned.inequality(moving)[0, 0] > 0
+
+
+def test_upward_residual_is_tray_tilt(arrangements):
+    bc = balancing_constraints(arrangements["bottle"], "upward")
+    np.testing.assert_allclose(bc.equality(KinematicState.at_rest(np.eye(3))), 0)
+    r = bc.equality(KinematicState.at_rest(Ry(10)))
+    np.testing.assert_allclose(r, [[-np.sin(np.radians(10)), 0]], atol=1e-12)
+
+
+def test_sizes_of_the_paper_problems(arrangements):
+    """Robust bottle: 4 scalar forces; full cups: 28 points x 3 forces and 4 pyramid rows each."""
+    rb = balancing_constraints(arrangements["bottle"], "robust")
+    assert (rb.n_xi, rb.n_eq, rb.n_ineq) == (4, 6, 4)
+    fc = balancing_constraints(arrangements["cups"], "full")
+    assert (fc.n_xi, fc.n_eq, fc.n_ineq) == (84, 42, 112)
+    assert balancing_constraints(arrangements["wedge"], "robust").n_xi == 24  # friction needed
+
+
+def test_unknown_mode(arrangements):
+    with pytest.raises(UprightError, match="unknown constraint mode"):
+        balancing_constraints(arrangements["box"], "sideways")
+
+
+# ---- finite-difference Jacobians -------------------------------------------------------------
+
+
+def random_state(rng, n=4):
+    C = Rotation.random(n, random_state=rng).as_matrix()
+    return KinematicState(C, rng.normal(size=(n, 3)), rng.normal(size=(n, 3)), rng.normal(size=(n, 3)) * 3)
+
+
+def perturbed(kin, which, i, h):
+    d = np.zeros(3)
+    d[i] = h
+    if which == "theta":
+        return kin._replace(C_we=kin.C_we @ Rotation.from_rotvec(d).as_matrix())
+    field = {"omega": "omega_e", "alpha": "alpha_e", "a": "a_e"}[which]
+    return kin._replace(**{field: getattr(kin, field) + d})
+
+
+def check_fd(f, J, kin, which, h=1e-6):
+    fd = np.stack([(f(perturbed(kin, which, i, h)) - f(perturbed(kin, which, i, -h))) / (2 * h) for i in range(3)], -1)
+    scale = max(np.abs(fd).max(initial=0.0), 1e-3)
+    assert np.abs(J - fd).max(initial=0.0) <= 1e-6 * scale, which
+
+
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("name", ["bottle", "dice", "wedge", "arch"])
+def test_jacobians_match_finite_differences(arrangements, name, mode):
+    rng = np.random.default_rng(hash((name, mode)) % 2**32)
+    bc = balancing_constraints(arrangements[name], mode)
+    kin = random_state(rng)
+    xi = rng.normal(size=(len(kin.C_we), bc.n_xi))
+    Jeq, Jin = bc.equality_jacobians(kin), bc.inequality_jacobians(kin)
+    for which in ("theta", "omega", "alpha", "a"):
+        check_fd(lambda k: bc.equality(k, xi), getattr(Jeq, which), kin, which)
+        check_fd(lambda k: bc.inequality(k, xi), getattr(Jin, which), kin, which)
+    # force Jacobians (both are linear in xi: a finite difference is exact up to round-off)
+    for f, J in ((bc.equality, bc.equality_force_jacobian()), (bc.inequality, bc.inequality_force_jacobian())):
+        for j in range(bc.n_xi):
+            e = np.zeros(bc.n_xi)
+            e[j] = 1e-3
+            fd = (f(kin, xi + e) - f(kin, xi - e)) / 2e-3
+            np.testing.assert_allclose(fd, np.broadcast_to(J[:, j], fd.shape), atol=1e-9)
+    if mode in ("full", "robust"):
+        assert np.abs(Jeq.omega).max() > 0 and np.abs(Jeq.theta).max() > 0  # not vacuous
