@@ -357,3 +357,22 @@ def _find_contacts(source: str, spec: ArrangementSpec, bodies: dict[str, Body]) 
             raise ArrangementError(source, f"object '{b.name}'", "parent",
                                    f"no contact lists [{b.parent}, {b.name}]; add one with its mu")
     return contacts
+
+
+def resolve_arrangement(name_or_path: str | Path) -> Path:
+    """A path as given if it exists; else ``arrangements/NAME.yaml`` in the working directory;
+    else the arrangement of that name shipped with the package (``bottle``, ``cups``, …)."""
+    p = Path(name_or_path)
+    if p.exists():
+        return p
+    stem = p.stem if p.suffix in (".yaml", ".yml") else p.name
+    for candidate in (Path("arrangements") / f"{stem}.yaml", shipped_arrangements_dir() / f"{stem}.yaml"):
+        if candidate.exists():
+            return candidate
+    return p  # loading reports it as unreadable, naming what the user typed
+
+
+def shipped_arrangements_dir() -> Path:
+    from importlib import resources
+
+    return Path(str(resources.files("upright_cli").joinpath("data/arrangements")))

@@ -48,7 +48,48 @@ def _vec(v, scale: float = 1.0, digits: int = 4) -> str:
     return "(" + ", ".join(f"{x * scale + 0.0:.{digits}f}" for x in v) + ")"
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class OneLineErrors(click.Group):
+    """Reports every usage error (bad option, bad value) as one line with exit status 2,
+    instead of click's usage block."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except click.ClickException as exc:
+            ctx = getattr(exc, "ctx", None)
+            where = f"{ctx.command_path}: " if ctx is not None and isinstance(exc, click.UsageError) else ""
+            click.echo(f"Error: {where}{exc.format_message()}", err=True)
+            sys.exit(exc.exit_code)
+        except click.Abort:
+            click.echo("Aborted!", err=True)
+            sys.exit(1)
+        if standalone_mode:
+            sys.exit(rv if isinstance(rv, int) else 0)
+        return rv
+
+
+class GoalType(click.ParamType):
+    """A goal offset ``dx,dy,dz`` [m] relative to the initial EE position."""
+
+    name = "dx,dy,dz"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, tuple):
+            return value
+        try:
+            parts = tuple(float(p) for p in str(value).split(","))
+        except ValueError:
+            parts = ()
+        if len(parts) != 3 or not all(math.isfinite(p) for p in parts):
+            self.fail(f"expected three numbers dx,dy,dz in metres, got {value!r}", param, ctx)
+        return parts
+
+
+GOAL = GoalType()
+MODE_CHOICE = click.Choice(["none", "upward", "full", "robust", "aligned"])
+
+
+@click.group(cls=OneLineErrors, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="upright")
 def main():
     """upright: plan and simulate a mobile manipulator that balances objects on its tray.
@@ -152,6 +193,50 @@ def min_friction(file, cone, as_json):
     else:
         click.echo("balanced at rest with the measured mu: NO - the measured friction cannot hold this "
                    "arrangement still at any tilt")
+
+
+@main.command()
+@click.option("--arrangement", "-a", default="bottle", show_default=True,
+              help="Arrangement file, or the name of a shipped one (bottle, arch, cups, dice, box, wedge).")
+@click.option("--constraints", "-c", "mode", type=MODE_CHOICE, default=None,
+              help="Balancing constraints [default: the config's mode, robust].")
+@click.option("--goal", "-g", type=GOAL, default="2,0,-0.25", show_default=True,
+              help="Goal offset of the EE from its initial position, world frame [m].")
+@click.option("--solver", default=None, help="QP solver: piqp (default), piqp-ldlt, clarabel, osqp, proxqp.")
+@click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
+              help="Controller configuration YAML overriding the shipped defaults.")
+@click.option("--scenario", type=click.Path(dir_okay=False), default=None, help="Scenario file with static obstacles.")
+@click.option("--iterations", default=50, show_default=True, type=click.IntRange(1, 1000), help="Maximum SQP iterations.")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
+              help="Write EE position, tray tilt and contact forces over the horizon to this PNG.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+@translate_errors
+def plan(arrangement, mode, goal, solver, config_path, scenario, iterations, plot_path, as_json):
+    """Plan from the home configuration to a goal by SQP run to convergence.
+
+    Prints the planned EE path: final distance to the goal, peak EE speed and acceleration,
+    the largest balancing violation and the largest tray tilt over the horizon.
+    """
+    from .planning import plan_from_home
+
+    summary, plan_, mpc = plan_from_home(arrangement, mode, goal, solver, config_path, scenario, iterations)
+    if plot_path:
+        from .planning import plot_plan
+
+        plot_plan(mpc, plan_, plot_path)
+        summary["plot"] = plot_path
+    if as_json:
+        click.echo(json.dumps(summary, indent=2))
+        return
+    click.echo(f"{summary['arrangement']} / {summary['constraints']} / goal {summary['goal']} / {summary['solver']}")
+    click.echo(f"  converged: {summary['converged']} after {summary['iterations']} SQP iterations")
+    click.echo(f"  final distance to goal: {summary['final_distance_m']:.4f} m (from {summary['initial_distance_m']:.4f} m)")
+    click.echo(f"  peak EE speed {summary['peak_speed_mps']:.3f} m/s, peak EE acceleration {summary['peak_accel_mps2']:.3f} m/s^2")
+    click.echo(f"  max tray tilt {summary['max_tilt_deg']:.2f} deg")
+    click.echo(f"  max balancing equality residual {summary['balance_eq_max']:.2e}, "
+               f"min friction-row value {summary['friction_min']:.2e}, max constraint violation {summary['violation']:.2e}")
+    if plot_path:
+        click.echo(f"  plot: {plot_path}")
 
 
 if __name__ == "__main__":  # pragma: no cover

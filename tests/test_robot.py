@@ -1,0 +1,289 @@
+"""Robot model: generated URDF, home pose, EE kinematics and derivatives against finite differences."""
+
+import dataclasses
+import importlib.metadata
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from upright_cli import robot as robot_mod
+from upright_cli.errors import UprightError
+from upright_cli.robot import HOME, JOINT_NAMES, CollisionSphere, Limits, RobotModel, urdf_path, urdf_text
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return RobotModel()
+
+
+def Rz(yaw):
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rel_err(A, B):
+    """max |A - B| relative to max(1, max |B|)."""
+    return np.max(np.abs(A - B)) / max(1.0, np.max(np.abs(B)))
+
+
+def near_home(rng, n):
+    q = HOME + 0.3 * rng.standard_normal((n, 9))
+    q[:, 2] = rng.uniform(-np.pi, np.pi, n)  # any yaw
+    return q
+
+
+# ---- URDF and model ----------------------------------------------------------------------------
+
+def test_urdf_loads_with_expected_joints(robot):
+    path = urdf_path()
+    assert path.is_file() and path.read_text() == urdf_text()
+    model = pin.buildModelFromUrdf(str(path))
+    assert model.nq == model.nv == 9
+    assert tuple(model.names[1:]) == JOINT_NAMES
+    assert robot.nq == robot.nv == 9
+    assert tuple(robot.model.names[1:]) == JOINT_NAMES
+    assert robot.model.frames[robot.ee_frame_id].name == "tray"
+
+
+def test_urdf_content():
+    root = ET.fromstring(urdf_text())
+    links = {l.get("name"): l for l in root.iter("link")}
+    joints = {j.get("name"): j for j in root.iter("joint")}
+    assert "world_joint" not in joints and list(links).count("world") == 1
+    assert "package://" not in urdf_text()
+    meshes = [m.get("filename") for m in root.iter("mesh")]
+    assert meshes and all(Path(f).is_absolute() and Path(f).is_file() for f in meshes)
+    for name, l in links.items():  # every link has a valid inertial (pybullet)
+        assert float(l.find("inertial/mass").get("value")) > 0, name
+    chain = [("base_x", "prismatic", "1.0 0.0 0.0", "world"), ("base_y", "prismatic", "0.0 1.0 0.0", None),
+             ("base_yaw", "revolute", "0.0 0.0 1.0", None)]
+    for name, kind, axis, parent in chain:
+        j = joints[name]
+        assert j.get("type") == kind and j.find("axis").get("xyz") == axis
+        if parent:
+            assert j.find("parent").get("link") == parent
+    assert joints["base_yaw"].find("child").get("link") == "base_link_mobile"
+    assert joints["tray_joint"].find("parent").get("link") == "tool0"
+    assert links["base_link_mobile"].find("collision/geometry/box") is not None
+
+
+def test_urdf_limits_match_limits(robot):
+    lim = Limits.default()
+    np.testing.assert_allclose(robot.model.lowerPositionLimit, lim.q_min)
+    np.testing.assert_allclose(robot.model.upperPositionLimit, lim.q_max)
+    np.testing.assert_allclose(robot.model.velocityLimit, lim.v_max)
+    np.testing.assert_allclose(lim.q_max, [10, 10, 10] + [2 * np.pi] * 6)
+    np.testing.assert_allclose(lim.v_max, [1.1, 1.1, 2, 2, 2, 3, 3, 3, 3])
+    np.testing.assert_allclose(lim.a_max, [2.5, 2.5, 1] + [10] * 6)
+    np.testing.assert_allclose(lim.j_max, [20] * 3 + [80] * 6)
+    for f in (lim.q_min, lim.q_max, lim.v_max, lim.a_max, lim.j_max):
+        assert f.shape == (9,)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        lim.v_max = lim.a_max
+
+
+def test_urdf_path_cache_dir(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    p = robot_mod.urdf_path.__wrapped__()
+    assert p.parent == tmp_path / "upright" and p.read_text() == urdf_text()
+    assert p == robot_mod.urdf_path.__wrapped__()  # same content, same name
+    assert not list(p.parent.glob("*.tmp"))
+
+
+def test_missing_ur10_raises(monkeypatch):
+    def missing(name):
+        raise importlib.metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(robot_mod.importlib.metadata, "distribution", missing)
+    monkeypatch.setattr(robot_mod.pin, "__file__", "/nonexistent/pinocchio/__init__.py")
+    monkeypatch.setattr(robot_mod.sys, "path", [])
+    with pytest.raises(UprightError, match="ur10_robot.urdf"):
+        robot_mod._find_ur10_urdf()
+
+
+# ---- home pose and mounting --------------------------------------------------------------------
+
+def test_home(robot):
+    assert robot.home.shape == (9,)
+    np.testing.assert_allclose(robot.home, [-1, 1, 0, np.pi / 2, -np.pi / 4, np.pi / 2, -np.pi / 4, np.pi / 2,
+                                            0.417 * np.pi])
+
+
+def test_tray_level_at_home(robot):
+    r, C = robot.ee_pose(robot.home)
+    np.testing.assert_allclose(C[:, 2], [0, 0, 1], atol=1e-9)
+    # x is the horizontal projection of tool0's x axis
+    pin.framesForwardKinematics(robot.model, robot.data, robot.home)
+    M_t = robot.data.oMf[robot.model.getFrameId("tool0")]
+    x = M_t.rotation[:, 0] * [1, 1, 0]
+    np.testing.assert_allclose(C[:, 0], x / np.linalg.norm(x), atol=1e-9)
+    # the origin is 0.3 m along tool0's z
+    np.testing.assert_allclose(r, M_t.translation + 0.3 * M_t.rotation[:, 2], atol=1e-12)
+
+
+def test_arm_mount(robot):
+    pin.framesForwardKinematics(robot.model, robot.data, robot.home)
+    M = robot.data.oMf[robot.model.getFrameId("base_link")]
+    np.testing.assert_allclose(M.translation, np.array([-1.0, 1.0, 0.0]) + [0.01, -0.27, 0.375], atol=1e-12)
+    np.testing.assert_allclose(M.rotation, Rz(np.pi), atol=1e-12)
+    # with a yawed base the mount turns with it
+    q = robot.home.copy()
+    q[2] = 0.6
+    pin.framesForwardKinematics(robot.model, robot.data, q)
+    M = robot.data.oMf[robot.model.getFrameId("base_link")]
+    np.testing.assert_allclose(M.translation, q[:3] * [1, 1, 0] + Rz(0.6) @ [0.01, -0.27, 0.375], atol=1e-12)
+    np.testing.assert_allclose(M.rotation, Rz(0.6 + np.pi), atol=1e-12)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.8, -2.5])
+def test_base_joints_world_aligned(robot, yaw):
+    q = robot.home.copy()
+    q[2] = yaw
+    r0, C0 = robot.ee_pose(q)
+    for i, e in ((0, [1, 0, 0]), (1, [0, 1, 0])):
+        dq = np.zeros(9)
+        dq[i] = 1.0
+        r1, C1 = robot.ee_pose(q + dq)
+        np.testing.assert_allclose(r1 - r0, e, atol=1e-12)
+        np.testing.assert_allclose(C1, C0, atol=1e-12)
+
+
+# ---- EE kinematics -----------------------------------------------------------------------------
+
+def test_batch_shapes_and_flags(robot):
+    rng = np.random.default_rng(1)
+    q, v, a = near_home(rng, 4), rng.standard_normal((4, 9)), rng.standard_normal((4, 9))
+    k = robot.ee_kinematics(q, v, a)
+    k0 = robot.ee_kinematics(q, v, a, derivatives=False)
+    assert k0.derivatives is None
+    assert k.r_ew_w.shape == (4, 3) and k.C_we.shape == (4, 3, 3)
+    for f in ("v_e", "omega_e", "a_e", "alpha_e"):
+        assert getattr(k, f).shape == (4, 3)
+        np.testing.assert_allclose(getattr(k, f), getattr(k0, f), atol=1e-12)
+    for d in k.derivatives:
+        assert d.shape == (4, 3, 9)
+    k1 = robot.ee_kinematics(q[2], v[2], a[2])
+    assert k1.r_ew_w.shape == (1, 3) and k1.derivatives.da_dq.shape == (1, 3, 9)
+    np.testing.assert_allclose(k1.derivatives.da_dq[0], k.derivatives.da_dq[2], atol=1e-12)
+    r, C = robot.ee_pose(q[2])
+    np.testing.assert_allclose(r, k.r_ew_w[2], atol=1e-12)
+    np.testing.assert_allclose(C, k.C_we[2], atol=1e-12)
+    # classical acceleration as pinocchio defines it
+    pin.forwardKinematics(robot.model, robot.data, q[2], v[2], a[2])
+    a_cl = pin.getFrameClassicalAcceleration(robot.model, robot.data, robot.ee_frame_id, pin.LOCAL)
+    np.testing.assert_allclose(k.a_e[2], a_cl.linear, atol=1e-12)
+    with pytest.raises(UprightError):
+        robot.ee_kinematics(q[:, :8], v, a)
+    with pytest.raises(UprightError):
+        robot.ee_kinematics(q, v[:3], a)
+
+
+def test_ee_values_along_trajectory(robot):
+    """v, omega, a, alpha match finite differences of the pose along q(t) = q0 + v0 t + a0 t²/2."""
+    rng = np.random.default_rng(2)
+    q0, v0, a0 = near_home(rng, 1)[0], rng.standard_normal(9), rng.standard_normal(9)
+    h = 1e-4
+
+    def state(t):
+        return q0 + v0 * t + 0.5 * a0 * t**2, v0 + a0 * t, a0
+
+    for t in (0.0, 0.37):
+        k = robot.ee_kinematics(*state(t), derivatives=False)
+        (r_m, C_m), (r_0, C_0), (r_p, C_p) = (robot.ee_pose(state(t + s)[0]) for s in (-h, 0.0, h))
+        np.testing.assert_allclose(k.r_ew_w[0], r_0, atol=1e-12)
+        v_e = C_0.T @ (r_p - r_m) / (2 * h)
+        omega_e = pin.log3(C_m.T @ C_p) / (2 * h)
+        a_e = C_0.T @ (r_p - 2 * r_0 + r_m) / h**2
+        np.testing.assert_allclose(k.v_e[0], v_e, atol=1e-6)
+        np.testing.assert_allclose(k.omega_e[0], omega_e, atol=1e-6)
+        np.testing.assert_allclose(k.a_e[0], a_e, atol=1e-5)
+        k_m = robot.ee_kinematics(*state(t - h), derivatives=False)
+        k_p = robot.ee_kinematics(*state(t + h), derivatives=False)
+        np.testing.assert_allclose(k.alpha_e[0], (k_p.omega_e[0] - k_m.omega_e[0]) / (2 * h), atol=1e-6)
+        assert np.linalg.norm(k.a_e) > 0.1 and np.linalg.norm(k.alpha_e) > 0.1  # not trivially zero
+
+
+def _central(f, x, h):
+    """Central differences of f: (9,) -> array (...), returned shape (..., 9)."""
+    cols = []
+    for i in range(9):
+        dx = np.zeros(9)
+        dx[i] = h
+        cols.append(f(x + dx, x - dx) / (2 * h))
+    return np.stack(cols, axis=-1)
+
+
+def test_ee_derivatives(robot):
+    rng = np.random.default_rng(3)
+    h = 1e-6
+    for q, v, a in zip(near_home(rng, 3), rng.standard_normal((3, 9)), rng.standard_normal((3, 9))):
+        d = robot.ee_kinematics(q, v, a).derivatives
+
+        def kin(q_, v_, a_):
+            return robot.ee_kinematics(q_, v_, a_, derivatives=False)
+
+        def diff(field, arg):
+            def f(xp, xm):
+                args_p, args_m = [q, v, a], [q, v, a]
+                args_p[arg], args_m[arg] = xp, xm
+                return getattr(kin(*args_p), field)[0] - getattr(kin(*args_m), field)[0]
+            return _central(f, [q, v, a][arg], h)
+
+        def dtheta(qp, qm):
+            C_p, C_m = kin(qp, v, a).C_we[0], kin(qm, v, a).C_we[0]
+            return pin.log3(C_m.T @ C_p)  # right perturbation: C_m^T C_p = Exp(2 h dtheta)
+
+        checks = {
+            "dr_dq": diff("r_ew_w", 0), "dtheta_dq": _central(dtheta, q, h),
+            "domega_dq": diff("omega_e", 0), "domega_dv": diff("omega_e", 1),
+            "dalpha_dq": diff("alpha_e", 0), "dalpha_dv": diff("alpha_e", 1), "dalpha_da": diff("alpha_e", 2),
+            "da_dq": diff("a_e", 0), "da_dv": diff("a_e", 1), "da_da": diff("a_e", 2),
+        }
+        for name, fd in checks.items():
+            assert rel_err(getattr(d, name)[0], fd) <= 1e-6, name
+        assert np.allclose(diff("omega_e", 2), 0.0, atol=1e-9)  # omega does not depend on a
+
+
+# ---- collision spheres -------------------------------------------------------------------------
+
+def test_sphere_definitions(robot):
+    expected = {"objects": ("tray", 0.25), "shoulder": ("shoulder_link", 0.15), "wrist1": ("wrist_1_link", 0.15),
+                "wrist3": ("wrist_3_link", 0.15), "forearm1": ("forearm_link", 0.15),
+                "forearm2": ("forearm_link", 0.15), "base": ("base_link_mobile", 0.5)}
+    assert {s.name: (s.frame, s.radius) for s in robot.spheres} == expected
+    assert all(isinstance(s, CollisionSphere) for s in robot.spheres)
+    objects = next(s for s in robot.spheres if s.name == "objects")
+    np.testing.assert_allclose(objects.offset, [0, 0, 0.07])
+    # sphere centres at home: the objects sphere 7 cm above the level tray, forearm ones on the
+    # elbow -> wrist_1 segment
+    p, _ = robot.sphere_positions(robot.home, jacobians=False)
+    names = [s.name for s in robot.spheres]
+    r, C = robot.ee_pose(robot.home)
+    np.testing.assert_allclose(p[0, names.index("objects")], r + [0, 0, 0.07], atol=1e-9)
+    pin.framesForwardKinematics(robot.model, robot.data, robot.home)
+    elbow = robot.data.oMf[robot.model.getFrameId("forearm_link")].translation
+    wrist = robot.data.oMf[robot.model.getFrameId("wrist_1_link")].translation
+    np.testing.assert_allclose(p[0, names.index("forearm1")], elbow + (wrist - elbow) / 3, atol=1e-9)
+    np.testing.assert_allclose(p[0, names.index("forearm2")], elbow + 2 * (wrist - elbow) / 3, atol=1e-9)
+    np.testing.assert_allclose(p[0, names.index("base")], [-1, 1, 0.25], atol=1e-12)
+    for s, fid in zip(robot.spheres, robot.sphere_frame_ids):
+        np.testing.assert_allclose(robot.data.oMf[fid].translation, p[0, names.index(s.name)], atol=1e-12)
+
+
+def test_sphere_jacobians(robot):
+    rng = np.random.default_rng(4)
+    q = near_home(rng, 3)
+    p, J = robot.sphere_positions(q)
+    S = len(robot.spheres)
+    assert p.shape == (3, S, 3) and J.shape == (3, S, 3, 9)
+    p0, none = robot.sphere_positions(q, jacobians=False)
+    assert none is None
+    np.testing.assert_allclose(p0, p, atol=1e-12)
+    h = 1e-6
+    for n in range(3):
+        fd = _central(lambda qp, qm: robot.sphere_positions(qp, False)[0][0] - robot.sphere_positions(qm, False)[0][0],
+                      q[n], h)
+        assert rel_err(J[n], fd) <= 1e-6

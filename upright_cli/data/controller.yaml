@@ -1,0 +1,18 @@
+# Default controller configuration: the paper's values (Heins & Schoellig, §III).
+# Every key is optional in a user's --config file; unknown keys are errors.
+horizon: 2.0            # T [s]
+dt: 0.1                 # node spacing [s]  (N = horizon / dt = 20)
+mode: robust            # none | upward | full | robust | aligned
+solver: piqp            # piqp | clarabel | osqp | proxqp (any qpsolvers backend installed)
+weights:
+  ee_position: 1.0      # Wr = 1.0 I3
+  joint_position: 0.0   # Wx = diag(0 I9, 0.1 I9, 0.01 I9)
+  joint_velocity: 0.1
+  joint_acceleration: 0.01
+  jerk: 0.001           # Wu
+  force: 0.001          # Wf
+slack:
+  quadratic: 100.0      # the authors' softening weight
+  linear: 100.0         # exact-penalty term: slack stays zero while the constraints can hold
+  initial_balance: 100.0  # weight on the balancing residual at the measured (fixed) node 0
+qp_tolerance: 1.0e-7    # solver primal/dual tolerance

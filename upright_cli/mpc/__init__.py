@@ -1,0 +1,6 @@
+"""Whole-body model predictive control with balancing constraints (SPEC §6)."""
+
+from .config import ControllerConfig, load_config
+from .controller import MPC, Obstacle, Plan, UpdateResult
+
+__all__ = ["MPC", "ControllerConfig", "Obstacle", "Plan", "UpdateResult", "load_config"]

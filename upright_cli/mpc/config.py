@@ -1,0 +1,107 @@
+"""Controller configuration: YAML validated into a typed, frozen object.
+
+The package ships the paper's values in ``upright_cli/data/controller.yaml``; a user file
+given with ``--config`` overrides any subset of its keys. Unknown or ill-typed keys are errors.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from ..errors import UprightError
+
+
+class ConfigError(UprightError):
+    """A controller configuration file is malformed."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Weights(_Strict):
+    """Cost weights (each a multiple of the identity of its block)."""
+
+    ee_position: float = Field(1.0, ge=0)
+    joint_position: float = Field(0.0, ge=0)
+    joint_velocity: float = Field(0.1, ge=0)
+    joint_acceleration: float = Field(0.01, ge=0)
+    jerk: float = Field(0.001, gt=0)
+    force: float = Field(0.001, gt=0)
+
+
+class Slack(_Strict):
+    """Penalty on the per-node slack that softens every inequality: ``linear s + quadratic s²/2``."""
+
+    quadratic: float = Field(100.0, gt=0)
+    linear: float = Field(100.0, ge=0)
+    initial_balance: float = Field(100.0, gt=0)
+
+
+class ControllerConfig(_Strict):
+    """horizon T [s], dt [s], constraint mode, QP solver, weights, slack penalties."""
+
+    horizon: float = Field(2.0, gt=0)
+    dt: float = Field(0.1, gt=0)
+    mode: Literal["none", "upward", "full", "robust", "aligned"] = "robust"
+    solver: str = "piqp"
+    weights: Weights = Weights()
+    slack: Slack = Slack()
+    qp_tolerance: float = Field(1e-7, gt=0)
+
+    @model_validator(mode="after")
+    def _whole_nodes(self):
+        n = self.horizon / self.dt
+        if abs(n - round(n)) > 1e-9 or round(n) < 1:
+            raise ValueError(f"horizon {self.horizon} is not a whole number of dt {self.dt}")
+        return self
+
+    @property
+    def n_nodes(self) -> int:
+        """N, the number of intervals (N + 1 nodes)."""
+        return int(round(self.horizon / self.dt))
+
+
+def _default_dict() -> dict:
+    text = resources.files("upright_cli").joinpath("data/controller.yaml").read_text()
+    return yaml.safe_load(text)
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(base[k], v) if isinstance(v, dict) and isinstance(base.get(k), dict) else v
+    return out
+
+
+def load_config(path: str | Path | None = None, **overrides) -> ControllerConfig:
+    """The shipped defaults, overridden by the YAML file at ``path`` and then by ``overrides``
+    (top-level keys whose value is not None, e.g. ``mode="full"`` from a CLI option)."""
+    data = _default_dict()
+    source = "default controller configuration"
+    if path is not None:
+        source = str(path)
+        try:
+            user = yaml.safe_load(Path(path).read_text())
+        except OSError as exc:
+            raise ConfigError(f"{source}: cannot read file ({exc.strerror})") from None
+        except yaml.YAMLError:
+            raise ConfigError(f"{source}: not valid YAML") from None
+        if user is None:
+            user = {}
+        if not isinstance(user, dict):
+            raise ConfigError(f"{source}: expected a mapping of configuration keys")
+        data = _merge(data, user)
+    data = _merge(data, {k: v for k, v in overrides.items() if v is not None})
+    try:
+        return ControllerConfig.model_validate(data)
+    except ValidationError as exc:
+        e = exc.errors()[0]
+        field = ".".join(str(p) for p in e["loc"]) or "(top level)"
+        problem = "unknown key" if e["type"] == "extra_forbidden" else f"{e['msg'].lower()} (got {e.get('input')!r})"
+        raise ConfigError(f"{source}: field '{field}': {problem}") from None

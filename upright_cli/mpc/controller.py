@@ -1,0 +1,480 @@
+"""Whole-body MPC with balancing constraints, solved by real-time SQP (SPEC §6, paper §II-D).
+
+Decision variables, ordered stage by stage (what piqp's multistage KKT solver needs):
+``z = [x_0, u_0, xi_0, s_0,  x_1, u_1, xi_1, s_1,  …,  x_N, xi_N, s_N]`` with state
+``x = [q, v, a]`` (27), jerk ``u`` (9), contact forces ``xi`` (per the balancing mode) and one
+slack ``s ≥ 0`` per node that softens every inequality of that node.
+
+Problem (times t_k = t + k dt, k = 0…N):
+
+    min  Σ_k dt/2 (‖r_d - r_e(q_k)‖²_Wr + ‖x_k‖²_Wx + ‖u_k‖²_Wu + ‖xi_k‖²_Wf)
+         + Σ_k (rho_1 s_k + rho_2 s_k²/2) + w_0/2 ‖h_0(x̂, xi_0)‖²
+    s.t. x_0 = x̂,  x_{k+1} = A x_k + B u_k          (exact triple integrator)
+         h(x_k, xi_k) = 0                 k ≥ 1    (balancing equalities, per mode)
+         g(x_k, xi_k) + s_k ≥ 0,  s_k ≥ 0          (friction pyramids, collision distances)
+         x_min ≤ x_k ≤ x_max (k ≥ 1),  |u_k| ≤ u_max
+
+Choices worth knowing:
+- Node 0's state is the measurement and cannot be changed, so its balancing equalities are a
+  penalty (weight ``slack.initial_balance``) on the forces alone instead of hard rows that a
+  noisy measurement would make infeasible.
+- The slack penalty has a linear term (an exact penalty): the slack is exactly zero whenever
+  the inequalities can be met; the quadratic term alone (the authors' choice) would let every
+  active constraint be violated a little.
+- Each policy update linearises at the previous solution shifted by the elapsed time and takes
+  one full SQP step (a real-time iteration); :meth:`MPC.plan` iterates to convergence.
+- EE tracking uses the Gauss–Newton Hessian ``dt J_rᵀ J_r``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from ..arrangement import Arrangement
+from ..balancing import KinematicState, balancing_constraints
+from .config import ControllerConfig
+from .model import NQ, NU, NX, discrete_dynamics, integrate
+from .pattern import PatternBuilder
+from .qp import QP, make_solver
+
+
+class Obstacle(NamedTuple):
+    """A static spherical obstacle: centre r_ow_w shape (3,) [m], radius [m]."""
+
+    name: str
+    r_ow_w: np.ndarray
+    radius: float
+
+
+@dataclass(frozen=True)
+class UpdateResult:
+    """What one policy update did.
+
+    status: solver status ("solved", or why not); success: a new plan is in force
+    cost: objective of the new plan as predicted by the QP model (the kept plan's on failure)
+    slack_max: largest slack after the step; violation_max: largest constraint violation of
+        the linearisation point (dynamics, balancing, pyramids, collisions, bounds)
+    t_linearise, t_assemble, t_solve: wall time of each stage [s]
+    """
+
+    success: bool
+    status: str
+    qp_iterations: int
+    cost: float
+    slack_max: float
+    violation_max: float
+    step_norm: float
+    t_linearise: float
+    t_assemble: float
+    t_solve: float
+
+    @property
+    def t_total(self) -> float:
+        return self.t_linearise + self.t_assemble + self.t_solve
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A solved trajectory starting at time t0 [s]: states X (N+1, 27), jerks U (N, 9),
+    forces XI (N+1, n_xi), slacks S (N+1, n_s), node spacing dt [s]."""
+
+    t0: float
+    dt: float
+    X: np.ndarray
+    U: np.ndarray
+    XI: np.ndarray
+    S: np.ndarray
+
+    def state(self, t: float) -> np.ndarray:
+        """Planned state [q, v, a] at time t (jerk held per interval; zero jerk past the end)."""
+        N = len(self.U)
+        tau = t - self.t0
+        k = int(np.clip(math.floor(tau / self.dt), 0, N - 1))
+        if tau >= N * self.dt:
+            return integrate(self.X[N], np.zeros(NU), tau - N * self.dt)
+        return integrate(self.X[k], self.U[k], tau - k * self.dt)
+
+    def command(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(jerk, acceleration, velocity) commands at time t, each shape (9,)."""
+        N = len(self.U)
+        k = int(np.clip(math.floor((t - self.t0) / self.dt), 0, N - 1))
+        x = self.state(t)
+        u = self.U[k] if t - self.t0 < N * self.dt else np.zeros(NU)
+        return u, x[2 * NQ :], x[NQ : 2 * NQ]
+
+
+class MPC:
+    """The balancing MPC for one robot, arrangement, goal and configuration.
+
+    robot: :class:`upright_cli.robot.RobotModel`
+    r_dw_w: goal EE position in the world, shape (3,) [m]
+    obstacles: static spheres the robot's collision spheres must stay clear of
+    mu_min: robust-mode friction per contact (computed from the arrangement when None)
+    """
+
+    def __init__(self, robot, arrangement: Arrangement, config: ControllerConfig, r_dw_w, obstacles=(), mu_min=None,
+                 solver: str | None = None):
+        self.robot, self.arr, self.cfg = robot, arrangement, config
+        self.r_dw_w = np.asarray(r_dw_w, float)
+        self.obstacles = tuple(obstacles)
+        self.N, self.dt = config.n_nodes, config.dt
+        self.A, self.B = discrete_dynamics(self.dt)
+        self.bc = balancing_constraints(arrangement, config.mode, mu_min)
+        self.solver_name = solver or config.solver
+        self.solver = make_solver(self.solver_name, config.qp_tolerance)
+        self._build_layout()
+        self._build_patterns()
+        self.plan_: Plan | None = None
+        self._z: np.ndarray | None = None  # current iterate (the plan in force, flattened)
+
+    # ---- layout ------------------------------------------------------------------------------
+
+    def _build_layout(self):
+        bc, N = self.bc, self.N
+        force_mode = bc.mode in ("full", "robust")
+        self.nf = bc.n_xi if force_mode else 0
+        self.m_beq = bc.n_eq  # balancing equality rows per node (k ≥ 1)
+        self.m_fric = bc.n_ineq if force_mode else 0  # force inequality rows per node (k ≥ 0)
+        self.m_kin_in = bc.n_ineq if bc.mode == "aligned" else 0  # kinematic inequality rows (k ≥ 1)
+        self.n_spheres = len(self.robot.spheres)
+        self.m_col = self.n_spheres * len(self.obstacles)
+        self.ns = 1 if (self.m_fric or self.m_kin_in or self.m_col) else 0
+        stage = NX + NU + self.nf + self.ns
+        self.xo = np.arange(N + 1) * stage
+        self.uo = self.xo[:N] + NX
+        self.fo = self.xo + np.r_[np.full(N, NX + NU), NX]
+        self.so = self.fo + self.nf
+        self.nz = int(self.xo[N] + NX + self.nf + self.ns)
+        # equality rows: init (27), then per k: balancing_k (k ≥ 1), dynamics k -> k+1; then balancing_N
+        rows, r = {"bal": np.zeros(N + 1, int), "dyn": np.zeros(N, int)}, NX
+        for k in range(N + 1):
+            if k >= 1:
+                rows["bal"][k] = r
+                r += self.m_beq
+            if k < N:
+                rows["dyn"][k] = r
+                r += NX
+        self.row_bal, self.row_dyn, self.m_eq = rows["bal"], rows["dyn"], r
+        # inequality rows per node: friction (k ≥ 0), kinematic (k ≥ 1), collisions (k ≥ 1)
+        self.row_fric = np.zeros(N + 1, int)
+        self.row_kin = np.zeros(N + 1, int)
+        self.row_col = np.zeros(N + 1, int)
+        r = 0
+        for k in range(N + 1):
+            self.row_fric[k] = r
+            r += self.m_fric
+            if k >= 1:
+                self.row_kin[k] = r
+                r += self.m_kin_in
+                self.row_col[k] = r
+                r += self.m_col
+        self.m_in = r
+
+    def _build_patterns(self):
+        N, dt, w = self.N, self.dt, self.cfg.weights
+        ks = np.arange(1, N + 1)
+        # --- equality constraint matrix
+        Ab = PatternBuilder((self.m_eq, self.nz))
+        Ab.add(0, self.xo[0], np.ones((NX, NX), bool) & np.eye(NX, dtype=bool), np.eye(NX))
+        Ab.add(self.row_dyn, self.xo[:N], self.A != 0, -self.A)
+        Ab.add(self.row_dyn, self.uo, self.B != 0, -self.B)
+        Ab.add(self.row_dyn, self.xo[1:], np.eye(NX, dtype=bool), np.eye(NX))
+        self.sl_bal_x = None
+        if self.m_beq:
+            self.sl_bal_x = Ab.add(self.row_bal[ks], self.xo[ks], np.ones((self.m_beq, NX), bool))
+            if self.nf:
+                Fm = -self.bc.F
+                Ab.add(self.row_bal[ks], self.fo[ks], Fm != 0, Fm)
+        self.pat_A = Ab.build()
+        # --- inequality matrix (rows ≥ h)
+        Gb = PatternBuilder((self.m_in, self.nz))
+        if self.m_fric:
+            D = self.bc.D
+            Gb.add(self.row_fric, self.fo, D != 0, D)
+            Gb.add(self.row_fric, self.so, np.ones((self.m_fric, 1), bool), 1.0)
+        self.sl_kin = self.sl_col = None
+        if self.m_kin_in:
+            self.sl_kin = Gb.add(self.row_kin[ks], self.xo[ks], np.ones((self.m_kin_in, NX), bool))
+            Gb.add(self.row_kin[ks], self.so[ks], np.ones((self.m_kin_in, 1), bool), 1.0)
+        if self.m_col:
+            self.sl_col = Gb.add(self.row_col[ks], self.xo[ks], np.ones((self.m_col, NQ), bool))
+            Gb.add(self.row_col[ks], self.so[ks], np.ones((self.m_col, 1), bool), 1.0)
+        self.pat_G = Gb.build()
+        # --- Hessian (block diagonal per stage)
+        Pb = PatternBuilder((self.nz, self.nz))
+        nodes = np.arange(N + 1)
+        self.sl_Pq = Pb.add(self.xo, self.xo, np.ones((NQ, NQ), bool))
+        diag_va = np.r_[np.full(NQ, w.joint_velocity), np.full(NQ, w.joint_acceleration)] * dt
+        Pb.add(self.xo + NQ, self.xo + NQ, np.eye(2 * NQ, dtype=bool), np.diag(diag_va))
+        Pb.add(self.uo, self.uo, np.eye(NU, dtype=bool), np.eye(NU) * w.jerk * dt)
+        if self.nf:
+            Wf = np.eye(self.nf) * w.force * dt
+            Pb.add(self.fo[1:], self.fo[1:], np.eye(self.nf, dtype=bool), Wf)
+            F = self.bc.F
+            P0 = Wf + self.cfg.slack.initial_balance * F.T @ F
+            Pb.add(self.fo[0], self.fo[0], np.ones((self.nf, self.nf), bool), P0)
+        if self.ns:
+            Pb.add(self.so, self.so, np.ones((1, 1), bool), self.cfg.slack.quadratic)
+        del nodes
+        self.pat_P = Pb.build()
+        # --- constant pieces of the bounds
+        lim = self.robot.limits
+        self.x_lo = np.r_[lim.q_min, -lim.v_max, -lim.a_max]
+        self.x_hi = np.r_[lim.q_max, lim.v_max, lim.a_max]
+
+    # ---- packing -------------------------------------------------------------------------------
+
+    def unpack(self, z: np.ndarray):
+        """(X (N+1, 27), U (N, 9), XI (N+1, nf), S (N+1, ns)) views of a flat z."""
+        X = np.stack([z[o : o + NX] for o in self.xo])
+        U = np.stack([z[o : o + NU] for o in self.uo])
+        XI = np.stack([z[o : o + self.nf] for o in self.fo])
+        S = np.stack([z[o : o + self.ns] for o in self.so])
+        return X, U, XI, S
+
+    def pack(self, X, U, XI, S) -> np.ndarray:
+        z = np.zeros(self.nz)
+        for k in range(self.N + 1):
+            z[self.xo[k] : self.xo[k] + NX] = X[k]
+            z[self.fo[k] : self.fo[k] + self.nf] = XI[k]
+            z[self.so[k] : self.so[k] + self.ns] = S[k]
+            if k < self.N:
+                z[self.uo[k] : self.uo[k] + NU] = U[k]
+        return z
+
+    def initial_guess(self, x0: np.ndarray) -> np.ndarray:
+        """Hold x0 over the horizon with zero jerk; forces that balance the objects at x0."""
+        X = np.tile(x0, (self.N + 1, 1))
+        U = np.zeros((self.N, NU))
+        XI = np.zeros((self.N + 1, self.nf))
+        if self.nf:
+            ee = self.robot.ee_kinematics(x0[:NQ], x0[NQ : 2 * NQ], x0[2 * NQ :], derivatives=False)
+            kin = KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)
+            xi = self.bc.static_forces(kin)
+            if xi is None:  # not balanceable here: least-squares forces are the best start
+                xi = np.linalg.lstsq(self.bc.F, self.bc.gravito_inertial(kin)[0], rcond=None)[0][None]
+            XI[:] = xi[0]
+        return self.pack(X, U, XI, np.zeros((self.N + 1, self.ns)))
+
+    def shifted(self, plan: Plan, t: float) -> np.ndarray:
+        """Warm start at time t: the plan sampled at t + k dt (jerk held; forces interpolated)."""
+        N, dt = self.N, self.dt
+        tau = t - plan.t0 + np.arange(N + 1) * dt
+        j = np.clip(np.floor(tau / dt + 1e-9).astype(int), 0, N)
+        sigma = tau - j * dt
+        Uext = np.vstack([plan.U, np.zeros((1, NU))])
+        X = integrate(plan.X[j], Uext[j], sigma)
+        U = Uext[j[:N]]
+        jn = np.minimum(j + 1, N)
+        frac = np.clip(sigma / dt, 0, 1)[:, None]
+        XI = plan.XI[j] + frac * (plan.XI[jn] - plan.XI[j])
+        return self.pack(X, U, XI, np.zeros((N + 1, self.ns)))
+
+    # ---- linearise and assemble ------------------------------------------------------------------
+
+    def _linearise(self, z: np.ndarray):
+        X, U, XI, S = self.unpack(z)
+        ee = self.robot.ee_kinematics(X[:, :NQ], X[:, NQ : 2 * NQ], X[:, 2 * NQ :])
+        kin = KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)
+        lin = {"X": X, "U": U, "XI": XI, "S": S, "ee": ee, "kin": kin}
+        if self.m_beq:
+            lin["h"] = self.bc.equality(kin, XI if self.nf else None)
+            Jk = self.bc.equality_jacobians(kin)
+            lin["Hx"] = self._chain(Jk, ee)
+        if self.m_kin_in:
+            lin["g_kin"] = self.bc.inequality(kin)
+            lin["Gx_kin"] = self._chain(self.bc.inequality_jacobians(kin), ee)
+        if self.m_col:
+            r_s, J_s = self.robot.sphere_positions(X[:, :NQ])
+            d, Jd = [], []
+            for o in self.obstacles:
+                diff = r_s - o.r_ow_w  # (N+1, S, 3)
+                dist = np.linalg.norm(diff, axis=-1)
+                n = diff / np.maximum(dist, 1e-9)[..., None]
+                radii = np.array([s.radius for s in self.robot.spheres])
+                d.append(dist - radii - o.radius)
+                Jd.append(np.einsum("nsi,nsij->nsj", n, J_s))
+            lin["d_col"] = np.concatenate(d, axis=1)  # (N+1, S*O) obstacle-major
+            lin["J_col"] = np.concatenate(Jd, axis=1)  # (N+1, S*O, 9)
+        return lin
+
+    @staticmethod
+    def _chain(J, ee) -> np.ndarray:
+        """Rows' derivative with respect to x = [q, v, a], shape (N+1, rows, 27), by the chain
+        rule through (theta, omega, alpha, a_e)."""
+        ee = ee.derivatives
+        Hq = J.theta @ ee.dtheta_dq + J.omega @ ee.domega_dq + J.alpha @ ee.dalpha_dq + J.a @ ee.da_dq
+        Hv = J.omega @ ee.domega_dv + J.alpha @ ee.dalpha_dv + J.a @ ee.da_dv
+        Ha = J.alpha @ ee.dalpha_da + J.a @ ee.da_da
+        return np.concatenate([Hq, Hv, Ha], axis=2)
+
+    def _assemble(self, lin, x_hat) -> QP:
+        N, dt, w, sl = self.N, self.dt, self.cfg.weights, self.cfg.slack
+        X, U, XI, S, ee = lin["X"], lin["U"], lin["XI"], lin["S"], lin["ee"]
+        ks = slice(1, N + 1)
+        # Hessian: q block dt (Wr J_rᵀ J_r + Wq I)
+        Jr = ee.derivatives.dr_dq
+        Pq = dt * (w.ee_position * np.einsum("nik,nil->nkl", Jr, Jr) + w.joint_position * np.eye(NQ))
+        self.pat_P.values[self.sl_Pq] = Pq.ravel()
+        # gradient
+        e = ee.r_ew_w - self.r_dw_w
+        c = np.zeros(self.nz)
+        gx = np.concatenate([dt * (w.ee_position * np.einsum("nik,ni->nk", Jr, e) + w.joint_position * X[:, :NQ]),
+                             dt * w.joint_velocity * X[:, NQ : 2 * NQ], dt * w.joint_acceleration * X[:, 2 * NQ :]], axis=1)
+        for k in range(N + 1):
+            c[self.xo[k] : self.xo[k] + NX] = gx[k]
+            if k < N:
+                c[self.uo[k] : self.uo[k] + NU] = dt * w.jerk * U[k]
+            if self.nf:
+                c[self.fo[k] : self.fo[k] + self.nf] = dt * w.force * XI[k]
+            if self.ns:
+                c[self.so[k]] = sl.linear + sl.quadratic * S[k, 0]
+        if self.nf:
+            h0 = self.bc.equality(KinematicState(*(a[:1] for a in lin["kin"])), XI[:1])[0]
+            c[self.fo[0] : self.fo[0] + self.nf] += -sl.initial_balance * self.bc.F.T @ h0
+        # equalities
+        b = np.zeros(self.m_eq)
+        b[:NX] = x_hat - X[0]
+        dyn = X[1:] - X[:-1] @ self.A.T - U @ self.B.T
+        b[(self.row_dyn[:, None] + np.arange(NX)).ravel()] = -dyn.ravel()
+        if self.m_beq:
+            self.pat_A.values[self.sl_bal_x] = lin["Hx"][ks].ravel()
+            b[(self.row_bal[ks][:, None] + np.arange(self.m_beq)).ravel()] = -lin["h"][ks].ravel()
+        # inequalities (G dz ≥ h)
+        h = np.zeros(self.m_in)
+        if self.m_fric:
+            g = XI @ self.bc.D.T + S  # (N+1, m_fric)
+            h[(self.row_fric[:, None] + np.arange(self.m_fric)).ravel()] = -g.ravel()
+        if self.m_kin_in:
+            self.pat_G.values[self.sl_kin] = lin["Gx_kin"][ks].ravel()
+            g = lin["g_kin"][ks] + S[ks]
+            h[(self.row_kin[ks][:, None] + np.arange(self.m_kin_in)).ravel()] = -g.ravel()
+        if self.m_col:
+            self.pat_G.values[self.sl_col] = lin["J_col"][ks].ravel()
+            g = lin["d_col"][ks] + S[ks]
+            h[(self.row_col[ks][:, None] + np.arange(self.m_col)).ravel()] = -g.ravel()
+        # bounds on the step
+        lb = np.full(self.nz, -np.inf)
+        ub = np.full(self.nz, np.inf)
+        lim = self.robot.limits
+        for k in range(N + 1):
+            if k >= 1:
+                lb[self.xo[k] : self.xo[k] + NX] = self.x_lo - X[k]
+                ub[self.xo[k] : self.xo[k] + NX] = self.x_hi - X[k]
+            if k < N:
+                lb[self.uo[k] : self.uo[k] + NU] = -lim.j_max - U[k]
+                ub[self.uo[k] : self.uo[k] + NU] = lim.j_max - U[k]
+            if self.ns:
+                lb[self.so[k]] = -S[k, 0]
+        return QP(self.pat_P.matrix(), c, self.pat_A.matrix(), b, self.pat_G.matrix(), h, lb, ub)
+
+    # ---- evaluation --------------------------------------------------------------------------------
+
+    def cost(self, z: np.ndarray, lin=None) -> float:
+        """The objective at z [dimensionless units of the weights]."""
+        lin = lin or self._linearise_cost_only(z)
+        X, U, XI, S, ee = lin["X"], lin["U"], lin["XI"], lin["S"], lin["ee"]
+        w, dt, sl = self.cfg.weights, self.dt, self.cfg.slack
+        e = ee.r_ew_w - self.r_dw_w
+        J = 0.5 * dt * (w.ee_position * np.sum(e**2) + w.joint_position * np.sum(X[:, :NQ] ** 2)
+                        + w.joint_velocity * np.sum(X[:, NQ : 2 * NQ] ** 2) + w.joint_acceleration * np.sum(X[:, 2 * NQ :] ** 2)
+                        + w.jerk * np.sum(U**2) + w.force * np.sum(XI**2))
+        J += np.sum(sl.linear * S + 0.5 * sl.quadratic * S**2)
+        if self.nf:
+            h0 = self.bc.equality(KinematicState(*(a[:1] for a in lin["kin"])), XI[:1])[0]
+            J += 0.5 * sl.initial_balance * float(h0 @ h0)
+        return float(J)
+
+    def _linearise_cost_only(self, z):
+        X, U, XI, S = self.unpack(z)
+        ee = self.robot.ee_kinematics(X[:, :NQ], X[:, NQ : 2 * NQ], X[:, 2 * NQ :], derivatives=False)
+        return {"X": X, "U": U, "XI": XI, "S": S, "ee": ee, "kin": KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)}
+
+    def violation(self, lin, x_hat=None) -> float:
+        """Largest violation of the nonlinear constraints at a linearisation point (slack counted
+        as violation for the inequalities: what the plan really does)."""
+        X, U, XI, S = lin["X"], lin["U"], lin["XI"], lin["S"]
+        v = [np.abs(X[1:] - X[:-1] @ self.A.T - U @ self.B.T).max()]
+        if x_hat is not None:
+            v.append(np.abs(X[0] - x_hat).max())
+        if self.m_beq:
+            v.append(np.abs(lin["h"][1:]).max())
+        if self.m_fric:
+            v.append(np.maximum(-(XI @ self.bc.D.T), 0).max())
+        if self.m_kin_in:
+            v.append(np.maximum(-lin["g_kin"][1:], 0).max())
+        if self.m_col:
+            v.append(np.maximum(-lin["d_col"][1:], 0).max())
+        lim = self.robot.limits
+        v.append(np.maximum(X[1:] - self.x_hi, 0).max())
+        v.append(np.maximum(self.x_lo - X[1:], 0).max())
+        v.append(np.maximum(np.abs(U) - lim.j_max, 0).max())
+        return float(max(v))
+
+    # ---- SQP -----------------------------------------------------------------------------------------
+
+    def _sqp_step(self, z: np.ndarray, x_hat: np.ndarray):
+        t0 = time.perf_counter()
+        lin = self._linearise(z)
+        t1 = time.perf_counter()
+        qp = self._assemble(lin, x_hat)
+        t2 = time.perf_counter()
+        sol = self.solver.solve(qp)
+        t3 = time.perf_counter()
+        return lin, qp, sol, (t1 - t0, t2 - t1, t3 - t2)
+
+    def update(self, t: float, x_hat: np.ndarray) -> UpdateResult:
+        """One real-time SQP iteration from the measured state x̂ = [q, v, a] (27,) at time t [s].
+
+        Never raises on a solver failure: the result says what happened and the previous plan
+        stays in force.
+        """
+        x_hat = np.asarray(x_hat, float)
+        z = self.shifted(self.plan_, t) if self.plan_ is not None else self.initial_guess(x_hat)
+        try:
+            lin, qp, sol, (tl, ta, ts) = self._sqp_step(z, x_hat)
+            violation = self.violation(lin, x_hat)
+        except Exception as exc:  # numerical trouble anywhere must not kill a running robot
+            return UpdateResult(False, f"error: {type(exc).__name__}: {exc}", 0, math.nan, math.nan, math.nan,
+                                0.0, 0.0, 0.0, 0.0)
+        if not sol.success or not np.all(np.isfinite(sol.x)):
+            kept = self.cost(self._z) if self._z is not None else math.nan
+            return UpdateResult(False, sol.status, sol.iterations, kept, math.nan, violation, 0.0, tl, ta, ts)
+        z_new = z + sol.x
+        self._z = z_new
+        X, U, XI, S = self.unpack(z_new)
+        self.plan_ = Plan(t, self.dt, X, U, XI, S)
+        return UpdateResult(True, sol.status, sol.iterations, qp.objective(sol.x) + self.cost(z, lin),
+                            float(S.max(initial=0.0)), violation, float(np.abs(sol.x).max()), tl, ta, ts)
+
+    def plan(self, x0: np.ndarray, max_iterations: int = 50, tol: float = 1e-6) -> tuple[Plan | None, list[UpdateResult]]:
+        """SQP to convergence from x0 at t = 0: iterate until the step's largest entry is below
+        tol. Returns the plan and the result of every iteration (cost at each new iterate)."""
+        self.plan_, self._z = None, None
+        results = []
+        for _ in range(max_iterations):
+            r = self.update(0.0, x0)
+            if r.success:
+                r = dataclasses.replace(r, cost=self.cost(self._z))
+            results.append(r)
+            if not r.success or r.step_norm < tol:
+                break
+        return self.plan_, results
+
+    def evaluate(self, plan: Plan, x_hat=None) -> dict:
+        """Constraint residuals of a plan: max balancing equality |h| (k ≥ 1), min inequality
+        value, min collision distance, and the largest limit violation."""
+        z = self.pack(plan.X, plan.U, plan.XI, plan.S)
+        lin = self._linearise(z)
+        out = {"violation": self.violation(lin, x_hat), "cost": self.cost(z, lin)}
+        out["balance_eq_max"] = float(np.abs(lin["h"][1:]).max()) if self.m_beq else 0.0
+        out["friction_min"] = float((plan.XI @ self.bc.D.T).min()) if self.m_fric else math.inf
+        out["collision_min"] = float(lin["d_col"][1:].min()) if self.m_col else math.inf
+        return out
+

@@ -1,0 +1,107 @@
+"""Offline planning from the home configuration (``upright plan``): the library behind the CLI."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .arrangement import load_arrangement, resolve_arrangement
+from .mpc import MPC, load_config
+from .mpc.model import NQ
+
+
+def goal_from_offset(robot, offset) -> np.ndarray:
+    """r_dw_w: the initial (home) EE position plus ``offset`` (3,) [m], world frame."""
+    r_ew_w, _ = robot.ee_pose(robot.home)
+    return r_ew_w + np.asarray(offset, float)
+
+
+def home_state(robot) -> np.ndarray:
+    """x = [q_home, 0, 0], shape (27,)."""
+    return np.r_[robot.home, np.zeros(2 * NQ)]
+
+
+_ROBOT = None
+
+
+def shared_robot():
+    """One robot model per process (building it parses and writes the URDF)."""
+    global _ROBOT
+    if _ROBOT is None:
+        from .robot import RobotModel
+
+        _ROBOT = RobotModel()
+    return _ROBOT
+
+
+def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solver=None, config_path=None,
+                   scenario=None, iterations=50):
+    """Run SQP to convergence from home; returns (summary dict, plan, mpc)."""
+    robot = shared_robot()
+    arr = load_arrangement(resolve_arrangement(arrangement))
+    cfg = load_config(config_path, mode=mode, solver=solver)
+    obstacles = ()
+    if scenario:
+        from .scenario import load_scenario
+
+        obstacles = load_scenario(scenario)
+    r_d = goal_from_offset(robot, goal)
+    mpc = MPC(robot, arr, cfg, r_d, obstacles)
+    x0 = home_state(robot)
+    plan, results = mpc.plan(x0, max_iterations=iterations)
+    if plan is None:
+        from .errors import UprightError
+
+        raise UprightError(f"the first SQP iteration failed ({results[-1].status}); nothing was planned")
+    ev = mpc.evaluate(plan, x0)
+    ee = robot.ee_kinematics(plan.X[:, :NQ], plan.X[:, NQ : 2 * NQ], plan.X[:, 2 * NQ :], derivatives=False)
+    dist = np.linalg.norm(ee.r_ew_w - r_d, axis=1)
+    tilt = np.degrees(np.arccos(np.clip(ee.C_we[:, 2, 2], -1, 1)))
+    summary = {
+        "arrangement": arr.name, "constraints": cfg.mode, "solver": mpc.solver_name, "goal": list(goal),
+        "converged": bool(results[-1].success and results[-1].step_norm < 1e-6),
+        "iterations": len(results), "costs": [r.cost for r in results],
+        "initial_distance_m": float(dist[0]), "final_distance_m": float(dist[-1]),
+        "peak_speed_mps": float(np.linalg.norm(ee.v_e, axis=1).max()),
+        "peak_accel_mps2": float(np.linalg.norm(ee.a_e, axis=1).max()),
+        "max_tilt_deg": float(tilt.max()),
+        "balance_eq_max": ev["balance_eq_max"],
+        "friction_min": ev["friction_min"] if math.isfinite(ev["friction_min"]) else None,
+        "violation": ev["violation"],
+        "slack_max": float(plan.S.max(initial=0.0)),
+    }
+    return summary, plan, mpc
+
+
+def plot_plan(mpc: MPC, plan, path) -> None:
+    """EE position, tray tilt and contact forces over the horizon, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    robot = mpc.robot
+    ee = robot.ee_kinematics(plan.X[:, :NQ], plan.X[:, NQ : 2 * NQ], plan.X[:, 2 * NQ :], derivatives=False)
+    t = plan.t0 + np.arange(len(plan.X)) * plan.dt
+    fig, axes = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    for i, lbl in enumerate("xyz"):
+        axes[0].plot(t, ee.r_ew_w[:, i], label=f"EE {lbl}")
+        axes[0].axhline(mpc.r_dw_w[i], ls="--", lw=0.8, color=f"C{i}")
+    axes[0].set_ylabel("position [m]")
+    axes[0].legend(loc="best", fontsize=8)
+    axes[1].plot(t, np.degrees(np.arccos(np.clip(ee.C_we[:, 2, 2], -1, 1))))
+    axes[1].set_ylabel("tray tilt [deg]")
+    if mpc.nf:
+        f = mpc.bc.layout.forces_e(plan.XI)
+        normal = np.einsum("npi,pi->np", f, mpc.bc.layout.basis[:, :, 0])
+        for p in range(normal.shape[1]):
+            axes[2].plot(t, normal[:, p], lw=0.8)
+        axes[2].set_ylabel("normal force [N]")
+    else:
+        axes[2].text(0.5, 0.5, f"no force variables in '{mpc.bc.mode}' mode", ha="center", transform=axes[2].transAxes)
+    axes[2].set_xlabel("time [s]")
+    fig.suptitle(f"{mpc.arr.name} / {mpc.bc.mode}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
