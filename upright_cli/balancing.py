@@ -356,5 +356,64 @@ def balancing_constraints(arr: Arrangement, mode: str, mu_min=None) -> Balancing
 
 __all__ = [
     "MODES", "KinematicState", "KinematicJacobians", "BalancingConstraints",
-    "balancing_constraints", "force_layout", "contact_wrench_matrix", "pyramid_matrix", "skew",
+    "balancing_constraints", "force_layout", "contact_wrench_matrix", "pyramid_matrix", "skew", "split_equalities",
 ]
+
+
+class EqualitySplit(NamedTuple):
+    """Constant row transforms of the equality rows ``h`` (each shape (rows, n_eq)).
+
+    forces: rows the forces can always meet (their force Jacobian has full row rank)
+    kinematic: force-free rows with a nonzero first-order dependence on (a_e, alpha_e, g_e)
+    centripetal: force-free rows that vanish whenever omega_e = 0 (quadratic in omega_e)
+    """
+
+    forces: np.ndarray
+    kinematic: np.ndarray
+    centripetal: np.ndarray
+
+
+def split_equalities(bc: BalancingConstraints, samples: int = 64, seed: int = 0) -> EqualitySplit:
+    """Split the equality rows ``h = GI(kin) - F xi = 0`` into independent groups.
+
+    ``Q_Fᵀ h`` (Q_F an orthonormal basis of range F) can always be met by the forces. The rest,
+    ``Q_⊥ᵀ h = Q_⊥ᵀ GI(kin)``, constrains the kinematics alone — with frictionless contacts the
+    gravito-inertial acceleration at every CoM must be normal to its support — and for several
+    objects these rows repeat one another (seven cups state the same condition seven times).
+    GI is linear in a fixed set of kinematic features (a_e, alpha_e, g_e and the products
+    omega_i omega_j), so the span of ``Q_⊥ᵀ GI`` over random states is its span over all states;
+    an orthonormal basis of it removes the repetition.
+
+    Among those force-free rows, some vanish whenever omega_e = 0: e.g. for CoMs c that span a
+    plane, requiring ``(a_e + alpha × c + omega × (omega × c) - g_e)_xy`` to be the same at every
+    c forces ``omega_y² + omega_z² = omega_x² + omega_z² = omega_x omega_y = 0`` — exactly
+    frictionless multi-object balancing only allows a tray that never rotates. Such rows have a
+    zero gradient at their solution, so the MPC treats them as a least-squares penalty (the
+    friction they stand for is tiny: |omega|² |c| / g); they are returned separately.
+    ``forces h = kinematic h = centripetal h = 0`` together are equivalent to ``h = 0``.
+    """
+    F = bc.F
+    n_eq = F.shape[0]
+    U, sv, _ = np.linalg.svd(F, full_matrices=True)
+    rank = int(np.sum(sv > 1e-9 * max(sv.max(initial=0.0), 1.0)))
+    Q_F, Q_perp = U[:, :rank], U[:, rank:]
+    empty = np.zeros((0, n_eq))
+    if Q_perp.shape[1] == 0:
+        return EqualitySplit(Q_F.T, empty, empty)
+    rng = np.random.default_rng(seed)
+    from scipy.spatial.transform import Rotation
+
+    def sample(rotating: bool) -> KinematicState:
+        w = rng.normal(size=(samples, 3)) if rotating else np.zeros((samples, 3))
+        return KinematicState(Rotation.random(samples, random_state=rng).as_matrix(), w,
+                              rng.normal(size=(samples, 3)), rng.normal(size=(samples, 3)))
+
+    def basis(Y):
+        u, s_, _ = np.linalg.svd(Y, full_matrices=True)
+        r = int(np.sum(s_ > 1e-9 * max(s_.max(initial=0.0), 1.0)))
+        return u[:, :r], u[:, r:]
+
+    span, _ = basis(Q_perp.T @ bc.gravito_inertial(sample(True)).T)
+    T = (Q_perp @ span).T  # independent force-free rows
+    lin, quad = basis(T @ bc.gravito_inertial(sample(False)).T)
+    return EqualitySplit(Q_F.T, lin.T @ T, quad.T @ T)

@@ -37,7 +37,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..arrangement import Arrangement
-from ..balancing import KinematicState, balancing_constraints
+from ..balancing import KinematicState, balancing_constraints, split_equalities
 from .config import ControllerConfig
 from .model import NQ, NU, NX, discrete_dynamics, integrate
 from .pattern import PatternBuilder
@@ -69,7 +69,7 @@ class UpdateResult:
     cost: float
     slack_max: float
     violation_max: float
-    step_norm: float
+    step_norm: float  # largest entry of the step in states and jerks (forces are weakly determined)
     t_linearise: float
     t_assemble: float
     t_solve: float
@@ -139,12 +139,20 @@ class MPC:
         bc, N = self.bc, self.N
         force_mode = bc.mode in ("full", "robust")
         self.nf = bc.n_xi if force_mode else 0
-        self.m_beq = bc.n_eq  # balancing equality rows per node (k ≥ 1)
+        # balancing equalities: rows the forces can always meet stay hard; the purely kinematic,
+        # possibly redundant rest is softened (see balancing.split_equalities)
+        if force_mode:
+            self.T_f, self.T_k, self.T_c = split_equalities(bc)
+        else:
+            self.T_f, self.T_k, self.T_c = np.eye(bc.n_eq), np.zeros((0, bc.n_eq)), np.zeros((0, bc.n_eq))
+        self.m_beq = len(self.T_f)  # hard balancing rows per node (k ≥ 1)
+        self.m_bsoft = len(self.T_k)  # softened kinematic balancing rows per node (k ≥ 1), as ± pairs
+        self.m_bcen = len(self.T_c)  # centripetal rows (k ≥ 1): a least-squares penalty
         self.m_fric = bc.n_ineq if force_mode else 0  # force inequality rows per node (k ≥ 0)
         self.m_kin_in = bc.n_ineq if bc.mode == "aligned" else 0  # kinematic inequality rows (k ≥ 1)
         self.n_spheres = len(self.robot.spheres)
         self.m_col = self.n_spheres * len(self.obstacles)
-        self.ns = 1 if (self.m_fric or self.m_kin_in or self.m_col) else 0
+        self.ns = 1 if (self.m_fric or self.m_bsoft or self.m_kin_in or self.m_col) else 0
         stage = NX + NU + self.nf + self.ns
         self.xo = np.arange(N + 1) * stage
         self.uo = self.xo[:N] + NX
@@ -163,6 +171,7 @@ class MPC:
         self.row_bal, self.row_dyn, self.m_eq = rows["bal"], rows["dyn"], r
         # inequality rows per node: friction (k ≥ 0), kinematic (k ≥ 1), collisions (k ≥ 1)
         self.row_fric = np.zeros(N + 1, int)
+        self.row_bsoft = np.zeros(N + 1, int)
         self.row_kin = np.zeros(N + 1, int)
         self.row_col = np.zeros(N + 1, int)
         r = 0
@@ -170,6 +179,8 @@ class MPC:
             self.row_fric[k] = r
             r += self.m_fric
             if k >= 1:
+                self.row_bsoft[k] = r
+                r += 2 * self.m_bsoft
                 self.row_kin[k] = r
                 r += self.m_kin_in
                 self.row_col[k] = r
@@ -189,7 +200,8 @@ class MPC:
         if self.m_beq:
             self.sl_bal_x = Ab.add(self.row_bal[ks], self.xo[ks], np.ones((self.m_beq, NX), bool))
             if self.nf:
-                Fm = -self.bc.F
+                Fm = -self.T_f @ self.bc.F
+                Fm[np.abs(Fm) < 1e-14] = 0.0
                 Ab.add(self.row_bal[ks], self.fo[ks], Fm != 0, Fm)
         self.pat_A = Ab.build()
         # --- inequality matrix (rows ≥ h)
@@ -198,7 +210,11 @@ class MPC:
             D = self.bc.D
             Gb.add(self.row_fric, self.fo, D != 0, D)
             Gb.add(self.row_fric, self.so, np.ones((self.m_fric, 1), bool), 1.0)
-        self.sl_kin = self.sl_col = None
+        self.sl_kin = self.sl_col = self.sl_bsoft = None
+        if self.m_bsoft:
+            rows = np.r_[self.row_bsoft[ks], self.row_bsoft[ks] + self.m_bsoft]
+            self.sl_bsoft = Gb.add(rows, np.r_[self.xo[ks], self.xo[ks]], np.ones((self.m_bsoft, NX), bool))
+            Gb.add(rows, np.r_[self.so[ks], self.so[ks]], np.ones((self.m_bsoft, 1), bool), 1.0)
         if self.m_kin_in:
             self.sl_kin = Gb.add(self.row_kin[ks], self.xo[ks], np.ones((self.m_kin_in, NX), bool))
             Gb.add(self.row_kin[ks], self.so[ks], np.ones((self.m_kin_in, 1), bool), 1.0)
@@ -209,9 +225,14 @@ class MPC:
         # --- Hessian (block diagonal per stage)
         Pb = PatternBuilder((self.nz, self.nz))
         nodes = np.arange(N + 1)
-        self.sl_Pq = Pb.add(self.xo, self.xo, np.ones((NQ, NQ), bool))
-        diag_va = np.r_[np.full(NQ, w.joint_velocity), np.full(NQ, w.joint_acceleration)] * dt
-        Pb.add(self.xo + NQ, self.xo + NQ, np.eye(2 * NQ, dtype=bool), np.diag(diag_va))
+        # state block: dense q-block (EE tracking) or, with centripetal rows, dense 27 x 27
+        self.Px_diag = dt * np.r_[np.full(NQ, w.joint_position), np.full(NQ, w.joint_velocity),
+                                  np.full(NQ, w.joint_acceleration)]
+        if self.m_bcen:
+            self.sl_Px = Pb.add(self.xo, self.xo, np.ones((NX, NX), bool))
+        else:
+            self.sl_Px = Pb.add(self.xo, self.xo, np.ones((NQ, NQ), bool))
+            Pb.add(self.xo + NQ, self.xo + NQ, np.eye(2 * NQ, dtype=bool), np.diag(self.Px_diag[NQ:]))
         Pb.add(self.uo, self.uo, np.eye(NU, dtype=bool), np.eye(NU) * w.jerk * dt)
         if self.nf:
             Wf = np.eye(self.nf) * w.force * dt
@@ -321,12 +342,23 @@ class MPC:
         # Hessian: q block dt (Wr J_rᵀ J_r + Wq I)
         Jr = ee.derivatives.dr_dq
         Pq = dt * (w.ee_position * np.einsum("nik,nil->nkl", Jr, Jr) + w.joint_position * np.eye(NQ))
-        self.pat_P.values[self.sl_Pq] = Pq.ravel()
+        if self.m_bcen:
+            Jc = self.T_c @ lin["Hx"]  # (N+1, r, 27); node 0 is fixed, its block is harmless
+            Jc[0] = 0.0
+            Px = sl.quadratic * np.einsum("nri,nrj->nij", Jc, Jc) + np.diag(self.Px_diag)
+            Px[:, :NQ, :NQ] += Pq - dt * w.joint_position * np.eye(NQ)
+            self.pat_P.values[self.sl_Px] = Px.ravel()
+        else:
+            self.pat_P.values[self.sl_Px] = Pq.ravel()
         # gradient
         e = ee.r_ew_w - self.r_dw_w
         c = np.zeros(self.nz)
         gx = np.concatenate([dt * (w.ee_position * np.einsum("nik,ni->nk", Jr, e) + w.joint_position * X[:, :NQ]),
                              dt * w.joint_velocity * X[:, NQ : 2 * NQ], dt * w.joint_acceleration * X[:, 2 * NQ :]], axis=1)
+        if self.m_bcen:
+            hc = lin["h"] @ self.T_c.T
+            hc[0] = 0.0
+            gx = gx + sl.quadratic * np.einsum("nri,nr->ni", Jc, hc)
         for k in range(N + 1):
             c[self.xo[k] : self.xo[k] + NX] = gx[k]
             if k < N:
@@ -344,13 +376,19 @@ class MPC:
         dyn = X[1:] - X[:-1] @ self.A.T - U @ self.B.T
         b[(self.row_dyn[:, None] + np.arange(NX)).ravel()] = -dyn.ravel()
         if self.m_beq:
-            self.pat_A.values[self.sl_bal_x] = lin["Hx"][ks].ravel()
-            b[(self.row_bal[ks][:, None] + np.arange(self.m_beq)).ravel()] = -lin["h"][ks].ravel()
+            self.pat_A.values[self.sl_bal_x] = (self.T_f @ lin["Hx"][ks]).ravel()
+            b[(self.row_bal[ks][:, None] + np.arange(self.m_beq)).ravel()] = -(lin["h"][ks] @ self.T_f.T).ravel()
         # inequalities (G dz ≥ h)
         h = np.zeros(self.m_in)
         if self.m_fric:
             g = XI @ self.bc.D.T + S  # (N+1, m_fric)
             h[(self.row_fric[:, None] + np.arange(self.m_fric)).ravel()] = -g.ravel()
+        if self.m_bsoft:
+            Hk = self.T_k @ lin["Hx"][ks]  # (N, r, 27)
+            self.pat_G.values[self.sl_bsoft] = np.concatenate([Hk, -Hk]).ravel()
+            hk = lin["h"][ks] @ self.T_k.T
+            h[(self.row_bsoft[ks][:, None] + np.arange(self.m_bsoft)).ravel()] = -(hk + S[ks]).ravel()
+            h[(self.row_bsoft[ks][:, None] + self.m_bsoft + np.arange(self.m_bsoft)).ravel()] = -(-hk + S[ks]).ravel()
         if self.m_kin_in:
             self.pat_G.values[self.sl_kin] = lin["Gx_kin"][ks].ravel()
             g = lin["g_kin"][ks] + S[ks]
@@ -386,6 +424,9 @@ class MPC:
                         + w.joint_velocity * np.sum(X[:, NQ : 2 * NQ] ** 2) + w.joint_acceleration * np.sum(X[:, 2 * NQ :] ** 2)
                         + w.jerk * np.sum(U**2) + w.force * np.sum(XI**2))
         J += np.sum(sl.linear * S + 0.5 * sl.quadratic * S**2)
+        if self.m_bcen:
+            hc = self.bc.equality(lin["kin"], XI)[1:] @ self.T_c.T
+            J += 0.5 * sl.quadratic * float(np.sum(hc**2))
         if self.nf:
             h0 = self.bc.equality(KinematicState(*(a[:1] for a in lin["kin"])), XI[:1])[0]
             J += 0.5 * sl.initial_balance * float(h0 @ h0)
@@ -448,10 +489,12 @@ class MPC:
             return UpdateResult(False, sol.status, sol.iterations, kept, math.nan, violation, 0.0, tl, ta, ts)
         z_new = z + sol.x
         self._z = z_new
+        dX, dU, _, _ = self.unpack(sol.x)
+        step = max(np.abs(dX).max(), np.abs(dU).max())
         X, U, XI, S = self.unpack(z_new)
         self.plan_ = Plan(t, self.dt, X, U, XI, S)
         return UpdateResult(True, sol.status, sol.iterations, qp.objective(sol.x) + self.cost(z, lin),
-                            float(S.max(initial=0.0)), violation, float(np.abs(sol.x).max()), tl, ta, ts)
+                            float(S.max(initial=0.0)), violation, float(step), tl, ta, ts)
 
     def plan(self, x0: np.ndarray, max_iterations: int = 50, tol: float = 1e-6) -> tuple[Plan | None, list[UpdateResult]]:
         """SQP to convergence from x0 at t = 0: iterate until the step's largest entry is below
