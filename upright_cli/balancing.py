@@ -360,6 +360,25 @@ __all__ = [
 ]
 
 
+def _coupled_row_groups(bc: BalancingConstraints) -> list[np.ndarray]:
+    """Equality-row indices of each group of balanced objects coupled by shared contacts."""
+    names = [b.name for b in bc.arrangement.balanced_bodies]
+    parent = {n: n for n in names}
+
+    def root(n: str) -> str:
+        while parent[n] != n:
+            n = parent[n]
+        return n
+
+    for c in bc.arrangement.contacts:
+        if c.first in parent and c.second in parent:
+            parent[root(c.first)] = root(c.second)
+    groups: dict[str, list[int]] = {}
+    for i, n in enumerate(names):
+        groups.setdefault(root(n), []).extend(range(6 * i, 6 * i + 6))
+    return [np.array(v) for v in groups.values()]
+
+
 class EqualitySplit(NamedTuple):
     """Constant row transforms of the equality rows ``h`` (each shape (rows, n_eq)).
 
@@ -394,9 +413,22 @@ def split_equalities(bc: BalancingConstraints, samples: int = 64, seed: int = 0)
     """
     F = bc.F
     n_eq = F.shape[0]
-    U, sv, _ = np.linalg.svd(F, full_matrices=True)
-    rank = int(np.sum(sv > 1e-9 * max(sv.max(initial=0.0), 1.0)))
-    Q_F, Q_perp = U[:, :rank], U[:, rank:]
+    # Work per group of objects coupled by shared contacts, so T_f stays block-sparse (and is
+    # the identity where a group's forces already have full row rank, as in full mode).
+    Q_F, Q_perp = [], []
+    for rows in _coupled_row_groups(bc):
+        Fg = F[rows][:, np.any(F[rows] != 0, axis=0)]
+        Ug, sv, _ = np.linalg.svd(Fg, full_matrices=True)
+        rank = int(np.sum(sv > 1e-9 * max(sv.max(initial=0.0), 1.0)))
+        embed = np.zeros((n_eq, len(rows)))
+        embed[rows, np.arange(len(rows))] = 1.0
+        if rank == len(rows):
+            Q_F.append(embed)
+            continue
+        Q_F.append(embed @ Ug[:, :rank])
+        Q_perp.append(embed @ Ug[:, rank:])
+    Q_F = np.hstack(Q_F)
+    Q_perp = np.hstack(Q_perp) if Q_perp else np.zeros((n_eq, 0))
     empty = np.zeros((0, n_eq))
     if Q_perp.shape[1] == 0:
         return EqualitySplit(Q_F.T, empty, empty)

@@ -60,7 +60,7 @@ def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solv
     tilt = np.degrees(np.arccos(np.clip(ee.C_we[:, 2, 2], -1, 1)))
     summary = {
         "arrangement": arr.name, "constraints": cfg.mode, "solver": mpc.solver_name, "goal": list(goal),
-        "converged": bool(results[-1].success and results[-1].step_norm < 1e-6),
+        "converged": bool(mpc.converged(results)),
         "iterations": len(results), "costs": [r.cost for r in results],
         "initial_distance_m": float(dist[0]), "final_distance_m": float(dist[-1]),
         "peak_speed_mps": float(np.linalg.norm(ee.v_e, axis=1).max()),

@@ -239,7 +239,8 @@ class MPC:
             Pb.add(self.fo[1:], self.fo[1:], np.eye(self.nf, dtype=bool), Wf)
             F = self.bc.F
             P0 = Wf + self.cfg.slack.initial_balance * F.T @ F
-            Pb.add(self.fo[0], self.fo[0], np.ones((self.nf, self.nf), bool), P0)
+            P0[np.abs(P0) < 1e-14] = 0.0
+            Pb.add(self.fo[0], self.fo[0], P0 != 0, P0)
         if self.ns:
             Pb.add(self.so, self.so, np.ones((1, 1), bool), self.cfg.slack.quadratic)
         del nodes
@@ -437,6 +438,29 @@ class MPC:
         ee = self.robot.ee_kinematics(X[:, :NQ], X[:, NQ : 2 * NQ], X[:, 2 * NQ :], derivatives=False)
         return {"X": X, "U": U, "XI": XI, "S": S, "ee": ee, "kin": KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)}
 
+    def merit(self, z: np.ndarray, x_hat: np.ndarray, nu: float = 1.0) -> float:
+        """L1 merit of the softened problem: cost + nu · (sum of |equality residuals| + sum of
+        inequality shortfalls), from kinematics without derivatives (for line searches)."""
+        lin = self._linearise_cost_only(z)
+        X, U, XI, S = lin["X"], lin["U"], lin["XI"], lin["S"]
+        v = np.abs(X[1:] - X[:-1] @ self.A.T - U @ self.B.T).sum() + np.abs(X[0] - x_hat).sum()
+        if self.m_beq:
+            h = self.bc.equality(lin["kin"], XI if self.nf else None)[1:]
+            v += np.abs(h @ self.T_f.T).sum()
+            if self.m_bsoft:
+                v += np.maximum(np.abs(h @ self.T_k.T) - S[1:], 0).sum()
+        if self.m_fric:
+            v += np.maximum(-(XI @ self.bc.D.T + S), 0).sum()
+        if self.m_kin_in:
+            v += np.maximum(-(self.bc.inequality(lin["kin"])[1:] + S[1:]), 0).sum()
+        if self.m_col:
+            r_s, _ = self.robot.sphere_positions(X[:, :NQ], jacobians=False)
+            radii = np.array([sp.radius for sp in self.robot.spheres])
+            for o in self.obstacles:
+                d = np.linalg.norm(r_s[1:] - o.r_ow_w, axis=-1) - radii - o.radius
+                v += np.maximum(-(d + S[1:]), 0).sum()
+        return self.cost(z, lin) + nu * float(v)
+
     def violation(self, lin, x_hat=None) -> float:
         """Largest violation of the nonlinear constraints at a linearisation point (slack counted
         as violation for the inequalities: what the plan really does)."""
@@ -470,11 +494,12 @@ class MPC:
         t3 = time.perf_counter()
         return lin, qp, sol, (t1 - t0, t2 - t1, t3 - t2)
 
-    def update(self, t: float, x_hat: np.ndarray) -> UpdateResult:
+    def update(self, t: float, x_hat: np.ndarray, line_search: bool = False) -> UpdateResult:
         """One real-time SQP iteration from the measured state x̂ = [q, v, a] (27,) at time t [s].
 
-        Never raises on a solver failure: the result says what happened and the previous plan
-        stays in force.
+        Takes the full step (the real-time iteration) unless ``line_search``, which halves the
+        step until the L1 merit (:meth:`merit`) does not increase. Never raises on a solver
+        failure: the result says what happened and the previous plan stays in force.
         """
         x_hat = np.asarray(x_hat, float)
         z = self.shifted(self.plan_, t) if self.plan_ is not None else self.initial_guess(x_hat)
@@ -487,28 +512,45 @@ class MPC:
         if not sol.success or not np.all(np.isfinite(sol.x)):
             kept = self.cost(self._z) if self._z is not None else math.nan
             return UpdateResult(False, sol.status, sol.iterations, kept, math.nan, violation, 0.0, tl, ta, ts)
-        z_new = z + sol.x
+        step = sol.x
+        if line_search:
+            m0 = self.merit(z, x_hat)
+            for _ in range(10):
+                if self.merit(z + step, x_hat) <= m0 + 1e-12 * abs(m0):
+                    break
+                step = 0.5 * step
+        z_new = z + step
         self._z = z_new
-        dX, dU, _, _ = self.unpack(sol.x)
-        step = max(np.abs(dX).max(), np.abs(dU).max())
+        dX, dU, _, _ = self.unpack(step)
+        step_max = max(np.abs(dX).max(), np.abs(dU).max())
         X, U, XI, S = self.unpack(z_new)
         self.plan_ = Plan(t, self.dt, X, U, XI, S)
-        return UpdateResult(True, sol.status, sol.iterations, qp.objective(sol.x) + self.cost(z, lin),
-                            float(S.max(initial=0.0)), violation, float(step), tl, ta, ts)
+        return UpdateResult(True, sol.status, sol.iterations, qp.objective(step) + self.cost(z, lin),
+                            float(S.max(initial=0.0)), violation, float(step_max), tl, ta, ts)
 
-    def plan(self, x0: np.ndarray, max_iterations: int = 50, tol: float = 1e-6) -> tuple[Plan | None, list[UpdateResult]]:
-        """SQP to convergence from x0 at t = 0: iterate until the step's largest entry is below
-        tol. Returns the plan and the result of every iteration (cost at each new iterate)."""
+    def plan(self, x0: np.ndarray, max_iterations: int = 50, tol: float = 1e-4) -> tuple[Plan | None, list[UpdateResult]]:
+        """SQP with a merit line search to convergence from x0 at t = 0.
+
+        Converged when the largest step entry in states and jerks is below ``tol`` or the cost
+        changes by less than 1e-9 of itself. Returns the plan and the result of every
+        iteration (with the cost at each new iterate)."""
         self.plan_, self._z = None, None
         results = []
         for _ in range(max_iterations):
-            r = self.update(0.0, x0)
+            r = self.update(0.0, x0, line_search=True)
             if r.success:
                 r = dataclasses.replace(r, cost=self.cost(self._z))
             results.append(r)
-            if not r.success or r.step_norm < tol:
+            if not r.success:
+                break
+            if r.step_norm < tol or (len(results) > 1 and abs(results[-2].cost - r.cost) <= 1e-9 * abs(r.cost)):
                 break
         return self.plan_, results
+
+    def converged(self, results: list[UpdateResult], tol: float = 1e-4) -> bool:
+        """Whether a :meth:`plan` run ended by its convergence test."""
+        r = results[-1]
+        return r.success and (r.step_norm < tol or (len(results) > 1 and abs(results[-2].cost - r.cost) <= 1e-9 * abs(r.cost)))
 
     def evaluate(self, plan: Plan, x_hat=None) -> dict:
         """Constraint residuals of a plan: max balancing equality |h| (k ≥ 1), min inequality

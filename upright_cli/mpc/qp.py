@@ -60,8 +60,10 @@ class QPSolution:
 class PiqpSolver:
     """piqp, set up once and then updated in place (same sparsity pattern every call).
 
-    kkt: "sparse_ldlt" (general) or "sparse_multistage" (exploits the stage-by-stage block
-    structure of an optimal-control QP whose variables and rows are ordered by stage).
+    kkt: "sparse_ldlt" (general), "sparse_multistage" (exploits the stage-by-stage block
+    structure of an optimal-control QP whose variables and rows are ordered by stage; fastest
+    for small stages such as the robust bottle, slowest for large ones such as full cups) or
+    "auto": time both on the first problem and keep the faster.
     """
 
     name = "piqp"
@@ -82,7 +84,21 @@ class PiqpSolver:
         s.setup(qp.P, qp.c, qp.A, qp.b, qp.G, qp.h, np.full(len(qp.h), np.inf), qp.lb, qp.ub)
         return s
 
+    def _choose_kkt(self, qp: QP) -> None:
+        best = None
+        for kkt in ("sparse_multistage", "sparse_ldlt"):
+            self.kkt = kkt
+            s = self._new(qp)
+            t0 = time.perf_counter()
+            s.solve()
+            dt = time.perf_counter() - t0
+            if best is None or dt < best[0]:
+                best = (dt, kkt)
+        self.kkt = best[1]
+
     def solve(self, qp: QP) -> QPSolution:
+        if self.kkt == "auto":
+            self._choose_kkt(qp)
         t0 = time.perf_counter()
         shape = (qp.P.nnz, qp.A.nnz, qp.G.nnz, qp.A.shape, qp.G.shape)
         if self._solver is None or shape != self._shape:
@@ -139,9 +155,12 @@ class QpsolversSolver:
 
 
 def make_solver(name: str, tolerance: float = 1e-7):
-    """``piqp`` (fast path), ``piqp-ldlt`` (fast path, general KKT), or any qpsolvers backend."""
+    """``piqp`` (fast path, KKT solver chosen by timing), ``piqp-ldlt`` / ``piqp-multistage``
+    (fast path, fixed KKT solver), or any qpsolvers backend by name."""
     if name == "piqp":
-        return PiqpSolver(tolerance, "sparse_multistage")
+        return PiqpSolver(tolerance, "auto")
     if name == "piqp-ldlt":
         return PiqpSolver(tolerance, "sparse_ldlt")
+    if name == "piqp-multistage":
+        return PiqpSolver(tolerance, "sparse_multistage")
     return QpsolversSolver(name)
