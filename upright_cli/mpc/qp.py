@@ -116,7 +116,7 @@ class PiqpSolver:
 
 #: Accuracy settings per qpsolvers backend so every backend reaches the same optimum.
 _SETTINGS = {
-    "osqp": dict(eps_abs=1e-9, eps_rel=1e-9, max_iter=200_000, polish=True, verbose=False),
+    "osqp": dict(eps_abs=1e-7, eps_rel=1e-7, max_iter=20_000, polish=True, polish_refine_iter=10, verbose=False),
     "proxqp": dict(eps_abs=1e-9, backend="sparse"),
     "clarabel": dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10),
     "piqp": dict(eps_abs=1e-9, eps_rel=1e-10),

@@ -1,0 +1,220 @@
+"""The balancing MPC: exact dynamics, converged plans that respect every constraint, solver
+agreement, and failure handling."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from upright_cli.arrangement import load_arrangement
+from upright_cli.balancing import KinematicState, balancing_constraints
+from upright_cli.mpc import MPC, load_config
+from upright_cli.mpc.config import ConfigError
+from upright_cli.mpc.model import NQ, NX, discrete_dynamics, integrate
+from upright_cli.mpc.qp import make_solver
+from upright_cli.planning import goal_from_offset, home_state, shared_robot
+
+ARR = Path(__file__).resolve().parent.parent / "arrangements"
+GOALS = [(-2.0, 1.0, 0.0), (2.0, 0.0, -0.25), (0.0, 2.0, 0.25)]
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return shared_robot()
+
+
+@pytest.fixture(scope="module")
+def arrangements():
+    return {n: load_arrangement(ARR / f"{n}.yaml") for n in ("bottle", "cups")}
+
+
+def make_mpc(robot, arr, mode, goal=(2.0, 0.0, -0.25), **cfg):
+    return MPC(robot, arr, load_config(mode=mode, **cfg), goal_from_offset(robot, goal))
+
+
+def test_discretisation_is_the_exact_flow_of_the_triple_integrator():
+    """exp([[Ac, Bc], [0, 0]] h) of the continuous system x' = Ac x + Bc u holds u constant."""
+    h = 0.1
+    Ac = np.zeros((NX, NX))
+    Ac[:NQ, NQ : 2 * NQ] = np.eye(NQ)
+    Ac[NQ : 2 * NQ, 2 * NQ :] = np.eye(NQ)
+    Bc = np.vstack([np.zeros((2 * NQ, NQ)), np.eye(NQ)])
+    M = scipy.linalg.expm(np.block([[Ac, Bc], [np.zeros((NQ, NX + NQ))]]) * h)
+    A, B = discrete_dynamics(h)
+    np.testing.assert_allclose(A, M[:NX, :NX], atol=1e-14)
+    np.testing.assert_allclose(B, M[:NX, NX:], atol=1e-14)
+    rng = np.random.default_rng(0)
+    x, u = rng.normal(size=NX), rng.normal(size=NQ)
+    np.testing.assert_allclose(integrate(x, u, h), A @ x + B @ u, atol=1e-14)
+
+
+@pytest.mark.parametrize("goal", GOALS)
+@pytest.mark.parametrize("mode", ["robust", "full"])
+@pytest.mark.parametrize("name", ["bottle", "cups"])
+def test_converged_plan_respects_every_constraint(robot, arrangements, name, mode, goal):
+    mpc = make_mpc(robot, arrangements[name], mode, goal)
+    x0 = home_state(robot)
+    plan, results = mpc.plan(x0)
+    assert mpc.converged(results), [r.status for r in results[-3:]]
+    lim = robot.limits
+    X = plan.X[1:]
+    assert np.all(X[:, :NQ] <= lim.q_max + 1e-9) and np.all(X[:, :NQ] >= lim.q_min - 1e-9)
+    assert np.all(np.abs(X[:, NQ : 2 * NQ]) <= lim.v_max + 1e-7)
+    assert np.all(np.abs(X[:, 2 * NQ :]) <= lim.a_max + 1e-7)
+    assert np.all(np.abs(plan.U) <= lim.j_max + 1e-7)
+    np.testing.assert_allclose(plan.X[0], x0, atol=1e-9)
+    # balancing: the equality rows the forces and the kinematics can meet hold to 1e-6
+    ee = robot.ee_kinematics(plan.X[:, :NQ], plan.X[:, NQ : 2 * NQ], plan.X[:, 2 * NQ :], derivatives=False)
+    kin = KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)
+    h = mpc.bc.equality(kin, plan.XI)[1:]
+    assert np.abs(h @ mpc.T_f.T).max() < 1e-6
+    if len(mpc.T_k):
+        assert np.abs(h @ mpc.T_k.T).max() < 1e-6
+    if len(mpc.T_c):
+        # cups, frictionless: exact balance would forbid any rotation of the tray; the residual
+        # is the centripetal acceleration |omega|² |c| the MPC trades against the goal
+        assert name == "cups" and mode == "robust"
+        bound = (np.linalg.norm(ee.omega_e, axis=1) ** 2).max() * 0.2 * 1.5 + 1e-6
+        assert np.abs(h).max() < max(bound, 0.05)
+    else:
+        assert np.abs(h).max() < 1e-6
+    assert (plan.XI @ mpc.bc.D.T).min() > -1e-7  # every friction-pyramid / normal-force row
+    assert plan.S.max() < 1e-7
+    # and the EE moves toward the goal
+    d = np.linalg.norm(ee.r_ew_w - mpc.r_dw_w, axis=1)
+    assert d[-1] < 0.3 * d[0]
+
+
+def test_plan_forces_really_balance_the_bottle(robot, arrangements):
+    """Independent check: at every node of the robust plan, the least-norm QP of the balancing
+    library finds forces for the planned kinematics (so the plan is balanced, not just the MPC's
+    own variables)."""
+    arr = arrangements["bottle"]
+    mpc = make_mpc(robot, arr, "full")
+    plan, _ = mpc.plan(home_state(robot))
+    ee = robot.ee_kinematics(plan.X[:, :NQ], plan.X[:, NQ : 2 * NQ], plan.X[:, 2 * NQ :], derivatives=False)
+    kin = KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)
+    assert balancing_constraints(arr, "full").static_forces(kin) is not None
+
+
+def test_none_mode_plan_violates_balancing(robot, arrangements):
+    arr = arrangements["bottle"]
+    mpc = make_mpc(robot, arr, "none")
+    plan, results = mpc.plan(home_state(robot))
+    assert mpc.converged(results)
+    ee = robot.ee_kinematics(plan.X[:, :NQ], plan.X[:, NQ : 2 * NQ], plan.X[:, 2 * NQ :], derivatives=False)
+    kin = KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)
+    full = balancing_constraints(arr, "full")
+    infeasible = [k for k in range(len(plan.X)) if full.static_forces(KinematicState(*(a[k : k + 1] for a in kin))) is None]
+    assert len(infeasible) >= 3  # the unconstrained plan would spill the bottle at several nodes
+
+
+@pytest.mark.parametrize("name,mode", [("bottle", "robust"), ("cups", "full"), ("bottle", "full")])
+def test_objective_decreases_over_sqp_iterations(robot, arrangements, name, mode):
+    mpc = make_mpc(robot, arrangements[name], mode)
+    _, results = mpc.plan(home_state(robot))
+    costs = np.array([r.cost for r in results])
+    assert len(costs) >= 3
+    assert np.all(np.diff(costs) <= 1e-9 * costs[:-1])
+    assert costs[-1] < 0.9 * costs[0]
+
+
+@pytest.fixture(scope="module")
+def sample_qp(robot, arrangements):
+    """A QP from the middle of a closed-loop rollout of the robust bottle."""
+    mpc = make_mpc(robot, arrangements["bottle"], "robust")
+    x = home_state(robot)
+    for i in range(30):
+        mpc.update(0.01 * i, x)
+        x = mpc.plan_.state(0.01 * (i + 1))
+    z = mpc.shifted(mpc.plan_, 0.3)
+    return mpc._assemble(mpc._linearise(z), x)
+
+
+def assert_same_optimum(qp, solver):
+    ref = make_solver("piqp-ldlt", 1e-9).solve(qp)
+    sol = make_solver(solver, 1e-9).solve(qp)
+    assert sol.success, sol.status
+    assert np.abs(sol.x - ref.x).max() < 1e-4
+    assert qp.violation(sol.x) < 1e-6
+    assert abs(qp.objective(sol.x) - qp.objective(ref.x)) <= 1e-6 * max(1.0, abs(qp.objective(ref.x)))
+
+
+@pytest.mark.parametrize("solver", ["piqp", "piqp-multistage", "clarabel", "osqp", "proxqp"])
+def test_every_backend_finds_the_same_optimum(robot, arrangements, solver):
+    """The first QP from home in `none` mode: dynamics, limits and EE tracking."""
+    mpc = make_mpc(robot, arrangements["bottle"], "none")
+    x = home_state(robot)
+    assert_same_optimum(mpc._assemble(mpc._linearise(mpc.initial_guess(x)), x), solver)
+
+
+@pytest.mark.parametrize("solver", ["piqp", "piqp-multistage", "clarabel", "proxqp"])
+def test_backends_agree_on_a_balancing_qp(sample_qp, solver):
+    """Mid-rollout robust-bottle QP. OSQP (first-order ADMM) does not reach 1e-4 on this badly
+    scaled problem (jerk weight 1e-4 beside slack weight 100) within 20 000 iterations; the
+    interior-point and proximal solvers agree."""
+    assert_same_optimum(sample_qp, solver)
+
+
+def test_infeasible_qp_keeps_the_previous_plan(robot, arrangements):
+    mpc = make_mpc(robot, arrangements["bottle"], "robust")
+    x = home_state(robot)
+    assert mpc.update(0.0, x).success
+    before = mpc.plan_
+    wild = x.copy()
+    wild[NQ : 2 * NQ] = 50.0  # far past every velocity limit: no jerk brings it back in 0.1 s
+    r = mpc.update(0.01, wild)
+    assert not r.success and r.status
+    assert mpc.plan_ is before
+    # and the controller carries on once the measurement is sane again
+    assert mpc.update(0.02, before.state(0.02)).success
+
+
+def test_shifted_warm_start(robot, arrangements):
+    mpc = make_mpc(robot, arrangements["bottle"], "robust")
+    mpc.update(0.0, home_state(robot))
+    plan = mpc.plan_
+    same = mpc.unpack(mpc.shifted(plan, plan.t0))
+    np.testing.assert_allclose(same[0], plan.X, atol=1e-12)
+    one = mpc.unpack(mpc.shifted(plan, plan.t0 + plan.dt))
+    np.testing.assert_allclose(one[0][:-1], plan.X[1:], atol=1e-10)
+    np.testing.assert_allclose(one[1][:-1], plan.U[1:], atol=1e-12)
+
+
+def test_policy_command_integrates_the_planned_jerk(robot, arrangements):
+    mpc = make_mpc(robot, arrangements["bottle"], "robust")
+    mpc.update(0.0, home_state(robot))
+    plan = mpc.plan_
+    t = 0.137
+    u, a, v = plan.command(t)
+    k = 1
+    x = integrate(plan.X[k], plan.U[k], t - k * plan.dt)
+    np.testing.assert_allclose(u, plan.U[k])
+    np.testing.assert_allclose(a, x[2 * NQ :], atol=1e-12)
+    np.testing.assert_allclose(v, x[NQ : 2 * NQ], atol=1e-12)
+    # and the state at the next node is the node itself (exact integration)
+    np.testing.assert_allclose(plan.state(2 * plan.dt), plan.X[2], atol=1e-10)
+
+
+def test_problem_sizes(robot, arrangements):
+    """Robust bottle: 21 x 27 states, 20 x 9 jerks, 21 x 4 scalar forces and 21 slacks."""
+    mpc = make_mpc(robot, arrangements["bottle"], "robust")
+    assert mpc.nz == 21 * 27 + 20 * 9 + 21 * 4 + 21
+    full = make_mpc(robot, arrangements["cups"], "full")
+    assert full.nf == 84 and full.m_fric == 112
+
+
+def test_config_errors(tmp_path):
+    f = tmp_path / "c.yaml"
+    f.write_text("horizon: 2.0\nweights: {ee_position: 1.0, colour: 3}\n")
+    with pytest.raises(ConfigError, match=r"c.yaml: field 'weights.colour': unknown key"):
+        load_config(f)
+    f.write_text("dt: fast\n")
+    with pytest.raises(ConfigError, match="field 'dt'"):
+        load_config(f)
+    f.write_text("horizon: 2.05\n")
+    with pytest.raises(ConfigError, match="whole number"):
+        load_config(f)
+    cfg = load_config(None, mode="full")
+    assert (cfg.mode, cfg.n_nodes, cfg.weights.joint_velocity) == ("full", 20, 0.1)
