@@ -213,12 +213,13 @@ class BalancingConstraints:
         """GI(kin), shape (N, 6 n_obj): the left-hand side of every object's Newton–Euler rows."""
         m, c, I = self.mass, self.com_e, self.inertia_e
         w, al = kin.omega_e, kin.alpha_e
-        g_e = np.einsum("nji,j->ni", kin.C_we, GRAVITY_W)
-        a_o = (kin.a_e[:, None, :] + np.cross(al[:, None, :], c[None]) +
-               np.cross(w[:, None, :], np.cross(w[:, None, :], c[None])))  # (N, n_obj, 3)
+        g_e = kin.C_we[:, 2, :] * GRAVITY_W[2]  # C_weᵀ g with g along world z
+        Sw = skew(w)
+        M = skew(al) + Sw @ Sw  # alpha × c + omega × (omega × c) = M c
+        a_o = kin.a_e[:, None, :] + np.einsum("nij,oj->noi", M, c)  # (N, n_obj, 3)
         newton = m[None, :, None] * (a_o - g_e[:, None, :])
         Iw = np.einsum("oij,nj->noi", I, w)
-        euler = np.einsum("oij,nj->noi", I, al) + np.cross(w[:, None, :], Iw)
+        euler = np.einsum("oij,nj->noi", I, al) + np.einsum("nij,noj->noi", Sw, Iw)
         return np.concatenate([newton, euler], axis=2).reshape(len(w), -1)
 
     def equality(self, kin: KinematicState, xi: np.ndarray | None = None) -> np.ndarray:
@@ -449,3 +450,49 @@ def split_equalities(bc: BalancingConstraints, samples: int = 64, seed: int = 0)
     T = (Q_perp @ span).T  # independent force-free rows
     lin, quad = basis(T @ bc.gravito_inertial(sample(False)).T)
     return EqualitySplit(Q_F.T, lin.T @ T, quad.T @ T)
+
+
+def contact_wrench_cone(bc: BalancingConstraints) -> np.ndarray:
+    """Facets H (n_facets, n_eq) of every object's contact wrench cone: ``H GI ≤ 0`` holds exactly
+    when forces exist in the friction cones with ``F xi`` equal to GI along range F.
+
+    The contact wrenches an object can receive, ``{F_o xi : xi in the pyramids}``, form the cone
+    spanned by ``F_o`` applied to the pyramids' edge rays (or the normals, for frictionless
+    points). Its facets, found once with qhull in the span of the generators, turn force
+    variables and their equalities into a few kinematic inequalities; the equalities across the
+    span's complement are those of :func:`split_equalities`. Only for objects that share no
+    contact with another balanced object (their cones would live in a joint space).
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    names = [b.name for b in bc.arrangement.balanced_bodies]
+    lay = bc.layout
+    blocks = []
+    for o, name in enumerate(names):
+        rows = slice(6 * o, 6 * o + 6)
+        gens = []
+        for p in range(len(lay.dim)):
+            c = bc.arrangement.contacts[lay.contact[p]]
+            if name not in c.pair:
+                continue
+            if c.first in names and c.second in names:
+                raise UprightError(f"object '{name}' shares a contact with another object: no per-object wrench cone")
+            i, d, mu = lay.index[p], lay.dim[p], lay.mu[p]
+            cols = bc.F[rows, i : i + d]
+            edges = [[1.0]] if d == 1 else [[1, mu, 0], [1, -mu, 0], [1, 0, mu], [1, 0, -mu]]
+            gens += [cols @ np.array(e) for e in edges]
+        G = np.array(gens)
+        U, sv, _ = np.linalg.svd(G.T)
+        r = int(np.sum(sv > 1e-9 * sv.max()))
+        basis = U[:, :r]  # span of the generators, (6, r)
+        Gr = G @ basis / np.linalg.norm(G, axis=1, keepdims=True)
+        try:
+            eq = ConvexHull(np.vstack([np.zeros(r), Gr])).equations
+        except QhullError as exc:
+            raise UprightError(f"object '{name}': contact wrench cone could not be computed ({exc})") from None
+        facets = eq[np.abs(eq[:, -1]) < 1e-9, :-1]
+        facets = np.unique(np.round(facets / np.linalg.norm(facets, axis=1, keepdims=True), 10), axis=0)
+        H = np.zeros((len(facets), bc.F.shape[0]))
+        H[:, rows] = facets @ basis.T
+        blocks.append(H)
+    return np.vstack(blocks)

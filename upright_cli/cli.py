@@ -239,5 +239,44 @@ def plan(arrangement, mode, goal, solver, config_path, scenario, iterations, plo
         click.echo(f"  plot: {plot_path}")
 
 
+@main.command()
+@click.option("--arrangement", "-a", "arrangements", multiple=True, default=("bottle", "arch", "cups"), show_default=True,
+              help="Arrangement (repeat for several).")
+@click.option("--constraints", "-c", "modes", multiple=True, type=MODE_CHOICE,
+              default=("none", "upward", "full", "robust"), show_default=True, help="Constraint mode (repeat for several).")
+@click.option("--solver", default=None, help="QP solver [default: the config's, piqp].")
+@click.option("--updates", default=200, show_default=True, type=click.IntRange(10, 100_000), help="Timed updates per case.")
+@click.option("--goal", "-g", type=GOAL, default="2,0,-0.25", show_default=True, help="Goal offset the rollout moves toward [m].")
+@click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None, help="Controller configuration YAML.")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON list, one entry per case.")
+@translate_errors
+def bench(arrangements, modes, solver, updates, goal, config_path, as_json):
+    """Time the MPC policy update on a closed-loop rollout of the model (per arrangement x mode).
+
+    Prints median, p95 and max [ms] of the whole update and of each stage (linearise,
+    assemble, solve). The machine's load moves absolute numbers: compare rows of one run.
+    """
+    from .bench import bench_case
+
+    cases = [(a, m) for a in arrangements for m in modes]
+    results = []
+    with click.progressbar(length=len(cases) * updates, label="benchmarking", file=sys.stderr) as bar:
+        for a, m in cases:
+            results.append(bench_case(a, m, solver, updates, goal, config_path=config_path, on_update=lambda: bar.update(1)))
+    rows = [r.as_dict() for r in results]
+    if as_json:
+        click.echo(json.dumps(rows, indent=2))
+        return
+    table = []
+    for r in rows:
+        entry = {"arrangement": r["arrangement"], "constraints": r["constraints"], "solver": r["solver"]}
+        for stage in ("total", "linearise", "assemble", "solve"):
+            s = r[f"{stage}_ms"]
+            entry[f"{stage} med/p95/max [ms]"] = f"{s['median']:.2f} / {s['p95']:.2f} / {s['max']:.2f}"
+        entry["fails"] = r["failures"]
+        table.append(entry)
+    click.echo(_table(table))
+
+
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

@@ -44,12 +44,19 @@ class Slack(_Strict):
 
 
 class ControllerConfig(_Strict):
-    """horizon T [s], dt [s], constraint mode, QP solver, weights, slack penalties."""
+    """horizon T [s], dt [s], constraint mode, QP solver, weights, slack penalties.
+
+    balancing: how full/robust balancing enters the QP — ``forces`` (contact-force variables,
+    as in the paper), ``cone`` (forces eliminated through each object's contact wrench cone;
+    only for objects that share no contact with another object) or ``auto`` (cone where
+    possible).
+    """
 
     horizon: float = Field(2.0, gt=0)
     dt: float = Field(0.1, gt=0)
     mode: Literal["none", "upward", "full", "robust", "aligned"] = "robust"
     solver: str = "piqp"
+    balancing: Literal["auto", "forces", "cone"] = "auto"
     weights: Weights = Weights()
     slack: Slack = Slack()
     qp_tolerance: float = Field(1e-7, gt=0)

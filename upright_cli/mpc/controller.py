@@ -37,7 +37,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ..arrangement import Arrangement
-from ..balancing import KinematicState, balancing_constraints, split_equalities
+from ..balancing import KinematicState, balancing_constraints, contact_wrench_cone, split_equalities
+from ..errors import UprightError
 from .config import ControllerConfig
 from .model import NQ, NU, NX, discrete_dynamics, integrate
 from .pattern import PatternBuilder
@@ -138,18 +139,29 @@ class MPC:
     def _build_layout(self):
         bc, N = self.bc, self.N
         force_mode = bc.mode in ("full", "robust")
-        self.nf = bc.n_xi if force_mode else 0
+        self.H_cone = None
+        if force_mode and self.cfg.balancing != "forces":
+            try:
+                self.H_cone = contact_wrench_cone(bc)
+            except UprightError:
+                if self.cfg.balancing == "cone":
+                    raise
+        self.cone = self.H_cone is not None
+        self.nf = bc.n_xi if force_mode and not self.cone else 0
         # balancing equalities: rows the forces can always meet stay hard; the purely kinematic,
         # possibly redundant rest is softened (see balancing.split_equalities)
         if force_mode:
             self.T_f, self.T_k, self.T_c = split_equalities(bc)
+            if self.cone:  # no forces: only the force-free rows remain as equalities
+                self.T_f = np.zeros((0, bc.n_eq))
         else:
             self.T_f, self.T_k, self.T_c = np.eye(bc.n_eq), np.zeros((0, bc.n_eq)), np.zeros((0, bc.n_eq))
         self.m_beq = len(self.T_f)  # hard balancing rows per node (k ≥ 1)
         self.m_bsoft = len(self.T_k)  # softened kinematic balancing rows per node (k ≥ 1), as ± pairs
         self.m_bcen = len(self.T_c)  # centripetal rows (k ≥ 1): a least-squares penalty
-        self.m_fric = bc.n_ineq if force_mode else 0  # force inequality rows per node (k ≥ 0)
-        self.m_kin_in = bc.n_ineq if bc.mode == "aligned" else 0  # kinematic inequality rows (k ≥ 1)
+        self.m_fric = bc.n_ineq if self.nf else 0  # force inequality rows per node (k ≥ 0)
+        # kinematic inequality rows (k ≥ 1): aligned mode's, or the wrench-cone facets
+        self.m_kin_in = bc.n_ineq if bc.mode == "aligned" else (len(self.H_cone) if self.cone else 0)
         self.n_spheres = len(self.robot.spheres)
         self.m_col = self.n_spheres * len(self.obstacles)
         self.ns = 1 if (self.m_fric or self.m_bsoft or self.m_kin_in or self.m_col) else 0
@@ -159,6 +171,10 @@ class MPC:
         self.fo = self.xo + np.r_[np.full(N, NX + NU), NX]
         self.so = self.fo + self.nf
         self.nz = int(self.xo[N] + NX + self.nf + self.ns)
+        self.ix = self.xo[:, None] + np.arange(NX)  # (N+1, 27) positions of x_k in z
+        self.iu = self.uo[:, None] + np.arange(NU)  # (N, 9)
+        self.if_ = self.fo[:, None] + np.arange(self.nf)  # (N+1, nf)
+        self.is_ = self.so[:, None] + np.arange(self.ns)  # (N+1, ns)
         # equality rows: init (27), then per k: balancing_k (k ≥ 1), dynamics k -> k+1; then balancing_N
         rows, r = {"bal": np.zeros(N + 1, int), "dyn": np.zeros(N, int)}, NX
         for k in range(N + 1):
@@ -253,21 +269,12 @@ class MPC:
     # ---- packing -------------------------------------------------------------------------------
 
     def unpack(self, z: np.ndarray):
-        """(X (N+1, 27), U (N, 9), XI (N+1, nf), S (N+1, ns)) views of a flat z."""
-        X = np.stack([z[o : o + NX] for o in self.xo])
-        U = np.stack([z[o : o + NU] for o in self.uo])
-        XI = np.stack([z[o : o + self.nf] for o in self.fo])
-        S = np.stack([z[o : o + self.ns] for o in self.so])
-        return X, U, XI, S
+        """(X (N+1, 27), U (N, 9), XI (N+1, nf), S (N+1, ns)), copies out of a flat z."""
+        return z[self.ix], z[self.iu], z[self.if_], z[self.is_]
 
     def pack(self, X, U, XI, S) -> np.ndarray:
         z = np.zeros(self.nz)
-        for k in range(self.N + 1):
-            z[self.xo[k] : self.xo[k] + NX] = X[k]
-            z[self.fo[k] : self.fo[k] + self.nf] = XI[k]
-            z[self.so[k] : self.so[k] + self.ns] = S[k]
-            if k < self.N:
-                z[self.uo[k] : self.uo[k] + NU] = U[k]
+        z[self.ix], z[self.iu], z[self.if_], z[self.is_] = X, U, XI, S
         return z
 
     def initial_guess(self, x0: np.ndarray) -> np.ndarray:
@@ -305,11 +312,13 @@ class MPC:
         ee = self.robot.ee_kinematics(X[:, :NQ], X[:, NQ : 2 * NQ], X[:, 2 * NQ :])
         kin = KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)
         lin = {"X": X, "U": U, "XI": XI, "S": S, "ee": ee, "kin": kin}
-        if self.m_beq:
-            lin["h"] = self.bc.equality(kin, XI if self.nf else None)
-            Jk = self.bc.equality_jacobians(kin)
-            lin["Hx"] = self._chain(Jk, ee)
-        if self.m_kin_in:
+        if self.m_beq or self.cone:
+            lin["h"] = self._residual(kin, XI)
+            lin["Hx"] = self._chain(self.bc.equality_jacobians(kin), ee)
+        if self.cone:  # -H GI ≥ 0
+            lin["g_kin"] = -lin["h"] @ self.H_cone.T
+            lin["Gx_kin"] = -self.H_cone @ lin["Hx"]
+        elif self.m_kin_in:
             lin["g_kin"] = self.bc.inequality(kin)
             lin["Gx_kin"] = self._chain(self.bc.inequality_jacobians(kin), ee)
         if self.m_col:
@@ -325,6 +334,18 @@ class MPC:
             lin["d_col"] = np.concatenate(d, axis=1)  # (N+1, S*O) obstacle-major
             lin["J_col"] = np.concatenate(Jd, axis=1)  # (N+1, S*O, 9)
         return lin
+
+    def _residual(self, kin, XI) -> np.ndarray:
+        """Balancing equality residual h at every node (GI itself when forces are eliminated)."""
+        if self.cone:
+            return self.bc.gravito_inertial(kin)
+        return self.bc.equality(kin, XI if self.nf else None)
+
+    def kinematic_inequalities(self, kin) -> np.ndarray:
+        """Kinematic inequality values (must be ≥ 0), shape (N+1, m_kin_in)."""
+        if self.cone:
+            return -self.bc.gravito_inertial(kin) @ self.H_cone.T
+        return self.bc.inequality(kin)
 
     @staticmethod
     def _chain(J, ee) -> np.ndarray:
@@ -353,21 +374,13 @@ class MPC:
             self.pat_P.values[self.sl_Px] = Pq.ravel()
         # gradient
         e = ee.r_ew_w - self.r_dw_w
-        c = np.zeros(self.nz)
         gx = np.concatenate([dt * (w.ee_position * np.einsum("nik,ni->nk", Jr, e) + w.joint_position * X[:, :NQ]),
                              dt * w.joint_velocity * X[:, NQ : 2 * NQ], dt * w.joint_acceleration * X[:, 2 * NQ :]], axis=1)
         if self.m_bcen:
             hc = lin["h"] @ self.T_c.T
             hc[0] = 0.0
             gx = gx + sl.quadratic * np.einsum("nri,nr->ni", Jc, hc)
-        for k in range(N + 1):
-            c[self.xo[k] : self.xo[k] + NX] = gx[k]
-            if k < N:
-                c[self.uo[k] : self.uo[k] + NU] = dt * w.jerk * U[k]
-            if self.nf:
-                c[self.fo[k] : self.fo[k] + self.nf] = dt * w.force * XI[k]
-            if self.ns:
-                c[self.so[k]] = sl.linear + sl.quadratic * S[k, 0]
+        c = self.pack(gx, dt * w.jerk * U, dt * w.force * XI, sl.linear + sl.quadratic * S)
         if self.nf:
             h0 = self.bc.equality(KinematicState(*(a[:1] for a in lin["kin"])), XI[:1])[0]
             c[self.fo[0] : self.fo[0] + self.nf] += -sl.initial_balance * self.bc.F.T @ h0
@@ -375,7 +388,7 @@ class MPC:
         b = np.zeros(self.m_eq)
         b[:NX] = x_hat - X[0]
         dyn = X[1:] - X[:-1] @ self.A.T - U @ self.B.T
-        b[(self.row_dyn[:, None] + np.arange(NX)).ravel()] = -dyn.ravel()
+        b[self.row_dyn[:, None] + np.arange(NX)] = -dyn
         if self.m_beq:
             self.pat_A.values[self.sl_bal_x] = (self.T_f @ lin["Hx"][ks]).ravel()
             b[(self.row_bal[ks][:, None] + np.arange(self.m_beq)).ravel()] = -(lin["h"][ks] @ self.T_f.T).ravel()
@@ -401,16 +414,10 @@ class MPC:
         # bounds on the step
         lb = np.full(self.nz, -np.inf)
         ub = np.full(self.nz, np.inf)
-        lim = self.robot.limits
-        for k in range(N + 1):
-            if k >= 1:
-                lb[self.xo[k] : self.xo[k] + NX] = self.x_lo - X[k]
-                ub[self.xo[k] : self.xo[k] + NX] = self.x_hi - X[k]
-            if k < N:
-                lb[self.uo[k] : self.uo[k] + NU] = -lim.j_max - U[k]
-                ub[self.uo[k] : self.uo[k] + NU] = lim.j_max - U[k]
-            if self.ns:
-                lb[self.so[k]] = -S[k, 0]
+        j_max = self.robot.limits.j_max
+        lb[self.ix[1:]], ub[self.ix[1:]] = self.x_lo - X[1:], self.x_hi - X[1:]
+        lb[self.iu], ub[self.iu] = -j_max - U, j_max - U
+        lb[self.is_] = -S
         return QP(self.pat_P.matrix(), c, self.pat_A.matrix(), b, self.pat_G.matrix(), h, lb, ub)
 
     # ---- evaluation --------------------------------------------------------------------------------
@@ -426,7 +433,7 @@ class MPC:
                         + w.jerk * np.sum(U**2) + w.force * np.sum(XI**2))
         J += np.sum(sl.linear * S + 0.5 * sl.quadratic * S**2)
         if self.m_bcen:
-            hc = self.bc.equality(lin["kin"], XI)[1:] @ self.T_c.T
+            hc = self._residual(lin["kin"], XI)[1:] @ self.T_c.T
             J += 0.5 * sl.quadratic * float(np.sum(hc**2))
         if self.nf:
             h0 = self.bc.equality(KinematicState(*(a[:1] for a in lin["kin"])), XI[:1])[0]
@@ -444,15 +451,15 @@ class MPC:
         lin = self._linearise_cost_only(z)
         X, U, XI, S = lin["X"], lin["U"], lin["XI"], lin["S"]
         v = np.abs(X[1:] - X[:-1] @ self.A.T - U @ self.B.T).sum() + np.abs(X[0] - x_hat).sum()
-        if self.m_beq:
-            h = self.bc.equality(lin["kin"], XI if self.nf else None)[1:]
+        if self.m_beq or self.cone:
+            h = self._residual(lin["kin"], XI)[1:]
             v += np.abs(h @ self.T_f.T).sum()
             if self.m_bsoft:
                 v += np.maximum(np.abs(h @ self.T_k.T) - S[1:], 0).sum()
         if self.m_fric:
             v += np.maximum(-(XI @ self.bc.D.T + S), 0).sum()
         if self.m_kin_in:
-            v += np.maximum(-(self.bc.inequality(lin["kin"])[1:] + S[1:]), 0).sum()
+            v += np.maximum(-(self.kinematic_inequalities(lin["kin"])[1:] + S[1:]), 0).sum()
         if self.m_col:
             r_s, _ = self.robot.sphere_positions(X[:, :NQ], jacobians=False)
             radii = np.array([sp.radius for sp in self.robot.spheres])
@@ -468,8 +475,8 @@ class MPC:
         v = [np.abs(X[1:] - X[:-1] @ self.A.T - U @ self.B.T).max()]
         if x_hat is not None:
             v.append(np.abs(X[0] - x_hat).max())
-        if self.m_beq:
-            v.append(np.abs(lin["h"][1:]).max())
+        if self.m_beq or self.cone:
+            v.append(np.abs(lin["h"][1:] @ np.vstack([self.T_f, self.T_k]).T).max(initial=0.0))
         if self.m_fric:
             v.append(np.maximum(-(XI @ self.bc.D.T), 0).max())
         if self.m_kin_in:
@@ -558,8 +565,18 @@ class MPC:
         z = self.pack(plan.X, plan.U, plan.XI, plan.S)
         lin = self._linearise(z)
         out = {"violation": self.violation(lin, x_hat), "cost": self.cost(z, lin)}
-        out["balance_eq_max"] = float(np.abs(lin["h"][1:]).max()) if self.m_beq else 0.0
-        out["friction_min"] = float((plan.XI @ self.bc.D.T).min()) if self.m_fric else math.inf
+        if self.m_beq or self.cone:
+            h = lin["h"][1:]
+            out["balance_eq_max"] = float(np.abs(h @ np.vstack([self.T_f, self.T_k]).T).max(initial=0.0))
+            out["centripetal_max"] = float(np.abs(h @ self.T_c.T).max(initial=0.0))
+        else:
+            out["balance_eq_max"] = out["centripetal_max"] = 0.0
+        if self.m_fric:
+            out["friction_min"] = float((plan.XI @ self.bc.D.T).min())
+        elif self.cone:
+            out["friction_min"] = float(lin["g_kin"][1:].min())
+        else:
+            out["friction_min"] = math.inf
         out["collision_min"] = float(lin["d_col"][1:].min()) if self.m_col else math.inf
         return out
 

@@ -81,6 +81,7 @@ class PiqpSolver:
         s.settings.eps_rel = self.tolerance * 1e-2
         s.settings.max_iter = self.max_iter
         s.settings.kkt_solver = getattr(self._piqp.KKTSolver, self.kkt)
+        s.settings.preconditioner_reuse_on_update = True  # same problem family every update
         s.setup(qp.P, qp.c, qp.A, qp.b, qp.G, qp.h, np.full(len(qp.h), np.inf), qp.lb, qp.ub)
         return s
 
