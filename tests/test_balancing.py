@@ -192,3 +192,49 @@ def test_jacobians_match_finite_differences(arrangements, name, mode):
             np.testing.assert_allclose(fd, np.broadcast_to(J[:, j], fd.shape), atol=1e-9)
     if mode in ("full", "robust"):
         assert np.abs(Jeq.omega).max() > 0 and np.abs(Jeq.theta).max() > 0  # not vacuous
+
+
+@pytest.mark.parametrize("name,mode", [("bottle", "full"), ("box", "full"), ("cups", "full"), ("bottle", "robust")])
+def test_wrench_cone_agrees_with_force_feasibility(arrangements, name, mode):
+    """GI inside every object's wrench cone (and on its span) exactly when forces in the
+    pyramids balance it — checked on random near-level states of both kinds."""
+    from upright_cli.balancing import contact_wrench_cone, split_equalities
+
+    bc = balancing_constraints(arrangements[name], mode)
+    H = contact_wrench_cone(bc)
+    sp = split_equalities(bc)
+    free = np.vstack([sp.kinematic, sp.centripetal])
+    rng = np.random.default_rng(3)
+    verdicts = []
+    for _ in range(150):
+        C = Rotation.from_rotvec(rng.normal(size=3) * 0.2).as_matrix()
+        a = rng.normal(size=(1, 3)) * 1.5
+        if mode == "robust":  # gravito-inertial acceleration along the tray normal, either way
+            a = (C.T @ np.array([0, 0, -G]) + np.array([0, 0, rng.uniform(-4.0, 12.0)]))[None]
+        kin = KinematicState(C[None], np.zeros((1, 3)), np.zeros((1, 3)), a)
+        gi = bc.gravito_inertial(kin)[0]
+        in_cone = bool(np.all(H @ gi <= 1e-9) and np.allclose(free @ gi, 0, atol=1e-9))
+        assert in_cone == (bc.static_forces(kin) is not None)
+        verdicts.append(in_cone)
+    assert 0.1 < np.mean(verdicts) < 0.9  # both answers occur: the check is not vacuous
+
+
+def test_split_equalities_rows_are_independent_and_equivalent(arrangements):
+    from upright_cli.balancing import split_equalities
+
+    bc = balancing_constraints(arrangements["cups"], "robust")
+    sp = split_equalities(bc)
+    T = np.vstack(sp)
+    assert T.shape == (21 + 3 + 3, 42)
+    assert np.linalg.matrix_rank(sp.forces @ bc.F) == len(sp.forces)  # forces can always meet them
+    np.testing.assert_allclose(np.vstack([sp.kinematic, sp.centripetal]) @ bc.F, 0, atol=1e-12)
+    # h = 0 iff T h = 0: T restricted to the span of possible residuals is injective
+    rng = np.random.default_rng(0)
+    kin = KinematicState(Rotation.random(20, random_state=rng).as_matrix(), rng.normal(size=(20, 3)),
+                         rng.normal(size=(20, 3)), rng.normal(size=(20, 3)))
+    H = bc.equality(kin, rng.normal(size=(20, bc.n_xi)))
+    np.testing.assert_allclose(np.linalg.norm(H @ T.T, axis=1) > 0, True)
+    # centripetal rows vanish without rotation
+    still = kin._replace(omega_e=np.zeros((20, 3)))
+    np.testing.assert_allclose(bc.gravito_inertial(still) @ sp.centripetal.T, 0, atol=1e-12)
+    assert np.abs(bc.gravito_inertial(kin) @ sp.centripetal.T).max() > 1e-3

@@ -64,38 +64,41 @@ def test_converged_plan_respects_every_constraint(robot, arrangements, name, mod
     assert np.all(np.abs(X[:, 2 * NQ :]) <= lim.a_max + 1e-7)
     assert np.all(np.abs(plan.U) <= lim.j_max + 1e-7)
     np.testing.assert_allclose(plan.X[0], x0, atol=1e-9)
-    # balancing: the equality rows the forces and the kinematics can meet hold to 1e-6
+    # the controller's own account: equalities to 1e-6, inequalities hold, no slack
+    ev = mpc.evaluate(plan, x0)
+    assert ev["balance_eq_max"] < 1e-6 and ev["friction_min"] > -1e-7 and plan.S.max() < 1e-7
+    # independent account: forces within the friction pyramids balance every object at every
+    # planned node (a least-squares QP over the forces, whatever the MPC's formulation)
     ee = robot.ee_kinematics(plan.X[:, :NQ], plan.X[:, NQ : 2 * NQ], plan.X[:, 2 * NQ :], derivatives=False)
-    kin = KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)
-    h = mpc.bc.equality(kin, plan.XI)[1:]
-    assert np.abs(h @ mpc.T_f.T).max() < 1e-6
-    if len(mpc.T_k):
-        assert np.abs(h @ mpc.T_k.T).max() < 1e-6
+    kin = KinematicState(*(a[1:] for a in (ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)))
+    residual = balancing_constraints(arrangements[name], mode).balance_residual(kin)
     if len(mpc.T_c):
-        # cups, frictionless: exact balance would forbid any rotation of the tray; the residual
-        # is the centripetal acceleration |omega|² |c| the MPC trades against the goal
+        # cups, frictionless: exact balance would forbid any rotation of the tray (see
+        # balancing.split_equalities); what is left is the centripetal term m |omega|² |c|
         assert name == "cups" and mode == "robust"
-        bound = (np.linalg.norm(ee.omega_e, axis=1) ** 2).max() * 0.2 * 1.5 + 1e-6
-        assert np.abs(h).max() < max(bound, 0.05)
+        omega2 = np.linalg.norm(kin.omega_e, axis=1) ** 2
+        assert np.all(residual <= 7 * 0.2 * omega2 * 0.15 + 1e-6)
+        assert residual.max() > 1e-6  # not vacuous: the plan does rotate the tray
     else:
-        assert np.abs(h).max() < 1e-6
-    assert (plan.XI @ mpc.bc.D.T).min() > -1e-7  # every friction-pyramid / normal-force row
-    assert plan.S.max() < 1e-7
+        assert residual.max() < 1e-5
     # and the EE moves toward the goal
     d = np.linalg.norm(ee.r_ew_w - mpc.r_dw_w, axis=1)
     assert d[-1] < 0.3 * d[0]
 
 
-def test_plan_forces_really_balance_the_bottle(robot, arrangements):
-    """Independent check: at every node of the robust plan, the least-norm QP of the balancing
-    library finds forces for the planned kinematics (so the plan is balanced, not just the MPC's
-    own variables)."""
-    arr = arrangements["bottle"]
-    mpc = make_mpc(robot, arr, "full")
-    plan, _ = mpc.plan(home_state(robot))
-    ee = robot.ee_kinematics(plan.X[:, :NQ], plan.X[:, NQ : 2 * NQ], plan.X[:, 2 * NQ :], derivatives=False)
-    kin = KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)
-    assert balancing_constraints(arr, "full").static_forces(kin) is not None
+@pytest.mark.parametrize("mode", ["robust", "full"])
+def test_force_and_cone_formulations_plan_alike(robot, arrangements, mode):
+    """Eliminating the forces through wrench cones is exact: with the force weight (the only
+    term the cone formulation drops) made negligible, both formulations find the same plan."""
+    from upright_cli.mpc.config import Weights
+
+    plans = {}
+    for form in ("forces", "cone"):
+        mpc = make_mpc(robot, arrangements["bottle"], mode, balancing=form, weights=Weights(force=1e-9).model_dump())
+        assert mpc.cone == (form == "cone")
+        plans[form], results = mpc.plan(home_state(robot))
+        assert mpc.converged(results)
+    np.testing.assert_allclose(plans["forces"].X, plans["cone"].X, atol=1e-3)
 
 
 def test_none_mode_plan_violates_balancing(robot, arrangements):
@@ -198,10 +201,13 @@ def test_policy_command_integrates_the_planned_jerk(robot, arrangements):
 
 
 def test_problem_sizes(robot, arrangements):
-    """Robust bottle: 21 x 27 states, 20 x 9 jerks, 21 x 4 scalar forces and 21 slacks."""
-    mpc = make_mpc(robot, arrangements["bottle"], "robust")
+    """Robust bottle: 21 x 27 states, 20 x 9 jerks, 21 x 4 scalar forces and 21 slacks; with
+    the forces eliminated, the bottle's 4 support points give 4 wrench-cone facets per node."""
+    mpc = make_mpc(robot, arrangements["bottle"], "robust", balancing="forces")
     assert mpc.nz == 21 * 27 + 20 * 9 + 21 * 4 + 21
-    full = make_mpc(robot, arrangements["cups"], "full")
+    cone = make_mpc(robot, arrangements["bottle"], "robust")
+    assert cone.cone and cone.nz == 21 * 27 + 20 * 9 + 21 and cone.m_kin_in == 4
+    full = make_mpc(robot, arrangements["cups"], "full", balancing="forces")
     assert full.nf == 84 and full.m_fric == 112
 
 

@@ -321,6 +321,33 @@ class BalancingConstraints:
         return np.array(out)
 
 
+    def balance_residual(self, kin: KinematicState) -> np.ndarray:
+        """How far each node is from balanced: ``min over admissible xi of ‖GI(kin) - F xi‖``
+        (xi in the friction pyramids), shape (N,) [N and N m mixed, as the rows of GI].
+        Zero exactly when forces exist that balance every object; independent of how a
+        controller represents the constraints."""
+        import qpsolvers
+        from scipy import sparse
+
+        b = self.gravito_inertial(kin)
+        if self.n_xi == 0:
+            return np.linalg.norm(b, axis=1)
+        # variables (xi, e): min ½‖e‖² + tiny ½‖xi‖²  s.t.  F xi + e = b,  D xi ≥ 0 — the
+        # explicit residual e keeps the QP well conditioned where F has dependent columns
+        n, m = self.n_xi, self.F.shape[0]
+        P = sparse.diags(np.r_[np.full(n, 1e-9), np.ones(m)]).tocsc()
+        A = sparse.hstack([sparse.csc_matrix(self.F), sparse.identity(m)], format="csc")
+        G = sparse.hstack([sparse.csc_matrix(-self.D), sparse.csc_matrix((len(self.D), m))], format="csc")
+        out = np.zeros(len(b))
+        for k in range(len(b)):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                sol = qpsolvers.solve_qp(P, np.zeros(n + m), G, np.zeros(len(self.D)), A, b[k], solver="clarabel",
+                                         tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
+            out[k] = np.linalg.norm(b[k] - self.F @ sol[:n]) if sol is not None else np.inf
+        return out
+
+
 def mode_mu(arr: Arrangement, mode: str, mu_min=None) -> list[float]:
     """The friction coefficient each contact uses in ``mode``: mu - mu_margin in ``full``, the
     minimum statically-feasible value in ``robust`` (computed when ``mu_min`` is None)."""
