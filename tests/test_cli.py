@@ -108,3 +108,64 @@ def test_missing_file_and_bad_option(run):
     r = run("inspect", "no/such.yaml")
     assert r.exit_code == 2 and "no/such.yaml" in r.output and "cannot read" in r.output
     assert run("min-friction", ARR / "box.yaml", "--cone", "round").exit_code == 2
+
+
+def test_plan_json_and_plot(run, tmp_path):
+    png = tmp_path / "plan.png"
+    r = run("plan", "--arrangement", "bottle", "--constraints", "robust", "--goal", "2,0,-0.25", "--json", "--plot", png)
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output)
+    assert out["converged"] and out["constraints"] == "robust" and out["arrangement"] == "bottle"
+    assert out["final_distance_m"] < 0.3 * out["initial_distance_m"]
+    assert out["balance_eq_max"] < 1e-6 and out["max_tilt_deg"] > 1.0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_plan_table_and_scenario(run):
+    r = run("plan", "-a", "bottle", "--scenario", Path(__file__).resolve().parent.parent / "scenarios" / "static.yaml")
+    assert r.exit_code == 0, r.output
+    assert "final distance to goal" in r.output and "converged: True" in r.output
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["plan", "--goal", "1,2"], "--goal"),
+    (["plan", "--goal", "a,b,c"], "--goal"),
+    (["plan", "--constraints", "sideways"], "--constraints"),
+    (["plan", "--arrangement", "nosuch"], "nosuch"),
+    (["plan", "--solver", "nosuch"], "nosuch"),
+    (["bench", "--updates", "3"], "--updates"),
+    (["plan", "--frobnicate"], "frobnicate"),
+])
+def test_bad_options_exit_2_with_one_line(run, args, needle):
+    r = run(*args)
+    assert r.exit_code == 2, r.output
+    lines = r.output.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.output
+
+
+def test_bad_config_and_scenario_files(run, tmp_path):
+    cfg = tmp_path / "ctrl.yaml"
+    cfg.write_text("horizon: 2\nwieghts: {}\n")
+    r = run("plan", "--config", cfg)
+    assert r.exit_code == 2 and "ctrl.yaml" in r.output and "wieghts" in r.output
+    assert len(r.output.strip().splitlines()) == 1
+    cfg.write_text("dt: -0.1\n")
+    r = run("plan", "--config", cfg)
+    assert r.exit_code == 2 and "field 'dt'" in r.output
+    sc = tmp_path / "sc.yaml"
+    sc.write_text("obstacles:\n  - {name: ball, position: [0, 0], radius: 0.1}\n")
+    r = run("plan", "--scenario", sc)
+    assert r.exit_code == 2 and "obstacle 'ball'" in r.output and "field 'position'" in r.output
+
+
+def test_bench_json(run):
+    r = run("bench", "-a", "bottle", "-c", "robust", "-c", "none", "--updates", "10", "--json")
+    assert r.exit_code == 0, r.output
+    rows = json.loads(r.output[r.output.index("["):])
+    assert [(x["arrangement"], x["constraints"]) for x in rows] == [("bottle", "robust"), ("bottle", "none")]
+    for x in rows:
+        assert x["updates"] == 10 and x["failures"] == 0
+        for stage in ("total_ms", "linearise_ms", "assemble_ms", "solve_ms"):
+            assert 0 < x[stage]["median"] <= x[stage]["p95"] <= x[stage]["max"]
+        parts = x["linearise_ms"]["median"] + x["assemble_ms"]["median"] + x["solve_ms"]["median"]
+        assert parts == pytest.approx(x["total_ms"]["median"], rel=0.5)

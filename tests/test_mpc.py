@@ -224,3 +224,22 @@ def test_config_errors(tmp_path):
         load_config(f)
     cfg = load_config(None, mode="full")
     assert (cfg.mode, cfg.n_nodes, cfg.weights.joint_velocity) == ("full", 20, 0.1)
+
+
+def test_static_obstacle_is_avoided(robot, arrangements):
+    """A ball in the straight path: the obstacle-free plan would pass through it (so the test is
+    not vacuous); with the ball in the MPC every collision distance stays ≥ 0."""
+    from upright_cli.mpc import Obstacle
+
+    ball = Obstacle("ball", np.array([0.2, -0.5, 0.5]), 0.2)
+    r_d = goal_from_offset(robot, (2.0, 0.0, -0.25))
+    free = MPC(robot, arrangements["bottle"], load_config(mode="robust"), r_d).plan(home_state(robot))[0]
+    r_s, _ = robot.sphere_positions(free.X[:, :NQ], jacobians=False)
+    radii = np.array([s.radius for s in robot.spheres])
+    assert (np.linalg.norm(r_s - ball.r_ow_w, axis=-1) - radii - ball.radius).min() < -0.1
+    mpc = MPC(robot, arrangements["bottle"], load_config(mode="robust"), r_d, obstacles=[ball])
+    plan, results = mpc.plan(home_state(robot))
+    assert mpc.converged(results)
+    r_s, _ = robot.sphere_positions(plan.X[:, :NQ], jacobians=False)
+    assert (np.linalg.norm(r_s - ball.r_ow_w, axis=-1) - radii - ball.radius).min() > -1e-6
+    assert mpc.evaluate(plan)["balance_eq_max"] < 1e-6

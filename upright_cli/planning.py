@@ -74,6 +74,20 @@ def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solv
     return summary, plan, mpc
 
 
+def _recovered_forces(mpc: MPC, ee) -> np.ndarray:
+    """Least-norm admissible forces for each planned node (NaN where none exist): what the
+    wrench-cone formulation implies but does not carry as variables."""
+    from .balancing import KinematicState
+
+    out = np.full((len(ee.C_we), mpc.bc.n_xi), np.nan)
+    for k in range(len(ee.C_we)):
+        kin = KinematicState(*(a[k : k + 1] for a in (ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)))
+        xi = mpc.bc.static_forces(kin)
+        if xi is not None:
+            out[k] = xi[0]
+    return out
+
+
 def plot_plan(mpc: MPC, plan, path) -> None:
     """EE position, tray tilt and contact forces over the horizon, as a PNG."""
     import matplotlib
@@ -92,12 +106,13 @@ def plot_plan(mpc: MPC, plan, path) -> None:
     axes[0].legend(loc="best", fontsize=8)
     axes[1].plot(t, np.degrees(np.arccos(np.clip(ee.C_we[:, 2, 2], -1, 1))))
     axes[1].set_ylabel("tray tilt [deg]")
-    if mpc.nf:
-        f = mpc.bc.layout.forces_e(plan.XI)
+    if mpc.bc.mode in ("full", "robust"):
+        XI = plan.XI if mpc.nf else _recovered_forces(mpc, ee)
+        f = mpc.bc.layout.forces_e(XI)
         normal = np.einsum("npi,pi->np", f, mpc.bc.layout.basis[:, :, 0])
         for p in range(normal.shape[1]):
             axes[2].plot(t, normal[:, p], lw=0.8)
-        axes[2].set_ylabel("normal force [N]")
+        axes[2].set_ylabel("normal force [N]" + ("" if mpc.nf else " (recovered)"))
     else:
         axes[2].text(0.5, 0.5, f"no force variables in '{mpc.bc.mode}' mode", ha="center", transform=axes[2].transAxes)
     axes[2].set_xlabel("time [s]")
