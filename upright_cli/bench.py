@@ -53,7 +53,11 @@ def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: 
     mpc = MPC(robot, arr, cfg, goal_from_offset(robot, goal))
     x = home_state(robot)
     mpc.update(0.0, x)  # untimed: one-off set-up
-    x = mpc.plan_.state(control_period)
+
+    def advance(x, t):  # the model follows the plan in force; with none yet, it holds still
+        return mpc.plan_.state(t) if mpc.plan_ is not None else x
+
+    x = advance(x, control_period)
     rows, failures, iters = [], 0, []
     for i in range(1, updates + 1):
         t = i * control_period
@@ -61,7 +65,7 @@ def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: 
         rows.append((r.t_total, r.t_linearise, r.t_assemble, r.t_solve))
         failures += not r.success
         iters.append(r.qp_iterations)
-        x = mpc.plan_.state(t + control_period)
+        x = advance(x, t + control_period)
         if on_update:
             on_update()
     return BenchResult(arr.name, cfg.mode, mpc.solver_name, np.array(rows) * 1e3, failures, float(np.median(iters)))
