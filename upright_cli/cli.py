@@ -240,6 +240,73 @@ def plan(arrangement, mode, goal, solver, config_path, scenario, iterations, plo
 
 
 @main.command()
+@click.option("--arrangement", "-a", default="bottle", show_default=True,
+              help="Arrangement file, or the name of a shipped one (bottle, arch, cups, dice, box, wedge).")
+@click.option("--constraints", "-c", "mode", type=MODE_CHOICE, default=None,
+              help="Balancing constraints [default: the config's mode, robust].")
+@click.option("--goal", "-g", type=GOAL, default="2,0,-0.25", show_default=True,
+              help="Goal offset of the EE from its initial position, world frame [m].")
+@click.option("--duration", "-d", type=click.FloatRange(min=0, min_open=True), default=6.0, show_default=True,
+              help="Simulated time [s].")
+@click.option("--solver", default=None, help="QP solver: piqp (default), piqp-ldlt, clarabel, osqp, proxqp.")
+@click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
+              help="Controller configuration YAML overriding the shipped defaults.")
+@click.option("--scenario", type=click.Path(dir_okay=False), default=None, help="Scenario file with static obstacles.")
+@click.option("--out", "-o", default="runs", show_default=True, type=click.Path(file_okay=False),
+              help="Directory for the run's MCAP log.")
+@click.option("--name", default=None, help="Log file name prefix [default: arrangement-mode-goal].")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the run's random perturbations.")
+@click.option("--mu-noise", default=0.0, show_default=True, type=click.FloatRange(0, 1),
+              help="Relative std. dev. of seeded perturbations of the simulated friction coefficients.")
+@click.option("--latency", type=click.Choice(["none", "measured"]), default="none", show_default=True,
+              help="none: plans apply at once (as in the paper's simulations); measured: after their compute time.")
+@click.option("--gui", is_flag=True, help="Watch in the PyBullet window (needs a display).")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+@translate_errors
+def sim(arrangement, mode, goal, duration, solver, config_path, scenario, out, name, seed, mu_noise, latency, gui,
+        as_json):
+    """Closed-loop PyBullet simulation of the balancing MPC, logged to an MCAP file.
+
+    The robot starts at home with the objects at rest on the tray and moves the tray toward
+    the goal. At the end: max error per object [mm], dropped objects, distance to the goal,
+    compute time per update and simulated/wall seconds. Ctrl-C stops early and keeps the log.
+    """
+    from .sim import SimOptions, run_simulation
+
+    opt = SimOptions(arrangement=arrangement, mode=mode, goal=goal, duration=duration, solver=solver,
+                     config_path=config_path, scenario=scenario, out=out, name=name, seed=seed, mu_noise=mu_noise,
+                     gui=gui, latency=latency)
+    steps = int(round(duration / opt.control_period))
+    with click.progressbar(length=steps, label="simulating", file=sys.stderr, show_eta=False) as bar:
+        last = [0]
+
+        def progress(t):
+            n = int(round(t / opt.control_period))
+            bar.update(n - last[0])
+            last[0] = n
+
+        summary = run_simulation(opt, on_progress=progress)
+    for w in summary.warnings:
+        click.echo(f"warning: {w}", err=True)
+    if as_json:
+        d = summary.as_dict()
+        click.echo(json.dumps({k: d[k] for k in ("log", "max_error_m", "dropped", "goal_distance_m", "compute_ms",
+                                                 "sim_s", "wall_s", "updates", "failed_updates", "interrupted")}, indent=2))
+    else:
+        click.echo(f"log: {summary.log}")
+        click.echo(_table([{"object": n, "max error [mm]": f"{e * 1e3:.2f}", "dropped": "yes" if n in summary.dropped else "no"}
+                           for n, e in summary.max_error_m.items()]))
+        c = summary.compute_ms
+        click.echo(f"distance to goal: {summary.goal_distance_m:.3f} m")
+        click.echo(f"compute per update: mean {c['mean']:.2f} ms, p95 {c['p95']:.2f} ms, max {c['max']:.2f} ms "
+                   f"({summary.updates} updates, {summary.failed_updates} failed)")
+        click.echo(f"simulated {summary.sim_s:.2f} s in {summary.wall_s:.2f} s wall"
+                   + (" (interrupted)" if summary.interrupted else ""))
+    if summary.interrupted:
+        sys.exit(130)
+
+
+@main.command()
 @click.option("--arrangement", "-a", "arrangements", multiple=True, default=("bottle", "arch", "cups"), show_default=True,
               help="Arrangement (repeat for several).")
 @click.option("--constraints", "-c", "modes", multiple=True, type=MODE_CHOICE,

@@ -154,8 +154,8 @@ class MPC:
             self.T_f, self.T_k, self.T_c = split_equalities(bc)
             if self.cone:  # no forces: only the force-free rows remain as equalities
                 self.T_f = np.zeros((0, bc.n_eq))
-        else:
-            self.T_f, self.T_k, self.T_c = np.eye(bc.n_eq), np.zeros((0, bc.n_eq)), np.zeros((0, bc.n_eq))
+        else:  # upward / aligned: kinematic rows a measured (tilted) state may not meet at once
+            self.T_f, self.T_k, self.T_c = np.zeros((0, bc.n_eq)), np.eye(bc.n_eq), np.zeros((0, bc.n_eq))
         self.m_beq = len(self.T_f)  # hard balancing rows per node (k ≥ 1)
         self.m_bsoft = len(self.T_k)  # softened kinematic balancing rows per node (k ≥ 1), as ± pairs
         self.m_bcen = len(self.T_c)  # centripetal rows (k ≥ 1): a least-squares penalty
@@ -312,7 +312,7 @@ class MPC:
         ee = self.robot.ee_kinematics(X[:, :NQ], X[:, NQ : 2 * NQ], X[:, 2 * NQ :])
         kin = KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)
         lin = {"X": X, "U": U, "XI": XI, "S": S, "ee": ee, "kin": kin}
-        if self.m_beq or self.cone:
+        if self.m_beq or self.m_bsoft or self.cone:
             lin["h"] = self._residual(kin, XI)
             lin["Hx"] = self._chain(self.bc.equality_jacobians(kin), ee)
         if self.cone:  # -H GI ≥ 0
@@ -451,7 +451,7 @@ class MPC:
         lin = self._linearise_cost_only(z)
         X, U, XI, S = lin["X"], lin["U"], lin["XI"], lin["S"]
         v = np.abs(X[1:] - X[:-1] @ self.A.T - U @ self.B.T).sum() + np.abs(X[0] - x_hat).sum()
-        if self.m_beq or self.cone:
+        if self.m_beq or self.m_bsoft or self.cone:
             h = self._residual(lin["kin"], XI)[1:]
             v += np.abs(h @ self.T_f.T).sum()
             if self.m_bsoft:
@@ -475,7 +475,7 @@ class MPC:
         v = [np.abs(X[1:] - X[:-1] @ self.A.T - U @ self.B.T).max()]
         if x_hat is not None:
             v.append(np.abs(X[0] - x_hat).max())
-        if self.m_beq or self.cone:
+        if self.m_beq or self.m_bsoft or self.cone:
             v.append(np.abs(lin["h"][1:] @ np.vstack([self.T_f, self.T_k]).T).max(initial=0.0))
         if self.m_fric:
             v.append(np.maximum(-(XI @ self.bc.D.T), 0).max())
@@ -565,7 +565,7 @@ class MPC:
         z = self.pack(plan.X, plan.U, plan.XI, plan.S)
         lin = self._linearise(z)
         out = {"violation": self.violation(lin, x_hat), "cost": self.cost(z, lin)}
-        if self.m_beq or self.cone:
+        if self.m_beq or self.m_bsoft or self.cone:
             h = lin["h"][1:]
             out["balance_eq_max"] = float(np.abs(h @ np.vstack([self.T_f, self.T_k]).T).max(initial=0.0))
             out["centripetal_max"] = float(np.abs(h @ self.T_c.T).max(initial=0.0))

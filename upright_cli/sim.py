@@ -1,0 +1,406 @@
+"""Closed-loop simulation: the balancing MPC driving the robot in PyBullet (SPEC §7).
+
+- PyBullet at 1 kHz, headless unless ``gui``; the robot is loaded from the same generated URDF
+  as the controller, its nine joints velocity-controlled (the base joints are world-aligned).
+- Objects are free rigid bodies with the arrangement's mass, CoM and inertia (principal axes
+  given to PyBullet), starting at rest exactly touching; fixtures are welded to the tray.
+  Cylinders are true cylinders here: the planner's square patch is its own approximation.
+- Friction: PyBullet multiplies the two bodies' coefficients, so the tray gets 1 and each
+  object the value that makes every product match the file (least squares in log space; a
+  warning names the pairs no assignment can match).
+- Every 10 ms of simulated time the MPC is updated from the measured q, v and the commanded
+  acceleration; between updates the plan's jerk is integrated open-loop into acceleration and
+  velocity commands. ``latency="measured"`` applies each new plan only once its measured
+  compute time has elapsed in simulated time (the next update waits for the previous one).
+- Object error (the paper's metric): with r(t) the CoM relative to the tray in the tray frame,
+  ``error(t) = ‖r(t) - r(0)‖``, tracked at every physics step. An object is *dropped* once its
+  CoM is below the tray surface or outside the tray's footprint (tray frame).
+- Compute time is the wall time of the whole policy update call.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import os
+import secrets
+import signal
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .arrangement import TRAY_SIDE_LENGTHS, Arrangement, load_arrangement, resolve_arrangement
+from .errors import UprightError
+
+HALF_TRAY = TRAY_SIDE_LENGTHS[0] / 2
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """Everything that defines a run (recorded in the log's metadata).
+
+    goal: EE goal offset from its initial position, world frame [m]; duration [s];
+    mu_noise: relative standard deviation of seeded perturbations of the simulated friction
+    coefficients (0: none); physics_dt, control_period [s].
+    """
+
+    arrangement: str = "bottle"
+    mode: str | None = None
+    goal: tuple[float, float, float] = (2.0, 0.0, -0.25)
+    duration: float = 6.0
+    solver: str | None = None
+    config_path: str | None = None
+    scenario: str | None = None
+    out: str = "runs"
+    name: str | None = None
+    seed: int = 0
+    mu_noise: float = 0.0
+    gui: bool = False
+    latency: str = "none"
+    physics_dt: float = 0.001
+    control_period: float = 0.01
+
+
+@dataclass
+class SimSummary:
+    """What a run measured; ``as_dict`` is the ``--json`` output."""
+
+    log: str
+    max_error_m: dict[str, float]
+    dropped: list[str]
+    goal_distance_m: float
+    compute_ms: dict[str, float]
+    sim_s: float
+    wall_s: float
+    updates: int = 0
+    failed_updates: int = 0
+    interrupted: bool = False
+    warnings: list[str] = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def friction_assignment(arr: Arrangement) -> tuple[dict[str, float], list[str]]:
+    """Per-body PyBullet friction coefficients whose pairwise products reproduce every
+    contact's mu (tray fixed at 1), and a warning for each contact they cannot match."""
+    names = [b.name for b in arr.bodies]
+    idx = {n: i for i, n in enumerate(names)}
+    rows, rhs = [], []
+    for c in arr.contacts:
+        row = np.zeros(len(names))
+        for n in c.pair:
+            if n in idx:
+                row[idx[n]] += 1.0
+        rows.append(row)
+        rhs.append(math.log(max(c.mu, 1e-6)))
+    if rows:
+        logmu, *_ = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)
+    else:
+        logmu = np.zeros(len(names))
+    mu = {n: float(math.exp(v)) for n, v in zip(names, logmu)}
+    warnings = []
+    for c in arr.contacts:
+        got = math.prod(mu.get(n, 1.0) for n in c.pair)
+        if abs(got - c.mu) > 1e-6 * max(1.0, c.mu):
+            warnings.append(f"contact [{c.first}, {c.second}]: simulated mu {got:.4g} instead of {c.mu:.4g} "
+                            "(PyBullet multiplies per-body coefficients; no assignment matches every pair)")
+    return mu, warnings
+
+
+class World:
+    """The PyBullet scene: ground, robot, objects. Poses are read back in world coordinates."""
+
+    def __init__(self, arr: Arrangement, urdf: Path, q0: np.ndarray, joint_names, gui: bool = False,
+                 physics_dt: float = 0.001, mu: dict[str, float] | None = None):
+        import pybullet as p
+        import pybullet_data
+
+        self.p = p
+        self.cid = p.connect(p.GUI if gui else p.DIRECT)
+        if self.cid < 0:
+            raise UprightError("cannot start PyBullet (for --gui a display is needed)")
+        pc = dict(physicsClientId=self.cid)
+        self.pc = pc
+        p.setGravity(0, 0, -9.81, **pc)
+        p.setTimeStep(physics_dt, **pc)
+        p.setAdditionalSearchPath(pybullet_data.getDataPath(), **pc)
+        self.plane = p.loadURDF("plane.urdf", **pc)
+        self.robot = p.loadURDF(str(urdf), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE, **pc)
+        index = {p.getJointInfo(self.robot, i, **pc)[1].decode(): i for i in range(p.getNumJoints(self.robot, **pc))}
+        links = {p.getJointInfo(self.robot, i, **pc)[12].decode(): i for i in range(p.getNumJoints(self.robot, **pc))}
+        self.joints = [index[n] for n in joint_names]
+        self.tray_link = links["tray"]
+        for j, q in zip(self.joints, q0):
+            p.resetJointState(self.robot, j, float(q), 0.0, **pc)
+        # the base rides on its joints: it must not scrape the ground
+        for link in range(-1, p.getNumJoints(self.robot, **pc)):
+            p.setCollisionFilterPair(self.robot, self.plane, link, -1, 0, **pc)
+        p.changeDynamics(self.robot, self.tray_link, lateralFriction=1.0, spinningFriction=0.0, rollingFriction=0.0,
+                         restitution=0.0, **pc)
+        r_ew_w, C_we = self.tray_pose()
+        self.bodies: dict[str, int] = {}
+        self._com_o: dict[str, np.ndarray] = {}
+        self._C_io: dict[str, np.ndarray] = {}
+        mu = mu or {}
+        from scipy.spatial.transform import Rotation
+
+        for b in arr.bodies:
+            col, vis = self._shapes(b)
+            # principal axes of the inertia about the CoM, in the object frame
+            I_o = b.C_eo.T @ b.inertia_e @ b.C_eo
+            lam, R = np.linalg.eigh(I_o)
+            if np.linalg.det(R) < 0:
+                R[:, 0] *= -1
+            c_o = b.C_eo.T @ (b.com_e - b.r_oe_e)
+            r_w = r_ew_w + C_we @ b.r_oe_e
+            C_wo = C_we @ b.C_eo
+            body = p.createMultiBody(
+                baseMass=b.mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+                basePosition=r_w.tolist(), baseOrientation=Rotation.from_matrix(C_wo).as_quat().tolist(),
+                baseInertialFramePosition=c_o.tolist(), baseInertialFrameOrientation=Rotation.from_matrix(R).as_quat().tolist(),
+                **pc)
+            p.changeDynamics(body, -1, localInertiaDiagonal=lam.tolist(), lateralFriction=mu.get(b.name, 1.0),
+                             spinningFriction=0.0, rollingFriction=0.0, restitution=0.0, **pc)
+            if b.fixture:
+                p.createConstraint(self.robot, self.tray_link, body, -1, p.JOINT_FIXED, [0, 0, 0],
+                                   b.r_oe_e.tolist(), [0, 0, 0],
+                                   Rotation.from_matrix(b.C_eo).as_quat().tolist(), [0, 0, 0, 1], **pc)
+            self.bodies[b.name] = body
+            self._com_o[b.name] = c_o
+            self._C_io[b.name] = R
+
+    def _shapes(self, b):
+        p, pc = self.p, self.pc
+        colour = [0.85, 0.35, 0.55, 1.0] if b.shape == "cylinder" else [0.75, 0.6, 0.35, 1.0]
+        if b.shape == "cuboid":
+            half = (np.array(b.dims) / 2).tolist()
+            return (p.createCollisionShape(p.GEOM_BOX, halfExtents=half, **pc),
+                    p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=colour, **pc))
+        if b.shape == "cylinder":
+            r, h = b.dims
+            return (p.createCollisionShape(p.GEOM_CYLINDER, radius=r, height=h, **pc),
+                    p.createVisualShape(p.GEOM_CYLINDER, radius=r, length=h, rgbaColor=colour, **pc))
+        from .geometry import wedge
+
+        verts = wedge(b.dims).vertices.tolist()
+        return (p.createCollisionShape(p.GEOM_MESH, vertices=verts, **pc),
+                p.createVisualShape(p.GEOM_MESH, vertices=verts, indices=_hull_indices(np.array(verts)), rgbaColor=colour, **pc))
+
+    def tray_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """r_ew_w (3,), C_we (3, 3) of the tray frame e."""
+        s = self.p.getLinkState(self.robot, self.tray_link, computeForwardKinematics=True, **self.pc)
+        return np.array(s[4]), np.array(self.p.getMatrixFromQuaternion(s[5], **self.pc)).reshape(3, 3)
+
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        states = self.p.getJointStates(self.robot, self.joints, **self.pc)
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    def command(self, v: np.ndarray) -> None:
+        self.p.setJointMotorControlArray(self.robot, self.joints, self.p.VELOCITY_CONTROL, targetVelocities=v.tolist(),
+                                         forces=[1e5] * len(self.joints), **self.pc)
+
+    def step(self) -> None:
+        self.p.stepSimulation(**self.pc)
+
+    def com_positions(self) -> dict[str, np.ndarray]:
+        """CoM position r_ow_w (3,) of every object [m]."""
+        return {n: np.array(self.p.getBasePositionAndOrientation(b, **self.pc)[0]) for n, b in self.bodies.items()}
+
+    def object_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Reference-point position (3,) and orientation quaternion [x, y, z, w] of every object."""
+        from scipy.spatial.transform import Rotation
+
+        out = {}
+        for n, b in self.bodies.items():
+            r_c, q_i = self.p.getBasePositionAndOrientation(b, **self.pc)
+            C_wo = Rotation.from_quat(q_i).as_matrix() @ self._C_io[n].T
+            out[n] = (np.array(r_c) - C_wo @ self._com_o[n], Rotation.from_matrix(C_wo).as_quat())
+        return out
+
+    def close(self) -> None:
+        try:
+            self.p.disconnect(**self.pc)
+        except Exception:  # already gone (GUI closed by the user)
+            pass
+
+
+def _hull_indices(verts: np.ndarray) -> list[int]:
+    from scipy.spatial import ConvexHull
+
+    return ConvexHull(verts).simplices.ravel().tolist()
+
+
+def object_errors(r_ew_w, C_we, coms: dict, r0_e: dict) -> tuple[dict[str, float], dict[str, np.ndarray]]:
+    """Per object: ‖r(t) - r(0)‖ [m] and r(t) = C_weᵀ (r_ow_w - r_ew_w) (3,)."""
+    err, rel = {}, {}
+    for n, r in coms.items():
+        rel[n] = C_we.T @ (r - r_ew_w)
+        err[n] = float(np.linalg.norm(rel[n] - r0_e[n]))
+    return err, rel
+
+
+def is_dropped(r_oe_e: np.ndarray) -> bool:
+    """Off the tray: CoM below the tray surface or outside its footprint (tray frame)."""
+    return bool(r_oe_e[2] < 0.0 or abs(r_oe_e[0]) > HALF_TRAY or abs(r_oe_e[1]) > HALF_TRAY)
+
+
+def log_path(out: str | Path, name: str) -> Path:
+    """A new file name in ``out`` that no other run uses: NAME-YYYYmmddTHHMMSS-XXXX.mcap."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    stamp = _dt.datetime.now().strftime("%Y%m%dT%H%M%S")
+    while True:
+        path = out / f"{name}-{stamp}-{secrets.token_hex(2)}.mcap"
+        if not path.exists():
+            return path
+
+
+class _Interrupt(Exception):
+    pass
+
+
+def run_simulation(opt: SimOptions, on_progress=None) -> SimSummary:
+    """Run one closed-loop simulation and write its log; returns the summary.
+
+    ``on_progress(sim_time)`` is called after every control step. Ctrl-C or SIGTERM end the
+    run early with a complete, readable log (``interrupted`` in the summary).
+    """
+    from scipy.spatial.transform import Rotation
+
+    from .log import RunLogWriter, frame_transform
+    from .mpc import MPC, load_config
+    from .planning import goal_from_offset, home_state, shared_robot
+    from .robot import JOINT_NAMES
+
+    if opt.latency not in ("none", "measured"):
+        raise UprightError(f"latency must be 'none' or 'measured', not '{opt.latency}'")
+    if not opt.duration > 0:
+        raise UprightError(f"duration must be positive, not {opt.duration}")
+    arr_path = resolve_arrangement(opt.arrangement)
+    arr = load_arrangement(arr_path)
+    cfg = load_config(opt.config_path, mode=opt.mode, solver=opt.solver)
+    obstacles = ()
+    if opt.scenario:
+        from .scenario import load_scenario
+
+        obstacles = load_scenario(opt.scenario)
+    robot = shared_robot()
+    r_d = goal_from_offset(robot, opt.goal)
+    mpc = MPC(robot, arr, cfg, r_d, obstacles)
+    rng = np.random.default_rng(opt.seed)
+    mu, warnings = friction_assignment(arr)
+    if opt.mu_noise > 0:
+        mu = {n: float(m * max(0.05, 1 + opt.mu_noise * rng.standard_normal())) for n, m in mu.items()}
+    world = World(arr, robot.urdf_path, robot.home, JOINT_NAMES, opt.gui, opt.physics_dt, mu)
+
+    goal_txt = "_".join(f"{g:g}" for g in opt.goal)
+    path = log_path(opt.out, opt.name or f"{arr.name}-{cfg.mode}-g{goal_txt}")
+    resolved = {"options": asdict(opt), "arrangement_file": str(arr_path), "arrangement": arr.name, "mode": cfg.mode,
+                "goal_offset": list(opt.goal), "goal_w": r_d.tolist(), "solver": mpc.solver_name,
+                "controller": cfg.model_dump(), "seed": opt.seed, "friction_sim": mu, "version": __version__,
+                "balancing_formulation": "cone" if mpc.cone else "forces",
+                "obstacles": [{"name": o.name, "position": o.r_ow_w.tolist(), "radius": o.radius} for o in obstacles]}
+    steps_per_update = int(round(opt.control_period / opt.physics_dt))
+    n_steps = int(round(opt.duration / opt.physics_dt))
+    h = opt.physics_dt
+
+    old_handler = None
+    if os.name == "posix":
+        def _on_term(signum, frame):
+            raise _Interrupt()
+
+        try:
+            old_handler = signal.signal(signal.SIGTERM, _on_term)
+        except ValueError:  # not the main thread
+            old_handler = None
+
+    t_wall0 = time.perf_counter()
+    compute, failures = [], 0
+    max_err = {b.name: 0.0 for b in arr.bodies}
+    dropped: dict[str, float] = {}
+    interrupted = False
+    t = 0.0
+    with RunLogWriter(path) as log:
+        log.metadata("config", resolved)
+        log.attach("arrangement.yaml", "application/yaml", arr.text.encode())
+        try:
+            r_ew_w, C_we = world.tray_pose()
+            r0_e = {n: C_we.T @ (r - r_ew_w) for n, r in world.com_positions().items()}
+            v_cmd = np.zeros(9)
+            a_cmd = np.zeros(9)
+            plan, pending, next_update = None, None, 0
+            for step in range(n_steps + 1):
+                t = step * h
+                if step == next_update and step < n_steps:
+                    q, v = world.joint_state()
+                    x_hat = np.r_[q, v, a_cmd]
+                    w0 = time.perf_counter()
+                    res = mpc.update(t, x_hat)
+                    wall = time.perf_counter() - w0
+                    compute.append(wall)
+                    failures += not res.success
+                    apply_at = t + (wall if opt.latency == "measured" else 0.0)
+                    if res.success:
+                        pending = (mpc.plan_, apply_at)
+                    wait = steps_per_update
+                    if opt.latency == "measured":  # the next update starts when this one is done
+                        wait = steps_per_update * max(1, math.ceil(wall / opt.control_period - 1e-9))
+                    next_update = step + wait
+                    _log_control_step(log, frame_transform, t, q, v, a_cmd, v_cmd, world, r_ew_w, C_we, res, wall,
+                                      apply_at, max_err, dropped, r0_e)
+                if pending is not None and t >= pending[1] - 1e-12:
+                    plan, pending = pending[0], None
+                if step == n_steps:
+                    break
+                u = plan.command(t)[0] if plan is not None else np.zeros(9)
+                v_cmd = v_cmd + h * a_cmd + h * h / 2 * u
+                a_cmd = a_cmd + h * u
+                world.command(v_cmd)
+                if step % steps_per_update == 0:
+                    log.write("/robot/command", t, {"t": t, "v": v_cmd, "a": a_cmd, "u": u})
+                world.step()
+                r_ew_w, C_we = world.tray_pose()
+                err, rel = object_errors(r_ew_w, C_we, world.com_positions(), r0_e)
+                for n, e in err.items():
+                    max_err[n] = max(max_err[n], e)
+                    if n not in dropped and is_dropped(rel[n]):
+                        dropped[n] = t + h
+                if on_progress and step % steps_per_update == 0:
+                    on_progress(t)
+        except (KeyboardInterrupt, _Interrupt):
+            interrupted = True
+        finally:
+            if old_handler is not None:
+                signal.signal(signal.SIGTERM, old_handler)
+        r_ew_w, C_we = world.tray_pose()
+        world.close()
+        ms = np.array(compute) * 1e3 if compute else np.array([math.nan])
+        summary = SimSummary(
+            log=str(path), max_error_m={n: float(e) for n, e in max_err.items()}, dropped=sorted(dropped),
+            goal_distance_m=float(np.linalg.norm(r_ew_w - r_d)),
+            compute_ms={"mean": float(ms.mean()), "p95": float(np.percentile(ms, 95)), "max": float(ms.max())},
+            sim_s=float(t), wall_s=float(time.perf_counter() - t_wall0), updates=len(compute), failed_updates=failures,
+            interrupted=interrupted, warnings=warnings)
+        log.write("/run/summary", t, summary.as_dict() | {"dropped_at": dropped})
+    return summary
+
+
+def _log_control_step(log, frame_transform, t, q, v, a_cmd, v_cmd, world, r_ew_w, C_we, res, wall, apply_at,
+                      max_err, dropped, r0_e):
+    from scipy.spatial.transform import Rotation
+
+    log.write("/robot/state", t, {"t": t, "q": q, "v": v, "a": a_cmd})
+    log.write("/ee/pose", t, frame_transform(t, "world", "tray", r_ew_w, Rotation.from_matrix(C_we).as_quat()))
+    for n, (r, quat) in world.object_poses().items():
+        log.write("/objects/pose", t, frame_transform(t, "world", n, r, quat))
+    err, _ = object_errors(r_ew_w, C_we, world.com_positions(), r0_e)
+    log.write("/objects/error", t, {"t": t, "error_m": err, "dropped": sorted(dropped)})
+    log.write("/mpc/stats", t, {"t": t, "success": res.success, "status": res.status, "qp_iterations": res.qp_iterations,
+                                "cost": res.cost, "slack_max": res.slack_max, "violation_max": res.violation_max,
+                                "linearise_ms": res.t_linearise * 1e3, "assemble_ms": res.t_assemble * 1e3,
+                                "solve_ms": res.t_solve * 1e3, "total_ms": wall * 1e3, "applied_at": apply_at})
+    log.flush()
