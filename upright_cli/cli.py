@@ -271,11 +271,12 @@ def sim(arrangement, mode, goal, duration, solver, config_path, scenario, out, n
     the goal. At the end: max error per object [mm], dropped objects, distance to the goal,
     compute time per update and simulated/wall seconds. Ctrl-C stops early and keeps the log.
     """
-    from .sim import SimOptions, run_simulation
+    from .sim import SimOptions, Simulation
 
     opt = SimOptions(arrangement=arrangement, mode=mode, goal=goal, duration=duration, solver=solver,
                      config_path=config_path, scenario=scenario, out=out, name=name, seed=seed, mu_noise=mu_noise,
                      gui=gui, latency=latency)
+    simulation = Simulation(opt)  # bad input fails here, before any progress output
     steps = int(round(duration / opt.control_period))
     with click.progressbar(length=steps, label="simulating", file=sys.stderr, show_eta=False) as bar:
         last = [0]
@@ -285,7 +286,7 @@ def sim(arrangement, mode, goal, duration, solver, config_path, scenario, out, n
             bar.update(n - last[0])
             last[0] = n
 
-        summary = run_simulation(opt, on_progress=progress)
+        summary = simulation.run(on_progress=progress)
     for w in summary.warnings:
         click.echo(f"warning: {w}", err=True)
     if as_json:
@@ -303,7 +304,7 @@ def sim(arrangement, mode, goal, duration, solver, config_path, scenario, out, n
         click.echo(f"simulated {summary.sim_s:.2f} s in {summary.wall_s:.2f} s wall"
                    + (" (interrupted)" if summary.interrupted else ""))
     if summary.interrupted:
-        sys.exit(130)
+        raise click.exceptions.Exit(130)
 
 
 @main.command()

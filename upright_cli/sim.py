@@ -2,6 +2,11 @@
 
 - PyBullet at 1 kHz, headless unless ``gui``; the robot is loaded from the same generated URDF
   as the controller, its nine joints velocity-controlled (the base joints are world-aligned).
+  The joint motors track the velocity command and, with a small gain, its integral — as a real
+  velocity-controlled arm's servo does; a pure velocity constraint lets the heavy UR10 links
+  sag by millimetres per second under gravity, tilting the tray on its own.
+- Contacts use friction anchors (no creep of resting objects) and meshes (the wedge) have no
+  collision margin, so objects at rest stay put to ~0.05 mm.
 - Objects are free rigid bodies with the arrangement's mass, CoM and inertia (principal axes
   given to PyBullet), starting at rest exactly touching; fixtures are welded to the tray.
   Cylinders are true cylinders here: the planner's square patch is its own approximation.
@@ -116,9 +121,11 @@ class World:
 
     def __init__(self, arr: Arrangement, urdf: Path, q0: np.ndarray, joint_names, gui: bool = False,
                  physics_dt: float = 0.001, mu: dict[str, float] | None = None):
-        import pybullet as p
         import pybullet_data
 
+        from ._quiet import import_pybullet
+
+        p = import_pybullet()
         self.p = p
         self.cid = p.connect(p.GUI if gui else p.DIRECT)
         if self.cid < 0:
@@ -140,7 +147,7 @@ class World:
         for link in range(-1, p.getNumJoints(self.robot, **pc)):
             p.setCollisionFilterPair(self.robot, self.plane, link, -1, 0, **pc)
         p.changeDynamics(self.robot, self.tray_link, lateralFriction=1.0, spinningFriction=0.0, rollingFriction=0.0,
-                         restitution=0.0, **pc)
+                         restitution=0.0, frictionAnchor=1, **pc)
         r_ew_w, C_we = self.tray_pose()
         self.bodies: dict[str, int] = {}
         self._com_o: dict[str, np.ndarray] = {}
@@ -164,7 +171,9 @@ class World:
                 baseInertialFramePosition=c_o.tolist(), baseInertialFrameOrientation=Rotation.from_matrix(R).as_quat().tolist(),
                 **pc)
             p.changeDynamics(body, -1, localInertiaDiagonal=lam.tolist(), lateralFriction=mu.get(b.name, 1.0),
-                             spinningFriction=0.0, rollingFriction=0.0, restitution=0.0, **pc)
+                             spinningFriction=0.0, rollingFriction=0.0, restitution=0.0, frictionAnchor=1, **pc)
+            if b.shape == "wedge":  # a convex mesh's default margin floats what rests on it
+                p.changeDynamics(body, -1, collisionMargin=0.0, **pc)
             if b.fixture:
                 p.createConstraint(self.robot, self.tray_link, body, -1, p.JOINT_FIXED, [0, 0, 0],
                                    b.r_oe_e.tolist(), [0, 0, 0],
@@ -199,9 +208,13 @@ class World:
         states = self.p.getJointStates(self.robot, self.joints, **self.pc)
         return np.array([s[0] for s in states]), np.array([s[1] for s in states])
 
-    def command(self, v: np.ndarray) -> None:
-        self.p.setJointMotorControlArray(self.robot, self.joints, self.p.VELOCITY_CONTROL, targetVelocities=v.tolist(),
-                                         forces=[1e5] * len(self.joints), **self.pc)
+    def command(self, v: np.ndarray, q: np.ndarray) -> None:
+        """Joint velocity command v (9,) [rad/s or m/s]; q (9,) is its integral (the servo's
+        position reference)."""
+        n = len(self.joints)
+        self.p.setJointMotorControlArray(self.robot, self.joints, self.p.POSITION_CONTROL, targetPositions=q.tolist(),
+                                         targetVelocities=v.tolist(), positionGains=[0.5] * n, velocityGains=[1.0] * n,
+                                         forces=[1e5] * n, **self.pc)
 
     def step(self) -> None:
         self.p.stepSimulation(**self.pc)
@@ -259,44 +272,60 @@ def log_path(out: str | Path, name: str) -> Path:
             return path
 
 
-class _Interrupt(Exception):
-    pass
+class _Interrupt(BaseException):
+    """SIGTERM, raised like KeyboardInterrupt so no ``except Exception`` on the way swallows it."""
+
+
+class Simulation:
+    """One run, set up (inputs validated, controller built, world loaded) and ready to :meth:`run`."""
+
+    def __init__(self, opt: SimOptions):
+        from .mpc import MPC, load_config
+        from .planning import goal_from_offset, shared_robot
+        from .robot import JOINT_NAMES
+
+        if opt.latency not in ("none", "measured"):
+            raise UprightError(f"latency must be 'none' or 'measured', not '{opt.latency}'")
+        if not opt.duration > 0:
+            raise UprightError(f"duration must be positive, not {opt.duration}")
+        self.opt = opt
+        self.arr_path = resolve_arrangement(opt.arrangement)
+        self.arr = arr = load_arrangement(self.arr_path)
+        self.cfg = cfg = load_config(opt.config_path, mode=opt.mode, solver=opt.solver)
+        self.obstacles = ()
+        if opt.scenario:
+            from .scenario import load_scenario
+
+            self.obstacles = load_scenario(opt.scenario)
+        robot = shared_robot()
+        self.r_d = goal_from_offset(robot, opt.goal)
+        self.mpc = MPC(robot, arr, cfg, self.r_d, self.obstacles)
+        self.rng = np.random.default_rng(opt.seed)
+        mu, self.warnings = friction_assignment(arr)
+        if opt.mu_noise > 0:
+            mu = {n: float(m * max(0.05, 1 + opt.mu_noise * self.rng.standard_normal())) for n, m in mu.items()}
+        self.mu = mu
+        self.world = World(arr, robot.urdf_path, robot.home, JOINT_NAMES, opt.gui, opt.physics_dt, mu)
+
+    def run(self, on_progress=None) -> SimSummary:
+        """Simulate, logging as it goes; ``on_progress(sim_time)`` after every control step.
+        Ctrl-C or SIGTERM end the run early with a complete, readable log."""
+        return _run(self, on_progress)
 
 
 def run_simulation(opt: SimOptions, on_progress=None) -> SimSummary:
-    """Run one closed-loop simulation and write its log; returns the summary.
+    """Set up and run one closed-loop simulation (see :class:`Simulation`)."""
+    return Simulation(opt).run(on_progress)
 
-    ``on_progress(sim_time)`` is called after every control step. Ctrl-C or SIGTERM end the
-    run early with a complete, readable log (``interrupted`` in the summary).
-    """
-    from scipy.spatial.transform import Rotation
+
+def _run(sim: Simulation, on_progress) -> SimSummary:
+    from scipy.spatial.transform import Rotation  # noqa: F401
 
     from .log import RunLogWriter, frame_transform
-    from .mpc import MPC, load_config
-    from .planning import goal_from_offset, home_state, shared_robot
-    from .robot import JOINT_NAMES
 
-    if opt.latency not in ("none", "measured"):
-        raise UprightError(f"latency must be 'none' or 'measured', not '{opt.latency}'")
-    if not opt.duration > 0:
-        raise UprightError(f"duration must be positive, not {opt.duration}")
-    arr_path = resolve_arrangement(opt.arrangement)
-    arr = load_arrangement(arr_path)
-    cfg = load_config(opt.config_path, mode=opt.mode, solver=opt.solver)
-    obstacles = ()
-    if opt.scenario:
-        from .scenario import load_scenario
-
-        obstacles = load_scenario(opt.scenario)
-    robot = shared_robot()
-    r_d = goal_from_offset(robot, opt.goal)
-    mpc = MPC(robot, arr, cfg, r_d, obstacles)
-    rng = np.random.default_rng(opt.seed)
-    mu, warnings = friction_assignment(arr)
-    if opt.mu_noise > 0:
-        mu = {n: float(m * max(0.05, 1 + opt.mu_noise * rng.standard_normal())) for n, m in mu.items()}
-    world = World(arr, robot.urdf_path, robot.home, JOINT_NAMES, opt.gui, opt.physics_dt, mu)
-
+    opt, arr, cfg, mpc, world, r_d, obstacles, mu = (sim.opt, sim.arr, sim.cfg, sim.mpc, sim.world, sim.r_d,
+                                                     sim.obstacles, sim.mu)
+    warnings, arr_path = sim.warnings, sim.arr_path
     goal_txt = "_".join(f"{g:g}" for g in opt.goal)
     path = log_path(opt.out, opt.name or f"{arr.name}-{cfg.mode}-g{goal_txt}")
     resolved = {"options": asdict(opt), "arrangement_file": str(arr_path), "arrangement": arr.name, "mode": cfg.mode,
@@ -330,6 +359,7 @@ def run_simulation(opt: SimOptions, on_progress=None) -> SimSummary:
         try:
             r_ew_w, C_we = world.tray_pose()
             r0_e = {n: C_we.T @ (r - r_ew_w) for n, r in world.com_positions().items()}
+            q_cmd, _ = world.joint_state()
             v_cmd = np.zeros(9)
             a_cmd = np.zeros(9)
             plan, pending, next_update = None, None, 0
@@ -357,9 +387,10 @@ def run_simulation(opt: SimOptions, on_progress=None) -> SimSummary:
                 if step == n_steps:
                     break
                 u = plan.command(t)[0] if plan is not None else np.zeros(9)
+                q_cmd = q_cmd + h * v_cmd + h * h / 2 * a_cmd + h**3 / 6 * u
                 v_cmd = v_cmd + h * a_cmd + h * h / 2 * u
                 a_cmd = a_cmd + h * u
-                world.command(v_cmd)
+                world.command(v_cmd, q_cmd)
                 if step % steps_per_update == 0:
                     log.write("/robot/command", t, {"t": t, "v": v_cmd, "a": a_cmd, "u": u})
                 world.step()

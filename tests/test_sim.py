@@ -1,0 +1,216 @@
+"""Closed-loop simulations (short), the log they write, and the command line."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from upright_cli.arrangement import load_arrangement
+from upright_cli.cli import main
+from upright_cli.log import read_run
+from upright_cli.sim import SimOptions, friction_assignment, is_dropped, run_simulation
+
+ARR = Path(__file__).resolve().parent.parent / "arrangements"
+TOPICS = {"/robot/state", "/robot/command", "/ee/pose", "/objects/pose", "/objects/error", "/mpc/stats", "/run/summary"}
+
+
+@pytest.fixture(scope="module")
+def robust_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs")
+    return run_simulation(SimOptions(arrangement="bottle", mode="robust", duration=2.0, out=str(out)))
+
+
+def test_robust_bottle_stays_on_the_tray(robust_run):
+    s = robust_run
+    assert s.dropped == [] and s.failed_updates == 0 and not s.interrupted
+    assert s.max_error_m["bottle"] < 0.005  # a few mm at most while the tray accelerates hard
+    assert s.updates == 200 and s.sim_s == pytest.approx(2.0)
+
+
+def test_none_mode_spills_the_bottle(robust_run, tmp_path):
+    s = run_simulation(SimOptions(arrangement="bottle", mode="none", duration=2.0, out=str(tmp_path)))
+    assert s.max_error_m["bottle"] > 20 * robust_run.max_error_m["bottle"]
+    assert s.max_error_m["bottle"] > 0.02
+
+
+@pytest.mark.parametrize("name", ["cups", "arch", "dice", "wedge"])
+def test_error_is_settling_noise_when_the_robot_holds_still(name):
+    """Zero velocity commands for 1 s: objects placed exactly touching stay put to within
+    PyBullet's contact settling (well under a millimetre), stacked and sloped ones included."""
+    from upright_cli.planning import shared_robot
+    from upright_cli.robot import JOINT_NAMES
+    from upright_cli.sim import World, object_errors
+
+    robot = shared_robot()
+    arr = load_arrangement(ARR / f"{name}.yaml")
+    mu, _ = friction_assignment(arr)
+    world = World(arr, robot.urdf_path, robot.home, JOINT_NAMES, mu=mu)
+    try:
+        r_ew_w, C_we = world.tray_pose()
+        r0 = {n: C_we.T @ (r - r_ew_w) for n, r in world.com_positions().items()}
+        worst = 0.0
+        q0, _ = world.joint_state()
+        for _ in range(1000):
+            world.command(np.zeros(9), q0)
+            world.step()
+            r_ew_w, C_we = world.tray_pose()
+            err, _ = object_errors(r_ew_w, C_we, world.com_positions(), r0)
+            worst = max(worst, max(err.values()))
+    finally:
+        world.close()
+    assert worst < 1e-4
+
+
+def test_official_mcap_reader_opens_the_log(robust_run):
+    from mcap.reader import make_reader
+
+    with open(robust_run.log, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert {c.topic for c in summary.channels.values()} == TOPICS
+        counts = summary.statistics.channel_message_counts
+        topic_of = {c.id: c.topic for c in summary.channels.values()}
+        by_topic = {topic_of[i]: n for i, n in counts.items()}
+        assert by_topic["/robot/state"] == 200 and by_topic["/objects/pose"] == 200 and by_topic["/run/summary"] == 1
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        cfg = {k: json.loads(v) for k, v in meta["config"].items()}
+        assert cfg["mode"] == "robust" and cfg["arrangement"] == "bottle" and cfg["seed"] == 0
+        assert cfg["controller"]["horizon"] == 2.0 and cfg["version"]
+        atts = {a.name: a.data for a in reader.iter_attachments()}
+        assert atts["arrangement.yaml"] == (ARR / "bottle.yaml").read_bytes()
+        schemas = {s.name for s in summary.schemas.values()}
+        assert "foxglove.FrameTransform" in schemas
+
+
+def test_reader_returns_what_was_written(robust_run):
+    run = read_run(robust_run.log)
+    assert run.complete and set(run.frames) == TOPICS - {"/run/summary"}
+    assert run.summary["max_error_m"]["bottle"] == pytest.approx(robust_run.max_error_m["bottle"])
+    err = run.frame("/objects/error")
+    assert len(err) == 200 and err["t"].iloc[1] == pytest.approx(0.01)
+    assert err["error_m.bottle"].max() <= robust_run.max_error_m["bottle"] + 1e-12  # logged at 100 Hz, max at 1 kHz
+    state = run.frame("/robot/state")
+    assert [f"q_{i}" for i in range(9)] == [c for c in state.columns if c.startswith("q_")]
+    np.testing.assert_allclose(state[[f"q_{i}" for i in range(9)]].iloc[0], run.config["options"] and
+                               np.array([-1, 1, 0, np.pi / 2, -np.pi / 4, np.pi / 2, -np.pi / 4, np.pi / 2, 0.417 * np.pi]),
+                               atol=1e-6)
+    stats = run.frame("/mpc/stats")
+    assert stats["success"].all() and (stats["total_ms"] > 0).all()
+    assert run.config["arrangement"] == "bottle" and "arrangement.yaml" in run.attachments
+
+
+def test_log_writer_round_trip(tmp_path):
+    from upright_cli.log import RunLogWriter, frame_transform
+
+    path = tmp_path / "x.mcap"
+    with RunLogWriter(path) as log:
+        log.metadata("config", {"mode": "full", "goal": [1.0, 2.0, 3.0]})
+        for k in range(5):
+            t = 0.01 * k
+            log.write("/objects/error", t, {"t": t, "error_m": {"a": k * 1e-3}, "dropped": []})
+            log.write("/ee/pose", t, frame_transform(t, "world", "tray", [k, 0, 1], [0, 0, 0, 1]))
+            log.write("/mpc/stats", t, {"t": t, "success": False, "cost": float("nan")})
+    run = read_run(path)
+    assert run.config == {"mode": "full", "goal": [1.0, 2.0, 3.0]}
+    assert run.frame("/objects/error")["error_m.a"].tolist() == pytest.approx([0, 1e-3, 2e-3, 3e-3, 4e-3])
+    assert run.frame("/ee/pose")["r_x"].tolist() == [0, 1, 2, 3, 4]
+    assert run.frame("/mpc/stats")["cost"].isna().all()  # NaN is written as null, read back as missing
+    with pytest.raises(Exception):
+        RunLogWriter(path)  # never overwrites
+
+
+def _start_sim(tmp_path, duration="30"):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.Popen([sys.executable, "-m", "upright_cli.cli", "sim", "-d", duration, "--out", str(tmp_path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+
+
+def _wait_for_log(tmp_path, min_bytes=200_000, timeout=60):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        logs = list(tmp_path.glob("*.mcap"))
+        if logs and logs[0].stat().st_size > min_bytes:
+            return logs[0]
+        time.sleep(0.2)
+    raise AssertionError("the simulation wrote no log")
+
+
+def test_killed_run_leaves_a_readable_log(tmp_path):
+    proc = _start_sim(tmp_path)
+    try:
+        path = _wait_for_log(tmp_path)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        proc.kill()
+    run = read_run(path)
+    assert not run.complete and run.summary is None
+    n = len(run.frame("/robot/state"))
+    assert n > 10 and len(run.frame("/mpc/stats")) >= n - 1
+    assert run.config["mode"] == "robust"
+
+
+def test_terminated_run_finishes_its_log(tmp_path):
+    proc = _start_sim(tmp_path)
+    try:
+        path = _wait_for_log(tmp_path)
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130
+    run = read_run(path)
+    assert run.complete and run.summary["interrupted"] is True
+    assert 0 < run.summary["sim_s"] < 30
+
+
+def test_friction_assignment_matches_every_pair():
+    """Arch: tray-block 0.30 and block-top 0.42 give blocks 0.30 and the top 1.4 (0.3 x 1.4 = 0.42)."""
+    mu, warnings = friction_assignment(load_arrangement(ARR / "arch.yaml"))
+    assert warnings == []
+    assert mu["block1"] == pytest.approx(0.30) and mu["top"] == pytest.approx(1.4)
+
+
+def test_is_dropped():
+    assert not is_dropped(np.array([0.1, -0.1, 0.05]))
+    assert is_dropped(np.array([0.0, 0.0, -0.01])) and is_dropped(np.array([0.15, 0.0, 0.05]))
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["sim", "--latency", "sometimes"], "--latency"),
+    (["sim", "--duration", "-1"], "--duration"),
+    (["sim", "--goal", "1,2,x"], "--goal"),
+    (["sim", "--arrangement", "ghost"], "ghost"),
+    (["sim", "--mu-noise", "3"], "--mu-noise"),
+])
+def test_bad_sim_options_exit_2(args, needle):
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 2, r.output
+    lines = r.output.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0]
+
+
+def test_sim_cli_json(tmp_path):
+    r = CliRunner().invoke(main, ["sim", "-d", "0.5", "--out", str(tmp_path), "--name", "t", "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output[r.output.index("{"):])
+    assert set(out) >= {"log", "max_error_m", "dropped", "goal_distance_m", "compute_ms", "sim_s", "wall_s"}
+    assert Path(out["log"]).name.startswith("t-") and out["sim_s"] == pytest.approx(0.5)
+    assert out["compute_ms"]["mean"] <= out["compute_ms"]["max"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["none", "upward", "full", "robust"])
+def test_full_length_runs(tmp_path, mode):
+    s = run_simulation(SimOptions(arrangement="bottle", mode=mode, duration=6.0, out=str(tmp_path)))
+    if mode in ("full", "robust"):
+        assert s.dropped == [] and s.max_error_m["bottle"] < 0.01
+    else:
+        assert s.dropped == ["bottle"]
