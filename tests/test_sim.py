@@ -214,3 +214,25 @@ def test_full_length_runs(tmp_path, mode):
         assert s.dropped == [] and s.max_error_m["bottle"] < 0.01
     else:
         assert s.dropped == ["bottle"]
+
+
+def test_measured_latency_delays_each_plan(tmp_path):
+    s = run_simulation(SimOptions(arrangement="bottle", mode="robust", duration=0.5, out=str(tmp_path), latency="measured"))
+    stats = read_run(s.log).frame("/mpc/stats")
+    delay = stats["applied_at"] - stats["t"]
+    np.testing.assert_allclose(delay, stats["total_ms"] / 1e3, rtol=1e-9)
+    assert (delay > 0).all() and s.dropped == []
+
+
+def test_fixture_is_welded_to_the_tray(tmp_path):
+    f = tmp_path / "fence.yaml"
+    f.write_text("""
+objects:
+  - {name: fence, shape: cuboid, side_lengths: [0.02, 0.2, 0.05], mass: 0.3, parent: tray, offset: [0.1, 0], fixture: true}
+  - {name: box, shape: cuboid, side_lengths: [0.05, 0.05, 0.05], mass: 0.2, parent: tray, offset: [-0.05, 0]}
+contacts:
+  - {between: [tray, box], mu: 0.5}
+""")
+    s = run_simulation(SimOptions(arrangement=str(f), mode="robust", duration=1.0, out=str(tmp_path)))
+    assert s.max_error_m["fence"] < 1e-4  # moves with the tray although the tray accelerates and tilts
+    assert s.dropped == []

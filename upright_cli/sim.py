@@ -175,9 +175,14 @@ class World:
             if b.shape == "wedge":  # a convex mesh's default margin floats what rests on it
                 p.changeDynamics(body, -1, collisionMargin=0.0, **pc)
             if b.fixture:
-                p.createConstraint(self.robot, self.tray_link, body, -1, p.JOINT_FIXED, [0, 0, 0],
-                                   b.r_oe_e.tolist(), [0, 0, 0],
-                                   Rotation.from_matrix(b.C_eo).as_quat().tolist(), [0, 0, 0, 1], **pc)
+                # constraint frames are relative to the links' inertial frames
+                ls = p.getLinkState(self.robot, self.tray_link, computeForwardKinematics=True, **pc)
+                r_c, q_c = p.getBasePositionAndOrientation(body, **pc)
+                inv_r, inv_q = p.invertTransform(ls[0], ls[1])
+                rel_r, rel_q = p.multiplyTransforms(inv_r, inv_q, r_c, q_c)
+                weld = p.createConstraint(self.robot, self.tray_link, body, -1, p.JOINT_FIXED, [0, 0, 0], rel_r, [0, 0, 0],
+                                          rel_q, [0, 0, 0, 1], **pc)
+                p.changeConstraint(weld, maxForce=1e6, **pc)
             self.bodies[b.name] = body
             self._com_o[b.name] = c_o
             self._C_io[b.name] = R
