@@ -30,7 +30,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from . import geometry
-from .errors import ArrangementError
+from .errors import ArrangementError, validation_problem
 
 TRAY = "tray"
 #: The tray: a cuboid whose top face is the plane z = 0 of frame e [m].
@@ -186,13 +186,7 @@ def _pydantic_error(source: str, raw: Any, err: ValidationError) -> ArrangementE
             item = f"contact {between}" if isinstance(between, list) else f"contact #{loc[1] + 1}"
         loc = loc[2:]
     field = ".".join(str(p) for p in loc if not isinstance(p, int)) or None
-    if e["type"] == "extra_forbidden":
-        problem = "unknown key"
-    elif e["type"] == "missing":
-        problem = "required but missing"
-    else:
-        problem = f"{e['msg'].lower()} (got {e['input']!r})"
-    return ArrangementError(source, item, field, problem)
+    return ArrangementError(source, item, field, validation_problem(e))
 
 
 def load_arrangement(path: str | Path) -> Arrangement:

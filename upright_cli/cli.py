@@ -89,6 +89,25 @@ GOAL = GoalType()
 MODE_CHOICE = click.Choice(["none", "upward", "full", "robust", "aligned"])
 
 
+def run_options(f):
+    """The options that define a controller run, shared by ``plan`` and ``sim``."""
+    for opt in reversed([
+        click.option("--arrangement", "-a", default="bottle", show_default=True,
+                     help="Arrangement file, or the name of a shipped one (bottle, arch, cups, dice, box, wedge)."),
+        click.option("--constraints", "-c", "mode", type=MODE_CHOICE, default=None,
+                     help="Balancing constraints [default: the config's mode, robust]."),
+        click.option("--goal", "-g", type=GOAL, default="2,0,-0.25", show_default=True,
+                     help="Goal offset of the EE from its initial position, world frame [m]."),
+        click.option("--solver", default=None, help="QP solver: piqp (default), piqp-ldlt, clarabel, osqp, proxqp."),
+        click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
+                     help="Controller configuration YAML overriding the shipped defaults."),
+        click.option("--scenario", type=click.Path(dir_okay=False), default=None,
+                     help="Scenario file with static obstacles."),
+    ]):
+        f = opt(f)
+    return f
+
+
 @click.group(cls=OneLineErrors, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="upright")
 def main():
@@ -196,16 +215,7 @@ def min_friction(file, cone, as_json):
 
 
 @main.command()
-@click.option("--arrangement", "-a", default="bottle", show_default=True,
-              help="Arrangement file, or the name of a shipped one (bottle, arch, cups, dice, box, wedge).")
-@click.option("--constraints", "-c", "mode", type=MODE_CHOICE, default=None,
-              help="Balancing constraints [default: the config's mode, robust].")
-@click.option("--goal", "-g", type=GOAL, default="2,0,-0.25", show_default=True,
-              help="Goal offset of the EE from its initial position, world frame [m].")
-@click.option("--solver", default=None, help="QP solver: piqp (default), piqp-ldlt, clarabel, osqp, proxqp.")
-@click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
-              help="Controller configuration YAML overriding the shipped defaults.")
-@click.option("--scenario", type=click.Path(dir_okay=False), default=None, help="Scenario file with static obstacles.")
+@run_options
 @click.option("--iterations", default=50, show_default=True, type=click.IntRange(1, 1000), help="Maximum SQP iterations.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
               help="Write EE position, tray tilt and contact forces over the horizon to this PNG.")
@@ -240,18 +250,9 @@ def plan(arrangement, mode, goal, solver, config_path, scenario, iterations, plo
 
 
 @main.command()
-@click.option("--arrangement", "-a", default="bottle", show_default=True,
-              help="Arrangement file, or the name of a shipped one (bottle, arch, cups, dice, box, wedge).")
-@click.option("--constraints", "-c", "mode", type=MODE_CHOICE, default=None,
-              help="Balancing constraints [default: the config's mode, robust].")
-@click.option("--goal", "-g", type=GOAL, default="2,0,-0.25", show_default=True,
-              help="Goal offset of the EE from its initial position, world frame [m].")
+@run_options
 @click.option("--duration", "-d", type=click.FloatRange(min=0, min_open=True), default=6.0, show_default=True,
               help="Simulated time [s].")
-@click.option("--solver", default=None, help="QP solver: piqp (default), piqp-ldlt, clarabel, osqp, proxqp.")
-@click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
-              help="Controller configuration YAML overriding the shipped defaults.")
-@click.option("--scenario", type=click.Path(dir_okay=False), default=None, help="Scenario file with static obstacles.")
 @click.option("--out", "-o", default="runs", show_default=True, type=click.Path(file_okay=False),
               help="Directory for the run's MCAP log.")
 @click.option("--name", default=None, help="Log file name prefix [default: arrangement-mode-goal].")
@@ -263,7 +264,7 @@ def plan(arrangement, mode, goal, solver, config_path, scenario, iterations, plo
 @click.option("--gui", is_flag=True, help="Watch in the PyBullet window (needs a display).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @translate_errors
-def sim(arrangement, mode, goal, duration, solver, config_path, scenario, out, name, seed, mu_noise, latency, gui,
+def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, name, seed, mu_noise, latency, gui,
         as_json):
     """Closed-loop PyBullet simulation of the balancing MPC, logged to an MCAP file.
 

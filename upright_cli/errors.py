@@ -21,3 +21,12 @@ class ArrangementError(UprightError):
             parts.append(f"field '{field}'")
         parts.append(problem)
         super().__init__(": ".join(parts))
+
+
+def validation_problem(error: dict) -> str:
+    """The problem one pydantic error describes, phrased for a one-line message."""
+    if error["type"] == "extra_forbidden":
+        return "unknown key"
+    if error["type"] == "missing":
+        return "required but missing"
+    return f"{error['msg'].lower()} (got {error.get('input')!r})"

@@ -18,7 +18,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from .errors import UprightError
+from .errors import UprightError, validation_problem
 from .mpc.controller import Obstacle
 
 
@@ -60,6 +60,5 @@ def load_scenario(path: str | Path) -> tuple[Obstacle, ...]:
             item = f"obstacle '{name}': " if name else f"obstacle #{loc[1] + 1}: "
             loc = loc[2:]
         field = ".".join(str(p) for p in loc) or "(top level)"
-        problem = "unknown key" if e["type"] == "extra_forbidden" else e["msg"].lower()
-        raise ScenarioError(f"{source}: {item}field '{field}': {problem}") from None
+        raise ScenarioError(f"{source}: {item}field '{field}': {validation_problem(e)}") from None
     return tuple(Obstacle(o.name, np.array(o.position, float), o.radius) for o in spec.obstacles)

@@ -13,7 +13,7 @@ from typing import Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from ..errors import UprightError
+from ..errors import UprightError, validation_problem
 
 
 class ConfigError(UprightError):
@@ -110,5 +110,4 @@ def load_config(path: str | Path | None = None, **overrides) -> ControllerConfig
     except ValidationError as exc:
         e = exc.errors()[0]
         field = ".".join(str(p) for p in e["loc"]) or "(top level)"
-        problem = "unknown key" if e["type"] == "extra_forbidden" else f"{e['msg'].lower()} (got {e.get('input')!r})"
-        raise ConfigError(f"{source}: field '{field}': {problem}") from None
+        raise ConfigError(f"{source}: field '{field}': {validation_problem(e)}") from None
