@@ -3,8 +3,8 @@
 Each case (arrangement × constraint mode) runs the controller in closed loop against its own
 model — the state handed to update i+1 is the plan of update i evaluated 10 ms later — so the
 linearisation point, and with it the QP's active set, moves as it does in a simulation. One
-untimed update first pays the one-off costs (sparsity analysis, KKT-solver choice), as a
-controller would before the robot starts moving. Reported per stage: median, p95 and max [ms].
+untimed solve first pays the one-off costs (sparsity analysis, KKT-solver choice), as a
+controller would before the robot starts moving (:meth:`MPC.warm_up`). Reported per stage: median, p95 and max [ms].
 """
 
 from __future__ import annotations
@@ -52,14 +52,13 @@ def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: 
     cfg = load_config(config_path, mode=mode, solver=solver)
     mpc = MPC(robot, arr, cfg, goal_from_offset(robot, goal))
     x = home_state(robot)
-    mpc.update(0.0, x)  # untimed: one-off set-up
+    mpc.warm_up(x)  # one-off set-up, untimed
 
     def advance(x, t):  # the model follows the plan in force; with none yet, it holds still
         return mpc.plan_.state(t) if mpc.plan_ is not None else x
 
-    x = advance(x, control_period)
     rows, failures, iters = [], 0, []
-    for i in range(1, updates + 1):
+    for i in range(updates):
         t = i * control_period
         r = mpc.update(t, x)
         rows.append((r.t_total, r.t_linearise, r.t_assemble, r.t_solve))

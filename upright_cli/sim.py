@@ -305,6 +305,7 @@ class Simulation:
         robot = shared_robot()
         self.r_d = goal_from_offset(robot, opt.goal)
         self.mpc = MPC(robot, arr, cfg, self.r_d, self.obstacles)
+        self.mpc.warm_up(np.r_[robot.home, np.zeros(18)])
         self.rng = np.random.default_rng(opt.seed)
         mu, self.warnings = friction_assignment(arr)
         if opt.mu_noise > 0:

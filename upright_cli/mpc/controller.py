@@ -501,6 +501,12 @@ class MPC:
         t3 = time.perf_counter()
         return lin, qp, sol, (t1 - t0, t2 - t1, t3 - t2)
 
+    def warm_up(self, x0: np.ndarray) -> None:
+        """Pay the one-off costs — the solver's set-up and sparsity analysis, piqp's choice of KKT
+        solver — on the QP at x0, before the clock starts. The plan is left untouched."""
+        z = self.initial_guess(np.asarray(x0, float))
+        self.solver.solve(self._assemble(self._linearise(z), x0))
+
     def update(self, t: float, x_hat: np.ndarray, line_search: bool = False) -> UpdateResult:
         """One real-time SQP iteration from the measured state x̂ = [q, v, a] (27,) at time t [s].
 
