@@ -9,6 +9,7 @@ import functools
 import json
 import math
 import sys
+from pathlib import Path
 
 import click
 
@@ -306,6 +307,68 @@ def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, n
                    + (" (interrupted)" if summary.interrupted else ""))
     if summary.interrupted:
         raise click.exceptions.Exit(130)
+
+
+@main.command()
+@click.argument("directory", type=click.Path(file_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print the per-run table as JSON records.")
+@translate_errors
+def report(directory, as_json):
+    """Analyse every run log under DIRECTORY (recursively) into DIRECTORY/report/.
+
+    Writes summary.csv (one row per run), the paper's Fig. 5 (fig5.png: object error and
+    compute time per arrangement, bars by goal and mode) and a self-contained index.html,
+    and prints the summary grouped by arrangement x goal x mode. Unreadable or partial logs
+    are listed as skipped with the reason.
+    """
+    from .report import write_report
+
+    rep = write_report(directory)
+    if as_json:
+        click.echo(rep.runs.to_json(orient="records", indent=2))
+    else:
+        if rep.table.empty:
+            click.echo(f"no complete run logs under {directory}")
+        else:
+            t = rep.table.copy()
+            for c in t.columns:
+                if t[c].dtype.kind == "f":
+                    t[c] = t[c].map(lambda x: f"{x:.3g}")
+            click.echo(t.to_string(index=False))
+        click.echo(f"\n{len(rep.runs)} runs; written: " + ", ".join(str(p) for p in rep.files.values()))
+    for f, reason in rep.skipped:
+        click.echo(f"skipped {f}: {reason}", err=True)
+
+
+@main.command()
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--out", "-o", default="runs", show_default=True, type=click.Path(file_okay=False),
+              help="Root directory; the campaign's runs go to OUT/<campaign name>/.")
+@click.option("--jobs", "-j", default=None, type=click.IntRange(1, 256), help="Parallel runs [default: the core count].")
+@click.option("--dry-run", is_flag=True, help="List the runs and whether each is already complete, then stop.")
+@translate_errors
+def campaign(file, out, jobs, dry_run):
+    """Run a campaign FILE: a grid of simulations (arrangements x modes x goals x repeats).
+
+    Runs whose logs are complete are skipped, so an interrupted campaign resumes where it
+    stopped. A failed run is reported and the others go on (exit status 1 if any failed).
+    """
+    from .campaign import load_campaign, log_is_complete, run_campaign
+
+    spec, runs = load_campaign(file, out)
+    if dry_run:
+        click.echo(_table([{"run": r.run_id, "complete": "yes" if log_is_complete(r.log) else "no"} for r in runs]))
+        return
+    with click.progressbar(length=len(runs), label=f"campaign {spec.name}", file=sys.stderr) as bar:
+        outcomes = run_campaign(runs, jobs, on_outcome=lambda o: bar.update(1))
+    counts = {k: sum(o.status == k for o in outcomes) for k in ("done", "skipped", "failed")}
+    for o in outcomes:
+        if o.status == "failed":
+            click.echo(f"failed: {o.run_id}: {o.detail}", err=True)
+    click.echo(f"campaign {spec.name}: {counts['done']} run, {counts['skipped']} already complete, "
+               f"{counts['failed']} failed; logs in {Path(out) / spec.name}")
+    if counts["failed"]:
+        raise click.exceptions.Exit(1)
 
 
 @main.command()

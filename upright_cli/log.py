@@ -202,8 +202,10 @@ def _flatten(topic: str, msg: dict) -> dict:
     return row
 
 
-def read_run(path: str | Path) -> RunData:
-    """Read a run log, complete or cut off. Raises :class:`UprightError` if it is not MCAP."""
+def read_run(path: str | Path, topics=None) -> RunData:
+    """Read a run log, complete or cut off. Raises :class:`UprightError` if it is not MCAP.
+
+    topics: decode only these topics (all when None); the summary is always read."""
     import pandas as pd
     from mcap.records import Attachment, Channel, Footer, Message, Metadata
     from mcap.stream_reader import StreamReader
@@ -225,7 +227,7 @@ def read_run(path: str | Path) -> RunData:
                         topic = channels.get(rec.channel_id)
                         if topic == "/run/summary":
                             summary = json.loads(rec.data)
-                        elif topic is not None:
+                        elif topic is not None and (topics is None or topic in topics):
                             rows.setdefault(topic, []).append(_flatten(topic, json.loads(rec.data)))
                     elif isinstance(rec, Metadata) and rec.name == "config":
                         config = {k: json.loads(v) for k, v in rec.metadata.items()}

@@ -67,6 +67,7 @@ class SimOptions:
     latency: str = "none"
     physics_dt: float = 0.001
     control_period: float = 0.01
+    log_file: str | None = None  # exact log path (campaigns); default: a new name in ``out``
 
 
 @dataclass
@@ -333,7 +334,11 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
                                                      sim.obstacles, sim.mu)
     warnings, arr_path = sim.warnings, sim.arr_path
     goal_txt = "_".join(f"{g:g}" for g in opt.goal)
-    path = log_path(opt.out, opt.name or f"{arr.name}-{cfg.mode}-g{goal_txt}")
+    if opt.log_file:
+        path = Path(opt.log_file)
+        path.parent.mkdir(parents=True, exist_ok=True)
+    else:
+        path = log_path(opt.out, opt.name or f"{arr.name}-{cfg.mode}-g{goal_txt}")
     resolved = {"options": asdict(opt), "arrangement_file": str(arr_path), "arrangement": arr.name, "mode": cfg.mode,
                 "goal_offset": list(opt.goal), "goal_w": r_d.tolist(), "solver": mpc.solver_name,
                 "controller": cfg.model_dump(), "seed": opt.seed, "friction_sim": mu, "version": __version__,
@@ -419,7 +424,8 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
         summary = SimSummary(
             log=str(path), max_error_m={n: float(e) for n, e in max_err.items()}, dropped=sorted(dropped),
             goal_distance_m=float(np.linalg.norm(r_ew_w - r_d)),
-            compute_ms={"mean": float(ms.mean()), "p95": float(np.percentile(ms, 95)), "max": float(ms.max())},
+            compute_ms={"mean": float(ms.mean()), "p95": float(np.percentile(ms, 95)), "max": float(ms.max()),
+                        "min": float(ms.min())},
             sim_s=float(t), wall_s=float(time.perf_counter() - t_wall0), updates=len(compute), failed_updates=failures,
             interrupted=interrupted, warnings=warnings)
         log.write("/run/summary", t, summary.as_dict() | {"dropped_at": dropped})
