@@ -341,6 +341,23 @@ def report(directory, as_json):
 
 
 @main.command()
+@click.argument("log", type=click.Path(dir_okay=False))
+@click.option("--save", type=click.Path(dir_okay=False), default=None,
+              help="Write a Rerun recording (.rrd) instead of (or, with --spawn, as well as) opening a viewer.")
+@click.option("--spawn/--no-spawn", default=None,
+              help="Open the Rerun viewer [default: when a display is available; otherwise save LOG.rrd].")
+@translate_errors
+def replay(log, save, spawn):
+    """Show a run LOG (.mcap) in Rerun: robot, tray and objects moving over time, the EE path,
+    goal and obstacles, and plots of object error, compute time and slack."""
+    from .replay import replay as replay_run
+
+    out = replay_run(log, save=save, spawn=spawn)
+    if out:
+        click.echo(f"wrote {out}")
+
+
+@main.command()
 @click.argument("file", type=click.Path(dir_okay=False))
 @click.option("--out", "-o", default="runs", show_default=True, type=click.Path(file_okay=False),
               help="Root directory; the campaign's runs go to OUT/<campaign name>/.")

@@ -237,7 +237,7 @@ def read_run(path: str | Path, topics=None) -> RunData:
                         complete = True
             except Exception as exc:  # a cut-off record ends the readable part of the file
                 if not channels:
-                    raise UprightError(f"{path}: not a readable MCAP log ({type(exc).__name__})") from None
+                    raise UprightError(f"{path}: not a readable MCAP log (no valid MCAP records)") from None
     except OSError as exc:
         raise UprightError(f"{path}: cannot read ({exc.strerror})") from None
     frames = {topic: pd.DataFrame(r) for topic, r in rows.items()}

@@ -1,0 +1,169 @@
+"""`replay`: a real 1 s run (static scenario, so an obstacle exists) written to .rrd and read back
+with the Rerun SDK's chunk reader, checking entity paths, the time index and logged values."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+rr = pytest.importorskip("rerun")
+
+from upright_cli.errors import UprightError  # noqa: E402
+from upright_cli.log import read_run  # noqa: E402
+from upright_cli.replay import TIMELINE, default_rrd_path, replay  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def run_log(tmp_path_factory):
+    from upright_cli.sim import SimOptions, run_simulation
+
+    out = tmp_path_factory.mktemp("replay_runs")
+    summary = run_simulation(SimOptions(duration=1.0, out=str(out), scenario="scenarios/static.yaml", name="replay"))
+    return summary.log
+
+
+@pytest.fixture(scope="module")
+def recording(run_log, tmp_path_factory):
+    rrd = tmp_path_factory.mktemp("rrd") / "x.rrd"
+    assert replay(run_log, save=rrd) == rrd
+    assert rrd.is_file() and rrd.stat().st_size > 0
+    chunks = list(rr.chunk.RrdReader(rrd).stream())
+    return rrd, chunks, read_run(run_log)
+
+
+def _temporal(chunks, entity: str, component: str):
+    """(times [s], values) of one component on the sim_time timeline, sorted by time."""
+    import pyarrow as pa
+
+    ts, vals = [], []
+    for c in chunks:
+        if c.entity_path != entity or c.is_static:
+            continue
+        rb = c.to_record_batch()
+        if component not in rb.schema.names:
+            continue
+        ts.append(rb.column(TIMELINE).cast(pa.int64()).to_numpy() * 1e-9)
+        vals.extend(rb.column(component).to_pylist())
+    assert ts, f"no temporal {component} on {entity}"
+    t = np.concatenate(ts)
+    order = np.argsort(t, kind="stable")
+    return t[order], [vals[i] for i in order]
+
+
+def _static(chunks, entity: str) -> dict:
+    """Every static component logged on ``entity``: name -> first row's value."""
+    out = {}
+    for c in chunks:
+        if c.entity_path == entity and c.is_static:
+            rb = c.to_record_batch()
+            out.update({n: rb.column(n)[0].as_py() for n in rb.schema.names if not n.startswith("rerun.")})
+    return out
+
+
+def test_entity_paths(recording):
+    rrd, chunks, run = recording
+    paths = set(rr.chunk.RrdReader(rrd).stream().collect().schema().entity_paths())
+    for p in ("/world/tray", "/world/objects/bottle", "/world/goal", "/world/obstacles/ball", "/world/ee_path",
+              "/plots/error/bottle", "/plots/compute_ms", "/plots/slack"):
+        assert p in paths, p
+    links = {p.split("/")[3] for p in paths if p.startswith("/world/robot/")}
+    assert {"base_link_mobile", "shoulder_link", "upper_arm_link", "forearm_link", "wrist_3_link"} <= links
+    # the UR10 links carry their collision STL as a static asset
+    asset = _static(chunks, "/world/robot/forearm_link")
+    assert asset["Asset3D:media_type"] == ["model/stl"] and len(asset["Asset3D:blob"][0]) > 1000
+    assert "Cylinders3D:radii" in _static(chunks, "/world/objects/bottle")  # the bottle is a cylinder
+
+
+def test_time_index_covers_run(recording):
+    _, chunks, run = recording
+    stats = run.frame("/mpc/stats")
+    t, _ = _temporal(chunks, "/plots/compute_ms", "Scalars:scalars")
+    assert len(t) == len(stats) and 95 <= len(t) <= 101
+    assert t[0] == pytest.approx(0.0, abs=1e-9) and t[-1] == pytest.approx(0.99, abs=0.011)
+    tl, _ = _temporal(chunks, "/world/robot/wrist_3_link", "Transform3D:translation")
+    np.testing.assert_allclose(tl, run.frame("/robot/state")["t"].to_numpy(), atol=1e-9)  # every step, none dropped
+
+
+def test_values_match_log(recording):
+    _, chunks, run = recording
+    stats = run.frame("/mpc/stats").sort_values("t")
+    k = 37
+    t, v = _temporal(chunks, "/plots/compute_ms", "Scalars:scalars")
+    assert t[k] == pytest.approx(stats["t"].iloc[k])
+    assert v[k][0] == pytest.approx(stats["total_ms"].iloc[k], rel=1e-12)
+
+    err = run.frame("/objects/error").sort_values("t")
+    _, e = _temporal(chunks, "/plots/error/bottle", "Scalars:scalars")
+    assert e[-1][0] == pytest.approx(err["error_m.bottle"].iloc[-1] * 1e3, rel=1e-12)  # in mm
+
+    ee = run.frame("/ee/pose").sort_values("t")
+    _, tr = _temporal(chunks, "/world/tray", "Transform3D:translation")
+    np.testing.assert_allclose(tr[k][0], ee[["r_x", "r_y", "r_z"]].iloc[k].to_numpy(float), atol=1e-6)  # float32
+
+    # robot links are posed by forward kinematics of the logged q: the tray frame from FK
+    # sits on the logged (simulated) tray pose, and wrist_3_link matches pinocchio directly
+    import pinocchio as pin
+
+    from upright_cli.planning import shared_robot
+
+    robot = shared_robot()
+    q = run.frame("/robot/state")[[f"q_{i}" for i in range(9)]].to_numpy(float)[k]
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    _, w3 = _temporal(chunks, "/world/robot/wrist_3_link", "Transform3D:translation")
+    np.testing.assert_allclose(w3[k][0], data.oMf[robot.model.getFrameId("wrist_3_link")].translation, atol=1e-6)
+    np.testing.assert_allclose(data.oMf[robot.ee_frame_id].translation, tr[k][0], atol=1e-4)
+
+    goal = _static(chunks, "/world/goal")["Points3D:positions"][0]
+    np.testing.assert_allclose(goal, run.config["goal_w"], atol=1e-6)
+    ball = _static(chunks, "/world/obstacles/ball")
+    np.testing.assert_allclose(ball["Ellipsoids3D:centers"][0], [0.2, -0.5, 0.5], atol=1e-6)
+    np.testing.assert_allclose(ball["Ellipsoids3D:half_sizes"][0], [0.2] * 3, atol=1e-6)
+
+    # the EE path grows: the strip at step k has k + 1 points
+    _, strips = _temporal(chunks, "/world/ee_path", "LineStrips3D:strips")
+    assert len(strips[0][0]) == 1 and len(strips[k][0]) == k + 1
+
+
+def test_default_saves_next_to_log_without_display(run_log, tmp_path, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr("upright_cli.replay.has_display", lambda: False)
+    log = tmp_path / "copy.mcap"
+    shutil.copy(run_log, log)
+    out = replay(log)
+    assert out == default_rrd_path(log) == tmp_path / "copy.rrd" and out.is_file()
+    # a second replay in the same process is a distinct recording
+    ids = {rr.chunk.RrdReader(p).recordings()[0].recording_id for p in (out, replay(log, save=tmp_path / "b.rrd"))}
+    assert len(ids) == 2
+
+
+def test_not_a_run_log(tmp_path):
+    bad = tmp_path / "notes.mcap"
+    bad.write_text("not an mcap file\n")
+    with pytest.raises(UprightError, match="not a readable MCAP"):
+        replay(bad, save=tmp_path / "x.rrd")
+    with pytest.raises(UprightError, match="cannot read"):
+        replay(tmp_path / "missing.mcap", save=tmp_path / "x.rrd")
+
+
+def test_mcap_without_robot_state(tmp_path):
+    from mcap.writer import Writer
+
+    other = tmp_path / "other.mcap"
+    with open(other, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema("x", "jsonschema", b"{}")
+        cid = w.register_channel("/something", "json", sid)
+        w.add_message(cid, 0, b"{}", 0)
+        w.finish()
+    with pytest.raises(UprightError, match="not an upright run log"):
+        replay(other, save=tmp_path / "x.rrd")
+
+
+def test_save_into_missing_directory(run_log, tmp_path):
+    with pytest.raises(UprightError, match="does not exist"):
+        replay(run_log, save=tmp_path / "no" / "x.rrd")
