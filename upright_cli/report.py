@@ -26,6 +26,9 @@ import numpy as np
 from .errors import UprightError
 
 MODE_ORDER = ["none", "upward", "full", "robust", "aligned"]
+#: The paper's order of arrangements and goals (others follow in order of appearance).
+ARRANGEMENT_ORDER = ["bottle", "arch", "cups"]
+GOAL_ORDER = ["-2,1,0", "2,0,-0.25", "0,2,0.25"]
 MODE_COLOURS = {"none": "#9e9e9e", "upward": "#e69f00", "full": "#56b4e9", "robust": "#009e73", "aligned": "#cc79a7"}
 
 
@@ -91,7 +94,7 @@ def _ordered(values, order=None):
 
 def summarise(df):
     """Grouped by arrangement × goal × mode: runs, error mean/min/max [mm], dropping runs,
-    compute mean and max [ms], wall time mean [s]."""
+    compute mean and max [ms], final EE distance to the goal (mean) [m], wall time mean [s]."""
     import pandas as pd
 
     if df.empty:
@@ -100,11 +103,10 @@ def summarise(df):
     out = g.agg(runs=("file", "count"), error_mean_mm=("error_max_mm", "mean"), error_min_mm=("error_max_mm", "min"),
                 error_max_mm=("error_max_mm", "max"), dropped_runs=("dropped", "sum"),
                 compute_mean_ms=("compute_mean_ms", "mean"), compute_max_ms=("compute_max_ms", "max"),
-                wall_mean_s=("wall_s", "mean")).reset_index()
+                goal_distance_m=("goal_distance_m", "mean"), wall_mean_s=("wall_s", "mean")).reset_index()
     out["mode"] = pd.Categorical(out["mode"], _ordered(out["mode"], MODE_ORDER), ordered=True)
-    arr_order = _ordered(df["arrangement"])
-    out["arrangement"] = pd.Categorical(out["arrangement"], arr_order, ordered=True)
-    out["goal"] = pd.Categorical(out["goal"], _ordered(df["goal"]), ordered=True)
+    out["arrangement"] = pd.Categorical(out["arrangement"], _ordered(df["arrangement"], ARRANGEMENT_ORDER), ordered=True)
+    out["goal"] = pd.Categorical(out["goal"], _ordered(df["goal"], GOAL_ORDER), ordered=True)
     return out.sort_values(["arrangement", "goal", "mode"]).reset_index(drop=True)
 
 
@@ -115,11 +117,11 @@ def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    arrs = _ordered(df["arrangement"])
-    goals = _ordered(df["goal"])
+    arrs = _ordered(df["arrangement"], ARRANGEMENT_ORDER)
+    goals = _ordered(df["goal"], GOAL_ORDER)
     modes = _ordered(df["mode"], MODE_ORDER)
     ok = df[~df["dropped"]]
-    top = max(10.0, 1.25 * float(ok["error_max_mm"].max())) if len(ok) else 10.0
+    top = max(1.0, 1.25 * float(ok["error_max_mm"].max())) if len(ok) else 10.0
 
     def draw(axes_row, what):
         width = 0.8 / max(1, len(modes))
@@ -138,7 +140,8 @@ def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: 
                         if n_drop:
                             ax.bar(x, top * 1.08, width, color=colour, hatch="//", edgecolor="k", linewidth=0.5,
                                    clip_on=False, label=label)
-                            ax.text(x, top * 1.1, f"×{n_drop}", ha="center", va="bottom", fontsize=7, clip_on=False)
+                            ax.text(x, top * 0.9, f"×{n_drop}", ha="center", va="center", fontsize=7,
+                                    bbox={"facecolor": "white", "edgecolor": "none", "pad": 1})
                             continue
                         v = cell["error_max_mm"]
                         lo, hi = v.mean() - v.min(), v.max() - v.mean()
@@ -152,16 +155,17 @@ def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: 
             ax.set_xticklabels([f"goal {i + 1}\n({g})" for i, g in enumerate(goals)], fontsize=7)
             if what == "error":
                 ax.set_ylim(0, top)
-                ax.set_title(arr, pad=16)
+                ax.set_title(arr, pad=12)
             ax.grid(axis="y", lw=0.3)
         axes_row[0].set_ylabel("object error [mm]" if what == "error" else "compute time [ms]")
 
-    fig, axes = plt.subplots(2, len(arrs), figsize=(3.6 * len(arrs), 6.2), squeeze=False)
+    fig, axes = plt.subplots(2, len(arrs), figsize=(3.6 * len(arrs), 6.6), squeeze=False)
     draw(axes[0], "error")
     draw(axes[1], "compute")
-    axes[0][-1].legend(fontsize=7, loc="upper right")
     fig.suptitle("Object error (top; hatched: objects dropped, ×runs) and policy compute time (bottom)", fontsize=9)
-    fig.tight_layout()
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=8, bbox_to_anchor=(0.5, 0.965), frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
     fig.savefig(path_all, dpi=120)
     plt.close(fig)
     for path, what in ((path_error, "error"), (path_compute, "compute")):
@@ -169,8 +173,9 @@ def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: 
             continue
         fig, axes = plt.subplots(1, len(arrs), figsize=(3.6 * len(arrs), 3.3), squeeze=False)
         draw(axes[0], what)
-        axes[0][-1].legend(fontsize=7, loc="upper right")
-        fig.tight_layout()
+        handles, labels = axes[0][0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=8, frameon=False)
+        fig.tight_layout(rect=(0, 0, 1, 0.9))
         fig.savefig(path, dpi=120)
         plt.close(fig)
 
