@@ -114,3 +114,21 @@ def test_bad_campaign_files(tmp_path, text, needle):
 def test_report_of_a_missing_directory():
     r = CliRunner().invoke(main, ["report", "no/such/dir"])
     assert r.exit_code == 2 and "no/such/dir" in r.output
+
+
+def test_a_failing_run_does_not_stop_the_campaign(tmp_path):
+    f = tmp_path / "c.yaml"
+    f.write_text("""
+name: oops
+arrangements: [bottle]
+modes: [robust]
+goals: [[0, 0, 0]]
+duration: 0.1
+runs:
+  - {arrangement: bottle, mode: none, goal: [0, 0, 0], overrides: {solver: no-such-solver}}
+""")
+    _, runs = load_campaign(f, tmp_path / "runs")
+    outcomes = {o.run_id: o for o in run_campaign(runs, jobs=2)}
+    assert outcomes["bottle-robust-g0_0_0-r0"].status == "done"
+    bad = outcomes["bottle-none-g0_0_0-r0"]
+    assert bad.status == "failed" and "no-such-solver" in bad.detail
