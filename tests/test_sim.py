@@ -18,7 +18,10 @@ from upright_cli.log import read_run
 from upright_cli.sim import SimOptions, friction_assignment, is_dropped, run_simulation
 
 ARR = Path(__file__).resolve().parent.parent / "arrangements"
-TOPICS = {"/robot/state", "/robot/command", "/ee/pose", "/objects/pose", "/objects/error", "/mpc/stats", "/run/summary"}
+TOPICS = {"/robot/state", "/robot/command", "/ee/pose", "/objects/pose", "/objects/error", "/mpc/stats", "/run/summary",
+          "/obstacles/pose", "/ball/estimate"}
+#: topics that carry messages in a run without a scenario
+FREE_SPACE_TOPICS = TOPICS - {"/obstacles/pose", "/ball/estimate"}
 
 
 @pytest.fixture(scope="module")
@@ -91,7 +94,7 @@ def test_official_mcap_reader_opens_the_log(robust_run):
 
 def test_reader_returns_what_was_written(robust_run):
     run = read_run(robust_run.log)
-    assert run.complete and set(run.frames) == TOPICS - {"/run/summary"}
+    assert run.complete and set(run.frames) == FREE_SPACE_TOPICS - {"/run/summary"}
     assert run.summary["max_error_m"]["bottle"] == pytest.approx(robust_run.max_error_m["bottle"])
     err = run.frame("/objects/error")
     assert len(err) == 200 and err["t"].iloc[1] == pytest.approx(0.01)

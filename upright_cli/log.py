@@ -15,6 +15,8 @@ Topics:
 - ``/objects/pose``: FrameTransform world -> object, one message per object
 - ``/objects/error``: t, per-object error [m], dropped objects
 - ``/mpc/stats``: t, success, status, iterations, cost, slack, violation, stage times [ms]
+- ``/obstacles/pose``: FrameTransform world -> obstacle (true positions of balls and markers)
+- ``/ball/estimate``: t, name, tracking, measured position, estimated r and v (null until seen)
 - ``/run/summary``: the end-of-run summary (absent in an interrupted run)
 
 Metadata ``config`` holds the resolved configuration (values JSON-encoded); the arrangement
@@ -71,6 +73,10 @@ SCHEMAS = {
         "qp_iterations": {"type": "integer"}, "cost": {"type": "number"}, "slack_max": {"type": "number"},
         "violation_max": {"type": "number"}, "linearise_ms": {"type": "number"}, "assemble_ms": {"type": "number"},
         "solve_ms": {"type": "number"}, "total_ms": {"type": "number"}, "applied_at": {"type": "number"}}}),
+    "/obstacles/pose": ("foxglove.FrameTransform", FRAME_TRANSFORM),
+    "/ball/estimate": ("upright.BallEstimate", {"type": "object", "properties": {
+        "t": {"type": "number"}, "name": {"type": "string"}, "tracking": {"type": "boolean"},
+        "measured": _vec(3), "r": {"type": ["array", "null"]}, "v": {"type": ["array", "null"]}}}),
     "/run/summary": ("upright.RunSummary", {"type": "object"}),
 }
 
@@ -185,7 +191,7 @@ class RunData:
 
 
 def _flatten(topic: str, msg: dict) -> dict:
-    if topic in ("/ee/pose", "/objects/pose"):
+    if topic in ("/ee/pose", "/objects/pose", "/obstacles/pose"):
         ts = msg["timestamp"]
         row = {"t": ts["sec"] + ts["nsec"] * 1e-9, "frame": msg["child_frame_id"]}
         row.update({f"r_{k}": v for k, v in msg["translation"].items()})

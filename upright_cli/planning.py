@@ -45,7 +45,7 @@ def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solv
     if scenario:
         from .scenario import load_scenario
 
-        obstacles = load_scenario(scenario)
+        obstacles = load_scenario(scenario).controller_obstacles()
     r_d = goal_from_offset(robot, goal)
     mpc = MPC(robot, arr, cfg, r_d, obstacles)
     x0 = home_state(robot)

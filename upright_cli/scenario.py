@@ -1,16 +1,32 @@
-"""Scenario files: what is around the robot (static spherical obstacles for now).
+"""Scenario files (``scenarios/*.yaml``): what is around the robot.
 
 ```yaml
-description: A pillar between the start and the goal     # optional
-obstacles:
-  - name: pillar
-    position: [0.5, 1.0, 1.0]    # centre in the world frame [m]
-    radius: 0.3                  # [m]
+description: A ball thrown at the tray head-on          # optional
+obstacles:                       # static spheres, world frame
+  - {name: pillar, position: [0.5, 1.0, 1.0], radius: 0.3}
+sudden:                          # spheres that jump at time `at`; the controller learns it then
+  - {name: box, radius: 0.2, position: null, moves_to: [0.2, -0.5, 0.5], at: 1.0}
+projectiles:                     # balls thrown at the robot (real PyBullet bodies)
+  - name: ball
+    radius: 0.1                  # [m]
+    mass: 0.27                   # [kg] (a volleyball)
+    launch_time: 0.0             # [s]
+    position: [3.0, 0.0, 0.55]   # launch point relative to the EE's initial position, world [m]
+    velocity: [-3.3, 0.0, 2.6]   # launch velocity, world [m/s]
+    visible_above: 1.0           # the controller gets the ball's state once it is this high [m]
+    measurement_noise: 0.005     # std of the position measurements [m]
+    perturbation: {position: 0.05, velocity: 0.15}   # std of seeded launch perturbations
 ```
+
+Positions of static and sudden obstacles are absolute (world frame); a projectile's launch
+point is relative to the EE's initial position, so a throw stays aimed at the tray whatever
+the robot's home pose. ``position: null`` for a sudden obstacle means it is absent until it
+appears.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
 
@@ -19,28 +35,96 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .errors import UprightError, validation_problem
-from .mpc.controller import Obstacle
+from .obstacles import Obstacle, Projectile, SuddenObstacle
+
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 
 
 class ScenarioError(UprightError):
     """A scenario file is malformed."""
 
 
-class _ObstacleSpec(BaseModel):
+class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class _ObstacleSpec(_Strict):
     name: str
-    position: Annotated[list[float], Field(min_length=3, max_length=3)]
+    position: Vec3
     radius: float = Field(gt=0)
 
 
-class _ScenarioSpec(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+class _SuddenSpec(_Strict):
+    name: str
+    radius: float = Field(gt=0)
+    position: Vec3 | None = None
+    moves_to: Vec3
+    at: float = Field(ge=0)
+
+
+class _Perturbation(_Strict):
+    position: float = Field(0.0, ge=0)
+    velocity: float = Field(0.0, ge=0)
+
+
+class ProjectileSpec(_Strict):
+    """A throw as written in the file (see the module docstring)."""
+
+    name: str
+    radius: float = Field(0.1, gt=0)
+    mass: float = Field(0.27, gt=0)
+    launch_time: float = Field(0.0, ge=0)
+    position: Vec3
+    velocity: Vec3
+    visible_above: float = 1.0
+    measurement_noise: float = Field(0.005, ge=0)
+    perturbation: _Perturbation = _Perturbation()
+
+
+class _ScenarioSpec(_Strict):
     description: str = ""
     obstacles: list[_ObstacleSpec] = []
+    sudden: list[_SuddenSpec] = []
+    projectiles: list[ProjectileSpec] = []
 
 
-def load_scenario(path: str | Path) -> tuple[Obstacle, ...]:
-    """The static obstacles of a scenario file."""
+@dataclass(frozen=True)
+class Throw:
+    """One projectile of a run: its spec and the (perturbed) launch state in the world frame."""
+
+    spec: ProjectileSpec
+    r0_w: np.ndarray  # launch position [m]
+    v0_w: np.ndarray  # launch velocity [m/s]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A loaded scenario: static obstacles, sudden obstacles and projectile specs."""
+
+    source: str
+    description: str
+    static: tuple[Obstacle, ...]
+    sudden: tuple[SuddenObstacle, ...]
+    projectiles: tuple[ProjectileSpec, ...]
+
+    def throws(self, r_ew_w0: np.ndarray, rng: np.random.Generator) -> tuple[Throw, ...]:
+        """The launch state of every projectile for a robot whose EE starts at r_ew_w0,
+        perturbed by the spec's noise drawn from ``rng``."""
+        out = []
+        for p in self.projectiles:
+            r0 = r_ew_w0 + np.asarray(p.position) + p.perturbation.position * rng.standard_normal(3)
+            v0 = np.asarray(p.velocity) + p.perturbation.velocity * rng.standard_normal(3)
+            out.append(Throw(p, r0, v0))
+        return tuple(out)
+
+    def controller_obstacles(self) -> tuple:
+        """What the MPC avoids: static and sudden obstacles and one (yet unseen) Projectile per
+        throw, in a fixed order (the QP's structure depends on it)."""
+        return self.static + self.sudden + tuple(Projectile(p.name, p.radius) for p in self.projectiles)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file."""
     source = str(path)
     try:
         raw = yaml.safe_load(Path(path).read_text()) or {}
@@ -54,11 +138,20 @@ def load_scenario(path: str | Path) -> tuple[Obstacle, ...]:
         e = exc.errors()[0]
         loc = list(e["loc"])
         item = ""
-        if len(loc) >= 2 and loc[0] == "obstacles" and isinstance(loc[1], int):
-            entry = raw["obstacles"][loc[1]] if isinstance(raw, dict) else None
+        if len(loc) >= 2 and loc[0] in ("obstacles", "sudden", "projectiles") and isinstance(loc[1], int):
+            entries = raw.get(loc[0]) if isinstance(raw, dict) else None
+            entry = entries[loc[1]] if isinstance(entries, list) and loc[1] < len(entries) else None
             name = entry.get("name") if isinstance(entry, dict) else None
-            item = f"obstacle '{name}': " if name else f"obstacle #{loc[1] + 1}: "
+            kind = {"obstacles": "obstacle", "sudden": "sudden obstacle", "projectiles": "projectile"}[loc[0]]
+            item = f"{kind} '{name}': " if name else f"{kind} #{loc[1] + 1}: "
             loc = loc[2:]
         field = ".".join(str(p) for p in loc) or "(top level)"
         raise ScenarioError(f"{source}: {item}field '{field}': {validation_problem(e)}") from None
-    return tuple(Obstacle(o.name, np.array(o.position, float), o.radius) for o in spec.obstacles)
+    names = [o.name for o in spec.obstacles] + [o.name for o in spec.sudden] + [p.name for p in spec.projectiles]
+    for n in names:
+        if names.count(n) > 1:
+            raise ScenarioError(f"{source}: obstacle '{n}': field 'name': used twice")
+    static = tuple(Obstacle(o.name, np.array(o.position, float), o.radius) for o in spec.obstacles)
+    sudden = tuple(SuddenObstacle(o.name, o.radius, None if o.position is None else np.array(o.position, float),
+                                  np.array(o.moves_to, float), o.at) for o in spec.sudden)
+    return Scenario(source, spec.description, static, sudden, tuple(spec.projectiles))

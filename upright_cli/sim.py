@@ -41,6 +41,7 @@ from .arrangement import TRAY_SIDE_LENGTHS, Arrangement, load_arrangement, resol
 from .errors import UprightError
 
 HALF_TRAY = TRAY_SIDE_LENGTHS[0] / 2
+FAR_MARKER = (0.0, 0.0, -50.0)  # where an absent obstacle's marker waits [m]
 
 
 @dataclass(frozen=True)
@@ -85,6 +86,7 @@ class SimSummary:
     failed_updates: int = 0
     interrupted: bool = False
     warnings: list[str] = field(default_factory=list)
+    scenario: dict | None = None  # clearances and projectile metrics (see ScenarioTracker)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -151,6 +153,8 @@ class World:
                          restitution=0.0, frictionAnchor=1, **pc)
         r_ew_w, C_we = self.tray_pose()
         self.bodies: dict[str, int] = {}
+        self.markers: dict[str, int] = {}
+        self.balls: dict[str, int] = {}
         self._com_o: dict[str, np.ndarray] = {}
         self._C_io: dict[str, np.ndarray] = {}
         mu = mu or {}
@@ -187,6 +191,40 @@ class World:
             self.bodies[b.name] = body
             self._com_o[b.name] = c_o
             self._C_io[b.name] = R
+
+    def add_marker(self, name: str, radius: float, position) -> None:
+        """A sphere the robot must avoid, drawn but not colliding (its clearance is measured, not
+        felt); ``position`` None hides it below the ground."""
+        p, pc = self.p, self.pc
+        vis = p.createVisualShape(p.GEOM_SPHERE, radius=radius, rgbaColor=[0.9, 0.2, 0.2, 0.5], **pc)
+        pos = FAR_MARKER if position is None else position
+        self.markers[name] = p.createMultiBody(baseMass=0, baseVisualShapeIndex=vis, basePosition=list(pos), **pc)
+
+    def move_marker(self, name: str, position) -> None:
+        pos = FAR_MARKER if position is None else position
+        self.p.resetBasePositionAndOrientation(self.markers[name], list(pos), [0, 0, 0, 1], **self.pc)
+
+    def launch_ball(self, name: str, radius: float, mass: float, r0, v0) -> None:
+        """A real ball at r0 (3,) [m] with velocity v0 (3,) [m/s]: it can hit the tray and objects."""
+        p, pc = self.p, self.pc
+        col = p.createCollisionShape(p.GEOM_SPHERE, radius=radius, **pc)
+        vis = p.createVisualShape(p.GEOM_SPHERE, radius=radius, rgbaColor=[0.95, 0.85, 0.2, 1.0], **pc)
+        b = p.createMultiBody(baseMass=mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+                              basePosition=list(map(float, r0)), **pc)
+        p.changeDynamics(b, -1, restitution=0.6, lateralFriction=0.5, linearDamping=0.0, angularDamping=0.0, **pc)
+        p.resetBaseVelocity(b, list(map(float, v0)), [0, 0, 0], **pc)
+        self.balls[name] = b
+
+    def ball_position(self, name: str) -> np.ndarray:
+        return np.array(self.p.getBasePositionAndOrientation(self.balls[name], **self.pc)[0])
+
+    def ball_touches(self, name: str) -> tuple[bool, bool]:
+        """(touches the tray or an object, touches another part of the robot) right now."""
+        b, pc = self.balls[name], self.pc
+        tray = bool(self.p.getContactPoints(b, self.robot, -1, self.tray_link, **pc)) or any(
+            self.p.getContactPoints(b, o, **pc) for o in self.bodies.values())
+        robot = any(c[4] != self.tray_link for c in self.p.getContactPoints(b, self.robot, **pc))
+        return tray, robot
 
     def _shapes(self, b):
         p, pc = self.p, self.pc
@@ -298,21 +336,29 @@ class Simulation:
         self.arr_path = resolve_arrangement(opt.arrangement)
         self.arr = arr = load_arrangement(self.arr_path)
         self.cfg = cfg = load_config(opt.config_path, mode=opt.mode, solver=opt.solver)
+        self.scenario = None
         self.obstacles = ()
+        robot = shared_robot()
+        self.robot = robot
+        self.rng = np.random.default_rng(opt.seed)
+        self.throws = ()
         if opt.scenario:
             from .scenario import load_scenario
 
-            self.obstacles = load_scenario(opt.scenario)
-        robot = shared_robot()
+            self.scenario = load_scenario(opt.scenario)
+            self.obstacles = self.scenario.controller_obstacles()
+            self.throws = self.scenario.throws(goal_from_offset(robot, (0.0, 0.0, 0.0)), self.rng)
         self.r_d = goal_from_offset(robot, opt.goal)
         self.mpc = MPC(robot, arr, cfg, self.r_d, self.obstacles)
         self.mpc.warm_up(np.r_[robot.home, np.zeros(18)])
-        self.rng = np.random.default_rng(opt.seed)
         mu, self.warnings = friction_assignment(arr)
         if opt.mu_noise > 0:
             mu = {n: float(m * max(0.05, 1 + opt.mu_noise * self.rng.standard_normal())) for n, m in mu.items()}
         self.mu = mu
         self.world = World(arr, robot.urdf_path, robot.home, JOINT_NAMES, opt.gui, opt.physics_dt, mu)
+        if self.scenario is not None:
+            for o in self.scenario.static + self.scenario.sudden:
+                self.world.add_marker(o.name, o.radius, o.position(0.0))
 
     def run(self, on_progress=None) -> SimSummary:
         """Simulate, logging as it goes; ``on_progress(sim_time)`` after every control step.
@@ -323,6 +369,135 @@ class Simulation:
 def run_simulation(opt: SimOptions, on_progress=None) -> SimSummary:
     """Set up and run one closed-loop simulation (see :class:`Simulation`)."""
     return Simulation(opt).run(on_progress)
+
+
+def _obstacle_meta(sim: "Simulation") -> list[dict]:
+    out = []
+    if sim.scenario is None:
+        return out
+    for o in sim.scenario.static:
+        out.append({"name": o.name, "kind": "static", "position": o.r_ow_w.tolist(), "radius": o.radius})
+    for o in sim.scenario.sudden:
+        out.append({"name": o.name, "kind": "sudden", "radius": o.radius, "at": o.at, "moves_to": o.moves_to.tolist(),
+                    "position": None if o.position_before is None else o.position_before.tolist()})
+    for th in sim.throws:
+        out.append({"name": th.spec.name, "kind": "projectile", "radius": th.spec.radius, "launch_time": th.spec.launch_time,
+                    "r0": th.r0_w.tolist(), "v0": th.v0_w.tolist()})
+    return out
+
+
+class ScenarioTracker:
+    """Runs a scenario's events inside a simulation and measures how close things came.
+
+    - Sudden obstacles jump at their time; static and sudden ones are markers (no contact).
+    - Each throw becomes a real ball at its launch time. Every control step its position is
+      measured with Gaussian noise; once a measurement is above ``visible_above`` the ball is
+      tracked by a :class:`~upright_cli.estimation.BallEstimator`, whose estimate is handed to
+      the MPC's :class:`~upright_cli.obstacles.Projectile` of the same name.
+    - Clearance: the distance between the ball and the tray's collision sphere (the "objects"
+      sphere, r 0.25 at 0.07 above the tray), every physics step, and the distance of every
+      robot sphere to every static or sudden obstacle, every control step. "Initial" values are
+      those of the robot standing still at home: the ballistic launch path against the tray
+      sphere's initial position.
+    """
+
+    def __init__(self, sim: "Simulation"):
+        from .estimation import BallEstimator
+        from .obstacles import Projectile, ballistic
+
+        self.sim, self.world, self.robot = sim, sim.world, sim.robot
+        self.scenario = sim.scenario
+        self.throws = {th.spec.name: th for th in sim.throws}
+        self.launched: set[str] = set()
+        self.estimators = {n: BallEstimator(sigma=max(th.spec.measurement_noise, 1e-4)) for n, th in self.throws.items()}
+        self.first_seen: dict[str, float] = {}
+        self.projectiles = {o.name: o for o in sim.mpc.obstacles if isinstance(o, Projectile)}
+        idx = [i for i, sp in enumerate(self.robot.spheres) if sp.name == "objects"][0]
+        self.tray_sphere = self.robot.spheres[idx]
+        self.radii = np.array([sp.radius for sp in self.robot.spheres])
+        self.min_ball = {n: math.inf for n in self.throws}
+        self.hit = {n: False for n in self.throws}  # the ball touched the tray or an object
+        self.hit_robot = {n: False for n in self.throws}  # ... or another part of the robot
+        self.min_obstacle = {o.name: math.inf for o in (self.scenario.static + self.scenario.sudden)} if self.scenario else {}
+        # the robot standing still: the tray sphere's centre at home, the ballistic path against it
+        r_e0, C_e0 = self.world.tray_pose()
+        c0 = r_e0 + C_e0 @ np.asarray(self.tray_sphere.offset, float)
+        self.initial = {}
+        tau = np.arange(0.0, 4.0, 1e-4)
+        for n, th in self.throws.items():
+            d = np.linalg.norm(ballistic(th.r0_w, th.v0_w, tau) - c0, axis=1) - th.spec.radius - self.tray_sphere.radius
+            hit = np.nonzero(d < 0)[0]
+            self.initial[n] = {"penetration_m": float(max(0.0, -d.min())),
+                               "collision_after_launch_s": float(tau[hit[0]]) if len(hit) else None}
+        self.rng = np.random.default_rng(sim.opt.seed + 7919)  # measurement noise, apart from launch noise
+
+    def _tray_sphere_centre(self) -> np.ndarray:
+        r, C = self.world.tray_pose()
+        return r + C @ np.asarray(self.tray_sphere.offset, float)
+
+    def physics_step(self, t: float) -> None:
+        """After the physics step that ends at time t: launches, jumps, ball clearance."""
+        for o in (self.scenario.sudden if self.scenario else ()):
+            if abs(t - o.at) < 0.5 * self.sim.opt.physics_dt:
+                self.world.move_marker(o.name, o.position(t))
+        for n, th in self.throws.items():
+            if n not in self.launched and t >= th.spec.launch_time - 1e-12:
+                self.world.launch_ball(n, th.spec.radius, th.spec.mass, th.r0_w, th.v0_w)
+                self.launched.add(n)
+            if n in self.launched:
+                d = np.linalg.norm(self.world.ball_position(n) - self._tray_sphere_centre()) - th.spec.radius \
+                    - self.tray_sphere.radius
+                self.min_ball[n] = min(self.min_ball[n], float(d))
+                tray, robot = self.world.ball_touches(n)
+                self.hit[n] |= tray
+                self.hit_robot[n] |= robot
+
+    def control_step(self, t: float, q: np.ndarray, log) -> None:
+        """Before the MPC update at time t: measure and estimate balls; clearance to markers; log."""
+        from .log import frame_transform
+
+        for n, th in self.throws.items():
+            if n not in self.launched:
+                continue
+            r_true = self.world.ball_position(n)
+            z = r_true + th.spec.measurement_noise * self.rng.standard_normal(3)
+            est = self.estimators[n]
+            if est.initialised or z[2] > th.spec.visible_above:
+                if not est.initialised:
+                    self.first_seen[n] = t
+                est.update(t, z)
+                self.projectiles[n].estimate = (t, est.r, est.v)
+            log.write("/obstacles/pose", t, frame_transform(t, "world", n, r_true, [0, 0, 0, 1]))
+            log.write("/ball/estimate", t, {"t": t, "name": n, "tracking": est.initialised, "measured": z,
+                                            "r": est.r if est.initialised else None, "v": est.v if est.initialised else None})
+        if self.min_obstacle:
+            r_s, _ = self.robot.sphere_positions(q[None], jacobians=False)
+            for o in self.scenario.static + self.scenario.sudden:
+                p = o.position(t)
+                if p is None:
+                    continue
+                d = np.linalg.norm(r_s[0] - p, axis=1) - self.radii - o.radius
+                self.min_obstacle[o.name] = min(self.min_obstacle[o.name], float(d.min()))
+                log.write("/obstacles/pose", t, frame_transform(t, "world", o.name, p, [0, 0, 0, 1]))
+
+    def summary(self) -> dict:
+        out = {"projectiles": {}, "obstacle_clearance_m": {n: (None if math.isinf(d) else d)
+                                                           for n, d in self.min_obstacle.items()}}
+        for n, th in self.throws.items():
+            init = self.initial[n]
+            seen = self.first_seen.get(n)
+            hit_t = init["collision_after_launch_s"]
+            out["projectiles"][n] = {
+                "collision_after_launch_s": hit_t,
+                "first_seen_s": seen,
+                "reaction_time_s": None if (hit_t is None or seen is None) else th.spec.launch_time + hit_t - seen,
+                "penetration_initial_m": init["penetration_m"],
+                "penetration_actual_m": max(0.0, -self.min_ball[n]) if not math.isinf(self.min_ball[n]) else 0.0,
+                "clearance_min_m": None if math.isinf(self.min_ball[n]) else self.min_ball[n],
+                "hit_tray_or_objects": self.hit[n],
+                "hit_rest_of_robot": self.hit_robot[n],
+            }
+        return out
 
 
 def _run(sim: Simulation, on_progress) -> SimSummary:
@@ -343,7 +518,8 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
                 "goal_offset": list(opt.goal), "goal_w": r_d.tolist(), "solver": mpc.solver_name,
                 "controller": cfg.model_dump(), "seed": opt.seed, "friction_sim": mu, "version": __version__,
                 "balancing_formulation": "cone" if mpc.cone else "forces",
-                "obstacles": [{"name": o.name, "position": o.r_ow_w.tolist(), "radius": o.radius} for o in obstacles]}
+                "scenario": sim.scenario.source if sim.scenario else None,
+                "obstacles": _obstacle_meta(sim)}
     steps_per_update = int(round(opt.control_period / opt.physics_dt))
     n_steps = int(round(opt.duration / opt.physics_dt))
     h = opt.physics_dt
@@ -359,6 +535,7 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
             old_handler = None
 
     t_wall0 = time.perf_counter()
+    tracker = ScenarioTracker(sim)
     compute, failures = [], 0
     max_err = {b.name: 0.0 for b in arr.bodies}
     dropped: dict[str, float] = {}
@@ -374,10 +551,12 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
             v_cmd = np.zeros(9)
             a_cmd = np.zeros(9)
             plan, pending, next_update = None, None, 0
+            tracker.physics_step(0.0)  # launches at t = 0
             for step in range(n_steps + 1):
                 t = step * h
                 if step == next_update and step < n_steps:
                     q, v = world.joint_state()
+                    tracker.control_step(t, q, log)
                     x_hat = np.r_[q, v, a_cmd]
                     w0 = time.perf_counter()
                     res = mpc.update(t, x_hat)
@@ -405,6 +584,7 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
                 if step % steps_per_update == 0:
                     log.write("/robot/command", t, {"t": t, "v": v_cmd, "a": a_cmd, "u": u})
                 world.step()
+                tracker.physics_step(t + h)
                 r_ew_w, C_we = world.tray_pose()
                 err, rel = object_errors(r_ew_w, C_we, world.com_positions(), r0_e)
                 for n, e in err.items():
@@ -428,6 +608,7 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
                         "min": float(ms.min())},
             sim_s=float(t), wall_s=float(time.perf_counter() - t_wall0), updates=len(compute), failed_updates=failures,
             interrupted=interrupted, warnings=warnings)
+        summary.scenario = tracker.summary() if sim.scenario is not None else None
         log.write("/run/summary", t, summary.as_dict() | {"dropped_at": dropped})
     return summary
 

@@ -1,6 +1,7 @@
 """Whole-body model predictive control with balancing constraints (SPEC §6)."""
 
 from .config import ControllerConfig, load_config
-from .controller import MPC, Obstacle, Plan, UpdateResult
+from ..obstacles import Obstacle
+from .controller import MPC, Plan, UpdateResult
 
 __all__ = ["MPC", "ControllerConfig", "Obstacle", "Plan", "UpdateResult", "load_config"]

@@ -2,8 +2,9 @@
 
 Decision variables, ordered stage by stage (what piqp's multistage KKT solver needs):
 ``z = [x_0, u_0, xi_0, s_0,  x_1, u_1, xi_1, s_1,  …,  x_N, xi_N, s_N]`` with state
-``x = [q, v, a]`` (27), jerk ``u`` (9), contact forces ``xi`` (per the balancing mode) and one
-slack ``s ≥ 0`` per node that softens every inequality of that node.
+``x = [q, v, a]`` (27), jerk ``u`` (9), contact forces ``xi`` (per the balancing mode) and up to
+two slacks ``s ≥ 0`` per node: one softens that node's balancing inequalities, the other its
+collision distances (kept apart so an unavoidable collision never relaxes balancing).
 
 Problem (times t_k = t + k dt, k = 0…N):
 
@@ -43,14 +44,7 @@ from .config import ControllerConfig
 from .model import NQ, NU, NX, discrete_dynamics, integrate
 from .pattern import PatternBuilder
 from .qp import QP, make_solver
-
-
-class Obstacle(NamedTuple):
-    """A static spherical obstacle: centre r_ow_w shape (3,) [m], radius [m]."""
-
-    name: str
-    r_ow_w: np.ndarray
-    radius: float
+from ..obstacles import Obstacle  # noqa: F401  (re-exported: static obstacles)
 
 
 @dataclass(frozen=True)
@@ -115,7 +109,8 @@ class MPC:
 
     robot: :class:`upright_cli.robot.RobotModel`
     r_dw_w: goal EE position in the world, shape (3,) [m]
-    obstacles: static spheres the robot's collision spheres must stay clear of
+    obstacles: spheres the robot's collision spheres must stay clear of (anything with name,
+        radius and ``predict(t, tau)``, see :mod:`upright_cli.obstacles`)
     mu_min: robust-mode friction per contact (computed from the arrangement when None)
     """
 
@@ -133,6 +128,8 @@ class MPC:
         self._build_patterns()
         self.plan_: Plan | None = None
         self._z: np.ndarray | None = None  # current iterate (the plan in force, flattened)
+        self._t = 0.0  # time of the current update [s]: obstacles are predicted from it
+        self._tau = np.arange(self.N + 1) * self.dt
 
     # ---- layout ------------------------------------------------------------------------------
 
@@ -164,7 +161,10 @@ class MPC:
         self.m_kin_in = bc.n_ineq if bc.mode == "aligned" else (len(self.H_cone) if self.cone else 0)
         self.n_spheres = len(self.robot.spheres)
         self.m_col = self.n_spheres * len(self.obstacles)
-        self.ns = 1 if (self.m_fric or self.m_bsoft or self.m_kin_in or self.m_col) else 0
+        # one slack per node for the balancing rows and another for the collision rows: a
+        # collision that cannot be avoided must never buy a violation of the balancing rows
+        self.has_bal_slack = bool(self.m_fric or self.m_bsoft or self.m_kin_in)
+        self.ns = int(self.has_bal_slack) + int(bool(self.m_col))
         stage = NX + NU + self.nf + self.ns
         self.xo = np.arange(N + 1) * stage
         self.uo = self.xo[:N] + NX
@@ -175,6 +175,9 @@ class MPC:
         self.iu = self.uo[:, None] + np.arange(NU)  # (N, 9)
         self.if_ = self.fo[:, None] + np.arange(self.nf)  # (N+1, nf)
         self.is_ = self.so[:, None] + np.arange(self.ns)  # (N+1, ns)
+        self.sc = self.so + int(self.has_bal_slack)  # column of the collision slack (if any)
+        self.s_bal = slice(0, int(self.has_bal_slack))  # the slack groups within S (N+1, ns)
+        self.s_col = slice(int(self.has_bal_slack), self.ns)
         # equality rows: init (27), then per k: balancing_k (k ≥ 1), dynamics k -> k+1; then balancing_N
         rows, r = {"bal": np.zeros(N + 1, int), "dyn": np.zeros(N, int)}, NX
         for k in range(N + 1):
@@ -236,7 +239,7 @@ class MPC:
             Gb.add(self.row_kin[ks], self.so[ks], np.ones((self.m_kin_in, 1), bool), 1.0)
         if self.m_col:
             self.sl_col = Gb.add(self.row_col[ks], self.xo[ks], np.ones((self.m_col, NQ), bool))
-            Gb.add(self.row_col[ks], self.so[ks], np.ones((self.m_col, 1), bool), 1.0)
+            Gb.add(self.row_col[ks], self.sc[ks], np.ones((self.m_col, 1), bool), 1.0)
         self.pat_G = Gb.build()
         # --- Hessian (block diagonal per stage)
         Pb = PatternBuilder((self.nz, self.nz))
@@ -258,7 +261,7 @@ class MPC:
             P0[np.abs(P0) < 1e-14] = 0.0
             Pb.add(self.fo[0], self.fo[0], P0 != 0, P0)
         if self.ns:
-            Pb.add(self.so, self.so, np.ones((1, 1), bool), self.cfg.slack.quadratic)
+            Pb.add(self.so, self.so, np.eye(self.ns, dtype=bool), self.cfg.slack.quadratic * np.eye(self.ns))
         del nodes
         self.pat_P = Pb.build()
         # --- constant pieces of the bounds
@@ -325,7 +328,7 @@ class MPC:
             r_s, J_s = self.robot.sphere_positions(X[:, :NQ])
             d, Jd = [], []
             for o in self.obstacles:
-                diff = r_s - o.r_ow_w  # (N+1, S, 3)
+                diff = r_s - o.predict(self._t, self._tau)[:, None, :]  # (N+1, S, 3)
                 dist = np.linalg.norm(diff, axis=-1)
                 n = diff / np.maximum(dist, 1e-9)[..., None]
                 radii = np.array([s.radius for s in self.robot.spheres])
@@ -395,21 +398,22 @@ class MPC:
         # inequalities (G dz ≥ h)
         h = np.zeros(self.m_in)
         if self.m_fric:
-            g = XI @ self.bc.D.T + S  # (N+1, m_fric)
+            g = XI @ self.bc.D.T + S[:, self.s_bal]  # (N+1, m_fric)
             h[(self.row_fric[:, None] + np.arange(self.m_fric)).ravel()] = -g.ravel()
         if self.m_bsoft:
             Hk = self.T_k @ lin["Hx"][ks]  # (N, r, 27)
             self.pat_G.values[self.sl_bsoft] = np.concatenate([Hk, -Hk]).ravel()
             hk = lin["h"][ks] @ self.T_k.T
-            h[(self.row_bsoft[ks][:, None] + np.arange(self.m_bsoft)).ravel()] = -(hk + S[ks]).ravel()
-            h[(self.row_bsoft[ks][:, None] + self.m_bsoft + np.arange(self.m_bsoft)).ravel()] = -(-hk + S[ks]).ravel()
+            sb = S[ks][:, self.s_bal]
+            h[(self.row_bsoft[ks][:, None] + np.arange(self.m_bsoft)).ravel()] = -(hk + sb).ravel()
+            h[(self.row_bsoft[ks][:, None] + self.m_bsoft + np.arange(self.m_bsoft)).ravel()] = -(-hk + sb).ravel()
         if self.m_kin_in:
             self.pat_G.values[self.sl_kin] = lin["Gx_kin"][ks].ravel()
-            g = lin["g_kin"][ks] + S[ks]
+            g = lin["g_kin"][ks] + S[ks][:, self.s_bal]
             h[(self.row_kin[ks][:, None] + np.arange(self.m_kin_in)).ravel()] = -g.ravel()
         if self.m_col:
             self.pat_G.values[self.sl_col] = lin["J_col"][ks].ravel()
-            g = lin["d_col"][ks] + S[ks]
+            g = lin["d_col"][ks] + S[ks][:, self.s_col]
             h[(self.row_col[ks][:, None] + np.arange(self.m_col)).ravel()] = -g.ravel()
         # bounds on the step
         lb = np.full(self.nz, -np.inf)
@@ -455,17 +459,17 @@ class MPC:
             h = self._residual(lin["kin"], XI)[1:]
             v += np.abs(h @ self.T_f.T).sum()
             if self.m_bsoft:
-                v += np.maximum(np.abs(h @ self.T_k.T) - S[1:], 0).sum()
+                v += np.maximum(np.abs(h @ self.T_k.T) - S[1:, self.s_bal], 0).sum()
         if self.m_fric:
-            v += np.maximum(-(XI @ self.bc.D.T + S), 0).sum()
+            v += np.maximum(-(XI @ self.bc.D.T + S[:, self.s_bal]), 0).sum()
         if self.m_kin_in:
-            v += np.maximum(-(self.kinematic_inequalities(lin["kin"])[1:] + S[1:]), 0).sum()
+            v += np.maximum(-(self.kinematic_inequalities(lin["kin"])[1:] + S[1:, self.s_bal]), 0).sum()
         if self.m_col:
             r_s, _ = self.robot.sphere_positions(X[:, :NQ], jacobians=False)
             radii = np.array([sp.radius for sp in self.robot.spheres])
             for o in self.obstacles:
-                d = np.linalg.norm(r_s[1:] - o.r_ow_w, axis=-1) - radii - o.radius
-                v += np.maximum(-(d + S[1:]), 0).sum()
+                d = np.linalg.norm(r_s[1:] - o.predict(self._t, self._tau)[1:, None, :], axis=-1) - radii - o.radius
+                v += np.maximum(-(d + S[1:, self.s_col]), 0).sum()
         return self.cost(z, lin) + nu * float(v)
 
     def violation(self, lin, x_hat=None) -> float:
@@ -515,6 +519,7 @@ class MPC:
         failure: the result says what happened and the previous plan stays in force.
         """
         x_hat = np.asarray(x_hat, float)
+        self._t = t
         z = self.shifted(self.plan_, t) if self.plan_ is not None else self.initial_guess(x_hat)
         try:
             lin, qp, sol, (tl, ta, ts) = self._sqp_step(z, x_hat)
