@@ -30,7 +30,8 @@ def arrangements():
 
 
 def make_mpc(robot, arr, mode, goal=(2.0, 0.0, -0.25), **cfg):
-    return MPC(robot, arr, load_config(mode=mode, **cfg), goal_from_offset(robot, goal))
+    update = {k: cfg.pop(k) for k in list(cfg) if cfg[k] is None}  # explicit None: switch off
+    return MPC(robot, arr, load_config(mode=mode, **cfg).model_copy(update=update), goal_from_offset(robot, goal))
 
 
 def test_discretisation_is_the_exact_flow_of_the_triple_integrator():
@@ -201,11 +202,13 @@ def test_policy_command_integrates_the_planned_jerk(robot, arrangements):
 
 
 def test_problem_sizes(robot, arrangements):
-    """Robust bottle: 21 x 27 states, 20 x 9 jerks, 21 x 4 scalar forces and 21 slacks; with
-    the forces eliminated, the bottle's 4 support points give 4 wrench-cone facets per node."""
-    mpc = make_mpc(robot, arrangements["bottle"], "robust", balancing="forces")
+    """Robust bottle: 21 x 27 states, 20 x 9 jerks, 21 x 4 scalar forces and 21 balancing
+    slacks (+ 21 for the ground constraint, which has its own); with the forces eliminated, the
+    bottle's 4 support points give 4 wrench-cone facets per node."""
+    mpc = make_mpc(robot, arrangements["bottle"], "robust", balancing="forces", min_tray_height=None)
     assert mpc.nz == 21 * 27 + 20 * 9 + 21 * 4 + 21
-    cone = make_mpc(robot, arrangements["bottle"], "robust")
+    assert make_mpc(robot, arrangements["bottle"], "robust", balancing="forces").nz == mpc.nz + 21
+    cone = make_mpc(robot, arrangements["bottle"], "robust", min_tray_height=None)
     assert cone.cone and cone.nz == 21 * 27 + 20 * 9 + 21 and cone.m_kin_in == 4
     full = make_mpc(robot, arrangements["cups"], "full", balancing="forces")
     assert full.nf == 84 and full.m_fric == 112
@@ -224,6 +227,17 @@ def test_config_errors(tmp_path):
         load_config(f)
     cfg = load_config(None, mode="full")
     assert (cfg.mode, cfg.n_nodes, cfg.weights.joint_velocity) == ("full", 20, 0.1)
+
+
+def test_tray_stays_above_the_ground(robot, arrangements):
+    """A goal 0.6 m below the home tray (0.41 m up) lies under the floor: the plan stops at the
+    minimum tray height instead."""
+    mpc = make_mpc(robot, arrangements["bottle"], "robust", goal=(0.0, 0.0, -0.6))
+    plan, results = mpc.plan(home_state(robot))
+    assert mpc.converged(results)
+    ee = robot.ee_kinematics(plan.X[:, :NQ], plan.X[:, NQ : 2 * NQ], plan.X[:, 2 * NQ :], derivatives=False)
+    assert ee.r_ew_w[:, 2].min() > 0.05 - 1e-6
+    assert ee.r_ew_w[-1, 2] < 0.06  # and it does go down as far as allowed
 
 
 def test_static_obstacle_is_avoided(robot, arrangements):

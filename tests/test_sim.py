@@ -239,3 +239,26 @@ contacts:
     s = run_simulation(SimOptions(arrangement=str(f), mode="robust", duration=1.0, out=str(tmp_path)))
     assert s.max_error_m["fence"] < 1e-4  # moves with the tray although the tray accelerates and tilts
     assert s.dropped == []
+
+
+def test_thrown_ball_would_hit_a_still_robot_but_not_a_controlled_one(tmp_path):
+    """Head-on throw: standing still, the ball would go 0.33 m deep into the tray's collision
+    sphere about 0.7 s after launch; with the MPC running it never touches tray or bottle."""
+    s = run_simulation(SimOptions(arrangement="bottle", mode="robust", goal=(0.0, 0.0, 0.0), duration=1.5, seed=0,
+                                  scenario=str(Path(__file__).resolve().parent.parent / "scenarios" / "throw_front.yaml"),
+                                  out=str(tmp_path)))
+    ball = s.scenario["projectiles"]["ball"]
+    assert ball["penetration_initial_m"] > 0.25 and 0.5 < ball["collision_after_launch_s"] < 0.8
+    assert ball["first_seen_s"] is not None and ball["reaction_time_s"] < 0.75  # the paper's budget
+    assert not ball["hit_tray_or_objects"]
+    assert ball["penetration_actual_m"] < 0.2 * ball["penetration_initial_m"]
+    assert s.dropped == []
+    est = read_run(s.log).frame("/ball/estimate")
+    assert est["tracking"].any() and not est["tracking"].iloc[0]  # unknown until above 1 m
+
+
+def test_static_obstacle_is_avoided_in_closed_loop(tmp_path):
+    s = run_simulation(SimOptions(arrangement="bottle", mode="robust", goal=(2.0, 0.0, -0.25), duration=3.0,
+                                  scenario=str(Path(__file__).resolve().parent.parent / "scenarios" / "static.yaml"),
+                                  out=str(tmp_path)))
+    assert s.scenario["obstacle_clearance_m"]["ball"] > -0.01 and s.dropped == []

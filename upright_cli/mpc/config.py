@@ -46,6 +46,8 @@ class Slack(_Strict):
 class ControllerConfig(_Strict):
     """horizon T [s], dt [s], constraint mode, QP solver, weights, slack penalties.
 
+    min_tray_height: lowest allowed height of the tray's top surface above the ground [m]
+    (a soft constraint like the collision distances; None: no ground).
     balancing: how full/robust balancing enters the QP — ``forces`` (contact-force variables,
     as in the paper), ``cone`` (forces eliminated through each object's contact wrench cone;
     only for objects that share no contact with another object) or ``auto`` (cone where
@@ -60,6 +62,7 @@ class ControllerConfig(_Strict):
     weights: Weights = Weights()
     slack: Slack = Slack()
     qp_tolerance: float = Field(1e-7, gt=0)
+    min_tray_height: float | None = 0.05
 
     @model_validator(mode="after")
     def _whole_nodes(self):

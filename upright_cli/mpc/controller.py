@@ -161,10 +161,11 @@ class MPC:
         self.m_kin_in = bc.n_ineq if bc.mode == "aligned" else (len(self.H_cone) if self.cone else 0)
         self.n_spheres = len(self.robot.spheres)
         self.m_col = self.n_spheres * len(self.obstacles)
+        self.m_gnd = int(self.cfg.min_tray_height is not None)  # tray above the ground (k ≥ 1)
         # one slack per node for the balancing rows and another for the collision rows: a
         # collision that cannot be avoided must never buy a violation of the balancing rows
         self.has_bal_slack = bool(self.m_fric or self.m_bsoft or self.m_kin_in)
-        self.ns = int(self.has_bal_slack) + int(bool(self.m_col))
+        self.ns = int(self.has_bal_slack) + int(bool(self.m_col or self.m_gnd))
         stage = NX + NU + self.nf + self.ns
         self.xo = np.arange(N + 1) * stage
         self.uo = self.xo[:N] + NX
@@ -193,6 +194,7 @@ class MPC:
         self.row_bsoft = np.zeros(N + 1, int)
         self.row_kin = np.zeros(N + 1, int)
         self.row_col = np.zeros(N + 1, int)
+        self.row_gnd = np.zeros(N + 1, int)
         r = 0
         for k in range(N + 1):
             self.row_fric[k] = r
@@ -204,6 +206,8 @@ class MPC:
                 r += self.m_kin_in
                 self.row_col[k] = r
                 r += self.m_col
+                self.row_gnd[k] = r
+                r += self.m_gnd
         self.m_in = r
 
     def _build_patterns(self):
@@ -240,6 +244,10 @@ class MPC:
         if self.m_col:
             self.sl_col = Gb.add(self.row_col[ks], self.xo[ks], np.ones((self.m_col, NQ), bool))
             Gb.add(self.row_col[ks], self.sc[ks], np.ones((self.m_col, 1), bool), 1.0)
+        self.sl_gnd = None
+        if self.m_gnd:
+            self.sl_gnd = Gb.add(self.row_gnd[ks], self.xo[ks], np.ones((1, NQ), bool))
+            Gb.add(self.row_gnd[ks], self.sc[ks], np.ones((1, 1), bool), 1.0)
         self.pat_G = Gb.build()
         # --- Hessian (block diagonal per stage)
         Pb = PatternBuilder((self.nz, self.nz))
@@ -415,6 +423,10 @@ class MPC:
             self.pat_G.values[self.sl_col] = lin["J_col"][ks].ravel()
             g = lin["d_col"][ks] + S[ks][:, self.s_col]
             h[(self.row_col[ks][:, None] + np.arange(self.m_col)).ravel()] = -g.ravel()
+        if self.m_gnd:  # z of the tray ≥ min height
+            self.pat_G.values[self.sl_gnd] = ee.derivatives.dr_dq[ks, 2, :].ravel()
+            g = ee.r_ew_w[ks, 2] - self.cfg.min_tray_height + S[ks][:, self.s_col][:, 0]
+            h[self.row_gnd[ks]] = -g
         # bounds on the step
         lb = np.full(self.nz, -np.inf)
         ub = np.full(self.nz, np.inf)
@@ -464,6 +476,8 @@ class MPC:
             v += np.maximum(-(XI @ self.bc.D.T + S[:, self.s_bal]), 0).sum()
         if self.m_kin_in:
             v += np.maximum(-(self.kinematic_inequalities(lin["kin"])[1:] + S[1:, self.s_bal]), 0).sum()
+        if self.m_gnd:
+            v += np.maximum(-(lin["ee"].r_ew_w[1:, 2] - self.cfg.min_tray_height + S[1:, self.s_col][:, 0]), 0).sum()
         if self.m_col:
             r_s, _ = self.robot.sphere_positions(X[:, :NQ], jacobians=False)
             radii = np.array([sp.radius for sp in self.robot.spheres])
@@ -487,6 +501,8 @@ class MPC:
             v.append(np.maximum(-lin["g_kin"][1:], 0).max())
         if self.m_col:
             v.append(np.maximum(-lin["d_col"][1:], 0).max())
+        if self.m_gnd:
+            v.append(np.maximum(self.cfg.min_tray_height - lin["ee"].r_ew_w[1:, 2], 0).max())
         lim = self.robot.limits
         v.append(np.maximum(X[1:] - self.x_hi, 0).max())
         v.append(np.maximum(self.x_lo - X[1:], 0).max())
