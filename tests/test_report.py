@@ -132,3 +132,27 @@ runs:
     assert outcomes["bottle-robust-g0_0_0-r0"].status == "done"
     bad = outcomes["bottle-none-g0_0_0-r0"]
     assert bad.status == "failed" and "no-such-solver" in bad.detail
+
+
+def test_projectile_runs_get_fig7(tmp_path):
+    scen = Path(__file__).resolve().parent.parent / "scenarios"
+    f = tmp_path / "p.yaml"
+    f.write_text(f"""
+name: throws
+arrangements: [bottle]
+modes: [robust]
+goals: [[0, 0, 0]]
+scenarios: [{scen / 'throw_front.yaml'}, {scen / 'throw_side.yaml'}]
+duration: 1.2
+""")
+    _, runs = load_campaign(f, tmp_path / "runs")
+    assert [r.run_id for r in runs] == ["bottle-robust-g0_0_0-throw_front-r0", "bottle-robust-g0_0_0-throw_side-r0"]
+    assert all(o.status == "done" for o in run_campaign(runs, jobs=2))
+    rep = write_report(tmp_path / "runs" / "throws")
+    df = rep.runs.set_index("scenario")
+    for name, run in zip(("throw_front", "throw_side"), runs):
+        p = read_run(run.log, topics=()).summary["scenario"]["projectiles"]["ball"]
+        assert df.loc[name, "penetration_initial_mm"] == pytest.approx(1e3 * p["penetration_initial_m"])
+        assert df.loc[name, "reaction_time_s"] == pytest.approx(p["reaction_time_s"])
+        assert df.loc[name, "penetration_initial_mm"] > 100  # aimed at the tray
+    assert rep.files["fig7"].read_bytes()[:4] == b"\x89PNG"

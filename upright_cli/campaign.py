@@ -10,12 +10,13 @@ repeats: 3
 duration: 6.0
 seed: 0                          # repeat r of every cell uses seed + r
 mu_noise: 0.05                   # seeded perturbation of the simulated friction (repeats differ)
+scenarios: [scenarios/throw_front.yaml]   # optional grid dimension (default: no scenario)
 overrides: {latency: none}       # any other run option, for every run
 runs:                            # optional extra runs, each with its own overrides
   - {arrangement: box, mode: full, goal: [2, 0, -0.25], repeat: 0, overrides: {mu_noise: 0.2}}
 ```
 
-Every run has a fixed log path ``<out>/<name>/<arrangement>-<mode>-g<goal>-r<repeat>.mcap``.
+Every run has a fixed log path ``<out>/<name>/<arrangement>-<mode>-g<goal>[-<scenario>]-r<repeat>.mcap``.
 A run whose log is complete (footer and the summary of an uninterrupted run) is skipped, so
 an interrupted campaign resumes where it stopped; any other log (a killed or interrupted
 run) is deleted and the run starts again.
@@ -66,6 +67,7 @@ class CampaignSpec(_Strict):
     arrangements: list[str] = []
     modes: list[Mode] = []
     goals: list[Goal] = []
+    scenarios: list[str | None] = [None]
     repeats: int = Field(1, ge=1)
     duration: float = Field(6.0, gt=0)
     seed: int = 0
@@ -126,26 +128,40 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
     folder = Path(out) / spec.name
     runs: list[CampaignRun] = []
 
-    def add(arr, mode, goal, repeat, extra):
-        run_id = f"{Path(arr).stem}-{mode}-g{goal_text(goal)}-r{repeat}"
-        fields = {"mu_noise": spec.mu_noise, **common, **extra}
+    def add(arr, mode, goal, repeat, extra, scenario=None):
+        scenario = extra.pop("scenario", scenario)
+        tag = f"-{Path(scenario).stem}" if scenario else ""
+        run_id = f"{Path(arr).stem}-{mode}-g{goal_text(goal)}{tag}-r{repeat}"
+        if scenario:
+            extra["scenario"] = str(_relative_to(path, scenario))
+        fields = {"mu_noise": spec.mu_noise, **extra}
         opt = SimOptions(arrangement=arr, mode=mode, goal=tuple(float(g) for g in goal), duration=spec.duration,
                          seed=spec.seed + repeat, out=str(folder), log_file=str(folder / f"{run_id}.mcap"), **fields)
         if any(r.run_id == run_id for r in runs):
             raise CampaignError(f"{source}: run '{run_id}' appears twice")
         runs.append(CampaignRun(run_id, opt))
 
-    for arr in spec.arrangements:
-        for goal in spec.goals:
-            for mode in spec.modes:
-                for r in range(spec.repeats):
-                    add(arr, mode, goal, r, {})
+    for scenario in spec.scenarios:
+        for arr in spec.arrangements:
+            for goal in spec.goals:
+                for mode in spec.modes:
+                    for r in range(spec.repeats):
+                        add(arr, mode, goal, r, dict(common), scenario)
     for i, extra in enumerate(spec.runs):
         add(extra.arrangement, extra.mode, extra.goal, extra.repeat,
-            _check_overrides(source, f"runs #{i + 1}: ", extra.overrides))
+            {**common, **_check_overrides(source, f"runs #{i + 1}: ", extra.overrides)})
     if not runs:
         raise CampaignError(f"{source}: no runs (give arrangements, modes and goals, or runs)")
     return spec, runs
+
+
+def _relative_to(campaign_file, p: str) -> Path:
+    """A scenario path as given if it exists, else relative to the campaign file's folder."""
+    q = Path(p)
+    if q.exists() or q.is_absolute():
+        return q
+    alt = Path(campaign_file).parent / q
+    return alt if alt.exists() else q
 
 
 def log_is_complete(path: Path) -> bool:

@@ -5,7 +5,8 @@ end-of-run summary. Logs that are not MCAP, were cut off (no summary) or were in
 listed as skipped with the reason. Outputs in DIR/report/: ``summary.csv`` (one row per run),
 ``fig5.png`` (object error top row, compute time bottom row, one panel per arrangement; bars
 grouped by goal and coloured by mode), the two rows also as ``fig5_error.png`` and
-``fig5_compute.png``, and a self-contained ``index.html`` with the tables and figures.
+``fig5_compute.png``, for runs with a thrown ball the paper's Fig. 7 (``fig7.png``), and a
+self-contained ``index.html`` with the tables and figures.
 
 Bars: object error = mean over repeats of each run's largest object error, whiskers the
 smallest and largest run; runs that dropped an object are drawn past the top of the axis,
@@ -81,8 +82,69 @@ def collect_runs(root: str | Path):
                "goal_distance_m": s["goal_distance_m"], "failed_updates": s.get("failed_updates", 0),
                "wall_s": s["wall_s"]}
         row.update({f"error_{n}_mm": 1e3 * e for n, e in errors.items()})
+        row.update(_scenario_columns(cfg, s.get("scenario")))
         rows.append(row)
     return pd.DataFrame(rows), skipped
+
+
+def _scenario_columns(cfg: dict, sc: dict | None) -> dict:
+    """Obstacle clearances and the first projectile's metrics (if the run had a scenario)."""
+    out = {"scenario": Path(cfg["scenario"]).stem if cfg.get("scenario") else ""}
+    if not sc:
+        return out
+    clear = [d for d in sc.get("obstacle_clearance_m", {}).values() if d is not None]
+    if clear:
+        out["obstacle_clearance_min_mm"] = 1e3 * min(clear)
+    for name, p in sc.get("projectiles", {}).items():
+        out.update({"projectile": name, "collision_after_launch_s": p["collision_after_launch_s"],
+                    "reaction_time_s": p["reaction_time_s"], "penetration_initial_mm": 1e3 * p["penetration_initial_m"],
+                    "penetration_actual_mm": 1e3 * p["penetration_actual_m"], "ball_hit_tray": p["hit_tray_or_objects"]})
+        break
+    return out
+
+
+def plot_fig7(df, path: Path) -> None:
+    """The paper's Fig. 7 for projectile runs: left, the time the controller had between first
+    seeing the ball and the collision that would have happened had the robot not moved; right,
+    the largest penetration of the ball's and the tray's collision spheres had the robot not
+    moved ("initial") and as it happened ("actual"). Dots: throws (colour: scenario); red:
+    mean ± standard deviation; blue: min and max."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(8, 3.6), gridspec_kw={"width_ratios": [1, 2]})
+    scen = _ordered(df["scenario"])
+    rng = np.random.default_rng(0)
+
+    def column(ax, x, values, colours):
+        v = np.asarray(values, float)
+        v = v[np.isfinite(v)]
+        ax.scatter(x + 0.08 * rng.standard_normal(len(values)), values, s=12, c=colours, alpha=0.6, zorder=2)
+        if len(v):
+            ax.errorbar(x + 0.3, v.mean(), yerr=v.std(), fmt="o", color="red", capsize=3, zorder=3)
+            ax.scatter([x + 0.3, x + 0.3], [v.min(), v.max()], color="blue", s=14, zorder=3)
+
+    colours = [f"C{scen.index(s)}" for s in df["scenario"]]
+    column(ax1, 0, df["reaction_time_s"], colours)
+    ax1.set_xticks([0])
+    ax1.set_xticklabels(["to collision"])
+    ax1.set_ylabel("time from first sighting [s]")
+    column(ax2, 0, df["penetration_initial_mm"], colours)
+    column(ax2, 1, df["penetration_actual_mm"], colours)
+    ax2.set_xticks([0, 1])
+    ax2.set_xticklabels(["initial", "actual"])
+    ax2.set_ylabel("max penetration [mm]")
+    for i, sname in enumerate(scen):
+        ax2.scatter([], [], c=f"C{i}", s=12, label=sname)
+    ax2.legend(fontsize=7, loc="upper right")
+    n = len(df)
+    fig.suptitle(f"Projectile avoidance, {n} throws: {int((~df['ball_hit_tray'].astype(bool)).sum())} missed the tray, "
+                 f"{int(df['dropped'].sum())} dropped", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def _ordered(values, order=None):
@@ -216,6 +278,10 @@ def write_report(root: str | Path) -> Report:
         files.update(fig5=out / "fig5.png", fig5_error=out / "fig5_error.png", fig5_compute=out / "fig5_compute.png")
         plot_fig5(runs, files["fig5"], files["fig5_error"], files["fig5_compute"])
         figures = [files["fig5"]]
+        if "reaction_time_s" in runs and runs["reaction_time_s"].notna().any():
+            files["fig7"] = out / "fig7.png"
+            plot_fig7(runs[runs["reaction_time_s"].notna()], files["fig7"])
+            figures.append(files["fig7"])
     files["html"] = out / "index.html"
     write_html(files["html"], f"upright report: {root}", table, runs, skipped, figures)
     return Report(runs, skipped, table, files)
