@@ -24,9 +24,11 @@ def test_estimate_converges_on_a_noisy_throw():
     # after 0.2 s: velocity within 0.2 m/s, position within 3 sigma (the noise is 5 mm per axis)
     assert max(v_err[20:]) < 0.2 and max(r_err[20:]) < 3 * sigma
     assert trace[-1] < 1e-3 * trace[0]
-    # the prediction the MPC uses, 0.4 s ahead of the last update, lands within 2 cm
+    # the prediction the MPC uses, 0.4 s ahead of the last update: within 4 cm (a velocity
+    # error of a few cm/s times 0.4 s) and within three of the filter's own standard deviations
     est.predict(t[-1] + 0.4)
-    np.testing.assert_allclose(est.r, ballistic(r0, v0, [t[-1] + 0.4])[0], atol=0.02)
+    err = np.linalg.norm(est.r - ballistic(r0, v0, [t[-1] + 0.4])[0])
+    assert err < 0.04 and err <= 3 * np.sqrt(np.linalg.eigvalsh(est.P[:3, :3]).max())
 
 
 def test_exact_measurements_recover_the_state():
