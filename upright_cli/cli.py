@@ -294,7 +294,8 @@ def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, n
     if as_json:
         d = summary.as_dict()
         click.echo(json.dumps({k: d[k] for k in ("log", "max_error_m", "dropped", "goal_distance_m", "compute_ms",
-                                                 "sim_s", "wall_s", "updates", "failed_updates", "interrupted")}, indent=2))
+                                                 "sim_s", "wall_s", "updates", "failed_updates", "interrupted",
+                                                 "scenario")}, indent=2))
     else:
         click.echo(f"log: {summary.log}")
         click.echo(_table([{"object": n, "max error [mm]": f"{e * 1e3:.2f}", "dropped": "yes" if n in summary.dropped else "no"}
@@ -305,6 +306,15 @@ def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, n
                    f"({summary.updates} updates, {summary.failed_updates} failed)")
         click.echo(f"simulated {summary.sim_s:.2f} s in {summary.wall_s:.2f} s wall"
                    + (" (interrupted)" if summary.interrupted else ""))
+        sc = summary.scenario or {}
+        for n, d in sc.get("obstacle_clearance_m", {}).items():
+            if d is not None:
+                click.echo(f"obstacle {n}: closest robot collision sphere {d * 1e3:.1f} mm away (negative: overlap)")
+        for n, p in sc.get("projectiles", {}).items():
+            react = "never" if p["reaction_time_s"] is None else f"{p['reaction_time_s']:.2f} s after first sighting"
+            click.echo(f"projectile {n}: would have hit a still robot {react}; penetration initial "
+                       f"{p['penetration_initial_m'] * 1e3:.0f} mm, actual {p['penetration_actual_m'] * 1e3:.0f} mm; "
+                       + ("HIT the tray or objects" if p["hit_tray_or_objects"] else "missed the tray and objects"))
     if summary.interrupted:
         raise click.exceptions.Exit(130)
 
