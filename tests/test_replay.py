@@ -167,3 +167,19 @@ def test_mcap_without_robot_state(tmp_path):
 def test_save_into_missing_directory(run_log, tmp_path):
     with pytest.raises(UprightError, match="does not exist"):
         replay(run_log, save=tmp_path / "no" / "x.rrd")
+
+
+def test_thrown_ball_moves_in_the_recording(tmp_path):
+    """A projectile run: the ball entity is posed over time from the logged true positions."""
+    from upright_cli.sim import SimOptions, run_simulation
+
+    log = run_simulation(SimOptions(duration=0.5, goal=(0.0, 0.0, 0.0), out=str(tmp_path),
+                                    scenario="scenarios/throw_front.yaml")).log
+    rrd = replay(log, save=tmp_path / "ball.rrd")
+    chunks = list(rr.chunk.RrdReader(rrd).stream())
+    t, tr = _temporal(chunks, "/world/obstacles/ball", "Transform3D:translation")
+    poses = read_run(log).frame("/obstacles/pose")
+    ball = poses[poses["frame"] == "ball"].sort_values("t")
+    assert len(t) == len(ball) >= 40
+    np.testing.assert_allclose(tr[-1][0], ball[["r_x", "r_y", "r_z"]].iloc[-1].to_numpy(), atol=1e-9)
+    assert tr[-1][0][1] - tr[0][0][1] > 1.0  # flew over a metre toward the tray

@@ -126,7 +126,7 @@ def log_run(rec, run) -> None:
     _log_robot(rec, run.frame("/robot/state"))
     _log_tray(rec, run.frame("/ee/pose"))
     _log_objects(rec, run)
-    _log_goal_and_obstacles(rec, run.config)
+    _log_goal_and_obstacles(rec, run.config, run.frame("/obstacles/pose"))
     _log_plots(rec, run)
 
 
@@ -344,7 +344,9 @@ def _log_objects(rec, run) -> None:
             _send_poses(rec, entity, poses[poses["frame"] == name].sort_values("t"))
 
 
-def _log_goal_and_obstacles(rec, config: dict) -> None:
+def _log_goal_and_obstacles(rec, config: dict, poses) -> None:
+    """Goal point; obstacles as spheres — moving ones (thrown balls, sudden obstacles) posed over
+    time from ``/obstacles/pose``, static ones at their metadata position."""
     import rerun as rr
 
     goal = config.get("goal_w")
@@ -352,9 +354,16 @@ def _log_goal_and_obstacles(rec, config: dict) -> None:
         rec.log("world/goal", rr.Points3D([goal], radii=[0.02], colors=[_GOAL_COLOUR], labels=["goal"]), static=True)
     for k, ob in enumerate(config.get("obstacles") or []):
         name = str(ob.get("name") or f"obstacle_{k}")
-        rec.log(f"world/obstacles/{rr.escape_entity_path_part(name)}",
-                rr.Ellipsoids3D(centers=[ob["position"]], half_sizes=[[float(ob["radius"])] * 3],
-                                colors=[_OBSTACLE_COLOUR], fill_mode="solid", labels=[name]), static=True)
+        entity = f"world/obstacles/{rr.escape_entity_path_part(name)}"
+        track = poses[poses["frame"] == name].sort_values("t") if not poses.empty else poses
+        moving = ob.get("kind") in ("sudden", "projectile") and not track.empty
+        centre = [0.0, 0.0, 0.0] if moving else ob.get("position")
+        if centre is None:
+            continue
+        rec.log(entity, rr.Ellipsoids3D(centers=[centre], half_sizes=[[float(ob["radius"])] * 3],
+                                        colors=[_OBSTACLE_COLOUR], fill_mode="solid", labels=[name]), static=True)
+        if moving:
+            _send_poses(rec, entity, track)
 
 
 # ---- plots ----------------------------------------------------------------------------------
