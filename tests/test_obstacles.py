@@ -1,7 +1,6 @@
 """Obstacle prediction: the projectile model against the closed form and against PyBullet."""
 
 import numpy as np
-import pytest
 
 from upright_cli.obstacles import FAR, Obstacle, Projectile, SuddenObstacle, ballistic
 

@@ -9,7 +9,7 @@ from click.testing import CliRunner
 from upright_cli.campaign import CampaignError, load_campaign, log_is_complete, run_campaign
 from upright_cli.cli import main
 from upright_cli.log import read_run
-from upright_cli.report import collect_runs, write_report
+from upright_cli.report import write_report
 
 CAMPAIGN = """
 name: mini

@@ -28,5 +28,4 @@ def import_pybullet():
     """``import pybullet`` without its banner on stdout."""
     with c_stdout_to_stderr():
         import pybullet
-        import pybullet_data  # noqa: F401
     return pybullet

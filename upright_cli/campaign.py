@@ -32,10 +32,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from .errors import UprightError, validation_problem
+from .errors import UprightError, read_yaml, validation_problem
 from .sim import SimOptions
 
 Mode = Literal["none", "upward", "full", "robust", "aligned"]
@@ -112,12 +111,7 @@ def goal_text(goal) -> str:
 def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignSpec, list[CampaignRun]]:
     """Parse a campaign file into its runs (grid first, then the extra runs)."""
     source = str(path)
-    try:
-        raw = yaml.safe_load(Path(path).read_text())
-    except OSError as exc:
-        raise CampaignError(f"{source}: cannot read file ({exc.strerror})") from None
-    except yaml.YAMLError:
-        raise CampaignError(f"{source}: not valid YAML") from None
+    raw = read_yaml(path, CampaignError)
     try:
         spec = CampaignSpec.model_validate(raw if raw is not None else {})
     except ValidationError as exc:

@@ -30,3 +30,22 @@ def validation_problem(error: dict) -> str:
     if error["type"] == "missing":
         return "required but missing"
     return f"{error['msg'].lower()} (got {error.get('input')!r})"
+
+
+def read_yaml(path, error: type[UprightError] = UprightError):
+    """The YAML document in the file at ``path``; an unreadable file or invalid YAML raises
+    ``error`` with a one-line message naming the file (and the line, for a syntax error)."""
+    from pathlib import Path
+
+    import yaml
+
+    source = str(path)
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise error(f"{source}: cannot read file ({exc.strerror})") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        raise error(f"{source}: not valid YAML" + (f" at line {mark.line + 1}" if mark else "")) from None

@@ -241,7 +241,7 @@ def read_run(path: str | Path, topics=None) -> RunData:
                         attachments[rec.name] = rec.data
                     elif isinstance(rec, Footer):
                         complete = True
-            except Exception as exc:  # a cut-off record ends the readable part of the file
+            except Exception:  # a cut-off record ends the readable part of the file
                 if not channels:
                     raise UprightError(f"{path}: not a readable MCAP log (no valid MCAP records)") from None
     except OSError as exc:

@@ -31,10 +31,9 @@ from pathlib import Path
 from typing import Annotated
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from .errors import UprightError, validation_problem
+from .errors import UprightError, read_yaml, validation_problem
 from .obstacles import Obstacle, Projectile, SuddenObstacle
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
@@ -126,12 +125,7 @@ class Scenario:
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file."""
     source = str(path)
-    try:
-        raw = yaml.safe_load(Path(path).read_text()) or {}
-    except OSError as exc:
-        raise ScenarioError(f"{source}: cannot read file ({exc.strerror})") from None
-    except yaml.YAMLError:
-        raise ScenarioError(f"{source}: not valid YAML") from None
+    raw = read_yaml(path, ScenarioError) or {}
     try:
         spec = _ScenarioSpec.model_validate(raw)
     except ValidationError as exc:

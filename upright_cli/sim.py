@@ -501,12 +501,9 @@ class ScenarioTracker:
 
 
 def _run(sim: Simulation, on_progress) -> SimSummary:
-    from scipy.spatial.transform import Rotation  # noqa: F401
-
     from .log import RunLogWriter, frame_transform
 
-    opt, arr, cfg, mpc, world, r_d, obstacles, mu = (sim.opt, sim.arr, sim.cfg, sim.mpc, sim.world, sim.r_d,
-                                                     sim.obstacles, sim.mu)
+    opt, arr, cfg, mpc, world, r_d, mu = sim.opt, sim.arr, sim.cfg, sim.mpc, sim.world, sim.r_d, sim.mu
     warnings, arr_path = sim.warnings, sim.arr_path
     goal_txt = "_".join(f"{g:g}" for g in opt.goal)
     if opt.log_file:

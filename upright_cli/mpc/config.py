@@ -13,7 +13,7 @@ from typing import Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from ..errors import UprightError, validation_problem
+from ..errors import UprightError, read_yaml, validation_problem
 
 
 class ConfigError(UprightError):
@@ -96,12 +96,7 @@ def load_config(path: str | Path | None = None, **overrides) -> ControllerConfig
     source = "default controller configuration"
     if path is not None:
         source = str(path)
-        try:
-            user = yaml.safe_load(Path(path).read_text())
-        except OSError as exc:
-            raise ConfigError(f"{source}: cannot read file ({exc.strerror})") from None
-        except yaml.YAMLError:
-            raise ConfigError(f"{source}: not valid YAML") from None
+        user = read_yaml(path, ConfigError)
         if user is None:
             user = {}
         if not isinstance(user, dict):

@@ -33,7 +33,6 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 
@@ -44,7 +43,6 @@ from .config import ControllerConfig
 from .model import NQ, NU, NX, discrete_dynamics, integrate
 from .pattern import PatternBuilder
 from .qp import QP, make_solver
-from ..obstacles import Obstacle  # noqa: F401  (re-exported: static obstacles)
 
 
 @dataclass(frozen=True)
@@ -489,7 +487,7 @@ class MPC:
     def violation(self, lin, x_hat=None) -> float:
         """Largest violation of the nonlinear constraints at a linearisation point (slack counted
         as violation for the inequalities: what the plan really does)."""
-        X, U, XI, S = lin["X"], lin["U"], lin["XI"], lin["S"]
+        X, U, XI = lin["X"], lin["U"], lin["XI"]
         v = [np.abs(X[1:] - X[:-1] @ self.A.T - U @ self.B.T).max()]
         if x_hat is not None:
             v.append(np.abs(X[0] - x_hat).max())
