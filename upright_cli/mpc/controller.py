@@ -121,7 +121,7 @@ class MPC:
         self.A, self.B = discrete_dynamics(self.dt)
         self.bc = balancing_constraints(arrangement, config.mode, mu_min)
         self.solver_name = solver or config.solver
-        self.solver = make_solver(self.solver_name, config.qp_tolerance)
+        self.solver = make_solver(self.solver_name, config.qp_tolerance, stages=self.N + 1)
         self._build_layout()
         self._build_patterns()
         self.plan_: Plan | None = None

@@ -57,21 +57,28 @@ class QPSolution:
         return self.x is not None
 
 
+#: Largest stage (variables per node) for which piqp's multistage KKT solver is the faster.
+MULTISTAGE_MAX_STAGE = 64
+
+
 class PiqpSolver:
     """piqp, set up once and then updated in place (same sparsity pattern every call).
 
     kkt: "sparse_ldlt" (general), "sparse_multistage" (exploits the stage-by-stage block
-    structure of an optimal-control QP whose variables and rows are ordered by stage; fastest
-    for small stages such as the robust bottle, slowest for large ones such as full cups) or
-    "auto": time both on the first problem and keep the faster.
+    structure of an optimal-control QP whose variables and rows are ordered by stage) or
+    "auto": multistage when stages have at most :data:`MULTISTAGE_MAX_STAGE` variables.
+    Measured here on first-iteration QPs: multistage takes 40–60 % of ldlt's time for stages of
+    37–54 variables (every mode of the bottle and cups, robust arch) and 180 % for 86 (full
+    arch with its contact forces). A fixed rule, not a timing, keeps runs reproducible.
     """
 
     name = "piqp"
 
-    def __init__(self, tolerance: float = 1e-7, kkt: str = "sparse_multistage", max_iter: int = 100):
+    def __init__(self, tolerance: float = 1e-7, kkt: str = "sparse_multistage", max_iter: int = 100, stages: int = 21):
         import piqp
 
         self._piqp, self.tolerance, self.kkt, self.max_iter = piqp, tolerance, kkt, max_iter
+        self.stages = stages
         self._solver = None
         self._shape = None
 
@@ -85,21 +92,13 @@ class PiqpSolver:
         s.setup(qp.P, qp.c, qp.A, qp.b, qp.G, qp.h, np.full(len(qp.h), np.inf), qp.lb, qp.ub)
         return s
 
-    def _choose_kkt(self, qp: QP) -> None:
-        best = None
-        for kkt in ("sparse_multistage", "sparse_ldlt"):
-            self.kkt = kkt
-            s = self._new(qp)
-            t0 = time.perf_counter()
-            s.solve()
-            dt = time.perf_counter() - t0
-            if best is None or dt < best[0]:
-                best = (dt, kkt)
-        self.kkt = best[1]
+    def __init_kkt(self, qp: QP) -> None:
+        stage = qp.P.shape[0] / max(1, self.stages)
+        self.kkt = "sparse_multistage" if stage <= MULTISTAGE_MAX_STAGE else "sparse_ldlt"
 
     def solve(self, qp: QP) -> QPSolution:
         if self.kkt == "auto":
-            self._choose_kkt(qp)
+            self.__init_kkt(qp)
         t0 = time.perf_counter()
         shape = (qp.P.nnz, qp.A.nnz, qp.G.nnz, qp.A.shape, qp.G.shape)
         if self._solver is None or shape != self._shape:
@@ -155,11 +154,11 @@ class QpsolversSolver:
         return QPSolution(x, "solved" if sol.found else "failed", int(iters or 0), time.perf_counter() - t0)
 
 
-def make_solver(name: str, tolerance: float = 1e-7):
-    """``piqp`` (fast path, KKT solver chosen by timing), ``piqp-ldlt`` / ``piqp-multistage``
-    (fast path, fixed KKT solver), or any qpsolvers backend by name."""
+def make_solver(name: str, tolerance: float = 1e-7, stages: int = 21):
+    """``piqp`` (fast path, KKT solver chosen by stage size), ``piqp-ldlt`` / ``piqp-multistage``
+    (fast path, fixed KKT solver), or any qpsolvers backend by name. ``stages``: N + 1."""
     if name == "piqp":
-        return PiqpSolver(tolerance, "auto")
+        return PiqpSolver(tolerance, "auto", stages=stages)
     if name == "piqp-ldlt":
         return PiqpSolver(tolerance, "sparse_ldlt")
     if name == "piqp-multistage":
