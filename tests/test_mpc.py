@@ -203,12 +203,13 @@ def test_policy_command_integrates_the_planned_jerk(robot, arrangements):
 
 def test_problem_sizes(robot, arrangements):
     """Robust bottle: 21 x 27 states, 20 x 9 jerks, 21 x 4 scalar forces and 21 balancing
-    slacks (+ 21 for the ground constraint, which has its own); with the forces eliminated, the
-    bottle's 4 support points give 4 wrench-cone facets per node."""
-    mpc = make_mpc(robot, arrangements["bottle"], "robust", balancing="forces", min_tray_height=None)
+    slacks (+ 21 for the ground and self-collision rows, which have their own); with the forces
+    eliminated, the bottle's 4 support points give 4 wrench-cone facets per node."""
+    mpc = make_mpc(robot, arrangements["bottle"], "robust", balancing="forces", min_tray_height=None,
+                   self_collision=False)
     assert mpc.nz == 21 * 27 + 20 * 9 + 21 * 4 + 21
     assert make_mpc(robot, arrangements["bottle"], "robust", balancing="forces").nz == mpc.nz + 21
-    cone = make_mpc(robot, arrangements["bottle"], "robust", min_tray_height=None)
+    cone = make_mpc(robot, arrangements["bottle"], "robust", min_tray_height=None, self_collision=False)
     assert cone.cone and cone.nz == 21 * 27 + 20 * 9 + 21 and cone.m_kin_in == 4
     full = make_mpc(robot, arrangements["cups"], "full", balancing="forces")
     assert full.nf == 84 and full.m_fric == 112
@@ -257,3 +258,20 @@ def test_static_obstacle_is_avoided(robot, arrangements):
     r_s, _ = robot.sphere_positions(plan.X[:, :NQ], jacobians=False)
     assert (np.linalg.norm(r_s - ball.r_ow_w, axis=-1) - radii - ball.radius).min() > -1e-6
     assert mpc.evaluate(plan)["balance_eq_max"] < 1e-6
+
+
+def test_self_collision_clearance_jacobian(robot, arrangements):
+    """The objects' sphere against forearm, shoulder and base: clearance positive at home and
+    its q-Jacobian matching central finite differences."""
+    mpc = make_mpc(robot, arrangements["bottle"], "robust")
+    assert mpc.m_self == 4
+    rng = np.random.default_rng(2)
+    q = robot.home + 0.3 * rng.standard_normal(NQ)
+    r_s, J_s = robot.sphere_positions(q[None])
+    d, J = mpc._self_distances(r_s, J_s)
+    assert (mpc._self_distances(*robot.sphere_positions(robot.home[None]))[0] > 0.1).all()
+    h = 1e-6
+    fd = np.stack([(mpc._self_distances(robot.sphere_positions((q + h * e)[None], jacobians=False)[0])[0]
+                    - mpc._self_distances(robot.sphere_positions((q - h * e)[None], jacobians=False)[0])[0]) / (2 * h)
+                   for e in np.eye(NQ)], axis=-1)
+    np.testing.assert_allclose(J, fd, atol=1e-7)

@@ -127,6 +127,13 @@ SPHERES: tuple[CollisionSphere, ...] = (
     CollisionSphere("base", BASE_LINK, (0.0, 0.0, 0.25), 0.5),
 )
 
+#: Pairs of the robot's own spheres that must stay apart: the balanced objects against the
+#: links that can swing into them (the wrist spheres touch the objects' sphere at home by
+#: design, the tray being mounted on the wrist, so they are left out).
+SELF_COLLISION_PAIRS: tuple[tuple[str, str], ...] = (
+    ("objects", "shoulder"), ("objects", "forearm1"), ("objects", "forearm2"), ("objects", "base"),
+)
+
 
 # ---- URDF generation ------------------------------------------------------------------------
 

@@ -18,3 +18,4 @@ slack:
   initial_balance: 100.0  # weight on the balancing residual at the measured (fixed) node 0
 qp_tolerance: 1.0e-7    # solver primal/dual tolerance
 min_tray_height: 0.05   # the tray stays this high above the ground [m] (soft; null: no ground)
+self_collision: true    # keep the objects' sphere clear of forearm, shoulder and base (soft)

@@ -160,10 +160,17 @@ class MPC:
         self.n_spheres = len(self.robot.spheres)
         self.m_col = self.n_spheres * len(self.obstacles)
         self.m_gnd = int(self.cfg.min_tray_height is not None)  # tray above the ground (k ≥ 1)
+        from ..robot import SELF_COLLISION_PAIRS
+
+        names = [sp.name for sp in self.robot.spheres]
+        self.self_pairs = np.array([(names.index(a), names.index(b)) for a, b in SELF_COLLISION_PAIRS
+                                    if a in names and b in names]).reshape(-1, 2) if self.cfg.self_collision else \
+            np.zeros((0, 2), int)
+        self.m_self = len(self.self_pairs)  # arm/base vs the objects' sphere (k ≥ 1)
         # one slack per node for the balancing rows and another for the collision rows: a
         # collision that cannot be avoided must never buy a violation of the balancing rows
         self.has_bal_slack = bool(self.m_fric or self.m_bsoft or self.m_kin_in)
-        self.ns = int(self.has_bal_slack) + int(bool(self.m_col or self.m_gnd))
+        self.ns = int(self.has_bal_slack) + int(bool(self.m_col or self.m_gnd or self.m_self))
         stage = NX + NU + self.nf + self.ns
         self.xo = np.arange(N + 1) * stage
         self.uo = self.xo[:N] + NX
@@ -193,6 +200,7 @@ class MPC:
         self.row_kin = np.zeros(N + 1, int)
         self.row_col = np.zeros(N + 1, int)
         self.row_gnd = np.zeros(N + 1, int)
+        self.row_self = np.zeros(N + 1, int)
         r = 0
         for k in range(N + 1):
             self.row_fric[k] = r
@@ -206,6 +214,8 @@ class MPC:
                 r += self.m_col
                 self.row_gnd[k] = r
                 r += self.m_gnd
+                self.row_self[k] = r
+                r += self.m_self
         self.m_in = r
 
     def _build_patterns(self):
@@ -242,6 +252,10 @@ class MPC:
         if self.m_col:
             self.sl_col = Gb.add(self.row_col[ks], self.xo[ks], np.ones((self.m_col, NQ), bool))
             Gb.add(self.row_col[ks], self.sc[ks], np.ones((self.m_col, 1), bool), 1.0)
+        self.sl_self = None
+        if self.m_self:
+            self.sl_self = Gb.add(self.row_self[ks], self.xo[ks], np.ones((self.m_self, NQ), bool))
+            Gb.add(self.row_self[ks], self.sc[ks], np.ones((self.m_self, 1), bool), 1.0)
         self.sl_gnd = None
         if self.m_gnd:
             self.sl_gnd = Gb.add(self.row_gnd[ks], self.xo[ks], np.ones((1, NQ), bool))
@@ -330,8 +344,11 @@ class MPC:
         elif self.m_kin_in:
             lin["g_kin"] = self.bc.inequality(kin)
             lin["Gx_kin"] = self._chain(self.bc.inequality_jacobians(kin), ee)
-        if self.m_col:
+        if self.m_col or self.m_self:
             r_s, J_s = self.robot.sphere_positions(X[:, :NQ])
+        if self.m_self:
+            lin["d_self"], lin["J_self"] = self._self_distances(r_s, J_s)
+        if self.m_col:
             d, Jd = [], []
             for o in self.obstacles:
                 diff = r_s - o.predict(self._t, self._tau)[:, None, :]  # (N+1, S, 3)
@@ -343,6 +360,18 @@ class MPC:
             lin["d_col"] = np.concatenate(d, axis=1)  # (N+1, S*O) obstacle-major
             lin["J_col"] = np.concatenate(Jd, axis=1)  # (N+1, S*O, 9)
         return lin
+
+    def _self_distances(self, r_s, J_s=None):
+        """Clearance of each self-collision pair (N+1, P) [m] and its q-Jacobian (N+1, P, 9)."""
+        i, j = self.self_pairs[:, 0], self.self_pairs[:, 1]
+        diff = r_s[:, i] - r_s[:, j]
+        dist = np.linalg.norm(diff, axis=-1)
+        radii = np.array([sp.radius for sp in self.robot.spheres])
+        d = dist - radii[i] - radii[j]
+        if J_s is None:
+            return d, None
+        n = diff / np.maximum(dist, 1e-9)[..., None]
+        return d, np.einsum("npi,npij->npj", n, J_s[:, i] - J_s[:, j])
 
     def _residual(self, kin, XI) -> np.ndarray:
         """Balancing equality residual h at every node (GI itself when forces are eliminated)."""
@@ -421,6 +450,10 @@ class MPC:
             self.pat_G.values[self.sl_col] = lin["J_col"][ks].ravel()
             g = lin["d_col"][ks] + S[ks][:, self.s_col]
             h[(self.row_col[ks][:, None] + np.arange(self.m_col)).ravel()] = -g.ravel()
+        if self.m_self:
+            self.pat_G.values[self.sl_self] = lin["J_self"][ks].ravel()
+            g = lin["d_self"][ks] + S[ks][:, self.s_col]
+            h[(self.row_self[ks][:, None] + np.arange(self.m_self)).ravel()] = -g.ravel()
         if self.m_gnd:  # z of the tray ≥ min height
             self.pat_G.values[self.sl_gnd] = ee.derivatives.dr_dq[ks, 2, :].ravel()
             g = ee.r_ew_w[ks, 2] - self.cfg.min_tray_height + S[ks][:, self.s_col][:, 0]
@@ -476,6 +509,10 @@ class MPC:
             v += np.maximum(-(self.kinematic_inequalities(lin["kin"])[1:] + S[1:, self.s_bal]), 0).sum()
         if self.m_gnd:
             v += np.maximum(-(lin["ee"].r_ew_w[1:, 2] - self.cfg.min_tray_height + S[1:, self.s_col][:, 0]), 0).sum()
+        if self.m_self:
+            r_s, _ = self.robot.sphere_positions(X[:, :NQ], jacobians=False)
+            d, _ = self._self_distances(r_s)
+            v += np.maximum(-(d[1:] + S[1:, self.s_col]), 0).sum()
         if self.m_col:
             r_s, _ = self.robot.sphere_positions(X[:, :NQ], jacobians=False)
             radii = np.array([sp.radius for sp in self.robot.spheres])
@@ -501,6 +538,8 @@ class MPC:
             v.append(np.maximum(-lin["d_col"][1:], 0).max())
         if self.m_gnd:
             v.append(np.maximum(self.cfg.min_tray_height - lin["ee"].r_ew_w[1:, 2], 0).max())
+        if self.m_self:
+            v.append(np.maximum(-lin["d_self"][1:], 0).max())
         lim = self.robot.limits
         v.append(np.maximum(X[1:] - self.x_hi, 0).max())
         v.append(np.maximum(self.x_lo - X[1:], 0).max())
