@@ -327,6 +327,7 @@ class EEKinematics(NamedTuple):
     a_e: np.ndarray
     alpha_e: np.ndarray
     derivatives: EEDerivatives | None
+    spheres: tuple[np.ndarray, np.ndarray] | None = None  # (r_sw_w, d r_sw_w / dq), see sphere_positions
 
 
 class EEDerivatives(NamedTuple):
@@ -408,13 +409,17 @@ class RobotModel:
 
     # ---- batched ----
 
-    def ee_kinematics(self, q, v, a, derivatives: bool = True) -> EEKinematics:
+    def ee_kinematics(self, q, v, a, derivatives: bool = True, spheres: bool = False) -> EEKinematics:
         """EE kinematics at N nodes from q, v, a, each shape (N, 9) (or (9,) for N = 1).
 
         With omega, v_lin the LOCAL twist and alpha, a_lin the LOCAL spatial acceleration, the
         classical acceleration is ``a_e = a_lin + omega × v_lin``, so
         ``d a_e = d a_lin + [omega]× d v_lin - [v_lin]× d omega`` (d v_lin / dv = J_lin,
         d omega / dv = J_ang, J the LOCAL frame Jacobian = d a / d a).
+
+        spheres (with derivatives): also the collision spheres' centres and Jacobians, as
+        :meth:`sphere_positions` gives them, from the same forward pass (pinocchio's derivative
+        routine already fills the joint placements and Jacobians).
         """
         q, v, a = _batch(q, "q"), _batch(v, "v"), _batch(a, "a")
         N = len(q)
@@ -430,8 +435,16 @@ class RobotModel:
             da_dq = np.empty((N, 6, self.nv))
             da_dv = np.empty((N, 6, self.nv))
             J = np.empty((N, 6, self.nv))
+            if spheres:
+                joints = self._sphere_joints[0]
+                H, Jw = np.empty((N, len(joints), 4, 4)), np.empty((N, 6, self.nv))
+                oMi = data.oMi
             for k in range(N):
                 pin.computeForwardKinematicsDerivatives(model, data, q[k], v[k], a[k])
+                if spheres:  # one homogeneous-matrix copy per joint: the cheapest read here
+                    Jw[k] = data.J
+                    for i, j in enumerate(joints):
+                        H[k, i] = oMi[j].homogeneous
                 dv_dq[k], da_dq[k], da_dv[k], J[k] = pin.getFrameAccelerationDerivatives(model, data, fid, pin.LOCAL)
                 M = pin.updateFramePlacement(model, data, fid)
                 r[k], C[k] = M.translation, M.rotation
@@ -462,7 +475,19 @@ class RobotModel:
             da_dv=da_dv[:, :3] + W @ Jl - V @ Ja,
             da_da=Jl,
         )
-        return EEKinematics(r, C, v_lin, omega, a_e, acc[:, 3:], d)
+        sph = self._spheres_from(H[..., :3, :3], H[..., :3, 3], Jw) if spheres else None
+        return EEKinematics(r, C, v_lin, omega, a_e, acc[:, 3:], d, sph)
+
+    def _spheres_from(self, R, t, Jw):
+        """Sphere centres (N, S, 3) and, if Jw (N, 6, nv) is given, their world Jacobians
+        (N, S, 3, 9), from the placements R (N, J, 3, 3), t (N, J, 3) of their parent joints."""
+        which = self._sphere_joints[1]
+        R, t = R[:, which], t[:, which]
+        p = np.einsum("nsij,sj->nsi", R, self._sphere_local) + t
+        if Jw is None:
+            return p, None
+        Jl, Ja = Jw[:, None, :3], Jw[:, None, 3:]
+        return p, (Jl - skew(p) @ Ja) * self._sphere_mask[None, :, None, :]
 
     def sphere_positions(self, q, jacobians: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """Sphere centres r_sw_w, shape (N, S, 3) [m], and d r_sw_w / dq, shape (N, S, 3, 9)
@@ -486,11 +511,5 @@ class RobotModel:
             for i, j in enumerate(joints):
                 M = data.oMi[j]
                 R[k, i], t[k, i] = M.rotation, M.translation
-        R, t = R[:, which], t[:, which]
-        p = np.einsum("nsij,sj->nsi", R, self._sphere_local) + t
-        if not jacobians:
-            return p, None
-        Jl, Ja = Jw[:, None, :3], Jw[:, None, 3:]
-        D = (Jl - skew(p) @ Ja) * self._sphere_mask[None, :, None, :]
-        return p, D
+        return self._spheres_from(R, t, Jw)
 

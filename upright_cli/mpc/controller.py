@@ -332,7 +332,8 @@ class MPC:
 
     def _linearise(self, z: np.ndarray):
         X, U, XI, S = self.unpack(z)
-        ee = self.robot.ee_kinematics(X[:, :NQ], X[:, NQ : 2 * NQ], X[:, 2 * NQ :])
+        need_spheres = bool(self.m_col or self.m_self)
+        ee = self.robot.ee_kinematics(X[:, :NQ], X[:, NQ : 2 * NQ], X[:, 2 * NQ :], spheres=need_spheres)
         kin = KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)
         lin = {"X": X, "U": U, "XI": XI, "S": S, "ee": ee, "kin": kin}
         if self.m_beq or self.m_bsoft or self.cone:
@@ -344,8 +345,8 @@ class MPC:
         elif self.m_kin_in:
             lin["g_kin"] = self.bc.inequality(kin)
             lin["Gx_kin"] = self._chain(self.bc.inequality_jacobians(kin), ee)
-        if self.m_col or self.m_self:
-            r_s, J_s = self.robot.sphere_positions(X[:, :NQ])
+        if need_spheres:
+            r_s, J_s = ee.spheres
         if self.m_self:
             lin["d_self"], lin["J_self"] = self._self_distances(r_s, J_s)
         if self.m_col:
