@@ -87,6 +87,9 @@ class PiqpSolver:
         s.settings.eps_abs = self.tolerance
         s.settings.eps_rel = self.tolerance * 1e-2
         s.settings.max_iter = self.max_iter
+        # residual tests alone decide convergence: the duality-gap test costs an extra
+        # iteration (about 0.3 ms here) without changing the step the SQP takes
+        s.settings.check_duality_gap = False
         s.settings.kkt_solver = getattr(self._piqp.KKTSolver, self.kkt)
         s.settings.preconditioner_reuse_on_update = True  # same problem family every update
         s.setup(qp.P, qp.c, qp.A, qp.b, qp.G, qp.h, np.full(len(qp.h), np.inf), qp.lb, qp.ub)
