@@ -35,7 +35,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .errors import UprightError, read_yaml, validation_problem
-from .sim import SimOptions
+from .sim import SimOptions, goal_text
 
 Mode = Literal["none", "upward", "full", "robust", "aligned"]
 Goal = Annotated[list[float], Field(min_length=3, max_length=3)]
@@ -102,10 +102,6 @@ def _check_overrides(source: str, where: str, overrides: dict) -> dict:
             raise CampaignError(f"{source}: {where}field 'overrides.{k}': unknown run option "
                                 f"(allowed: {', '.join(sorted(OVERRIDABLE))})")
     return dict(overrides)
-
-
-def goal_text(goal) -> str:
-    return "_".join(f"{g:g}" for g in goal)
 
 
 def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignSpec, list[CampaignRun]]:

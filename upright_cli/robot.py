@@ -499,7 +499,7 @@ class RobotModel:
         q = _batch(q, "q")
         N = len(q)
         model, data = self.model, self.data
-        joints, which = self._sphere_joints
+        joints = self._sphere_joints[0]
         R = np.empty((N, len(joints), 3, 3))
         t = np.empty((N, len(joints), 3))
         Jw = np.empty((N, 6, self.nv)) if jacobians else None

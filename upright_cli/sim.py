@@ -305,6 +305,11 @@ def is_dropped(r_oe_e: np.ndarray) -> bool:
     return bool(r_oe_e[2] < 0.0 or abs(r_oe_e[0]) > HALF_TRAY or abs(r_oe_e[1]) > HALF_TRAY)
 
 
+def goal_text(goal) -> str:
+    """A goal offset as it appears in run names: ``2_0_-0.25``."""
+    return "_".join(f"{g:g}" for g in goal)
+
+
 def log_path(out: str | Path, name: str) -> Path:
     """A new file name in ``out`` that no other run uses: NAME-YYYYmmddTHHMMSS-XXXX.mcap."""
     out = Path(out)
@@ -325,7 +330,7 @@ class Simulation:
 
     def __init__(self, opt: SimOptions):
         from .mpc import MPC, load_config
-        from .planning import goal_from_offset, shared_robot
+        from .planning import goal_from_offset, home_state, shared_robot
         from .robot import JOINT_NAMES
 
         if opt.latency not in ("none", "measured"):
@@ -350,7 +355,7 @@ class Simulation:
             self.throws = self.scenario.throws(goal_from_offset(robot, (0.0, 0.0, 0.0)), self.rng)
         self.r_d = goal_from_offset(robot, opt.goal)
         self.mpc = MPC(robot, arr, cfg, self.r_d, self.obstacles)
-        self.mpc.warm_up(np.r_[robot.home, np.zeros(18)])
+        self.mpc.warm_up(home_state(robot))
         mu, self.warnings = friction_assignment(arr)
         if opt.mu_noise > 0:
             mu = {n: float(m * max(0.05, 1 + opt.mu_noise * self.rng.standard_normal())) for n, m in mu.items()}
@@ -431,12 +436,9 @@ class ScenarioTracker:
                                "collision_after_launch_s": float(tau[hit[0]]) if len(hit) else None}
         self.rng = np.random.default_rng(sim.opt.seed + 7919)  # measurement noise, apart from launch noise
 
-    def _tray_sphere_centre(self) -> np.ndarray:
-        r, C = self.world.tray_pose()
-        return r + C @ np.asarray(self.tray_sphere.offset, float)
-
-    def physics_step(self, t: float) -> None:
-        """After the physics step that ends at time t: launches, jumps, ball clearance."""
+    def physics_step(self, t: float, r_ew_w: np.ndarray, C_we: np.ndarray) -> None:
+        """After the physics step that ends at time t, with the tray at (r_ew_w, C_we) then:
+        launches, jumps, ball clearance."""
         for o in (self.scenario.sudden if self.scenario else ()):
             if abs(t - o.at) < 0.5 * self.sim.opt.physics_dt:
                 self.world.move_marker(o.name, o.position(t))
@@ -445,7 +447,8 @@ class ScenarioTracker:
                 self.world.launch_ball(n, th.spec.radius, th.spec.mass, th.r0_w, th.v0_w)
                 self.launched.add(n)
             if n in self.launched:
-                d = np.linalg.norm(self.world.ball_position(n) - self._tray_sphere_centre()) - th.spec.radius \
+                centre = r_ew_w + C_we @ np.asarray(self.tray_sphere.offset, float)
+                d = np.linalg.norm(self.world.ball_position(n) - centre) - th.spec.radius \
                     - self.tray_sphere.radius
                 self.min_ball[n] = min(self.min_ball[n], float(d))
                 tray, robot = self.world.ball_touches(n)
@@ -505,12 +508,11 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
 
     opt, arr, cfg, mpc, world, r_d, mu = sim.opt, sim.arr, sim.cfg, sim.mpc, sim.world, sim.r_d, sim.mu
     warnings, arr_path = sim.warnings, sim.arr_path
-    goal_txt = "_".join(f"{g:g}" for g in opt.goal)
     if opt.log_file:
         path = Path(opt.log_file)
         path.parent.mkdir(parents=True, exist_ok=True)
     else:
-        path = log_path(opt.out, opt.name or f"{arr.name}-{cfg.mode}-g{goal_txt}")
+        path = log_path(opt.out, opt.name or f"{arr.name}-{cfg.mode}-g{goal_text(opt.goal)}")
     resolved = {"options": asdict(opt), "arrangement_file": str(arr_path), "arrangement": arr.name, "mode": cfg.mode,
                 "goal_offset": list(opt.goal), "goal_w": r_d.tolist(), "solver": mpc.solver_name,
                 "controller": cfg.model_dump(), "seed": opt.seed, "friction_sim": mu, "version": __version__,
@@ -548,7 +550,8 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
             v_cmd = np.zeros(9)
             a_cmd = np.zeros(9)
             plan, pending, next_update = None, None, 0
-            tracker.physics_step(0.0)  # launches at t = 0
+            err = {n: 0.0 for n in r0_e}  # object errors of the latest physics step
+            tracker.physics_step(0.0, r_ew_w, C_we)  # launches at t = 0
             for step in range(n_steps + 1):
                 t = step * h
                 if step == next_update and step < n_steps:
@@ -567,8 +570,8 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
                     if opt.latency == "measured":  # the next update starts when this one is done
                         wait = steps_per_update * max(1, math.ceil(wall / opt.control_period - 1e-9))
                     next_update = step + wait
-                    _log_control_step(log, frame_transform, t, q, v, a_cmd, v_cmd, world, r_ew_w, C_we, res, wall,
-                                      apply_at, max_err, dropped, r0_e)
+                    _log_control_step(log, frame_transform, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall,
+                                      apply_at, err, dropped)
                 if pending is not None and t >= pending[1] - 1e-12:
                     plan, pending = pending[0], None
                 if step == n_steps:
@@ -581,8 +584,8 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
                 if step % steps_per_update == 0:
                     log.write("/robot/command", t, {"t": t, "v": v_cmd, "a": a_cmd, "u": u})
                 world.step()
-                tracker.physics_step(t + h)
                 r_ew_w, C_we = world.tray_pose()
+                tracker.physics_step(t + h, r_ew_w, C_we)
                 err, rel = object_errors(r_ew_w, C_we, world.com_positions(), r0_e)
                 for n, e in err.items():
                     max_err[n] = max(max_err[n], e)
@@ -610,15 +613,15 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
     return summary
 
 
-def _log_control_step(log, frame_transform, t, q, v, a_cmd, v_cmd, world, r_ew_w, C_we, res, wall, apply_at,
-                      max_err, dropped, r0_e):
+def _log_control_step(log, frame_transform, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall, apply_at, err, dropped):
+    """Log the state at a control step; ``err`` are the object errors the loop has just
+    computed for this very state."""
     from scipy.spatial.transform import Rotation
 
     log.write("/robot/state", t, {"t": t, "q": q, "v": v, "a": a_cmd})
     log.write("/ee/pose", t, frame_transform(t, "world", "tray", r_ew_w, Rotation.from_matrix(C_we).as_quat()))
     for n, (r, quat) in world.object_poses().items():
         log.write("/objects/pose", t, frame_transform(t, "world", n, r, quat))
-    err, _ = object_errors(r_ew_w, C_we, world.com_positions(), r0_e)
     log.write("/objects/error", t, {"t": t, "error_m": err, "dropped": sorted(dropped)})
     log.write("/mpc/stats", t, {"t": t, "success": res.success, "status": res.status, "qp_iterations": res.qp_iterations,
                                 "cost": res.cost, "slack_max": res.slack_max, "violation_max": res.violation_max,

@@ -510,12 +510,12 @@ class MPC:
             v += np.maximum(-(self.kinematic_inequalities(lin["kin"])[1:] + S[1:, self.s_bal]), 0).sum()
         if self.m_gnd:
             v += np.maximum(-(lin["ee"].r_ew_w[1:, 2] - self.cfg.min_tray_height + S[1:, self.s_col][:, 0]), 0).sum()
-        if self.m_self:
+        if self.m_self or self.m_col:
             r_s, _ = self.robot.sphere_positions(X[:, :NQ], jacobians=False)
+        if self.m_self:
             d, _ = self._self_distances(r_s)
             v += np.maximum(-(d[1:] + S[1:, self.s_col]), 0).sum()
         if self.m_col:
-            r_s, _ = self.robot.sphere_positions(X[:, :NQ], jacobians=False)
             radii = np.array([sp.radius for sp in self.robot.spheres])
             for o in self.obstacles:
                 d = np.linalg.norm(r_s[1:] - o.predict(self._t, self._tau)[1:, None, :], axis=-1) - radii - o.radius
