@@ -3,5 +3,5 @@
 description: One ball between the home tray position and the goal
 obstacles:
   - name: ball
-    position: [0.2, -0.5, 0.5]   # world frame [m]; the tray starts near (-0.83, -0.50, 0.41)
+    position: [1.5, 1.17, 0.9]    # world frame [m]; the tray starts at (0.51, 1.17, 0.73)
     radius: 0.2

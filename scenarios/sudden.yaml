@@ -5,5 +5,5 @@ sudden:
   - name: ball
     radius: 0.2
     position: null
-    moves_to: [0.2, -0.5, 0.5]
+    moves_to: [1.5, 1.17, 0.9]
     at: 0.5

@@ -16,7 +16,7 @@ from upright_cli.mpc.qp import make_solver
 from upright_cli.planning import goal_from_offset, home_state, shared_robot
 
 ARR = Path(__file__).resolve().parent.parent / "arrangements"
-GOALS = [(-2.0, 1.0, 0.0), (2.0, 0.0, -0.25), (0.0, 2.0, 0.25)]
+GOALS = [(-2.0, 1.0, 0.0), (2.0, 0.0, -0.25), (0.0, -2.0, 0.25)]  # the authors' goals
 
 
 @pytest.fixture(scope="module")
@@ -50,11 +50,16 @@ def test_discretisation_is_the_exact_flow_of_the_triple_integrator():
     np.testing.assert_allclose(integrate(x, u, h), A @ x + B @ u, atol=1e-14)
 
 
+def _with_slack(cfg, **slack):
+    return cfg.model_copy(update={"slack": cfg.slack.model_copy(update=slack)})
+
+
 @pytest.mark.parametrize("goal", GOALS)
-@pytest.mark.parametrize("mode", ["robust", "full"])
+@pytest.mark.parametrize("mode,equalities", [("robust", "exact"), ("robust", "soft"), ("full", "soft")])
 @pytest.mark.parametrize("name", ["bottle", "cups"])
-def test_converged_plan_respects_every_constraint(robot, arrangements, name, mode, goal):
-    mpc = make_mpc(robot, arrangements[name], mode, goal)
+def test_converged_plan_respects_every_constraint(robot, arrangements, name, mode, equalities, goal):
+    arr = arrangements[name]
+    mpc = MPC(robot, arr, _with_slack(load_config(mode=mode), equalities=equalities), goal_from_offset(robot, goal))
     x0 = home_state(robot)
     plan, results = mpc.plan(x0)
     assert mpc.converged(results), [r.status for r in results[-3:]]
@@ -65,26 +70,52 @@ def test_converged_plan_respects_every_constraint(robot, arrangements, name, mod
     assert np.all(np.abs(X[:, 2 * NQ :]) <= lim.a_max + 1e-7)
     assert np.all(np.abs(plan.U) <= lim.j_max + 1e-7)
     np.testing.assert_allclose(plan.X[0], x0, atol=1e-9)
-    # the controller's own account: equalities to 1e-6, inequalities hold, no slack
+    # the controller's own account: hard equalities to 1e-6, inequalities hold, no slack
     ev = mpc.evaluate(plan, x0)
     assert ev["balance_eq_max"] < 1e-6 and ev["friction_min"] > -1e-7 and plan.S.max() < 1e-7
     # independent account: forces within the friction pyramids balance every object at every
     # planned node (a least-squares QP over the forces, whatever the MPC's formulation)
     ee = robot.ee_kinematics(plan.X[:, :NQ], plan.X[:, NQ : 2 * NQ], plan.X[:, 2 * NQ :], derivatives=False)
     kin = KinematicState(*(a[1:] for a in (ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)))
-    residual = balancing_constraints(arrangements[name], mode).balance_residual(kin)
-    if len(mpc.T_c):
+    residual = balancing_constraints(arr, mode).balance_residual(kin)
+    if mode == "full":
+        assert residual.max() < 1e-5
+    elif equalities == "exact" and name == "bottle":
+        assert residual.max() < 1e-5
+    elif equalities == "exact":
         # cups, frictionless: exact balance would forbid any rotation of the tray (see
         # balancing.split_equalities); what is left is the centripetal term m |omega|² |c|
-        assert name == "cups" and mode == "robust"
         omega2 = np.linalg.norm(kin.omega_e, axis=1) ** 2
         assert np.all(residual <= 7 * 0.2 * omega2 * 0.15 + 1e-6)
         assert residual.max() > 1e-6  # not vacuous: the plan does rotate the tray
     else:
-        assert residual.max() < 1e-5
+        # soft: the frictionless model is broken a little where that buys progress (a few mN,
+        # not vacuous), and the objects' real friction (mu - margin) absorbs every bit of it
+        assert 1e-4 < residual.max() < 0.05
+        assert balancing_constraints(arr, "full").balance_residual(kin).max() < 1e-5
     # and the EE moves toward the goal
     d = np.linalg.norm(ee.r_ew_w - mpc.r_dw_w, axis=1)
     assert d[-1] < 0.3 * d[0]
+
+
+@pytest.mark.parametrize("name", ["arch", "dice", "stack3"])
+def test_soft_robust_mode_moves_stacks(robot, name):
+    """Stacked objects with mu = 0 between them: exact frictionless balance forbids every tilting
+    acceleration, so the exact model cannot move the stack; the soft model moves it, and every
+    node it plans is balanced by the objects' real friction (mu - margin)."""
+    arr = load_arrangement(ARR / f"{name}.yaml")
+    r_d = goal_from_offset(robot, GOALS[0])
+    d = {}
+    for eq in ("exact", "soft"):
+        mpc = MPC(robot, arr, _with_slack(load_config(mode="robust"), equalities=eq), r_d)
+        plan, _ = mpc.plan(home_state(robot))
+        ee = robot.ee_kinematics(plan.X[:, :NQ], plan.X[:, NQ : 2 * NQ], plan.X[:, 2 * NQ :], derivatives=False)
+        d[eq] = np.linalg.norm(ee.r_ew_w - r_d, axis=1)
+        if eq == "soft":
+            kin = KinematicState(*(a[1:] for a in (ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)))
+            assert balancing_constraints(arr, "full").balance_residual(kin).max() < 1e-5
+    assert d["exact"][-1] > 0.95 * d["exact"][0]
+    assert d["soft"][-1] < 0.3 * d["soft"][0]
 
 
 @pytest.mark.parametrize("mode", ["robust", "full"])
@@ -97,9 +128,10 @@ def test_force_and_cone_formulations_plan_alike(robot, arrangements, mode):
     for form in ("forces", "cone"):
         mpc = make_mpc(robot, arrangements["bottle"], mode, balancing=form, weights=Weights(force=1e-9).model_dump())
         assert mpc.cone == (form == "cone")
-        plans[form], results = mpc.plan(home_state(robot))
-        assert mpc.converged(results)
-    np.testing.assert_allclose(plans["forces"].X, plans["cone"].X, atol=1e-3)
+        plans[form], results = mpc.plan(home_state(robot), tol=1e-6)
+        assert mpc.converged(results, tol=1e-6)
+    # states agree to 2e-3 (accelerations are up to 10 rad/s², where the flat optimum leaves ~1e-3)
+    np.testing.assert_allclose(plans["forces"].X, plans["cone"].X, atol=2e-3)
 
 
 def test_none_mode_plan_violates_balancing(robot, arrangements):
@@ -117,11 +149,12 @@ def test_none_mode_plan_violates_balancing(robot, arrangements):
 @pytest.mark.parametrize("name,mode", [("bottle", "robust"), ("cups", "full"), ("bottle", "full")])
 def test_objective_decreases_over_sqp_iterations(robot, arrangements, name, mode):
     mpc = make_mpc(robot, arrangements[name], mode)
-    _, results = mpc.plan(home_state(robot))
+    x0 = home_state(robot)
+    _, results = mpc.plan(x0)
     costs = np.array([r.cost for r in results])
     assert len(costs) >= 3
     assert np.all(np.diff(costs) <= 1e-9 * costs[:-1])
-    assert costs[-1] < 0.9 * costs[0]
+    assert costs[-1] < 0.9 * mpc.cost(mpc.initial_guess(x0))  # standing still costs more
 
 
 @pytest.fixture(scope="module")
@@ -148,7 +181,7 @@ def assert_same_optimum(qp, solver):
 @pytest.mark.parametrize("solver", ["piqp", "piqp-multistage", "clarabel", "osqp", "proxqp"])
 def test_every_backend_finds_the_same_optimum(robot, arrangements, solver):
     """The first QP from home in `none` mode: dynamics, limits and EE tracking."""
-    mpc = make_mpc(robot, arrangements["bottle"], "none")
+    mpc = make_mpc(robot, arrangements["bottle"], "none", min_tray_height=None, self_collision=False)
     x = home_state(robot)
     assert_same_optimum(mpc._assemble(mpc._linearise(mpc.initial_guess(x)), x), solver)
 
@@ -231,9 +264,9 @@ def test_config_errors(tmp_path):
 
 
 def test_tray_stays_above_the_ground(robot, arrangements):
-    """A goal 0.6 m below the home tray (0.41 m up) lies under the floor: the plan stops at the
+    """A goal 0.9 m below the home tray (0.729 m up) lies under the floor: the plan stops at the
     minimum tray height instead."""
-    mpc = make_mpc(robot, arrangements["bottle"], "robust", goal=(0.0, 0.0, -0.6))
+    mpc = make_mpc(robot, arrangements["bottle"], "robust", goal=(0.0, 0.0, -0.9))
     plan, results = mpc.plan(home_state(robot))
     assert mpc.converged(results)
     ee = robot.ee_kinematics(plan.X[:, :NQ], plan.X[:, NQ : 2 * NQ], plan.X[:, 2 * NQ :], derivatives=False)
@@ -246,7 +279,7 @@ def test_static_obstacle_is_avoided(robot, arrangements):
     not vacuous); with the ball in the MPC every collision distance stays ≥ 0."""
     from upright_cli.mpc import Obstacle
 
-    ball = Obstacle("ball", np.array([0.2, -0.5, 0.5]), 0.2)
+    ball = Obstacle("ball", np.array([1.5, 1.17, 0.9]), 0.2)  # above the tray's straight path
     r_d = goal_from_offset(robot, (2.0, 0.0, -0.25))
     free = MPC(robot, arrangements["bottle"], load_config(mode="robust"), r_d).plan(home_state(robot))[0]
     r_s, _ = robot.sphere_positions(free.X[:, :NQ], jacobians=False)

@@ -119,7 +119,7 @@ def test_values_match_log(recording):
     goal = _static(chunks, "/world/goal")["Points3D:positions"][0]
     np.testing.assert_allclose(goal, run.config["goal_w"], atol=1e-6)
     ball = _static(chunks, "/world/obstacles/ball")
-    np.testing.assert_allclose(ball["Ellipsoids3D:centers"][0], [0.2, -0.5, 0.5], atol=1e-6)
+    np.testing.assert_allclose(ball["Ellipsoids3D:centers"][0], [1.5, 1.17, 0.9], atol=1e-6)
     np.testing.assert_allclose(ball["Ellipsoids3D:half_sizes"][0], [0.2] * 3, atol=1e-6)
 
     # the EE path grows: the strip at step k has k + 1 points
@@ -182,4 +182,4 @@ def test_thrown_ball_moves_in_the_recording(tmp_path):
     ball = poses[poses["frame"] == "ball"].sort_values("t")
     assert len(t) == len(ball) >= 40
     np.testing.assert_allclose(tr[-1][0], ball[["r_x", "r_y", "r_z"]].iloc[-1].to_numpy(), atol=1e-9)
-    assert tr[-1][0][1] - tr[0][0][1] > 1.0  # flew over a metre toward the tray
+    assert tr[0][0][0] - tr[-1][0][0] > 1.0  # flew over a metre toward the tray (-x)

@@ -66,7 +66,9 @@ def test_urdf_content():
         if parent:
             assert j.find("parent").get("link") == parent
     assert joints["base_yaw"].find("child").get("link") == "base_link_mobile"
-    assert joints["tray_joint"].find("parent").get("link") == "tool0"
+    assert joints["tray_joint"].find("parent").get("link") == "gripper"
+    assert joints["gripper_joint"].find("parent").get("link") == "tool0"
+    assert joints["arm_mount_joint"].find("parent").get("link") == "arch_link"
     assert links["base_link_mobile"].find("collision/geometry/box") is not None
 
 
@@ -112,30 +114,97 @@ def test_home(robot):
                                             0.417 * np.pi])
 
 
-def test_tray_level_at_home(robot):
+def _T(R=np.eye(3), p=(0.0, 0.0, 0.0)):
+    M = np.eye(4)
+    M[:3, :3], M[:3, 3] = R, p
+    return M
+
+
+def _Rx(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _Ry(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _ur10_dh(q6):
+    """UR10 flange in its DH base frame, from Universal Robots' published DH table (independent
+    of any URDF): T_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)."""
+    d = [0.1273, 0.0, 0.0, 0.163941, 0.1157, 0.0922]
+    a = [0.0, -0.612, -0.5723, 0.0, 0.0, 0.0]
+    alpha = [np.pi / 2, 0.0, 0.0, np.pi / 2, -np.pi / 2, 0.0]
+    M = np.eye(4)
+    for i in range(6):
+        M = M @ _T(Rz(q6[i])) @ _T(p=(0.0, 0.0, d[i])) @ _T(p=(a[i], 0.0, 0.0)) @ _T(_Rx(alpha[i]))
+    return M
+
+
+def _tray_by_hand(q):
+    """T_we composed by hand from the authors' mounting chain: base pose, arch link (0, 0, 0.278)
+    yaw π/2, UR10 base (0.01, -0.27, 0.375) yaw π on it, the UR10's base_link -> DH base turn of
+    π about z, the arm (DH), the gripper's 15° about tool0's z, and the tray at (0.0367, -0.0004,
+    0.3086) rpy (0, -π/2, π) on the gripper (rpy: Rz(yaw) Ry(pitch) Rx(roll))."""
+    return (_T(Rz(q[2]), (q[0], q[1], 0.0)) @ _T(Rz(np.pi / 2), (0.0, 0.0, 0.278))
+            @ _T(Rz(np.pi), (0.01, -0.27, 0.375)) @ _T(Rz(np.pi)) @ _ur10_dh(q[3:])
+            @ _T(Rz(np.radians(15.0))) @ _T(Rz(np.pi) @ _Ry(-np.pi / 2), (0.0367, -0.0004, 0.3086)))
+
+
+def test_tray_at_home_matches_the_authors_robot(robot):
+    """The paper's robot: tray 1.508 m ahead, 0.174 m left, 0.729 m up in the base frame, level."""
+    M = _tray_by_hand(robot.home)
+    base = np.r_[robot.home[:2], 0.0]
+    np.testing.assert_allclose(M[:3, 3] - base, [1.508, 0.174, 0.729], atol=1e-3)
+    assert np.degrees(np.arccos(M[2, 2])) < 0.1  # level within 0.1°
     r, C = robot.ee_pose(robot.home)
-    np.testing.assert_allclose(C[:, 2], [0, 0, 1], atol=1e-9)
-    # x is the horizontal projection of tool0's x axis
-    pin.framesForwardKinematics(robot.model, robot.data, robot.home)
-    M_t = robot.data.oMf[robot.model.getFrameId("tool0")]
-    x = M_t.rotation[:, 0] * [1, 1, 0]
-    np.testing.assert_allclose(C[:, 0], x / np.linalg.norm(x), atol=1e-9)
-    # the origin is 0.3 m along tool0's z
-    np.testing.assert_allclose(r, M_t.translation + 0.3 * M_t.rotation[:, 2], atol=1e-12)
+    np.testing.assert_allclose(r, M[:3, 3], atol=1e-9)  # the UR10 file rounds π/2 to 11 digits
+    np.testing.assert_allclose(C, M[:3, :3], atol=1e-9)
+
+
+def test_tray_pose_anywhere_matches_the_hand_chain(robot):
+    rng = np.random.default_rng(7)
+    for q in near_home(rng, 5):
+        M = _tray_by_hand(q)
+        r, C = robot.ee_pose(q)
+        np.testing.assert_allclose(r, M[:3, 3], atol=1e-9)
+        np.testing.assert_allclose(C, M[:3, :3], atol=1e-9)
+
+
+def test_robot_cli_json(robot):
+    import json
+
+    from click.testing import CliRunner
+
+    from upright_cli.cli import main
+
+    res = CliRunner().invoke(main, ["robot", "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output)
+    assert [j["name"] for j in d["joints"]] == list(JOINT_NAMES)
+    np.testing.assert_allclose(d["home"], robot.home)
+    t = d["tray_at_home"]
+    M = _tray_by_hand(robot.home)
+    np.testing.assert_allclose(t["position_world"], M[:3, 3], atol=1e-9)
+    np.testing.assert_allclose(t["position_base"], M[:3, 3] - np.r_[robot.home[:2], 0.0], atol=1e-9)
+    assert np.linalg.norm(np.array(t["position_base"]) - [1.508, 0.174, 0.729]) < 0.01
+    assert abs(t["rpy_deg"][0]) < 0.1 and abs(t["rpy_deg"][1]) < 0.1
+    assert {s["name"] for s in d["spheres"]} == {s.name for s in robot.spheres}
 
 
 def test_arm_mount(robot):
+    """The UR10's base_link at (0.27, 0.01, 0.653) yaw -π/2 in the base frame (arch link included)."""
     pin.framesForwardKinematics(robot.model, robot.data, robot.home)
     M = robot.data.oMf[robot.model.getFrameId("base_link")]
-    np.testing.assert_allclose(M.translation, np.array([-1.0, 1.0, 0.0]) + [0.01, -0.27, 0.375], atol=1e-12)
-    np.testing.assert_allclose(M.rotation, Rz(np.pi), atol=1e-12)
-    # with a yawed base the mount turns with it
+    np.testing.assert_allclose(M.translation, np.array([-1.0, 1.0, 0.0]) + [0.27, 0.01, 0.653], atol=1e-12)
+    np.testing.assert_allclose(M.rotation, Rz(-np.pi / 2), atol=1e-12)
     q = robot.home.copy()
     q[2] = 0.6
     pin.framesForwardKinematics(robot.model, robot.data, q)
     M = robot.data.oMf[robot.model.getFrameId("base_link")]
-    np.testing.assert_allclose(M.translation, q[:3] * [1, 1, 0] + Rz(0.6) @ [0.01, -0.27, 0.375], atol=1e-12)
-    np.testing.assert_allclose(M.rotation, Rz(0.6 + np.pi), atol=1e-12)
+    np.testing.assert_allclose(M.translation, q[:3] * [1, 1, 0] + Rz(0.6) @ [0.27, 0.01, 0.653], atol=1e-12)
+    np.testing.assert_allclose(M.rotation, Rz(0.6 - np.pi / 2), atol=1e-12)
 
 
 @pytest.mark.parametrize("yaw", [0.0, 0.8, -2.5])
@@ -257,18 +326,25 @@ def test_sphere_definitions(robot):
     assert all(isinstance(s, CollisionSphere) for s in robot.spheres)
     objects = next(s for s in robot.spheres if s.name == "objects")
     np.testing.assert_allclose(objects.offset, [0, 0, 0.07])
-    # sphere centres at home: the objects sphere 7 cm above the level tray, forearm ones on the
-    # elbow -> wrist_1 segment
+    # sphere centres at home: the objects sphere 7 cm above the tray; the forearm ones 0.2 and
+    # 0.4 m from the elbow toward wrist 1 and 0.06 m out from the shoulder-pan plane, wrist 1's
+    # 0.05 m back from the wrist-2 axis plane (the authors' placements); the base's at its origin
     p, _ = robot.sphere_positions(robot.home, jacobians=False)
     names = [s.name for s in robot.spheres]
     r, C = robot.ee_pose(robot.home)
-    np.testing.assert_allclose(p[0, names.index("objects")], r + [0, 0, 0.07], atol=1e-9)
+    np.testing.assert_allclose(p[0, names.index("objects")], r + C[:, 2] * 0.07, atol=1e-9)
     pin.framesForwardKinematics(robot.model, robot.data, robot.home)
     elbow = robot.data.oMf[robot.model.getFrameId("forearm_link")].translation
     wrist = robot.data.oMf[robot.model.getFrameId("wrist_1_link")].translation
-    np.testing.assert_allclose(p[0, names.index("forearm1")], elbow + (wrist - elbow) / 3, atol=1e-9)
-    np.testing.assert_allclose(p[0, names.index("forearm2")], elbow + 2 * (wrist - elbow) / 3, atol=1e-9)
-    np.testing.assert_allclose(p[0, names.index("base")], [-1, 1, 0.25], atol=1e-12)
+    pan = robot.data.oMf[robot.model.getFrameId("shoulder_link")]
+    axis = pan.rotation @ [0, 1, 0]  # the lift/elbow/wrist-1 axes at home (shoulder_link's y)
+    u = (wrist - elbow) / np.linalg.norm(wrist - elbow)
+    for name, along in (("forearm1", 0.2), ("forearm2", 0.4)):
+        c = p[0, names.index(name)]
+        np.testing.assert_allclose((c - elbow) @ u, along, atol=1e-9)
+        np.testing.assert_allclose((c - pan.translation) @ axis, 0.06, atol=1e-9)
+    np.testing.assert_allclose((p[0, names.index("wrist1")] - pan.translation) @ axis, 0.163941 - 0.05, atol=1e-9)
+    np.testing.assert_allclose(p[0, names.index("base")], [-1, 1, 0.0], atol=1e-12)
     for s, fid in zip(robot.spheres, robot.sphere_frame_ids):
         np.testing.assert_allclose(robot.data.oMf[fid].translation, p[0, names.index(s.name)], atol=1e-12)
 

@@ -384,7 +384,8 @@ def balancing_constraints(arr: Arrangement, mode: str, mu_min=None) -> Balancing
 
 __all__ = [
     "MODES", "KinematicState", "KinematicJacobians", "BalancingConstraints",
-    "balancing_constraints", "force_layout", "contact_wrench_matrix", "pyramid_matrix", "skew", "split_equalities",
+    "balancing_constraints", "force_layout", "contact_wrench_matrix", "pyramid_matrix", "residual_scale", "skew",
+    "split_equalities",
 ]
 
 
@@ -420,8 +421,31 @@ class EqualitySplit(NamedTuple):
     centripetal: np.ndarray
 
 
-def split_equalities(bc: BalancingConstraints, samples: int = 64, seed: int = 0) -> EqualitySplit:
+def residual_scale(bc: BalancingConstraints) -> np.ndarray:
+    """Per-row scale of the balancing residual, shape (n_eq,) [1/kg]: 1 / (m_o sqrt(n_o)) on the
+    six rows of object o, with n_o the number of contact points that touch it.
+
+    Dividing by the mass turns each row into an acceleration (or, for torques, acceleration
+    times length), so a penalty weighs a 1 kg box and a 0.02 kg die alike; dividing by sqrt(n_o)
+    keeps an object's penalty from growing with the number of points its support is cut into
+    (the authors' scaling, ``docs/design.md`` §Slack model).
+    """
+    names = [b.name for b in bc.arrangement.balanced_bodies]
+    n = np.zeros(len(names))
+    for p in range(len(bc.layout.dim)):
+        c = bc.arrangement.contacts[bc.layout.contact[p]]
+        for name in (c.first, c.second):
+            if name in names:
+                n[names.index(name)] += 1
+    return np.repeat(1.0 / (bc.mass * np.sqrt(np.maximum(n, 1.0))), 6)
+
+
+def split_equalities(bc: BalancingConstraints, samples: int = 64, seed: int = 0, scale=None) -> EqualitySplit:
     """Split the equality rows ``h = GI(kin) - F xi = 0`` into independent groups.
+
+    scale: optional per-row weights (n_eq,), e.g. :func:`residual_scale`; the split is then that
+    of the scaled rows ``diag(scale) h`` and every transform applies to the unscaled h, so
+    ``‖T h‖`` measures the scaled residual (the rows it describes are the same either way).
 
     ``Q_Fᵀ h`` (Q_F an orthonormal basis of range F) can always be met by the forces. The rest,
     ``Q_⊥ᵀ h = Q_⊥ᵀ GI(kin)``, constrains the kinematics alone — with frictionless contacts the
@@ -439,8 +463,9 @@ def split_equalities(bc: BalancingConstraints, samples: int = 64, seed: int = 0)
     friction they stand for is tiny: |omega|² |c| / g); they are returned separately.
     ``forces h = kinematic h = centripetal h = 0`` together are equivalent to ``h = 0``.
     """
-    F = bc.F
-    n_eq = F.shape[0]
+    n_eq = bc.F.shape[0]
+    w = np.ones(n_eq) if scale is None else np.asarray(scale, float)
+    F = w[:, None] * bc.F
     # Work per group of objects coupled by shared contacts, so T_f stays block-sparse (and is
     # the identity where a group's forces already have full row rank, as in full mode).
     Q_F, Q_perp = [], []
@@ -459,7 +484,7 @@ def split_equalities(bc: BalancingConstraints, samples: int = 64, seed: int = 0)
     Q_perp = np.hstack(Q_perp) if Q_perp else np.zeros((n_eq, 0))
     empty = np.zeros((0, n_eq))
     if Q_perp.shape[1] == 0:
-        return EqualitySplit(Q_F.T, empty, empty)
+        return EqualitySplit(Q_F.T * w, empty, empty)
     rng = np.random.default_rng(seed)
     from scipy.spatial.transform import Rotation
 
@@ -473,10 +498,10 @@ def split_equalities(bc: BalancingConstraints, samples: int = 64, seed: int = 0)
         r = int(np.sum(s_ > 1e-9 * max(s_.max(initial=0.0), 1.0)))
         return u[:, :r], u[:, r:]
 
-    span, _ = basis(Q_perp.T @ bc.gravito_inertial(sample(True)).T)
+    span, _ = basis(Q_perp.T @ (w * bc.gravito_inertial(sample(True))).T)
     T = (Q_perp @ span).T  # independent force-free rows
-    lin, quad = basis(T @ bc.gravito_inertial(sample(False)).T)
-    return EqualitySplit(Q_F.T, lin.T @ T, quad.T @ T)
+    lin, quad = basis(T @ (w * bc.gravito_inertial(sample(False))).T)
+    return EqualitySplit(Q_F.T * w, lin.T @ T * w, quad.T @ T * w)
 
 
 def contact_wrench_cone(bc: BalancingConstraints) -> np.ndarray:

@@ -7,7 +7,7 @@ arrangements: [bottle, arch, cups]
 modes: [none, upward, full, robust]
 goals: [[-2, 1, 0], [2, 0, -0.25], [0, 2, 0.25]]
 repeats: 3
-duration: 6.0
+duration: 10.0
 seed: 0                          # repeat r of every cell uses seed + r
 mu_noise: 0.05                   # seeded perturbation of the simulated friction (repeats differ)
 scenarios: [scenarios/throw_front.yaml]   # optional grid dimension (default: no scenario)
@@ -68,7 +68,7 @@ class CampaignSpec(_Strict):
     goals: list[Goal] = []
     scenarios: list[str | None] = [None]
     repeats: int = Field(1, ge=1)
-    duration: float = Field(6.0, gt=0)
+    duration: float = Field(10.0, gt=0)
     seed: int = 0
     mu_noise: float = Field(0.0, ge=0, le=1)
     overrides: dict = {}

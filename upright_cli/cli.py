@@ -215,6 +215,35 @@ def min_friction(file, cone, as_json):
                    "arrangement still at any tilt")
 
 
+@main.command("robot")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of tables.")
+@translate_errors
+def robot_cmd(as_json):
+    """The robot as upright builds it: joints and limits, home, the tray at home, collision spheres.
+
+    The tray pose is that of frame e (the tray's top centre) at the home configuration, in the
+    mobile base's frame and in the world; rpy is the tray's orientation in the base frame.
+    """
+    from .planning import shared_robot
+    from .robot import describe
+
+    d = describe(shared_robot())
+    if as_json:
+        click.echo(json.dumps(d, indent=2))
+        return
+    click.echo(f"robot: {d['urdf']}")
+    click.echo(_table([{"joint": j["name"], "type": j["type"], "position": f"[{j['position'][0]:g}, {j['position'][1]:g}]",
+                        "velocity": f"{j['velocity']:g}", "acceleration": f"{j['acceleration']:g}",
+                        "jerk": f"{j['jerk']:g}", "home": f"{h:.4f}"} for j, h in zip(d["joints"], d["home"])]))
+    t = d["tray_at_home"]
+    click.echo(f"tray at home: {_vec(t['position_base'])} m in the base frame, {_vec(t['position_world'])} m in the world, "
+               f"rpy {_vec(t['rpy_deg'], digits=3)} deg")
+    click.echo("collision spheres:")
+    click.echo(_table([{"sphere": s["name"], "link": s["link"], "offset [m]": _vec(s["offset"]),
+                        "radius [m]": f"{s['radius']:g}", "centre at home [m]": _vec(s["position_world_at_home"])}
+                       for s in d["spheres"]]))
+
+
 @main.command()
 @run_options
 @click.option("--iterations", default=50, show_default=True, type=click.IntRange(1, 1000), help="Maximum SQP iterations.")
@@ -252,7 +281,7 @@ def plan(arrangement, mode, goal, solver, config_path, scenario, iterations, plo
 
 @main.command()
 @run_options
-@click.option("--duration", "-d", type=click.FloatRange(min=0, min_open=True), default=6.0, show_default=True,
+@click.option("--duration", "-d", type=click.FloatRange(min=0, min_open=True), default=10.0, show_default=True,
               help="Simulated time [s].")
 @click.option("--out", "-o", default="runs", show_default=True, type=click.Path(file_okay=False),
               help="Directory for the run's MCAP log.")
@@ -294,7 +323,7 @@ def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, n
     if as_json:
         d = summary.as_dict()
         click.echo(json.dumps({k: d[k] for k in ("log", "max_error_m", "dropped", "goal_distance_m", "compute_ms",
-                                                 "sim_s", "wall_s", "updates", "failed_updates", "interrupted",
+                                                 "compute_ms_all", "sim_s", "wall_s", "updates", "failed_updates", "interrupted",
                                                  "scenario")}, indent=2))
     else:
         click.echo(f"log: {summary.log}")
@@ -302,7 +331,9 @@ def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, n
                            for n, e in summary.max_error_m.items()]))
         c = summary.compute_ms
         click.echo(f"distance to goal: {summary.goal_distance_m:.3f} m")
-        click.echo(f"compute per update: mean {c['mean']:.2f} ms, p95 {c['p95']:.2f} ms, max {c['max']:.2f} ms "
+        ca = summary.compute_ms_all
+        click.echo(f"compute per update, first 6 s: mean {c['mean']:.2f} ms, p95 {c['p95']:.2f} ms, max {c['max']:.2f} ms; "
+                   f"whole run: mean {ca['mean']:.2f} ms, max {ca['max']:.2f} ms "
                    f"({summary.updates} updates, {summary.failed_updates} failed)")
         click.echo(f"simulated {summary.sim_s:.2f} s in {summary.wall_s:.2f} s wall"
                    + (" (interrupted)" if summary.interrupted else ""))

@@ -11,15 +11,16 @@ from .mpc import MPC, load_config
 from .mpc.model import NQ
 
 
-def goal_from_offset(robot, offset) -> np.ndarray:
-    """r_dw_w: the initial (home) EE position plus ``offset`` (3,) [m], world frame."""
-    r_ew_w, _ = robot.ee_pose(robot.home)
+def goal_from_offset(robot, offset, q_home=None) -> np.ndarray:
+    """r_dw_w: the initial EE position (at ``q_home``, default the robot's home) plus ``offset``
+    (3,) [m], world frame."""
+    r_ew_w, _ = robot.ee_pose(robot.home if q_home is None else q_home)
     return r_ew_w + np.asarray(offset, float)
 
 
-def home_state(robot) -> np.ndarray:
-    """x = [q_home, 0, 0], shape (27,)."""
-    return np.r_[robot.home, np.zeros(2 * NQ)]
+def home_state(robot, q_home=None) -> np.ndarray:
+    """x = [q_home, 0, 0], shape (27,) (``q_home`` default: the robot's home)."""
+    return np.r_[robot.home if q_home is None else q_home, np.zeros(2 * NQ)]
 
 
 _ROBOT = None

@@ -29,7 +29,7 @@ from .errors import UprightError
 MODE_ORDER = ["none", "upward", "full", "robust", "aligned"]
 #: The paper's order of arrangements and goals (others follow in order of appearance).
 ARRANGEMENT_ORDER = ["bottle", "arch", "cups"]
-GOAL_ORDER = ["-2,1,0", "2,0,-0.25", "0,2,0.25"]
+GOAL_ORDER = ["-2,1,0", "2,0,-0.25", "0,-2,0.25"]
 MODE_COLOURS = {"none": "#9e9e9e", "upward": "#e69f00", "full": "#56b4e9", "robust": "#009e73", "aligned": "#cc79a7"}
 
 

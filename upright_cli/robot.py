@@ -1,22 +1,28 @@
-"""The mobile manipulator: combined URDF, limits, EE kinematics and their derivatives (SPEC §4).
+"""The mobile manipulator: combined URDF, limits, EE kinematics and their derivatives.
 
-A velocity-controlled 9-DOF robot: an omnidirectional base with world-aligned joints
-``base_x``, ``base_y`` (prismatic) and ``base_yaw`` (revolute about z), chained in that order
-from the ``world`` link, carrying a UR10 arm (example-robot-data's ``ur10_robot.urdf``) whose
-tool flange ``tool0`` holds the tray. The tray link ``tray`` is frame e: its origin is the
-centre of the tray's top surface, z normal to the tray.
+A velocity-controlled 9-DOF robot as the paper's authors built it (their robot description;
+``docs/design.md`` §Robot): an omnidirectional base with world-aligned joints ``base_x``,
+``base_y`` (prismatic) and ``base_yaw`` (revolute about z), chained in that order from the
+``world`` link at ground level, carrying a UR10 arm (example-robot-data's
+``ur10_robot.urdf``) whose flange ``tool0`` holds a gripper that holds the tray. The tray
+link ``tray`` is frame e: its origin is the centre of the tray's top surface, z normal to it.
 
 Configuration and velocity are both 9-vectors (nq = nv = 9, every joint 1-DOF)::
 
     q = [x, y, yaw, shoulder_pan, shoulder_lift, elbow, wrist_1, wrist_2, wrist_3]
 
-Tray mounting (``tray_joint``, fixed, from ``tool0``): the origin is ``TRAY_OFFSET`` = 0.3 m
-along tool0's z axis; the rotation C_tool0,e is chosen, numerically when the URDF is
-generated, so that at ``HOME`` the tray is level, ``C_we e_z = e_z`` exactly, and its x axis is
-the normalised horizontal projection of tool0's x axis (tool0's y axis if x is vertical);
-y = z × x. The rotation does not depend on the base pose, since yaw is 0 at home. At HOME,
-tool0's z axis points along world -y, so the tray sits 0.3 m beside the flange, and C_we = I
-up to 4e-11 (the UR10 file rounds π/2 to 1.57079632679). The tray body is the
+Mounting chain (all fixed joints; xyz [m], rpy [rad], each in its parent's frame):
+
+    base_link_mobile (the Ridgeback's top_link, at the base origin)
+      -> arch_link       xyz (0, 0, 0.278)            rpy (0, 0, π/2)
+      -> base_link (UR10) xyz (0.01, -0.27, 0.375)    rpy (0, 0, π)
+         ... UR10 joints ... tool0
+      -> gripper          xyz 0                       rpy (0, 0, 15°)
+      -> tray             xyz (0.0367, -0.0004, 0.3086) rpy (0, -π/2, π)
+
+so the arm's base sits at (0.27, 0.01, 0.653), yaw -π/2, in the base frame and the arm reaches
+forward (+x of the base). At ``HOME`` the tray's top centre is 1.508 m ahead of, 0.174 m left
+of and 0.729 m above the base origin, level within 0.06°. The tray body is the
 ``TRAY_SIDE_LENGTHS`` box of :mod:`upright_cli.arrangement`, below the plane z = 0 of e.
 
 Kinematic quantities follow pinocchio's LOCAL convention: twists and accelerations of frame
@@ -57,16 +63,18 @@ NQ = len(JOINT_NAMES)
 #: Home configuration: base (x [m], y [m], yaw [rad]) then the six arm joints [rad].
 HOME = np.array([-1.0, 1.0, 0.0, np.pi / 2, -np.pi / 4, np.pi / 2, -np.pi / 4, np.pi / 2, 0.417 * np.pi])
 
-#: UR10 ``base_link`` in the mobile base frame: translation [m] and roll-pitch-yaw [rad].
-ARM_MOUNT_XYZ = (0.01, -0.27, 0.375)
-ARM_MOUNT_RPY = (0.0, 0.0, np.pi)
-#: Ridgeback-like base body: box side lengths [m], its centre in the base frame [m] (top at z = 0.375).
-BASE_BOX_SIZE = (0.96, 0.79, 0.38)
-BASE_BOX_CENTRE = (0.0, 0.0, 0.375 - 0.38 / 2)
-#: Tray origin along tool0's z axis [m].
-TRAY_OFFSET = 0.3
+#: Fixed mounting joints (the authors' robot description): xyz [m], rpy [rad] in the parent frame.
+ARCH_XYZ, ARCH_RPY = (0.0, 0.0, 0.278), (0.0, 0.0, np.pi / 2)  # arch_link on the base's top link
+ARM_MOUNT_XYZ, ARM_MOUNT_RPY = (0.01, -0.27, 0.375), (0.0, 0.0, np.pi)  # UR10 base_link on arch_link
+GRIPPER_RPY = (0.0, 0.0, np.deg2rad(15.0))  # gripper on tool0 (its mounting is turned 15° about z)
+TRAY_XYZ, TRAY_RPY = (0.0367, -0.0004, 0.3086), (0.0, -np.pi / 2, np.pi)  # tray top centre on the gripper
+#: Bodies drawn and collided in simulation (box side lengths and centres [m], in their link's
+#: frame): the Ridgeback chassis (0.01 m clear of the ground, up to the arch) and the arch
+#: column under the arm's base.
+BASE_BOX_SIZE, BASE_BOX_CENTRE = (0.96, 0.79, 0.268), (0.0, 0.0, 0.01 + 0.268 / 2)
+ARCH_BOX_SIZE, ARCH_BOX_CENTRE = (0.3, 0.3, 0.375), (0.01, -0.27, 0.375 / 2)
 #: Link names of the base chain and the EE.
-WORLD_LINK, BASE_LINK, EE_LINK = "world", "base_link_mobile", "tray"
+WORLD_LINK, BASE_LINK, ARCH_LINK, GRIPPER_LINK, EE_LINK = "world", "base_link_mobile", "arch_link", "gripper", "tray"
 
 #: URDF limits: position, velocity per joint (q order).
 _URDF_Q_LIM = np.r_[10.0, 10.0, 10.0, np.full(6, 2 * np.pi)]
@@ -115,16 +123,23 @@ class CollisionSphere:
     radius: float
 
 
-#: Length of the forearm: the elbow -> wrist_1 offset along forearm_link's z [m].
-FOREARM_LENGTH = 0.5723
+#: The authors' collision spheres, moved into example-robot-data's link frames. Their UR10
+#: description (the newer ur_description) puts the forearm and wrist_1 frames' z on the joint
+#: axes with axial origin in the plane through the shoulder-pan axis; ours (the older one) has
+#: forearm_link at the elbow, z along the forearm and y on the axis, 0.049 m out from that plane
+#: (0.220941 - 0.1719). So their forearm centres (-0.2, 0, 0.06) and (-0.4, 0, 0.06) — 0.2 and
+#: 0.4 m from the elbow toward the wrist, 0.06 m out — are (0, 0.011, 0.2) and (0, 0.011, 0.4)
+#: here, and their wrist_1 centre at z -0.05 (0.1139 m out) is y 0.065 in our wrist_1_link.
+#: Shoulder, wrist 3, the tray and the base frames are the same points in both descriptions.
+_FOREARM_AXIAL = 0.220941 - 0.1719  # forearm_link's origin from the shoulder-pan plane [m]
 SPHERES: tuple[CollisionSphere, ...] = (
     CollisionSphere("objects", EE_LINK, (0.0, 0.0, 0.07), 0.25),
     CollisionSphere("shoulder", "shoulder_link", (0.0, 0.0, 0.0), 0.15),
-    CollisionSphere("wrist1", "wrist_1_link", (0.0, 0.0, 0.0), 0.15),
+    CollisionSphere("wrist1", "wrist_1_link", (0.0, 0.163941 - 0.05 - _FOREARM_AXIAL, 0.0), 0.15),
     CollisionSphere("wrist3", "wrist_3_link", (0.0, 0.0, 0.0), 0.15),
-    CollisionSphere("forearm1", "forearm_link", (0.0, 0.0, FOREARM_LENGTH / 3), 0.15),
-    CollisionSphere("forearm2", "forearm_link", (0.0, 0.0, 2 * FOREARM_LENGTH / 3), 0.15),
-    CollisionSphere("base", BASE_LINK, (0.0, 0.0, 0.25), 0.5),
+    CollisionSphere("forearm1", "forearm_link", (0.0, 0.06 - _FOREARM_AXIAL, 0.2), 0.15),
+    CollisionSphere("forearm2", "forearm_link", (0.0, 0.06 - _FOREARM_AXIAL, 0.4), 0.15),
+    CollisionSphere("base", BASE_LINK, (0.0, 0.0, 0.0), 0.5),
 )
 
 #: Pairs of the robot's own spheres that must stay apart: the balanced objects against the
@@ -197,8 +212,8 @@ def _joint(robot: ET.Element, name: str, kind: str, parent: str, child: str, xyz
     return j
 
 
-def _robot_tree(ur_path: Path, tray_rpy=None) -> ET.Element:
-    """The combined robot as an element tree; without the tray when ``tray_rpy`` is None."""
+def _robot_tree(ur_path: Path) -> ET.Element:
+    """The combined robot (base chain, arch, UR10, gripper, tray) as an element tree."""
     share = ur_path.parents[3]  # .../share/example-robot-data
     ur = ET.parse(ur_path).getroot()
     robot = ET.Element("robot", name="upright_mobile_ur10")
@@ -206,6 +221,7 @@ def _robot_tree(ur_path: Path, tray_rpy=None) -> ET.Element:
     _link(robot, "base_x_link")
     _link(robot, "base_y_link")
     _link(robot, BASE_LINK, BASE_BOX_SIZE, BASE_BOX_CENTRE)
+    _link(robot, ARCH_LINK, ARCH_BOX_SIZE, ARCH_BOX_CENTRE)
     _joint(robot, "base_x", "prismatic", WORLD_LINK, "base_x_link", axis=(1, 0, 0),
            lower=-_URDF_Q_LIM[0], upper=_URDF_Q_LIM[0], velocity=_URDF_V_LIM[0])
     _joint(robot, "base_y", "prismatic", "base_x_link", "base_y_link", axis=(0, 1, 0),
@@ -242,12 +258,13 @@ def _robot_tree(ur_path: Path, tray_rpy=None) -> ET.Element:
             limit.set("upper", _fmt(lim))
             limit.set("velocity", _fmt(vel))
         robot.append(el)
-    _joint(robot, "arm_mount_joint", "fixed", BASE_LINK, "base_link", xyz=ARM_MOUNT_XYZ, rpy=ARM_MOUNT_RPY)
-
-    if tray_rpy is not None:
-        tl = TRAY_SIDE_LENGTHS
-        _link(robot, EE_LINK, tl, (0.0, 0.0, -tl[2] / 2))
-        _joint(robot, "tray_joint", "fixed", "tool0", EE_LINK, xyz=(0.0, 0.0, TRAY_OFFSET), rpy=tray_rpy)
+    _joint(robot, "arch_joint", "fixed", BASE_LINK, ARCH_LINK, xyz=ARCH_XYZ, rpy=ARCH_RPY)
+    _joint(robot, "arm_mount_joint", "fixed", ARCH_LINK, "base_link", xyz=ARM_MOUNT_XYZ, rpy=ARM_MOUNT_RPY)
+    _link(robot, GRIPPER_LINK)
+    _joint(robot, "gripper_joint", "fixed", "tool0", GRIPPER_LINK, rpy=GRIPPER_RPY)
+    tl = TRAY_SIDE_LENGTHS
+    _link(robot, EE_LINK, tl, (0.0, 0.0, -tl[2] / 2))
+    _joint(robot, "tray_joint", "fixed", GRIPPER_LINK, EE_LINK, xyz=TRAY_XYZ, rpy=TRAY_RPY)
     return robot
 
 
@@ -255,28 +272,10 @@ def _copy(el: ET.Element) -> ET.Element:
     return ET.fromstring(ET.tostring(el))
 
 
-def _tray_rotation(robot_without_tray: ET.Element) -> np.ndarray:
-    """C_tool0,e, shape (3, 3): the tray level at HOME with x the horizontal projection of tool0's x."""
-    model = pin.buildModelFromXML(ET.tostring(robot_without_tray, encoding="unicode"))
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, HOME)
-    C_wt = data.oMf[model.getFrameId("tool0")].rotation
-    z = np.array([0.0, 0.0, 1.0])
-    for axis in (C_wt[:, 0], C_wt[:, 1]):
-        x = axis - (axis @ z) * z
-        if np.linalg.norm(x) > 1e-3:
-            break
-    x /= np.linalg.norm(x)
-    C_we = np.column_stack([x, np.cross(z, x), z])
-    return C_wt.T @ C_we
-
-
 @lru_cache(maxsize=1)
 def urdf_text() -> str:
     """The combined URDF (base chain, UR10 with absolute mesh paths, tray), as XML text."""
-    ur_path = _find_ur10_urdf()
-    C_te = _tray_rotation(_robot_tree(ur_path))
-    robot = _robot_tree(ur_path, tray_rpy=pin.rpy.matrixToRpy(C_te))
+    robot = _robot_tree(_find_ur10_urdf())
     ET.indent(robot)
     return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"
 
@@ -513,3 +512,37 @@ class RobotModel:
                 R[k, i], t[k, i] = M.rotation, M.translation
         return self._spheres_from(R, t, Jw)
 
+
+
+# ---- description ------------------------------------------------------------------------------
+
+def describe(robot: RobotModel) -> dict:
+    """What the tool makes of the robot, as plain data (``upright robot --json``).
+
+    joints: name, kind, limits (position [m | rad], velocity, acceleration, jerk) in q order;
+    home: q (9,); tray_at_home: position of e in the base frame b and the world frame w [m] and
+    the roll-pitch-yaw of C_be [deg]; spheres: each collision sphere's link, offset [m], radius
+    [m] and centre at home in the world frame [m].
+    """
+    lim, model = robot.limits, robot.model
+    kinds = {0: "prismatic", 1: "prismatic", 2: "revolute"}
+    joints = [{"name": n, "type": kinds.get(i, "revolute"), "position": [float(lim.q_min[i]), float(lim.q_max[i])],
+               "velocity": float(lim.v_max[i]), "acceleration": float(lim.a_max[i]), "jerk": float(lim.j_max[i])}
+              for i, n in enumerate(JOINT_NAMES)]
+    q = robot.home
+    pin.framesForwardKinematics(model, robot.data, q)
+    M_wb = robot.data.oMf[model.getFrameId(BASE_LINK)]
+    M_we = robot.data.oMf[robot.ee_frame_id]
+    M_be = M_wb.actInv(M_we)
+    r_s, _ = robot.sphere_positions(q, jacobians=False)
+    spheres = [{"name": s.name, "link": s.frame, "offset": [float(x) for x in s.offset], "radius": s.radius,
+                "position_world_at_home": [float(x) for x in r_s[0, i]]} for i, s in enumerate(robot.spheres)]
+    return {
+        "joints": joints,
+        "home": [float(x) for x in q],
+        "tray_at_home": {"position_base": [float(x) for x in M_be.translation],
+                         "position_world": [float(x) for x in M_we.translation],
+                         "rpy_deg": [float(np.degrees(x)) + 0.0 for x in pin.rpy.matrixToRpy(M_be.rotation)]},
+        "spheres": spheres,
+        "urdf": str(robot.urdf_path),
+    }

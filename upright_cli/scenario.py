@@ -2,6 +2,7 @@
 
 ```yaml
 description: A ball thrown at the tray head-on          # optional
+base_home: [-2.0, 1.0, 0.0]      # optional: the base's start (x [m], y [m], yaw [rad]); arm at home
 obstacles:                       # static spheres, world frame
   - {name: pillar, position: [0.5, 1.0, 1.0], radius: 0.3}
 sudden:                          # spheres that jump at time `at`; the controller learns it then
@@ -82,6 +83,7 @@ class ProjectileSpec(_Strict):
 
 class _ScenarioSpec(_Strict):
     description: str = ""
+    base_home: Vec3 | None = None
     obstacles: list[_ObstacleSpec] = []
     sudden: list[_SuddenSpec] = []
     projectiles: list[ProjectileSpec] = []
@@ -102,6 +104,7 @@ class Scenario:
 
     source: str
     description: str
+    base_home: np.ndarray | None  # (x, y, yaw) of the base at the start, or None: the robot's home
     static: tuple[Obstacle, ...]
     sudden: tuple[SuddenObstacle, ...]
     projectiles: tuple[ProjectileSpec, ...]
@@ -148,4 +151,5 @@ def load_scenario(path: str | Path) -> Scenario:
     static = tuple(Obstacle(o.name, np.array(o.position, float), o.radius) for o in spec.obstacles)
     sudden = tuple(SuddenObstacle(o.name, o.radius, None if o.position is None else np.array(o.position, float),
                                   np.array(o.moves_to, float), o.at) for o in spec.sudden)
-    return Scenario(source, spec.description, static, sudden, tuple(spec.projectiles))
+    base_home = None if spec.base_home is None else np.array(spec.base_home, float)
+    return Scenario(source, spec.description, base_home, static, sudden, tuple(spec.projectiles))

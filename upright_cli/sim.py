@@ -44,6 +44,17 @@ HALF_TRAY = TRAY_SIDE_LENGTHS[0] / 2
 FAR_MARKER = (0.0, 0.0, -50.0)  # where an absent obstacle's marker waits [m]
 
 
+#: Compute time is summarised over the updates of the first 6 s, as in the paper's Fig. 5
+#: (runs last 10 s; later updates hold a robot that has arrived) [s].
+COMPUTE_WINDOW_S = 6.0
+
+
+def _compute_stats(walls) -> dict[str, float]:
+    """mean, p95, max, min of update wall times given in [s], in [ms] (NaN when there are none)."""
+    ms = np.array(walls) * 1e3 if len(walls) else np.array([math.nan])
+    return {"mean": float(ms.mean()), "p95": float(np.percentile(ms, 95)), "max": float(ms.max()), "min": float(ms.min())}
+
+
 @dataclass(frozen=True)
 class SimOptions:
     """Everything that defines a run (recorded in the log's metadata).
@@ -56,7 +67,7 @@ class SimOptions:
     arrangement: str = "bottle"
     mode: str | None = None
     goal: tuple[float, float, float] = (2.0, 0.0, -0.25)
-    duration: float = 6.0
+    duration: float = 10.0
     solver: str | None = None
     config_path: str | None = None
     scenario: str | None = None
@@ -79,7 +90,7 @@ class SimSummary:
     max_error_m: dict[str, float]
     dropped: list[str]
     goal_distance_m: float
-    compute_ms: dict[str, float]
+    compute_ms: dict[str, float]  # updates in the first COMPUTE_WINDOW_S of the run (the paper's Fig. 5)
     sim_s: float
     wall_s: float
     updates: int = 0
@@ -87,6 +98,8 @@ class SimSummary:
     interrupted: bool = False
     warnings: list[str] = field(default_factory=list)
     scenario: dict | None = None  # clearances and projectile metrics (see ScenarioTracker)
+    compute_ms_all: dict[str, float] | None = None  # every update of the run
+
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -347,20 +360,23 @@ class Simulation:
         self.robot = robot
         self.rng = np.random.default_rng(opt.seed)
         self.throws = ()
+        self.q_home = robot.home.copy()
         if opt.scenario:
             from .scenario import load_scenario
 
             self.scenario = load_scenario(opt.scenario)
+            if self.scenario.base_home is not None:  # the scenario's own start (e.g. the authors' throws)
+                self.q_home[:3] = self.scenario.base_home
             self.obstacles = self.scenario.controller_obstacles()
-            self.throws = self.scenario.throws(goal_from_offset(robot, (0.0, 0.0, 0.0)), self.rng)
-        self.r_d = goal_from_offset(robot, opt.goal)
+            self.throws = self.scenario.throws(goal_from_offset(robot, (0.0, 0.0, 0.0), self.q_home), self.rng)
+        self.r_d = goal_from_offset(robot, opt.goal, self.q_home)
         self.mpc = MPC(robot, arr, cfg, self.r_d, self.obstacles)
-        self.mpc.warm_up(home_state(robot))
+        self.mpc.warm_up(home_state(robot, self.q_home))
         mu, self.warnings = friction_assignment(arr)
         if opt.mu_noise > 0:
             mu = {n: float(m * max(0.05, 1 + opt.mu_noise * self.rng.standard_normal())) for n, m in mu.items()}
         self.mu = mu
-        self.world = World(arr, robot.urdf_path, robot.home, JOINT_NAMES, opt.gui, opt.physics_dt, mu)
+        self.world = World(arr, robot.urdf_path, self.q_home, JOINT_NAMES, opt.gui, opt.physics_dt, mu)
         if self.scenario is not None:
             for o in self.scenario.static + self.scenario.sudden:
                 self.world.add_marker(o.name, o.radius, o.position(0.0))
@@ -561,7 +577,7 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
                     w0 = time.perf_counter()
                     res = mpc.update(t, x_hat)
                     wall = time.perf_counter() - w0
-                    compute.append(wall)
+                    compute.append((t, wall))
                     failures += not res.success
                     apply_at = t + (wall if opt.latency == "measured" else 0.0)
                     if res.success:
@@ -600,12 +616,11 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
                 signal.signal(signal.SIGTERM, old_handler)
         r_ew_w, C_we = world.tray_pose()
         world.close()
-        ms = np.array(compute) * 1e3 if compute else np.array([math.nan])
         summary = SimSummary(
             log=str(path), max_error_m={n: float(e) for n, e in max_err.items()}, dropped=sorted(dropped),
             goal_distance_m=float(np.linalg.norm(r_ew_w - r_d)),
-            compute_ms={"mean": float(ms.mean()), "p95": float(np.percentile(ms, 95)), "max": float(ms.max()),
-                        "min": float(ms.min())},
+            compute_ms=_compute_stats([w for tu, w in compute if tu < COMPUTE_WINDOW_S]),
+            compute_ms_all=_compute_stats([w for _, w in compute]),
             sim_s=float(t), wall_s=float(time.perf_counter() - t_wall0), updates=len(compute), failed_updates=failures,
             interrupted=interrupted, warnings=warnings)
         summary.scenario = tracker.summary() if sim.scenario is not None else None

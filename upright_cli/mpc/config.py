@@ -36,10 +36,28 @@ class Weights(_Strict):
 
 
 class Slack(_Strict):
-    """Penalty on the per-node slack that softens every inequality: ``linear s + quadratic s²/2``."""
+    """How the QP is softened so that it stays feasible from any measured state
+    (``docs/design.md`` §Slack model).
 
+    equalities: the balancing rows the contact forces cannot meet (with frictionless contacts:
+        the tangential gravito-inertial acceleration) — ``exact``: ``|T h| ≤ s`` with the
+        balancing slack, which stays zero while they can hold; ``soft``: a least-squares penalty
+        ``quadratic/2 ‖T h‖²`` (the authors' model), so a small residual buys progress and the
+        objects' real friction absorbs it. Rows the forces can always meet stay hard in both.
+    grouping: ``node`` — one slack per node shared by all its softened balancing rows (friction
+        pyramids or wrench-cone facets, and the exact force-free rows); ``row`` — one per row.
+        Collision rows have their own slack per node either way.
+    linear, quadratic: penalty ``linear s + quadratic s²/2`` of every slack; ``quadratic`` also
+        weighs the least-squares balancing rows.
+    contact_scaling: scale each object's residual by 1/(m sqrt(n_c)) (n_c its contact points).
+    initial_balance: weight of the balancing residual at the measured node 0 (fixed state).
+    """
+
+    equalities: Literal["exact", "soft"] = "soft"
+    grouping: Literal["node", "row"] = "node"
     quadratic: float = Field(100.0, gt=0)
     linear: float = Field(100.0, ge=0)
+    contact_scaling: bool = True
     initial_balance: float = Field(100.0, gt=0)
 
 

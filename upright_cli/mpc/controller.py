@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..arrangement import Arrangement
-from ..balancing import KinematicState, balancing_constraints, contact_wrench_cone, split_equalities
+from ..balancing import KinematicState, balancing_constraints, contact_wrench_cone, residual_scale, split_equalities
 from ..errors import UprightError
 from .config import ControllerConfig
 from .model import NQ, NU, NX, discrete_dynamics, integrate
@@ -145,11 +145,17 @@ class MPC:
         self.nf = bc.n_xi if force_mode and not self.cone else 0
         # balancing equalities: rows the forces can always meet stay hard; the purely kinematic,
         # possibly redundant rest is softened (see balancing.split_equalities)
+        sl = self.cfg.slack
         if force_mode:
-            self.T_f, self.T_k, self.T_c = split_equalities(bc)
+            self.row_scale = residual_scale(bc) if sl.contact_scaling else np.ones(bc.n_eq)
+            self.T_f, self.T_k, self.T_c = split_equalities(bc, scale=self.row_scale)
             if self.cone:  # no forces: only the force-free rows remain as equalities
                 self.T_f = np.zeros((0, bc.n_eq))
+            if sl.equalities == "soft":  # the authors' model: force-free rows are a least-squares penalty
+                self.T_c = np.vstack([self.T_k, self.T_c])
+                self.T_k = np.zeros((0, bc.n_eq))
         else:  # upward / aligned: kinematic rows a measured (tilted) state may not meet at once
+            self.row_scale = np.ones(bc.n_eq)
             self.T_f, self.T_k, self.T_c = np.zeros((0, bc.n_eq)), np.eye(bc.n_eq), np.zeros((0, bc.n_eq))
         self.m_beq = len(self.T_f)  # hard balancing rows per node (k ≥ 1)
         self.m_bsoft = len(self.T_k)  # softened kinematic balancing rows per node (k ≥ 1), as ± pairs
@@ -170,7 +176,16 @@ class MPC:
         # one slack per node for the balancing rows and another for the collision rows: a
         # collision that cannot be avoided must never buy a violation of the balancing rows
         self.has_bal_slack = bool(self.m_fric or self.m_bsoft or self.m_kin_in)
-        self.ns = int(self.has_bal_slack) + int(bool(self.m_col or self.m_gnd or self.m_self))
+        # balancing slacks: one per node shared by every softened balancing row, or one per row
+        # (friction rows, then force-free equality rows (one for each ± pair), then kinematic rows)
+        if sl.grouping == "row":
+            widths = (self.m_fric, self.m_bsoft, self.m_kin_in)
+        else:
+            widths = tuple(int(self.has_bal_slack) if m else 0 for m in (self.m_fric, self.m_bsoft, self.m_kin_in))
+        ends = np.cumsum((0,) + widths) if sl.grouping == "row" else (0, 1, 1, 1)
+        self.s_fric, self.s_bsoft, self.s_kin = (slice(int(ends[i]), int(ends[i]) + widths[i]) for i in range(3))
+        self.n_sbal = int(ends[3]) if sl.grouping == "row" else int(self.has_bal_slack)
+        self.ns = self.n_sbal + int(bool(self.m_col or self.m_gnd or self.m_self))
         stage = NX + NU + self.nf + self.ns
         self.xo = np.arange(N + 1) * stage
         self.uo = self.xo[:N] + NX
@@ -181,9 +196,9 @@ class MPC:
         self.iu = self.uo[:, None] + np.arange(NU)  # (N, 9)
         self.if_ = self.fo[:, None] + np.arange(self.nf)  # (N+1, nf)
         self.is_ = self.so[:, None] + np.arange(self.ns)  # (N+1, ns)
-        self.sc = self.so + int(self.has_bal_slack)  # column of the collision slack (if any)
-        self.s_bal = slice(0, int(self.has_bal_slack))  # the slack groups within S (N+1, ns)
-        self.s_col = slice(int(self.has_bal_slack), self.ns)
+        self.sc = self.so + self.n_sbal  # column of the collision slack (if any)
+        self.s_bal = slice(0, self.n_sbal)  # the slack groups within S (N+1, ns)
+        self.s_col = slice(self.n_sbal, self.ns)
         # equality rows: init (27), then per k: balancing_k (k ≥ 1), dynamics k -> k+1; then balancing_N
         rows, r = {"bal": np.zeros(N + 1, int), "dyn": np.zeros(N, int)}, NX
         for k in range(N + 1):
@@ -218,6 +233,13 @@ class MPC:
                 r += self.m_self
         self.m_in = r
 
+    @staticmethod
+    def _add_slack(Gb, rows, so, group: slice, m: int) -> None:
+        """Slack columns of m inequality rows: the shared slack (width 1) or one each."""
+        width = group.stop - group.start
+        mask = np.ones((m, 1), bool) if width == 1 and m > 1 else np.eye(m, dtype=bool)
+        Gb.add(rows, so + group.start, mask, 1.0)
+
     def _build_patterns(self):
         N, dt, w = self.N, self.dt, self.cfg.weights
         ks = np.arange(1, N + 1)
@@ -240,15 +262,15 @@ class MPC:
         if self.m_fric:
             D = self.bc.D
             Gb.add(self.row_fric, self.fo, D != 0, D)
-            Gb.add(self.row_fric, self.so, np.ones((self.m_fric, 1), bool), 1.0)
+            self._add_slack(Gb, self.row_fric, self.so, self.s_fric, self.m_fric)
         self.sl_kin = self.sl_col = self.sl_bsoft = None
         if self.m_bsoft:
             rows = np.r_[self.row_bsoft[ks], self.row_bsoft[ks] + self.m_bsoft]
             self.sl_bsoft = Gb.add(rows, np.r_[self.xo[ks], self.xo[ks]], np.ones((self.m_bsoft, NX), bool))
-            Gb.add(rows, np.r_[self.so[ks], self.so[ks]], np.ones((self.m_bsoft, 1), bool), 1.0)
+            self._add_slack(Gb, rows, np.r_[self.so[ks], self.so[ks]], self.s_bsoft, self.m_bsoft)
         if self.m_kin_in:
             self.sl_kin = Gb.add(self.row_kin[ks], self.xo[ks], np.ones((self.m_kin_in, NX), bool))
-            Gb.add(self.row_kin[ks], self.so[ks], np.ones((self.m_kin_in, 1), bool), 1.0)
+            self._add_slack(Gb, self.row_kin[ks], self.so[ks], self.s_kin, self.m_kin_in)
         if self.m_col:
             self.sl_col = Gb.add(self.row_col[ks], self.xo[ks], np.ones((self.m_col, NQ), bool))
             Gb.add(self.row_col[ks], self.sc[ks], np.ones((self.m_col, 1), bool), 1.0)
@@ -434,18 +456,18 @@ class MPC:
         # inequalities (G dz ≥ h)
         h = np.zeros(self.m_in)
         if self.m_fric:
-            g = XI @ self.bc.D.T + S[:, self.s_bal]  # (N+1, m_fric)
+            g = XI @ self.bc.D.T + S[:, self.s_fric]  # (N+1, m_fric)
             h[(self.row_fric[:, None] + np.arange(self.m_fric)).ravel()] = -g.ravel()
         if self.m_bsoft:
             Hk = self.T_k @ lin["Hx"][ks]  # (N, r, 27)
             self.pat_G.values[self.sl_bsoft] = np.concatenate([Hk, -Hk]).ravel()
             hk = lin["h"][ks] @ self.T_k.T
-            sb = S[ks][:, self.s_bal]
+            sb = S[ks][:, self.s_bsoft]
             h[(self.row_bsoft[ks][:, None] + np.arange(self.m_bsoft)).ravel()] = -(hk + sb).ravel()
             h[(self.row_bsoft[ks][:, None] + self.m_bsoft + np.arange(self.m_bsoft)).ravel()] = -(-hk + sb).ravel()
         if self.m_kin_in:
             self.pat_G.values[self.sl_kin] = lin["Gx_kin"][ks].ravel()
-            g = lin["g_kin"][ks] + S[ks][:, self.s_bal]
+            g = lin["g_kin"][ks] + S[ks][:, self.s_kin]
             h[(self.row_kin[ks][:, None] + np.arange(self.m_kin_in)).ravel()] = -g.ravel()
         if self.m_col:
             self.pat_G.values[self.sl_col] = lin["J_col"][ks].ravel()
@@ -503,11 +525,11 @@ class MPC:
             h = self._residual(lin["kin"], XI)[1:]
             v += np.abs(h @ self.T_f.T).sum()
             if self.m_bsoft:
-                v += np.maximum(np.abs(h @ self.T_k.T) - S[1:, self.s_bal], 0).sum()
+                v += np.maximum(np.abs(h @ self.T_k.T) - S[1:, self.s_bsoft], 0).sum()
         if self.m_fric:
-            v += np.maximum(-(XI @ self.bc.D.T + S[:, self.s_bal]), 0).sum()
+            v += np.maximum(-(XI @ self.bc.D.T + S[:, self.s_fric]), 0).sum()
         if self.m_kin_in:
-            v += np.maximum(-(self.kinematic_inequalities(lin["kin"])[1:] + S[1:, self.s_bal]), 0).sum()
+            v += np.maximum(-(self.kinematic_inequalities(lin["kin"])[1:] + S[1:, self.s_kin]), 0).sum()
         if self.m_gnd:
             v += np.maximum(-(lin["ee"].r_ew_w[1:, 2] - self.cfg.min_tray_height + S[1:, self.s_col][:, 0]), 0).sum()
         if self.m_self or self.m_col:
