@@ -7,5 +7,5 @@ modes: [full, robust]
 goals: [[2, 0, -0.25]]
 scenarios: [scenarios/static.yaml]
 repeats: 3
-duration: 6.0
+duration: 10.0
 mu_noise: 0.05

@@ -238,3 +238,36 @@ def test_split_equalities_rows_are_independent_and_equivalent(arrangements):
     still = kin._replace(omega_e=np.zeros((20, 3)))
     np.testing.assert_allclose(bc.gravito_inertial(still) @ sp.centripetal.T, 0, atol=1e-12)
     assert np.abs(bc.gravito_inertial(kin) @ sp.centripetal.T).max() > 1e-3
+
+
+def test_residual_scale_is_one_over_mass_and_root_contact_count(arrangements):
+    """The bottle: 4 support points, 0.827 kg; the arch's top block touches 8 points (4 on
+    each standing block), each standing block 4 + 4."""
+    from upright_cli.balancing import residual_scale
+
+    bc = balancing_constraints(arrangements["bottle"], "robust")
+    np.testing.assert_allclose(residual_scale(bc), np.full(6, 1 / (0.827 * 2.0)))
+    arch = balancing_constraints(arrangements["arch"], "robust")
+    n = [len(arch.layout.dim[[arch.arrangement.contacts[c].first == b.name or arch.arrangement.contacts[c].second == b.name
+                              for c in arch.layout.contact]]) for b in arch.arrangement.balanced_bodies]
+    assert n == [8, 8, 8]
+    np.testing.assert_allclose(residual_scale(arch), np.repeat(1 / (0.18 * np.sqrt(8.0)), 18))
+
+
+def test_scaled_split_measures_the_scaled_residual(arrangements):
+    """With a row scale w, the force-free rows of the split measure the part of diag(w) h that
+    no forces can remove: ‖T_⊥ h‖ = min over free xi of ‖diag(w)(GI − F xi)‖ (least squares)."""
+    from upright_cli.balancing import residual_scale, split_equalities
+
+    bc = balancing_constraints(arrangements["arch"], "robust")
+    w = residual_scale(bc)
+    sp = split_equalities(bc, scale=w)
+    T = np.vstack([sp.kinematic, sp.centripetal])
+    rng = np.random.default_rng(5)
+    kin = KinematicState(Rotation.random(6, random_state=rng).as_matrix(), rng.normal(size=(6, 3)),
+                         rng.normal(size=(6, 3)), rng.normal(size=(6, 3)))
+    gi = bc.gravito_inertial(kin)
+    WF = w[:, None] * bc.F
+    for k in range(6):
+        xi = np.linalg.lstsq(WF, w * gi[k], rcond=None)[0]
+        np.testing.assert_allclose(np.linalg.norm(T @ gi[k]), np.linalg.norm(w * gi[k] - WF @ xi), rtol=1e-9)

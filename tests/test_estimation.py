@@ -37,3 +37,52 @@ def test_exact_measurements_recover_the_state():
     for ti in np.arange(0, 0.3, 0.01):
         est.update(ti, ballistic(r0, v0, [ti])[0])
     np.testing.assert_allclose(est.v, v0 + np.array([0, 0, -9.81]) * est.t, atol=1e-3)
+
+
+def test_nis_gate_drops_an_outlier():
+    """A 0.5 m glitch in one measurement: without the gate the estimate jumps toward it; with
+    the authors' gate (14.156) it is dropped and the estimate stays on the true flight."""
+    r0, v0 = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 3.0])
+    t = np.arange(0, 0.3, 0.01)
+    truth = ballistic(r0, v0, t)
+    out = {}
+    for gate in (None, 14.156):
+        est = BallEstimator(sigma=0.005, nis_gate=gate)
+        for k, (ti, r) in enumerate(zip(t, truth)):
+            est.update(ti, r + (np.array([0.5, 0.0, 0.0]) if k == 20 else 0.0))
+        out[gate] = (np.linalg.norm(est.r - truth[-1]), est.rejected)
+    assert out[14.156][1] == 1 and out[14.156][0] < 1e-3
+    assert out[None][1] == 0 and out[None][0] > 10 * out[14.156][0]
+
+
+def test_gravity_only_in_flight():
+    """With gravity_above, a ball held still at 0.5 m is estimated still (no free fall in the
+    model); once a measurement is above the height, the model falls with gravity."""
+    est = BallEstimator(sigma=0.001, gravity_above=0.8)
+    for ti in np.arange(0, 0.5, 0.01):
+        est.update(ti, np.array([0.0, 0.0, 0.5]))
+    assert not est.in_flight and abs(est.v[2]) < 1e-3
+    always = BallEstimator(sigma=0.001)
+    for ti in np.arange(0, 0.5, 0.01):
+        always.update(ti, np.array([0.0, 0.0, 0.5]))
+    assert abs(always.v[2]) > 0.05  # a model that always falls misreads a held ball's velocity
+    # and so mispredicts where it will be: the MPC would dodge a ball that is not coming
+    ahead = {}
+    for name, e in (("gated", est), ("always", always)):
+        e.predict(0.8)
+        ahead[name] = abs(e.r[2] - 0.5)
+    assert ahead["gated"] < 0.01 and ahead["always"] > 0.1
+    est = BallEstimator(sigma=0.001, gravity_above=0.8)
+    est.update(0.0, np.array([0.0, 0.0, 0.5]))
+    est.update(0.5, np.array([0.0, 0.0, 0.85]))
+    assert est.in_flight
+
+
+def test_per_step_process_model():
+    """The authors' form: one prediction step of h adds h² q to every variance."""
+    est = BallEstimator(sigma=0.01, q=1000.0, process_model="per_step")
+    est.update(0.0, np.zeros(3))
+    P0 = est.P.copy()
+    est.predict(0.01)
+    F = np.block([[np.eye(3), 0.01 * np.eye(3)], [np.zeros((3, 3)), np.eye(3)]])
+    np.testing.assert_allclose(est.P, F @ P0 @ F.T + 1000.0 * 1e-4 * np.eye(6), atol=1e-12)

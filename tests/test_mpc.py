@@ -308,3 +308,30 @@ def test_self_collision_clearance_jacobian(robot, arrangements):
                     - mpc._self_distances(robot.sphere_positions((q - h * e)[None], jacobians=False)[0])[0]) / (2 * h)
                    for e in np.eye(NQ)], axis=-1)
     np.testing.assert_allclose(J, fd, atol=1e-7)
+
+
+def test_slack_grouping_per_row(robot, arrangements):
+    """grouping: row gives every softened balancing row its own slack (full cups with forces:
+    112 pyramid rows per node) while the collision slack stays one per node; the first QP's
+    solution satisfies each row with its own slack."""
+    cfg = load_config(mode="full", balancing="forces")
+    node = MPC(robot, arrangements["cups"], cfg, goal_from_offset(robot, GOALS[0]))
+    row = MPC(robot, arrangements["cups"], _with_slack(cfg, grouping="row", linear=0.0), goal_from_offset(robot, GOALS[0]))
+    assert node.ns == 2 and row.ns == 112 + 1
+    assert row.nz == node.nz + 21 * 111
+    x = home_state(robot)
+    z = row.initial_guess(x)
+    qp = row._assemble(row._linearise(z), x)
+    sol = make_solver("piqp", 1e-9).solve(qp)
+    assert sol.success and qp.violation(sol.x) < 1e-7
+    _, _, XI, S = row.unpack(z + sol.x)  # the QP solves for the step
+    np.testing.assert_array_less(-1e-7, XI @ row.bc.D.T + S[:, row.s_fric])
+
+
+def test_soft_equalities_move_force_free_rows_into_least_squares(robot):
+    arr = load_arrangement(ARR / "arch.yaml")
+    r_d = goal_from_offset(robot, GOALS[0])
+    soft = MPC(robot, arr, load_config(mode="robust"), r_d)
+    exact = MPC(robot, arr, _with_slack(load_config(mode="robust"), equalities="exact"), r_d)
+    assert soft.m_bsoft == 0 and len(soft.T_c) == exact.m_bsoft + len(exact.T_c) > 0
+    assert exact.m_bsoft > 0

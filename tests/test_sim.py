@@ -262,3 +262,52 @@ def test_static_obstacle_is_avoided_in_closed_loop(tmp_path):
                                   scenario=str(Path(__file__).resolve().parent.parent / "scenarios" / "static.yaml"),
                                   out=str(tmp_path)))
     assert s.scenario["obstacle_clearance_m"]["ball"] > -0.01 and s.dropped == []
+
+
+def test_compute_time_is_summarised_over_the_first_window(tmp_path, monkeypatch):
+    """compute_ms covers the updates before COMPUTE_WINDOW_S (the paper's first 6 s), and
+    compute_ms_all every update; both agree with the per-update log."""
+    from upright_cli import sim as sim_mod
+
+    monkeypatch.setattr(sim_mod, "COMPUTE_WINDOW_S", 0.25)
+    s = run_simulation(SimOptions(arrangement="bottle", mode="robust", duration=0.5, out=str(tmp_path)))
+    stats = read_run(s.log).frame("/mpc/stats")
+    early = stats[stats["t"] < 0.25]["total_ms"]
+    assert len(early) == 25 and len(stats) == 50
+    assert s.compute_ms["mean"] == pytest.approx(early.mean(), rel=1e-9)
+    assert s.compute_ms["max"] == pytest.approx(early.max(), rel=1e-9)
+    assert s.compute_ms_all["mean"] == pytest.approx(stats["total_ms"].mean(), rel=1e-9)
+
+
+def test_scenario_base_home_sets_the_start(tmp_path):
+    """The authors' side-on home: base at (-1.5, 2.5, -π/2), so the tray starts 1.508 m along
+    the base's x (world -y) and 0.174 m along its y (world +x) from the base."""
+    sc = tmp_path / "side.yaml"
+    sc.write_text("base_home: [-1.5, 2.5, -1.5707963267948966]\n")
+    s = run_simulation(SimOptions(arrangement="bottle", mode="robust", goal=(0.0, 0.0, 0.0), duration=0.1,
+                                  scenario=str(sc), out=str(tmp_path)))
+    run = read_run(s.log)
+    q0 = run.frame("/robot/state")[[f"q_{i}" for i in range(3)]].to_numpy(float)[0]
+    np.testing.assert_allclose(q0, [-1.5, 2.5, -np.pi / 2], atol=2e-3)
+    pose = run.frame("/ee/pose")
+    r0 = pose[["r_x", "r_y", "r_z"]].to_numpy(float)[0]
+    np.testing.assert_allclose(r0, [-1.5 + 0.174, 2.5 - 1.508, 0.729], atol=5e-3)
+    np.testing.assert_allclose(run.config["goal_w"], [-1.5 + 0.1743, 2.5 - 1.5082, 0.7294], atol=1e-3)
+
+
+@pytest.mark.parametrize("goal", [(-2.0, 1.0, 0.0), (2.0, 0.0, -0.25), (0.0, -2.0, 0.25)])
+def test_robust_mode_moves_a_three_block_tower(tmp_path, goal):
+    """Robust constraints (frictionless between the blocks) carry a three-block stack to every
+    Fig. 5 goal: within 2 cm after 10 s, nothing dropped, and no object error above 5 mm."""
+    s = run_simulation(SimOptions(arrangement=str(ARR / "stack3.yaml"), mode="robust", goal=goal, duration=10.0,
+                                  out=str(tmp_path)))
+    assert s.dropped == [] and s.failed_updates == 0
+    assert s.goal_distance_m < 0.02
+    assert max(s.max_error_m.values()) < 0.005
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("goal", [(-2.0, 1.0, 0.0), (2.0, 0.0, -0.25), (0.0, -2.0, 0.25)])
+def test_robust_mode_moves_the_arch(tmp_path, goal):
+    s = run_simulation(SimOptions(arrangement="arch", mode="robust", goal=goal, duration=10.0, out=str(tmp_path)))
+    assert s.dropped == [] and s.goal_distance_m < 0.02

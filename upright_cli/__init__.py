@@ -1,6 +1,6 @@
 """upright: balance objects on a mobile manipulator's tray while it moves (the waiter's problem).
 
-Naming scheme (SPEC §0), used throughout the package:
+Naming scheme (docs/design.md §Conventions), used throughout the package:
 
 - ``r_ab_c``: position of point/frame ``a`` relative to ``b``, expressed in frame ``c``
   (``r_ew_w``: end effector relative to world, in world).

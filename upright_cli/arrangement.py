@@ -1,4 +1,4 @@
-"""Arrangement files: the objects on the tray and the contacts between them (SPEC §1–§2).
+"""Arrangement files: the objects on the tray and the contacts between them (docs/design.md §Arrangements and contacts).
 
 An arrangement YAML is validated against a schema (unknown keys, types, ranges), then each
 object is placed — at its parent's reference point plus ``offset`` in the parent's frame, with
@@ -7,7 +7,7 @@ just touches the parent — and every listed contact is located by
 :func:`upright_cli.geometry.contact_patch`. Every problem raises :class:`ArrangementError`
 naming the file, the object or contact, and the field.
 
-Choices where the SPEC is silent (kept here so users can find them):
+Choices the design leaves open (kept here so users can find them):
 
 - ``offset`` and poses refer to an object's reference point, the centre of its bounding box
   (for the wedge this is not its centroid).

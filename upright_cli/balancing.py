@@ -1,4 +1,4 @@
-"""Balancing constraints: Newton–Euler equations of every object and friction pyramids (SPEC §3).
+"""Balancing constraints: Newton–Euler equations of every object and friction pyramids (docs/design.md §Balancing).
 
 For object o (mass m, CoM c and inertia I about the CoM, both in the tray frame e) and the EE
 kinematic state (C_we, omega_e, alpha_e, a_e), the gravito-inertial wrench is

@@ -11,6 +11,7 @@ duration: 10.0
 seed: 0                          # repeat r of every cell uses seed + r
 mu_noise: 0.05                   # seeded perturbation of the simulated friction (repeats differ)
 scenarios: [scenarios/throw_front.yaml]   # optional grid dimension (default: no scenario)
+# scenario and config_path files: as given, or relative to this file's folder
 overrides: {latency: none}       # any other run option, for every run
 runs:                            # optional extra runs, each with its own overrides
   - {arrangement: box, mode: full, goal: [2, 0, -0.25], repeat: 0, overrides: {mu_noise: 0.2}}
@@ -124,6 +125,8 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
         run_id = f"{Path(arr).stem}-{mode}-g{goal_text(goal)}{tag}-r{repeat}"
         if scenario:
             extra["scenario"] = str(_relative_to(path, scenario))
+        if extra.get("config_path"):
+            extra["config_path"] = str(_relative_to(path, extra["config_path"]))
         fields = {"mu_noise": spec.mu_noise, **extra}
         opt = SimOptions(arrangement=arr, mode=mode, goal=tuple(float(g) for g in goal), duration=spec.duration,
                          seed=spec.seed + repeat, out=str(folder), log_file=str(folder / f"{run_id}.mcap"), **fields)
@@ -146,7 +149,8 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
 
 
 def _relative_to(campaign_file, p: str) -> Path:
-    """A scenario path as given if it exists, else relative to the campaign file's folder."""
+    """A scenario or controller-configuration path as given if it exists, else relative to the
+    campaign file's folder."""
     q = Path(p)
     if q.exists() or q.is_absolute():
         return q

@@ -1,4 +1,4 @@
-"""Minimum statically-feasible friction coefficients of an arrangement (SPEC §4, paper §II-C).
+"""Minimum statically-feasible friction coefficients of an arrangement (docs/design.md §Minimum statically-feasible friction, paper §II-C).
 
 At rest the balancing equations read ``F xi = M (-g_e)`` with ``g_e = C_weᵀ g`` the only place
 the orientation enters. Write the tray's up direction in e as ``u = C_weᵀ e_z ∝ (d_x, d_y, 1)``.

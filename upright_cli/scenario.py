@@ -119,10 +119,12 @@ class Scenario:
             out.append(Throw(p, r0, v0))
         return tuple(out)
 
-    def controller_obstacles(self) -> tuple:
+    def controller_obstacles(self, projectile_mode: str = "nodes") -> tuple:
         """What the MPC avoids: static and sudden obstacles and one (yet unseen) Projectile per
-        throw, in a fixed order (the QP's structure depends on it)."""
-        return self.static + self.sudden + tuple(Projectile(p.name, p.radius) for p in self.projectiles)
+        throw (avoided per ``projectile_mode``, see :class:`~upright_cli.obstacles.Projectile`),
+        in a fixed order (the QP's structure depends on it)."""
+        return self.static + self.sudden + tuple(Projectile(p.name, p.radius, mode=projectile_mode)
+                                                 for p in self.projectiles)
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -1,4 +1,4 @@
-"""Closed-loop simulation: the balancing MPC driving the robot in PyBullet (SPEC §7).
+"""Closed-loop simulation: the balancing MPC driving the robot in PyBullet (docs/design.md §Simulation).
 
 - PyBullet at 1 kHz, headless unless ``gui``; the robot is loaded from the same generated URDF
   as the controller, its nine joints velocity-controlled (the base joints are world-aligned).
@@ -39,6 +39,7 @@ import numpy as np
 from . import __version__
 from .arrangement import TRAY_SIDE_LENGTHS, Arrangement, load_arrangement, resolve_arrangement
 from .errors import UprightError
+from .obstacles import FORGET_BELOW
 
 HALF_TRAY = TRAY_SIDE_LENGTHS[0] / 2
 FAR_MARKER = (0.0, 0.0, -50.0)  # where an absent obstacle's marker waits [m]
@@ -367,7 +368,7 @@ class Simulation:
             self.scenario = load_scenario(opt.scenario)
             if self.scenario.base_home is not None:  # the scenario's own start (e.g. the authors' throws)
                 self.q_home[:3] = self.scenario.base_home
-            self.obstacles = self.scenario.controller_obstacles()
+            self.obstacles = self.scenario.controller_obstacles(cfg.projectile.constraint)
             self.throws = self.scenario.throws(goal_from_offset(robot, (0.0, 0.0, 0.0), self.q_home), self.rng)
         self.r_d = goal_from_offset(robot, opt.goal, self.q_home)
         self.mpc = MPC(robot, arr, cfg, self.r_d, self.obstacles)
@@ -430,7 +431,11 @@ class ScenarioTracker:
         self.scenario = sim.scenario
         self.throws = {th.spec.name: th for th in sim.throws}
         self.launched: set[str] = set()
-        self.estimators = {n: BallEstimator(sigma=max(th.spec.measurement_noise, 1e-4)) for n, th in self.throws.items()}
+        pc = sim.cfg.projectile
+        self.estimators = {n: BallEstimator(sigma=pc.measurement_std or max(th.spec.measurement_noise, 1e-4),
+                                            q=pc.process_noise, gravity_above=pc.gravity_above, nis_gate=pc.nis_gate,
+                                            process_model=pc.process_model)
+                           for n, th in self.throws.items()}
         self.first_seen: dict[str, float] = {}
         self.projectiles = {o.name: o for o in sim.mpc.obstacles if isinstance(o, Projectile)}
         idx = [i for i, sp in enumerate(self.robot.spheres) if sp.name == "objects"][0]
@@ -485,7 +490,8 @@ class ScenarioTracker:
                 if not est.initialised:
                     self.first_seen[n] = t
                 est.update(t, z)
-                self.projectiles[n].estimate = (t, est.r, est.v)
+                falling_low = est.r[2] < FORGET_BELOW and est.v[2] < 0  # the authors' switch-off
+                self.projectiles[n].estimate = None if falling_low else (t, est.r, est.v)
             log.write("/obstacles/pose", t, frame_transform(t, "world", n, r_true, [0, 0, 0, 1]))
             log.write("/ball/estimate", t, {"t": t, "name": n, "tracking": est.initialised, "measured": z,
                                             "r": est.r if est.initialised else None, "v": est.v if est.initialised else None})

@@ -1,4 +1,4 @@
-"""Whole-body model predictive control with balancing constraints (SPEC §6)."""
+"""Whole-body model predictive control with balancing constraints (docs/design.md §Model predictive controller)."""
 
 from .config import ControllerConfig, load_config
 from ..obstacles import Obstacle

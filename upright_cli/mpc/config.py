@@ -61,6 +61,28 @@ class Slack(_Strict):
     initial_balance: float = Field(100.0, gt=0)
 
 
+class ProjectileConfig(_Strict):
+    """How thrown balls are estimated and avoided (``docs/design.md`` §Projectiles).
+
+    constraint: ``nodes`` — every robot sphere against the ball's predicted centre at each node's
+        time; ``path`` — the balanced objects' sphere against the nearest point of the ball's
+        whole predicted flight (the authors' formulation).
+    process_noise: q of the Kalman filter: white-acceleration spectral density [m²/s³]
+        (``acceleration``) or per-step variance rate, covariance h² q I (``per_step``)
+    process_model: ``acceleration`` or ``per_step`` (the authors' form)
+    measurement_std: the filter's measurement noise [m] (None: the scenario's true noise)
+    gravity_above: apply gravity in the filter only above this height [m] (None: always)
+    nis_gate: drop measurements whose normalised innovation squared exceeds this (None: keep all)
+    """
+
+    constraint: Literal["nodes", "path"] = "nodes"
+    process_noise: float = Field(0.1, gt=0)
+    process_model: Literal["acceleration", "per_step"] = "acceleration"
+    measurement_std: float | None = Field(None, gt=0)
+    gravity_above: float | None = None
+    nis_gate: float | None = Field(None, gt=0)
+
+
 class ControllerConfig(_Strict):
     """horizon T [s], dt [s], constraint mode, QP solver, weights, slack penalties.
 
@@ -84,6 +106,7 @@ class ControllerConfig(_Strict):
     qp_tolerance: float = Field(1e-7, gt=0)
     min_tray_height: float | None = 0.05
     self_collision: bool = True
+    projectile: ProjectileConfig = ProjectileConfig()
 
     @model_validator(mode="after")
     def _whole_nodes(self):

@@ -1,4 +1,4 @@
-"""Whole-body MPC with balancing constraints, solved by real-time SQP (SPEC §6, paper §II-D).
+"""Whole-body MPC with balancing constraints, solved by real-time SQP (docs/design.md §Model predictive controller, paper §II-D).
 
 Decision variables, ordered stage by stage (what piqp's multistage KKT solver needs):
 ``z = [x_0, u_0, xi_0, s_0,  x_1, u_1, xi_1, s_1,  …,  x_N, xi_N, s_N]`` with state
@@ -108,7 +108,7 @@ class MPC:
     robot: :class:`upright_cli.robot.RobotModel`
     r_dw_w: goal EE position in the world, shape (3,) [m]
     obstacles: spheres the robot's collision spheres must stay clear of (anything with name,
-        radius and ``predict(t, tau)``, see :mod:`upright_cli.obstacles`)
+        radius and ``nearest(t, tau, r_s, names)``, see :mod:`upright_cli.obstacles`)
     mu_min: robust-mode friction per contact (computed from the arrangement when None)
     """
 
@@ -373,8 +373,9 @@ class MPC:
             lin["d_self"], lin["J_self"] = self._self_distances(r_s, J_s)
         if self.m_col:
             d, Jd = [], []
+            names = [s.name for s in self.robot.spheres]
             for o in self.obstacles:
-                diff = r_s - o.predict(self._t, self._tau)[:, None, :]  # (N+1, S, 3)
+                diff = r_s - o.nearest(self._t, self._tau, r_s, names)  # (N+1, S, 3)
                 dist = np.linalg.norm(diff, axis=-1)
                 n = diff / np.maximum(dist, 1e-9)[..., None]
                 radii = np.array([s.radius for s in self.robot.spheres])
@@ -539,8 +540,9 @@ class MPC:
             v += np.maximum(-(d[1:] + S[1:, self.s_col]), 0).sum()
         if self.m_col:
             radii = np.array([sp.radius for sp in self.robot.spheres])
+            names = [s.name for s in self.robot.spheres]
             for o in self.obstacles:
-                d = np.linalg.norm(r_s[1:] - o.predict(self._t, self._tau)[1:, None, :], axis=-1) - radii - o.radius
+                d = np.linalg.norm(r_s[1:] - o.nearest(self._t, self._tau, r_s, names)[1:], axis=-1) - radii - o.radius
                 v += np.maximum(-(d + S[1:, self.s_col]), 0).sum()
         return self.cost(z, lin) + nu * float(v)
 

@@ -1,4 +1,4 @@
-"""The robot model the MPC plans with: a triple integrator per joint (SPEC §6).
+"""The robot model the MPC plans with: a triple integrator per joint (docs/design.md §Model predictive controller).
 
 State ``x = [q, v, a]`` (27), input ``u`` = joint jerk (9). With u held constant over a step
 of length h the integrator is exact:
