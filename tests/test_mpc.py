@@ -335,3 +335,29 @@ def test_soft_equalities_move_force_free_rows_into_least_squares(robot):
     exact = MPC(robot, arr, _with_slack(load_config(mode="robust"), equalities="exact"), r_d)
     assert soft.m_bsoft == 0 and len(soft.T_c) == exact.m_bsoft + len(exact.T_c) > 0
     assert exact.m_bsoft > 0
+
+
+@pytest.mark.parametrize("name,mode,equalities,balancing", [
+    ("bottle", "robust", "soft", "auto"),     # wrench-cone facets
+    ("arch", "robust", "exact", "auto"),      # exact force-free rows and scalar forces
+    ("cups", "full", "soft", "forces"),       # friction pyramids
+])
+def test_balancing_and_collision_rows_never_share_a_slack(robot, name, mode, equalities, balancing):
+    """Per node, every softened balancing row leans on the node's balancing slack and every
+    ground or self-collision row on the collision slack, never the other (one per node each)."""
+    arr = load_arrangement(ARR / f"{name}.yaml")
+    cfg = _with_slack(load_config(mode=mode, balancing=balancing), equalities=equalities)
+    mpc = MPC(robot, arr, cfg, goal_from_offset(robot, GOALS[0]))
+    G = mpc.pat_G.matrix().tocsr()
+    k = 3
+    slack_cols = {int(mpc.so[k]): "balancing", int(mpc.sc[k]): "collision"}
+    assert len(slack_cols) == 2 and mpc.ns == 2
+    bal_rows = [r for r0, m in ((mpc.row_fric[k], mpc.m_fric), (mpc.row_bsoft[k], 2 * mpc.m_bsoft),
+                                (mpc.row_kin[k], mpc.m_kin_in)) for r in range(r0, r0 + m)]
+    col_rows = list(range(mpc.row_gnd[k], mpc.row_gnd[k] + mpc.m_gnd)) + \
+        list(range(mpc.row_self[k], mpc.row_self[k] + mpc.m_self))
+    assert bal_rows and col_rows
+    for rows, kind in ((bal_rows, "balancing"), (col_rows, "collision")):
+        for r in rows:
+            used = {slack_cols[c] for c in G.indices[G.indptr[r]:G.indptr[r + 1]] if c in slack_cols}
+            assert used == {kind}, (r, used)

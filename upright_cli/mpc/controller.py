@@ -179,12 +179,13 @@ class MPC:
         # balancing slacks: one per node shared by every softened balancing row, or one per row
         # (friction rows, then force-free equality rows (one for each ± pair), then kinematic rows)
         if sl.grouping == "row":
-            widths = (self.m_fric, self.m_bsoft, self.m_kin_in)
-        else:
-            widths = tuple(int(self.has_bal_slack) if m else 0 for m in (self.m_fric, self.m_bsoft, self.m_kin_in))
-        ends = np.cumsum((0,) + widths) if sl.grouping == "row" else (0, 1, 1, 1)
-        self.s_fric, self.s_bsoft, self.s_kin = (slice(int(ends[i]), int(ends[i]) + widths[i]) for i in range(3))
-        self.n_sbal = int(ends[3]) if sl.grouping == "row" else int(self.has_bal_slack)
+            starts = np.cumsum((0, self.m_fric, self.m_bsoft))
+            self.s_fric, self.s_bsoft, self.s_kin = (slice(int(s), int(s) + m) for s, m in
+                                                     zip(starts, (self.m_fric, self.m_bsoft, self.m_kin_in)))
+            self.n_sbal = self.m_fric + self.m_bsoft + self.m_kin_in
+        else:  # every group shares the node's one balancing slack, column 0
+            self.s_fric = self.s_bsoft = self.s_kin = slice(0, 1)
+            self.n_sbal = int(self.has_bal_slack)
         self.ns = self.n_sbal + int(bool(self.m_col or self.m_gnd or self.m_self))
         stage = NX + NU + self.nf + self.ns
         self.xo = np.arange(N + 1) * stage
