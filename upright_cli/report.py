@@ -183,7 +183,10 @@ def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: 
     goals = _ordered(df["goal"], GOAL_ORDER)
     modes = _ordered(df["mode"], MODE_ORDER)
     ok = df[~df["dropped"]]
-    top = max(1.0, 1.25 * float(ok["error_max_mm"].max())) if len(ok) else 10.0
+    # errors span four decades (0.01 mm for robust, tens of mm for none surviving): log axis
+    top = 10 ** math.ceil(math.log10(max(1.0, 1.25 * float(ok["error_max_mm"].max())))) if len(ok) else 100.0
+    positive = ok["error_max_mm"][ok["error_max_mm"] > 0]
+    bottom = 10 ** math.floor(math.log10(float(positive.min()))) if len(positive) else 1e-3
 
     def draw(axes_row, what):
         width = 0.8 / max(1, len(modes))
@@ -200,9 +203,9 @@ def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: 
                     if what == "error":
                         n_drop = int(cell["dropped"].sum())
                         if n_drop:
-                            ax.bar(x, top * 1.08, width, color=colour, hatch="//", edgecolor="k", linewidth=0.5,
-                                   clip_on=False, label=label)
-                            ax.text(x, top * 0.9, f"×{n_drop}", ha="center", va="center", fontsize=7,
+                            ax.bar(x, top * 1.3 - bottom, width, bottom=bottom, color=colour, hatch="//", edgecolor="k",
+                                   linewidth=0.5, clip_on=False, label=label)
+                            ax.text(x, top / 2.5, f"×{n_drop}", ha="center", va="center", fontsize=7,
                                     bbox={"facecolor": "white", "edgecolor": "none", "pad": 1})
                             continue
                         v = cell["error_max_mm"]
@@ -216,7 +219,8 @@ def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: 
             ax.set_xticks(range(len(goals)))
             ax.set_xticklabels([f"goal {i + 1}\n({g})" for i, g in enumerate(goals)], fontsize=7)
             if what == "error":
-                ax.set_ylim(0, top)
+                ax.set_yscale("log")
+                ax.set_ylim(bottom, top)
                 ax.set_title(arr, pad=12)
             ax.grid(axis="y", lw=0.3)
         axes_row[0].set_ylabel("object error [mm]" if what == "error" else "compute time [ms]")
@@ -224,7 +228,8 @@ def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: 
     fig, axes = plt.subplots(2, len(arrs), figsize=(3.6 * len(arrs), 6.6), squeeze=False)
     draw(axes[0], "error")
     draw(axes[1], "compute")
-    fig.suptitle("Object error (top; hatched: objects dropped, ×runs) and policy compute time (bottom)", fontsize=9)
+    fig.suptitle("Object error (top, log scale; hatched: objects dropped, ×runs) and policy compute time over the "
+                 "first 6 s (bottom); whiskers: min / max over repeats", fontsize=9)
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=8, bbox_to_anchor=(0.5, 0.965), frameon=False)
     fig.tight_layout(rect=(0, 0, 1, 0.93))
