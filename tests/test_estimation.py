@@ -86,3 +86,19 @@ def test_per_step_process_model():
     est.predict(0.01)
     F = np.block([[np.eye(3), 0.01 * np.eye(3)], [np.zeros((3, 3)), np.eye(3)]])
     np.testing.assert_allclose(est.P, F @ P0 @ F.T + 1000.0 * 1e-4 * np.eye(6), atol=1e-12)
+
+
+def test_authors_filter_needs_its_velocity_measurement():
+    """With the authors' process noise (h² · 1000 on position and velocity per step) a
+    position-only filter hardly learns the velocity from a noiseless throw; with their velocity
+    measurement (differenced positions) it does."""
+    r0, v0 = np.array([2.5, 1.0, 1.0]), np.array([-3.3, 0.0, 3.0])
+    t = np.arange(0, 0.3, 0.01)
+    errs = {}
+    for measure_velocity in (False, True):
+        est = BallEstimator(sigma=0.01, q=1000.0, process_model="per_step", gravity_above=0.8,
+                            measure_velocity=measure_velocity)
+        for ti in t:
+            est.update(ti, ballistic(r0, v0, [ti])[0])
+        errs[measure_velocity] = np.linalg.norm(est.v - (v0 + np.array([0, 0, -9.81]) * t[-1]))
+    assert errs[False] > 0.3 and errs[True] < 0.1

@@ -10,7 +10,10 @@ white-noise-acceleration covariance). Measurements are positions with isotropic 
 standard deviation ``sigma`` [m]. The filter starts at the first measurement with the
 position measured and the velocity unknown (a large prior ``v0_std`` [m/s]).
 
-Three options reproduce the authors' filter (``docs/design.md`` §Projectiles):
+Four options reproduce the authors' filter (``docs/design.md`` §Obstacles and projectiles):
+``measure_velocity`` adds a velocity measurement, the difference of consecutive positions over
+their interval h, with variance ``2 sigma² / h²`` (their measurement model; with their large
+process noise a position-only filter barely learns the velocity);
 ``process_model="per_step"`` takes the process covariance as ``h² q I`` on position and
 velocity alike (their form) instead of the white-acceleration one; ``gravity_above`` applies
 gravity only once a measurement has been at or above that height [m] (the ball is in flight)
@@ -30,8 +33,10 @@ class BallEstimator:
     """Kalman filter for a projectile. ``update(t, z)`` with each position measurement z (3,)."""
 
     def __init__(self, sigma: float = 0.005, q: float = 0.1, v0_std: float = 10.0, gravity_above: float | None = None,
-                 nis_gate: float | None = None, process_model: str = "acceleration"):
+                 nis_gate: float | None = None, process_model: str = "acceleration", measure_velocity: bool = False):
         self.sigma, self.q, self.v0_std = sigma, q, v0_std
+        self.measure_velocity = measure_velocity
+        self._last: tuple[float, np.ndarray] | None = None  # previous measurement (t, z)
         self.gravity_above, self.nis_gate, self.process_model = gravity_above, nis_gate, process_model
         self.in_flight = gravity_above is None  # gravity acts (always, unless gravity_above is set)
         self.rejected = 0  # measurements dropped by the gate
@@ -76,17 +81,28 @@ class BallEstimator:
             elif self.in_flight and z[2] <= FORGET_BELOW:
                 self.in_flight = False
         if not self.initialised:
+            self._last = (t, z)
             self.t = t
             self.x = np.r_[z, np.zeros(3)]
             self.P = np.diag(np.r_[np.full(3, self.sigma**2), np.full(3, self.v0_std**2)])
             return
+        last, self._last = self._last, (t, z)
         self.predict(t)
         H = np.hstack([np.eye(3), np.zeros((3, 3))])
         S = H @ self.P @ H.T + self.sigma**2 * np.eye(3)
         nu = z - H @ self.x
         if self.nis_gate is not None and nu @ np.linalg.solve(S, nu) > self.nis_gate:
-            self.rejected += 1  # an outlier: keep the prediction
+            self.rejected += 1  # an outlier: keep the prediction (the gate sees the position part)
+            self._last = last
             return
+        y, R = z, self.sigma**2 * np.eye(3)
+        if self.measure_velocity and last is not None and t - last[0] > 1e-9:
+            h = t - last[0]
+            H = np.eye(6)
+            y = np.r_[z, (z - last[1]) / h]
+            R = np.diag(np.r_[np.full(3, self.sigma**2), np.full(3, 2 * self.sigma**2 / h**2)])
+            S = H @ self.P @ H.T + R
+            nu = y - H @ self.x
         K = np.linalg.solve(S, H @ self.P).T
         self.x = self.x + K @ nu
         self.P = (np.eye(6) - K @ H) @ self.P

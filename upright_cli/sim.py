@@ -434,7 +434,7 @@ class ScenarioTracker:
         pc = sim.cfg.projectile
         self.estimators = {n: BallEstimator(sigma=pc.measurement_std or max(th.spec.measurement_noise, 1e-4),
                                             q=pc.process_noise, gravity_above=pc.gravity_above, nis_gate=pc.nis_gate,
-                                            process_model=pc.process_model)
+                                            process_model=pc.process_model, measure_velocity=pc.measure_velocity)
                            for n, th in self.throws.items()}
         self.first_seen: dict[str, float] = {}
         self.projectiles = {o.name: o for o in sim.mpc.obstacles if isinstance(o, Projectile)}

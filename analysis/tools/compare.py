@@ -57,7 +57,7 @@ def projectile_table(df: pd.DataFrame) -> str:
              "penetration initial mm | actual mm (max) | error max mm (no hit) | compute mean / max ms |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for v in dict.fromkeys(df["variant"]):
-        for sc in [None] + sorted(set(df["scenario"])):
+        for sc in [None] + sorted(set(df[df.variant == v]["scenario"])):
             d = df[(df.variant == v) & ((df.scenario == sc) if sc else True)]
             hit, drop = d["ball_hit_tray"].astype(bool), d["dropped"].astype(bool)
             ok = ~hit & ~drop

@@ -73,6 +73,8 @@ class ProjectileConfig(_Strict):
     measurement_std: the filter's measurement noise [m] (None: the scenario's true noise)
     gravity_above: apply gravity in the filter only above this height [m] (None: always)
     nis_gate: drop measurements whose normalised innovation squared exceeds this (None: keep all)
+    measure_velocity: also measure the velocity as the difference of consecutive positions (the
+        authors' measurement model)
     """
 
     constraint: Literal["nodes", "path"] = "nodes"
@@ -81,6 +83,7 @@ class ProjectileConfig(_Strict):
     measurement_std: float | None = Field(None, gt=0)
     gravity_above: float | None = None
     nis_gate: float | None = Field(None, gt=0)
+    measure_velocity: bool = False
 
 
 class ControllerConfig(_Strict):

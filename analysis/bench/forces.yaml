@@ -1,0 +1,2 @@
+# The paper's formulation: contact-force variables for every object (no wrench-cone elimination).
+balancing: forces
