@@ -54,7 +54,7 @@ def slack_table(df: pd.DataFrame) -> str:
 
 def projectile_table(df: pd.DataFrame) -> str:
     lines = ["| variant | throws | avoided (no hit, no drop) | grazing hits | drops | reaction s | "
-             "penetration initial mm | actual mm (max) | error max mm (no hit) | compute mean / max ms |",
+             "penetration initial mm | actual mm (max) | error max mm (avoided) | compute mean / max ms |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for v in dict.fromkeys(df["variant"]):
         for sc in [None] + sorted(set(df[df.variant == v]["scenario"])):
