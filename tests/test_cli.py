@@ -169,3 +169,22 @@ def test_bench_json(run):
             assert 0 < x[stage]["median"] <= x[stage]["p95"] <= x[stage]["max"]
         parts = x["linearise_ms"]["median"] + x["assemble_ms"]["median"] + x["solve_ms"]["median"]
         assert parts == pytest.approx(x["total_ms"]["median"], rel=0.5)
+
+
+@pytest.mark.parametrize("text,needle", [
+    ("base_home: [.nan, 1.0, 0.0]\n", "base_home"),
+    ("obstacles:\n  - {name: ball, position: [0, .inf, 1], radius: 0.1}\n", "position"),
+])
+def test_non_finite_scenario_numbers_exit_2(run, tmp_path, text, needle):
+    sc = tmp_path / "sc.yaml"
+    sc.write_text(text)
+    r = run("plan", "--scenario", sc)
+    assert r.exit_code == 2 and "sc.yaml" in r.output and needle in r.output, r.output
+    assert len(r.output.strip().splitlines()) == 1
+
+
+def test_non_finite_config_numbers_exit_2(run, tmp_path):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("slack: {quadratic: .inf}\n")
+    r = run("plan", "--config", cfg)
+    assert r.exit_code == 2 and "slack.quadratic" in r.output, r.output

@@ -212,7 +212,9 @@ def test_sim_cli_json(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("mode", ["none", "upward", "full", "robust"])
 def test_full_length_runs(tmp_path, mode):
-    s = run_simulation(SimOptions(arrangement="bottle", mode=mode, duration=6.0, out=str(tmp_path)))
+    """Goal 1, where the unconstrained modes always drop the bottle (on goal 2, the slower
+    reach along the arm, upward sometimes keeps it, as in the paper)."""
+    s = run_simulation(SimOptions(arrangement="bottle", mode=mode, goal=(-2.0, 1.0, 0.0), duration=10.0, out=str(tmp_path)))
     if mode in ("full", "robust"):
         assert s.dropped == [] and s.max_error_m["bottle"] < 0.01
     else:

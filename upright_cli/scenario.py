@@ -45,7 +45,7 @@ class ScenarioError(UprightError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)  # non-finite numbers are bad input
 
 
 class _ObstacleSpec(_Strict):

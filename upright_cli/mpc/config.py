@@ -21,7 +21,7 @@ class ConfigError(UprightError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)  # non-finite numbers are bad input
 
 
 class Weights(_Strict):
@@ -62,7 +62,7 @@ class Slack(_Strict):
 
 
 class ProjectileConfig(_Strict):
-    """How thrown balls are estimated and avoided (``docs/design.md`` §Projectiles).
+    """How thrown balls are estimated and avoided (``docs/design.md`` §Obstacles and projectiles).
 
     constraint: ``nodes`` — every robot sphere against the ball's predicted centre at each node's
         time; ``path`` — the balanced objects' sphere against the nearest point of the ball's
