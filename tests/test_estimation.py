@@ -102,3 +102,17 @@ def test_authors_filter_needs_its_velocity_measurement():
             est.update(ti, ballistic(r0, v0, [ti])[0])
         errs[measure_velocity] = np.linalg.norm(est.v - (v0 + np.array([0, 0, -9.81]) * t[-1]))
     assert errs[False] > 0.3 and errs[True] < 0.1
+
+
+def test_a_rejected_outlier_never_switches_gravity():
+    """A ball falling at 0.6 m with the authors' gravity switch: one glitch reading 0.1 m is
+    dropped by the gate and must not turn gravity off for the rest of the fall."""
+    r0, v0 = np.array([0.0, 0.0, 1.5]), np.array([1.0, 0.0, 0.0])
+    est = BallEstimator(sigma=0.001, gravity_above=0.8, nis_gate=14.156)
+    t = np.arange(0, 0.45, 0.01)
+    truth = ballistic(r0, v0, t)
+    for k, (ti, r) in enumerate(zip(t, truth)):
+        glitch = np.array([0.0, 0.0, 0.1 - r[2]]) if k == 40 else 0.0
+        est.update(ti, r + glitch)
+    assert est.rejected == 1 and est.in_flight
+    np.testing.assert_allclose(est.v, v0 + np.array([0, 0, -9.81]) * t[-1], atol=0.05)

@@ -345,6 +345,8 @@ def test_sphere_definitions(robot):
         np.testing.assert_allclose((c - pan.translation) @ axis, 0.06, atol=1e-9)
     np.testing.assert_allclose((p[0, names.index("wrist1")] - pan.translation) @ axis, 0.163941 - 0.05, atol=1e-9)
     np.testing.assert_allclose(p[0, names.index("base")], [-1, 1, 0.0], atol=1e-12)
+    tool0 = robot.data.oMf[robot.model.getFrameId("tool0")].translation
+    np.testing.assert_allclose(p[0, names.index("wrist3")], tool0, atol=1e-9)  # the authors' flange
     for s, fid in zip(robot.spheres, robot.sphere_frame_ids):
         np.testing.assert_allclose(robot.data.oMf[fid].translation, p[0, names.index(s.name)], atol=1e-12)
 

@@ -75,16 +75,12 @@ class BallEstimator:
     def update(self, t: float, z: np.ndarray) -> None:
         """Fuse a position measurement z (3,) [m] taken at time t [s]."""
         z = np.asarray(z, float)
-        if self.gravity_above is not None:  # flight starts high and ends low (hysteresis)
-            if not self.in_flight and z[2] >= self.gravity_above:
-                self.in_flight = True
-            elif self.in_flight and z[2] <= FORGET_BELOW:
-                self.in_flight = False
         if not self.initialised:
             self._last = (t, z)
             self.t = t
             self.x = np.r_[z, np.zeros(3)]
             self.P = np.diag(np.r_[np.full(3, self.sigma**2), np.full(3, self.v0_std**2)])
+            self._flight_switch(z)
             return
         last, self._last = self._last, (t, z)
         self.predict(t)
@@ -106,3 +102,14 @@ class BallEstimator:
         K = np.linalg.solve(S, H @ self.P).T
         self.x = self.x + K @ nu
         self.P = (np.eye(6) - K @ H) @ self.P
+        self._flight_switch(z)
+
+    def _flight_switch(self, z: np.ndarray) -> None:
+        """Flight starts high and ends low (hysteresis), judged on accepted measurements only,
+        after the prediction to them, so a rejected outlier never switches gravity."""
+        if self.gravity_above is None:
+            return
+        if not self.in_flight and z[2] >= self.gravity_above:
+            self.in_flight = True
+        elif self.in_flight and z[2] <= FORGET_BELOW:
+            self.in_flight = False

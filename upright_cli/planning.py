@@ -43,13 +43,17 @@ def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solv
     arr = load_arrangement(resolve_arrangement(arrangement))
     cfg = load_config(config_path, mode=mode, solver=solver)
     obstacles = ()
+    q_home = robot.home.copy()
     if scenario:
         from .scenario import load_scenario
 
-        obstacles = load_scenario(scenario).controller_obstacles()
-    r_d = goal_from_offset(robot, goal)
+        sc = load_scenario(scenario)
+        obstacles = sc.controller_obstacles(cfg.projectile.constraint)
+        if sc.base_home is not None:
+            q_home[:3] = sc.base_home
+    r_d = goal_from_offset(robot, goal, q_home)
     mpc = MPC(robot, arr, cfg, r_d, obstacles)
-    x0 = home_state(robot)
+    x0 = home_state(robot, q_home)
     plan, results = mpc.plan(x0, max_iterations=iterations)
     if plan is None:
         from .errors import UprightError

@@ -130,13 +130,15 @@ class CollisionSphere:
 #: (0.220941 - 0.1719). So their forearm centres (-0.2, 0, 0.06) and (-0.4, 0, 0.06) — 0.2 and
 #: 0.4 m from the elbow toward the wrist, 0.06 m out — are (0, 0.011, 0.2) and (0, 0.011, 0.4)
 #: here, and their wrist_1 centre at z -0.05 (0.1139 m out) is y 0.065 in our wrist_1_link.
-#: Shoulder, wrist 3, the tray and the base frames are the same points in both descriptions.
+#: Their wrist_3_link origin is the flange (their tool0 adds no offset); ours is 0.0922 m short
+#: of it, tool0 being at (0, 0.0922, 0) in wrist_3_link, so the wrist-3 centre is put there.
+#: Shoulder, the tray and the base frames are the same points in both descriptions.
 _FOREARM_AXIAL = 0.220941 - 0.1719  # forearm_link's origin from the shoulder-pan plane [m]
 SPHERES: tuple[CollisionSphere, ...] = (
     CollisionSphere("objects", EE_LINK, (0.0, 0.0, 0.07), 0.25),
     CollisionSphere("shoulder", "shoulder_link", (0.0, 0.0, 0.0), 0.15),
     CollisionSphere("wrist1", "wrist_1_link", (0.0, 0.163941 - 0.05 - _FOREARM_AXIAL, 0.0), 0.15),
-    CollisionSphere("wrist3", "wrist_3_link", (0.0, 0.0, 0.0), 0.15),
+    CollisionSphere("wrist3", "wrist_3_link", (0.0, 0.0922, 0.0), 0.15),  # at the flange (tool0)
     CollisionSphere("forearm1", "forearm_link", (0.0, 0.06 - _FOREARM_AXIAL, 0.2), 0.15),
     CollisionSphere("forearm2", "forearm_link", (0.0, 0.06 - _FOREARM_AXIAL, 0.4), 0.15),
     CollisionSphere("base", BASE_LINK, (0.0, 0.0, 0.0), 0.5),

@@ -437,6 +437,7 @@ class ScenarioTracker:
                                             process_model=pc.process_model, measure_velocity=pc.measure_velocity)
                            for n, th in self.throws.items()}
         self.first_seen: dict[str, float] = {}
+        self.forgotten: set[str] = set()  # balls that fell below FORGET_BELOW: never avoided again
         self.projectiles = {o.name: o for o in sim.mpc.obstacles if isinstance(o, Projectile)}
         idx = [i for i, sp in enumerate(self.robot.spheres) if sp.name == "objects"][0]
         self.tray_sphere = self.robot.spheres[idx]
@@ -490,8 +491,9 @@ class ScenarioTracker:
                 if not est.initialised:
                     self.first_seen[n] = t
                 est.update(t, z)
-                falling_low = est.r[2] < FORGET_BELOW and est.v[2] < 0  # the authors' switch-off
-                self.projectiles[n].estimate = None if falling_low else (t, est.r, est.v)
+                if est.r[2] < FORGET_BELOW and est.v[2] < 0:  # the authors' switch-off, for good
+                    self.forgotten.add(n)
+                self.projectiles[n].estimate = None if n in self.forgotten else (t, est.r, est.v)
             log.write("/obstacles/pose", t, frame_transform(t, "world", n, r_true, [0, 0, 0, 1]))
             log.write("/ball/estimate", t, {"t": t, "name": n, "tracking": est.initialised, "measured": z,
                                             "r": est.r if est.initialised else None, "v": est.v if est.initialised else None})
