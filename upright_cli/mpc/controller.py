@@ -650,7 +650,8 @@ class MPC:
         return r.success and (r.step_norm < tol or (len(results) > 1 and abs(results[-2].cost - r.cost) <= 1e-9 * abs(r.cost)))
 
     def evaluate(self, plan: Plan, x_hat=None) -> dict:
-        """Constraint residuals of a plan: max balancing equality |h| (k ≥ 1), min inequality
+        """Constraint residuals of a plan: max balancing equality |h| (k ≥ 1; with contact
+        scaling in the scaled rows' units, m/s² per √contact point, not newtons), min inequality
         value, min collision distance, and the largest limit violation."""
         z = self.pack(plan.X, plan.U, plan.XI, plan.S)
         lin = self._linearise(z)
