@@ -49,8 +49,7 @@ def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solv
 
         sc = load_scenario(scenario)
         obstacles = sc.controller_obstacles(cfg.projectile.constraint)
-        if sc.base_home is not None:
-            q_home[:3] = sc.base_home
+        q_home = sc.start(q_home)
     r_d = goal_from_offset(robot, goal, q_home)
     mpc = MPC(robot, arr, cfg, r_d, obstacles)
     x0 = home_state(robot, q_home)

@@ -119,6 +119,14 @@ class Scenario:
             out.append(Throw(p, r0, v0))
         return tuple(out)
 
+    def start(self, q_home: np.ndarray) -> np.ndarray:
+        """The robot's initial configuration (9,): ``q_home`` with the base at ``base_home`` if
+        the scenario sets one (the arm stays at home)."""
+        q = np.array(q_home, float)
+        if self.base_home is not None:
+            q[:3] = self.base_home
+        return q
+
     def controller_obstacles(self, projectile_mode: str = "nodes") -> tuple:
         """What the MPC avoids: static and sudden obstacles and one (yet unseen) Projectile per
         throw (avoided per ``projectile_mode``, see :class:`~upright_cli.obstacles.Projectile`),

@@ -101,7 +101,6 @@ class SimSummary:
     scenario: dict | None = None  # clearances and projectile metrics (see ScenarioTracker)
     compute_ms_all: dict[str, float] | None = None  # every update of the run
 
-
     def as_dict(self) -> dict:
         return asdict(self)
 
@@ -366,8 +365,7 @@ class Simulation:
             from .scenario import load_scenario
 
             self.scenario = load_scenario(opt.scenario)
-            if self.scenario.base_home is not None:  # the scenario's own start (e.g. the authors' throws)
-                self.q_home[:3] = self.scenario.base_home
+            self.q_home = self.scenario.start(self.q_home)  # its own start (e.g. the authors' throws)
             self.obstacles = self.scenario.controller_obstacles(cfg.projectile.constraint)
             self.throws = self.scenario.throws(goal_from_offset(robot, (0.0, 0.0, 0.0), self.q_home), self.rng)
         self.r_d = goal_from_offset(robot, opt.goal, self.q_home)

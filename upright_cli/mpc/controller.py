@@ -147,15 +147,14 @@ class MPC:
         # possibly redundant rest is softened (see balancing.split_equalities)
         sl = self.cfg.slack
         if force_mode:
-            self.row_scale = residual_scale(bc) if sl.contact_scaling else np.ones(bc.n_eq)
-            self.T_f, self.T_k, self.T_c = split_equalities(bc, scale=self.row_scale)
+            scale = residual_scale(bc) if sl.contact_scaling else None
+            self.T_f, self.T_k, self.T_c = split_equalities(bc, scale=scale)
             if self.cone:  # no forces: only the force-free rows remain as equalities
                 self.T_f = np.zeros((0, bc.n_eq))
             if sl.equalities == "soft":  # the authors' model: force-free rows are a least-squares penalty
                 self.T_c = np.vstack([self.T_k, self.T_c])
                 self.T_k = np.zeros((0, bc.n_eq))
         else:  # upward / aligned: kinematic rows a measured (tilted) state may not meet at once
-            self.row_scale = np.ones(bc.n_eq)
             self.T_f, self.T_k, self.T_c = np.zeros((0, bc.n_eq)), np.eye(bc.n_eq), np.zeros((0, bc.n_eq))
         self.m_beq = len(self.T_f)  # hard balancing rows per node (k ≥ 1)
         self.m_bsoft = len(self.T_k)  # softened kinematic balancing rows per node (k ≥ 1), as ± pairs
@@ -168,7 +167,7 @@ class MPC:
         self.m_gnd = int(self.cfg.min_tray_height is not None)  # tray above the ground (k ≥ 1)
         from ..robot import SELF_COLLISION_PAIRS
 
-        names = [sp.name for sp in self.robot.spheres]
+        names = self.sphere_names = [sp.name for sp in self.robot.spheres]
         self.self_pairs = np.array([(names.index(a), names.index(b)) for a, b in SELF_COLLISION_PAIRS
                                     if a in names and b in names]).reshape(-1, 2) if self.cfg.self_collision else \
             np.zeros((0, 2), int)
@@ -198,8 +197,7 @@ class MPC:
         self.if_ = self.fo[:, None] + np.arange(self.nf)  # (N+1, nf)
         self.is_ = self.so[:, None] + np.arange(self.ns)  # (N+1, ns)
         self.sc = self.so + self.n_sbal  # column of the collision slack (if any)
-        self.s_bal = slice(0, self.n_sbal)  # the slack groups within S (N+1, ns)
-        self.s_col = slice(self.n_sbal, self.ns)
+        self.s_col = slice(self.n_sbal, self.ns)  # the collision slack within S (N+1, ns)
         # equality rows: init (27), then per k: balancing_k (k ≥ 1), dynamics k -> k+1; then balancing_N
         rows, r = {"bal": np.zeros(N + 1, int), "dyn": np.zeros(N, int)}, NX
         for k in range(N + 1):
@@ -374,12 +372,11 @@ class MPC:
             lin["d_self"], lin["J_self"] = self._self_distances(r_s, J_s)
         if self.m_col:
             d, Jd = [], []
-            names = [s.name for s in self.robot.spheres]
+            radii = self.robot.sphere_radii
             for o in self.obstacles:
-                diff = r_s - o.nearest(self._t, self._tau, r_s, names)  # (N+1, S, 3)
+                diff = r_s - o.nearest(self._t, self._tau, r_s, self.sphere_names)  # (N+1, S, 3)
                 dist = np.linalg.norm(diff, axis=-1)
                 n = diff / np.maximum(dist, 1e-9)[..., None]
-                radii = np.array([s.radius for s in self.robot.spheres])
                 d.append(dist - radii - o.radius)
                 Jd.append(np.einsum("nsi,nsij->nsj", n, J_s))
             lin["d_col"] = np.concatenate(d, axis=1)  # (N+1, S*O) obstacle-major
@@ -391,7 +388,7 @@ class MPC:
         i, j = self.self_pairs[:, 0], self.self_pairs[:, 1]
         diff = r_s[:, i] - r_s[:, j]
         dist = np.linalg.norm(diff, axis=-1)
-        radii = np.array([sp.radius for sp in self.robot.spheres])
+        radii = self.robot.sphere_radii
         d = dist - radii[i] - radii[j]
         if J_s is None:
             return d, None
@@ -540,10 +537,10 @@ class MPC:
             d, _ = self._self_distances(r_s)
             v += np.maximum(-(d[1:] + S[1:, self.s_col]), 0).sum()
         if self.m_col:
-            radii = np.array([sp.radius for sp in self.robot.spheres])
-            names = [s.name for s in self.robot.spheres]
+            radii = self.robot.sphere_radii
             for o in self.obstacles:
-                d = np.linalg.norm(r_s[1:] - o.nearest(self._t, self._tau, r_s, names)[1:], axis=-1) - radii - o.radius
+                d = np.linalg.norm(r_s[1:] - o.nearest(self._t, self._tau, r_s, self.sphere_names)[1:], axis=-1) \
+                    - radii - o.radius
                 v += np.maximum(-(d + S[1:, self.s_col]), 0).sum()
         return self.cost(z, lin) + nu * float(v)
 
