@@ -26,23 +26,33 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from . import geometry
-from .errors import ArrangementError, validation_problem
+from .errors import ArrangementError, InputProblem, parse_yaml, read_text, validation_problem
 
 TRAY = "tray"
 #: The tray: a cuboid whose top face is the plane z = 0 of frame e [m].
 TRAY_SIDE_LENGTHS = (0.285, 0.285, 0.02)
 
-Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
-NonNeg = Annotated[float, Field(ge=0)]
-Pos = Annotated[float, Field(gt=0)]
+#: Bounds of the numbers in an arrangement file (docs/design.md §Input files): anything
+#: outside is a typo or a unit mistake, and huge values overflow the geometry.
+MAX_LENGTH = 2.0  # side length, radius, height, |offset| and |com_offset| [m]
+MIN_LENGTH = 1e-4  # [m]
+MAX_MASS = 1000.0  # [kg]
+MIN_MASS = 1e-6  # [kg]
+MAX_INERTIA = 1e4  # |entry| [kg m²]
+MAX_MU = 100.0
+
+Length = Annotated[float, Field(ge=-MAX_LENGTH, le=MAX_LENGTH)]
+Size = Annotated[float, Field(ge=MIN_LENGTH, le=MAX_LENGTH)]
+Vec3 = Annotated[list[Length], Field(min_length=3, max_length=3)]
+Friction = Annotated[float, Field(ge=0, le=MAX_MU)]
+InertiaEntry = Annotated[float, Field(ge=-MAX_INERTIA, le=MAX_INERTIA)]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)  # non-finite numbers are bad input
 
 
 class ObjectSpec(_Strict):
@@ -50,15 +60,18 @@ class ObjectSpec(_Strict):
 
     name: str
     shape: Literal["cuboid", "cylinder", "wedge"]
-    radius: Pos | None = None
-    height: Pos | None = None
-    side_lengths: Annotated[list[Pos], Field(min_length=3, max_length=3)] | None = None
-    mass: Pos
+    radius: Size | None = None
+    height: Size | None = None
+    side_lengths: Annotated[list[Size], Field(min_length=3, max_length=3)] | None = None
+    mass: Annotated[float, Field(ge=MIN_MASS, le=MAX_MASS)]
     com_offset: Vec3 = [0.0, 0.0, 0.0]
-    inertia: list[float] | list[Vec3] | None = None
+    inertia: (Annotated[list[InertiaEntry], Field(min_length=3, max_length=3)]
+              | Annotated[list[Annotated[list[InertiaEntry], Field(min_length=3, max_length=3)]],
+                          Field(min_length=3, max_length=3)]
+              | None) = None
     parent: str
-    offset: Annotated[list[float], Field(min_length=2, max_length=2)] = [0.0, 0.0]
-    orientation: Annotated[list[float], Field(min_length=4, max_length=4)] = [0.0, 0.0, 0.0, 1.0]
+    offset: Annotated[list[Length], Field(min_length=2, max_length=2)] = [0.0, 0.0]
+    orientation: Annotated[list[Annotated[float, Field(ge=-2, le=2)]], Field(min_length=4, max_length=4)] = [0.0, 0.0, 0.0, 1.0]
     fixture: bool = False
 
     @field_validator("name")
@@ -75,9 +88,9 @@ class ContactSpec(_Strict):
     """One contact pair as written in the file."""
 
     between: Annotated[list[str], Field(min_length=2, max_length=2)]
-    mu: NonNeg
-    mu_margin: NonNeg = 0.0
-    support_inset: NonNeg = 0.0
+    mu: Friction
+    mu_margin: Friction = 0.0
+    support_inset: Annotated[float, Field(ge=0, le=MAX_LENGTH)] = 0.0
 
 
 class ArrangementSpec(_Strict):
@@ -190,24 +203,26 @@ def _pydantic_error(source: str, raw: Any, err: ValidationError) -> ArrangementE
 
 
 def load_arrangement(path: str | Path) -> Arrangement:
-    """Read, validate and place an arrangement file."""
-    path = Path(path)
+    """Read, validate and place an arrangement file (or shipped arrangement, by name)."""
+    given = str(path)
+    path = resolve_arrangement(path)
     source = str(path)
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ArrangementError(source, None, None, f"cannot read file ({exc.strerror})") from None
+        text = read_text(path)
+    except InputProblem as p:
+        problem = p.problem
+        if not path.exists() and "/" not in given:
+            problem = f"no such file or shipped arrangement{_suggestion(given)}"
+        raise ArrangementError(source, None, None, problem) from None
     return parse_arrangement(text, source=source, name=path.stem)
 
 
 def parse_arrangement(text: str, source: str = "<string>", name: str = "arrangement") -> Arrangement:
     """Validate and place an arrangement given as YAML text."""
     try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark else ""
-        raise ArrangementError(source, None, None, f"not valid YAML{where}") from None
+        raw = parse_yaml(text)
+    except InputProblem as p:
+        raise ArrangementError(source, None, None, p.problem) from None
     if not isinstance(raw, dict):
         raise ArrangementError(source, None, None, "expected a mapping with 'objects' and 'contacts'")
     try:
@@ -364,6 +379,20 @@ def resolve_arrangement(name_or_path: str | Path) -> Path:
         if candidate.exists():
             return candidate
     return p  # loading reports it as unreadable, naming what the user typed
+
+
+def shipped_arrangement_names() -> list[str]:
+    """Names of the arrangements shipped with the package (``bottle``, ``cups``, …)."""
+    return sorted(p.stem for p in shipped_arrangements_dir().glob("*.yaml"))
+
+
+def _suggestion(given: str) -> str:
+    import difflib
+
+    names = shipped_arrangement_names()
+    close = difflib.get_close_matches(Path(given).stem, names, n=1)
+    hint = f"; did you mean '{close[0]}'?" if close else ""
+    return f" (shipped: {', '.join(names)}){hint}"
 
 
 def shipped_arrangements_dir() -> Path:

@@ -8,6 +8,8 @@ from __future__ import annotations
 import functools
 import json
 import math
+import os
+import signal
 import sys
 from pathlib import Path
 
@@ -42,7 +44,24 @@ def translate_errors(f):
 def _table(rows: list[dict]) -> str:
     import pandas as pd
 
+    if not rows:
+        return "  (none)"
     return pd.DataFrame(rows).to_string(index=False)
+
+
+def _finite_or_none(o):
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
+    if isinstance(o, dict):
+        return {k: _finite_or_none(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_finite_or_none(v) for v in o]
+    return o
+
+
+def _dumps(o) -> str:
+    """Strict JSON (no NaN/Infinity, which JSON does not have): non-finite numbers become null."""
+    return json.dumps(_finite_or_none(o), indent=2, allow_nan=False)
 
 
 def _vec(v, scale: float = 1.0, digits: int = 4) -> str:
@@ -61,8 +80,23 @@ class OneLineErrors(click.Group):
             where = f"{ctx.command_path}: " if ctx is not None and isinstance(exc, click.UsageError) else ""
             click.echo(f"Error: {where}{exc.format_message()}", err=True)
             sys.exit(exc.exit_code)
-        except click.Abort:
+        except click.Abort as exc:
+            if isinstance(exc.__cause__, KeyboardInterrupt) or isinstance(exc.__context__, KeyboardInterrupt):
+                signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut this off
+                click.echo("interrupted", err=True)
+                sys.exit(130)
             click.echo("Aborted!", err=True)
+            sys.exit(1)
+        except KeyboardInterrupt:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            click.echo("interrupted", err=True)
+            sys.exit(130)
+        except Exception as exc:  # a bug, not bad input: one line unless debugging
+            if os.environ.get("UPRIGHT_DEBUG"):
+                raise
+            first = (str(exc).splitlines() or [""])[0][:300]
+            click.echo(f"Error: internal error: {type(exc).__name__}: {first} "
+                       "(a bug in upright; rerun with UPRIGHT_DEBUG=1 for the traceback and report it)", err=True)
             sys.exit(1)
         if standalone_mode:
             sys.exit(rv if isinstance(rv, int) else 0)
@@ -86,7 +120,25 @@ class GoalType(click.ParamType):
         return parts
 
 
+class FiniteRange(click.FloatRange):
+    """A float range that also refuses NaN and ±inf (NaN passes every comparison)."""
+
+    def convert(self, value, param, ctx):
+        rv = super().convert(value, param, ctx) if not isinstance(value, float) or math.isfinite(value) else value
+        if not math.isfinite(rv):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return rv
+
+
+def _solvers() -> tuple[str, ...]:
+    from .mpc.config import SOLVERS
+
+    return SOLVERS
+
+
 GOAL = GoalType()
+SOLVER_CHOICE = click.Choice(_solvers())
+SEED = click.IntRange(0, 2**32 - 1)
 MODE_CHOICE = click.Choice(["none", "upward", "full", "robust", "aligned"])
 
 
@@ -99,7 +151,8 @@ def run_options(f):
                      help="Balancing constraints [default: the config's mode, robust]."),
         click.option("--goal", "-g", type=GOAL, default="2,0,-0.25", show_default=True,
                      help="Goal offset of the EE from its initial position, world frame [m]."),
-        click.option("--solver", default=None, help="QP solver: piqp (default), piqp-ldlt, clarabel, osqp, proxqp."),
+        click.option("--solver", type=SOLVER_CHOICE, default=None,
+                     help="QP solver [default: the config's, piqp]; piqp-ldlt and piqp-multistage fix piqp's KKT solver."),
         click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
                      help="Controller configuration YAML overriding the shipped defaults."),
         click.option("--scenario", type=click.Path(dir_okay=False), default=None,
@@ -144,8 +197,8 @@ def inspect(file, as_json):
         for c in arr.contacts
     ]
     if as_json:
-        click.echo(json.dumps({"arrangement": arr.name, "description": arr.description,
-                               "objects": objects, "contacts": contacts}, indent=2))
+        click.echo(_dumps({"arrangement": arr.name, "description": arr.description,
+                               "objects": objects, "contacts": contacts}))
         return
     click.echo(f"{arr.name}: {arr.description}".rstrip(": "))
     click.echo("\nObjects (tray frame)")
@@ -190,7 +243,7 @@ def min_friction(file, cone, as_json):
     finite = math.isfinite(res.mu_min)
     num = lambda x: x if math.isfinite(x) else None  # noqa: E731  JSON has no inf/nan
     if as_json:
-        click.echo(json.dumps({
+        click.echo(_dumps({
             "arrangement": arr.name,
             "cone": cone,
             "mu_min": num(res.mu_min),
@@ -199,7 +252,7 @@ def min_friction(file, cone, as_json):
             "contacts": [{"between": [c.first, c.second], "mu": c.mu, "mu_min": num(m)}
                          for c, m in zip(arr.contacts, res.mu_per_contact)],
             "feasible_with_measured_mu": res.feasible_with_measured_mu,
-        }, indent=2))
+        }))
         return
     click.echo(f"{arr.name}: minimum statically-feasible friction ({cone} cones)")
     click.echo(_table([{"between": c.label, "measured mu": f"{c.mu:.4g}", "minimum mu": f"{m:.4f}"}
@@ -229,7 +282,7 @@ def robot_cmd(as_json):
 
     d = describe(shared_robot())
     if as_json:
-        click.echo(json.dumps(d, indent=2))
+        click.echo(_dumps(d))
         return
     click.echo(f"robot: {d['urdf']}")
     click.echo(_table([{"joint": j["name"], "type": j["type"], "position": f"[{j['position'][0]:g}, {j['position'][1]:g}]",
@@ -259,6 +312,12 @@ def plan(arrangement, mode, goal, solver, config_path, scenario, iterations, plo
     """
     from .planning import plan_from_home
 
+    if plot_path:
+        folder = Path(plot_path).resolve().parent
+        if not folder.is_dir():
+            raise UserError(f"--plot {plot_path}: directory '{folder}' does not exist")
+        if Path(plot_path).is_dir():
+            raise UserError(f"--plot {plot_path}: is a directory")
     summary, plan_, mpc = plan_from_home(arrangement, mode, goal, solver, config_path, scenario, iterations)
     if plot_path:
         from .planning import plot_plan
@@ -266,7 +325,7 @@ def plan(arrangement, mode, goal, solver, config_path, scenario, iterations, plo
         plot_plan(mpc, plan_, plot_path)
         summary["plot"] = plot_path
     if as_json:
-        click.echo(json.dumps(summary, indent=2))
+        click.echo(_dumps(summary))
         return
     click.echo(f"{summary['arrangement']} / {summary['constraints']} / goal {summary['goal']} / {summary['solver']}")
     click.echo(f"  converged: {summary['converged']} after {summary['iterations']} SQP iterations")
@@ -281,13 +340,14 @@ def plan(arrangement, mode, goal, solver, config_path, scenario, iterations, plo
 
 @main.command()
 @run_options
-@click.option("--duration", "-d", type=click.FloatRange(min=0, min_open=True), default=10.0, show_default=True,
-              help="Simulated time [s].")
+@click.option("--duration", "-d", type=FiniteRange(min=0, max=3600, min_open=True), default=10.0, show_default=True,
+              help="Simulated time [s], at most 3600.")
 @click.option("--out", "-o", default="runs", show_default=True, type=click.Path(file_okay=False),
               help="Directory for the run's MCAP log.")
-@click.option("--name", default=None, help="Log file name prefix [default: arrangement-mode-goal].")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the run's random perturbations.")
-@click.option("--mu-noise", default=0.0, show_default=True, type=click.FloatRange(0, 1),
+@click.option("--name", default=None,
+              help="Log file name prefix, a plain file name [default: arrangement-mode-goal].")
+@click.option("--seed", default=0, show_default=True, type=SEED, help="Seed of the run's random perturbations.")
+@click.option("--mu-noise", default=0.0, show_default=True, type=FiniteRange(0, 1),
               help="Relative std. dev. of seeded perturbations of the simulated friction coefficients.")
 @click.option("--latency", type=click.Choice(["none", "measured"]), default="none", show_default=True,
               help="none: plans apply at once (as in the paper's simulations); measured: after their compute time.")
@@ -318,13 +378,15 @@ def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, n
             last[0] = n
 
         summary = simulation.run(on_progress=progress)
+    if summary.interrupted:  # the log is complete; let the summary reach the terminal whole
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     for w in summary.warnings:
         click.echo(f"warning: {w}", err=True)
     if as_json:
         d = summary.as_dict()
-        click.echo(json.dumps({k: d[k] for k in ("log", "max_error_m", "dropped", "goal_distance_m", "compute_ms",
+        click.echo(_dumps({k: d[k] for k in ("log", "max_error_m", "dropped", "goal_distance_m", "compute_ms",
                                                  "compute_ms_all", "sim_s", "wall_s", "updates", "failed_updates", "interrupted",
-                                                 "scenario")}, indent=2))
+                                                 "scenario")}))
     else:
         click.echo(f"log: {summary.log}")
         click.echo(_table([{"object": n, "max error [mm]": f"{e * 1e3:.2f}", "dropped": "yes" if n in summary.dropped else "no"}
@@ -358,24 +420,31 @@ def report(directory, as_json):
     """Analyse every run log under DIRECTORY (recursively) into DIRECTORY/report/.
 
     Writes summary.csv (one row per run), the paper's Fig. 5 (fig5.png: object error and
-    compute time per arrangement, bars by goal and mode) and a self-contained index.html,
-    and prints the summary grouped by arrangement x goal x mode. Unreadable or partial logs
-    are listed as skipped with the reason.
+    compute time per arrangement, bars by goal and mode, free-space runs only), Fig. 7 for
+    runs with a thrown ball, and a self-contained index.html, and prints the summary grouped
+    by scenario x controller configuration x duration x arrangement x goal x mode (runs of
+    different scenarios, configurations or durations are never averaged together).
+    Unreadable, partial or malformed logs, symbolic links (never followed) and special files
+    are listed as skipped with the reason. Exit status 2, with nothing written, when no log
+    is usable or when DIRECTORY/report or a file in it is a symbolic link (the report
+    refuses to write through one).
     """
-    from .report import write_report
+    from .report import NoRunsError, write_report
 
-    rep = write_report(directory)
+    try:
+        rep = write_report(directory)
+    except NoRunsError as exc:
+        for f, reason in exc.skipped:
+            click.echo(f"skipped {f}: {reason}", err=True)
+        raise
     if as_json:
         click.echo(rep.runs.to_json(orient="records", indent=2))
     else:
-        if rep.table.empty:
-            click.echo(f"no complete run logs under {directory}")
-        else:
-            t = rep.table.copy()
-            for c in t.columns:
-                if t[c].dtype.kind == "f":
-                    t[c] = t[c].map(lambda x: f"{x:.3g}")
-            click.echo(t.to_string(index=False))
+        t = rep.table.copy()
+        for c in t.columns:
+            if t[c].dtype.kind == "f":
+                t[c] = t[c].map(lambda x: f"{x:.3g}")
+        click.echo(t.to_string(index=False))
         click.echo(f"\n{len(rep.runs)} runs; written: " + ", ".join(str(p) for p in rep.files.values()))
     for f, reason in rep.skipped:
         click.echo(f"skipped {f}: {reason}", err=True)
@@ -434,7 +503,7 @@ def campaign(file, out, jobs, dry_run):
               help="Arrangement (repeat for several).")
 @click.option("--constraints", "-c", "modes", multiple=True, type=MODE_CHOICE,
               default=("none", "upward", "full", "robust"), show_default=True, help="Constraint mode (repeat for several).")
-@click.option("--solver", default=None, help="QP solver [default: the config's, piqp].")
+@click.option("--solver", type=SOLVER_CHOICE, default=None, help="QP solver [default: the config's, piqp].")
 @click.option("--updates", default=200, show_default=True, type=click.IntRange(10, 100_000), help="Timed updates per case.")
 @click.option("--goal", "-g", type=GOAL, default="2,0,-0.25", show_default=True, help="Goal offset the rollout moves toward [m].")
 @click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None, help="Controller configuration YAML.")
@@ -455,7 +524,7 @@ def bench(arrangements, modes, solver, updates, goal, config_path, as_json):
             results.append(bench_case(a, m, solver, updates, goal, config_path=config_path, on_update=lambda: bar.update(1)))
     rows = [r.as_dict() for r in results]
     if as_json:
-        click.echo(json.dumps(rows, indent=2))
+        click.echo(_dumps(rows))
         return
     table = []
     for r in rows:

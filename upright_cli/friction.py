@@ -129,8 +129,10 @@ def tilt_from_d(d: np.ndarray) -> tuple[float, float]:
 
 def minimum_friction(arr: Arrangement, cone: Cone = "pyramid") -> MinFriction:
     """Minimum statically-feasible friction coefficient of every contact pair of ``arr``."""
-    prob = StaticFeasibility(arr, cone)
     n = len(arr.contacts)
+    if not arr.balanced_bodies:  # only fixtures: nothing rests on friction, at any tilt
+        return MinFriction(arr.name, cone, 0.0, (0.0,) * n, 0.0, 0.0, True)
+    prob = StaticFeasibility(arr, cone)
     measured_ok = prob.solve([c.mu for c in arr.contacts]) is not None
     if n == 0 or prob.solve([0.0] * n) is not None:
         common = 0.0

@@ -37,7 +37,18 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from .errors import UprightError, read_yaml, validation_problem
 from .obstacles import Obstacle, Projectile, SuddenObstacle
 
-Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+#: Bounds of a scenario's numbers (docs/design.md §Input files): the robot works within metres
+#: of its start, so anything larger is a typo or a unit mistake.
+MAX_DISTANCE = 100.0  # |position component| [m]
+MAX_RADIUS = 10.0  # [m]
+MAX_SPEED = 100.0  # |velocity component| [m/s]
+MAX_TIME = 3600.0  # [s]
+MAX_OBSTACLES = 50  # per list
+
+Coord = Annotated[float, Field(ge=-MAX_DISTANCE, le=MAX_DISTANCE)]
+Vec3 = Annotated[list[Coord], Field(min_length=3, max_length=3)]
+Radius = Annotated[float, Field(gt=0, le=MAX_RADIUS)]
+Time = Annotated[float, Field(ge=0, le=MAX_TIME)]
 
 
 class ScenarioError(UprightError):
@@ -49,44 +60,44 @@ class _Strict(BaseModel):
 
 
 class _ObstacleSpec(_Strict):
-    name: str
+    name: str = Field(min_length=1, max_length=64)
     position: Vec3
-    radius: float = Field(gt=0)
+    radius: Radius
 
 
 class _SuddenSpec(_Strict):
-    name: str
-    radius: float = Field(gt=0)
+    name: str = Field(min_length=1, max_length=64)
+    radius: Radius
     position: Vec3 | None = None
     moves_to: Vec3
-    at: float = Field(ge=0)
+    at: Time
 
 
 class _Perturbation(_Strict):
-    position: float = Field(0.0, ge=0)
-    velocity: float = Field(0.0, ge=0)
+    position: float = Field(0.0, ge=0, le=MAX_RADIUS)
+    velocity: float = Field(0.0, ge=0, le=MAX_SPEED)
 
 
 class ProjectileSpec(_Strict):
     """A throw as written in the file (see the module docstring)."""
 
-    name: str
-    radius: float = Field(0.1, gt=0)
-    mass: float = Field(0.27, gt=0)
-    launch_time: float = Field(0.0, ge=0)
+    name: str = Field(min_length=1, max_length=64)
+    radius: Radius = 0.1
+    mass: float = Field(0.27, gt=0, le=1000)
+    launch_time: Time = 0.0
     position: Vec3
-    velocity: Vec3
-    visible_above: float = 1.0
-    measurement_noise: float = Field(0.005, ge=0)
+    velocity: Annotated[list[Annotated[float, Field(ge=-MAX_SPEED, le=MAX_SPEED)]], Field(min_length=3, max_length=3)]
+    visible_above: Coord = 1.0
+    measurement_noise: float = Field(0.005, ge=0, le=1.0)
     perturbation: _Perturbation = _Perturbation()
 
 
 class _ScenarioSpec(_Strict):
     description: str = ""
     base_home: Vec3 | None = None
-    obstacles: list[_ObstacleSpec] = []
-    sudden: list[_SuddenSpec] = []
-    projectiles: list[ProjectileSpec] = []
+    obstacles: Annotated[list[_ObstacleSpec], Field(max_length=MAX_OBSTACLES)] = []
+    sudden: Annotated[list[_SuddenSpec], Field(max_length=MAX_OBSTACLES)] = []
+    projectiles: Annotated[list[ProjectileSpec], Field(max_length=MAX_OBSTACLES)] = []
 
 
 @dataclass(frozen=True)
@@ -138,7 +149,11 @@ class Scenario:
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file."""
     source = str(path)
-    raw = read_yaml(path, ScenarioError) or {}
+    raw = read_yaml(path, ScenarioError)
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{source}: expected a mapping with obstacles, sudden or projectiles")
     try:
         spec = _ScenarioSpec.model_validate(raw)
     except ValidationError as exc:

@@ -28,6 +28,7 @@ from __future__ import annotations
 import datetime as _dt
 import math
 import os
+import re
 import secrets
 import signal
 import time
@@ -38,7 +39,7 @@ import numpy as np
 
 from . import __version__
 from .arrangement import TRAY_SIDE_LENGTHS, Arrangement, load_arrangement, resolve_arrangement
-from .errors import UprightError
+from .errors import UprightError, short_repr, check_output_dir
 from .obstacles import FORGET_BELOW
 
 HALF_TRAY = TRAY_SIDE_LENGTHS[0] / 2
@@ -81,6 +82,64 @@ class SimOptions:
     physics_dt: float = 0.001
     control_period: float = 0.01
     log_file: str | None = None  # exact log path (campaigns); default: a new name in ``out``
+
+
+#: Bounds of a run's options (docs/design.md §Input files).
+MAX_DURATION = 3600.0  # [s]
+MAX_GOAL = 20.0  # |goal offset component| [m]
+MAX_SEED = 2**32 - 1
+#: A run name is one file-name component: it can never point outside the output directory.
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.,+=-]{0,99}$")
+MODES = ("none", "upward", "full", "robust", "aligned")
+LATENCIES = ("none", "measured")
+
+
+def _number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def option_problems(opt: SimOptions) -> list[tuple[str, str]]:
+    """(option, problem) for every option of ``opt`` that is out of its type or bounds (empty if
+    none). Checks values only; the files they name are read when the run is set up."""
+    from .mpc.config import SOLVERS
+
+    bad: list[tuple[str, str]] = []
+
+    def need(ok: bool, name: str, problem: str):
+        if not ok:
+            bad.append((name, f"{problem} (got {short_repr(getattr(opt, name))})"))
+
+    need(isinstance(opt.arrangement, str) and opt.arrangement.strip() != "", "arrangement", "must be a file or a shipped name")
+    need(opt.mode is None or opt.mode in MODES, "mode", f"must be one of {', '.join(MODES)}")
+    goal_ok = isinstance(opt.goal, (tuple, list)) and len(opt.goal) == 3 and all(_number(g) for g in opt.goal)
+    need(goal_ok and all(abs(g) <= MAX_GOAL for g in opt.goal), "goal", f"must be 3 finite numbers within ±{MAX_GOAL:g} m")
+    need(_number(opt.duration) and 0 < opt.duration <= MAX_DURATION, "duration", f"must be in (0, {MAX_DURATION:g}] s")
+    need(opt.solver is None or opt.solver in SOLVERS, "solver", f"must be one of {', '.join(SOLVERS)}")
+    for name in ("config_path", "scenario", "log_file"):
+        need(getattr(opt, name) is None or (isinstance(getattr(opt, name), str) and getattr(opt, name) != ""), name,
+             "must be a path")
+    need(isinstance(opt.out, str) and opt.out != "", "out", "must be a directory path")
+    need(opt.name is None or (isinstance(opt.name, str) and NAME_PATTERN.match(opt.name) is not None), "name",
+         "must be a plain file name: letters, digits and _ . , + = - (at most 100), no path separators")
+    need(isinstance(opt.seed, int) and not isinstance(opt.seed, bool) and 0 <= opt.seed <= MAX_SEED, "seed",
+         f"must be a whole number in [0, {MAX_SEED}]")
+    need(_number(opt.mu_noise) and 0 <= opt.mu_noise <= 1, "mu_noise", "must be a number in [0, 1]")
+    need(isinstance(opt.gui, bool), "gui", "must be true or false")
+    need(opt.latency in LATENCIES, "latency", f"must be one of {', '.join(LATENCIES)}")
+    need(_number(opt.physics_dt) and 1e-4 <= opt.physics_dt <= 0.01, "physics_dt", "must be in [0.0001, 0.01] s")
+    ratio = opt.control_period / opt.physics_dt if _number(opt.control_period) and _number(opt.physics_dt) and opt.physics_dt > 0 else math.nan
+    need(_number(opt.control_period) and 0.001 <= opt.control_period <= 0.1 and abs(ratio - round(ratio)) < 1e-6
+         and round(ratio) >= 1, "control_period", "must be in [0.001, 0.1] s and a whole number of physics_dt")
+    return bad
+
+
+def check_options(opt: SimOptions, source: str = "") -> None:
+    """Raise :class:`UprightError` naming the first bad option of ``opt`` (prefixed with
+    ``source``, e.g. a campaign file and run)."""
+    bad = option_problems(opt)
+    if bad:
+        name, problem = bad[0]
+        raise UprightError(f"{source}option '{name}': {problem}")
 
 
 @dataclass
@@ -325,13 +384,21 @@ def goal_text(goal) -> str:
 
 def log_path(out: str | Path, name: str) -> Path:
     """A new file name in ``out`` that no other run uses: NAME-YYYYmmddTHHMMSS-XXXX.mcap."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_output_dir(out)
     stamp = _dt.datetime.now().strftime("%Y%m%dT%H%M%S")
     while True:
         path = out / f"{name}-{stamp}-{secrets.token_hex(2)}.mcap"
         if not path.exists():
             return path
+
+
+def _check_display() -> None:
+    """PyBullet's GUI needs an X display on Linux; without one it prints a page of errors."""
+    import sys
+
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise UprightError("--gui needs a display and none is set (DISPLAY is empty); run without --gui "
+                           "and watch the log with `upright replay`")
 
 
 class _Interrupt(BaseException):
@@ -346,10 +413,10 @@ class Simulation:
         from .planning import goal_from_offset, home_state, shared_robot
         from .robot import JOINT_NAMES
 
-        if opt.latency not in ("none", "measured"):
-            raise UprightError(f"latency must be 'none' or 'measured', not '{opt.latency}'")
-        if not opt.duration > 0:
-            raise UprightError(f"duration must be positive, not {opt.duration}")
+        check_options(opt)
+        if opt.gui:
+            _check_display()
+        check_output_dir(Path(opt.log_file).parent if opt.log_file else opt.out)
         self.opt = opt
         self.arr_path = resolve_arrangement(opt.arrangement)
         self.arr = arr = load_arrangement(self.arr_path)
@@ -383,7 +450,12 @@ class Simulation:
     def run(self, on_progress=None) -> SimSummary:
         """Simulate, logging as it goes; ``on_progress(sim_time)`` after every control step.
         Ctrl-C or SIGTERM end the run early with a complete, readable log."""
-        return _run(self, on_progress)
+        try:
+            return _run(self, on_progress)
+        except OSError as exc:  # the disk filled up or went away under the log
+            self.world.close()
+            where = getattr(self, "log_file", None) or self.opt.out
+            raise UprightError(f"cannot write the run's log '{where}': {exc.strerror or exc}") from None
 
 
 def run_simulation(opt: SimOptions, on_progress=None) -> SimSummary:
@@ -532,7 +604,7 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
     warnings, arr_path = sim.warnings, sim.arr_path
     if opt.log_file:
         path = Path(opt.log_file)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        check_output_dir(path.parent)
     else:
         path = log_path(opt.out, opt.name or f"{arr.name}-{cfg.mode}-g{goal_text(opt.goal)}")
     resolved = {"options": asdict(opt), "arrangement_file": str(arr_path), "arrangement": arr.name, "mode": cfg.mode,
@@ -561,7 +633,9 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
     max_err = {b.name: 0.0 for b in arr.bodies}
     dropped: dict[str, float] = {}
     interrupted = False
+    held = None
     t = 0.0
+    sim.log_file = path
     with RunLogWriter(path) as log:
         log.metadata("config", resolved)
         log.attach("arrangement.yaml", "application/yaml", arr.text.encode())
@@ -597,6 +671,8 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
                 if pending is not None and t >= pending[1] - 1e-12:
                     plan, pending = pending[0], None
                 if step == n_steps:
+                    if on_progress:
+                        on_progress(t)  # the bar ends at 100 %
                     break
                 u = plan.command(t)[0] if plan is not None else np.zeros(9)
                 q_cmd = q_cmd + h * v_cmd + h * h / 2 * a_cmd + h**3 / 6 * u
@@ -617,6 +693,7 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
                     on_progress(t)
         except (KeyboardInterrupt, _Interrupt):
             interrupted = True
+            held = _hold_interrupts()  # a second Ctrl-C must not cut the summary off the log
         finally:
             if old_handler is not None:
                 signal.signal(signal.SIGTERM, old_handler)
@@ -631,7 +708,23 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
             interrupted=interrupted, warnings=warnings)
         summary.scenario = tracker.summary() if sim.scenario is not None else None
         log.write("/run/summary", t, summary.as_dict() | {"dropped_at": dropped})
+    if held is not None:
+        _release_interrupts(held)
     return summary
+
+
+def _hold_interrupts():
+    """Ignore SIGINT until :func:`_release_interrupts` (main thread only); returns the handlers
+    to restore, or None."""
+    try:
+        return {signal.SIGINT: signal.signal(signal.SIGINT, signal.SIG_IGN)}
+    except ValueError:  # not the main thread: signals are not ours to handle
+        return None
+
+
+def _release_interrupts(held) -> None:
+    for sig, handler in held.items():
+        signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
 
 
 def _log_control_step(log, frame_transform, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall, apply_at, err, dropped):

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -24,15 +24,26 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)  # non-finite numbers are bad input
 
 
+#: Bounds of the configuration's numbers (docs/design.md §Input files). Weights beyond
+#: MAX_WEIGHT make the QP's conditioning, not the controller, decide the result.
+MAX_WEIGHT = 1e9
+MAX_NODES = 200
+#: The QP solvers upright knows (``mpc/qp.py``); piqp is the default.
+SOLVERS = ("piqp", "piqp-ldlt", "piqp-multistage", "clarabel", "proxqp", "osqp")
+
+Weight = Annotated[float, Field(ge=0, le=MAX_WEIGHT)]
+PositiveWeight = Annotated[float, Field(gt=0, le=MAX_WEIGHT)]
+
+
 class Weights(_Strict):
     """Cost weights (each a multiple of the identity of its block)."""
 
-    ee_position: float = Field(1.0, ge=0)
-    joint_position: float = Field(0.0, ge=0)
-    joint_velocity: float = Field(0.1, ge=0)
-    joint_acceleration: float = Field(0.01, ge=0)
-    jerk: float = Field(0.001, gt=0)
-    force: float = Field(0.001, gt=0)
+    ee_position: Weight = 1.0
+    joint_position: Weight = 0.0
+    joint_velocity: Weight = 0.1
+    joint_acceleration: Weight = 0.01
+    jerk: PositiveWeight = 0.001
+    force: PositiveWeight = 0.001
 
 
 class Slack(_Strict):
@@ -55,10 +66,10 @@ class Slack(_Strict):
 
     equalities: Literal["exact", "soft"] = "soft"
     grouping: Literal["node", "row"] = "node"
-    quadratic: float = Field(100.0, gt=0)
-    linear: float = Field(100.0, ge=0)
+    quadratic: PositiveWeight = 100.0
+    linear: Weight = 100.0
     contact_scaling: bool = True
-    initial_balance: float = Field(100.0, gt=0)
+    initial_balance: PositiveWeight = 100.0
 
 
 class ProjectileConfig(_Strict):
@@ -78,11 +89,11 @@ class ProjectileConfig(_Strict):
     """
 
     constraint: Literal["nodes", "path"] = "nodes"
-    process_noise: float = Field(0.1, gt=0)
+    process_noise: float = Field(0.1, gt=0, le=1e6)
     process_model: Literal["acceleration", "per_step"] = "acceleration"
-    measurement_std: float | None = Field(None, gt=0)
-    gravity_above: float | None = None
-    nis_gate: float | None = Field(None, gt=0)
+    measurement_std: float | None = Field(None, gt=0, le=1.0)
+    gravity_above: float | None = Field(None, ge=-100, le=100)
+    nis_gate: float | None = Field(None, gt=0, le=1e6)
     measure_velocity: bool = False
 
 
@@ -99,15 +110,15 @@ class ControllerConfig(_Strict):
     possible).
     """
 
-    horizon: float = Field(2.0, gt=0)
-    dt: float = Field(0.1, gt=0)
+    horizon: float = Field(2.0, gt=0, le=20.0)
+    dt: float = Field(0.1, ge=0.001, le=1.0)
     mode: Literal["none", "upward", "full", "robust", "aligned"] = "robust"
-    solver: str = "piqp"
+    solver: Literal[SOLVERS] = "piqp"
     balancing: Literal["auto", "forces", "cone"] = "auto"
     weights: Weights = Weights()
     slack: Slack = Slack()
-    qp_tolerance: float = Field(1e-7, gt=0)
-    min_tray_height: float | None = 0.05
+    qp_tolerance: float = Field(1e-7, ge=1e-12, le=1e-2)
+    min_tray_height: float | None = Field(0.05, ge=-1.0, le=3.0)
     self_collision: bool = True
     projectile: ProjectileConfig = ProjectileConfig()
 
@@ -116,6 +127,8 @@ class ControllerConfig(_Strict):
         n = self.horizon / self.dt
         if abs(n - round(n)) > 1e-9 or round(n) < 1:
             raise ValueError(f"horizon {self.horizon} is not a whole number of dt {self.dt}")
+        if round(n) > MAX_NODES:
+            raise ValueError(f"horizon / dt = {round(n)} nodes; at most {MAX_NODES}")
         return self
 
     @property

@@ -45,6 +45,32 @@ from .pattern import PatternBuilder
 from .qp import QP, make_solver
 
 
+def unsafe_solution(qp: QP, z: np.ndarray, tolerance: float) -> str:
+    """Why a solver's "solved" ``z`` (n,) of ``qp`` must not become the plan ("" if it may).
+
+    A solution must be finite, within every bound to ``rtol (1 + |bound|)`` and meet every row
+    to ``rtol (1 + |rhs| + max|z|)``, with ``rtol = max(1e-6, 10 tolerance)`` (the solvers
+    reach about 1e-12 here). The bounds are the robot's joint, velocity, acceleration and jerk
+    limits, checked first, so a "solved" but absurd QP (say from an obstacle at 1e300 m) can
+    never command the robot past them.
+    """
+    if not np.all(np.isfinite(z)):
+        return "rejected: solution not finite"
+    rtol = max(1e-6, 10 * tolerance)
+    lo, hi = np.isfinite(qp.lb), np.isfinite(qp.ub)
+    over = np.concatenate([(qp.lb - z)[lo] - rtol * (1 + np.abs(qp.lb[lo])),
+                           (z - qp.ub)[hi] - rtol * (1 + np.abs(qp.ub[hi]))])
+    if over.size and over.max() > 0:
+        return f"rejected: solution breaks a bound (a robot limit) by {over.max():.3g}"
+    zmax = float(np.abs(z).max(initial=0.0))
+    eq = np.abs(qp.A @ z - qp.b) - rtol * (1 + np.abs(qp.b) + zmax)
+    ineq = (qp.h - qp.G @ z) - rtol * (1 + np.abs(qp.h) + zmax)
+    worst = max(eq.max(initial=-1.0), ineq.max(initial=-1.0))
+    if not math.isfinite(worst) or worst > 0:
+        return f"rejected: solution breaks a constraint row by {worst:.3g}"
+    return ""
+
+
 @dataclass(frozen=True)
 class UpdateResult:
     """What one policy update did.
@@ -603,9 +629,12 @@ class MPC:
         except Exception as exc:  # numerical trouble anywhere must not kill a running robot
             return UpdateResult(False, f"error: {type(exc).__name__}: {exc}", 0, math.nan, math.nan, math.nan,
                                 0.0, 0.0, 0.0, 0.0)
-        if not sol.success or not np.all(np.isfinite(sol.x)):
+        problem = "" if sol.success else sol.status
+        if sol.success:
+            problem = unsafe_solution(qp, sol.x, self.cfg.qp_tolerance)
+        if problem:
             kept = self.cost(self._z) if self._z is not None else math.nan
-            return UpdateResult(False, sol.status, sol.iterations, kept, math.nan, violation, 0.0, tl, ta, ts)
+            return UpdateResult(False, problem, sol.iterations, kept, math.nan, violation, 0.0, tl, ta, ts)
         step = sol.x
         if line_search:
             m0 = self.merit(z, x_hat)
