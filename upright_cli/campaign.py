@@ -17,6 +17,12 @@ runs:                            # optional extra runs, each with its own overri
   - {arrangement: box, mode: full, goal: [2, 0, -0.25], repeat: 0, overrides: {mu_noise: 0.2}}
 ```
 
+Bounds: ``repeats`` at most 1000 and at most 10,000 runs in all; ``name`` is one plain file
+name (letters, digits, ``_ . -``, not starting with a dot). Every run's options, overrides
+included, are checked when the file is loaded (a bad one is an error naming the run and the
+option); a run whose arrangement, scenario or controller file cannot be loaded is reported
+as failed with the reason and the others run.
+
 Every run has a fixed log path ``<out>/<name>/<arrangement>-<mode>-g<goal>[-<scenario>]-r<repeat>.mcap``.
 A run whose log is complete (footer and the summary of an uninterrupted run) is skipped, so
 an interrupted campaign resumes where it stopped; any other log (a killed or interrupted
@@ -35,11 +41,11 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from .errors import UprightError, read_yaml, validation_problem
-from .sim import SimOptions, goal_text
+from .errors import UprightError, read_yaml, short_repr, validation_problem
+from .sim import SimOptions, check_options, goal_text
 
 Mode = Literal["none", "upward", "full", "robust", "aligned"]
-Goal = Annotated[list[float], Field(min_length=3, max_length=3)]
+Goal = Annotated[list[Annotated[float, Field(ge=-20, le=20)]], Field(min_length=3, max_length=3)]
 #: Run options a campaign may override (everything of SimOptions but what the grid sets).
 OVERRIDABLE = {f.name for f in dataclasses.fields(SimOptions)} - {"arrangement", "mode", "goal", "duration", "seed",
                                                                    "out", "name", "gui", "log_file"}
@@ -50,7 +56,7 @@ class CampaignError(UprightError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)  # non-finite numbers are bad input
 
 
 class ExtraRun(_Strict):
@@ -61,27 +67,33 @@ class ExtraRun(_Strict):
     overrides: dict = {}
 
 
+MAX_REPEATS = 1000
+MAX_RUNS = 10_000
+
+
 class CampaignSpec(_Strict):
-    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
+    name: str = Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}$")  # one path component, never . or ..
     description: str = ""
     arrangements: list[str] = []
     modes: list[Mode] = []
     goals: list[Goal] = []
     scenarios: list[str | None] = [None]
-    repeats: int = Field(1, ge=1)
-    duration: float = Field(10.0, gt=0)
-    seed: int = 0
+    repeats: int = Field(1, ge=1, le=MAX_REPEATS)
+    duration: float = Field(10.0, gt=0, le=3600)
+    seed: int = Field(0, ge=0, le=2**32 - 1 - MAX_REPEATS)
     mu_noise: float = Field(0.0, ge=0, le=1)
     overrides: dict = {}
-    runs: list[ExtraRun] = []
+    runs: Annotated[list[ExtraRun], Field(max_length=MAX_RUNS)] = []
 
 
 @dataclass(frozen=True)
 class CampaignRun:
-    """One run of a campaign: its id (the log's file stem) and its options."""
+    """One run of a campaign: its id (the log's file stem) and its options; ``invalid`` says why
+    it cannot run (a file it names does not load), "" if it can."""
 
     run_id: str
     options: SimOptions
+    invalid: str = ""
 
     @property
     def log(self) -> Path:
@@ -109,6 +121,16 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
     """Parse a campaign file into its runs (grid first, then the extra runs)."""
     source = str(path)
     raw = read_yaml(path, CampaignError)
+    if raw is not None and not isinstance(raw, dict):
+        raise CampaignError(f"{source}: expected a mapping with name, arrangements, modes, goals, ...")
+    if isinstance(raw, dict):
+        grid = 1
+        for key in ("arrangements", "modes", "goals", "scenarios"):
+            grid *= len(raw[key]) if isinstance(raw.get(key), list) and raw[key] else 1
+        repeats = raw.get("repeats", 1)
+        if isinstance(repeats, int) and not isinstance(repeats, bool) and 1 <= repeats <= MAX_REPEATS \
+                and grid * repeats > MAX_RUNS:
+            raise CampaignError(f"{source}: {grid * repeats} runs; at most {MAX_RUNS} in one campaign (split it)")
     try:
         spec = CampaignSpec.model_validate(raw if raw is not None else {})
     except ValidationError as exc:
@@ -121,6 +143,9 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
 
     def add(arr, mode, goal, repeat, extra, scenario=None):
         scenario = extra.pop("scenario", scenario)
+        for key, value in (("scenario", scenario), ("config_path", extra.get("config_path"))):
+            if value is not None and not (isinstance(value, str) and value):
+                raise CampaignError(f"{source}: option '{key}': must be a path (got {short_repr(value)})")
         tag = f"-{Path(scenario).stem}" if scenario else ""
         run_id = f"{Path(arr).stem}-{mode}-g{goal_text(goal)}{tag}-r{repeat}"
         if scenario:
@@ -130,9 +155,13 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
         fields = {"mu_noise": spec.mu_noise, **extra}
         opt = SimOptions(arrangement=arr, mode=mode, goal=tuple(float(g) for g in goal), duration=spec.duration,
                          seed=spec.seed + repeat, out=str(folder), log_file=str(folder / f"{run_id}.mcap"), **fields)
-        if any(r.run_id == run_id for r in runs):
+        check_options(opt, f"{source}: run '{run_id}': ")
+        if run_id in seen:
             raise CampaignError(f"{source}: run '{run_id}' appears twice")
+        seen.add(run_id)
         runs.append(CampaignRun(run_id, opt))
+
+    seen: set[str] = set()
 
     for scenario in spec.scenarios:
         for arr in spec.arrangements:
@@ -145,7 +174,36 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
             {**common, **_check_overrides(source, f"runs #{i + 1}: ", extra.overrides)})
     if not runs:
         raise CampaignError(f"{source}: no runs (give arrangements, modes and goals, or runs)")
-    return spec, runs
+    return spec, _mark_unloadable(runs)
+
+
+def _mark_unloadable(runs: list[CampaignRun]) -> list[CampaignRun]:
+    """The runs, each whose arrangement, scenario or controller file does not load marked
+    ``invalid`` with the loader's one-line message (each distinct file is loaded once)."""
+    from .arrangement import load_arrangement
+    from .mpc.config import load_config
+    from .scenario import load_scenario
+
+    problems: dict[tuple[str, str], str] = {}
+
+    def problem(kind: str, name: str | None, load) -> str:
+        if name is None:
+            return ""
+        if (kind, name) not in problems:
+            try:
+                load(name)
+                problems[kind, name] = ""
+            except UprightError as exc:
+                problems[kind, name] = str(exc)
+        return problems[kind, name]
+
+    out = []
+    for r in runs:
+        o = r.options
+        why = (problem("arrangement", o.arrangement, load_arrangement) or problem("scenario", o.scenario, load_scenario)
+               or problem("config", o.config_path, load_config))
+        out.append(dataclasses.replace(r, invalid=why) if why else r)
+    return out
 
 
 def _relative_to(campaign_file, p: str) -> Path:
@@ -171,16 +229,80 @@ def log_is_complete(path: Path) -> bool:
     return run.complete and run.summary is not None and not run.summary.get("interrupted", False)
 
 
-def _run_one(opt: SimOptions) -> dict:
-    """Worker: one simulation; its summary as a dict (raises on failure)."""
+#: Set in a worker process once the campaign is stopping: queued runs then do not start.
+_STOP = None
+
+
+def _worker_init(stop) -> None:
+    """Runs in each worker as it starts: Ctrl-C is the parent's to handle (it stops the runs
+    with SIGTERM, which a simulation turns into a clean finish); the worker dies with its
+    parent (Linux), so a killed campaign leaves no runs going."""
+    global _STOP
+    import signal
+
+    _STOP = stop
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def on_term(signum, frame):  # before or between simulations (a running one has its own handler)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_term)
+    _die_with_parent()
+
+
+def _die_with_parent() -> None:
+    import ctypes
+    import signal
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() == 1:  # the parent died before prctl took effect
+        os._exit(1)
+
+
+def _run_one(opt: SimOptions) -> dict | None:
+    """Worker: one simulation; its summary as a dict (raises on failure); None if the campaign
+    is stopping (the run did not start or was cut short)."""
     from .sim import run_simulation
 
-    return run_simulation(opt).as_dict()
+    if _STOP is not None and _STOP.is_set():
+        return None
+    try:
+        summary = run_simulation(opt).as_dict()
+    except KeyboardInterrupt:  # SIGTERM while setting up
+        os._exit(1)
+    if summary["interrupted"]:
+        # SIGTERM (workers ignore SIGINT): from the parent stopping the campaign or, via the
+        # parent-death signal, because the parent is gone. The log is closed; this worker must
+        # not take the next queued run.
+        os._exit(1)
+    return summary
+
+
+class CampaignInterrupted(UprightError):
+    """Ctrl-C stopped a campaign; ``outcomes`` are those of the runs that finished."""
+
+    def __init__(self, outcomes: list[RunOutcome]):
+        self.outcomes = outcomes
+        super().__init__(f"interrupted after {sum(o.status == 'done' for o in outcomes)} runs")
+
+    def __reduce__(self):
+        return (type(self), (self.outcomes,))
 
 
 def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=None) -> list[RunOutcome]:
     """Run every run that has no complete log yet, ``jobs`` at a time (default: the core count).
-    ``on_outcome(RunOutcome)`` is called as each finishes (or is skipped)."""
+    ``on_outcome(RunOutcome)`` is called as each finishes (or is skipped, or is invalid).
+
+    Ctrl-C (KeyboardInterrupt) stops the running simulations — each leaves a readable log of
+    an interrupted run, which the next invocation starts again — starts no queued run, and
+    raises :class:`CampaignInterrupted`."""
     outcomes: list[RunOutcome] = []
 
     def report(o: RunOutcome):
@@ -190,8 +312,14 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
 
     todo = []
     for run in runs:
+        if run.invalid:
+            report(RunOutcome(run.run_id, "failed", run.invalid))
+            continue
         if log_is_complete(run.log):
             report(RunOutcome(run.run_id, "skipped", "already complete"))
+            continue
+        if run.log.is_symlink() or (run.log.exists() and not run.log.is_file()):
+            report(RunOutcome(run.run_id, "failed", f"{run.log}: not a regular file; not overwritten"))
             continue
         if run.log.exists():  # cut off by an interruption: start that run again
             run.log.unlink()
@@ -199,22 +327,36 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
     if not todo:
         return outcomes
     import multiprocessing
+    import signal
 
+    ctx = multiprocessing.get_context("spawn")
+    stop = ctx.Event()
     jobs = max(1, jobs or os.cpu_count() or 1)
-    with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=multiprocessing.get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx, initializer=_worker_init,
+                               initargs=(stop,))
+    try:
         futures = {pool.submit(_run_one, run.options): run for run in todo}
+        for fut in as_completed(futures):
+            run = futures[fut]
+            try:
+                summary = fut.result()
+                if summary is None:
+                    continue  # stopped by a signal the worker got (the campaign is ending)
+                detail = f"max error {max(summary['max_error_m'].values(), default=0.0) * 1e3:.1f} mm" + (
+                    f", dropped {', '.join(summary['dropped'])}" if summary["dropped"] else "")
+                report(RunOutcome(run.run_id, "done", detail))
+            except Exception as exc:  # one bad run must not stop the campaign
+                report(RunOutcome(run.run_id, "failed", f"{type(exc).__name__}: {exc}".splitlines()[0]))
+    except KeyboardInterrupt:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not leave orphans
         try:
-            for fut in as_completed(futures):
-                run = futures[fut]
-                try:
-                    summary = fut.result()
-                    detail = f"max error {max(summary['max_error_m'].values()) * 1e3:.1f} mm" + (
-                        f", dropped {', '.join(summary['dropped'])}" if summary["dropped"] else "")
-                    report(RunOutcome(run.run_id, "done", detail))
-                except Exception as exc:  # one bad run must not stop the campaign
-                    report(RunOutcome(run.run_id, "failed", f"{type(exc).__name__}: {exc}".splitlines()[0]))
-        except KeyboardInterrupt:
-            for f in futures:
-                f.cancel()
-            raise
+            stop.set()
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                if proc.is_alive():
+                    proc.terminate()  # SIGTERM: the simulation finishes its log as interrupted
+            pool.shutdown(wait=True, cancel_futures=True)
+        finally:
+            signal.signal(signal.SIGINT, previous)
+        raise CampaignInterrupted(outcomes) from None
+    pool.shutdown(wait=True)
     return outcomes

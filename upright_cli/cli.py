@@ -480,14 +480,25 @@ def campaign(file, out, jobs, dry_run):
     Runs whose logs are complete are skipped, so an interrupted campaign resumes where it
     stopped. A failed run is reported and the others go on (exit status 1 if any failed).
     """
-    from .campaign import load_campaign, log_is_complete, run_campaign
+    from .campaign import CampaignInterrupted, load_campaign, log_is_complete, run_campaign
 
     spec, runs = load_campaign(file, out)
     if dry_run:
-        click.echo(_table([{"run": r.run_id, "complete": "yes" if log_is_complete(r.log) else "no"} for r in runs]))
+        click.echo(_table([{"run": r.run_id, "complete": "invalid" if r.invalid else
+                            ("yes" if log_is_complete(r.log) else "no")} for r in runs]))
+        for r in runs:
+            if r.invalid:
+                click.echo(f"invalid: {r.run_id}: {r.invalid}", err=True)
         return
-    with click.progressbar(length=len(runs), label=f"campaign {spec.name}", file=sys.stderr) as bar:
-        outcomes = run_campaign(runs, jobs, on_outcome=lambda o: bar.update(1))
+    try:
+        with click.progressbar(length=len(runs), label=f"campaign {spec.name}", file=sys.stderr) as bar:
+            outcomes = run_campaign(runs, jobs, on_outcome=lambda o: bar.update(1))
+    except CampaignInterrupted as exc:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        done = sum(o.status in ("done", "skipped") for o in exc.outcomes)
+        click.echo(f"\ncampaign {spec.name} interrupted: {done} of {len(runs)} runs complete; "
+                   "run the same command again to resume", err=True)
+        raise click.exceptions.Exit(130) from None
     counts = {k: sum(o.status == k for o in outcomes) for k in ("done", "skipped", "failed")}
     for o in outcomes:
         if o.status == "failed":

@@ -72,7 +72,8 @@ def validation_problem(error: dict) -> str:
         return "required but missing"
     if error["type"] == "finite_number":
         return f"must be a finite number (got {short_repr(error.get('input'))})"
-    msg = error["msg"].lower().replace("\n", " ")
+    msg = error["msg"].replace("\n", " ")
+    msg = msg[:1].lower() + msg[1:]
     return f"{msg} (got {short_repr(error.get('input'))})"
 
 

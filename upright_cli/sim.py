@@ -127,9 +127,11 @@ def option_problems(opt: SimOptions) -> list[tuple[str, str]]:
     need(isinstance(opt.gui, bool), "gui", "must be true or false")
     need(opt.latency in LATENCIES, "latency", f"must be one of {', '.join(LATENCIES)}")
     need(_number(opt.physics_dt) and 1e-4 <= opt.physics_dt <= 0.01, "physics_dt", "must be in [0.0001, 0.01] s")
-    ratio = opt.control_period / opt.physics_dt if _number(opt.control_period) and _number(opt.physics_dt) and opt.physics_dt > 0 else math.nan
-    need(_number(opt.control_period) and 0.001 <= opt.control_period <= 0.1 and abs(ratio - round(ratio)) < 1e-6
-         and round(ratio) >= 1, "control_period", "must be in [0.001, 0.1] s and a whole number of physics_dt")
+    period_ok = _number(opt.control_period) and 0.001 <= opt.control_period <= 0.1
+    if period_ok and _number(opt.physics_dt) and opt.physics_dt > 0:
+        ratio = opt.control_period / opt.physics_dt
+        period_ok = round(ratio) >= 1 and abs(ratio - round(ratio)) < 1e-6
+    need(period_ok, "control_period", "must be in [0.001, 0.1] s and a whole number of physics_dt")
     return bad
 
 
@@ -599,6 +601,7 @@ class ScenarioTracker:
 
 def _run(sim: Simulation, on_progress) -> SimSummary:
     from .log import RunLogWriter, frame_transform
+    from .scene import FoxgloveScene
 
     opt, arr, cfg, mpc, world, r_d, mu = sim.opt, sim.arr, sim.cfg, sim.mpc, sim.world, sim.r_d, sim.mu
     warnings, arr_path = sim.warnings, sim.arr_path
@@ -639,6 +642,8 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
     with RunLogWriter(path) as log:
         log.metadata("config", resolved)
         log.attach("arrangement.yaml", "application/yaml", arr.text.encode())
+        scene = FoxgloveScene(sim.robot, arr.bodies, resolved["obstacles"], r_d)
+        scene.start(log)  # robot description, fixed-joint transforms and scene entities, at t = 0
         try:
             r_ew_w, C_we = world.tray_pose()
             r0_e = {n: C_we.T @ (r - r_ew_w) for n, r in world.com_positions().items()}
@@ -666,6 +671,7 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
                     if opt.latency == "measured":  # the next update starts when this one is done
                         wait = steps_per_update * max(1, math.ceil(wall / opt.control_period - 1e-9))
                     next_update = step + wait
+                    scene.control_step(log, t, q)
                     _log_control_step(log, frame_transform, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall,
                                       apply_at, err, dropped)
                 if pending is not None and t >= pending[1] - 1e-12:
@@ -733,7 +739,7 @@ def _log_control_step(log, frame_transform, t, q, v, a_cmd, world, r_ew_w, C_we,
     from scipy.spatial.transform import Rotation
 
     log.write("/robot/state", t, {"t": t, "q": q, "v": v, "a": a_cmd})
-    log.write("/ee/pose", t, frame_transform(t, "world", "tray", r_ew_w, Rotation.from_matrix(C_we).as_quat()))
+    log.write("/ee/pose", t, frame_transform(t, "world", "tray_measured", r_ew_w, Rotation.from_matrix(C_we).as_quat()))
     for n, (r, quat) in world.object_poses().items():
         log.write("/objects/pose", t, frame_transform(t, "world", n, r, quat))
     log.write("/objects/error", t, {"t": t, "error_m": err, "dropped": sorted(dropped)})

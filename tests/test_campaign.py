@@ -1,0 +1,158 @@
+"""Campaign files validated at load, bad runs reported while the others run, and a campaign
+that stops cleanly on Ctrl-C and dies with its parent (real worker processes and runs)."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from upright_cli.campaign import CampaignError, load_campaign, run_campaign
+from upright_cli.cli import main
+from upright_cli.errors import UprightError
+from upright_cli.log import read_run
+
+GRID = "name: {name}\narrangements: [bottle]\nmodes: [robust]\ngoals: [[0, 0, 0]]\nduration: 0.1\n"
+
+
+def _write(tmp_path, text, name="c.yaml") -> Path:
+    f = tmp_path / name
+    f.write_text(text)
+    return f
+
+
+def test_one_bad_arrangement_fails_alone(tmp_path):
+    f = _write(tmp_path, "name: mixed\narrangements: [botle, bottle]\nmodes: [robust]\ngoals: [[0, 0, 0]]\n"
+                         "duration: 0.1\n")
+    _, runs = load_campaign(f, tmp_path / "runs")
+    bad = {r.run_id: r.invalid for r in runs}
+    assert "did you mean 'bottle'" in bad["botle-robust-g0_0_0-r0"] and bad["bottle-robust-g0_0_0-r0"] == ""
+    r = CliRunner().invoke(main, ["campaign", str(f), "--out", str(tmp_path / "runs"), "--dry-run"])
+    assert r.exit_code == 0 and "invalid" in r.output
+    outcomes = {o.run_id: o for o in run_campaign(runs, jobs=2)}
+    assert outcomes["bottle-robust-g0_0_0-r0"].status == "done"
+    assert outcomes["botle-robust-g0_0_0-r0"].status == "failed"
+    assert read_run(tmp_path / "runs" / "mixed" / "bottle-robust-g0_0_0-r0.mcap", topics=()).complete
+    assert not (tmp_path / "runs" / "mixed" / "botle-robust-g0_0_0-r0.mcap").exists()
+
+
+def test_an_error_raised_in_a_worker_reaches_the_parent_intact(tmp_path):
+    # the arch's blocks share contacts, so the cone formulation is refused when the MPC is built:
+    # the UprightError is raised in the worker process and pickled back
+    cfg = _write(tmp_path, "balancing: cone\n", "cone.yaml")
+    f = _write(tmp_path, GRID.format(name="w") + "runs:\n  - {arrangement: arch, mode: full, goal: [0, 0, 0], "
+               f"overrides: {{config_path: {cfg}}}}}\n")
+    _, runs = load_campaign(f, tmp_path / "runs")
+    outcomes = {o.run_id: o for o in run_campaign(runs, jobs=2)}
+    assert outcomes["bottle-robust-g0_0_0-r0"].status == "done"
+    bad = outcomes["arch-full-g0_0_0-r0"]
+    assert bad.status == "failed" and "UprightError: object 'block1' shares a contact" in bad.detail
+
+
+@pytest.mark.parametrize("override,needle", [
+    ("mu_noise: abc", "option 'mu_noise'"),
+    ("mu_noise: .nan", "option 'mu_noise'"),
+    ("physics_dt: 0", "option 'physics_dt'"),
+    ("physics_dt: -0.001", "option 'physics_dt'"),
+    ("control_period: 0.0155", "option 'control_period'"),
+    ("latency: bogus", "option 'latency'"),
+    ("solver: no-such-solver", "option 'solver'"),
+    ("scenario: 5", "option 'scenario'"),
+    ("warp: 9", "overrides.warp"),
+])
+def test_overrides_are_validated_at_load(tmp_path, override, needle):
+    f = _write(tmp_path, GRID.format(name="o") + f"overrides: {{{override}}}\n")
+    with pytest.raises(UprightError, match=needle):
+        load_campaign(f, tmp_path)
+    r = CliRunner().invoke(main, ["campaign", str(f), "--out", str(tmp_path), "--dry-run"])
+    assert r.exit_code == 2 and len(r.output.strip().splitlines()) == 1 and needle in r.output
+    assert not any(tmp_path.rglob("*.mcap"))
+
+
+@pytest.mark.parametrize("text,needle", [
+    (GRID.format(name="..") , "field 'name'"),
+    (GRID.format(name=".hidden"), "field 'name'"),
+    (GRID.format(name="a/b"), "field 'name'"),
+    (GRID.format(name="x") + "seed: -1\n", "field 'seed'"),
+    (GRID.format(name="x") + "repeats: 10000000\n", "field 'repeats'"),
+    ("name: x\narrangements: [bottle, arch, cups]\nmodes: [none, upward, full, robust, aligned]\ngoals: [[0, 0, 0]]\n"
+     "repeats: 1000\n", "15000 runs"),
+    (GRID.format(name="x") + "duration: .inf\n", "field 'duration'"),
+    ("name: x\narrangements: [bottle]\nmodes: [robust]\ngoals: [[.nan, 0, 0]]\n", "field 'goals.0.0'"),
+    ("- a\n- b\n", "expected a mapping"),
+])
+def test_bad_campaign_files_are_one_line_errors(tmp_path, text, needle):
+    f = _write(tmp_path, text)
+    with pytest.raises(CampaignError, match=needle):
+        load_campaign(f, tmp_path)
+    t0 = time.perf_counter()
+    r = CliRunner().invoke(main, ["campaign", str(f), "--out", str(tmp_path), "--dry-run"])
+    assert r.exit_code == 2 and len(r.output.strip().splitlines()) == 1, r.output
+    assert time.perf_counter() - t0 < 10  # a hang guard, not a performance assertion
+
+
+# ---- processes ---------------------------------------------------------------------------------
+
+LONG = "name: q\narrangements: [bottle]\nmodes: [none, upward, full, robust]\ngoals: [[0, 0, 0]]\nduration: 60\n"
+
+
+def _children(pid: int) -> list[int]:
+    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout
+    return [int(p) for p in out.split()]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def _start(tmp_path):
+    f = _write(tmp_path, LONG)
+    proc = subprocess.Popen([sys.executable, "-m", "upright_cli.cli", "campaign", str(f), "--out", str(tmp_path / "runs"),
+                             "-j", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    folder = tmp_path / "runs" / "q"
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(folder.glob("*.mcap"))) < 2:  # both workers are simulating
+        time.sleep(0.2)
+    assert len(list(folder.glob("*.mcap"))) == 2
+    time.sleep(0.5)
+    return proc, folder
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process checks read /proc")
+def test_ctrl_c_stops_the_campaign_with_130_and_starts_no_queued_run(tmp_path):
+    proc, folder = _start(tmp_path)
+    workers = _children(proc.pid)
+    os.killpg(proc.pid, signal.SIGINT)  # what the terminal sends to the whole foreground group
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err.decode()
+    assert "interrupted" in err.decode() and "Traceback" not in err.decode()
+    logs = sorted(folder.glob("*.mcap"))
+    assert len(logs) == 2  # the two queued runs never started
+    for log in logs:  # each stopped run left a complete, readable log of an interrupted run
+        run = read_run(log, topics=())
+        assert run.complete and run.summary["interrupted"]
+    time.sleep(1.0)
+    assert not [w for w in workers if _alive(w)]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_workers_die_with_a_killed_parent(tmp_path):
+    proc, folder = _start(tmp_path)
+    workers = _children(proc.pid)
+    assert len(workers) >= 2
+    proc.kill()
+    proc.communicate(timeout=30)
+    deadline = time.time() + 30
+    while time.time() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.2)
+    assert not [w for w in workers if _alive(w)]
+    assert len(list(folder.glob("*.mcap"))) == 2  # and none of them took a queued run

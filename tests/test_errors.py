@@ -1,0 +1,125 @@
+"""The root error type survives pickling; files are read safely (special files, sizes, UTF-8,
+YAML depth and alias expansion)."""
+
+import inspect
+import os
+import pickle
+import sys
+import time
+
+import pytest
+
+import upright_cli.arrangement  # noqa: F401  (every module with an error type, so all subclasses exist)
+import upright_cli.campaign  # noqa: F401
+import upright_cli.mpc.config  # noqa: F401
+import upright_cli.report  # noqa: F401
+import upright_cli.scenario  # noqa: F401
+from upright_cli.errors import (MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES, ArrangementError, InputProblem, UprightError,
+                                parse_yaml, read_text, read_yaml)
+
+
+def _subclasses(cls):
+    for sub in cls.__subclasses__():
+        yield sub
+        yield from _subclasses(sub)
+
+
+def _example(cls):
+    """An instance built from its constructor's signature: strings, or lists where annotated."""
+    if cls is ArrangementError:
+        return cls("a.yaml", "object 'bottle'", "mass", "must be positive")
+    params = list(inspect.signature(cls.__init__).parameters.values())[1:]
+    if not params or params[0].kind is inspect.Parameter.VAR_POSITIONAL:
+        return cls("f.yaml: field 'x': bad")
+    return cls(*[[] if "list" in str(p.annotation) else f"value of {p.name}" for p in params
+                 if p.default is inspect.Parameter.empty and p.kind is not inspect.Parameter.VAR_KEYWORD])
+
+
+@pytest.mark.parametrize("cls", [UprightError, *_subclasses(UprightError)], ids=lambda c: c.__name__)
+def test_every_error_survives_pickling(cls):
+    e = _example(cls)
+    back = pickle.loads(pickle.dumps(e))
+    assert type(back) is cls and str(back) == str(e)
+    if cls is ArrangementError:
+        assert (back.source, back.item, back.field, back.problem) == ("a.yaml", "object 'bottle'", "mass", "must be positive")
+
+
+def test_error_classes_were_found():
+    names = {c.__name__ for c in _subclasses(UprightError)}
+    assert {"ArrangementError", "ScenarioError", "ConfigError", "CampaignError"} <= names
+
+
+# ---- reading files -----------------------------------------------------------------------------
+
+
+def _problem(path) -> str:
+    with pytest.raises(InputProblem) as info:
+        read_text(path)
+    return info.value.problem
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
+def test_a_fifo_is_refused_without_blocking(tmp_path):
+    fifo = tmp_path / "x.yaml"
+    os.mkfifo(fifo)
+    t0 = time.perf_counter()
+    assert "not a regular file" in _problem(fifo)
+    assert time.perf_counter() - t0 < 5  # a hang guard: opening a FIFO for reading blocks without O_NONBLOCK
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/zero"), reason="no /dev/zero")
+def test_a_device_is_refused():
+    assert "not a regular file" in _problem("/dev/zero")
+
+
+def test_directory_missing_large_and_non_utf8_files(tmp_path):
+    assert "directory" in _problem(tmp_path)
+    assert "No such file" in _problem(tmp_path / "missing.yaml")
+    big = tmp_path / "big.yaml"
+    big.write_bytes(b"#" * (MAX_FILE_BYTES + 1))
+    assert "too large" in _problem(big)
+    latin = tmp_path / "latin.yaml"
+    latin.write_bytes("name: caf\u00e9\n".encode("latin-1"))
+    assert _problem(latin) == "not UTF-8 text (byte 0xe9 at offset 9)"
+    ok = tmp_path / "ok.yaml"
+    ok.write_text("name: caf\u00e9\n", encoding="utf-8")
+    assert read_text(ok) == "name: caf\u00e9\n"
+
+
+def _bomb(levels: int) -> str:
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x, x]"]
+    for i in range(1, levels + 1):
+        lines.append(f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]")
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("levels", [9, 30])
+def test_alias_bombs_are_refused_quickly(levels):
+    t0 = time.perf_counter()
+    with pytest.raises(InputProblem, match=f"more than {MAX_NODES} nodes"):
+        parse_yaml(_bomb(levels))
+    assert time.perf_counter() - t0 < 5  # a hang guard: 10**30 nodes would never finish
+
+
+def test_small_aliases_are_fine():
+    assert parse_yaml(_bomb(2))["a2"][0][0] == ["x"] * 10  # 10 x 10 x 10 leaves: fine
+    doc = parse_yaml("common: &c {mu_noise: 0.1}\nruns:\n  - overrides: *c\n")
+    assert doc["runs"][0]["overrides"] == {"mu_noise": 0.1}
+
+
+def test_deep_nesting_and_recursive_aliases_are_refused():
+    with pytest.raises(InputProblem, match=f"more than {MAX_DEPTH} levels"):
+        parse_yaml("[" * 5000 + "]" * 5000)
+    with pytest.raises(InputProblem, match=f"more than {MAX_DEPTH} levels"):
+        parse_yaml("a:\n" + "".join("  " * i + f" b{i}:\n" for i in range(1, 40)) + "  " * 40 + " 1\n")
+    with pytest.raises(InputProblem, match="contains it"):
+        parse_yaml("a: &a [1, *a]\n")
+    assert parse_yaml("[" * 10 + "]" * 10) == [[[[[[[[[[]]]]]]]]]]
+
+
+def test_read_yaml_names_the_file(tmp_path):
+    f = tmp_path / "c.yaml"
+    f.write_text("a: [1, 2\n")
+    with pytest.raises(UprightError, match=r"c.yaml: not valid YAML .* at line \d"):
+        read_yaml(f)
+    assert sys.getrecursionlimit() >= 1000  # parse_yaml did not lower it
