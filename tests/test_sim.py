@@ -19,7 +19,8 @@ from upright_cli.sim import SimOptions, friction_assignment, is_dropped, run_sim
 
 ARR = Path(__file__).resolve().parent.parent / "arrangements"
 TOPICS = {"/robot/state", "/robot/command", "/ee/pose", "/objects/pose", "/objects/error", "/mpc/stats", "/run/summary",
-          "/obstacles/pose", "/ball/estimate"}
+          "/obstacles/pose", "/ball/estimate",
+          "/robot_description", "/robot/tf_static", "/robot/tf", "/scene"}  # the 3-D content, see test_log.py
 #: topics that carry messages in a run without a scenario
 FREE_SPACE_TOPICS = TOPICS - {"/obstacles/pose", "/ball/estimate"}
 

@@ -1,26 +1,38 @@
 """Run logs: one MCAP file per run, written as the run happens, and read back into pandas.
 
 Messages are JSON with JSON Schemas; poses use Foxglove's well-known ``foxglove.FrameTransform``
-schema so Foxglove shows them as frames. The writer does not chunk and flushes after every
-control step: a run that is killed leaves every complete record on disk, and
-:func:`read_run` streams records up to the first incomplete one. A run that ends normally
-(or by Ctrl-C / SIGTERM, which the simulator turns into a normal finish) also gets the MCAP
-summary and footer, so any MCAP tool can seek in it.
+schema so Foxglove shows them as frames, and the 3-D content (robot description, link
+transforms, scene entities; :mod:`upright_cli.scene`) uses Foxglove's schemas too, so a log
+opened in Foxglove with ``docs/foxglove/upright-layout.json`` shows the robot, tray, objects
+and obstacles moving. The writer does not chunk and flushes after every control step: a run
+that is killed leaves every complete record on disk, and :func:`read_run` streams records up
+to the first incomplete one. A run that ends normally (or by Ctrl-C / SIGTERM, which the
+simulator turns into a normal finish) also gets the MCAP summary and footer, so any MCAP tool
+can seek in it.
 
-Topics:
+Topics (one message per control step, 100 Hz, unless said otherwise):
 
 - ``/robot/state``: t, q (9), v (9), a (9, the commanded acceleration the MPC is fed)
 - ``/robot/command``: t, v (9), a (9), u (9): velocity sent to the joints, acceleration, jerk
-- ``/ee/pose``: FrameTransform world -> tray (frame e)
+- ``/ee/pose``: FrameTransform world -> tray_measured: frame e as the simulator measures it
+  (the URDF link ``tray`` is the same frame from forward kinematics, see ``/robot/tf``)
 - ``/objects/pose``: FrameTransform world -> object, one message per object
 - ``/objects/error``: t, per-object error [m], dropped objects
 - ``/mpc/stats``: t, success, status, iterations, cost, slack, violation, stage times [ms]
 - ``/obstacles/pose``: FrameTransform world -> obstacle (true positions of balls and markers)
 - ``/ball/estimate``: t, name, tracking, measured position, estimated r and v (null until seen)
+- ``/robot_description``: std_msgs/String ``{"data": URDF}``, once at t = 0: the robot for
+  viewers, meshes embedded (:func:`upright_cli.scene.foxglove_urdf`)
+- ``/robot/tf_static``: foxglove.FrameTransforms, once at t = 0: the URDF's fixed joints,
+  parent link -> child link
+- ``/robot/tf``: foxglove.FrameTransforms: the URDF's nine moving joints, parent link -> child
+  link, forward kinematics of the q of ``/robot/state``
+- ``/scene``: foxglove.SceneUpdate, once at t = 0: tray, objects, obstacles and balls, goal,
+  each in the frame that moves it (:func:`upright_cli.scene.scene_update`)
 - ``/run/summary``: the end-of-run summary (absent in an interrupted run)
 
 Metadata ``config`` holds the resolved configuration (values JSON-encoded); the arrangement
-file is the attachment ``arrangement.yaml``.
+file is the attachment ``arrangement.yaml`` and the URDF the simulator loaded ``robot.urdf``.
 """
 
 from __future__ import annotations
@@ -58,6 +70,57 @@ FRAME_TRANSFORM = {
     },
 }
 
+#: Foxglove's FrameTransforms: a list of FrameTransform.
+FRAME_TRANSFORMS = {
+    "title": "foxglove.FrameTransforms",
+    "description": "An array of FrameTransform messages",
+    "type": "object",
+    "properties": {"transforms": {"type": "array", "items": FRAME_TRANSFORM}},
+}
+
+
+def _scene_update_schema() -> dict:
+    """Foxglove's SceneUpdate (foxglove.dev/docs/visualization/message-schemas/scene-update)."""
+    num, text, flag = {"type": "number"}, {"type": "string"}, {"type": "boolean"}
+    pose = {"title": "foxglove.Pose", "type": "object", "properties": {"position": _XYZ, "orientation": _XYZW}}
+    colour = {"title": "foxglove.Color", "type": "object", "properties": {k: num for k in "rgba"}}
+    colours = {"type": "array", "items": colour}
+    points = {"type": "array", "items": _XYZ}
+    indices = {"type": "array", "items": {"type": "integer", "minimum": 0}}
+
+    def prim(title: str, **props) -> dict:
+        return {"type": "array", "items": {"title": title, "type": "object", "properties": {"pose": pose, **props}}}
+
+    entity = {"title": "foxglove.SceneEntity", "type": "object", "properties": {
+        "timestamp": _TIME, "frame_id": text, "id": text, "lifetime": _TIME, "frame_locked": flag,
+        "metadata": {"type": "array", "items": {"title": "foxglove.KeyValuePair", "type": "object",
+                                                "properties": {"key": text, "value": text}}},
+        "arrows": prim("foxglove.ArrowPrimitive", shaft_length=num, shaft_diameter=num, head_length=num,
+                       head_diameter=num, color=colour),
+        "cubes": prim("foxglove.CubePrimitive", size=_XYZ, color=colour),
+        "spheres": prim("foxglove.SpherePrimitive", size=_XYZ, color=colour),
+        "cylinders": prim("foxglove.CylinderPrimitive", size=_XYZ, bottom_scale=num, top_scale=num, color=colour),
+        "lines": prim("foxglove.LinePrimitive", type={"type": "integer"}, thickness=num, scale_invariant=flag,
+                      points=points, color=colour, colors=colours, indices=indices),
+        "triangles": prim("foxglove.TriangleListPrimitive", points=points, color=colour, colors=colours,
+                          indices=indices),
+        "texts": prim("foxglove.TextPrimitive", billboard=flag, font_size=num, scale_invariant=flag, color=colour,
+                      text=text),
+        "models": prim("foxglove.ModelPrimitive", scale=_XYZ, color=colour, override_color=flag, url=text,
+                       media_type=text, data={"type": "string", "contentEncoding": "base64"}),
+    }}
+    deletion = {"title": "foxglove.SceneEntityDeletion", "type": "object",
+                "properties": {"timestamp": _TIME, "type": {"type": "integer"}, "id": text}}
+    return {"title": "foxglove.SceneUpdate", "description": "An update to the entities displayed in a 3D scene",
+            "type": "object", "properties": {"deletions": {"type": "array", "items": deletion},
+                                             "entities": {"type": "array", "items": entity}}}
+
+
+SCENE_UPDATE = _scene_update_schema()
+
+#: The ROS message Foxglove's URDF layer reads a robot description from (topic ``/robot_description``).
+STD_STRING = {"title": "std_msgs/String", "type": "object", "properties": {"data": {"type": "string"}}}
+
 SCHEMAS = {
     "/robot/state": ("upright.RobotState", {"type": "object", "properties": {
         "t": {"type": "number"}, "q": _vec(9), "v": _vec(9), "a": _vec(9)}}),
@@ -77,16 +140,31 @@ SCHEMAS = {
     "/ball/estimate": ("upright.BallEstimate", {"type": "object", "properties": {
         "t": {"type": "number"}, "name": {"type": "string"}, "tracking": {"type": "boolean"},
         "measured": _vec(3), "r": {"type": ["array", "null"]}, "v": {"type": ["array", "null"]}}}),
+    "/robot_description": ("std_msgs/String", STD_STRING),
+    "/robot/tf_static": ("foxglove.FrameTransforms", FRAME_TRANSFORMS),
+    "/robot/tf": ("foxglove.FrameTransforms", FRAME_TRANSFORMS),
+    "/scene": ("foxglove.SceneUpdate", SCENE_UPDATE),
     "/run/summary": ("upright.RunSummary", {"type": "object"}),
 }
 
+#: Topics whose messages hold one FrameTransform, and those holding a list of them.
+_POSE_TOPICS = ("/ee/pose", "/objects/pose", "/obstacles/pose")
+_TRANSFORM_LIST_TOPICS = ("/robot/tf_static", "/robot/tf")
 
-def frame_transform(t: float, parent: str, child: str, r, quat_xyzw) -> dict:
-    """A FrameTransform message at time t [s]: translation r (3,) [m], rotation [x, y, z, w]."""
+
+def frame_transform(t: float, parent: str, child: str, r, quat_xyzw, digits: int | None = None) -> dict:
+    """A FrameTransform message at time t [s]: translation r (3,) [m], rotation [x, y, z, w];
+    ``digits``: round both to that many decimals (full precision when None)."""
     sec = int(t)
+    if digits is None:
+        r, quat_xyzw = map(float, r), map(float, quat_xyzw)
+    else:
+        r, quat_xyzw = (round(float(v), digits) for v in r), (round(float(v), digits) for v in quat_xyzw)
     return {"timestamp": {"sec": sec, "nsec": int(round((t - sec) * 1e9))}, "parent_frame_id": parent,
-            "child_frame_id": child, "translation": dict(zip("xyz", map(float, r))),
-            "rotation": dict(zip("xyzw", map(float, quat_xyzw)))}
+            "child_frame_id": child, "translation": dict(zip("xyz", r)), "rotation": dict(zip("xyzw", quat_xyzw))}
+
+
+_COMPACT = (",", ":")  # no spaces after separators: a tenth of the log's bytes
 
 
 def _json_default(o):
@@ -134,9 +212,9 @@ class RunLogWriter:
         """One JSON message on ``topic`` at simulated time t [s] (log and publish time)."""
         ns = int(round(t * 1e9))
         try:
-            payload = json.dumps(message, default=_json_default, allow_nan=False)
+            payload = json.dumps(message, default=_json_default, allow_nan=False, separators=_COMPACT)
         except ValueError:  # NaN/inf (a failed update's cost, say) become null: JSON has neither
-            payload = json.dumps(_sanitise(message), default=_json_default)
+            payload = json.dumps(_sanitise(message), default=_json_default, separators=_COMPACT)
         self._writer.add_message(self._channels[topic], ns, payload.encode(), ns)
 
     def flush(self) -> None:
@@ -190,13 +268,22 @@ class RunData:
         return self.frames.get(topic, pd.DataFrame())
 
 
-def _flatten(topic: str, msg: dict) -> dict:
-    if topic in ("/ee/pose", "/objects/pose", "/obstacles/pose"):
-        ts = msg["timestamp"]
-        row = {"t": ts["sec"] + ts["nsec"] * 1e-9, "frame": msg["child_frame_id"]}
-        row.update({f"r_{k}": v for k, v in msg["translation"].items()})
-        row.update({f"q_{k}": v for k, v in msg["rotation"].items()})
-        return row
+def _transform_row(msg: dict) -> dict:
+    ts = msg["timestamp"]
+    row = {"t": ts["sec"] + ts["nsec"] * 1e-9, "frame": msg["child_frame_id"], "parent": msg["parent_frame_id"]}
+    row.update({f"r_{k}": v for k, v in msg["translation"].items()})
+    row.update({f"q_{k}": v for k, v in msg["rotation"].items()})
+    return row
+
+
+def _rows(topic: str, msg: dict) -> list[dict]:
+    """DataFrame rows of one message: a row per transform for transform topics (columns t,
+    frame (child), parent, r_x..r_z, q_x..q_w), else one row with arrays spread into columns
+    ``name_i`` and objects into ``name.key``."""
+    if topic in _POSE_TOPICS:
+        return [_transform_row(msg)]
+    if topic in _TRANSFORM_LIST_TOPICS:
+        return [_transform_row(m) for m in msg["transforms"]]
     row = {}
     for k, v in msg.items():
         if isinstance(v, list) and v and all(isinstance(x, (int, float)) or x is None for x in v):
@@ -205,7 +292,7 @@ def _flatten(topic: str, msg: dict) -> dict:
             row.update({f"{k}.{kk}": vv for kk, vv in v.items()})
         else:
             row[k] = v
-    return row
+    return [row]
 
 
 def read_run(path: str | Path, topics=None) -> RunData:
@@ -234,7 +321,7 @@ def read_run(path: str | Path, topics=None) -> RunData:
                         if topic == "/run/summary":
                             summary = json.loads(rec.data)
                         elif topic is not None and (topics is None or topic in topics):
-                            rows.setdefault(topic, []).append(_flatten(topic, json.loads(rec.data)))
+                            rows.setdefault(topic, []).extend(_rows(topic, json.loads(rec.data)))
                     elif isinstance(rec, Metadata) and rec.name == "config":
                         config = {k: json.loads(v) for k, v in rec.metadata.items()}
                     elif isinstance(rec, Attachment):
