@@ -1,0 +1,3 @@
+# expect: no contact lists
+objects:
+  - {name: b, shape: cuboid, side_lengths: [0.1, 0.1, 0.1], mass: 1, parent: tray}

@@ -1,0 +1,5 @@
+# expect: field 'orientation
+objects:
+  - {name: b, shape: cuboid, side_lengths: [0.1, 0.1, 0.1], mass: 1, parent: tray, orientation: [.nan, 0, 0, 1]}
+contacts:
+  - {between: [tray, b], mu: 0.5}

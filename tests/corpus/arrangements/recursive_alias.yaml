@@ -1,0 +1,2 @@
+# expect: contains it
+objects: &o [*o]

@@ -1,0 +1,5 @@
+# expect: field 'name'
+name: a/b
+arrangements: [bottle]
+modes: [robust]
+goals: [[0, 0, 0]]

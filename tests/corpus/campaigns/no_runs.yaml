@@ -1,0 +1,2 @@
+# expect: no runs
+name: x

@@ -1,0 +1,6 @@
+# expect: option 'physics_dt'
+name: x
+overrides: {physics_dt: 0}
+arrangements: [bottle]
+modes: [robust]
+goals: [[0, 0, 0]]

@@ -1,0 +1,2 @@
+# expect: field 'dt'
+dt: 0

@@ -1,0 +1,2 @@
+# expect: field 'mode'
+mode: sideways

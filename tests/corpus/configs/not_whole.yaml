@@ -1,0 +1,2 @@
+# expect: whole number
+horizon: 2.05

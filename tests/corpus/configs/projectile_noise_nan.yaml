@@ -1,0 +1,2 @@
+# expect: field 'projectile.process_noise'
+projectile: {process_noise: .nan}

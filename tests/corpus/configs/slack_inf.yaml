@@ -1,0 +1,2 @@
+# expect: field 'slack.quadratic'
+slack: {quadratic: .inf}

@@ -1,0 +1,2 @@
+# expect: field 'solver'
+solver: gurobi

@@ -1,0 +1,2 @@
+# expect: field 'qp_tolerance'
+qp_tolerance: .nan

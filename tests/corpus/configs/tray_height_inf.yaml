@@ -1,0 +1,2 @@
+# expect: field 'min_tray_height'
+min_tray_height: .inf

@@ -1,0 +1,2 @@
+# expect: field 'warp'
+warp: 9

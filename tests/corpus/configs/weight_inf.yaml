@@ -1,0 +1,2 @@
+# expect: field 'weights.jerk'
+weights: {jerk: .inf}

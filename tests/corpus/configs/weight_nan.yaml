@@ -1,0 +1,2 @@
+# expect: field 'weights.ee_position'
+weights: {ee_position: .nan}

@@ -1,0 +1,2 @@
+# expect: field 'weights.force'
+weights: {force: -1}

@@ -1,0 +1,3 @@
+# expect: field 'radius'
+obstacles:
+  - {name: p, position: [1, 0, 1], radius: .inf}

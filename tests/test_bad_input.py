@@ -1,0 +1,160 @@
+"""Bad input at the command line: every file of the corpus in tests/corpus/ and every bad option
+gives one line naming the file or option, exit status 2, no traceback, and writes nothing.
+
+Each corpus file starts with ``# expect: TEXT``, a piece of the message it must produce."""
+
+import errno
+import json
+import os
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from upright_cli.cli import main
+
+CORPUS = Path(__file__).parent / "corpus"
+
+
+def _commands(kind: str, f: str, out: str) -> list[list[str]]:
+    return {
+        "arrangements": [["inspect", f], ["inspect", "--json", f], ["min-friction", "--json", f]],
+        "scenarios": [["sim", "--scenario", f, "-d", "0.01", "--out", out]],
+        "configs": [["sim", "--config", f, "-d", "0.01", "--out", out]],
+        "campaigns": [["campaign", f, "--dry-run", "--out", out]],
+    }[kind]
+
+
+CASES = [(kind, p) for kind in ("arrangements", "scenarios", "configs", "campaigns")
+         for p in sorted((CORPUS / kind).glob("*.yaml"))]
+
+
+def _expected(p: Path) -> str:
+    first = p.read_bytes().split(b"\n", 1)[0].decode("ascii")
+    assert first.startswith("# expect: "), p
+    return first[len("# expect: "):]
+
+
+def _one_line_exit_2(args, needle=None, env=None):
+    t0 = time.perf_counter()
+    r = CliRunner().invoke(main, args, env=env)
+    elapsed = time.perf_counter() - t0
+    lines = [ln for ln in r.output.strip().splitlines() if not ln.startswith("simulating")]  # the progress bar
+    assert r.exit_code == 2, (args, r.output)
+    assert len(lines) == 1 and lines[0].startswith("Error: "), (args, r.output)
+    assert "Traceback" not in r.output
+    if needle is not None:
+        assert needle in lines[0], (args, lines[0])
+    assert elapsed < 10  # a hang guard, not a performance assertion
+    return lines[0]
+
+
+def test_the_corpus_is_there():
+    counts = {k: sum(c[0] == k for c in CASES) for k in ("arrangements", "scenarios", "configs", "campaigns")}
+    assert all(n >= 10 for n in counts.values()), counts
+
+
+@pytest.mark.parametrize("kind,path", CASES, ids=[f"{k}/{p.stem}" for k, p in CASES])
+def test_every_bad_file_gives_one_line_and_exit_2(tmp_path, kind, path):
+    out = tmp_path / "out"
+    for args in _commands(kind, str(path), str(out)):
+        line = _one_line_exit_2(args, _expected(path))
+        assert path.name in line  # the message names the file
+    assert not [p for p in tmp_path.rglob("*") if p.is_file()]  # nothing written
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs")
+def test_special_files_are_refused_without_hanging(tmp_path):
+    fifo = tmp_path / "x.yaml"
+    os.mkfifo(fifo)
+    for args in (["inspect", str(fifo)], ["sim", "--config", str(fifo), "--out", str(tmp_path / "o")],
+                 ["sim", "--scenario", str(fifo), "--out", str(tmp_path / "o")], ["campaign", str(fifo)]):
+        _one_line_exit_2(args, "not a regular file")
+    if os.path.exists("/dev/zero"):
+        _one_line_exit_2(["inspect", "/dev/zero"], "not a regular file")
+    _one_line_exit_2(["min-friction", str(tmp_path)], None)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["sim", "--duration", "nan"], "finite"),
+    (["sim", "--duration", "inf"], "--duration"),
+    (["sim", "--duration", "0"], "--duration"),
+    (["sim", "--seed", "-1"], "--seed"),
+    (["sim", "--mu-noise", "nan"], "finite"),
+    (["sim", "--goal", "nan,0,0"], "--goal"),
+    (["sim", "--goal", "1e300,0,0", "-d", "0.01"], "option 'goal'"),
+    (["sim", "--solver", "foo"], "piqp-multistage"),
+    (["sim", "--name", "../x", "-d", "0.01"], "option 'name'"),
+    (["sim", "--name", "/abs/x", "-d", "0.01"], "option 'name'"),
+    (["sim", "--name", "a" * 300, "-d", "0.01"], "option 'name'"),
+    (["sim", "--out", "/dev/null", "-d", "0.01"], "cannot create output directory"),
+    (["sim", "--out", "/dev/null/x", "-d", "0.01"], "cannot create output directory"),
+    (["sim", "-a", "botle"], "did you mean 'bottle'"),
+    (["inspect", "botle"], "did you mean 'bottle'"),
+    (["bench", "--solver", "nope"], "--solver"),
+    (["plan", "--plot", "no/such/dir/p.png"], "does not exist"),
+])
+def test_bad_options(tmp_path, monkeypatch, args, needle):
+    monkeypatch.chdir(tmp_path)
+    _one_line_exit_2(args, needle)
+    assert not [p for p in tmp_path.rglob("*") if p.is_file()]
+
+
+def test_out_under_a_file(tmp_path):
+    (tmp_path / "f").write_text("")
+    _one_line_exit_2(["sim", "--out", str(tmp_path / "f" / "runs"), "-d", "0.01"], "cannot create output directory")
+
+
+def test_read_only_output_directory(tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        if os.access(ro, os.W_OK):
+            pytest.skip("running as a user who can write anywhere")
+        _one_line_exit_2(["sim", "--out", str(ro / "runs"), "-d", "0.01"], "cannot create output directory")
+    finally:
+        ro.chmod(0o700)
+
+
+def test_gui_without_a_display(tmp_path):
+    line = _one_line_exit_2(["sim", "--gui", "-d", "0.01", "--out", str(tmp_path)], "needs a display",
+                            env={"DISPLAY": "", "WAYLAND_DISPLAY": ""})
+    assert "replay" in line
+
+
+def test_full_disk_is_an_error_not_a_traceback(tmp_path, monkeypatch):
+    # fault injection at the file boundary: the log's writes fail as on a full disk
+    from upright_cli import log
+
+    def full(self):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(log.RunLogWriter, "flush", full)
+    _one_line_exit_2(["sim", "-d", "0.05", "--out", str(tmp_path)], "No space left on device")
+
+
+def test_a_fixture_only_arrangement_needs_no_friction(tmp_path):
+    f = tmp_path / "fixture.yaml"
+    f.write_text("objects:\n  - {name: base, shape: cuboid, side_lengths: [0.1, 0.1, 0.1], mass: 1, parent: tray, "
+                 "fixture: true}\n")
+    r = CliRunner().invoke(main, ["min-friction", "--json", str(f)])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.output)["mu_min"] == 0.0
+
+
+def _strict_json(text: str):
+    def refuse(name):
+        raise ValueError(f"not JSON: {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+@pytest.mark.parametrize("name", ["bottle", "arch", "cups", "dice", "box", "wedge", "stack3"])
+def test_inspect_json_is_strict_json_for_shipped_names(name):
+    r = CliRunner().invoke(main, ["inspect", "--json", name])
+    assert r.exit_code == 0, r.output
+    assert _strict_json(r.output)["arrangement"] == name
+    r = CliRunner().invoke(main, ["min-friction", "--json", name])
+    assert r.exit_code == 0 and _strict_json(r.output)["arrangement"] == name
