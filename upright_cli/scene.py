@@ -307,12 +307,12 @@ class LinkTransforms:
 
         self.model = robot.model
         self.data = self.model.createData()
+        joints = urdf_joints(urdf)
         fid = {}
-        for name in {link for _, _, p, c in urdf_joints(urdf) for link in (p, c)}:
+        for name in {link for _, _, p, c in joints for link in (p, c)}:
             if not self.model.existFrame(name, pin.FrameType.BODY):
                 raise UprightError(f"robot model: no link frame '{name}' for the URDF's joints")
             fid[name] = self.model.getFrameId(name, pin.FrameType.BODY)
-        joints = urdf_joints(urdf)
         self.fixed = [(p, c, fid[p], fid[c]) for _, kind, p, c in joints if kind == "fixed"]
         self.moving = [(p, c, fid[p], fid[c]) for _, kind, p, c in joints if kind != "fixed"]
 
