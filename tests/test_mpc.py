@@ -361,3 +361,47 @@ def test_balancing_and_collision_rows_never_share_a_slack(robot, name, mode, equ
         for r in rows:
             used = {slack_cols[c] for c in G.indices[G.indptr[r]:G.indptr[r + 1]] if c in slack_cols}
             assert used == {kind}, (r, used)
+
+
+def test_unsafe_solutions_are_recognised(sample_qp):
+    """The solver's solution of a real balancing QP is accepted; the same with a jerk pushed past
+    its limit, a NaN, or a broken equality row is not."""
+    from upright_cli.mpc.controller import unsafe_solution
+
+    sol = make_solver("piqp", 1e-7).solve(sample_qp)
+    assert sol.success and unsafe_solution(sample_qp, sol.x, 1e-7) == ""
+    hi = np.flatnonzero(np.isfinite(sample_qp.ub))
+    past = sol.x.copy()
+    past[hi[0]] = sample_qp.ub[hi[0]] + 1e-3 * (1 + abs(sample_qp.ub[hi[0]]))
+    assert "bound" in unsafe_solution(sample_qp, past, 1e-7)
+    nan = sol.x.copy()
+    nan[0] = np.nan
+    assert "not finite" in unsafe_solution(sample_qp, nan, 1e-7)
+    # move a variable with no bound that appears in an equality row (a slack-free dynamics row)
+    free = np.flatnonzero(~np.isfinite(sample_qp.lb) & ~np.isfinite(sample_qp.ub))
+    col = next(j for j in free if sample_qp.A[:, j].nnz)
+    broken = sol.x.copy()
+    broken[col] += 1.0
+    assert "row" in unsafe_solution(sample_qp, broken, 1e-7)
+
+
+class _NaNObstacle:
+    """An obstacle whose predicted position is not finite (a broken estimator, say)."""
+
+    name, radius = "broken", 0.1
+
+    def nearest(self, t, tau, r_s, names):
+        return np.full(r_s.shape, np.nan)
+
+
+def test_a_non_finite_obstacle_never_becomes_the_plan(robot, arrangements):
+    cfg = load_config(mode="robust")
+    x = home_state(robot)
+    mpc = MPC(robot, arrangements["bottle"], cfg, goal_from_offset(robot, (2.0, 0.0, -0.25)))
+    assert mpc.update(0.0, x).success
+    good = mpc.plan_
+    broken = MPC(robot, arrangements["bottle"], cfg, goal_from_offset(robot, (2.0, 0.0, -0.25)), (_NaNObstacle(),))
+    broken.plan_, broken._z = good, broken.pack(good.X, good.U, good.XI, good.S)
+    r = broken.update(0.01, good.state(0.01))
+    assert not r.success and broken.plan_ is good
+    assert np.all(np.isfinite(broken.plan_.U))

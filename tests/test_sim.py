@@ -314,3 +314,29 @@ def test_robust_mode_moves_a_three_block_tower(tmp_path, goal):
 def test_robust_mode_moves_the_arch(tmp_path, goal):
     s = run_simulation(SimOptions(arrangement="arch", mode="robust", goal=goal, duration=10.0, out=str(tmp_path)))
     assert s.dropped == [] and s.goal_distance_m < 0.02
+
+
+def test_progress_reaches_the_end(tmp_path):
+    seen = []
+    s = run_simulation(SimOptions(duration=0.2, out=str(tmp_path)), on_progress=seen.append)
+    assert seen[-1] == pytest.approx(0.2) and s.sim_s == pytest.approx(0.2)
+
+
+def test_two_quick_ctrl_c_still_give_130_and_the_whole_summary(tmp_path):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "upright_cli.cli", "sim", "-d", "30", "--out", str(tmp_path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        path = _wait_for_log(tmp_path)
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.01)
+        proc.send_signal(signal.SIGINT)  # impatient user
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err.decode()
+    assert b"Traceback" not in err
+    assert b"(interrupted)" in out  # the last line of the summary reached stdout
+    run = read_run(path)
+    assert run.complete and run.summary["interrupted"] is True

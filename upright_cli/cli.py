@@ -368,6 +368,9 @@ def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, n
                      config_path=config_path, scenario=scenario, out=out, name=name, seed=seed, mu_noise=mu_noise,
                      gui=gui, latency=latency)
     simulation = Simulation(opt)  # bad input fails here, before any progress output
+    early = list(simulation.warnings)
+    for w in early:  # before a long run, not after it
+        click.echo(f"warning: {w}", err=True)
     steps = int(round(duration / opt.control_period))
     with click.progressbar(length=steps, label="simulating", file=sys.stderr, show_eta=False) as bar:
         last = [0]
@@ -381,7 +384,8 @@ def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, n
     if summary.interrupted:  # the log is complete; let the summary reach the terminal whole
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     for w in summary.warnings:
-        click.echo(f"warning: {w}", err=True)
+        if w not in early:
+            click.echo(f"warning: {w}", err=True)
     if as_json:
         d = summary.as_dict()
         click.echo(_dumps({k: d[k] for k in ("log", "max_error_m", "dropped", "goal_distance_m", "compute_ms",

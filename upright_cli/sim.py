@@ -441,6 +441,9 @@ class Simulation:
         self.mpc = MPC(robot, arr, cfg, self.r_d, self.obstacles)
         self.mpc.warm_up(home_state(robot, self.q_home))
         mu, self.warnings = friction_assignment(arr)
+        if self.mpc.solver_name == "osqp" and self.mpc.bc.mode not in ("none",):
+            self.warnings.append("solver osqp (first-order) rarely reaches the accuracy the balancing QP needs: expect "
+                                 "most updates to fail after its iteration limit; piqp or clarabel solve it")
         if opt.mu_noise > 0:
             mu = {n: float(m * max(0.05, 1 + opt.mu_noise * self.rng.standard_normal())) for n, m in mu.items()}
         self.mu = mu
@@ -711,7 +714,10 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
             compute_ms=_compute_stats([w for tu, w in compute if tu < COMPUTE_WINDOW_S]),
             compute_ms_all=_compute_stats([w for _, w in compute]),
             sim_s=float(t), wall_s=float(time.perf_counter() - t_wall0), updates=len(compute), failed_updates=failures,
-            interrupted=interrupted, warnings=warnings)
+            interrupted=interrupted, warnings=list(warnings))
+        if failures:
+            summary.warnings.append(f"{failures} of {len(compute)} policy updates failed (previous plan kept; "
+                                    "the statuses are in /mpc/stats)")
         summary.scenario = tracker.summary() if sim.scenario is not None else None
         log.write("/run/summary", t, summary.as_dict() | {"dropped_at": dropped})
     if held is not None:

@@ -42,7 +42,23 @@ from ..errors import UprightError
 from .config import ControllerConfig
 from .model import NQ, NU, NX, discrete_dynamics, integrate
 from .pattern import PatternBuilder
-from .qp import QP, make_solver
+from .qp import QP, QPSolution, make_solver
+
+
+def non_finite_data(qp: QP) -> str:
+    """Which part of ``qp`` holds NaN or ±inf where only finite numbers make sense ("" if none;
+    the bounds lb, ub may be infinite but not NaN). Solvers differ on such data — piqp drops a
+    row whose bound is NaN and reports success — so it is never handed to one."""
+    for name in ("c", "b", "h"):
+        if not np.all(np.isfinite(getattr(qp, name))):
+            return name
+    for name in ("P", "A", "G"):
+        if not np.all(np.isfinite(getattr(qp, name).data)):
+            return name
+    for name in ("lb", "ub"):
+        if np.isnan(getattr(qp, name)).any():
+            return name
+    return ""
 
 
 def unsafe_solution(qp: QP, z: np.ndarray, tolerance: float) -> str:
@@ -65,7 +81,7 @@ def unsafe_solution(qp: QP, z: np.ndarray, tolerance: float) -> str:
     zmax = float(np.abs(z).max(initial=0.0))
     eq = np.abs(qp.A @ z - qp.b) - rtol * (1 + np.abs(qp.b) + zmax)
     ineq = (qp.h - qp.G @ z) - rtol * (1 + np.abs(qp.h) + zmax)
-    worst = max(eq.max(initial=-1.0), ineq.max(initial=-1.0))
+    worst = float(np.concatenate([eq, ineq, [-1.0]]).max())  # NaN propagates (Python's max would drop it)
     if not math.isfinite(worst) or worst > 0:
         return f"rejected: solution breaks a constraint row by {worst:.3g}"
     return ""
@@ -603,7 +619,11 @@ class MPC:
         t1 = time.perf_counter()
         qp = self._assemble(lin, x_hat)
         t2 = time.perf_counter()
-        sol = self.solver.solve(qp)
+        bad = non_finite_data(qp)
+        if bad:  # a non-finite measurement or obstacle prediction: nothing to solve
+            sol = QPSolution(None, f"rejected: QP data '{bad}' not finite", 0, 0.0)
+        else:
+            sol = self.solver.solve(qp)
         t3 = time.perf_counter()
         return lin, qp, sol, (t1 - t0, t2 - t1, t3 - t2)
 
