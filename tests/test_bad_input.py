@@ -71,8 +71,12 @@ def test_special_files_are_refused_without_hanging(tmp_path):
     for args in (["inspect", str(fifo)], ["sim", "--config", str(fifo), "--out", str(tmp_path / "o")],
                  ["sim", "--scenario", str(fifo), "--out", str(tmp_path / "o")], ["campaign", str(fifo)]):
         _one_line_exit_2(args, "not a regular file")
+    log = tmp_path / "run.mcap"
+    os.mkfifo(log)
+    _one_line_exit_2(["replay", str(log), "--save", str(tmp_path / "r.rrd")], "not a regular file")
     if os.path.exists("/dev/zero"):
         _one_line_exit_2(["inspect", "/dev/zero"], "not a regular file")
+        _one_line_exit_2(["replay", "/dev/zero"], "not a regular file")
     _one_line_exit_2(["min-friction", str(tmp_path)], None)
 
 
@@ -83,7 +87,8 @@ def test_special_files_are_refused_without_hanging(tmp_path):
     (["sim", "--seed", "-1"], "--seed"),
     (["sim", "--mu-noise", "nan"], "finite"),
     (["sim", "--goal", "nan,0,0"], "--goal"),
-    (["sim", "--goal", "1e300,0,0", "-d", "0.01"], "option 'goal'"),
+    (["sim", "--goal", "1e300,0,0", "-d", "0.01"], "within ±20 m"),
+    (["plan", "--goal", "25,0,0"], "within ±20 m"),
     (["sim", "--solver", "foo"], "piqp-multistage"),
     (["sim", "--name", "../x", "-d", "0.01"], "option 'name'"),
     (["sim", "--name", "/abs/x", "-d", "0.01"], "option 'name'"),

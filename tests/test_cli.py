@@ -188,3 +188,12 @@ def test_non_finite_config_numbers_exit_2(run, tmp_path):
     cfg.write_text("slack: {quadratic: .inf}\n")
     r = run("plan", "--config", cfg)
     assert r.exit_code == 2 and "slack.quadratic" in r.output, r.output
+
+
+@pytest.mark.parametrize("mode", ["none", "upward", "aligned"])
+def test_plan_in_modes_without_friction_rows(run, tmp_path, mode):
+    png = tmp_path / "p.png"
+    r = run("plan", "-c", mode, "--iterations", "3", "--plot", str(png))
+    assert r.exit_code == 0, r.output
+    assert f"n/a ({mode} mode has no friction rows)" in r.output
+    assert png.stat().st_size > 10_000

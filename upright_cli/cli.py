@@ -117,6 +117,8 @@ class GoalType(click.ParamType):
             parts = ()
         if len(parts) != 3 or not all(math.isfinite(p) for p in parts):
             self.fail(f"expected three numbers dx,dy,dz in metres, got {value!r}", param, ctx)
+        if any(abs(p) > 20.0 for p in parts):  # sim.MAX_GOAL
+            self.fail(f"each component must be within ±20 m, got {value!r}", param, ctx)
         return parts
 
 
@@ -332,8 +334,10 @@ def plan(arrangement, mode, goal, solver, config_path, scenario, iterations, plo
     click.echo(f"  final distance to goal: {summary['final_distance_m']:.4f} m (from {summary['initial_distance_m']:.4f} m)")
     click.echo(f"  peak EE speed {summary['peak_speed_mps']:.3f} m/s, peak EE acceleration {summary['peak_accel_mps2']:.3f} m/s^2")
     click.echo(f"  max tray tilt {summary['max_tilt_deg']:.2f} deg")
-    click.echo(f"  max balancing equality residual {summary['balance_eq_max']:.2e}, "
-               f"min friction-row value {summary['friction_min']:.2e}, max constraint violation {summary['violation']:.2e}")
+    fmin = summary["friction_min"]
+    click.echo(f"  max balancing equality residual {summary['balance_eq_max']:.2e}, min friction-row value "
+               + (f"{fmin:.2e}" if fmin is not None else f"n/a ({summary['constraints']} mode has no friction rows)")
+               + f", max constraint violation {summary['violation']:.2e}")
     if plot_path:
         click.echo(f"  plot: {plot_path}")
 

@@ -38,6 +38,8 @@ file is the attachment ``arrangement.yaml`` and the URDF the simulator loaded ``
 from __future__ import annotations
 
 import json
+import os
+import stat
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -304,6 +306,12 @@ def read_run(path: str | Path, topics=None) -> RunData:
     from mcap.stream_reader import StreamReader
 
     path = Path(path)
+    try:
+        mode = os.stat(path).st_mode
+    except OSError as exc:
+        raise UprightError(f"{path}: cannot read ({exc.strerror})") from None
+    if not stat.S_ISREG(mode):  # opening a FIFO would block; a device may never end
+        raise UprightError(f"{path}: not a regular file")
     channels: dict[int, str] = {}
     rows: dict[str, list] = {}
     config: dict = {}
