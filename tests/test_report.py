@@ -1,15 +1,22 @@
-"""Campaigns and reports on a small real campaign (short runs)."""
+"""Campaigns and reports: a small real campaign (short runs), and hand-written logs with
+chosen (and malformed) configurations and summaries."""
 
+import copy
+import math
+import os
 import shutil
+import threading
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
 import pytest
 from click.testing import CliRunner
 
 from upright_cli.campaign import CampaignError, load_campaign, log_is_complete, run_campaign
 from upright_cli.cli import main
-from upright_cli.log import read_run
-from upright_cli.report import write_report
+from upright_cli.log import RunLogWriter, read_run
+from upright_cli.report import NoRunsError, write_report
 
 CAMPAIGN = """
 name: mini
@@ -72,8 +79,6 @@ def test_report_rows_are_the_logs(campaign, tmp_path):
     assert rep.files["fig5"].read_bytes()[:4] == b"\x89PNG"
     page = rep.files["html"].read_text()
     assert "data:image/png;base64," in page and "junk.mcap" in page and "robust" in page
-    import pandas as pd
-
     assert len(pd.read_csv(rep.files["csv"])) == 4
 
 
@@ -125,13 +130,14 @@ modes: [robust]
 goals: [[0, 0, 0]]
 duration: 0.1
 runs:
-  - {arrangement: bottle, mode: none, goal: [0, 0, 0], overrides: {solver: no-such-solver}}
+  - {arrangement: bottle, mode: none, goal: [0, 0, 0], overrides: {config_path: no-such-config.yaml}}
 """)
+    # option values are checked when the campaign loads; the files they name only when the run starts
     _, runs = load_campaign(f, tmp_path / "runs")
     outcomes = {o.run_id: o for o in run_campaign(runs, jobs=2)}
     assert outcomes["bottle-robust-g0_0_0-r0"].status == "done"
     bad = outcomes["bottle-none-g0_0_0-r0"]
-    assert bad.status == "failed" and "no-such-solver" in bad.detail
+    assert bad.status == "failed" and "no-such-config.yaml" in bad.detail
 
 
 def test_projectile_runs_get_fig7(tmp_path):
@@ -156,3 +162,294 @@ duration: 1.2
         assert df.loc[name, "reaction_time_s"] == pytest.approx(p["reaction_time_s"])
         assert df.loc[name, "penetration_initial_mm"] > 100  # aimed at the tray
     assert rep.files["fig7"].read_bytes()[:4] == b"\x89PNG"
+
+
+# ------------------------------------------------------------------------------------------------
+# Reports of hand-written logs: well-formed MCAP files (the project's own writer) whose
+# configuration and summary are chosen, so no simulation is needed
+# ------------------------------------------------------------------------------------------------
+
+CONFIG = {"options": {"duration": 10.0, "mu_noise": 0.05, "latency": "none", "config_path": None},
+          "arrangement": "bottle", "mode": "robust", "goal_offset": [2.0, 0.0, -0.25], "solver": "piqp", "seed": 0,
+          "scenario": None}
+SUMMARY = {"max_error_m": {"bottle": 2e-5}, "dropped": [], "goal_distance_m": 1e-4,
+           "compute_ms": {"mean": 5.0, "p95": 6.0, "max": 9.0, "min": 4.0}, "sim_s": 10.0, "wall_s": 12.0,
+           "updates": 1000, "failed_updates": 0, "interrupted": False, "scenario": None}
+THROW = {"projectiles": {"ball": {"collision_after_launch_s": 0.68, "first_seen_s": 0.07, "reaction_time_s": 0.61,
+                                  "penetration_initial_m": 0.27, "penetration_actual_m": 0.01,
+                                  "clearance_min_m": -0.01, "hit_tray_or_objects": False,
+                                  "hit_rest_of_robot": False}}, "obstacle_clearance_m": {}}
+NO_CONFIG = object()
+
+
+def write_log(path, config=None, summary=None, **changes):
+    """A complete run log at ``path``: CONFIG and SUMMARY with ``changes`` applied (keys
+    ``config__a__b`` / ``summary__a__b`` set nested fields; the value NO_CONFIG deletes)."""
+    cfg = copy.deepcopy(CONFIG if config is None else config)
+    s = copy.deepcopy(SUMMARY if summary is None else summary)
+    for key, value in changes.items():
+        which, *keys = key.split("__")
+        d = cfg if which == "config" else s
+        for k in keys[:-1]:
+            d = d[k]
+        if value is NO_CONFIG:
+            del d[keys[-1]]
+        else:
+            d[keys[-1]] = value
+    with RunLogWriter(Path(path)) as w:
+        if config is not NO_CONFIG:
+            w.metadata("config", cfg)
+        w.write("/run/summary", s.get("sim_s", 0.0) if isinstance(s, dict) and _is_num(s.get("sim_s")) else 0.0, s)
+    return path
+
+
+def _is_num(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def cli(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+# the issue's malformed logs: each well-formed MCAP, each to be skipped with its reason
+MALFORMED = [
+    ({"summary": {}}, "summary is empty"),
+    ({"summary": []}, "summary: expected a mapping (got list"),
+    ({"summary": "done"}, "summary: expected a mapping (got str"),
+    ({"summary": 3}, "summary: expected a mapping (got int"),
+    ({"config": NO_CONFIG}, "no configuration"),
+    ({"config__goal_offset": "2,0,-0.25"}, "config field 'goal_offset': expected 3 numbers"),
+    ({"config__goal_offset": [2, 0]}, "config field 'goal_offset': expected 3 numbers"),
+    ({"config__goal_offset": [2, "zero", 0]}, "config field 'goal_offset.1': expected a finite number"),
+    ({"config__arrangement": NO_CONFIG}, "config field 'arrangement': required but missing"),
+    ({"config__arrangement": 3}, "config field 'arrangement': expected a name"),
+    ({"config__options": NO_CONFIG}, "config field 'options': required but missing"),
+    ({"config__options": "fast"}, "config field 'options': expected a mapping"),
+    ({"config__options__duration": "10"}, "config field 'options.duration': expected a finite number"),
+    ({"config__scenario": ["a.yaml"]}, "config field 'scenario': expected str or null"),
+    ({"summary__max_error_m": NO_CONFIG}, "summary field 'max_error_m': required but missing"),
+    ({"summary__max_error_m": {}}, "summary field 'max_error_m': no objects"),
+    ({"summary__max_error_m": {"bottle": "big"}}, "summary field 'max_error_m.bottle': expected a finite number"),
+    ({"summary__max_error_m": {"bottle": float("nan")}}, "summary field 'max_error_m.bottle': expected a finite"),
+    ({"summary__compute_ms": [5.0]}, "summary field 'compute_ms': expected a mapping"),
+    ({"summary__compute_ms__mean": "fast"}, "summary field 'compute_ms.mean': expected a finite number"),
+    ({"summary__compute_ms__max": NO_CONFIG}, "summary field 'compute_ms.max': required but missing"),
+    ({"summary__dropped": "bottle"}, "summary field 'dropped': expected a list"),
+    ({"summary__sim_s": True}, "summary field 'sim_s': expected a finite number (got True)"),
+    ({"summary__goal_distance_m": -1.0}, "summary field 'goal_distance_m': expected a number >= 0"),
+    ({"summary__failed_updates": 1.5}, "summary field 'failed_updates': expected a count"),
+    ({"summary__scenario": {**THROW, "projectiles": {"ball": {**THROW["projectiles"]["ball"],
+                                                              "hit_tray_or_objects": "yes"}}}},
+     "summary field 'scenario.projectiles.ball.hit_tray_or_objects': expected true or false"),
+    ({"summary__scenario": {**THROW, "projectiles": {"ball": {k: v for k, v in THROW["projectiles"]["ball"].items()
+                                                              if k != "collision_after_launch_s"}}}},
+     "summary field 'scenario.projectiles.ball.collision_after_launch_s': required but missing"),
+]
+
+
+@pytest.mark.parametrize("change,reason", MALFORMED, ids=[r for _, r in MALFORMED])
+def test_malformed_logs_are_skipped_with_the_reason(tmp_path, change, reason):
+    write_log(tmp_path / "good.mcap")
+    change = dict(change)
+    config, summary = change.pop("config", None), change.pop("summary", None)
+    write_log(tmp_path / "bad.mcap", config=config, summary=summary, **change)
+    rep = write_report(tmp_path)
+    assert list(rep.runs["file"]) == ["good.mcap"]
+    assert rep.runs["error_max_mm"].iloc[0] == pytest.approx(0.02)
+    skipped = dict(rep.skipped)
+    assert set(skipped) == {"bad.mcap"}
+    assert skipped["bad.mcap"].startswith("malformed log: ") and reason in skipped["bad.mcap"], skipped
+    r = cli("report", tmp_path)
+    assert r.exit_code == 0, r.output
+    assert f"skipped bad.mcap: malformed log: {reason}" in r.stderr
+
+
+def test_null_compute_times_are_allowed(tmp_path):
+    """A run shorter than one control period has no update in the compute window: null
+    compute times are NaN in the table, not a malformed log."""
+    write_log(tmp_path / "short.mcap", summary__compute_ms={"mean": None, "p95": None, "max": None, "min": None})
+    rep = write_report(tmp_path)
+    assert rep.skipped == [] and math.isnan(rep.runs["compute_mean_ms"].iloc[0])
+
+
+def test_a_directory_without_usable_logs_is_an_error(tmp_path):
+    r = cli("report", tmp_path)
+    assert r.exit_code == 2 and "no usable run logs (no *.mcap files)" in r.stderr
+    assert not (tmp_path / "report").exists()  # nothing written
+    write_log(tmp_path / "bad.mcap", summary=[])
+    (tmp_path / "junk.mcap").write_text("not a log")
+    with pytest.raises(NoRunsError) as exc:
+        write_report(tmp_path)
+    assert sorted(f for f, _ in exc.value.skipped) == ["bad.mcap", "junk.mcap"]
+    r = cli("report", tmp_path)
+    assert r.exit_code == 2 and "no usable run logs (2 *.mcap skipped)" in r.stderr
+    assert "skipped bad.mcap: malformed log" in r.stderr and "skipped junk.mcap" in r.stderr
+    assert not (tmp_path / "report").exists()
+
+
+@pytest.fixture
+def outside(tmp_path):
+    """A directory beside the report's, with a file the report must never touch."""
+    d = tmp_path / "outside"
+    d.mkdir()
+    (d / "precious.txt").write_text("keep me")
+    return d
+
+
+def test_a_symlinked_report_directory_is_refused(tmp_path, outside):
+    root = tmp_path / "runs"
+    root.mkdir()
+    write_log(root / "a.mcap")
+    (outside / "summary.csv").write_text("keep me")
+    (root / "report").symlink_to(outside, target_is_directory=True)
+    r = cli("report", root)
+    assert r.exit_code == 2 and "symbolic link" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert (outside / "summary.csv").read_text() == "keep me"
+    assert sorted(p.name for p in outside.iterdir()) == ["precious.txt", "summary.csv"]  # nothing added
+
+
+@pytest.mark.parametrize("name", ["summary.csv", "fig5.png", "fig5_compute.png", "index.html"])
+def test_a_symlinked_output_file_is_refused(tmp_path, outside, name):
+    root = tmp_path / "runs"
+    (root / "report").mkdir(parents=True)
+    write_log(root / "a.mcap")
+    (root / "report" / name).symlink_to(outside / "precious.txt")
+    r = cli("report", root)
+    assert r.exit_code == 2 and name in r.stderr and "symbolic link" in r.stderr
+    assert (outside / "precious.txt").read_text() == "keep me"
+    assert (root / "report" / name).is_symlink()
+    # refused before anything was written: no other output, no temporary files left
+    assert [p.name for p in (root / "report").iterdir()] == [name]
+
+
+def test_symlinked_logs_are_not_followed(tmp_path, outside):
+    root = tmp_path / "runs"
+    root.mkdir()
+    write_log(root / "a.mcap")
+    write_log(outside / "elsewhere.mcap", summary__max_error_m={"bottle": 0.5})
+    (root / "link.mcap").symlink_to(outside / "elsewhere.mcap")
+    (root / "inside.mcap").symlink_to(root / "a.mcap")
+    (root / "linked_dir").symlink_to(outside, target_is_directory=True)
+    rep = write_report(root)
+    assert list(rep.runs["file"]) == ["a.mcap"]  # the outside log (0.5 m error) was not read
+    skipped = dict(rep.skipped)
+    assert "outside the directory" in skipped["link.mcap"] and "not followed" in skipped["link.mcap"]
+    assert "inside the directory" in skipped["inside.mcap"]
+    assert "symbolic link" in skipped["linked_dir"]
+
+
+def _report_in_thread(root):
+    """write_report(root) in a daemon thread; (finished within 60 s, result or exception)."""
+    box = {}
+
+    def target():
+        try:
+            box["result"] = write_report(root)
+        except Exception as exc:  # noqa: BLE001 — handed back to the test
+            box["result"] = exc
+
+    th = threading.Thread(target=target, daemon=True)
+    th.start()
+    th.join(60)  # a hang, not a slow machine: the report of two tiny logs takes a second or two
+    return not th.is_alive(), box.get("result")
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs on this platform")
+def test_special_files_are_skipped_without_blocking(tmp_path):
+    root = tmp_path / "runs"
+    (root / "sub" / "report").mkdir(parents=True)
+    write_log(root / "a.mcap")
+    os.mkfifo(root / "x.mcap")
+    os.mkfifo(root / "sub" / "report" / "x.mcap")  # a report folder below the top is walked
+    done, rep = _report_in_thread(root)
+    assert done, "the report blocked on a FIFO"
+    assert list(rep.runs["file"]) == ["a.mcap"]
+    skipped = dict(rep.skipped)
+    assert skipped["x.mcap"] == "a FIFO, not a log file"
+    assert skipped[str(Path("sub/report/x.mcap"))] == "a FIFO, not a log file"
+    # a FIFO where an output goes is refused, not opened
+    (root / "report" / "summary.csv").unlink()
+    os.mkfifo(root / "report" / "summary.csv")
+    done, err = _report_in_thread(root)
+    assert done and "summary.csv: exists and is a FIFO" in str(err)
+
+
+def test_scenario_runs_and_durations_are_separate_series(tmp_path):
+    plain = {"r0": (0.02, 5.0, 9.0), "r1": (0.04, 7.0, 12.0)}  # error mm, mean update ms, slowest ms
+    for name, (err, mean, mx) in plain.items():
+        write_log(tmp_path / f"bottle-robust-g2-{name}.mcap", summary__max_error_m={"bottle": err * 1e-3},
+                  summary__compute_ms={"mean": mean, "p95": mean, "max": mx, "min": 1.0})
+    # a 2 s run of the same cell, and a throw at goal (0, 0, 0): neither may be averaged in
+    write_log(tmp_path / "short.mcap", config__options__duration=2.0, summary__sim_s=2.0,
+              summary__max_error_m={"bottle": 1e-3}, summary__compute_ms={"mean": 50.0, "p95": 50.0, "max": 80.0})
+    write_log(tmp_path / "throw.mcap", config__scenario="scenarios/throw_front.yaml",
+              config__goal_offset=[0, 0, 0], summary__scenario=THROW, summary__max_error_m={"bottle": 2e-4})
+    write_log(tmp_path / "exact.mcap", config__options__config_path="analysis/slack/exact.yaml",
+              summary__max_error_m={"bottle": 3e-3})
+    rep = write_report(tmp_path)
+    assert rep.skipped == []
+
+    main5 = rep.figures["fig5.png"]
+    assert main5["label"] == "default controller, 10 s runs"
+    assert sorted(main5["runs"]) == ["bottle-robust-g2-r0.mcap", "bottle-robust-g2-r1.mcap"]
+    assert set(main5["cells"]) == {("bottle", "2,0,-0.25", "robust")}  # no "goal" (0, 0, 0)
+    cell = main5["cells"][("bottle", "2,0,-0.25", "robust")]
+    assert cell["runs"] == 2 and cell["error_mm"] == pytest.approx((0.03, 0.02, 0.04))
+    assert cell["compute_mean_ms"] == pytest.approx(6.0)  # the bar: mean of the runs' means
+    assert cell["compute_max_ms"] == pytest.approx(12.0)  # the dot: the slowest single update
+    assert rep.figures["fig5_default_2s.png"]["runs"] == ["short.mcap"]
+    assert rep.figures["fig5_default_2s.png"]["cells"][("bottle", "2,0,-0.25", "robust")]["error_mm"][0] == \
+        pytest.approx(1.0)
+    assert rep.figures["fig5_slack-exact_10s.png"]["runs"] == ["exact.mcap"]
+    assert rep.figures["fig7.png"]["runs"] == ["throw.mcap"]
+    assert rep.figures["fig7.png"]["stats"]["reaction_s"]["mean"] == pytest.approx(0.61)
+    assert rep.figures["fig7.png"]["stats"]["initial_mm"]["max"] == pytest.approx(270.0)
+    for name in ("fig5.png", "fig5_error.png", "fig5_compute.png", "fig5_default_2s.png", "fig5_slack-exact_10s.png",
+                 "fig7.png"):
+        assert (tmp_path / "report" / name).read_bytes()[:4] == b"\x89PNG"
+
+    t = rep.table.set_index(["scenario", "config", "duration_s", "goal"])
+    assert len(t) == 4
+    assert t.loc[("-", "default", 10.0, "2,0,-0.25"), "runs"] == 2
+    assert t.loc[("-", "default", 10.0, "2,0,-0.25"), "error_mean_mm"] == pytest.approx(0.03)
+    assert t.loc[("-", "default", 2.0, "2,0,-0.25"), "error_mean_mm"] == pytest.approx(1.0)
+    assert t.loc[("-", "slack/exact", 10.0, "2,0,-0.25"), "error_mean_mm"] == pytest.approx(3.0)
+    assert t.loc[("throw_front", "default", 10.0, "0,0,0"), "runs"] == 1
+    csv = pd.read_csv(tmp_path / "report" / "summary.csv", keep_default_na=False).set_index("file")
+    assert csv.loc["throw.mcap", "scenario"] == "throw_front" and csv.loc["short.mcap", "scenario"] == ""
+    assert float(csv.loc["short.mcap", "duration_s"]) == 2.0
+    r = cli("report", tmp_path)
+    assert r.exit_code == 0 and "throw_front" in r.output and "slack/exact" in r.output
+
+
+def test_dropping_runs_are_counted_not_averaged(tmp_path):
+    write_log(tmp_path / "kept.mcap", summary__max_error_m={"bottle": 0.03})
+    write_log(tmp_path / "fell.mcap", summary__max_error_m={"bottle": 0.9}, summary__dropped=["bottle"])
+    rep = write_report(tmp_path)
+    cell = rep.figures["fig5.png"]["cells"][("bottle", "2,0,-0.25", "robust")]
+    assert cell["dropped"] == 1 and cell["runs"] == 2 and math.isnan(cell["error_mm"][0])
+    assert cell["kept_error_mm"] == pytest.approx(30.0)  # the diamond: the run that kept the bottle
+    row = rep.table.iloc[0]
+    assert row["dropped_runs"] == 1 and row["error_mean_mm"] == pytest.approx(30.0)
+
+
+@pytest.mark.parametrize("mode,unbalanced", [("robust", False), ("none", True)])
+def test_plan_plot_forces_cover_the_horizon(tmp_path, mode, unbalanced):
+    """The plan plot's forces (wrench-cone plans carry none) are recovered with the real
+    friction at every node; a node no forces balance is shaded and named in the legend."""
+    from upright_cli.planning import plan_from_home, plot_plan
+
+    _, plan, mpc = plan_from_home("bottle", mode, (2.0, 0.0, -0.25))
+    drawn = plot_plan(mpc, plan, tmp_path / "plan.png")
+    assert (tmp_path / "plan.png").read_bytes()[:4] == b"\x89PNG"
+    assert drawn["source"] == "recovered" and drawn["normal_N"].shape == (len(plan.X), 4)
+    assert np.isfinite(drawn["normal_N"]).all()  # no node left blank
+    # at home, at rest on the (0.06° rolled) tray, the four normal forces carry the bottle's weight
+    weight = sum(b.mass for b in mpc.arr.balanced_bodies) * 9.81
+    assert drawn["normal_N"][0].sum() == pytest.approx(weight, rel=1e-3)
+    assert drawn["legend"][0] == "tray–bottle (4 points)"
+    if unbalanced:  # the unconstrained plan accelerates harder than friction allows, early on
+        assert drawn["unbalanced_s"] and max(drawn["unbalanced_s"]) < 1.0
+        assert drawn["legend"][-1].startswith("no forces balance the node")
+    else:
+        assert drawn["unbalanced_s"] == [] and drawn["residual"].max() < 1e-4 * weight

@@ -92,35 +92,88 @@ def _recovered_forces(mpc: MPC, ee) -> np.ndarray:
     return out
 
 
-def plot_plan(mpc: MPC, plan, path) -> None:
-    """EE position, tray tilt and contact forces over the horizon, as a PNG."""
+def plot_plan(mpc: MPC, plan, path) -> dict:
+    """EE position [m], tray tilt [deg] and contact normal forces [N] at the plan's nodes, as
+    a PNG at ``path``.
+
+    Forces: the plan's own force variables when it carries them ("planned"); otherwise
+    (wrench-cone formulation, or a mode without forces) the forces that come closest to
+    balancing each node's planned motion with the objects' real friction (mu - mu_margin,
+    the ``full`` model): the least-squares QP min ||F xi - GI||^2 over xi in the friction
+    pyramids ("recovered"). A node where that residual exceeds 1e-4 of the objects' weight
+    cannot be balanced by any contact forces with the real friction (the objects would slip
+    or tip): it is shaded (recovered forces there are the closest there are). One colour per
+    contact pair, a line per contact point.
+
+    Returns what was drawn: ``t`` (nodes, [s]), ``normal_N`` (nodes x points [N]), ``source``
+    ("planned" or "recovered"), ``residual`` (per node, [N and N m mixed, as the rows]),
+    ``unbalanced_s`` (times of the shaded nodes) and ``legend`` (the force panel's labels).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import qpsolvers
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+    from scipy import sparse
+
+    from .balancing import GRAVITY_W, KinematicState, balancing_constraints
 
     robot = mpc.robot
     ee = robot.ee_kinematics(plan.X[:, :NQ], plan.X[:, NQ : 2 * NQ], plan.X[:, 2 * NQ :], derivatives=False)
     t = plan.t0 + np.arange(len(plan.X)) * plan.dt
-    fig, axes = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    kin = KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)
+    real = balancing_constraints(mpc.arr, "full")
+    b = real.gravito_inertial(kin)
+    n, m = real.n_xi, real.F.shape[0]
+    # variables (xi, e): min 1/2 |e|^2 + tiny 1/2 |xi|^2  s.t.  F xi + e = b, D xi >= 0 — an exact
+    # feasibility test would fail on a solver-tolerance residual and leave the node blank
+    P = sparse.diags(np.r_[np.full(n, 1e-9), np.ones(m)]).tocsc()
+    A = sparse.hstack([sparse.csc_matrix(real.F), sparse.identity(m)], format="csc")
+    G = sparse.hstack([sparse.csc_matrix(-real.D), sparse.csc_matrix((len(real.D), m))], format="csc")
+    XI, residual = np.full((len(t), n), np.nan), np.full(len(t), np.nan)
+    for k in range(len(t)):
+        z = qpsolvers.solve_qp(P, np.zeros(n + m), G, np.zeros(len(real.D)), A, b[k], solver="clarabel")
+        if z is not None:
+            XI[k], residual[k] = z[:n], np.linalg.norm(z[n:])
+    weight = float(real.mass.sum()) * abs(GRAVITY_W[2])
+    unbalanced = ~(residual <= 1e-4 * weight)  # NaN (the QP failed) counts as unbalanced
+    # the plan's own forces when it has them (robust's are frictionless, soft rows and all)
+    bc, source = (mpc.bc, "planned") if mpc.nf else (real, "recovered")
+    if mpc.nf:
+        XI = np.asarray(plan.XI, float)
+    normal = np.einsum("npi,pi->np", bc.layout.forces_e(XI), bc.layout.basis[:, :, 0])
+
+    fig, axes = plt.subplots(3, 1, figsize=(7.5, 8.5), sharex=True, layout="constrained")
     for i, lbl in enumerate("xyz"):
-        axes[0].plot(t, ee.r_ew_w[:, i], label=f"EE {lbl}")
+        axes[0].plot(t, ee.r_ew_w[:, i], ".-", ms=3, color=f"C{i}", label=f"EE {lbl}")
         axes[0].axhline(mpc.r_dw_w[i], ls="--", lw=0.8, color=f"C{i}")
-    axes[0].set_ylabel("position [m]")
-    axes[0].legend(loc="best", fontsize=8)
-    axes[1].plot(t, np.degrees(np.arccos(np.clip(ee.C_we[:, 2, 2], -1, 1))))
+    handles, _ = axes[0].get_legend_handles_labels()
+    handles.append(Line2D([], [], ls="--", lw=0.8, color="k", label="goal"))
+    axes[0].legend(handles=handles, loc="best", fontsize=8)
+    axes[0].set_ylabel("EE position, world [m]")
+    axes[1].plot(t, np.degrees(np.arccos(np.clip(ee.C_we[:, 2, 2], -1, 1))), ".-", ms=3)
     axes[1].set_ylabel("tray tilt [deg]")
-    if mpc.bc.mode in ("full", "robust"):
-        XI = plan.XI if mpc.nf else _recovered_forces(mpc, ee)
-        f = mpc.bc.layout.forces_e(XI)
-        normal = np.einsum("npi,pi->np", f, mpc.bc.layout.basis[:, :, 0])
-        for p in range(normal.shape[1]):
-            axes[2].plot(t, normal[:, p], lw=0.8)
-        axes[2].set_ylabel("normal force [N]" + ("" if mpc.nf else " (recovered)"))
-    else:
-        axes[2].text(0.5, 0.5, f"no force variables in '{mpc.bc.mode}' mode", ha="center", transform=axes[2].transAxes)
-    axes[2].set_xlabel("time [s]")
-    fig.suptitle(f"{mpc.arr.name} / {mpc.bc.mode}")
-    fig.tight_layout()
+    legend = []
+    ax = axes[2]
+    for ci, c in enumerate(mpc.arr.contacts):
+        pts = np.flatnonzero(bc.layout.contact == ci)
+        for p in pts:
+            ax.plot(t, normal[:, p], ".-", ms=2, lw=0.8, color=f"C{ci % 10}")
+        legend.append(Line2D([], [], color=f"C{ci % 10}", label=f"{c.first}–{c.second} ({len(pts)} points)"))
+    dt = plan.dt
+    for k in np.flatnonzero(unbalanced):
+        ax.axvspan(t[k] - dt / 2, t[k] + dt / 2, color="0.85", zorder=0)
+    if unbalanced.any():
+        legend.append(Patch(color="0.85", label="no forces balance the node (the objects would slip or tip)"))
+    ax.legend(handles=[h for h in legend], fontsize=7, loc="best")
+    ax.set_ylabel("contact normal force [N]")
+    ax.set_title("planned forces (the plan's variables)" if source == "planned" else
+                 "forces recovered from the planned motion, real friction (mu - margin)", fontsize=9)
+    ax.set_xlabel("time [s]")
+    fig.suptitle(f"{mpc.arr.name} / {mpc.bc.mode}: plan from home, nodes every {dt:g} s")
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return {"t": t, "normal_N": normal, "source": source, "residual": residual,
+            "unbalanced_s": [float(x) for x in t[unbalanced]], "legend": [h.get_label() for h in legend]}

@@ -1,17 +1,38 @@
-"""Reports over many runs (``upright report DIR``): one table row per run, the paper's Fig. 5.
+"""Reports over many runs (``upright report DIR``): one table row per run, the paper's Fig. 5 and 7.
 
 Every ``*.mcap`` under DIR (recursively, except DIR/report) is read for its configuration and
-end-of-run summary. Logs that are not MCAP, were cut off (no summary) or were interrupted are
-listed as skipped with the reason. Outputs in DIR/report/: ``summary.csv`` (one row per run),
-``fig5.png`` (object error top row, compute time bottom row, one panel per arrangement; bars
-grouped by goal and coloured by mode), the two rows also as ``fig5_error.png`` and
-``fig5_compute.png``, for runs with a thrown ball the paper's Fig. 7 (``fig7.png``), and a
-self-contained ``index.html`` with the tables and figures.
+end-of-run summary. A log is skipped, with the reason, when it is not a regular file (a
+symbolic link, which is never followed, a FIFO, a socket, a device), is not MCAP, was cut off
+(no summary), was interrupted, or when its configuration or summary is malformed (a missing
+key, a value of the wrong type, a non-finite number). A directory with no usable log is an
+error (:class:`NoRunsError`), and nothing is written.
 
-Bars: object error = mean over repeats of each run's largest object error, whiskers the
-smallest and largest run; runs that dropped an object are drawn past the top of the axis,
-hatched, with the count of dropping runs. Compute time = mean over repeats of each run's mean
-update time, whiskers the fastest and slowest single update of those runs.
+Runs are grouped into **series**: runs with the same scenario (the scenario file's stem, empty
+for free space), controller configuration (``--config`` file, ``default`` without) and
+duration [s]. Runs that differ only in seed, friction perturbation or where their log lies are
+repeats of one experiment; runs of different series are never averaged together.
+
+Outputs in DIR/report/ (each written to a new temporary file and renamed into place):
+
+- ``summary.csv``: one row per run;
+- ``fig5.png``: the paper's Fig. 5 from the free-space runs (no scenario) of one series, the
+  default controller's if it has any, else the series with the most runs; object error on top
+  (one panel per arrangement, bars grouped by goal and coloured by mode), compute time below;
+  the two rows also as ``fig5_error.png`` and ``fig5_compute.png``. Every other free-space
+  series gets its own ``fig5_<config>_<duration>s.png``; scenario runs are not in Fig. 5;
+- ``fig7.png``: the paper's Fig. 7 from the runs with a thrown ball (likewise one series,
+  others ``fig7_<config>_<duration>s.png``);
+- ``index.html``: self-contained, the grouped table, the figures, the skipped logs and the runs.
+
+Fig. 5 bars. Object error: mean over the runs of each run's largest object error [mm], whiskers
+the smallest and largest run; a cell where any run dropped an object is a hatched bar to the
+top of the axis labelled "k/n dropped". Compute time (the paper's style): the bar is the mean
+over the runs of each run's mean policy-update wall time over the first 6 s (or the whole run
+if shorter) [ms], the dot the slowest single update among those runs [ms].
+
+Output safety: DIR/report and the files in it must be, if they exist, a real directory and
+regular files. A symbolic link there (or a FIFO, or a directory where a file goes) is refused
+with a one-line error before anything is written, so a report never writes through a link.
 """
 
 from __future__ import annotations
@@ -19,7 +40,11 @@ from __future__ import annotations
 import base64
 import html
 import math
-from dataclasses import dataclass
+import os
+import re
+import stat
+import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -31,262 +56,698 @@ MODE_ORDER = ["none", "upward", "full", "robust", "aligned"]
 ARRANGEMENT_ORDER = ["bottle", "arch", "cups"]
 GOAL_ORDER = ["-2,1,0", "2,0,-0.25", "0,-2,0.25"]
 MODE_COLOURS = {"none": "#9e9e9e", "upward": "#e69f00", "full": "#56b4e9", "robust": "#009e73", "aligned": "#cc79a7"}
+#: The label of runs made with the shipped controller configuration (no ``--config`` file).
+DEFAULT_CONFIG = "default"
+#: The columns that identify a series (see the module docstring).
+SERIES_KEYS = ["scenario", "config", "duration_s"]
+
+
+class NoRunsError(UprightError):
+    """A report directory holds no usable run log; ``skipped`` lists (file, reason) for each
+    ``*.mcap`` that was found and why it could not be used."""
+
+    def __init__(self, message: str, skipped: list[tuple[str, str]]):
+        super().__init__(message)
+        self.skipped = skipped
 
 
 @dataclass
 class Report:
-    """runs: one row per readable run; skipped: (file, reason); table: grouped summary."""
+    """runs: one row per readable run; skipped: (file, reason); table: grouped summary;
+    files: what was written, by name; figures: per figure file name, the label of the series
+    it shows and the run files it was drawn from."""
 
     runs: object
     skipped: list[tuple[str, str]]
     table: object
     files: dict[str, Path]
+    figures: dict[str, dict] = field(default_factory=dict)
+
+
+# ------------------------------------------------------------------------------------------------
+# Finding and reading logs
+# ------------------------------------------------------------------------------------------------
+
+
+def _file_kind(mode: int) -> str:
+    """What a non-regular file is, for a skip reason or an error ("a FIFO", ...)."""
+    for test, name in ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISDIR, "a directory")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def _link_reason(path: Path, root: Path) -> str:
+    """The skip reason of a symbolic link: where it points, and whether that is under root."""
+    try:
+        target = os.readlink(path)
+    except OSError:
+        target = "?"
+    resolved = Path(os.path.realpath(path))
+    where = "inside" if resolved == root.resolve() or root.resolve() in resolved.parents else "outside"
+    return f"a symbolic link (to {target}, {where} the directory): links are not followed"
+
+
+def _find_logs(root: Path):
+    """[(relative name, path, lstat result or None, skip reason or None)] for every ``*.mcap``
+    entry under root, sorted by name, without following any symbolic link and without
+    entering root/report. Symbolic links to directories are listed too (as skipped): their
+    logs are not read, and the reader should know why."""
+    found = []
+    for dirpath, dirnames, filenames in os.walk(root, followlinks=False):
+        d = Path(dirpath)
+        if d == root:
+            dirnames[:] = [n for n in dirnames if n != "report"]
+        for name in list(dirnames):
+            p = d / name
+            if os.path.islink(p):  # os.walk lists links to directories among the directories
+                dirnames.remove(name)
+                found.append((str(p.relative_to(root)), p, None, _link_reason(p, root)))
+        for name in filenames:
+            if not name.endswith(".mcap"):
+                continue
+            p = d / name
+            rel = str(p.relative_to(root))
+            try:
+                st = os.lstat(p)
+            except OSError as exc:
+                found.append((rel, p, None, f"cannot stat ({exc.strerror})"))
+                continue
+            if stat.S_ISLNK(st.st_mode):
+                found.append((rel, p, st, _link_reason(p, root)))
+            elif not stat.S_ISREG(st.st_mode):
+                found.append((rel, p, st, f"{_file_kind(st.st_mode)}, not a log file"))
+            else:
+                found.append((rel, p, st, None))
+    return sorted(found, key=lambda f: f[0])
+
+
+def _read_regular(path: Path, st):
+    """read_run on ``path``, which lstat found to be the regular file ``st``. The file is opened
+    without following a link and without blocking (so a FIFO swapped in since the lstat cannot
+    hang the report) and checked to be that same file; read_run then reads it through the open
+    descriptor (/proc/self/fd, where there is one), so nothing swapped in later is read."""
+    from .log import read_run
+
+    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as exc:
+        raise UprightError(f"{path}: cannot open ({exc.strerror})") from None
+    try:
+        now = os.fstat(fd)
+        if not stat.S_ISREG(now.st_mode) or (now.st_dev, now.st_ino) != (st.st_dev, st.st_ino):
+            raise UprightError(f"{path}: replaced while being read")
+        via = Path(f"/proc/self/fd/{fd}")
+        return read_run(via if via.exists() else path, topics=())
+    finally:
+        os.close(fd)
+
+
+class _Malformed(Exception):
+    """A log's configuration or summary does not have the shape the report needs."""
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _get(d: dict, key: str, where: str, *, required: bool = True):
+    """d[key]; where: the mapping's place, ``config``, ``summary`` or dotted below them
+    (``summary.compute_ms``), for the message when a required key is missing."""
+    if key not in d:
+        if required:
+            kind, _, prefix = where.partition(".")
+            raise _Malformed(f"{kind} field '{prefix + '.' if prefix else ''}{key}': required but missing")
+        return None
+    return d[key]
+
+
+def _mapping(v, name: str) -> dict:
+    """v if it is a JSON object, else _Malformed naming the field and what it is instead."""
+    if not isinstance(v, dict):
+        raise _Malformed(f"{name}: expected a mapping (got {type(v).__name__} {_short(v)})")
+    return v
+
+
+def _short(v) -> str:
+    """repr(v), cut to 40 characters (a skip reason is one line)."""
+    s = repr(v)
+    return s if len(s) <= 40 else s[:37] + "..."
+
+
+def _num(v, name: str, *, allow_null: bool = False, minimum: float | None = None) -> float:
+    """v as a float, or _Malformed naming the field; null gives NaN when ``allow_null``."""
+    if v is None and allow_null:
+        return math.nan
+    if not _is_number(v) or not math.isfinite(v):
+        raise _Malformed(f"{name}: expected a finite number (got {_short(v)})")
+    if minimum is not None and v < minimum:
+        raise _Malformed(f"{name}: expected a number >= {minimum:g} (got {_short(v)})")
+    return float(v)
+
+
+def _opt_scalar(v, name: str, types: tuple) -> object:
+    """v if it is null or one of ``types`` (a JSON true is not an int here), else _Malformed."""
+    if v is not None and (not isinstance(v, types) or isinstance(v, bool) and bool not in types):
+        raise _Malformed(f"{name}: expected {' or '.join(t.__name__ for t in types)} or null (got {_short(v)})")
+    return v
+
+
+def config_label(config_path) -> str:
+    """The series label of a controller configuration file: its folder and stem
+    (``analysis/slack/exact.yaml`` -> ``slack/exact``; two files of one stem stay apart),
+    :data:`DEFAULT_CONFIG` without one."""
+    if not config_path:
+        return DEFAULT_CONFIG
+    p = Path(config_path)
+    return f"{p.parent.name}/{p.stem}" if p.parent.name else p.stem
+
+
+def _run_row(rel: str, cfg, s) -> dict:
+    """One table row from a log's configuration and summary; raises _Malformed (with the field
+    at fault) on anything the report could not use, so one bad log cannot abort the report."""
+    if not cfg:
+        raise _Malformed("no configuration (the log has no 'config' metadata)")
+    _mapping(cfg, "configuration")
+    s = _mapping(s, "summary")
+    if not s:
+        raise _Malformed("summary is empty")
+    if _get(s, "interrupted", "summary", required=False):
+        sim_s = s.get("sim_s")
+        return {"_interrupted": sim_s if _is_number(sim_s) else math.nan}
+    arrangement, mode = _get(cfg, "arrangement", "config"), _get(cfg, "mode", "config")
+    for name, v in (("arrangement", arrangement), ("mode", mode)):
+        if not isinstance(v, str) or not v:
+            raise _Malformed(f"config field '{name}': expected a name (got {_short(v)})")
+    goal = _get(cfg, "goal_offset", "config")
+    if not isinstance(goal, list) or len(goal) != 3:
+        raise _Malformed(f"config field 'goal_offset': expected 3 numbers [m] (got {_short(goal)})")
+    goal = [_num(g, f"config field 'goal_offset.{i}'") for i, g in enumerate(goal)]
+    opts = _mapping(_get(cfg, "options", "config"), "config field 'options'")
+    duration = _num(_get(opts, "duration", "config.options"), "config field 'options.duration'", minimum=0)
+    config_path = _opt_scalar(opts.get("config_path"), "config field 'options.config_path'", (str,))
+    scenario = _opt_scalar(cfg.get("scenario"), "config field 'scenario'", (str,))
+    mu_noise = opts.get("mu_noise")
+    mu_noise = None if mu_noise is None else _num(mu_noise, "config field 'options.mu_noise'")
+    row = {"file": rel, "arrangement": arrangement, "mode": mode, "goal": ",".join(f"{g:g}" for g in goal),
+           "scenario": Path(scenario).stem if scenario else "", "config": config_label(config_path),
+           "duration_s": duration,
+           "solver": _opt_scalar(cfg.get("solver"), "config field 'solver'", (str,)),
+           "seed": _opt_scalar(cfg.get("seed"), "config field 'seed'", (int,)), "mu_noise": mu_noise,
+           "latency": _opt_scalar(opts.get("latency"), "config field 'options.latency'", (str,))}
+
+    errors = _mapping(_get(s, "max_error_m", "summary"), "summary field 'max_error_m'")
+    if not errors:
+        raise _Malformed("summary field 'max_error_m': no objects")
+    errors = {str(n): _num(e, f"summary field 'max_error_m.{n}'", minimum=0) for n, e in errors.items()}
+    dropped = _get(s, "dropped", "summary")
+    if not isinstance(dropped, list) or not all(isinstance(d, str) for d in dropped):
+        raise _Malformed(f"summary field 'dropped': expected a list of object names (got {_short(dropped)})")
+    compute = _mapping(_get(s, "compute_ms", "summary"), "summary field 'compute_ms'")
+    # null: no update fell in the compute window (a run shorter than one control period)
+    cms = {k: _num(_get(compute, k, "summary.compute_ms", required=k != "min"),
+                   f"summary field 'compute_ms.{k}'", allow_null=True, minimum=0) for k in ("mean", "p95", "max", "min")}
+    failed = s.get("failed_updates", 0)
+    if not isinstance(failed, int) or isinstance(failed, bool) or failed < 0:
+        raise _Malformed(f"summary field 'failed_updates': expected a count (got {_short(failed)})")
+    row.update({
+        "sim_s": _num(_get(s, "sim_s", "summary"), "summary field 'sim_s'", minimum=0),
+        "error_max_mm": 1e3 * max(errors.values()), "dropped": bool(dropped), "dropped_objects": ";".join(dropped),
+        "compute_mean_ms": cms["mean"], "compute_p95_ms": cms["p95"], "compute_max_ms": cms["max"],
+        "compute_min_ms": cms["min"],
+        "goal_distance_m": _num(_get(s, "goal_distance_m", "summary"), "summary field 'goal_distance_m'", minimum=0),
+        "failed_updates": failed,
+        "wall_s": _num(_get(s, "wall_s", "summary"), "summary field 'wall_s'", minimum=0)})
+    row.update({f"error_{n}_mm": 1e3 * e for n, e in errors.items()})
+    row.update(_scenario_columns(s.get("scenario")))
+    return row
+
+
+def _scenario_columns(sc) -> dict:
+    """Obstacle clearances and the first projectile's metrics (if the run had a scenario)."""
+    if sc is None:
+        return {}
+    sc = _mapping(sc, "summary field 'scenario'")
+    out = {}
+    clear = _mapping(sc.get("obstacle_clearance_m", {}), "summary field 'scenario.obstacle_clearance_m'")
+    # null: the obstacle never appeared
+    clear = [_num(d, f"summary field 'scenario.obstacle_clearance_m.{n}'", allow_null=True) for n, d in clear.items()]
+    clear = [d for d in clear if not math.isnan(d)]
+    if clear:
+        out["obstacle_clearance_min_mm"] = 1e3 * min(clear)
+    projectiles = _mapping(sc.get("projectiles", {}), "summary field 'scenario.projectiles'")
+    for name, p in projectiles.items():
+        where = f"scenario.projectiles.{name}"
+        p = _mapping(p, f"summary field '{where}'")
+
+        def val(key, null_ok, minimum=None):
+            return _num(_get(p, key, f"summary.{where}"), f"summary field '{where}.{key}'", allow_null=null_ok,
+                        minimum=minimum)
+
+        hit = _get(p, "hit_tray_or_objects", f"summary.{where}")
+        if not isinstance(hit, bool):
+            raise _Malformed(f"summary field '{where}.hit_tray_or_objects': expected true or false (got {_short(hit)})")
+        # null collision / reaction times: the ball would never have hit the standing robot
+        out.update({"projectile": str(name), "collision_after_launch_s": val("collision_after_launch_s", True),
+                    "reaction_time_s": val("reaction_time_s", True),
+                    "penetration_initial_mm": 1e3 * val("penetration_initial_m", False, 0),
+                    "penetration_actual_mm": 1e3 * val("penetration_actual_m", False, 0), "ball_hit_tray": hit})
+        break
+    return out
 
 
 def collect_runs(root: str | Path):
-    """(DataFrame with one row per complete run, [(file, reason)] of the logs skipped)."""
+    """(DataFrame with one row per complete, well-formed run, [(file, reason)] of the logs
+    skipped). Columns: see :func:`_run_row`; errors in mm, compute times in ms, durations in s."""
     import pandas as pd
-
-    from .log import read_run
 
     root = Path(root)
     if not root.is_dir():
         raise UprightError(f"{root}: not a directory of run logs")
     rows, skipped = [], []
-    for path in sorted(root.rglob("*.mcap")):
-        if (root / "report") in path.parents:
+    for rel, path, st, reason in _find_logs(root):
+        if reason is not None:
+            skipped.append((rel, reason))
             continue
-        rel = str(path.relative_to(root))
         try:
-            run = read_run(path, topics=())
+            run = _read_regular(path, st)
         except UprightError as exc:
             skipped.append((rel, str(exc).split(": ", 1)[-1]))
             continue
         if run.summary is None:
             skipped.append((rel, "incomplete log: no end-of-run summary (the run was killed or crashed)"))
             continue
-        if run.summary.get("interrupted"):
-            skipped.append((rel, f"interrupted after {run.summary.get('sim_s', 0):.2f} s of simulated time"))
+        try:
+            row = _run_row(rel, run.config, run.summary)
+        except _Malformed as exc:
+            skipped.append((rel, f"malformed log: {exc}"))
             continue
-        cfg, s = run.config, run.summary
-        opts = cfg.get("options", {})
-        errors = s["max_error_m"]
-        row = {"file": rel, "arrangement": cfg.get("arrangement"), "mode": cfg.get("mode"),
-               "goal": ",".join(f"{g:g}" for g in cfg.get("goal_offset", [])), "solver": cfg.get("solver"),
-               "seed": cfg.get("seed"), "mu_noise": opts.get("mu_noise"), "latency": opts.get("latency"),
-               "duration_s": opts.get("duration"), "sim_s": s["sim_s"],
-               "error_max_mm": 1e3 * max(errors.values()) if errors else math.nan,
-               "dropped": bool(s["dropped"]), "dropped_objects": ";".join(s["dropped"]),
-               "compute_mean_ms": s["compute_ms"]["mean"], "compute_p95_ms": s["compute_ms"]["p95"],
-               "compute_max_ms": s["compute_ms"]["max"], "compute_min_ms": s["compute_ms"].get("min", math.nan),
-               "goal_distance_m": s["goal_distance_m"], "failed_updates": s.get("failed_updates", 0),
-               "wall_s": s["wall_s"]}
-        row.update({f"error_{n}_mm": 1e3 * e for n, e in errors.items()})
-        row.update(_scenario_columns(cfg, s.get("scenario")))
+        if "_interrupted" in row:
+            skipped.append((rel, f"interrupted after {row['_interrupted']:.2f} s of simulated time"))
+            continue
         rows.append(row)
     return pd.DataFrame(rows), skipped
 
 
-def _scenario_columns(cfg: dict, sc: dict | None) -> dict:
-    """Obstacle clearances and the first projectile's metrics (if the run had a scenario)."""
-    out = {"scenario": Path(cfg["scenario"]).stem if cfg.get("scenario") else ""}
-    if not sc:
-        return out
-    clear = [d for d in sc.get("obstacle_clearance_m", {}).values() if d is not None]
-    if clear:
-        out["obstacle_clearance_min_mm"] = 1e3 * min(clear)
-    for name, p in sc.get("projectiles", {}).items():
-        out.update({"projectile": name, "collision_after_launch_s": p["collision_after_launch_s"],
-                    "reaction_time_s": p["reaction_time_s"], "penetration_initial_mm": 1e3 * p["penetration_initial_m"],
-                    "penetration_actual_mm": 1e3 * p["penetration_actual_m"], "ball_hit_tray": p["hit_tray_or_objects"]})
-        break
-    return out
-
-
-def plot_fig7(df, path: Path) -> None:
-    """The paper's Fig. 7 for projectile runs: left, the time the controller had between first
-    seeing the ball and the collision that would have happened had the robot not moved; right,
-    the largest penetration of the ball's and the tray's collision spheres had the robot not
-    moved ("initial") and as it happened ("actual"). Dots: throws (colour: scenario); red:
-    mean ± standard deviation; blue: min and max."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(8, 3.6), gridspec_kw={"width_ratios": [1, 2]})
-    scen = _ordered(df["scenario"])
-    rng = np.random.default_rng(0)
-
-    def column(ax, x, values, colours):
-        v = np.asarray(values, float)
-        v = v[np.isfinite(v)]
-        ax.scatter(x + 0.08 * rng.standard_normal(len(values)), values, s=12, c=colours, alpha=0.6, zorder=2)
-        if len(v):
-            ax.errorbar(x + 0.3, v.mean(), yerr=v.std(), fmt="o", color="red", capsize=3, zorder=3)
-            ax.scatter([x + 0.3, x + 0.3], [v.min(), v.max()], color="blue", s=14, zorder=3)
-
-    colours = [f"C{scen.index(s)}" for s in df["scenario"]]
-    column(ax1, 0, df["reaction_time_s"], colours)
-    ax1.set_xticks([0])
-    ax1.set_xticklabels(["to collision"])
-    ax1.set_ylabel("time from first sighting [s]")
-    column(ax2, 0, df["penetration_initial_mm"], colours)
-    column(ax2, 1, df["penetration_actual_mm"], colours)
-    ax2.set_xticks([0, 1])
-    ax2.set_xticklabels(["initial", "actual"])
-    ax2.set_ylabel("max penetration [mm]")
-    for i, sname in enumerate(scen):
-        ax2.scatter([], [], c=f"C{i}", s=12, label=sname)
-    ax2.legend(fontsize=7, loc="upper right")
-    n = len(df)
-    fig.suptitle(f"Projectile avoidance, {n} throws: {int((~df['ball_hit_tray'].astype(bool)).sum())} missed the tray, "
-                 f"{int(df['dropped'].sum())} dropped", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+# ------------------------------------------------------------------------------------------------
+# Grouping
+# ------------------------------------------------------------------------------------------------
 
 
 def _ordered(values, order=None):
+    """Distinct values in order of appearance, those listed in ``order`` first, in that order."""
     seen = list(dict.fromkeys(values))
     if order:
         return [v for v in order if v in seen] + [v for v in seen if v not in order]
     return seen
 
 
+def series_label(config: str, duration_s: float) -> str:
+    """How a figure names its series, e.g. ``default controller, 10 s runs``."""
+    ctrl = "default controller" if config == DEFAULT_CONFIG else f"controller {config}"
+    return f"{ctrl}, {duration_s:g} s runs"
+
+
+def _slug(config: str, duration_s: float) -> str:
+    """A file-name part for a series: ``slack/exact``, 10 s -> ``slack-exact_10s``."""
+    return re.sub(r"[^A-Za-z0-9.]+", "-", config).strip("-") + f"_{duration_s:g}s"
+
+
+def figure_series(df, prefix: str):
+    """[(file name, label, runs)] of the series one figure kind draws, the main one first and
+    named ``<prefix>.png``: the default controller's if any, else the one with the most runs
+    (then the longest duration); each other series ``<prefix>_<config>_<duration>s.png``."""
+    if df.empty:
+        return []
+    groups = [(cfg, dur, d) for (cfg, dur), d in df.groupby(["config", "duration_s"], sort=False)]
+    groups.sort(key=lambda g: (g[0] != DEFAULT_CONFIG, -len(g[2]), -g[1], g[0]))
+    out = []
+    for i, (cfg, dur, d) in enumerate(groups):
+        name = f"{prefix}.png" if i == 0 else f"{prefix}_{_slug(cfg, dur)}.png"
+        out.append((name, series_label(cfg, dur), d))
+    return out
+
+
+def fig5_runs(df):
+    """The runs Fig. 5 may show: free space only (no scenario; a throw or an obstacle run is
+    another experiment, whatever its goal)."""
+    return df[df["scenario"] == ""] if len(df) else df
+
+
+def fig7_runs(df):
+    """The runs with a thrown ball."""
+    if df.empty or "projectile" not in df:
+        return df.iloc[0:0]
+    return df[df["projectile"].notna()]
+
+
 def summarise(df):
-    """Grouped by arrangement × goal × mode: runs, error mean/min/max [mm], dropping runs,
-    compute mean and max [ms], final EE distance to the goal (mean) [m], wall time mean [s]."""
+    """Grouped by scenario × configuration × duration × arrangement × goal × mode (no two
+    series share a row): runs; error mean/min/max [mm] over the runs that kept every object
+    (NaN when every run dropped one); dropping runs; compute: mean over the runs of each run's
+    mean update and the slowest single update [ms]; final EE distance to the goal (mean) [m];
+    wall time mean [s]. Free-space runs are listed with scenario ``-``."""
     import pandas as pd
 
     if df.empty:
         return pd.DataFrame()
-    g = df.groupby(["arrangement", "goal", "mode"], sort=False)
-    out = g.agg(runs=("file", "count"), error_mean_mm=("error_max_mm", "mean"), error_min_mm=("error_max_mm", "min"),
-                error_max_mm=("error_max_mm", "max"), dropped_runs=("dropped", "sum"),
+    d = df.copy()
+    d["kept_error_mm"] = d["error_max_mm"].where(~d["dropped"].astype(bool))
+    keys = SERIES_KEYS + ["arrangement", "goal", "mode"]
+    g = d.groupby(keys, sort=False)
+    out = g.agg(runs=("file", "count"), error_mean_mm=("kept_error_mm", "mean"), error_min_mm=("kept_error_mm", "min"),
+                error_max_mm=("kept_error_mm", "max"), dropped_runs=("dropped", "sum"),
                 compute_mean_ms=("compute_mean_ms", "mean"), compute_max_ms=("compute_max_ms", "max"),
                 goal_distance_m=("goal_distance_m", "mean"), wall_mean_s=("wall_s", "mean")).reset_index()
-    out["mode"] = pd.Categorical(out["mode"], _ordered(out["mode"], MODE_ORDER), ordered=True)
-    out["arrangement"] = pd.Categorical(out["arrangement"], _ordered(df["arrangement"], ARRANGEMENT_ORDER), ordered=True)
-    out["goal"] = pd.Categorical(out["goal"], _ordered(df["goal"], GOAL_ORDER), ordered=True)
-    return out.sort_values(["arrangement", "goal", "mode"]).reset_index(drop=True)
+    out["dropped_runs"] = out["dropped_runs"].astype(int)
+    out["scenario"] = out["scenario"].replace("", "-")
+    cat = {"scenario": _ordered(sorted(out["scenario"]), ["-"]),
+           "config": _ordered(sorted(out["config"]), [DEFAULT_CONFIG]),
+           "arrangement": _ordered(d["arrangement"], ARRANGEMENT_ORDER), "goal": _ordered(d["goal"], GOAL_ORDER),
+           "mode": _ordered(out["mode"], MODE_ORDER)}
+    for col, order in cat.items():
+        out[col] = pd.Categorical(out[col], order, ordered=True)
+    out = out.sort_values(["scenario", "config", "duration_s", "arrangement", "goal", "mode"]).reset_index(drop=True)
+    for col in cat:  # plain strings again for printing and CSV
+        out[col] = out[col].astype(str)
+    return out
 
 
-def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: Path | None = None) -> None:
-    """The paper's Fig. 5 from a run table (see the module docstring)."""
+# ------------------------------------------------------------------------------------------------
+# Figures
+# ------------------------------------------------------------------------------------------------
+
+
+def _goal_label(goal: str) -> str:
+    """Tick label: the paper's goal number for its three goals, else just the offset."""
+    g = goal.replace(",", ", ")
+    return f"goal {GOAL_ORDER.index(goal) + 1}\n({g})" if goal in GOAL_ORDER else f"({g})"
+
+
+def fig5_cells(df) -> dict:
+    """What Fig. 5 draws per (arrangement, goal, mode): runs, dropped (runs that dropped an
+    object), error_mm (mean, min, max over runs [mm]; NaN when any run dropped: that cell is
+    the hatched bar), kept_error_mm (mean over the runs that kept every object [mm], NaN if
+    none did; drawn as a diamond in a partly dropping cell), compute_mean_ms (the mean of the
+    runs' mean update [ms]: the bar) and compute_max_ms (the slowest single update of those
+    runs [ms]: the dot)."""
+    cells = {}
+    for (arr, goal, mode), c in df.groupby(["arrangement", "goal", "mode"], sort=False):
+        dropped = int(c["dropped"].astype(bool).sum())
+        e = c["error_max_mm"]
+        err = (math.nan,) * 3 if dropped else (float(e.mean()), float(e.min()), float(e.max()))
+        kept = e[~c["dropped"].astype(bool)]
+        cells[(arr, goal, mode)] = {"runs": len(c), "dropped": dropped, "error_mm": err,
+                                    "kept_error_mm": float(kept.mean()) if len(kept) else math.nan,
+                                    "compute_mean_ms": float(c["compute_mean_ms"].mean()),
+                                    "compute_max_ms": float(c["compute_max_ms"].max())}
+    return cells
+
+
+def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: Path | None = None,
+              label: str = "") -> dict:
+    """The paper's Fig. 5 from the runs of one series (see the module docstring); returns
+    :func:`fig5_cells`, what the bars show. ``label`` names the series in the title."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    from .sim import COMPUTE_WINDOW_S
 
     arrs = _ordered(df["arrangement"], ARRANGEMENT_ORDER)
     goals = _ordered(df["goal"], GOAL_ORDER)
     modes = _ordered(df["mode"], MODE_ORDER)
-    ok = df[~df["dropped"]]
+    cells = fig5_cells(df)
     # errors span four decades (0.01 mm for robust, tens of mm for none surviving): log axis
-    top = 10 ** math.ceil(math.log10(max(1.0, 1.25 * float(ok["error_max_mm"].max())))) if len(ok) else 100.0
-    positive = ok["error_max_mm"][ok["error_max_mm"] > 0]
-    bottom = 10 ** math.floor(math.log10(float(positive.min()))) if len(positive) else 1e-3
+    # from the decade below the smallest run that kept its objects to the decade above the largest
+    kept = df["error_max_mm"][~df["dropped"].astype(bool) & (df["error_max_mm"] > 0)]
+    top = 10 ** math.ceil(math.log10(1.25 * kept.max())) if len(kept) else 100.0
+    bottom = 10 ** math.floor(math.log10(kept.min())) if len(kept) else top / 1e4
+    top = max(top, 10 * bottom)
+    width = 0.8 / max(1, len(modes))
+    window = min(COMPUTE_WINDOW_S, float(df["duration_s"].max()))
 
     def draw(axes_row, what):
-        width = 0.8 / max(1, len(modes))
         for ax, arr in zip(axes_row, arrs):
-            d = df[df["arrangement"] == arr]
             for j, mode in enumerate(modes):
+                colour = MODE_COLOURS.get(mode, "k")
                 for i, goal in enumerate(goals):
-                    cell = d[(d["goal"] == goal) & (d["mode"] == mode)]
-                    if cell.empty:
+                    c = cells.get((arr, goal, mode))
+                    if c is None:
                         continue
                     x = i + (j - (len(modes) - 1) / 2) * width
-                    colour = MODE_COLOURS.get(mode, "k")
-                    label = mode if i == 0 else None
-                    if what == "error":
-                        n_drop = int(cell["dropped"].sum())
-                        if n_drop:
-                            ax.bar(x, top * 1.3 - bottom, width, bottom=bottom, color=colour, hatch="//", edgecolor="k",
-                                   linewidth=0.5, clip_on=False, label=label)
-                            ax.text(x, top / 2.5, f"×{n_drop}", ha="center", va="center", fontsize=7,
-                                    bbox={"facecolor": "white", "edgecolor": "none", "pad": 1})
-                            continue
-                        v = cell["error_max_mm"]
-                        lo, hi = v.mean() - v.min(), v.max() - v.mean()
+                    if what == "compute":
+                        ax.bar(x, c["compute_mean_ms"], width, color=colour)
+                        ax.plot(x, c["compute_max_ms"], "o", color="k", ms=3, zorder=3)
+                    elif c["dropped"]:
+                        # exactly the axis height (not past it: the bar would cover the title)
+                        ax.bar(x, top - bottom, width, bottom=bottom, color=colour, hatch="////", edgecolor="k",
+                               linewidth=0.5)
+                        # the label low in the bar, where a partly dropping cell's kept runs rarely are
+                        ax.text(x, bottom * 1.6, f"{c['dropped']}/{c['runs']} dropped", rotation=90,
+                                ha="center", va="bottom", fontsize=6.5,
+                                bbox={"facecolor": "white", "edgecolor": "none", "pad": 0.8})
+                        if c["dropped"] < c["runs"]:
+                            ax.plot(x, c["kept_error_mm"], "D", mfc="white", mec="k", ms=4, zorder=3)
                     else:
-                        v = cell["compute_mean_ms"]
-                        lo = v.mean() - cell["compute_min_ms"].min()
-                        hi = cell["compute_max_ms"].max() - v.mean()
-                    ax.bar(x, v.mean(), width, color=colour, label=label, yerr=[[max(lo, 0)], [max(hi, 0)]],
-                           capsize=2, error_kw={"elinewidth": 0.8})
+                        mean, lo, hi = c["error_mm"]
+                        ax.bar(x, max(mean, bottom) - bottom, width, bottom=bottom, color=colour,
+                               yerr=[[mean - lo], [hi - mean]], capsize=2, error_kw={"elinewidth": 0.8})
             ax.set_xticks(range(len(goals)))
-            ax.set_xticklabels([f"goal {i + 1}\n({g})" for i, g in enumerate(goals)], fontsize=7)
+            ax.set_xticklabels([_goal_label(g) for g in goals], fontsize=7)
+            ax.set_xlim(-0.5, len(goals) - 0.5)
+            ax.set_title(arr)
             if what == "error":
                 ax.set_yscale("log")
                 ax.set_ylim(bottom, top)
-                ax.set_title(arr, pad=12)
+            else:
+                ax.set_ylim(0, None)
             ax.grid(axis="y", lw=0.3)
+            ax.set_axisbelow(True)
         axes_row[0].set_ylabel("object error [mm]" if what == "error" else "compute time [ms]")
 
-    fig, axes = plt.subplots(2, len(arrs), figsize=(3.6 * len(arrs), 6.6), squeeze=False)
+    mode_handles = [Patch(facecolor=MODE_COLOURS.get(m, "k"), label=m) for m in modes]
+    dropped_handle = Patch(facecolor="white", edgecolor="k", hatch="////", linewidth=0.5,
+                           label="dropped an object (k of n runs)")
+    kept_handle = Line2D([], [], marker="D", mfc="white", mec="k", ls="none", ms=4,
+                         label="mean error of the runs that kept every object")
+    max_handle = Line2D([], [], marker="o", color="k", ls="none", ms=3, label="slowest single update")
+    caption_error = "object error: mean over runs, whiskers min / max run (log scale)"
+    caption_compute = f"compute over the first {window:g} s: bar mean of the runs' mean update"
+    n = len(df)
+    head = f"Fig. 5: {label}, {n} run{'s' if n != 1 else ''}" if label else f"Fig. 5: {n} run{'s' if n != 1 else ''}"
+
+    def finish(fig, handles, caption, path):
+        # constrained layout keeps the title, the panel titles and the legend (below) apart
+        fig.suptitle(f"{head}\n{caption}", fontsize=9)
+        ncol = len(handles) if len(handles) <= 5 else math.ceil(len(handles) / 2)  # the modes in pairs
+        fig.legend(handles=handles, loc="outside lower center", ncol=ncol, fontsize=8, frameon=False)
+        fig.savefig(path, dpi=120, format="png")
+        plt.close(fig)
+
+    fig, axes = plt.subplots(2, len(arrs), figsize=(3.6 * len(arrs) + 0.6, 7.0), squeeze=False, layout="constrained")
     draw(axes[0], "error")
     draw(axes[1], "compute")
-    fig.suptitle("Object error (top, log scale; hatched: objects dropped, ×runs) and policy compute time over the "
-                 "first 6 s (bottom); whiskers: min / max over repeats", fontsize=9)
-    handles, labels = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=8, bbox_to_anchor=(0.5, 0.965), frameon=False)
-    fig.tight_layout(rect=(0, 0, 1, 0.93))
-    fig.savefig(path_all, dpi=120)
-    plt.close(fig)
+    # the drop entries only where the figure has such cells
+    drop_handles = [dropped_handle] * any(c["dropped"] for c in cells.values()) + \
+        [kept_handle] * any(0 < c["dropped"] < c["runs"] for c in cells.values())
+    finish(fig, mode_handles + drop_handles + [max_handle],
+           f"{caption_error}; {caption_compute}, dot the slowest single update", path_all)
     for path, what in ((path_error, "error"), (path_compute, "compute")):
         if path is None:
             continue
-        fig, axes = plt.subplots(1, len(arrs), figsize=(3.6 * len(arrs), 3.3), squeeze=False)
+        fig, axes = plt.subplots(1, len(arrs), figsize=(3.6 * len(arrs) + 0.6, 3.7), squeeze=False,
+                                 layout="constrained")
         draw(axes[0], what)
-        handles, labels = axes[0][0].get_legend_handles_labels()
-        fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=8, frameon=False)
-        fig.tight_layout(rect=(0, 0, 1, 0.9))
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
+        if what == "error":
+            finish(fig, mode_handles + drop_handles, caption_error, path)
+        else:
+            finish(fig, mode_handles + [max_handle], caption_compute + ", dot the slowest single update", path)
+    return cells
+
+
+def plot_fig7(df, path: Path, label: str = "") -> dict:
+    """The paper's Fig. 7 for projectile runs of one series: left, the time the controller had
+    between first seeing the ball and the collision that would have happened had the robot not
+    moved [s]; right, the largest penetration of the ball's and the tray's collision spheres
+    had the robot not moved ("initial") and as it happened ("actual") [mm]. Small dots: throws
+    (colour: scenario); red: mean ± one standard deviation; blue: the smallest and largest
+    throw. Returns the drawn statistics: per column (``reaction_s``, ``initial_mm``,
+    ``actual_mm``) the mean, std, min and max over the throws with a value."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(8.4, 4.0), gridspec_kw={"width_ratios": [1, 2]})
+    scen = _ordered(df["scenario"])
+    rng = np.random.default_rng(0)  # fixed jitter: the same logs give the same picture
+    stats = {}
+
+    def column(ax, x, values, colours, key):
+        v = np.asarray(values, float)
+        ok = np.isfinite(v)
+        ax.scatter(x + 0.08 * rng.standard_normal(int(ok.sum())), v[ok], s=12, c=np.asarray(colours)[ok], alpha=0.6,
+                   zorder=2)
+        v = v[ok]
+        if len(v):
+            ax.errorbar(x + 0.3, v.mean(), yerr=v.std(), fmt="o", color="red", capsize=3, zorder=3)
+            ax.scatter([x + 0.3, x + 0.3], [v.min(), v.max()], color="blue", s=14, zorder=3)
+            stats[key] = {"mean": float(v.mean()), "std": float(v.std()), "min": float(v.min()), "max": float(v.max()),
+                          "n": len(v)}
+
+    colours = [f"C{scen.index(s)}" for s in df["scenario"]]
+    column(ax1, 0, df["reaction_time_s"], colours, "reaction_s")
+    ax1.set_xticks([0])
+    ax1.set_xticklabels(["to collision"])
+    ax1.set_ylabel("time from first sighting [s]")
+    column(ax2, 0, df["penetration_initial_mm"], colours, "initial_mm")
+    column(ax2, 1, df["penetration_actual_mm"], colours, "actual_mm")
+    ax2.set_xticks([0, 1])
+    ax2.set_xticklabels(["initial (robot still)", "actual"])
+    ax2.set_ylabel("max penetration [mm]")
+    handles = [Line2D([], [], marker="o", ls="none", color=f"C{i}", alpha=0.6, ms=4, label=s) for i, s in enumerate(scen)]
+    handles += [Line2D([], [], marker="o", color="red", ms=5, label="mean ± 1 std"),
+                Line2D([], [], marker="o", ls="none", color="blue", ms=4, label="min and max")]
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+    n = len(df)
+    missed = int((~df["ball_hit_tray"].astype(bool)).sum())
+    dropped = int(df["dropped"].astype(bool).sum())
+    title = f"Projectile avoidance{': ' + label if label else ''}\n{n} throw{'s' if n != 1 else ''}: " \
+            f"{missed} missed the tray and objects, {dropped} dropped an object"
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.savefig(path, dpi=120, format="png")
+    plt.close(fig)
+    return stats
+
+
+# ------------------------------------------------------------------------------------------------
+# Writing
+# ------------------------------------------------------------------------------------------------
+
+
+def _output_dir(root: Path) -> Path:
+    """root/report, created if missing; a symbolic link or a non-directory there is refused
+    (writing through a link would overwrite whatever it points at)."""
+    out = root / "report"
+    try:
+        os.mkdir(out)
+    except FileExistsError:
+        pass
+    except OSError as exc:
+        raise UprightError(f"{out}: cannot create the report directory ({exc.strerror})") from None
+    st = os.lstat(out)
+    if stat.S_ISLNK(st.st_mode):
+        raise UprightError(f"{out}: is a symbolic link; refusing to write the report through it (remove the link)")
+    if not stat.S_ISDIR(st.st_mode):
+        raise UprightError(f"{out}: exists and is not a directory")
+    return out
+
+
+def _check_targets(out: Path, names) -> None:
+    """Refuse, before anything is written, if an output name is taken by anything but a
+    regular file (a link: it would be replaced, which the user may not expect; a FIFO or a
+    directory: it cannot be replaced by a file)."""
+    for name in names:
+        try:
+            st = os.lstat(out / name)
+        except FileNotFoundError:
+            continue
+        if stat.S_ISLNK(st.st_mode):
+            raise UprightError(f"{out / name}: is a symbolic link; refusing to write through or replace it "
+                               "(remove the link)")
+        if not stat.S_ISREG(st.st_mode):
+            raise UprightError(f"{out / name}: exists and is {_file_kind(st.st_mode)}, not a regular file")
+
+
+def _write_new(out: Path, names: list[str], write) -> list[Path]:
+    """``write(paths)`` into fresh files in ``out`` (mkstemp: O_EXCL, so never through a link),
+    then each renamed over ``out/name``: a rename replaces a name, never writes into what it
+    points at. Several names at once for a figure drawn into several files."""
+    tmps = []
+    try:
+        for name in names:
+            fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.", suffix=".tmp")
+            os.close(fd)
+            tmps.append(Path(tmp))
+        write(*tmps)
+        for tmp, name in zip(tmps, names):
+            os.replace(tmp, out / name)
+    except BaseException:
+        for tmp in tmps:
+            tmp.unlink(missing_ok=True)
+        raise
+    return [out / n for n in names]
 
 
 def _img(path: Path) -> str:
-    return f'<img alt="{path.name}" src="data:image/png;base64,{base64.b64encode(path.read_bytes()).decode()}">'
+    return f'<img alt="{html.escape(path.name)}" src="data:image/png;base64,{base64.b64encode(path.read_bytes()).decode()}">'
 
 
-def write_html(path: Path, title: str, table, runs, skipped, figures) -> None:
+def _html(title: str, table, runs, skipped, figures: dict[str, Path], captions: dict[str, str]) -> str:
     skipped_html = ("<ul>" + "".join(f"<li><code>{html.escape(f)}</code>: {html.escape(r)}</li>" for f, r in skipped)
                     + "</ul>") if skipped else "<p>none</p>"
-    page = f"""<!doctype html><html><head><meta charset="utf-8"><title>{html.escape(title)}</title>
+    figs = "".join(f"<figure>{_img(p)}<figcaption>{html.escape(captions.get(n, ''))}</figcaption></figure>"
+                   for n, p in figures.items())
+    return f"""<!doctype html><html><head><meta charset="utf-8"><title>{html.escape(title)}</title>
 <style>body{{font-family:sans-serif;margin:2em;max-width:1200px}} table{{border-collapse:collapse;font-size:12px}}
 td,th{{border:1px solid #ccc;padding:2px 6px;text-align:right}} img{{max-width:100%}}</style></head><body>
 <h1>{html.escape(title)}</h1>
-<p>{len(runs)} runs read, {len(skipped)} skipped.</p>
-{''.join(_img(f) for f in figures)}
-<h2>Summary by arrangement, goal and mode</h2>
+<p>{len(runs)} runs read, {len(skipped)} skipped. Runs of different scenarios, controller configurations
+or durations are never averaged together (scenario "-": free space).</p>
+{figs}
+<h2>Summary by scenario, configuration, duration, arrangement, goal and mode</h2>
 {table.to_html(index=False, float_format=lambda x: f"{x:.3g}")}
 <h2>Skipped logs</h2>{skipped_html}
 <h2>Runs</h2>
 {runs.to_html(index=False, float_format=lambda x: f"{x:.4g}")}
 </body></html>"""
-    path.write_text(page)
 
 
 def write_report(root: str | Path) -> Report:
-    """Read every run under ``root`` and write ``root/report/``: CSV, figures, HTML."""
+    """Read every run under ``root`` and write ``root/report/``: CSV, figures, HTML (see the
+    module docstring). Raises :class:`NoRunsError` (nothing written) when no log is usable,
+    :class:`UprightError` when an output path is a link or not a regular file."""
     root = Path(root)
     runs, skipped = collect_runs(root)
-    out = root / "report"
-    out.mkdir(exist_ok=True)
-    files = {"csv": out / "summary.csv"}
-    runs.to_csv(files["csv"], index=False)
+    if runs.empty:
+        found = f"{len(skipped)} *.mcap skipped" if skipped else "no *.mcap files"
+        raise NoRunsError(f"{root}: no usable run logs ({found})", skipped)
     table = summarise(runs)
-    figures = []
-    if not runs.empty:
-        files.update(fig5=out / "fig5.png", fig5_error=out / "fig5_error.png", fig5_compute=out / "fig5_compute.png")
-        plot_fig5(runs, files["fig5"], files["fig5_error"], files["fig5_compute"])
-        figures = [files["fig5"]]
-        if "reaction_time_s" in runs and runs["reaction_time_s"].notna().any():
-            files["fig7"] = out / "fig7.png"
-            plot_fig7(runs[runs["reaction_time_s"].notna()], files["fig7"])
-            figures.append(files["fig7"])
-    files["html"] = out / "index.html"
-    write_html(files["html"], f"upright report: {root}", table, runs, skipped, figures)
-    return Report(runs, skipped, table, files)
+    plan5 = figure_series(fig5_runs(runs), "fig5")
+    plan7 = figure_series(fig7_runs(runs), "fig7")
+    names = ["summary.csv", "index.html"] + [n for n, _, _ in plan5 + plan7]
+    if plan5:
+        names += ["fig5_error.png", "fig5_compute.png"]
+    out = _output_dir(root)
+    _check_targets(out, names)
+
+    files = {"csv": _write_new(out, ["summary.csv"], lambda p: runs.to_csv(p, index=False))[0]}
+    figures, captions, drawn = {}, {}, {}
+    for i, (name, label, d) in enumerate(plan5):
+        key = "fig5" if i == 0 else name[:-4]
+        cells = {}
+        if i == 0:  # the main series also as its two rows on their own
+            paths = _write_new(out, [name, "fig5_error.png", "fig5_compute.png"],
+                               lambda p, pe, pc, d=d, label=label: cells.update(plot_fig5(d, p, pe, pc, label=label)))
+            files.update(fig5=paths[0], fig5_error=paths[1], fig5_compute=paths[2])
+        else:
+            files[key] = _write_new(out, [name], lambda p, d=d, label=label: cells.update(plot_fig5(d, p, label=label)))[0]
+        figures[key], captions[key] = files[key], f"Fig. 5, {label}"
+        drawn[name] = {"label": label, "runs": list(d["file"]), "cells": cells}
+    for i, (name, label, d) in enumerate(plan7):
+        key = "fig7" if i == 0 else name[:-4]
+        stats = {}
+        files[key] = _write_new(out, [name], lambda p, d=d, label=label: stats.update(plot_fig7(d, p, label)))[0]
+        figures[key], captions[key] = files[key], f"Fig. 7, {label}"
+        drawn[name] = {"label": label, "runs": list(d["file"]), "stats": stats}
+    page = _html(f"upright report: {root}", table, runs, skipped, figures, captions)
+    files["html"] = _write_new(out, ["index.html"], lambda p: p.write_text(page))[0]
+    return Report(runs, skipped, table, files, drawn)
