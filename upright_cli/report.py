@@ -70,6 +70,9 @@ class NoRunsError(UprightError):
         super().__init__(message)
         self.skipped = skipped
 
+    def __reduce__(self):
+        return (type(self), (str(self), self.skipped))
+
 
 @dataclass
 class Report:
