@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from upright_cli.campaign import CampaignError, load_campaign, run_campaign
+from upright_cli.campaign import CampaignError, load_campaign, log_is_complete, run_campaign
 from upright_cli.cli import main
 from upright_cli.errors import UprightError
 from upright_cli.log import read_run
@@ -156,3 +156,65 @@ def test_workers_die_with_a_killed_parent(tmp_path):
         time.sleep(0.2)
     assert not [w for w in workers if _alive(w)]
     assert len(list(folder.glob("*.mcap"))) == 2  # and none of them took a queued run
+
+
+# ---- a small real campaign (tests/conftest.py) -------------------------------------------------
+
+
+def test_campaign_runs_the_grid(campaign):
+    root, f, spec, runs, outcomes = campaign
+    assert sorted(o.run_id for o in outcomes) == sorted(
+        f"bottle-{m}-g2_0_-0.25-r{r}" for m in ("robust", "none") for r in (0, 1))
+    assert all(o.status == "done" for o in outcomes), outcomes
+    assert all(log_is_complete(r.log) for r in runs)
+    # repeats differ in something real: the seeded friction perturbation
+    cfgs = {r.run_id: read_run(r.log, topics=()).config for r in runs}
+    assert cfgs["bottle-robust-g2_0_-0.25-r0"]["seed"] == 0 and cfgs["bottle-robust-g2_0_-0.25-r1"]["seed"] == 1
+    assert cfgs["bottle-robust-g2_0_-0.25-r0"]["friction_sim"] != cfgs["bottle-robust-g2_0_-0.25-r1"]["friction_sim"]
+
+
+def test_interrupted_campaign_runs_only_what_is_missing(campaign):
+    root, f, spec, runs, _ = campaign
+    runs[0].log.unlink()  # never ran
+    data = runs[1].log.read_bytes()
+    runs[1].log.write_bytes(data[: len(data) // 3])  # killed mid-run
+    outcomes = {o.run_id: o.status for o in run_campaign(runs, jobs=2)}
+    assert outcomes[runs[0].run_id] == "done" and outcomes[runs[1].run_id] == "done"
+    assert [outcomes[r.run_id] for r in runs[2:]] == ["skipped", "skipped"]
+    assert all(log_is_complete(r.log) for r in runs)
+
+
+@pytest.mark.parametrize("text,needle", [
+    ("name: x\nmodes: [sideways]\narrangements: [bottle]\ngoals: [[0, 0, 0]]\n", "field 'modes.0'"),
+    ("name: x\narrangements: [bottle]\nmodes: [none]\ngoals: [[0, 0]]\n", "field 'goals.0'"),
+    ("name: x\narrangements: [bottle]\nmodes: [none]\ngoals: [[0, 0, 0]]\noverrides: {warp: 9}\n", "overrides.warp"),
+    ("name: x\n", "no runs"),
+    ("name: bad/name\narrangements: [bottle]\nmodes: [none]\ngoals: [[0, 0, 0]]\n", "field 'name'"),
+])
+def test_bad_campaign_files(tmp_path, text, needle):
+    f = tmp_path / "c.yaml"
+    f.write_text(text)
+    with pytest.raises(CampaignError, match=needle):
+        load_campaign(f, tmp_path)
+    r = CliRunner().invoke(main, ["campaign", str(f), "--out", str(tmp_path)])
+    assert r.exit_code == 2 and len(r.output.strip().splitlines()) == 1
+
+
+def test_a_failing_run_does_not_stop_the_campaign(tmp_path):
+    f = tmp_path / "c.yaml"
+    f.write_text("""
+name: oops
+arrangements: [bottle]
+modes: [robust]
+goals: [[0, 0, 0]]
+duration: 0.1
+runs:
+  - {arrangement: bottle, mode: none, goal: [0, 0, 0], overrides: {config_path: no-such-config.yaml}}
+""")
+    # option values are checked when the campaign loads, and so is every file a run names: a run
+    # whose file does not load is reported as failed and the others run
+    _, runs = load_campaign(f, tmp_path / "runs")
+    outcomes = {o.run_id: o for o in run_campaign(runs, jobs=2)}
+    assert outcomes["bottle-robust-g0_0_0-r0"].status == "done"
+    bad = outcomes["bottle-none-g0_0_0-r0"]
+    assert bad.status == "failed" and "no-such-config.yaml" in bad.detail

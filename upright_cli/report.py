@@ -670,6 +670,12 @@ def _check_targets(out: Path, names) -> None:
             raise UprightError(f"{out / name}: exists and is {_file_kind(st.st_mode)}, not a regular file")
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def _write_new(out: Path, names: list[str], write) -> list[Path]:
     """``write(paths)`` into fresh files in ``out`` (mkstemp: O_EXCL, so never through a link),
     then each renamed over ``out/name``: a rename replaces a name, never writes into what it
@@ -678,6 +684,7 @@ def _write_new(out: Path, names: list[str], write) -> list[Path]:
     try:
         for name in names:
             fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.", suffix=".tmp")
+            os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; outputs are ordinary files
             os.close(fd)
             tmps.append(Path(tmp))
         write(*tmps)
