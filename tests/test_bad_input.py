@@ -163,3 +163,14 @@ def test_inspect_json_is_strict_json_for_shipped_names(name):
     assert _strict_json(r.output)["arrangement"] == name
     r = CliRunner().invoke(main, ["min-friction", "--json", name])
     assert r.exit_code == 0 and _strict_json(r.output)["arrangement"] == name
+
+
+def test_base_home_is_bounded_by_the_base_joints():
+    from upright_cli import robot, scenario
+
+    assert scenario.BASE_POSITION_LIMIT == robot.BASE_POSITION_LIMIT
+
+
+def test_bad_input_creates_no_output_directory(tmp_path):
+    _one_line_exit_2(["sim", "-a", "botle", "--out", str(tmp_path / "new" / "runs")], "did you mean")
+    assert not (tmp_path / "new").exists()

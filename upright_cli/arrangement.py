@@ -58,7 +58,7 @@ class _Strict(BaseModel):
 class ObjectSpec(_Strict):
     """One object as written in the file."""
 
-    name: str
+    name: str = Field(max_length=64)
     shape: Literal["cuboid", "cylinder", "wedge"]
     radius: Size | None = None
     height: Size | None = None

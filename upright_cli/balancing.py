@@ -528,7 +528,9 @@ def contact_wrench_cone(bc: BalancingConstraints) -> np.ndarray:
             if name not in c.pair:
                 continue
             if c.first in names and c.second in names:
-                raise UprightError(f"object '{name}' shares a contact with another object: no per-object wrench cone")
+                raise UprightError(f"{bc.arrangement.source}: object '{name}' shares a contact with another object, so it "
+                                   "has no wrench cone of its own: `balancing: cone` in the controller configuration "
+                                   "needs objects that touch only the tray or fixtures (use auto or forces)")
             i, d, mu = lay.index[p], lay.dim[p], lay.mu[p]
             cols = bc.F[rows, i : i + d]
             edges = [[1.0]] if d == 1 else [[1, mu, 0], [1, -mu, 0], [1, 0, mu], [1, 0, -mu]]

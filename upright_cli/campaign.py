@@ -5,7 +5,7 @@ name: fig5                       # runs go to <out>/<name>/
 description: The paper's Fig. 5 grid
 arrangements: [bottle, arch, cups]
 modes: [none, upward, full, robust]
-goals: [[-2, 1, 0], [2, 0, -0.25], [0, 2, 0.25]]
+goals: [[-2, 1, 0], [2, 0, -0.25], [0, -2, 0.25]]
 repeats: 3
 duration: 10.0
 seed: 0                          # repeat r of every cell uses seed + r
@@ -59,16 +59,16 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)  # non-finite numbers are bad input
 
 
+MAX_REPEATS = 1000
+MAX_RUNS = 10_000
+
+
 class ExtraRun(_Strict):
     arrangement: str
     mode: Mode
     goal: Goal
-    repeat: int = Field(0, ge=0)
+    repeat: int = Field(0, ge=0, lt=MAX_REPEATS)
     overrides: dict = {}
-
-
-MAX_REPEATS = 1000
-MAX_RUNS = 10_000
 
 
 class CampaignSpec(_Strict):
@@ -128,9 +128,10 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
         for key in ("arrangements", "modes", "goals", "scenarios"):
             grid *= len(raw[key]) if isinstance(raw.get(key), list) and raw[key] else 1
         repeats = raw.get("repeats", 1)
+        extra = len(raw["runs"]) if isinstance(raw.get("runs"), list) else 0
         if isinstance(repeats, int) and not isinstance(repeats, bool) and 1 <= repeats <= MAX_REPEATS \
-                and grid * repeats > MAX_RUNS:
-            raise CampaignError(f"{source}: {grid * repeats} runs; at most {MAX_RUNS} in one campaign (split it)")
+                and grid * repeats + extra > MAX_RUNS:
+            raise CampaignError(f"{source}: {grid * repeats + extra} runs; at most {MAX_RUNS} in one campaign (split it)")
     try:
         spec = CampaignSpec.model_validate(raw if raw is not None else {})
     except ValidationError as exc:

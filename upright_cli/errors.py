@@ -180,12 +180,24 @@ def read_yaml(path, error: type[UprightError] = UprightError):
         raise error(f"{path}: {p.problem}") from None
 
 
-def check_output_dir(path, what: str = "output directory") -> Path:
+def check_output_dir(path, what: str = "output directory", create: bool = True) -> Path:
     """Create the directory ``path`` (and parents) if needed; :class:`UprightError` with a
-    one-line message if it cannot be (a file in the way, a read-only filesystem, …)."""
+    one-line message if it cannot be (a file in the way, a read-only filesystem, …).
+
+    create=False: only check, creating nothing, that the nearest existing ancestor is a
+    writable directory (so bad input found later leaves no empty directory behind)."""
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise UprightError(f"cannot create {what} '{p}': a file of that name is in the way")
+    if not create:
+        q = p.absolute()
+        while not q.exists() and q != q.parent:
+            q = q.parent
+        if not q.is_dir():
+            raise UprightError(f"cannot create {what} '{p}': '{q}' is a file, not a directory")
+        if not os.access(q, os.W_OK | os.X_OK):
+            raise UprightError(f"cannot create {what} '{p}': '{q}' is not writable")
+        return p
     try:
         p.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -29,7 +29,8 @@ Topics (one message per control step, 100 Hz, unless said otherwise):
   link, forward kinematics of the q of ``/robot/state``
 - ``/scene``: foxglove.SceneUpdate, once at t = 0: tray, objects, obstacles and balls, goal,
   each in the frame that moves it (:func:`upright_cli.scene.scene_update`)
-- ``/run/summary``: the end-of-run summary (absent in an interrupted run)
+- ``/run/summary``: the end-of-run summary (``interrupted: true`` after Ctrl-C or SIGTERM; absent
+  only in a killed run)
 
 Metadata ``config`` holds the resolved configuration (values JSON-encoded); the arrangement
 file is the attachment ``arrangement.yaml`` and the URDF the simulator loaded ``robot.urdf``.

@@ -76,8 +76,10 @@ ARCH_BOX_SIZE, ARCH_BOX_CENTRE = (0.3, 0.3, 0.375), (0.01, -0.27, 0.375 / 2)
 #: Link names of the base chain and the EE.
 WORLD_LINK, BASE_LINK, ARCH_LINK, GRIPPER_LINK, EE_LINK = "world", "base_link_mobile", "arch_link", "gripper", "tray"
 
+#: Position limit of each base joint (x [m], y [m], yaw [rad]).
+BASE_POSITION_LIMIT = 10.0
 #: URDF limits: position, velocity per joint (q order).
-_URDF_Q_LIM = np.r_[10.0, 10.0, 10.0, np.full(6, 2 * np.pi)]
+_URDF_Q_LIM = np.r_[np.full(3, BASE_POSITION_LIMIT), np.full(6, 2 * np.pi)]
 _URDF_V_LIM = np.array([1.1, 1.1, 2.0, 2.0, 2.0, 3.0, 3.0, 3.0, 3.0])
 #: Inertial given to massless links, so that every link has a valid one [kg], [kg m²].
 _TINY_MASS, _TINY_INERTIA = 1e-3, 1e-6

@@ -44,6 +44,7 @@ MAX_RADIUS = 10.0  # [m]
 MAX_SPEED = 100.0  # |velocity component| [m/s]
 MAX_TIME = 3600.0  # [s]
 MAX_OBSTACLES = 50  # per list
+BASE_POSITION_LIMIT = 10.0  # the base joints' limits, robot.BASE_POSITION_LIMIT (robot.py imports pinocchio)
 
 Coord = Annotated[float, Field(ge=-MAX_DISTANCE, le=MAX_DISTANCE)]
 Vec3 = Annotated[list[Coord], Field(min_length=3, max_length=3)]
@@ -94,7 +95,8 @@ class ProjectileSpec(_Strict):
 
 class _ScenarioSpec(_Strict):
     description: str = ""
-    base_home: Vec3 | None = None
+    base_home: Annotated[list[Annotated[float, Field(ge=-BASE_POSITION_LIMIT, le=BASE_POSITION_LIMIT)]],
+                         Field(min_length=3, max_length=3)] | None = None  # within the base joints' limits
     obstacles: Annotated[list[_ObstacleSpec], Field(max_length=MAX_OBSTACLES)] = []
     sudden: Annotated[list[_SuddenSpec], Field(max_length=MAX_OBSTACLES)] = []
     projectiles: Annotated[list[ProjectileSpec], Field(max_length=MAX_OBSTACLES)] = []

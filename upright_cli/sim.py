@@ -418,7 +418,7 @@ class Simulation:
         check_options(opt)
         if opt.gui:
             _check_display()
-        check_output_dir(Path(opt.log_file).parent if opt.log_file else opt.out)
+        check_output_dir(Path(opt.log_file).parent if opt.log_file else opt.out, create=False)  # created by run()
         self.opt = opt
         self.arr_path = resolve_arrangement(opt.arrangement)
         self.arr = arr = load_arrangement(self.arr_path)

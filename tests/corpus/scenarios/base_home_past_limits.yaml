@@ -1,0 +1,2 @@
+# expect: field 'base_home.0'
+base_home: [50.0, 0.0, 0.0]
