@@ -6,7 +6,7 @@ Each corpus file starts with ``# expect: TEXT``, a piece of the message it must 
 import errno
 import json
 import os
-import time
+import threading
 from pathlib import Path
 
 import pytest
@@ -15,6 +15,26 @@ from click.testing import CliRunner
 from upright_cli.cli import main
 
 CORPUS = Path(__file__).parent / "corpus"
+
+
+def within(seconds: float, call):
+    """call() run in a daemon thread: its result, or a failure if it has not returned after
+    ``seconds`` (a hang guard that a real hang cannot escape; no timing is asserted)."""
+    out = {}
+
+    def target():
+        try:
+            out["value"] = call()
+        except BaseException as exc:  # noqa: BLE001  re-raised in the test's thread
+            out["error"] = exc
+
+    t = threading.Thread(target=target, daemon=True)
+    t.start()
+    t.join(seconds)
+    assert not t.is_alive(), f"still running after {seconds} s: a hang"
+    if "error" in out:
+        raise out["error"]
+    return out["value"]
 
 
 def _commands(kind: str, f: str, out: str) -> list[list[str]]:
@@ -37,16 +57,13 @@ def _expected(p: Path) -> str:
 
 
 def _one_line_exit_2(args, needle=None, env=None):
-    t0 = time.perf_counter()
-    r = CliRunner().invoke(main, args, env=env)
-    elapsed = time.perf_counter() - t0
+    r = within(60, lambda: CliRunner().invoke(main, args, env=env))
     lines = [ln for ln in r.output.strip().splitlines() if not ln.startswith("simulating")]  # the progress bar
     assert r.exit_code == 2, (args, r.output)
     assert len(lines) == 1 and lines[0].startswith("Error: "), (args, r.output)
     assert "Traceback" not in r.output
     if needle is not None:
         assert needle in lines[0], (args, lines[0])
-    assert elapsed < 10  # a hang guard, not a performance assertion
     return lines[0]
 
 

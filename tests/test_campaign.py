@@ -16,6 +16,8 @@ from upright_cli.cli import main
 from upright_cli.errors import UprightError
 from upright_cli.log import read_run
 
+from test_bad_input import within
+
 GRID = "name: {name}\narrangements: [bottle]\nmodes: [robust]\ngoals: [[0, 0, 0]]\nduration: 0.1\n"
 
 
@@ -32,7 +34,7 @@ def test_one_bad_arrangement_fails_alone(tmp_path):
     bad = {r.run_id: r.invalid for r in runs}
     assert "did you mean 'bottle'" in bad["botle-robust-g0_0_0-r0"] and bad["bottle-robust-g0_0_0-r0"] == ""
     r = CliRunner().invoke(main, ["campaign", str(f), "--out", str(tmp_path / "runs"), "--dry-run"])
-    assert r.exit_code == 0 and "invalid" in r.output
+    assert r.exit_code == 2 and "invalid" in r.output and "1 of 2 runs are invalid" in r.output
     outcomes = {o.run_id: o for o in run_campaign(runs, jobs=2)}
     assert outcomes["bottle-robust-g0_0_0-r0"].status == "done"
     assert outcomes["botle-robust-g0_0_0-r0"].status == "failed"
@@ -89,10 +91,8 @@ def test_bad_campaign_files_are_one_line_errors(tmp_path, text, needle):
     f = _write(tmp_path, text)
     with pytest.raises(CampaignError, match=needle):
         load_campaign(f, tmp_path)
-    t0 = time.perf_counter()
-    r = CliRunner().invoke(main, ["campaign", str(f), "--out", str(tmp_path), "--dry-run"])
+    r = within(60, lambda: CliRunner().invoke(main, ["campaign", str(f), "--out", str(tmp_path), "--dry-run"]))
     assert r.exit_code == 2 and len(r.output.strip().splitlines()) == 1, r.output
-    assert time.perf_counter() - t0 < 10  # a hang guard, not a performance assertion
 
 
 # ---- processes ---------------------------------------------------------------------------------
@@ -113,16 +113,23 @@ def _alive(pid: int) -> bool:
         return False
 
 
-def _start(tmp_path):
-    f = _write(tmp_path, LONG)
+def _wait_gone(pids: list[int], seconds: float = 30) -> list[int]:
+    deadline = time.time() + seconds
+    while time.time() < deadline and any(_alive(p) for p in pids):
+        time.sleep(0.2)
+    return [p for p in pids if _alive(p)]
+
+
+def _start(tmp_path, text=LONG, logs=2):
+    f = _write(tmp_path, text)
     proc = subprocess.Popen([sys.executable, "-m", "upright_cli.cli", "campaign", str(f), "--out", str(tmp_path / "runs"),
                              "-j", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     folder = tmp_path / "runs" / "q"
     deadline = time.time() + 120
-    while time.time() < deadline and len(list(folder.glob("*.mcap"))) < 2:  # both workers are simulating
+    while time.time() < deadline and len(list(folder.glob("*.mcap"))) < logs:  # the workers are simulating
         time.sleep(0.2)
-    assert len(list(folder.glob("*.mcap"))) == 2
+    assert len(list(folder.glob("*.mcap"))) == logs
     time.sleep(0.5)
     return proc, folder
 
@@ -140,8 +147,35 @@ def test_ctrl_c_stops_the_campaign_with_130_and_starts_no_queued_run(tmp_path):
     for log in logs:  # each stopped run left a complete, readable log of an interrupted run
         run = read_run(log, topics=())
         assert run.complete and run.summary["interrupted"]
-    time.sleep(1.0)
-    assert not [w for w in workers if _alive(w)]
+    assert _wait_gone(workers) == []
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process checks read /proc")
+def test_ctrl_c_with_an_idle_worker_is_quiet(tmp_path):
+    # the arch run fails as its MPC is built (shared contacts and the cone formulation), so its
+    # worker sits idle while the bottle runs: the interruption must not print its traceback
+    cfg = _write(tmp_path, "balancing: cone\n", "cone.yaml")
+    text = ("name: q\narrangements: [bottle]\nmodes: [robust]\ngoals: [[0, 0, 0]]\nduration: 60\n"
+            f"runs:\n  - {{arrangement: arch, mode: full, goal: [0, 0, 0], overrides: {{config_path: {cfg}}}}}\n")
+    proc, folder = _start(tmp_path, text, logs=1)
+    time.sleep(8)  # time for the arch run to fail (about a second here): not an assertion
+    workers = _children(proc.pid)
+    os.killpg(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err.decode()
+    assert "Traceback" not in err.decode(), err.decode()
+    assert _wait_gone(workers) == []
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process checks read /proc")
+def test_sigterm_stops_the_campaign_like_ctrl_c(tmp_path):
+    proc, folder = _start(tmp_path)
+    workers = _children(proc.pid)
+    proc.send_signal(signal.SIGTERM)  # to the parent only, as a job scheduler would
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "Traceback" not in err.decode(), err.decode()
+    assert all(read_run(log, topics=()).summary["interrupted"] for log in folder.glob("*.mcap"))
+    assert _wait_gone(workers) == []
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
@@ -151,10 +185,7 @@ def test_workers_die_with_a_killed_parent(tmp_path):
     assert len(workers) >= 2
     proc.kill()
     proc.communicate(timeout=30)
-    deadline = time.time() + 30
-    while time.time() < deadline and any(_alive(w) for w in workers):
-        time.sleep(0.2)
-    assert not [w for w in workers if _alive(w)]
+    assert _wait_gone(workers) == []
     assert len(list(folder.glob("*.mcap"))) == 2  # and none of them took a queued run
 
 

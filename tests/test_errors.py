@@ -5,7 +5,6 @@ import inspect
 import os
 import pickle
 import sys
-import time
 
 import pytest
 
@@ -14,6 +13,7 @@ import upright_cli.campaign  # noqa: F401
 import upright_cli.mpc.config  # noqa: F401
 import upright_cli.report  # noqa: F401
 import upright_cli.scenario  # noqa: F401
+from test_bad_input import within
 from upright_cli.errors import (MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES, ArrangementError, InputProblem, UprightError,
                                 parse_yaml, read_text, read_yaml)
 
@@ -62,9 +62,8 @@ def _problem(path) -> str:
 def test_a_fifo_is_refused_without_blocking(tmp_path):
     fifo = tmp_path / "x.yaml"
     os.mkfifo(fifo)
-    t0 = time.perf_counter()
-    assert "not a regular file" in _problem(fifo)
-    assert time.perf_counter() - t0 < 5  # a hang guard: opening a FIFO for reading blocks without O_NONBLOCK
+    # opening a FIFO for reading blocks without O_NONBLOCK: guarded, not timed
+    assert "not a regular file" in within(60, lambda: _problem(fifo))
 
 
 @pytest.mark.skipif(not os.path.exists("/dev/zero"), reason="no /dev/zero")
@@ -95,10 +94,8 @@ def _bomb(levels: int) -> str:
 
 @pytest.mark.parametrize("levels", [9, 30])
 def test_alias_bombs_are_refused_quickly(levels):
-    t0 = time.perf_counter()
     with pytest.raises(InputProblem, match=f"more than {MAX_NODES} nodes"):
-        parse_yaml(_bomb(levels))
-    assert time.perf_counter() - t0 < 5  # a hang guard: 10**30 nodes would never finish
+        within(60, lambda: parse_yaml(_bomb(levels)))  # 10**30 nodes would never finish
 
 
 def test_small_aliases_are_fine():

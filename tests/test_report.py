@@ -378,3 +378,20 @@ def test_plan_plot_forces_cover_the_horizon(tmp_path, mode, unbalanced):
         assert drawn["legend"][-1].startswith("no forces balance the node")
     else:
         assert drawn["unbalanced_s"] == [] and drawn["residual"].max() < 1e-4 * weight
+
+
+def test_solver_latency_and_controller_contents_are_separate_series(tmp_path):
+    """Runs of one cell that differ in solver, latency or the configuration file's contents are
+    different experiments; two folders' files of one name with one content are one."""
+    write_log(tmp_path / "a.mcap")
+    write_log(tmp_path / "b.mcap", config__solver="clarabel")
+    write_log(tmp_path / "c.mcap", config__options__latency="measured")
+    write_log(tmp_path / "d.mcap", config__options__config_path="A/configs/fast.yaml", config__controller={"dt": 0.1})
+    write_log(tmp_path / "e.mcap", config__options__config_path="B/configs/fast.yaml", config__controller={"dt": 0.05})
+    write_log(tmp_path / "f.mcap", config__options__config_path="C/configs/fast.yaml", config__controller={"dt": 0.1})
+    rep = write_report(tmp_path)
+    by_file = rep.runs.set_index("file")["config"]
+    assert by_file["b.mcap"].endswith("solver=clarabel") and by_file["c.mcap"].endswith("latency=measured")
+    assert len({by_file[f"{f}.mcap"] for f in "abc"}) == 3 and len(set(by_file)) == 5
+    assert by_file["d.mcap"] == by_file["f.mcap"] != by_file["e.mcap"]
+    assert len(rep.table) == 5 and set(rep.table["runs"]) == {1, 2}

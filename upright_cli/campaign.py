@@ -230,28 +230,28 @@ def log_is_complete(path: Path) -> bool:
     return run.complete and run.summary is not None and not run.summary.get("interrupted", False)
 
 
-#: Set in a worker process once the campaign is stopping: queued runs then do not start.
+#: In a worker process: set once the campaign is stopping (queued runs then do not start).
 _STOP = None
+#: Attempts a run gets when its worker process crashes (a crash breaks the whole pool, so
+#: runs that were merely queued or running beside it are tried again in a new one).
+ATTEMPTS = 2
 
 
-def _worker_init(stop) -> None:
-    """Runs in each worker as it starts: Ctrl-C is the parent's to handle (it stops the runs
-    with SIGTERM, which a simulation turns into a clean finish); the worker dies with its
-    parent (Linux), so a killed campaign leaves no runs going."""
+def _worker_init(stop, parent_pid: int) -> None:
+    """Runs in each worker as it starts. Ctrl-C is the parent's to handle: it stops the runs
+    with SIGTERM, which a running simulation turns into a clean finish and which otherwise
+    ends the worker at once. On Linux the worker gets SIGTERM when its parent dies, so a
+    killed campaign leaves no runs going."""
     global _STOP
     import signal
 
     _STOP = stop
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-    def on_term(signum, frame):  # before or between simulations (a running one has its own handler)
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGTERM, on_term)
-    _die_with_parent()
+    signal.signal(signal.SIGTERM, lambda signum, frame: os._exit(1))  # idle or setting up: nothing to save
+    _die_with_parent(parent_pid)
 
 
-def _die_with_parent() -> None:
+def _die_with_parent(parent_pid: int) -> None:
     import ctypes
     import signal
     import sys
@@ -263,21 +263,18 @@ def _die_with_parent() -> None:
         libc.prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         return
-    if os.getppid() == 1:  # the parent died before prctl took effect
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
         os._exit(1)
 
 
 def _run_one(opt: SimOptions) -> dict | None:
     """Worker: one simulation; its summary as a dict (raises on failure); None if the campaign
-    is stopping (the run did not start or was cut short)."""
+    is stopping and the run did not start."""
     from .sim import run_simulation
 
     if _STOP is not None and _STOP.is_set():
         return None
-    try:
-        summary = run_simulation(opt).as_dict()
-    except KeyboardInterrupt:  # SIGTERM while setting up
-        os._exit(1)
+    summary = run_simulation(opt).as_dict()
     if summary["interrupted"]:
         # SIGTERM (workers ignore SIGINT): from the parent stopping the campaign or, via the
         # parent-death signal, because the parent is gone. The log is closed; this worker must
@@ -287,7 +284,7 @@ def _run_one(opt: SimOptions) -> dict | None:
 
 
 class CampaignInterrupted(UprightError):
-    """Ctrl-C stopped a campaign; ``outcomes`` are those of the runs that finished."""
+    """Ctrl-C (or SIGTERM) stopped a campaign; ``outcomes`` are those of the runs that finished."""
 
     def __init__(self, outcomes: list[RunOutcome]):
         self.outcomes = outcomes
@@ -297,13 +294,36 @@ class CampaignInterrupted(UprightError):
         return (type(self), (self.outcomes,))
 
 
+def _prepare(runs: list[CampaignRun], report) -> list[CampaignRun]:
+    """The runs still to do; every other run is reported (invalid, complete, or in the way)."""
+    todo = []
+    for run in runs:
+        if run.invalid:
+            report(RunOutcome(run.run_id, "failed", run.invalid))
+        elif run.log.is_symlink() or (run.log.exists() and not run.log.is_file()):
+            # checked before anything reads it: a link is never followed, nor deleted
+            report(RunOutcome(run.run_id, "failed", f"{run.log}: not a regular file; not overwritten"))
+        elif log_is_complete(run.log):
+            report(RunOutcome(run.run_id, "skipped", "already complete"))
+        else:
+            if run.log.exists():  # cut off by an interruption: start that run again
+                run.log.unlink()
+            todo.append(run)
+    return todo
+
+
 def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=None) -> list[RunOutcome]:
     """Run every run that has no complete log yet, ``jobs`` at a time (default: the core count).
     ``on_outcome(RunOutcome)`` is called as each finishes (or is skipped, or is invalid).
 
-    Ctrl-C (KeyboardInterrupt) stops the running simulations — each leaves a readable log of
-    an interrupted run, which the next invocation starts again — starts no queued run, and
-    raises :class:`CampaignInterrupted`."""
+    Ctrl-C (KeyboardInterrupt) or SIGTERM stops the running simulations — each leaves a
+    readable log of an interrupted run, which the next invocation starts again — starts no
+    queued run, and raises :class:`CampaignInterrupted`. A worker that crashes (a segfault)
+    fails only its own run: the others are tried again, up to :data:`ATTEMPTS` times each."""
+    import multiprocessing
+    import signal
+    from concurrent.futures.process import BrokenProcessPool
+
     outcomes: list[RunOutcome] = []
 
     def report(o: RunOutcome):
@@ -311,53 +331,62 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
         if on_outcome:
             on_outcome(o)
 
-    todo = []
-    for run in runs:
-        if run.invalid:
-            report(RunOutcome(run.run_id, "failed", run.invalid))
-            continue
-        if log_is_complete(run.log):
-            report(RunOutcome(run.run_id, "skipped", "already complete"))
-            continue
-        if run.log.is_symlink() or (run.log.exists() and not run.log.is_file()):
-            report(RunOutcome(run.run_id, "failed", f"{run.log}: not a regular file; not overwritten"))
-            continue
-        if run.log.exists():  # cut off by an interruption: start that run again
-            run.log.unlink()
-        todo.append(run)
+    todo = _prepare(runs, report)
     if not todo:
         return outcomes
-    import multiprocessing
-    import signal
-
     ctx = multiprocessing.get_context("spawn")
     stop = ctx.Event()
     jobs = max(1, jobs or os.cpu_count() or 1)
-    pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx, initializer=_worker_init,
-                               initargs=(stop,))
+    attempts = {run.run_id: 0 for run in todo}
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    previous_term = None
     try:
-        futures = {pool.submit(_run_one, run.options): run for run in todo}
-        for fut in as_completed(futures):
-            run = futures[fut]
-            try:
-                summary = fut.result()
-                if summary is None:
-                    continue  # stopped by a signal the worker got (the campaign is ending)
-                detail = f"max error {max(summary['max_error_m'].values(), default=0.0) * 1e3:.1f} mm" + (
-                    f", dropped {', '.join(summary['dropped'])}" if summary["dropped"] else "")
-                report(RunOutcome(run.run_id, "done", detail))
-            except Exception as exc:  # one bad run must not stop the campaign
-                report(RunOutcome(run.run_id, "failed", f"{type(exc).__name__}: {exc}".splitlines()[0]))
+        previous_term = signal.signal(signal.SIGTERM, on_term)
+    except ValueError:  # not the main thread
+        pass
+    pool = None
+    try:
+        while todo:
+            pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx, initializer=_worker_init,
+                                       initargs=(stop, os.getpid()))
+            futures = {pool.submit(_run_one, run.options): run for run in todo}
+            todo = []
+            for fut in as_completed(futures):
+                run = futures[fut]
+                try:
+                    summary = fut.result()
+                    if summary is None:
+                        continue  # the campaign is stopping
+                    detail = f"max error {max(summary['max_error_m'].values(), default=0.0) * 1e3:.1f} mm" + (
+                        f", dropped {', '.join(summary['dropped'])}" if summary["dropped"] else "")
+                    report(RunOutcome(run.run_id, "done", detail))
+                except BrokenProcessPool:
+                    attempts[run.run_id] += 1
+                    if attempts[run.run_id] < ATTEMPTS:
+                        if run.log.exists():
+                            run.log.unlink()
+                        todo.append(run)
+                    else:
+                        report(RunOutcome(run.run_id, "failed", f"its worker process crashed {ATTEMPTS} times"))
+                except Exception as exc:  # one bad run must not stop the campaign
+                    report(RunOutcome(run.run_id, "failed", f"{type(exc).__name__}: {exc}".splitlines()[0]))
+            pool.shutdown(wait=True)
     except KeyboardInterrupt:
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not leave orphans
         try:
             stop.set()
-            for proc in list(getattr(pool, "_processes", {}).values()):
-                if proc.is_alive():
-                    proc.terminate()  # SIGTERM: the simulation finishes its log as interrupted
-            pool.shutdown(wait=True, cancel_futures=True)
+            if pool is not None:
+                for proc in list((getattr(pool, "_processes", None) or {}).values()):
+                    if proc.is_alive():
+                        proc.terminate()  # SIGTERM: the simulation finishes its log as interrupted
+                pool.shutdown(wait=True, cancel_futures=True)
         finally:
             signal.signal(signal.SIGINT, previous)
         raise CampaignInterrupted(outcomes) from None
-    pool.shutdown(wait=True)
+    finally:
+        if previous_term is not None:
+            signal.signal(signal.SIGTERM, previous_term)
     return outcomes

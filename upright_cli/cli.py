@@ -73,6 +73,19 @@ class OneLineErrors(click.Group):
     instead of click's usage block."""
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        # commands ignore SIGINT while they finish after an interruption; a caller running main()
+        # in-process gets its handler back
+        previous = signal.getsignal(signal.SIGINT)
+        try:
+            return self._main(args, prog_name, complete_var, standalone_mode, **extra)
+        finally:
+            if previous is not None:
+                try:
+                    signal.signal(signal.SIGINT, previous)
+                except ValueError:  # not the main thread
+                    pass
+
+    def _main(self, args, prog_name, complete_var, standalone_mode, **extra):
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         except click.ClickException as exc:
@@ -82,15 +95,11 @@ class OneLineErrors(click.Group):
             sys.exit(exc.exit_code)
         except click.Abort as exc:
             if isinstance(exc.__cause__, KeyboardInterrupt) or isinstance(exc.__context__, KeyboardInterrupt):
-                signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut this off
-                click.echo("interrupted", err=True)
-                sys.exit(130)
+                _exit_interrupted()
             click.echo("Aborted!", err=True)
             sys.exit(1)
         except KeyboardInterrupt:
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-            click.echo("interrupted", err=True)
-            sys.exit(130)
+            _exit_interrupted()
         except Exception as exc:  # a bug, not bad input: one line unless debugging
             if os.environ.get("UPRIGHT_DEBUG"):
                 raise
@@ -101,6 +110,20 @@ class OneLineErrors(click.Group):
         if standalone_mode:
             sys.exit(rv if isinstance(rv, int) else 0)
         return rv
+
+
+def _ignore_sigint() -> None:
+    """Let what follows an interruption (a summary, a message) reach the terminal whole."""
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread
+        pass
+
+
+def _exit_interrupted():
+    _ignore_sigint()
+    click.echo("interrupted", err=True)
+    sys.exit(130)
 
 
 class GoalType(click.ParamType):
@@ -386,7 +409,7 @@ def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, n
 
         summary = simulation.run(on_progress=progress)
     if summary.interrupted:  # the log is complete; let the summary reach the terminal whole
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        _ignore_sigint()
     for w in summary.warnings:
         if w not in early:
             click.echo(f"warning: {w}", err=True)
@@ -492,17 +515,25 @@ def campaign(file, out, jobs, dry_run):
 
     spec, runs = load_campaign(file, out)
     if dry_run:
-        click.echo(_table([{"run": r.run_id, "complete": "invalid" if r.invalid else
-                            ("yes" if log_is_complete(r.log) else "no")} for r in runs]))
-        for r in runs:
+        def status(r) -> str:
             if r.invalid:
-                click.echo(f"invalid: {r.run_id}: {r.invalid}", err=True)
+                return "invalid"
+            if r.log.is_symlink() or (r.log.exists() and not r.log.is_file()):
+                return "not a file"  # never read through, never overwritten
+            return "yes" if log_is_complete(r.log) else "no"
+
+        click.echo(_table([{"run": r.run_id, "complete": status(r)} for r in runs]))
+        bad = [r for r in runs if r.invalid]
+        for r in bad:
+            click.echo(f"invalid: {r.run_id}: {r.invalid}", err=True)
+        if bad:  # a dry run is a check: its findings are bad input
+            raise UserError(f"{file}: {len(bad)} of {len(runs)} runs are invalid (listed above)")
         return
     try:
         with click.progressbar(length=len(runs), label=f"campaign {spec.name}", file=sys.stderr) as bar:
             outcomes = run_campaign(runs, jobs, on_outcome=lambda o: bar.update(1))
     except CampaignInterrupted as exc:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        _ignore_sigint()
         done = sum(o.status in ("done", "skipped") for o in exc.outcomes)
         click.echo(f"\ncampaign {spec.name} interrupted: {done} of {len(runs)} runs complete; "
                    "run the same command again to resume", err=True)

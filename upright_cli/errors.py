@@ -20,8 +20,9 @@ from pathlib import Path
 MAX_FILE_BYTES = 1 << 20
 #: Deepest nesting of YAML collections accepted.
 MAX_DEPTH = 32
-#: Most YAML nodes accepted once aliases are expanded.
-MAX_NODES = 100_000
+#: Most YAML nodes accepted once aliases are expanded (a 1 MiB file without aliases has fewer;
+#: a campaign of 10,000 listed runs about 700,000).
+MAX_NODES = 1_000_000
 
 
 class UprightError(Exception):

@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import UprightError
+from .errors import UprightError, short_repr
 
 MODE_ORDER = ["none", "upward", "full", "robust", "aligned"]
 #: The paper's order of arrangements and goals (others follow in order of appearance).
@@ -196,8 +196,7 @@ def _mapping(v, name: str) -> dict:
 
 def _short(v) -> str:
     """repr(v), cut to 40 characters (a skip reason is one line)."""
-    s = repr(v)
-    return s if len(s) <= 40 else s[:37] + "..."
+    return short_repr(v, 40)
 
 
 def _num(v, name: str, *, allow_null: bool = False, minimum: float | None = None) -> float:
@@ -259,7 +258,8 @@ def _run_row(rel: str, cfg, s) -> dict:
            "duration_s": duration,
            "solver": _opt_scalar(cfg.get("solver"), "config field 'solver'", (str,)),
            "seed": _opt_scalar(cfg.get("seed"), "config field 'seed'", (int,)), "mu_noise": mu_noise,
-           "latency": _opt_scalar(opts.get("latency"), "config field 'options.latency'", (str,))}
+           "latency": _opt_scalar(opts.get("latency"), "config field 'options.latency'", (str,)),
+           "controller_id": _controller_id(cfg.get("controller"))}
 
     errors = _mapping(_get(s, "max_error_m", "summary"), "summary field 'max_error_m'")
     if not errors:
@@ -351,7 +351,33 @@ def collect_runs(root: str | Path):
             skipped.append((rel, f"interrupted after {row['_interrupted']:.2f} s of simulated time"))
             continue
         rows.append(row)
-    return pd.DataFrame(rows), skipped
+    return _distinguish(pd.DataFrame(rows)), skipped
+
+
+def _controller_id(controller) -> str:
+    """A short digest of the resolved controller configuration a log records ("" if none)."""
+    import hashlib
+    import json
+
+    if not isinstance(controller, dict):
+        return ""
+    return hashlib.sha1(json.dumps(controller, sort_keys=True, default=str).encode()).hexdigest()[:6]
+
+
+def _distinguish(df):
+    """Make ``config`` name one experiment: runs differ in solver or latency from the default
+    (piqp, none) get it appended (``default solver=clarabel``), and a label that still covers
+    several resolved controller configurations (two folders' ``fast.yaml``) gets each one's digest,
+    so no series averages different controllers."""
+    if df.empty:
+        return df
+    df = df.copy()
+    extra = (df["solver"].map(lambda s: f" solver={s}" if s not in (None, "piqp") else "")
+             + df["latency"].map(lambda v: f" latency={v}" if v not in (None, "none") else ""))
+    df["config"] = df["config"] + extra
+    ids = df.groupby("config")["controller_id"].transform("nunique")
+    df.loc[ids > 1, "config"] = df.loc[ids > 1, "config"] + " #" + df.loc[ids > 1, "controller_id"]
+    return df
 
 
 # ------------------------------------------------------------------------------------------------
@@ -386,9 +412,14 @@ def figure_series(df, prefix: str):
         return []
     groups = [(cfg, dur, d) for (cfg, dur), d in df.groupby(["config", "duration_s"], sort=False)]
     groups.sort(key=lambda g: (g[0] != DEFAULT_CONFIG, -len(g[2]), -g[1], g[0]))
-    out = []
+    import hashlib
+
+    out, names = [], set()
     for i, (cfg, dur, d) in enumerate(groups):
         name = f"{prefix}.png" if i == 0 else f"{prefix}_{_slug(cfg, dur)}.png"
+        if name in names:  # two labels, one slug (``a/b`` and ``a-b``): never one file for both
+            name = name[:-4] + "-" + hashlib.sha1(f"{cfg}|{dur}".encode()).hexdigest()[:6] + ".png"
+        names.add(name)
         out.append((name, series_label(cfg, dur), d))
     return out
 

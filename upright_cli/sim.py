@@ -457,10 +457,13 @@ class Simulation:
         Ctrl-C or SIGTERM end the run early with a complete, readable log."""
         try:
             return _run(self, on_progress)
-        except OSError as exc:  # the disk filled up or went away under the log
-            self.world.close()
-            where = getattr(self, "log_file", None) or self.opt.out
-            raise UprightError(f"cannot write the run's log '{where}': {exc.strerror or exc}") from None
+        except OSError as exc:  # the disk filled up or went away under the log, mostly
+            log = getattr(self, "log_file", None)
+            if exc.filename is not None and (log is None or str(exc.filename) != str(log)):
+                raise UprightError(f"{exc.filename}: {exc.strerror or exc}") from None
+            raise UprightError(f"cannot write the run's log '{log or self.opt.out}': {exc.strerror or exc}") from None
+        finally:
+            self.world.close()  # idempotent; the run closes it too
 
 
 def run_simulation(opt: SimOptions, on_progress=None) -> SimSummary:
@@ -603,6 +606,36 @@ class ScenarioTracker:
 
 
 def _run(sim: Simulation, on_progress) -> SimSummary:
+    """The run with its signal handling: SIGTERM ends it like Ctrl-C, and whatever happens the
+    caller gets its own SIGTERM and SIGINT handlers back."""
+
+    def on_term(signum, frame):
+        raise _Interrupt()
+
+    def on_int(signum, frame):  # the first Ctrl-C stops the run; more must not cut its log short
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        raise KeyboardInterrupt
+
+    saved = {}
+    try:
+        if os.name == "posix":
+            saved[signal.SIGTERM] = signal.signal(signal.SIGTERM, on_term)
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # leave others' handlers be
+            saved[signal.SIGINT] = signal.signal(signal.SIGINT, on_int)
+    except ValueError:  # not the main thread: signals are not ours to handle
+        pass
+    def quiet():  # once interrupted, more signals must not cut the log short (a campaign worker
+        for sig in saved:  # can get SIGTERM twice: from the campaign and as its parent dies)
+            signal.signal(sig, signal.SIG_IGN)
+
+    try:
+        return _run_logged(sim, on_progress, quiet)
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+
+
+def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
     from .log import RunLogWriter, frame_transform
     from .scene import FoxgloveScene
 
@@ -623,23 +656,12 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
     n_steps = int(round(opt.duration / opt.physics_dt))
     h = opt.physics_dt
 
-    old_handler = None
-    if os.name == "posix":
-        def _on_term(signum, frame):
-            raise _Interrupt()
-
-        try:
-            old_handler = signal.signal(signal.SIGTERM, _on_term)
-        except ValueError:  # not the main thread
-            old_handler = None
-
     t_wall0 = time.perf_counter()
     tracker = ScenarioTracker(sim)
     compute, failures = [], 0
     max_err = {b.name: 0.0 for b in arr.bodies}
     dropped: dict[str, float] = {}
     interrupted = False
-    held = None
     t = 0.0
     sim.log_file = path
     with RunLogWriter(path) as log:
@@ -702,10 +724,7 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
                     on_progress(t)
         except (KeyboardInterrupt, _Interrupt):
             interrupted = True
-            held = _hold_interrupts()  # a second Ctrl-C must not cut the summary off the log
-        finally:
-            if old_handler is not None:
-                signal.signal(signal.SIGTERM, old_handler)
+            on_interrupted()
         r_ew_w, C_we = world.tray_pose()
         world.close()
         summary = SimSummary(
@@ -720,23 +739,7 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
                                     "the statuses are in /mpc/stats)")
         summary.scenario = tracker.summary() if sim.scenario is not None else None
         log.write("/run/summary", t, summary.as_dict() | {"dropped_at": dropped})
-    if held is not None:
-        _release_interrupts(held)
     return summary
-
-
-def _hold_interrupts():
-    """Ignore SIGINT until :func:`_release_interrupts` (main thread only); returns the handlers
-    to restore, or None."""
-    try:
-        return {signal.SIGINT: signal.signal(signal.SIGINT, signal.SIG_IGN)}
-    except ValueError:  # not the main thread: signals are not ours to handle
-        return None
-
-
-def _release_interrupts(held) -> None:
-    for sig, handler in held.items():
-        signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
 
 
 def _log_control_step(log, frame_transform, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall, apply_at, err, dropped):
