@@ -395,3 +395,8 @@ def test_solver_latency_and_controller_contents_are_separate_series(tmp_path):
     assert len({by_file[f"{f}.mcap"] for f in "abc"}) == 3 and len(set(by_file)) == 5
     assert by_file["d.mcap"] == by_file["f.mcap"] != by_file["e.mcap"]
     assert len(rep.table) == 5 and set(rep.table["runs"]) == {1, 2}
+    # the mode is a bar of the figure, not another controller: one series for both modes
+    write_log(tmp_path / "g.mcap", config__mode="full", config__controller={"dt": 0.1, "mode": "full"},
+              config__options__config_path="A/configs/fast.yaml")
+    by_file = write_report(tmp_path).runs.set_index("file")["config"]
+    assert by_file["g.mcap"] == by_file["d.mcap"]

@@ -8,8 +8,9 @@ key, a value of the wrong type, a non-finite number). A directory with no usable
 error (:class:`NoRunsError`), and nothing is written.
 
 Runs are grouped into **series**: runs with the same scenario (the scenario file's stem, empty
-for free space), controller configuration (``--config`` file, ``default`` without) and
-duration [s]. Runs that differ only in seed, friction perturbation or where their log lies are
+for free space), controller configuration (``--config`` file, ``default`` without; the solver
+and latency appended when they are not piqp and none, and a digest of the resolved
+configuration when one label covers different ones) and duration [s]. Runs that differ only in seed, friction perturbation or where their log lies are
 repeats of one experiment; runs of different series are never averaged together.
 
 Outputs in DIR/report/ (each written to a new temporary file and renamed into place):
@@ -355,13 +356,15 @@ def collect_runs(root: str | Path):
 
 
 def _controller_id(controller) -> str:
-    """A short digest of the resolved controller configuration a log records ("" if none)."""
+    """A short digest of the resolved controller configuration a log records ("" if none),
+    without the constraint mode (a bar of every figure) and the solver (labelled on its own)."""
     import hashlib
     import json
 
     if not isinstance(controller, dict):
         return ""
-    return hashlib.sha1(json.dumps(controller, sort_keys=True, default=str).encode()).hexdigest()[:6]
+    rest = {k: v for k, v in controller.items() if k not in ("mode", "solver")}
+    return hashlib.sha1(json.dumps(rest, sort_keys=True, default=str).encode()).hexdigest()[:6]
 
 
 def _distinguish(df):
