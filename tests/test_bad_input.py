@@ -191,3 +191,10 @@ def test_base_home_is_bounded_by_the_base_joints():
 def test_bad_input_creates_no_output_directory(tmp_path):
     _one_line_exit_2(["sim", "-a", "botle", "--out", str(tmp_path / "new" / "runs")], "did you mean")
     assert not (tmp_path / "new").exists()
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs procfs")
+def test_an_output_directory_the_filesystem_refuses(tmp_path):
+    # procfs takes no new directories: mkdir fails there as on a read-only filesystem
+    line = _one_line_exit_2(["sim", "-d", "0.05", "--out", "/proc/upright-runs"], "cannot create output directory")
+    assert "/proc/upright-runs" in line

@@ -418,7 +418,7 @@ class Simulation:
         check_options(opt)
         if opt.gui:
             _check_display()
-        check_output_dir(Path(opt.log_file).parent if opt.log_file else opt.out, create=False)  # created by run()
+        check_output_dir(Path(opt.log_file).parent if opt.log_file else opt.out, create=False)  # made once all is valid
         self.opt = opt
         self.arr_path = resolve_arrangement(opt.arrangement)
         self.arr = arr = load_arrangement(self.arr_path)
@@ -447,6 +447,8 @@ class Simulation:
         if opt.mu_noise > 0:
             mu = {n: float(m * max(0.05, 1 + opt.mu_noise * self.rng.standard_normal())) for n, m in mu.items()}
         self.mu = mu
+        # every input is valid now: make the output directory, so a failure to is reported before the run
+        check_output_dir(Path(opt.log_file).parent if opt.log_file else opt.out)
         self.world = World(arr, robot.urdf_path, self.q_home, JOINT_NAMES, opt.gui, opt.physics_dt, mu)
         if self.scenario is not None:
             for o in self.scenario.static + self.scenario.sudden:
