@@ -78,20 +78,6 @@ def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solv
     return summary, plan, mpc
 
 
-def _recovered_forces(mpc: MPC, ee) -> np.ndarray:
-    """Least-norm admissible forces for each planned node (NaN where none exist): what the
-    wrench-cone formulation implies but does not carry as variables."""
-    from .balancing import KinematicState
-
-    out = np.full((len(ee.C_we), mpc.bc.n_xi), np.nan)
-    for k in range(len(ee.C_we)):
-        kin = KinematicState(*(a[k : k + 1] for a in (ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)))
-        xi = mpc.bc.static_forces(kin)
-        if xi is not None:
-            out[k] = xi[0]
-    return out
-
-
 def plot_plan(mpc: MPC, plan, path) -> dict:
     """EE position [m], tray tilt [deg] and contact normal forces [N] at the plan's nodes, as
     a PNG at ``path``.
