@@ -161,6 +161,24 @@ def _solvers() -> tuple[str, ...]:
     return SOLVERS
 
 
+class LatencyType(click.ParamType):
+    """``none``, ``measured`` or a fixed delay in seconds."""
+
+    name = "none|measured|SECONDS"
+
+    def convert(self, value, param, ctx):
+        if not isinstance(value, str) or value in ("none", "measured"):
+            return value
+        try:
+            delay = float(value)
+        except ValueError:
+            delay = math.nan
+        if not (math.isfinite(delay) and 0 <= delay <= 1):
+            self.fail(f"expected none, measured or a delay in [0, 1] s, got {value!r}", param, ctx)
+        return delay
+
+
+LATENCY = LatencyType()
 GOAL = GoalType()
 SOLVER_CHOICE = click.Choice(_solvers())
 SEED = click.IntRange(0, 2**32 - 1)
@@ -376,13 +394,28 @@ def plan(arrangement, mode, goal, solver, config_path, scenario, iterations, plo
 @click.option("--seed", default=0, show_default=True, type=SEED, help="Seed of the run's random perturbations.")
 @click.option("--mu-noise", default=0.0, show_default=True, type=FiniteRange(0, 1),
               help="Relative std. dev. of seeded perturbations of the simulated friction coefficients.")
-@click.option("--latency", type=click.Choice(["none", "measured"]), default="none", show_default=True,
-              help="none: plans apply at once (as in the paper's simulations); measured: after their compute time.")
+@click.option("--latency", type=LATENCY, default="none", show_default=True,
+              help="none: plans apply at once (as in the paper's simulations); measured: after their compute "
+                   "time; a number: after that fixed delay [s].")
+@click.option("--mu-scale", type=FiniteRange(0.01, 10), default=1.0, show_default=True,
+              help="Disturbance: every simulated friction coefficient is this times the file's mu.")
+@click.option("--mass-error", type=FiniteRange(0, 0.9), default=0.0, show_default=True,
+              help="Disturbance: each object's true mass is nominal x U[1-R, 1+R] (seeded).")
+@click.option("--com-error", type=FiniteRange(0, 0.1), default=0.0, show_default=True,
+              help="Disturbance: each object's true CoM is moved by U[-D, D] per axis [m] (seeded).")
+@click.option("--pose-error", type=FiniteRange(0, 0.1), default=0.0, show_default=True,
+              help="Disturbance: each object starts off its placement by U[-D, D] in x and y [m] (seeded).")
+@click.option("--vibration", type=FiniteRange(0, 50), default=0.0, show_default=True,
+              help="Disturbance: 5-30 Hz base vibration growing with base speed; the RMS EE acceleration "
+                   "at 1 m/s [m/s^2] (seeded).")
+@click.option("--tracking-lag", type=FiniteRange(0, 1), default=None,
+              help="Disturbance: joints follow the velocity command (sent at 125 Hz) through a first-order "
+                   "lag of this time constant [s] [default: ideal tracking].")
 @click.option("--gui", is_flag=True, help="Watch in the PyBullet window (needs a display).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @translate_errors
-def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, name, seed, mu_noise, latency, gui,
-        as_json):
+def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, name, seed, mu_noise, latency,
+        mu_scale, mass_error, com_error, pose_error, vibration, tracking_lag, gui, as_json):
     """Closed-loop PyBullet simulation of the balancing MPC, logged to an MCAP file.
 
     The robot starts at home with the objects at rest on the tray and moves the tray toward
@@ -393,7 +426,8 @@ def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, n
 
     opt = SimOptions(arrangement=arrangement, mode=mode, goal=goal, duration=duration, solver=solver,
                      config_path=config_path, scenario=scenario, out=out, name=name, seed=seed, mu_noise=mu_noise,
-                     gui=gui, latency=latency)
+                     gui=gui, latency=latency, mu_scale=mu_scale, mass_error=mass_error, com_error=com_error,
+                     pose_error=pose_error, vibration=vibration, tracking_lag=tracking_lag)
     simulation = Simulation(opt)  # bad input fails here, before any progress output
     early = list(simulation.warnings)
     for w in early:  # before a long run, not after it
@@ -417,7 +451,7 @@ def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, n
         d = summary.as_dict()
         click.echo(_dumps({k: d[k] for k in ("log", "max_error_m", "dropped", "goal_distance_m", "compute_ms",
                                                  "compute_ms_all", "sim_s", "wall_s", "updates", "failed_updates", "interrupted",
-                                                 "scenario")}))
+                                                 "scenario", "disturbances")}))
     else:
         click.echo(f"log: {summary.log}")
         click.echo(_table([{"object": n, "max error [mm]": f"{e * 1e3:.2f}", "dropped": "yes" if n in summary.dropped else "no"}
@@ -428,6 +462,16 @@ def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, n
         click.echo(f"compute per update, first 6 s: mean {c['mean']:.2f} ms, p95 {c['p95']:.2f} ms, max {c['max']:.2f} ms; "
                    f"whole run: mean {ca['mean']:.2f} ms, max {ca['max']:.2f} ms "
                    f"({summary.updates} updates, {summary.failed_updates} failed)")
+        dist = summary.disturbances or {}
+        on = {k: v for k, v in dist.items() if k in ("mu_scale", "mass_error", "com_error_m", "pose_error_m",
+                                                     "vibration_mps2", "tracking_lag_s")
+              and v not in (None, 0.0, 1.0 if k == "mu_scale" else 0.0)}
+        if on:
+            m = dist["measured"]
+            click.echo("disturbances: " + ", ".join(f"{k} {v:g}" for k, v in on.items())
+                       + (f"; measured EE vibration {m['ee_hp_accel_rms_mps2']:.3g} m/s^2 RMS at base speed "
+                          f"{m['base_speed_rms_mps']:.3g} m/s RMS ({m['ee_hp_accel_rms_per_base_speed']:.3g} per m/s)"
+                          if "vibration_mps2" in on else ""))
         click.echo(f"simulated {summary.sim_s:.2f} s in {summary.wall_s:.2f} s wall"
                    + (" (interrupted)" if summary.interrupted else ""))
         sc = summary.scenario or {}

@@ -40,6 +40,7 @@ import numpy as np
 from . import __version__
 from .arrangement import TRAY_SIDE_LENGTHS, Arrangement, load_arrangement, resolve_arrangement
 from .errors import UprightError, short_repr, check_output_dir
+from .disturbances import BaseVibration, TrackingLag
 from .obstacles import FORGET_BELOW
 
 HALF_TRAY = TRAY_SIDE_LENGTHS[0] / 2
@@ -63,7 +64,10 @@ class SimOptions:
 
     goal: EE goal offset from its initial position, world frame [m]; duration [s];
     mu_noise: relative standard deviation of seeded perturbations of the simulated friction
-    coefficients (0: none); physics_dt, control_period [s].
+    coefficients (0: none); physics_dt, control_period [s]. latency: "none", "measured" or a
+    fixed delay [s] between an update's state and its plan taking effect.
+    mu_scale, mass_error, com_error [m], pose_error [m], vibration [m/s²], tracking_lag [s]:
+    the simulator-only disturbances of :mod:`upright_cli.disturbances`.
     """
 
     arrangement: str = "bottle"
@@ -78,10 +82,23 @@ class SimOptions:
     seed: int = 0
     mu_noise: float = 0.0
     gui: bool = False
-    latency: str = "none"
+    latency: str | float = "none"
     physics_dt: float = 0.001
     control_period: float = 0.01
     log_file: str | None = None  # exact log path (campaigns); default: a new name in ``out``
+    mu_scale: float = 1.0
+    mass_error: float = 0.0
+    com_error: float = 0.0
+    pose_error: float = 0.0
+    vibration: float = 0.0
+    tracking_lag: float | None = None
+
+    def disturbances(self):
+        """The run's :class:`~upright_cli.disturbances.Disturbances`."""
+        from .disturbances import Disturbances
+
+        return Disturbances(self.mu_scale, self.mass_error, self.com_error, self.pose_error, self.vibration,
+                            self.tracking_lag)
 
 
 #: Bounds of a run's options (docs/design.md §Input files).
@@ -92,6 +109,7 @@ MAX_SEED = 2**32 - 1
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.,+=-]{0,99}$")
 MODES = ("none", "upward", "full", "robust", "aligned")
 LATENCIES = ("none", "measured")
+MAX_LATENCY = 1.0  # a fixed delay [s]
 
 
 def _number(x) -> bool:
@@ -125,7 +143,15 @@ def option_problems(opt: SimOptions) -> list[tuple[str, str]]:
          f"must be a whole number in [0, {MAX_SEED}]")
     need(_number(opt.mu_noise) and 0 <= opt.mu_noise <= 1, "mu_noise", "must be a number in [0, 1]")
     need(isinstance(opt.gui, bool), "gui", "must be true or false")
-    need(opt.latency in LATENCIES, "latency", f"must be one of {', '.join(LATENCIES)}")
+    need(opt.latency in LATENCIES or (_number(opt.latency) and 0 <= opt.latency <= MAX_LATENCY), "latency",
+         f"must be one of {', '.join(LATENCIES)} or a delay in [0, {MAX_LATENCY:g}] s")
+    need(_number(opt.mu_scale) and 0.01 <= opt.mu_scale <= 10, "mu_scale", "must be a number in [0.01, 10]")
+    need(_number(opt.mass_error) and 0 <= opt.mass_error <= 0.9, "mass_error", "must be a number in [0, 0.9]")
+    need(_number(opt.com_error) and 0 <= opt.com_error <= 0.1, "com_error", "must be in [0, 0.1] m")
+    need(_number(opt.pose_error) and 0 <= opt.pose_error <= 0.1, "pose_error", "must be in [0, 0.1] m")
+    need(_number(opt.vibration) and 0 <= opt.vibration <= 50, "vibration", "must be in [0, 50] m/s²")
+    need(opt.tracking_lag is None or (_number(opt.tracking_lag) and 0 <= opt.tracking_lag <= 1), "tracking_lag",
+         "must be null or in [0, 1] s")
     need(_number(opt.physics_dt) and 1e-4 <= opt.physics_dt <= 0.01, "physics_dt", "must be in [0.0001, 0.01] s")
     period_ok = _number(opt.control_period) and 0.001 <= opt.control_period <= 0.1
     if period_ok and _number(opt.physics_dt) and opt.physics_dt > 0:
@@ -161,14 +187,15 @@ class SimSummary:
     warnings: list[str] = field(default_factory=list)
     scenario: dict | None = None  # clearances and projectile metrics (see ScenarioTracker)
     compute_ms_all: dict[str, float] | None = None  # every update of the run
+    disturbances: dict | None = None  # settings, the drawn true bodies, the measured vibration
 
     def as_dict(self) -> dict:
         return asdict(self)
 
 
-def friction_assignment(arr: Arrangement) -> tuple[dict[str, float], list[str]]:
+def friction_assignment(arr: Arrangement, scale: float = 1.0) -> tuple[dict[str, float], list[str]]:
     """Per-body PyBullet friction coefficients whose pairwise products reproduce every
-    contact's mu (tray fixed at 1), and a warning for each contact they cannot match."""
+    contact's ``scale`` × mu (tray fixed at 1), and a warning for each contact they cannot match."""
     names = [b.name for b in arr.bodies]
     idx = {n: i for i, n in enumerate(names)}
     rows, rhs = [], []
@@ -178,7 +205,7 @@ def friction_assignment(arr: Arrangement) -> tuple[dict[str, float], list[str]]:
             if n in idx:
                 row[idx[n]] += 1.0
         rows.append(row)
-        rhs.append(math.log(max(c.mu, 1e-6)))
+        rhs.append(math.log(max(scale * c.mu, 1e-6)))
     if rows:
         logmu, *_ = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)
     else:
@@ -186,9 +213,9 @@ def friction_assignment(arr: Arrangement) -> tuple[dict[str, float], list[str]]:
     mu = {n: float(math.exp(v)) for n, v in zip(names, logmu)}
     warnings = []
     for c in arr.contacts:
-        got = math.prod(mu.get(n, 1.0) for n in c.pair)
-        if abs(got - c.mu) > 1e-6 * max(1.0, c.mu):
-            warnings.append(f"contact [{c.first}, {c.second}]: simulated mu {got:.4g} instead of {c.mu:.4g} "
+        got, want = math.prod(mu.get(n, 1.0) for n in c.pair), scale * c.mu
+        if abs(got - want) > 1e-6 * max(1.0, want):
+            warnings.append(f"contact [{c.first}, {c.second}]: simulated mu {got:.4g} instead of {want:.4g} "
                             "(PyBullet multiplies per-body coefficients; no assignment matches every pair)")
     return mu, warnings
 
@@ -197,7 +224,9 @@ class World:
     """The PyBullet scene: ground, robot, objects. Poses are read back in world coordinates."""
 
     def __init__(self, arr: Arrangement, urdf: Path, q0: np.ndarray, joint_names, gui: bool = False,
-                 physics_dt: float = 0.001, mu: dict[str, float] | None = None):
+                 physics_dt: float = 0.001, mu: dict[str, float] | None = None, errors=None):
+        """errors: the objects' true bodies (:class:`~upright_cli.disturbances.BodyErrors`);
+        None: exactly the arrangement's."""
         import pybullet_data
 
         from ._quiet import import_pybullet
@@ -236,16 +265,22 @@ class World:
 
         for b in arr.bodies:
             col, vis = self._shapes(b)
+            f = errors.mass_factor.get(b.name, 1.0) if errors else 1.0  # true mass and inertia: f × nominal
             # principal axes of the inertia about the CoM, in the object frame
-            I_o = b.C_eo.T @ b.inertia_e @ b.C_eo
+            I_o = f * (b.C_eo.T @ b.inertia_e @ b.C_eo)
             lam, R = np.linalg.eigh(I_o)
             if np.linalg.det(R) < 0:
                 R[:, 0] *= -1
             c_o = b.C_eo.T @ (b.com_e - b.r_oe_e)
-            r_w = r_ew_w + C_we @ b.r_oe_e
+            r_oe_e = b.r_oe_e
+            if errors:
+                c_o = c_o + errors.com_offset_o.get(b.name, np.zeros(3))
+                shift = errors.pose_offset_e.get(b.name, np.zeros(2))
+                r_oe_e = r_oe_e + np.array([shift[0], shift[1], 0.0])
+            r_w = r_ew_w + C_we @ r_oe_e
             C_wo = C_we @ b.C_eo
             body = p.createMultiBody(
-                baseMass=b.mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+                baseMass=f * b.mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
                 basePosition=r_w.tolist(), baseOrientation=Rotation.from_matrix(C_wo).as_quat().tolist(),
                 baseInertialFramePosition=c_o.tolist(), baseInertialFrameOrientation=Rotation.from_matrix(R).as_quat().tolist(),
                 **pc)
@@ -321,6 +356,12 @@ class World:
         """r_ew_w (3,), C_we (3, 3) of the tray frame e."""
         s = self.p.getLinkState(self.robot, self.tray_link, computeForwardKinematics=True, **self.pc)
         return np.array(s[4]), np.array(self.p.getMatrixFromQuaternion(s[5], **self.pc)).reshape(3, 3)
+
+    def tray_velocity(self) -> np.ndarray:
+        """Linear velocity (3,) [m/s] of the tray link in the world."""
+        s = self.p.getLinkState(self.robot, self.tray_link, computeLinkVelocity=True, computeForwardKinematics=True,
+                                **self.pc)
+        return np.array(s[6])
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
         states = self.p.getJointStates(self.robot, self.joints, **self.pc)
@@ -440,7 +481,10 @@ class Simulation:
         self.r_d = goal_from_offset(robot, opt.goal, self.q_home)
         self.mpc = MPC(robot, arr, cfg, self.r_d, self.obstacles)
         self.mpc.warm_up(home_state(robot, self.q_home))
-        mu, self.warnings = friction_assignment(arr)
+        from .disturbances import draw_body_errors
+
+        self.disturbances = opt.disturbances()
+        mu, self.warnings = friction_assignment(arr, opt.mu_scale)
         if self.mpc.solver_name == "osqp" and self.mpc.bc.mode not in ("none",):
             self.warnings.append("solver osqp (first-order) rarely reaches the accuracy the balancing QP needs: expect "
                                  "most updates to fail after its iteration limit; piqp or clarabel solve it")
@@ -449,7 +493,11 @@ class Simulation:
         self.mu = mu
         # every input is valid now: make the output directory, so a failure to is reported before the run
         check_output_dir(Path(opt.log_file).parent if opt.log_file else opt.out)
-        self.world = World(arr, robot.urdf_path, self.q_home, JOINT_NAMES, opt.gui, opt.physics_dt, mu)
+        # the objects' true bodies: the controller keeps the file's (its MPC is built above)
+        self.body_errors = draw_body_errors(self.disturbances, [b.name for b in arr.bodies],
+                                            {b.name: b.parent for b in arr.bodies}, opt.seed)
+        self.world = World(arr, robot.urdf_path, self.q_home, JOINT_NAMES, opt.gui, opt.physics_dt, mu,
+                           self.body_errors if self.disturbances.any else None)
         if self.scenario is not None:
             for o in self.scenario.static + self.scenario.sudden:
                 self.world.add_marker(o.name, o.radius, o.position(0.0))
@@ -653,7 +701,8 @@ def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
                 "controller": cfg.model_dump(), "seed": opt.seed, "friction_sim": mu, "version": __version__,
                 "balancing_formulation": "cone" if mpc.cone else "forces",
                 "scenario": sim.scenario.source if sim.scenario else None,
-                "obstacles": _obstacle_meta(sim)}
+                "obstacles": _obstacle_meta(sim),
+                "disturbances": sim.disturbances.as_dict() | {"drawn": sim.body_errors.as_dict()}}
     steps_per_update = int(round(opt.control_period / opt.physics_dt))
     n_steps = int(round(opt.duration / opt.physics_dt))
     h = opt.physics_dt
@@ -665,6 +714,7 @@ def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
     dropped: dict[str, float] = {}
     interrupted = False
     t = 0.0
+    v_tray, base_speed = [], []  # every physics step: the tray's velocity, the base's commanded speed
     sim.log_file = path
     with RunLogWriter(path) as log:
         log.metadata("config", resolved)
@@ -677,7 +727,9 @@ def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
             q_cmd, _ = world.joint_state()
             v_cmd = np.zeros(9)
             a_cmd = np.zeros(9)
-            plan, pending, next_update = None, None, 0
+            plan, pending, next_update = None, [], 0  # pending: (plan, time it takes effect), in order
+            lag = TrackingLag(opt.tracking_lag, h, q_cmd) if opt.tracking_lag is not None else None
+            vib = BaseVibration(opt.vibration, opt.duration, h, opt.seed) if opt.vibration > 0 else None
             err = {n: 0.0 for n in r0_e}  # object errors of the latest physics step
             tracker.physics_step(0.0, r_ew_w, C_we)  # launches at t = 0
             for step in range(n_steps + 1):
@@ -691,9 +743,10 @@ def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
                     wall = time.perf_counter() - w0
                     compute.append((t, wall))
                     failures += not res.success
-                    apply_at = t + (wall if opt.latency == "measured" else 0.0)
+                    delay = wall if opt.latency == "measured" else 0.0 if opt.latency == "none" else opt.latency
+                    apply_at = t + delay
                     if res.success:
-                        pending = (mpc.plan_, apply_at)
+                        pending.append((mpc.plan_, apply_at))
                     wait = steps_per_update
                     if opt.latency == "measured":  # the next update starts when this one is done
                         wait = steps_per_update * max(1, math.ceil(wall / opt.control_period - 1e-9))
@@ -701,8 +754,8 @@ def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
                     scene.control_step(log, t, q)
                     _log_control_step(log, frame_transform, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall,
                                       apply_at, err, dropped)
-                if pending is not None and t >= pending[1] - 1e-12:
-                    plan, pending = pending[0], None
+                while pending and t >= pending[0][1] - 1e-12:
+                    plan = pending.pop(0)[0]
                 if step == n_steps:
                     if on_progress:
                         on_progress(t)  # the bar ends at 100 %
@@ -711,10 +764,20 @@ def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
                 q_cmd = q_cmd + h * v_cmd + h * h / 2 * a_cmd + h**3 / 6 * u
                 v_cmd = v_cmd + h * a_cmd + h * h / 2 * u
                 a_cmd = a_cmd + h * u
-                world.command(v_cmd, q_cmd)
+                v_ref, q_ref = lag.step(step, v_cmd) if lag is not None else (v_cmd, q_cmd)
+                if vib is not None:  # a physical disturbance of the base, not a command
+                    dv = vib.velocity(step, float(np.hypot(v_cmd[0], v_cmd[1])))
+                    v_ref, q_ref = v_ref.copy(), q_ref.copy()
+                    v_ref[:2] += dv
+                    # the base's x, y servo tracks velocity alone while it shakes: its stiff position
+                    # term would turn the disturbance into a resonance (3x the level at the EE)
+                    q_ref[:2] = world.joint_state()[0][:2] + h * v_ref[:2]
+                world.command(v_ref, q_ref)
+                base_speed.append(float(np.hypot(v_cmd[0], v_cmd[1])))
                 if step % steps_per_update == 0:
                     log.write("/robot/command", t, {"t": t, "v": v_cmd, "a": a_cmd, "u": u})
                 world.step()
+                v_tray.append(world.tray_velocity())
                 r_ew_w, C_we = world.tray_pose()
                 tracker.physics_step(t + h, r_ew_w, C_we)
                 err, rel = object_errors(r_ew_w, C_we, world.com_positions(), r0_e)
@@ -740,8 +803,23 @@ def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
             summary.warnings.append(f"{failures} of {len(compute)} policy updates failed (previous plan kept; "
                                     "the statuses are in /mpc/stats)")
         summary.scenario = tracker.summary() if sim.scenario is not None else None
+        summary.disturbances = _disturbance_summary(sim, v_tray, base_speed, h)
         log.write("/run/summary", t, summary.as_dict() | {"dropped_at": dropped})
     return summary
+
+
+def _disturbance_summary(sim: Simulation, v_tray: list, base_speed: list, h: float) -> dict:
+    """The run's disturbance settings, the true bodies drawn, and the vibration measured: the
+    RMS of the tray's high-passed acceleration [m/s²], the RMS of the base's commanded speed
+    [m/s], and their ratio — the vibration level as the simulator realised it (compare with
+    the requested ``vibration_mps2``)."""
+    from .disturbances import high_pass_rms
+
+    rms_a = high_pass_rms(np.array(v_tray), h) if v_tray else math.nan
+    rms_v = math.sqrt(float(np.mean(np.square(base_speed)))) if base_speed else math.nan
+    measured = {"ee_hp_accel_rms_mps2": rms_a, "base_speed_rms_mps": rms_v,
+                "ee_hp_accel_rms_per_base_speed": rms_a / rms_v if rms_v > 1e-6 else math.nan}
+    return sim.disturbances.as_dict() | {"drawn": sim.body_errors.as_dict(), "measured": measured}
 
 
 def _log_control_step(log, frame_transform, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall, apply_at, err, dropped):

@@ -1,0 +1,159 @@
+"""Simulator-only disturbances, each measured in the simulator: the friction PyBullet reports,
+the true bodies it simulates (while the controller keeps the file's), the joints' lag, and a
+fixed latency."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from upright_cli.arrangement import load_arrangement
+from upright_cli.cli import main
+from upright_cli.disturbances import COMMAND_RATE, Disturbances, TrackingLag, band_limited, draw_body_errors
+from upright_cli.log import read_run
+from upright_cli.planning import shared_robot
+from upright_cli.robot import JOINT_NAMES
+from upright_cli.sim import SimOptions, Simulation, World, check_options, run_simulation
+
+ARR = Path(__file__).resolve().parent.parent / "arrangements"
+
+
+def _friction(sim, name):
+    p = sim.world.p
+    return p.getDynamicsInfo(sim.world.bodies[name], -1, physicsClientId=sim.world.cid)[1]
+
+
+@pytest.mark.parametrize("scale", [0.5, 0.2])
+def test_mu_scale_scales_every_simulated_pair(tmp_path, scale):
+    """The arch: tray-block 0.30 and block-top 0.42; PyBullet multiplies the two bodies'
+    coefficients (the tray's is 1)."""
+    sims = {s: Simulation(SimOptions(arrangement="arch", duration=0.01, out=str(tmp_path), mu_scale=s))
+            for s in (1.0, scale)}
+    try:
+        for c in sims[scale].arr.contacts:
+            pair = math.prod(_friction(sims[scale], n) for n in c.pair if n != "tray")
+            assert pair == pytest.approx(scale * c.mu, rel=1e-6)
+            assert pair == pytest.approx(scale * math.prod(_friction(sims[1.0], n) for n in c.pair if n != "tray"))
+        assert [c.mu for c in sims[scale].mpc.arr.contacts] == [c.mu for c in sims[1.0].arr.contacts]  # the plan's mu
+    finally:
+        for s in sims.values():
+            s.world.close()
+
+
+def test_mass_and_com_errors_change_the_simulated_body_not_the_model(tmp_path):
+    opt = SimOptions(arrangement="cups", duration=0.01, out=str(tmp_path), mass_error=0.3, com_error=0.01, seed=7)
+    sim, nominal = Simulation(opt), Simulation(SimOptions(arrangement="cups", duration=0.01, out=str(tmp_path)))
+    try:
+        p, cid = sim.world.p, sim.world.cid
+        factors = sim.body_errors.mass_factor
+        assert len(set(factors.values())) == len(factors) and all(0.7 <= f <= 1.3 for f in factors.values())
+        for b in sim.arr.bodies:
+            info = p.getDynamicsInfo(sim.world.bodies[b.name], -1, physicsClientId=cid)
+            ref = nominal.world.p.getDynamicsInfo(nominal.world.bodies[b.name], -1, physicsClientId=nominal.world.cid)
+            assert info[0] == pytest.approx(factors[b.name] * b.mass, rel=1e-9)  # simulated mass
+            np.testing.assert_allclose(info[2], factors[b.name] * np.array(ref[2]), rtol=1e-9)  # inertia, same shape
+            offset = np.array(info[3]) - np.array(ref[3])  # the CoM in the object's frame
+            np.testing.assert_allclose(offset, sim.body_errors.com_offset_o[b.name], atol=1e-12)
+            assert 0 < np.abs(offset).max() <= 0.01
+            # the controller's model is the file's
+            assert sim.mpc.arr.body(b.name).mass == b.mass == nominal.arr.body(b.name).mass
+            np.testing.assert_array_equal(sim.mpc.arr.body(b.name).com_e, nominal.arr.body(b.name).com_e)
+    finally:
+        sim.world.close()
+        nominal.world.close()
+
+
+def test_pose_error_moves_each_object_with_its_support(tmp_path):
+    opt = SimOptions(arrangement="stack3", duration=0.01, out=str(tmp_path), pose_error=0.005, seed=3)
+    sim, nominal = Simulation(opt), Simulation(SimOptions(arrangement="stack3", duration=0.01, out=str(tmp_path)))
+    try:
+        _, C_we = sim.world.tray_pose()
+        moved, ref = sim.world.com_positions(), nominal.world.com_positions()
+        for b in sim.arr.bodies:
+            shift_e = C_we.T @ (moved[b.name] - ref[b.name])
+            np.testing.assert_allclose(shift_e[:2], sim.body_errors.pose_offset_e[b.name], atol=1e-9)
+            assert abs(shift_e[2]) < 1e-9  # horizontal only
+            if b.parent != "tray":  # on top of its support's offset
+                own = sim.body_errors.pose_offset_e[b.name] - sim.body_errors.pose_offset_e[b.parent]
+                assert np.abs(own).max() <= 0.005
+    finally:
+        sim.world.close()
+        nominal.world.close()
+
+
+def test_draws_are_seeded_and_independent():
+    names, parents = ["a", "b"], {"a": "tray", "b": "a"}
+    both = draw_body_errors(Disturbances(mass_error=0.2, com_error=0.01), names, parents, seed=5)
+    mass_only = draw_body_errors(Disturbances(mass_error=0.2), names, parents, seed=5)
+    assert both.mass_factor == mass_only.mass_factor  # switching the CoM error on changes no mass
+    assert draw_body_errors(Disturbances(mass_error=0.2), names, parents, seed=6).mass_factor != both.mass_factor
+    x = band_limited(4096, 0.001, (5.0, 30.0), np.random.default_rng(0))
+    f = np.fft.rfftfreq(4096, 0.001)
+    power = np.abs(np.fft.rfft(x, axis=0)) ** 2
+    assert power[(f < 4.9) | (f > 30.1)].sum() < 1e-20 * power.sum()
+    assert math.sqrt(np.mean(np.sum(x**2, axis=1))) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("tau", [0.02, 0.05])
+def test_a_velocity_step_through_the_lag_reaches_63_percent_after_tau(tau):
+    """Measured in PyBullet: a wrist joint commanded a 0.5 rad/s step through the lag."""
+    robot = shared_robot()
+    h = 0.001
+    world = World(load_arrangement(ARR / "bottle.yaml"),
+                  robot.urdf_path, robot.home, JOINT_NAMES)
+    try:
+        lag = TrackingLag(tau, h, robot.home)
+        step = np.zeros(9)
+        step[8] = 0.5
+        v_meas = []
+        for k in range(int(4 * tau / h)):
+            v_ref, q_ref = lag.step(k, step)
+            world.command(v_ref, q_ref)
+            world.step()
+            v_meas.append(world.joint_state()[1][8])
+        t63 = (np.argmax(np.array(v_meas) >= 0.632 * 0.5) + 1) * h
+        assert t63 == pytest.approx(tau, abs=0.01)  # within one control period
+        assert v_meas[-1] == pytest.approx(0.5 * (1 - math.exp(-4)), abs=0.02)
+    finally:
+        world.close()
+
+
+def test_the_lag_holds_commands_at_125_hz():
+    lag = TrackingLag(0.0, 0.001, np.zeros(9))
+    every = round(1 / (COMMAND_RATE * 0.001))
+    seen = [lag.step(k, np.full(9, float(k)))[0][0] for k in range(3 * every)]
+    assert seen == [float(every * (k // every)) for k in range(3 * every)]
+
+
+def test_a_fixed_latency_delays_the_plan(tmp_path):
+    s = run_simulation(SimOptions(duration=0.2, out=str(tmp_path), latency=0.05, name="late"))
+    run = read_run(s.log)
+    stats = run.frame("/mpc/stats")
+    np.testing.assert_allclose(stats["applied_at"] - stats["t"], 0.05, atol=1e-12)
+    cmd = run.frame("/robot/command")
+    moving = cmd[(cmd[[f"u_{i}" for i in range(9)]].abs().max(axis=1) > 0)]
+    assert moving["t"].min() == pytest.approx(0.05, abs=1e-9)  # nothing moves before the first plan arrives
+    assert run.config["disturbances"]["mu_scale"] == 1.0 and run.config["options"]["latency"] == 0.05
+
+
+def test_cli_runs_full_and_robust_with_a_mu_scale(tmp_path):
+    for mode in ("full", "robust"):
+        r = CliRunner().invoke(main, ["sim", "--arrangement", "bottle", "--constraints", mode, "--mu-scale", "0.5",
+                                      "--goal", "-2,1,0", "--json", "-d", "1.0", "--out", str(tmp_path)])
+        assert r.exit_code == 0, r.output
+        d = json.loads(r.output[r.output.index("{"):])
+        assert d["disturbances"]["mu_scale"] == 0.5 and d["disturbances"]["mass_error"] == 0.0
+        assert read_run(d["log"], topics=()).summary["disturbances"]["mu_scale"] == 0.5
+
+
+@pytest.mark.parametrize("field,value", [("mu_scale", 0.0), ("mu_scale", math.nan), ("mass_error", 1.0),
+                                         ("com_error", -0.01), ("pose_error", 0.5), ("vibration", math.inf),
+                                         ("tracking_lag", -1.0), ("latency", 2.0), ("latency", "late")])
+def test_disturbance_bounds(field, value):
+    from upright_cli.errors import UprightError
+
+    with pytest.raises(UprightError, match=f"option '{field}'"):
+        check_options(SimOptions(**{field: value}))
