@@ -10,7 +10,8 @@ nominal values throughout, as it would with real objects.
 - ``pose_error`` D [m]: each object starts off its nominal placement by a horizontal offset
   (tray frame x, y) drawn uniformly from [−D, D], on top of its parent's.
 - ``vibration`` A [m/s²]: a band-limited (5–30 Hz) horizontal velocity disturbance of the base
-  whose size grows with the base's speed: at 1 m/s it gives the EE an RMS acceleration of A.
+  whose size grows with the base's speed: at 1 m/s it gives the EE an RMS acceleration of about
+  A (an adaptive gain holds the level at the EE; see :class:`BaseVibration`).
 - ``tracking_lag`` TAU [s]: the joints follow the velocity command through a first-order lag
   of TAU, the command sampled at 125 Hz (zero-order hold), as a velocity-controlled robot's
   low-level loop does.
@@ -102,20 +103,51 @@ def band_limited(n: int, h: float, band: tuple[float, float], rng: np.random.Gen
 
 
 class BaseVibration:
-    """The base's velocity disturbance δv(t) = A |v_b(t)| w(t) [m/s], with w the time integral
-    of a unit-RMS band-limited acceleration: so δv's derivative, the acceleration it adds, has
-    an RMS of A at a base speed of 1 m/s (and A |v_b| in general)."""
+    """The base's velocity disturbance δv(t) = g A |v_b(t)| w(t) [m/s], with w the time integral
+    of a unit-RMS band-limited acceleration, so that δv's derivative has an RMS of g A at a base
+    speed of 1 m/s.
 
-    def __init__(self, level: float, duration: float, h: float, seed: int):
-        self.level, self.h = level, h
+    The arm between base and tray has its own dynamics (in PyBullet its servoed joints amplify
+    base shaking about threefold in this band), so the level A is held at the EE instead: the
+    gain g adapts (:meth:`observe`) until the RMS of the tray's high-passed acceleration per unit
+    RMS base speed, over the last :data:`WINDOW` seconds, is A."""
+
+    WINDOW = 1.0  # [s]
+
+    def __init__(self, level: float, duration: float, h: float, seed: int, gain: float = 1.0 / 3.0):
+        from scipy.signal import butter
+
+        self.level, self.h, self.gain = level, h, gain
         n = int(math.ceil(duration / h)) + 2
         a = band_limited(n, h, VIBRATION_BAND, _rng(seed, "vibration"))
         w = np.cumsum(a, axis=0) * h
         self._w = w - w.mean(axis=0)  # the band has no DC: keep the integral centred
+        self._sos = butter(2, HIGH_PASS, btype="highpass", fs=1.0 / h, output="sos")
+        self._zi = np.zeros((self._sos.shape[0], 2, 3))
+        self._v_prev = None
+        self._ea = self._ev = 0.0
 
     def velocity(self, step: int, base_speed: float) -> np.ndarray:
         """δv (2,) [m/s] at physics step ``step`` for a base moving at ``base_speed`` [m/s]."""
-        return self.level * base_speed * self._w[min(step, len(self._w) - 1)]
+        return self.gain * self.level * base_speed * self._w[min(step, len(self._w) - 1)]
+
+    def observe(self, v_tray: np.ndarray, base_speed: float) -> None:
+        """Feed the tray's velocity (3,) [m/s] and the base speed [m/s] of a physics step; adapt
+        the gain toward the level once the base has moved enough to measure it."""
+        from scipy.signal import sosfilt
+
+        if self._v_prev is None:
+            self._v_prev = np.array(v_tray, float)
+            return
+        a = (np.asarray(v_tray) - self._v_prev) / self.h
+        self._v_prev = np.array(v_tray, float)
+        hp, self._zi = sosfilt(self._sos, a[None, :], axis=0, zi=self._zi)
+        lam = self.h / self.WINDOW
+        self._ea += lam * (float(hp[0] @ hp[0]) - self._ea)
+        self._ev += lam * (base_speed**2 - self._ev)
+        if self._ev > 0.05**2 and self._ea > 0:
+            ratio = math.sqrt(self._ea / self._ev)
+            self.gain *= min(1.002, max(0.998, (self.level / ratio) ** 0.01))
 
 
 class TrackingLag:

@@ -778,6 +778,8 @@ def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
                     log.write("/robot/command", t, {"t": t, "v": v_cmd, "a": a_cmd, "u": u})
                 world.step()
                 v_tray.append(world.tray_velocity())
+                if vib is not None:
+                    vib.observe(v_tray[-1], base_speed[-1])
                 r_ew_w, C_we = world.tray_pose()
                 tracker.physics_step(t + h, r_ew_w, C_we)
                 err, rel = object_errors(r_ew_w, C_we, world.com_positions(), r0_e)
