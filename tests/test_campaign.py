@@ -249,3 +249,21 @@ runs:
     assert outcomes["bottle-robust-g0_0_0-r0"].status == "done"
     bad = outcomes["bottle-none-g0_0_0-r0"]
     assert bad.status == "failed" and "no-such-config.yaml" in bad.detail
+
+
+def test_sweeps_vary_one_option_at_a_time(tmp_path):
+    f = _write(tmp_path, GRID.format(name="s") + "sweeps:\n  mu_scale: [1.0, 0.5]\n  vibration: [0, 2]\n"
+                                                 "  tracking_lag: [0.05]\n")
+    _, runs = load_campaign(f, tmp_path)
+    ids = {r.run_id: r.options for r in runs}
+    assert sorted(ids) == sorted(f"bottle-robust-g0_0_0-{t}-r0" for t in
+                                 ("nominal", "mu_scale0.5", "vibration2", "tracking_lag0.05"))
+    o = ids["bottle-robust-g0_0_0-mu_scale0.5-r0"]
+    assert (o.mu_scale, o.vibration, o.tracking_lag) == (0.5, 0.0, None)
+    assert ids["bottle-robust-g0_0_0-tracking_lag0.05-r0"].tracking_lag == 0.05
+    bad = _write(tmp_path, GRID.format(name="s") + "sweeps:\n  seed: [1, 2]\n", "bad.yaml")
+    with pytest.raises(CampaignError, match="field 'sweeps.seed': cannot be swept"):
+        load_campaign(bad, tmp_path)
+    worse = _write(tmp_path, GRID.format(name="s") + "sweeps:\n  mu_scale: [0.0]\n", "worse.yaml")
+    with pytest.raises(UprightError, match="option 'mu_scale'"):
+        load_campaign(worse, tmp_path)

@@ -400,3 +400,24 @@ def test_solver_latency_and_controller_contents_are_separate_series(tmp_path):
               config__options__config_path="A/configs/fast.yaml")
     by_file = write_report(tmp_path).runs.set_index("file")["config"]
     assert by_file["g.mcap"] == by_file["d.mcap"]
+
+
+def test_a_disturbance_sweep_gets_its_own_figure_and_stays_out_of_fig5(tmp_path):
+    """Nominal runs are every sweep's first point; swept runs never reach Fig. 5."""
+    write_log(tmp_path / "nominal.mcap", summary__max_error_m={"bottle": 1e-5})
+    for level, err, dropped in ((0.5, 2e-3, []), (0.2, 0.3, ["bottle"])):
+        write_log(tmp_path / f"mu{level}.mcap", config__options__mu_scale=level, summary__max_error_m={"bottle": err},
+                  summary__dropped=dropped)
+    write_log(tmp_path / "vib.mcap", config__options__vibration=4.0, summary__max_error_m={"bottle": 5e-4})
+    write_log(tmp_path / "both.mcap", config__options__vibration=4.0, config__options__mu_scale=0.5)
+    rep = write_report(tmp_path)
+    kinds = rep.runs.set_index("file")["disturbance"]
+    assert kinds["nominal.mcap"] == "" and kinds["mu0.2.mcap"] == "mu_scale" and kinds["both.mcap"] == "several"
+    assert rep.figures["fig5.png"]["runs"] == ["nominal.mcap"]
+    lines = rep.figures["robustness.png"]["lines"]
+    mu = lines["mu_scale"][("bottle", "robust")]
+    assert [(lv, dr) for lv, dr, _ in mu] == [(0.2, 1.0), (0.5, 0.0), (1.0, 0.0)]
+    assert math.isnan(mu[0][2]) and mu[1][2] == pytest.approx(2.0) and mu[2][2] == pytest.approx(0.01)  # [mm]
+    assert [lv for lv, _, _ in lines["vibration"][("bottle", "robust")]] == [0.0, 4.0]
+    assert rep.files["robustness"].read_bytes()[:4] == b"\x89PNG"
+    assert len(pd.read_csv(rep.files["robustness_csv"])) == 5

@@ -13,6 +13,8 @@ mu_noise: 0.05                   # seeded perturbation of the simulated friction
 scenarios: [scenarios/throw_front.yaml]   # optional grid dimension (default: no scenario)
 # scenario and config_path files: as given, or relative to this file's folder
 overrides: {latency: none}       # any other run option, for every run
+sweeps:                          # optional: each option swept alone (disturbances, latency, mu_noise)
+  mu_scale: [1.0, 0.5, 0.2]      # run ids get -mu_scale0.5 ...; the nominal run once, as -nominal
 runs:                            # optional extra runs, each with its own overrides
   - {arrangement: box, mode: full, goal: [2, 0, -0.25], repeat: 0, overrides: {mu_noise: 0.2}}
 ```
@@ -46,6 +48,9 @@ from .sim import SimOptions, check_options, goal_text
 
 Mode = Literal["none", "upward", "full", "robust", "aligned"]
 Goal = Annotated[list[Annotated[float, Field(ge=-20, le=20)]], Field(min_length=3, max_length=3)]
+#: Options a campaign may sweep, one at a time (``sweeps:``), and their nominal values.
+SWEEPABLE = {"mu_scale": 1.0, "mass_error": 0.0, "com_error": 0.0, "pose_error": 0.0, "vibration": 0.0,
+             "tracking_lag": None, "latency": "none", "mu_noise": None}
 #: Run options a campaign may override (everything of SimOptions but what the grid sets).
 OVERRIDABLE = {f.name for f in dataclasses.fields(SimOptions)} - {"arrangement", "mode", "goal", "duration", "seed",
                                                                    "out", "name", "gui", "log_file"}
@@ -84,6 +89,7 @@ class CampaignSpec(_Strict):
     mu_noise: float = Field(0.0, ge=0, le=1)
     overrides: dict = {}
     runs: Annotated[list[ExtraRun], Field(max_length=MAX_RUNS)] = []
+    sweeps: dict[str, Annotated[list[float | str | None], Field(min_length=1, max_length=50)]] = {}
 
 
 @dataclass(frozen=True)
@@ -127,6 +133,8 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
         grid = 1
         for key in ("arrangements", "modes", "goals", "scenarios"):
             grid *= len(raw[key]) if isinstance(raw.get(key), list) and raw[key] else 1
+        if isinstance(raw.get("sweeps"), dict):
+            grid *= 1 + sum(len(v) for v in raw["sweeps"].values() if isinstance(v, list))
         repeats = raw.get("repeats", 1)
         extra = len(raw["runs"]) if isinstance(raw.get("runs"), list) else 0
         if isinstance(repeats, int) and not isinstance(repeats, bool) and 1 <= repeats <= MAX_REPEATS \
@@ -142,13 +150,13 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
     folder = Path(out) / spec.name
     runs: list[CampaignRun] = []
 
-    def add(arr, mode, goal, repeat, extra, scenario=None):
+    def add(arr, mode, goal, repeat, extra, scenario=None, sweep_tag=""):
         scenario = extra.pop("scenario", scenario)
         for key, value in (("scenario", scenario), ("config_path", extra.get("config_path"))):
             if value is not None and not (isinstance(value, str) and value):
                 raise CampaignError(f"{source}: option '{key}': must be a path (got {short_repr(value)})")
         tag = f"-{Path(scenario).stem}" if scenario else ""
-        run_id = f"{Path(arr).stem}-{mode}-g{goal_text(goal)}{tag}-r{repeat}"
+        run_id = f"{Path(arr).stem}-{mode}-g{goal_text(goal)}{tag}{sweep_tag}-r{repeat}"
         if scenario:
             extra["scenario"] = str(_relative_to(path, scenario))
         if extra.get("config_path"):
@@ -164,18 +172,39 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
 
     seen: set[str] = set()
 
+    points = _sweep_points(source, spec.sweeps, common)
     for scenario in spec.scenarios:
         for arr in spec.arrangements:
             for goal in spec.goals:
                 for mode in spec.modes:
-                    for r in range(spec.repeats):
-                        add(arr, mode, goal, r, dict(common), scenario)
+                    for tag, values in points:
+                        for r in range(spec.repeats):
+                            add(arr, mode, goal, r, {**common, **values}, scenario, tag)
     for i, extra in enumerate(spec.runs):
         add(extra.arrangement, extra.mode, extra.goal, extra.repeat,
             {**common, **_check_overrides(source, f"runs #{i + 1}: ", extra.overrides)})
     if not runs:
         raise CampaignError(f"{source}: no runs (give arrangements, modes and goals, or runs)")
     return spec, _mark_unloadable(runs)
+
+
+def _sweep_points(source: str, sweeps: dict, common: dict) -> list[tuple[str, dict]]:
+    """(run-id tag, overrides) of every point of the sweeps: each option swept alone from the
+    others' nominal values, the nominal run once (tag ``-nominal``); no sweeps: one plain point."""
+    if not sweeps:
+        return [("", {})]
+    points = [("-nominal", {})]
+    for key, values in sweeps.items():
+        if key not in SWEEPABLE:
+            raise CampaignError(f"{source}: field 'sweeps.{key}': cannot be swept (sweepable: "
+                                f"{', '.join(sorted(SWEEPABLE))})")
+        nominal = common.get(key, SWEEPABLE[key])
+        for v in values:
+            if v == nominal:
+                continue  # the nominal run stands for it
+            text = "none" if v is None else (f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v))
+            points.append((f"-{key}{text}", {key: v}))
+    return points
 
 
 def _mark_unloadable(runs: list[CampaignRun]) -> list[CampaignRun]:

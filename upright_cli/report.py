@@ -23,6 +23,10 @@ Outputs in DIR/report/ (each written to a new temporary file and renamed into pl
   series gets its own ``fig5_<config>_<duration>s.png``; scenario runs are not in Fig. 5;
 - ``fig7.png``: the paper's Fig. 7 from the runs with a thrown ball (likewise one series,
   others ``fig7_<config>_<duration>s.png``);
+- ``robustness.png`` / ``robustness.csv`` when there are disturbance sweeps (runs with one
+  disturbance of :data:`DISTURBANCES` away from nominal, and the undisturbed runs of the same
+  cells as every sweep's nominal point): drop rate and object error against each level;
+  disturbed runs are kept out of Fig. 5;
 - ``index.html``: self-contained, the grouped table, the figures, the skipped logs and the runs.
 
 Fig. 5 bars. Object error: mean over the runs of each run's largest object error [mm], whiskers
@@ -261,6 +265,7 @@ def _run_row(rel: str, cfg, s) -> dict:
            "seed": _opt_scalar(cfg.get("seed"), "config field 'seed'", (int,)), "mu_noise": mu_noise,
            "latency": _opt_scalar(opts.get("latency"), "config field 'options.latency'", (str,)),
            "controller_id": _controller_id(cfg.get("controller"))}
+    row.update(_disturbance_of(opts))
 
     errors = _mapping(_get(s, "max_error_m", "summary"), "summary field 'max_error_m'")
     if not errors:
@@ -355,6 +360,30 @@ def collect_runs(root: str | Path):
     return _distinguish(pd.DataFrame(rows)), skipped
 
 
+#: The disturbances a sweep varies, with their nominal values (the run options of that name).
+DISTURBANCES = {"mu_scale": 1.0, "mass_error": 0.0, "com_error": 0.0, "pose_error": 0.0, "vibration": 0.0,
+                "tracking_lag": None, "latency": "none"}
+
+
+def _disturbance_of(opts: dict) -> dict:
+    """``disturbance``: the one option of :data:`DISTURBANCES` a run sets away from nominal
+    ("" for none, ``several`` for more), ``level`` its value (NaN for none; a latency of
+    ``measured`` is not a level and counts as no disturbance)."""
+    off = {}
+    for key, nominal in DISTURBANCES.items():
+        v = opts.get(key, nominal)
+        if key == "latency" and not _is_number(v):
+            continue
+        if v is not None and v != nominal and not (key == "latency" and v == 0):
+            off[key] = v
+    if not off:
+        return {"disturbance": "", "level": math.nan}
+    if len(off) > 1:
+        return {"disturbance": "several", "level": math.nan}
+    (key, v), = off.items()
+    return {"disturbance": key, "level": float(v) if _is_number(v) else math.nan}
+
+
 def _controller_id(controller) -> str:
     """A short digest of the resolved controller configuration a log records ("" if none),
     without the constraint mode (a bar of every figure) and the solver (labelled on its own)."""
@@ -429,8 +458,92 @@ def figure_series(df, prefix: str):
 
 def fig5_runs(df):
     """The runs Fig. 5 may show: free space only (no scenario; a throw or an obstacle run is
-    another experiment, whatever its goal)."""
-    return df[df["scenario"] == ""] if len(df) else df
+    another experiment, whatever its goal) and no disturbance."""
+    return df[(df["scenario"] == "") & (df["disturbance"] == "")] if len(df) else df
+
+
+def robustness_runs(df):
+    """The runs of disturbance sweeps: those with one disturbance, and the undisturbed runs of
+    the same cells (arrangement, goal, mode, series), which are every sweep's nominal point."""
+    if df.empty or not (df["disturbance"].isin(list(DISTURBANCES))).any():
+        return df.iloc[0:0]
+    swept = df[df["disturbance"].isin(list(DISTURBANCES))]
+    cell = ["arrangement", "goal", "mode", "config", "duration_s", "scenario"]
+    keys = set(map(tuple, swept[cell].to_numpy()))
+    nominal = df[(df["disturbance"] == "") & df[cell].apply(tuple, axis=1).isin(keys)]
+    return df.loc[swept.index.union(nominal.index)]
+
+
+def robustness_table(df):
+    """Per disturbance × arrangement × mode × level: runs, drop rate, mean object error of the
+    runs that kept every object [mm]; the nominal runs appear at each disturbance's nominal
+    level (a lag of None as 0, latency none as 0)."""
+    import pandas as pd
+
+    d = robustness_runs(df)
+    if d.empty:
+        return pd.DataFrame()
+    rows = []
+    nominal = d[d["disturbance"] == ""]
+    for dist in [k for k in DISTURBANCES if (d["disturbance"] == k).any()]:
+        level0 = DISTURBANCES[dist]
+        level0 = 0.0 if level0 in (None, "none") else float(level0)
+        part = pd.concat([d[d["disturbance"] == dist], nominal.assign(level=level0)])
+        for (arr, mode, level), g in part.groupby(["arrangement", "mode", "level"]):
+            kept = g["error_max_mm"].where(~g["dropped"].astype(bool))
+            rows.append({"disturbance": dist, "arrangement": arr, "mode": mode, "level": level, "runs": len(g),
+                         "drop_rate": float(g["dropped"].astype(bool).mean()), "error_mean_mm": float(kept.mean())})
+    return pd.DataFrame(rows).sort_values(["disturbance", "arrangement", "mode", "level"]).reset_index(drop=True)
+
+
+#: Units of each disturbance's level, for the axes.
+DISTURBANCE_UNITS = {"mu_scale": "× mu", "mass_error": "relative", "com_error": "m", "pose_error": "m",
+                     "vibration": "m/s² at 1 m/s", "tracking_lag": "s", "latency": "s"}
+
+
+def plot_robustness(table, path: Path) -> dict:
+    """One row per disturbance: drop rate (left) and object error of the runs that kept their
+    objects (right, log scale) against the level; a colour per arrangement, a line style per
+    mode. Returns {disturbance: {(arrangement, mode): [(level, drop rate, error)]}}."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    dists = list(dict.fromkeys(table["disturbance"]))
+    arrs = _ordered(table["arrangement"], ARRANGEMENT_ORDER)
+    colours = dict(zip(arrs, plt.rcParams["axes.prop_cycle"].by_key()["color"] * 3))
+    styles = {"full": "-", "robust": "--", "aligned": ":", "none": "-.", "upward": (0, (1, 1))}
+    height = 2.8 * len(dists) + 0.5  # [in]: the rows and a strip for the legend
+    fig, axes = plt.subplots(len(dists), 2, figsize=(10, height), squeeze=False)
+    out = {}
+    for row, dist in zip(axes, dists):
+        part = table[table["disturbance"] == dist]
+        out[dist] = {}
+        for (arr, mode), g in part.groupby(["arrangement", "mode"], sort=False):
+            g = g.sort_values("level")
+            kw = dict(color=colours[arr], linestyle=styles.get(mode, "-"), marker="o", ms=3, label=f"{arr} {mode}")
+            row[0].plot(g["level"], 100 * g["drop_rate"], **kw)
+            row[1].plot(g["level"], g["error_mean_mm"], **kw)
+            out[dist][(arr, mode)] = list(zip(g["level"], g["drop_rate"], g["error_mean_mm"]))
+        for ax in row:
+            ax.set_xlabel(f"{dist} [{DISTURBANCE_UNITS.get(dist, '')}]")
+            ax.grid(alpha=0.3)
+        if dist == "mu_scale":  # less friction to the right
+            for ax in row:
+                ax.invert_xaxis()
+        row[0].set_ylabel("runs that dropped [%]")
+        row[0].set_ylim(-5, 105)
+        row[1].set_ylabel("object error [mm]\n(runs that kept all)")
+        row[1].set_yscale("log")
+        row[0].set_title(f"{dist}: drop rate", fontsize=10)
+        row[1].set_title(f"{dist}: object error", fontsize=10)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=min(6, len(labels)), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / height))
+    fig.savefig(path, dpi=110, format="png")
+    plt.close(fig)
+    return out
 
 
 def fig7_runs(df):
@@ -452,8 +565,8 @@ def summarise(df):
         return pd.DataFrame()
     d = df.copy()
     d["kept_error_mm"] = d["error_max_mm"].where(~d["dropped"].astype(bool))
-    keys = SERIES_KEYS + ["arrangement", "goal", "mode"]
-    g = d.groupby(keys, sort=False)
+    keys = SERIES_KEYS + ["disturbance", "level", "arrangement", "goal", "mode"]
+    g = d.groupby(keys, sort=False, dropna=False)  # no disturbance: level NaN, a key like any other
     out = g.agg(runs=("file", "count"), error_mean_mm=("kept_error_mm", "mean"), error_min_mm=("kept_error_mm", "min"),
                 error_max_mm=("kept_error_mm", "max"), dropped_runs=("dropped", "sum"),
                 compute_mean_ms=("compute_mean_ms", "mean"), compute_max_ms=("compute_max_ms", "max"),
@@ -466,7 +579,7 @@ def summarise(df):
            "mode": _ordered(out["mode"], MODE_ORDER)}
     for col, order in cat.items():
         out[col] = pd.Categorical(out[col], order, ordered=True)
-    out = out.sort_values(["scenario", "config", "duration_s", "arrangement", "goal", "mode"]).reset_index(drop=True)
+    out = out.sort_values(["scenario", "config", "duration_s", "disturbance", "level", "arrangement", "goal", "mode"]).reset_index(drop=True)
     for col in cat:  # plain strings again for printing and CSV
         out[col] = out[col].astype(str)
     return out
@@ -767,7 +880,10 @@ def write_report(root: str | Path) -> Report:
     table = summarise(runs)
     plan5 = figure_series(fig5_runs(runs), "fig5")
     plan7 = figure_series(fig7_runs(runs), "fig7")
+    robust = robustness_table(runs)
     names = ["summary.csv", "index.html"] + [n for n, _, _ in plan5 + plan7]
+    if not robust.empty:
+        names += ["robustness.png", "robustness.csv"]
     if plan5:
         names += ["fig5_error.png", "fig5_compute.png"]
     out = _output_dir(root)
@@ -792,6 +908,14 @@ def write_report(root: str | Path) -> Report:
         files[key] = _write_new(out, [name], lambda p, d=d, label=label: stats.update(plot_fig7(d, p, label)))[0]
         figures[key], captions[key] = files[key], f"Fig. 7, {label}"
         drawn[name] = {"label": label, "runs": list(d["file"]), "stats": stats}
+    if not robust.empty:
+        lines = {}
+        files["robustness"] = _write_new(out, ["robustness.png"],
+                                         lambda p: lines.update(plot_robustness(robust, p)))[0]
+        files["robustness_csv"] = _write_new(out, ["robustness.csv"], lambda p: robust.to_csv(p, index=False))[0]
+        figures["robustness"], captions["robustness"] = files["robustness"], \
+            "Robustness: drop rate and object error against each disturbance, swept alone"
+        drawn["robustness.png"] = {"lines": lines, "runs": list(robustness_runs(runs)["file"])}
     page = _html(f"upright report: {root}", table, runs, skipped, figures, captions)
     files["html"] = _write_new(out, ["index.html"], lambda p: p.write_text(page))[0]
     return Report(runs, skipped, table, files, drawn)
