@@ -488,7 +488,10 @@ def robustness_table(df):
     for dist in [k for k in DISTURBANCES if (d["disturbance"] == k).any()]:
         level0 = DISTURBANCES[dist]
         level0 = 0.0 if level0 in (None, "none") else float(level0)
-        part = pd.concat([d[d["disturbance"] == dist], nominal.assign(level=level0)])
+        swept = d[d["disturbance"] == dist]
+        # nominal runs are the sweep's level-0 point, unless the sweep ran that level itself (a
+        # lag of 0 s, with its 125 Hz command hold, is not the ideal tracking of no lag)
+        part = swept if (swept["level"] == level0).any() else pd.concat([swept, nominal.assign(level=level0)])
         for (arr, mode, level), g in part.groupby(["arrangement", "mode", "level"]):
             kept = g["error_max_mm"].where(~g["dropped"].astype(bool))
             rows.append({"disturbance": dist, "arrangement": arr, "mode": mode, "level": level, "runs": len(g),
