@@ -421,3 +421,14 @@ def test_a_disturbance_sweep_gets_its_own_figure_and_stays_out_of_fig5(tmp_path)
     assert [lv for lv, _, _ in lines["vibration"][("bottle", "robust")]] == [0.0, 4.0]
     assert rep.files["robustness"].read_bytes()[:4] == b"\x89PNG"
     assert len(pd.read_csv(rep.files["robustness_csv"])) == 5
+
+
+def test_a_sweeps_own_zero_level_is_not_pooled_with_the_nominal_run(tmp_path):
+    write_log(tmp_path / "nominal.mcap")
+    write_log(tmp_path / "lag0.mcap", config__options__tracking_lag=0.0, summary__dropped=["bottle"])
+    write_log(tmp_path / "lag05.mcap", config__options__tracking_lag=0.05)
+    from upright_cli.report import robustness_table
+
+    t = robustness_table(write_report(tmp_path).runs)
+    lag = t[t["disturbance"] == "tracking_lag"].set_index("level")
+    assert list(lag.index) == [0.0, 0.05] and lag.loc[0.0, "runs"] == 1 and lag.loc[0.0, "drop_rate"] == 1.0
