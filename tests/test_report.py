@@ -432,3 +432,14 @@ def test_a_sweeps_own_zero_level_is_not_pooled_with_the_nominal_run(tmp_path):
     t = robustness_table(write_report(tmp_path).runs)
     lag = t[t["disturbance"] == "tracking_lag"].set_index("level")
     assert list(lag.index) == [0.0, 0.05] and lag.loc[0.0, "runs"] == 1 and lag.loc[0.0, "drop_rate"] == 1.0
+
+
+def test_a_fixed_latency_is_a_disturbance_level(tmp_path):
+    write_log(tmp_path / "nominal.mcap")
+    write_log(tmp_path / "late.mcap", config__options__latency=0.05, summary__dropped=["bottle"])
+    from upright_cli.report import robustness_table
+
+    rep = write_report(tmp_path)
+    assert rep.skipped == [] and rep.runs.set_index("file").loc["late.mcap", "disturbance"] == "latency"
+    t = robustness_table(rep.runs).set_index("level")
+    assert list(t.index) == [0.0, 0.05] and list(t["drop_rate"]) == [0.0, 1.0]

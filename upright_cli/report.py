@@ -263,7 +263,7 @@ def _run_row(rel: str, cfg, s) -> dict:
            "duration_s": duration,
            "solver": _opt_scalar(cfg.get("solver"), "config field 'solver'", (str,)),
            "seed": _opt_scalar(cfg.get("seed"), "config field 'seed'", (int,)), "mu_noise": mu_noise,
-           "latency": _opt_scalar(opts.get("latency"), "config field 'options.latency'", (str,)),
+           "latency": _opt_scalar(opts.get("latency"), "config field 'options.latency'", (str, int, float)),
            "controller_id": _controller_id(cfg.get("controller"))}
     row.update(_disturbance_of(opts))
 
@@ -405,7 +405,8 @@ def _distinguish(df):
         return df
     df = df.copy()
     extra = (df["solver"].map(lambda s: f" solver={s}" if s not in (None, "piqp") else "")
-             + df["latency"].map(lambda v: f" latency={v}" if v not in (None, "none") else ""))
+             # a fixed delay is a disturbance (the ``disturbance`` column), not another controller
+             + df["latency"].map(lambda v: f" latency={v}" if isinstance(v, str) and v != "none" else ""))
     df["config"] = df["config"] + extra
     ids = df.groupby("config")["controller_id"].transform("nunique")
     df.loc[ids > 1, "config"] = df.loc[ids > 1, "config"] + " #" + df.loc[ids > 1, "controller_id"]
