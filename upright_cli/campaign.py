@@ -44,13 +44,13 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .errors import UprightError, read_yaml, short_repr, validation_problem
+from .disturbances import NOMINAL
 from .sim import SimOptions, check_options, goal_text
 
 Mode = Literal["none", "upward", "full", "robust", "aligned"]
 Goal = Annotated[list[Annotated[float, Field(ge=-20, le=20)]], Field(min_length=3, max_length=3)]
 #: Options a campaign may sweep, one at a time (``sweeps:``), and their nominal values.
-SWEEPABLE = {"mu_scale": 1.0, "mass_error": 0.0, "com_error": 0.0, "pose_error": 0.0, "vibration": 0.0,
-             "tracking_lag": None, "latency": "none", "mu_noise": None}
+SWEEPABLE = {**NOMINAL, "latency": "none", "mu_noise": None}
 #: Run options a campaign may override (everything of SimOptions but what the grid sets).
 OVERRIDABLE = {f.name for f in dataclasses.fields(SimOptions)} - {"arrangement", "mode", "goal", "duration", "seed",
                                                                    "out", "name", "gui", "log_file"}

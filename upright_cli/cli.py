@@ -49,19 +49,11 @@ def _table(rows: list[dict]) -> str:
     return pd.DataFrame(rows).to_string(index=False)
 
 
-def _finite_or_none(o):
-    if isinstance(o, float):
-        return o if math.isfinite(o) else None
-    if isinstance(o, dict):
-        return {k: _finite_or_none(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_finite_or_none(v) for v in o]
-    return o
-
-
 def _dumps(o) -> str:
     """Strict JSON (no NaN/Infinity, which JSON does not have): non-finite numbers become null."""
-    return json.dumps(_finite_or_none(o), indent=2, allow_nan=False)
+    from .log import json_safe
+
+    return json.dumps(json_safe(o), indent=2, allow_nan=False)
 
 
 def _vec(v, scale: float = 1.0, digits: int = 4) -> str:
@@ -462,10 +454,10 @@ def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, n
         click.echo(f"compute per update, first 6 s: mean {c['mean']:.2f} ms, p95 {c['p95']:.2f} ms, max {c['max']:.2f} ms; "
                    f"whole run: mean {ca['mean']:.2f} ms, max {ca['max']:.2f} ms "
                    f"({summary.updates} updates, {summary.failed_updates} failed)")
-        dist = summary.disturbances or {}
-        on = {k: v for k, v in dist.items() if k in ("mu_scale", "mass_error", "com_error_m", "pose_error_m",
-                                                     "vibration_mps2", "tracking_lag_s")
-              and v not in (None, 0.0, 1.0 if k == "mu_scale" else 0.0)}
+        from .disturbances import Disturbances
+
+        dist, nominal = summary.disturbances or {}, Disturbances().as_dict()
+        on = {k: v for k, v in dist.items() if k in nominal and v != nominal[k]}
         if on:
             m = dist["measured"]
             click.echo("disturbances: " + ", ".join(f"{k} {v:g}" for k, v in on.items())

@@ -22,6 +22,7 @@ one disturbance on never changes the draws of another, nor the run's other rando
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -49,13 +50,13 @@ class Disturbances:
     vibration: float = 0.0  # [m/s²] RMS EE acceleration at 1 m/s base speed
     tracking_lag: float | None = None  # [s]; None: ideal tracking at the physics rate
 
-    @property
-    def any(self) -> bool:
-        return self != Disturbances()
-
     def as_dict(self) -> dict:
         return {"mu_scale": self.mu_scale, "mass_error": self.mass_error, "com_error_m": self.com_error,
                 "pose_error_m": self.pose_error, "vibration_mps2": self.vibration, "tracking_lag_s": self.tracking_lag}
+
+
+#: The disturbance run options (``SimOptions`` fields of the same names) and their nominal values.
+NOMINAL = {f.name: f.default for f in dataclasses.fields(Disturbances)}
 
 
 @dataclass(frozen=True)

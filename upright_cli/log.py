@@ -217,7 +217,7 @@ class RunLogWriter:
         try:
             payload = json.dumps(message, default=_json_default, allow_nan=False, separators=_COMPACT)
         except ValueError:  # NaN/inf (a failed update's cost, say) become null: JSON has neither
-            payload = json.dumps(_sanitise(message), default=_json_default, separators=_COMPACT)
+            payload = json.dumps(json_safe(message), default=_json_default, separators=_COMPACT)
         self._writer.add_message(self._channels[topic], ns, payload.encode(), ns)
 
     def flush(self) -> None:
@@ -237,13 +237,15 @@ class RunLogWriter:
         return False
 
 
-def _sanitise(m):
+def json_safe(m):
+    """``m`` with numpy arrays as lists and NaN/±inf as None, nested dicts, lists and tuples
+    included: what strict JSON can carry."""
     if isinstance(m, dict):
-        return {k: _sanitise(v) for k, v in m.items()}
+        return {k: json_safe(v) for k, v in m.items()}
     if isinstance(m, (list, tuple)):
-        return [_sanitise(v) for v in m]
+        return [json_safe(v) for v in m]
     if isinstance(m, np.ndarray):
-        return _sanitise(m.tolist())
+        return json_safe(m.tolist())
     return _nan_to_none(float(m)) if isinstance(m, (float, np.floating)) else m
 
 

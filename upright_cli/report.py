@@ -54,6 +54,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .disturbances import NOMINAL
 from .errors import UprightError, short_repr
 
 MODE_ORDER = ["none", "upward", "full", "robust", "aligned"]
@@ -361,8 +362,7 @@ def collect_runs(root: str | Path):
 
 
 #: The disturbances a sweep varies, with their nominal values (the run options of that name).
-DISTURBANCES = {"mu_scale": 1.0, "mass_error": 0.0, "com_error": 0.0, "pose_error": 0.0, "vibration": 0.0,
-                "tracking_lag": None, "latency": "none"}
+DISTURBANCES = {**NOMINAL, "latency": "none"}
 
 
 def _disturbance_of(opts: dict) -> dict:

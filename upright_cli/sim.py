@@ -95,10 +95,9 @@ class SimOptions:
 
     def disturbances(self):
         """The run's :class:`~upright_cli.disturbances.Disturbances`."""
-        from .disturbances import Disturbances
+        from .disturbances import NOMINAL, Disturbances
 
-        return Disturbances(self.mu_scale, self.mass_error, self.com_error, self.pose_error, self.vibration,
-                            self.tracking_lag)
+        return Disturbances(**{name: getattr(self, name) for name in NOMINAL})
 
 
 #: Bounds of a run's options (docs/design.md §Input files).
@@ -426,8 +425,9 @@ def goal_text(goal) -> str:
 
 
 def log_path(out: str | Path, name: str) -> Path:
-    """A new file name in ``out`` that no other run uses: NAME-YYYYmmddTHHMMSS-XXXX.mcap."""
-    out = check_output_dir(out)
+    """A new file name in the existing directory ``out`` that no other run uses:
+    NAME-YYYYmmddTHHMMSS-XXXX.mcap."""
+    out = Path(out)  # made when the run was set up
     stamp = _dt.datetime.now().strftime("%Y%m%dT%H%M%S")
     while True:
         path = out / f"{name}-{stamp}-{secrets.token_hex(2)}.mcap"
@@ -459,7 +459,8 @@ class Simulation:
         check_options(opt)
         if opt.gui:
             _check_display()
-        check_output_dir(Path(opt.log_file).parent if opt.log_file else opt.out, create=False)  # made once all is valid
+        out_dir = Path(opt.log_file).parent if opt.log_file else Path(opt.out)
+        check_output_dir(out_dir, create=False)  # made once every input is valid
         self.opt = opt
         self.arr_path = resolve_arrangement(opt.arrangement)
         self.arr = arr = load_arrangement(self.arr_path)
@@ -492,12 +493,12 @@ class Simulation:
             mu = {n: float(m * max(0.05, 1 + opt.mu_noise * self.rng.standard_normal())) for n, m in mu.items()}
         self.mu = mu
         # every input is valid now: make the output directory, so a failure to is reported before the run
-        check_output_dir(Path(opt.log_file).parent if opt.log_file else opt.out)
+        check_output_dir(out_dir)
         # the objects' true bodies: the controller keeps the file's (its MPC is built above)
         self.body_errors = draw_body_errors(self.disturbances, [b.name for b in arr.bodies],
                                             {b.name: b.parent for b in arr.bodies}, opt.seed)
         self.world = World(arr, robot.urdf_path, self.q_home, JOINT_NAMES, opt.gui, opt.physics_dt, mu,
-                           self.body_errors if self.disturbances.any else None)
+                           self.body_errors)
         if self.scenario is not None:
             for o in self.scenario.static + self.scenario.sudden:
                 self.world.add_marker(o.name, o.radius, o.position(0.0))
@@ -674,6 +675,7 @@ def _run(sim: Simulation, on_progress) -> SimSummary:
             saved[signal.SIGINT] = signal.signal(signal.SIGINT, on_int)
     except ValueError:  # not the main thread: signals are not ours to handle
         pass
+
     def quiet():  # once interrupted, more signals must not cut the log short (a campaign worker
         for sig in saved:  # can get SIGTERM twice: from the campaign and as its parent dies)
             signal.signal(sig, signal.SIG_IGN)
@@ -691,9 +693,8 @@ def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
 
     opt, arr, cfg, mpc, world, r_d, mu = sim.opt, sim.arr, sim.cfg, sim.mpc, sim.world, sim.r_d, sim.mu
     warnings, arr_path = sim.warnings, sim.arr_path
-    if opt.log_file:
+    if opt.log_file:  # its folder was made when the run was set up
         path = Path(opt.log_file)
-        check_output_dir(path.parent)
     else:
         path = log_path(opt.out, opt.name or f"{arr.name}-{cfg.mode}-g{goal_text(opt.goal)}")
     resolved = {"options": asdict(opt), "arrangement_file": str(arr_path), "arrangement": arr.name, "mode": cfg.mode,
@@ -765,15 +766,15 @@ def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
                 v_cmd = v_cmd + h * a_cmd + h * h / 2 * u
                 a_cmd = a_cmd + h * u
                 v_ref, q_ref = lag.step(step, v_cmd) if lag is not None else (v_cmd, q_cmd)
+                base_speed.append(float(np.hypot(v_cmd[0], v_cmd[1])))
                 if vib is not None:  # a physical disturbance of the base, not a command
-                    dv = vib.velocity(step, float(np.hypot(v_cmd[0], v_cmd[1])))
+                    dv = vib.velocity(step, base_speed[-1])
                     v_ref, q_ref = v_ref.copy(), q_ref.copy()
                     v_ref[:2] += dv
                     # the base's x, y servo tracks velocity alone while it shakes: its stiff position
                     # term would turn the disturbance into a resonance (3x the level at the EE)
                     q_ref[:2] = world.joint_state()[0][:2] + h * v_ref[:2]
                 world.command(v_ref, q_ref)
-                base_speed.append(float(np.hypot(v_cmd[0], v_cmd[1])))
                 if step % steps_per_update == 0:
                     log.write("/robot/command", t, {"t": t, "v": v_cmd, "a": a_cmd, "u": u})
                 world.step()
@@ -805,23 +806,21 @@ def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
             summary.warnings.append(f"{failures} of {len(compute)} policy updates failed (previous plan kept; "
                                     "the statuses are in /mpc/stats)")
         summary.scenario = tracker.summary() if sim.scenario is not None else None
-        summary.disturbances = _disturbance_summary(sim, v_tray, base_speed, h)
+        summary.disturbances = resolved["disturbances"] | {"measured": _measured_vibration(v_tray, base_speed, h)}
         log.write("/run/summary", t, summary.as_dict() | {"dropped_at": dropped})
     return summary
 
 
-def _disturbance_summary(sim: Simulation, v_tray: list, base_speed: list, h: float) -> dict:
-    """The run's disturbance settings, the true bodies drawn, and the vibration measured: the
-    RMS of the tray's high-passed acceleration [m/s²], the RMS of the base's commanded speed
-    [m/s], and their ratio — the vibration level as the simulator realised it (compare with
-    the requested ``vibration_mps2``)."""
+def _measured_vibration(v_tray: list, base_speed: list, h: float) -> dict:
+    """The vibration as the simulator realised it: the RMS of the tray's high-passed
+    acceleration [m/s²], the RMS of the base's commanded speed [m/s], and their ratio (compare
+    with the requested ``vibration_mps2``)."""
     from .disturbances import high_pass_rms
 
     rms_a = high_pass_rms(np.array(v_tray), h) if v_tray else math.nan
     rms_v = math.sqrt(float(np.mean(np.square(base_speed)))) if base_speed else math.nan
-    measured = {"ee_hp_accel_rms_mps2": rms_a, "base_speed_rms_mps": rms_v,
-                "ee_hp_accel_rms_per_base_speed": rms_a / rms_v if rms_v > 1e-6 else math.nan}
-    return sim.disturbances.as_dict() | {"drawn": sim.body_errors.as_dict(), "measured": measured}
+    return {"ee_hp_accel_rms_mps2": rms_a, "base_speed_rms_mps": rms_v,
+            "ee_hp_accel_rms_per_base_speed": rms_a / rms_v if rms_v > 1e-6 else math.nan}
 
 
 def _log_control_step(log, frame_transform, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall, apply_at, err, dropped):
