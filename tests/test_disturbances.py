@@ -12,7 +12,8 @@ from click.testing import CliRunner
 
 from upright_cli.arrangement import load_arrangement
 from upright_cli.cli import main
-from upright_cli.disturbances import COMMAND_RATE, Disturbances, TrackingLag, band_limited, draw_body_errors
+from upright_cli.disturbances import (COMMAND_RATE, TONE_SPACING, VIBRATION_BAND, BaseVibration, Disturbances, TrackingLag,
+                                      draw_body_errors, multisine)
 from upright_cli.log import read_run
 from upright_cli.planning import shared_robot
 from upright_cli.robot import JOINT_NAMES
@@ -90,11 +91,46 @@ def test_draws_are_seeded_and_independent():
     mass_only = draw_body_errors(Disturbances(mass_error=0.2), names, parents, seed=5)
     assert both.mass_factor == mass_only.mass_factor  # switching the CoM error on changes no mass
     assert draw_body_errors(Disturbances(mass_error=0.2), names, parents, seed=6).mass_factor != both.mass_factor
-    x = band_limited(4096, 0.001, (5.0, 30.0), np.random.default_rng(0))
-    f = np.fft.rfftfreq(4096, 0.001)
-    power = np.abs(np.fft.rfft(x, axis=0)) ** 2
-    assert power[(f < 4.9) | (f > 30.1)].sum() < 1e-20 * power.sum()
-    assert math.sqrt(np.mean(np.sum(x**2, axis=1))) == pytest.approx(1.0)
+
+
+def test_the_vibration_signal_is_a_unit_rms_circular_multisine_in_its_band():
+    """Sampled over one whole period: the acceleration's vector RMS is 1, in every horizontal
+    direction 1/√2 (circular tones), its spectrum lies in the band, and w is its integral."""
+    vib = BaseVibration(1.0, seed=3, h=0.001)
+    h, n = 0.001, round(1 / TONE_SPACING / 0.001)
+    a, w = map(np.array, zip(*(multisine(k * h, vib.freqs, vib.phases, vib.senses) for k in range(n))))
+    assert math.sqrt(np.mean(np.sum(a**2, axis=1))) == pytest.approx(1.0, rel=1e-9)
+    for angle in np.linspace(0, np.pi, 7):
+        d = np.array([math.cos(angle), math.sin(angle)])
+        assert math.sqrt(np.mean((a @ d) ** 2)) == pytest.approx(1 / math.sqrt(2), rel=1e-9)
+    f = np.fft.rfftfreq(n, h)
+    power = np.sum(np.abs(np.fft.rfft(a, axis=0)) ** 2, axis=1)
+    assert power[(f < VIBRATION_BAND[0] - 1e-6) | (f > VIBRATION_BAND[1] + 1e-6)].sum() < 1e-20 * power.sum()
+    eps = 1e-6
+    for t in (0.0123, 0.2, 0.377):
+        dw = (multisine(t + eps, vib.freqs, vib.phases, vib.senses)[1]
+              - multisine(t - eps, vib.freqs, vib.phases, vib.senses)[1]) / (2 * eps)
+        np.testing.assert_allclose(dw, multisine(t, vib.freqs, vib.phases, vib.senses)[0], atol=1e-6)  # w' = a
+    assert abs(w.mean(axis=0)).max() < 1e-12  # no drift: the base shakes about its path
+    other = BaseVibration(1.0, seed=4, h=0.001)
+    assert not np.allclose(other.phases, vib.phases)
+
+
+@pytest.mark.parametrize("arrangement, level", [("bottle", 4.0), ("cups", 2.0)])
+def test_vibration_level_is_calibrated(tmp_path, arrangement, level):
+    """Measured in PyBullet: the RMS of the tray's high-passed acceleration per unit base speed,
+    over a robust run to goal 1, is within 20 % of the requested level (the calibration of
+    EE_GAIN and RING_DOWN: 30 runs over 5 arrangement/mode pairs, 2 levels, 3 seeds, gave
+    0.85-1.17 of the level when nothing dropped)."""
+    s = run_simulation(SimOptions(arrangement=arrangement, mode="robust", goal=(-2.0, 1.0, 0.0), duration=3.0,
+                                  vibration=level, seed=1, out=str(tmp_path)))
+    m = s.disturbances["measured"]
+    assert not s.dropped
+    assert m["ee_hp_accel_rms_per_base_speed"] == pytest.approx(level, rel=0.2)
+    assert s.disturbances["vibration_mps2"] == level
+    calm = run_simulation(SimOptions(arrangement=arrangement, mode="robust", goal=(-2.0, 1.0, 0.0), duration=3.0,
+                                     seed=1, out=str(tmp_path)))
+    assert calm.disturbances["measured"]["ee_hp_accel_rms_per_base_speed"] < 0.5 * level  # the motion's own share
 
 
 @pytest.mark.parametrize("tau", [0.02, 0.05])

@@ -11,7 +11,7 @@ nominal values throughout, as it would with real objects.
   (tray frame x, y) drawn uniformly from [−D, D], on top of its parent's.
 - ``vibration`` A [m/s²]: a band-limited (5–30 Hz) horizontal velocity disturbance of the base
   whose size grows with the base's speed: at 1 m/s it gives the EE an RMS acceleration of about
-  A (an adaptive gain holds the level at the EE; see :class:`BaseVibration`).
+  A (a base-to-EE gain adapted on the EE's measured level; see :class:`BaseVibration`).
 - ``tracking_lag`` TAU [s]: the joints follow the velocity command through a first-order lag
   of TAU, the command sampled at 125 Hz (zero-order hold), as a velocity-controlled robot's
   low-level loop does.
@@ -32,6 +32,16 @@ import numpy as np
 VIBRATION_BAND = (5.0, 30.0)
 #: Rate of the low-level velocity commands under ``tracking_lag`` [Hz] (the authors' UR10).
 COMMAND_RATE = 125.0
+#: Base speed [m/s] from which the vibration's level is measured and adapted.
+MOVING = 0.1
+#: Spacing of the vibration's tones [Hz]: 11 tones across the band, a period of 0.4 s.
+TONE_SPACING = 2.5
+#: Base-to-EE gain of the vibration: the fraction of the requested EE level put into the base
+#: (see :class:`BaseVibration`).
+EE_GAIN = 0.15
+#: The windowed EE level the gain is adapted to, as a fraction of the requested level: the
+#: arm's ring-down puts a whole motion's level about 25 % above it (see :class:`BaseVibration`).
+RING_DOWN = 0.8
 #: Cut-off of the high-pass filter that separates vibration from motion in the measured EE
 #: acceleration [Hz] (the planned motion lives below 2 Hz, the vibration above 5 Hz).
 HIGH_PASS = 3.0
@@ -91,64 +101,87 @@ def draw_body_errors(d: Disturbances, names: list[str], parents: dict[str, str],
     return BodyErrors(mass, com, pose)
 
 
-def band_limited(n: int, h: float, band: tuple[float, float], rng: np.random.Generator, dims: int = 2) -> np.ndarray:
-    """Gaussian noise of ``n`` samples at step h [s] limited to ``band`` [Hz] (FFT mask), each
-    of ``dims`` columns scaled so that the vector's RMS is 1. Shape (n, dims)."""
-    white = rng.standard_normal((n, dims))
-    spec = np.fft.rfft(white, axis=0)
-    f = np.fft.rfftfreq(n, h)
-    spec[(f < band[0]) | (f > band[1])] = 0.0
-    x = np.fft.irfft(spec, n=n, axis=0)
-    rms = math.sqrt(float(np.mean(np.sum(x**2, axis=1)))) or 1.0
-    return x / rms
+def multisine(t: float, freqs: np.ndarray, phases: np.ndarray, senses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A horizontal random-phase multisine of circular tones and its time integral at time t [s]:
+    a(t) = Σ_k ŝ (sin θ_k, σ_k cos θ_k) with θ_k = 2π f_k t + φ_k, and
+    w(t) = ∫ a dt = Σ_k ŝ (−cos θ_k, σ_k sin θ_k) / (2π f_k), with ŝ = 1/√K for K tones, so that
+    a (2,) has an RMS of exactly 1 over any whole number of periods. Each tone turns in a
+    circle (sense σ_k = ±1), so it shakes every horizontal direction equally: the arm's response,
+    which differs between directions, then does not depend on the phases.
+
+    freqs: tone frequencies [Hz], phases [rad] and senses (±1), each shape (K,)."""
+    th = 2 * np.pi * freqs * t + phases
+    s = 1.0 / math.sqrt(len(freqs))
+    sin, cos = np.sin(th), senses * np.cos(th)
+    om = 2 * np.pi * freqs
+    return s * np.array([sin.sum(), cos.sum()]), s * np.array([(-np.cos(th) / om).sum(), (senses * np.sin(th) / om).sum()])
 
 
 class BaseVibration:
-    """The base's velocity disturbance δv(t) = g A |v_b(t)| w(t) [m/s], with w the time integral
-    of a unit-RMS band-limited acceleration, so that δv's derivative has an RMS of g A at a base
-    speed of 1 m/s.
+    """The base's horizontal velocity disturbance δv(t) = g A |v_b(t)| w(t) [m/s]: w is the time
+    integral of a unit-RMS multisine acceleration of circular tones (every :data:`TONE_SPACING`
+    Hz across :data:`VIBRATION_BAND`, phases and senses seeded; :func:`multisine`), so that δv's
+    derivative has an RMS of g A at a base speed |v_b| of 1 m/s.
 
-    The arm between base and tray has its own dynamics (in PyBullet its servoed joints amplify
-    base shaking about threefold in this band), so the level A is held at the EE instead: the
-    gain g adapts (:meth:`observe`) until the RMS of the tray's high-passed acceleration per unit
-    RMS base speed, over the last :data:`WINDOW` seconds, is A."""
+    Why this signal: the base moves for only about 1.5 s of a 10 s run. Over such a window the
+    RMS of filtered Gaussian noise varies from seed to seed; a multisine's, with a period of
+    0.4 s, does not. And the arm's response differs between horizontal directions, so tones that
+    shake along a seeded line gave seeds levels 1.0-1.6 times apart; circular tones shake every
+    direction alike (seeds then agree within ±5 %).
 
-    WINDOW = 1.0  # [s]
+    The level A is measured at the EE, not assumed from the base. Between base and tray, the
+    arm's servoed joints amplify base shaking in this band five- to eightfold; PyBullet holds
+    them only as stiffly as its constraint solver converges. The amount depends on the
+    configuration and the load, and the arm takes a few tenths of a second to ring up and about
+    a second to ring down. So the gain g starts at :data:`EE_GAIN` (about the inverse of the
+    median amplification) and adapts (:meth:`observe`): the RMS of the tray's high-passed
+    acceleration per unit RMS base speed over the last :data:`WINDOW` seconds is driven to
+    :data:`RING_DOWN` × A. The factor is there because the EE keeps ringing while the base slows,
+    which puts the level over a whole motion about 25 % above the windowed one. The summary
+    reports that whole-motion level (:func:`measured_vibration`). Calibration: 30 runs (bottle
+    full and robust; cups, arch and wedge robust; A = 2 and 4 m/s²; seeds 0-2; 3 s) realised
+    0.88-1.18 × A (test: ``tests/test_disturbances.py``)."""
 
-    def __init__(self, level: float, duration: float, h: float, seed: int, gain: float = 1.0 / 3.0):
-        from scipy.signal import butter
+    WINDOW = 0.2  # [s] of the running level estimate
+    ADAPT = 0.5  # [s] time constant of the gain's adaptation
+    GAIN_RANGE = 4.0  # the gain stays within [EE_GAIN / 4, 4 EE_GAIN]
 
-        self.level, self.h, self.gain = level, h, gain
-        n = int(math.ceil(duration / h)) + 2
-        a = band_limited(n, h, VIBRATION_BAND, _rng(seed, "vibration"))
-        w = np.cumsum(a, axis=0) * h
-        self._w = w - w.mean(axis=0)  # the band has no DC: keep the integral centred
-        self._sos = butter(2, HIGH_PASS, btype="highpass", fs=1.0 / h, output="sos")
+    def __init__(self, level: float, seed: int, h: float, gain: float | None = None):
+        self.level, self.h = level, h
+        self.gain = EE_GAIN if gain is None else gain
+        self.freqs = np.arange(VIBRATION_BAND[0], VIBRATION_BAND[1] + 1e-9, TONE_SPACING)
+        rng = _rng(seed, "vibration")
+        self.phases = rng.uniform(0.0, 2 * np.pi, len(self.freqs))
+        self.senses = rng.choice([-1.0, 1.0], len(self.freqs))
+        self._sos = high_pass_filter(h)
         self._zi = np.zeros((self._sos.shape[0], 2, 3))
-        self._v_prev = None
-        self._ea = self._ev = 0.0
+        self._v_prev: np.ndarray | None = None
+        self._ea = self._ev = 0.0  # running means of |a_hp|² and |v_b|² over the last WINDOW
+        self.target = RING_DOWN
 
-    def velocity(self, step: int, base_speed: float) -> np.ndarray:
-        """δv (2,) [m/s] at physics step ``step`` for a base moving at ``base_speed`` [m/s]."""
-        return self.gain * self.level * base_speed * self._w[min(step, len(self._w) - 1)]
+    def velocity(self, t: float, base_speed: float) -> np.ndarray:
+        """δv (2,) [m/s] at time t [s] for a base moving at ``base_speed`` [m/s]."""
+        return self.gain * self.level * base_speed * multisine(t, self.freqs, self.phases, self.senses)[1]
 
     def observe(self, v_tray: np.ndarray, base_speed: float) -> None:
-        """Feed the tray's velocity (3,) [m/s] and the base speed [m/s] of a physics step; adapt
-        the gain toward the level once the base has moved enough to measure it."""
+        """Feed the tray's velocity (3,) [m/s] and the base speed [m/s] after a physics step;
+        adapt the gain toward the level while the base moves fast enough to measure it."""
         from scipy.signal import sosfilt
 
+        v_tray = np.array(v_tray, dtype=float)
         if self._v_prev is None:
-            self._v_prev = np.array(v_tray, float)
+            self._v_prev = v_tray
             return
-        a = (np.asarray(v_tray) - self._v_prev) / self.h
-        self._v_prev = np.array(v_tray, float)
+        a = (v_tray - self._v_prev) / self.h
+        self._v_prev = v_tray
         hp, self._zi = sosfilt(self._sos, a[None, :], axis=0, zi=self._zi)
         lam = self.h / self.WINDOW
         self._ea += lam * (float(hp[0] @ hp[0]) - self._ea)
         self._ev += lam * (base_speed**2 - self._ev)
-        if self._ev > 0.05**2 and self._ea > 0:
+        if self._ev >= MOVING**2 and self._ea > 0:
             ratio = math.sqrt(self._ea / self._ev)
-            self.gain *= min(1.002, max(0.998, (self.level / ratio) ** 0.01))
+            g = self.gain * (self.level * self.target / ratio) ** (self.h / self.ADAPT)
+            self.gain = min(EE_GAIN * self.GAIN_RANGE, max(EE_GAIN / self.GAIN_RANGE, g))
 
 
 class TrackingLag:
@@ -175,14 +208,31 @@ class TrackingLag:
         return self.v, self.q
 
 
-def high_pass_rms(v: np.ndarray, h: float, cutoff: float = HIGH_PASS) -> float:
-    """RMS [m/s²] of the high-passed acceleration of a velocity series v (n, 3) [m/s] sampled
-    at h [s]: the vibration part of the motion (4th-order Butterworth, zero phase)."""
-    from scipy.signal import butter, sosfiltfilt
+def high_pass_filter(h: float) -> np.ndarray:
+    """The high-pass filter (second-order sections) that separates vibration from motion in an
+    acceleration sampled at h [s]: 4th-order Butterworth at :data:`HIGH_PASS` Hz."""
+    from scipy.signal import butter
 
-    if len(v) < 64:
-        return math.nan
-    a = np.diff(v, axis=0) / h
-    sos = butter(4, cutoff, btype="highpass", fs=1.0 / h, output="sos")
-    hp = sosfiltfilt(sos, a, axis=0)
-    return math.sqrt(float(np.mean(np.sum(hp**2, axis=1))))
+    return butter(4, HIGH_PASS, btype="highpass", fs=1.0 / h, output="sos")
+
+
+def measured_vibration(v_tray: np.ndarray, base_speed: np.ndarray, h: float) -> dict:
+    """The vibration as a run realised it, from the tray's velocity (n, 3) [m/s] after each
+    physics step and the base's commanded speed (n,) [m/s] during it: the RMS of the tray's high-passed
+    acceleration over the run [m/s²], and per unit base speed over the steps where the base
+    moves at ≥ :data:`MOVING` m/s (the level ``vibration`` asks for; a standing base does not
+    shake, and the ratio is undefined there). The filter is causal, as in
+    :meth:`BaseVibration.observe`, so that this is the ratio the gain was adapted on."""
+    from scipy.signal import sosfilt
+
+    nan = math.nan
+    if len(v_tray) < 2:
+        return {"ee_hp_accel_rms_mps2": nan, "base_speed_rms_mps": nan, "ee_hp_accel_rms_per_base_speed": nan}
+    hp = sosfilt(high_pass_filter(h), np.diff(np.asarray(v_tray, dtype=float), axis=0) / h, axis=0)
+    a2 = np.sum(hp**2, axis=1)
+    speed = np.asarray(base_speed, dtype=float)[1:]
+    moving = speed >= MOVING
+    per_speed = math.sqrt(float(a2[moving].sum() / np.square(speed[moving]).sum())) if moving.any() else nan
+    return {"ee_hp_accel_rms_mps2": math.sqrt(float(a2.mean())),
+            "base_speed_rms_mps": math.sqrt(float(np.mean(np.square(speed)))),
+            "ee_hp_accel_rms_per_base_speed": per_speed}

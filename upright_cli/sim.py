@@ -40,7 +40,7 @@ import numpy as np
 from . import __version__
 from .arrangement import TRAY_SIDE_LENGTHS, Arrangement, load_arrangement, resolve_arrangement
 from .errors import UprightError, short_repr, check_output_dir
-from .disturbances import BaseVibration, TrackingLag
+from .disturbances import BaseVibration, TrackingLag, measured_vibration
 from .obstacles import FORGET_BELOW
 
 HALF_TRAY = TRAY_SIDE_LENGTHS[0] / 2
@@ -730,7 +730,7 @@ def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
             a_cmd = np.zeros(9)
             plan, pending, next_update = None, [], 0  # pending: (plan, time it takes effect), in order
             lag = TrackingLag(opt.tracking_lag, h, q_cmd) if opt.tracking_lag is not None else None
-            vib = BaseVibration(opt.vibration, opt.duration, h, opt.seed) if opt.vibration > 0 else None
+            vib = BaseVibration(opt.vibration, opt.seed, h) if opt.vibration > 0 else None
             err = {n: 0.0 for n in r0_e}  # object errors of the latest physics step
             tracker.physics_step(0.0, r_ew_w, C_we)  # launches at t = 0
             for step in range(n_steps + 1):
@@ -768,7 +768,7 @@ def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
                 v_ref, q_ref = lag.step(step, v_cmd) if lag is not None else (v_cmd, q_cmd)
                 base_speed.append(float(np.hypot(v_cmd[0], v_cmd[1])))
                 if vib is not None:  # a physical disturbance of the base, not a command
-                    dv = vib.velocity(step, base_speed[-1])
+                    dv = vib.velocity(t, base_speed[-1])
                     v_ref, q_ref = v_ref.copy(), q_ref.copy()
                     v_ref[:2] += dv
                     # the base's x, y servo tracks velocity alone while it shakes: its stiff position
@@ -806,21 +806,9 @@ def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
             summary.warnings.append(f"{failures} of {len(compute)} policy updates failed (previous plan kept; "
                                     "the statuses are in /mpc/stats)")
         summary.scenario = tracker.summary() if sim.scenario is not None else None
-        summary.disturbances = resolved["disturbances"] | {"measured": _measured_vibration(v_tray, base_speed, h)}
+        summary.disturbances = resolved["disturbances"] | {"measured": measured_vibration(v_tray, base_speed, h)}
         log.write("/run/summary", t, summary.as_dict() | {"dropped_at": dropped})
     return summary
-
-
-def _measured_vibration(v_tray: list, base_speed: list, h: float) -> dict:
-    """The vibration as the simulator realised it: the RMS of the tray's high-passed
-    acceleration [m/s²], the RMS of the base's commanded speed [m/s], and their ratio (compare
-    with the requested ``vibration_mps2``)."""
-    from .disturbances import high_pass_rms
-
-    rms_a = high_pass_rms(np.array(v_tray), h) if v_tray else math.nan
-    rms_v = math.sqrt(float(np.mean(np.square(base_speed)))) if base_speed else math.nan
-    return {"ee_hp_accel_rms_mps2": rms_a, "base_speed_rms_mps": rms_v,
-            "ee_hp_accel_rms_per_base_speed": rms_a / rms_v if rms_v > 1e-6 else math.nan}
 
 
 def _log_control_step(log, frame_transform, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall, apply_at, err, dropped):
