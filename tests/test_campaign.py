@@ -267,3 +267,23 @@ def test_sweeps_vary_one_option_at_a_time(tmp_path):
     worse = _write(tmp_path, GRID.format(name="s") + "sweeps:\n  mu_scale: [0.0]\n", "worse.yaml")
     with pytest.raises(UprightError, match="option 'mu_scale'"):
         load_campaign(worse, tmp_path)
+
+
+def test_exclude_leaves_grid_cells_out(tmp_path):
+    f = _write(tmp_path, "name: x\narrangements: [bottle, arch]\nmodes: [full, aligned]\ngoals: [[0, 0, 0], [1, 0, 0]]\n"
+                         "exclude:\n  - {arrangement: arch, mode: aligned}\n  - {goal: [1, 0, 0], mode: full}\n")
+    _, runs = load_campaign(f, tmp_path)
+    assert sorted(r.run_id for r in runs) == sorted([
+        "bottle-full-g0_0_0-r0", "bottle-aligned-g0_0_0-r0", "bottle-aligned-g1_0_0-r0",
+        "arch-full-g0_0_0-r0"])
+    for text, problem in (("  - {}\n", "field 'exclude.0': give at least one"),
+                          ("  - {mode: robust}\n", "field 'exclude.0.mode': 'robust' is not one of"),
+                          ("  - {arrangement: cups}\n", "field 'exclude.0.arrangement': 'cups' is not one of"),
+                          ("  - {mode: full, colour: red}\n", "field 'exclude.0.colour'")):
+        bad = _write(tmp_path, "name: x\narrangements: [bottle]\nmodes: [full]\ngoals: [[0, 0, 0]]\nexclude:\n" + text,
+                     "bad.yaml")
+        with pytest.raises(CampaignError, match=problem):
+            load_campaign(bad, tmp_path)
+    everything = _write(tmp_path, GRID.format(name="s") + "exclude:\n  - {mode: robust}\n", "all.yaml")
+    with pytest.raises(CampaignError, match="no runs"):
+        load_campaign(everything, tmp_path)

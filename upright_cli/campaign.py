@@ -76,6 +76,21 @@ class ExtraRun(_Strict):
     overrides: dict = {}
 
 
+class Exclusion(_Strict):
+    """Grid cells to leave out: every cell matching all the keys given (at least one)."""
+
+    arrangement: str | None = None
+    mode: Mode | None = None
+    goal: Goal | None = None
+    scenario: str | None = None
+
+    def matches(self, arrangement: str, mode: str, goal, scenario: str | None) -> bool:
+        return ((self.arrangement is None or self.arrangement == arrangement)
+                and (self.mode is None or self.mode == mode)
+                and (self.goal is None or [float(g) for g in self.goal] == [float(g) for g in goal])
+                and (self.scenario is None or self.scenario == scenario))
+
+
 class CampaignSpec(_Strict):
     name: str = Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}$")  # one path component, never . or ..
     description: str = ""
@@ -90,6 +105,7 @@ class CampaignSpec(_Strict):
     overrides: dict = {}
     runs: Annotated[list[ExtraRun], Field(max_length=MAX_RUNS)] = []
     sweeps: dict[str, Annotated[list[float | str | None], Field(min_length=1, max_length=50)]] = {}
+    exclude: list[Exclusion] = []
 
 
 @dataclass(frozen=True)
@@ -147,6 +163,14 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
         field = ".".join(str(p) for p in e["loc"]) or "(top level)"
         raise CampaignError(f"{source}: field '{field}': {validation_problem(e)}") from None
     common = _check_overrides(source, "", spec.overrides)
+    for i, ex in enumerate(spec.exclude):
+        if ex.arrangement is ex.mode is ex.goal is ex.scenario is None:
+            raise CampaignError(f"{source}: field 'exclude.{i}': give at least one of arrangement, mode, goal, scenario")
+        if ex.arrangement is not None and ex.arrangement not in spec.arrangements:
+            raise CampaignError(f"{source}: field 'exclude.{i}.arrangement': {short_repr(ex.arrangement)} is not "
+                                "one of the campaign's arrangements")
+        if ex.mode is not None and ex.mode not in spec.modes:
+            raise CampaignError(f"{source}: field 'exclude.{i}.mode': {ex.mode!r} is not one of the campaign's modes")
     folder = Path(out) / spec.name
     runs: list[CampaignRun] = []
 
@@ -177,6 +201,8 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
         for arr in spec.arrangements:
             for goal in spec.goals:
                 for mode in spec.modes:
+                    if any(ex.matches(arr, mode, goal, scenario) for ex in spec.exclude):
+                        continue
                     for tag, values in points:
                         for r in range(spec.repeats):
                             add(arr, mode, goal, r, {**common, **values}, scenario, tag)
