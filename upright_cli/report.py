@@ -292,7 +292,15 @@ def _run_row(rel: str, cfg, s) -> dict:
         "wall_s": _num(_get(s, "wall_s", "summary"), "summary field 'wall_s'", minimum=0)})
     row.update({f"error_{n}_mm": 1e3 * e for n, e in errors.items()})
     row.update(_scenario_columns(s.get("scenario")))
+    row["vibration_measured"] = _measured_level(s.get("disturbances"))
     return row
+
+
+def _measured_level(d) -> float:
+    """The vibration level a run realised [m/s² per m/s] (NaN if it had none or did not say)."""
+    measured = d.get("measured") if isinstance(d, dict) else None
+    v = measured.get("ee_hp_accel_rms_per_base_speed") if isinstance(measured, dict) else None
+    return float(v) if _is_number(v) and d.get("vibration_mps2") else math.nan
 
 
 def _scenario_columns(sc) -> dict:
@@ -477,8 +485,9 @@ def robustness_runs(df):
 
 def robustness_table(df):
     """Per disturbance × arrangement × mode × level: runs, drop rate, mean object error of the
-    runs that kept every object [mm]; the nominal runs appear at each disturbance's nominal
-    level (a lag of None as 0, latency none as 0)."""
+    runs that kept every object [mm] and, for vibration, the median level the runs realised; the
+    nominal runs appear at each disturbance's nominal level (a lag of None as 0, latency none as
+    0)."""
     import pandas as pd
 
     d = robustness_runs(df)
@@ -496,7 +505,10 @@ def robustness_table(df):
         for (arr, mode, level), g in part.groupby(["arrangement", "mode", "level"]):
             kept = g["error_max_mm"].where(~g["dropped"].astype(bool))
             rows.append({"disturbance": dist, "arrangement": arr, "mode": mode, "level": level, "runs": len(g),
-                         "drop_rate": float(g["dropped"].astype(bool).mean()), "error_mean_mm": float(kept.mean())})
+                         "drop_rate": float(g["dropped"].astype(bool).mean()), "error_mean_mm": float(kept.mean()),
+                         # the vibration a cell realised (median: an object's impact on the tray
+                         # inflates its run's measure)
+                         "realised_level": float(g["vibration_measured"].median()) if dist == "vibration" else math.nan})
     return pd.DataFrame(rows).sort_values(["disturbance", "arrangement", "mode", "level"]).reset_index(drop=True)
 
 
