@@ -443,3 +443,15 @@ def test_a_fixed_latency_is_a_disturbance_level(tmp_path):
     assert rep.skipped == [] and rep.runs.set_index("file").loc["late.mcap", "disturbance"] == "latency"
     t = robustness_table(rep.runs).set_index("level")
     assert list(t.index) == [0.0, 0.05] and list(t["drop_rate"]) == [0.0, 1.0]
+
+
+def test_equal_errors_draw_an_error_bar_of_zero(tmp_path):
+    """Three runs of exactly 0.1 mm: their float mean is a bit above 0.1, which gave Fig. 5 a
+    negative error bar (matplotlib refuses those); the mean stays within min and max."""
+    for i in range(3):
+        write_log(tmp_path / f"r{i}.mcap", summary__max_error_m={"bottle": 1e-4})
+    from upright_cli.report import fig5_cells
+
+    rep = write_report(tmp_path)
+    (mean, lo, hi), = (c["error_mm"] for c in fig5_cells(rep.runs).values())
+    assert lo <= mean <= hi and rep.files["fig5"].read_bytes()[:4] == b"\x89PNG"

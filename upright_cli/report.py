@@ -623,7 +623,9 @@ def fig5_cells(df) -> dict:
     for (arr, goal, mode), c in df.groupby(["arrangement", "goal", "mode"], sort=False):
         dropped = int(c["dropped"].astype(bool).sum())
         e = c["error_max_mm"]
-        err = (math.nan,) * 3 if dropped else (float(e.mean()), float(e.min()), float(e.max()))
+        lo, hi = float(e.min()), float(e.max())
+        # the mean of equal values can round a last bit past them (3 x 0.1 -> 0.1 + 1.4e-17)
+        err = (math.nan,) * 3 if dropped else (min(max(float(e.mean()), lo), hi), lo, hi)
         kept = e[~c["dropped"].astype(bool)]
         cells[(arr, goal, mode)] = {"runs": len(c), "dropped": dropped, "error_mm": err,
                                     "kept_error_mm": float(kept.mean()) if len(kept) else math.nan,
