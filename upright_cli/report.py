@@ -515,6 +515,11 @@ def robustness_table(df):
 #: Units of each disturbance's level, for the axes.
 DISTURBANCE_UNITS = {"mu_scale": "× mu", "mass_error": "relative", "com_error": "m", "pose_error": "m",
                      "vibration": "m/s² at 1 m/s", "tracking_lag": "s", "latency": "s"}
+#: How each disturbance's axis is drawn: (label, factor from the level's unit).
+DISTURBANCE_AXES = {"mu_scale": ("friction scale [× the file's mu]", 1.0), "mass_error": ("mass error [± %]", 100.0),
+                    "com_error": ("CoM error [± mm]", 1e3), "pose_error": ("placement error [± mm]", 1e3),
+                    "vibration": ("vibration [m/s² RMS at the EE per m/s of base speed]", 1.0),
+                    "tracking_lag": ("joint tracking lag [ms]", 1e3), "latency": ("fixed latency [ms]", 1e3)}
 
 
 def plot_robustness(table, path: Path) -> dict:
@@ -533,30 +538,41 @@ def plot_robustness(table, path: Path) -> dict:
     height = 2.8 * len(dists) + 0.5  # [in]: the rows and a strip for the legend
     fig, axes = plt.subplots(len(dists), 2, figsize=(10, height), squeeze=False)
     out = {}
+    keys = sorted(set(zip(table["arrangement"], table["mode"])),
+                  key=lambda k: (arrs.index(k[0]), MODE_ORDER.index(k[1]) if k[1] in MODE_ORDER else len(MODE_ORDER)))
+    spread = 1.2 * (len(keys) - 1) / 2  # [percentage points] the outermost lines' lift
     for row, dist in zip(axes, dists):
         part = table[table["disturbance"] == dist]
+        label, factor = DISTURBANCE_AXES.get(dist, (f"{dist} [{DISTURBANCE_UNITS.get(dist, '')}]", 1.0))
         out[dist] = {}
         for (arr, mode), g in part.groupby(["arrangement", "mode"], sort=False):
             g = g.sort_values("level")
             kw = dict(color=colours[arr], linestyle=styles.get(mode, "-"), marker="o", ms=3, label=f"{arr} {mode}")
-            row[0].plot(g["level"], 100 * g["drop_rate"], **kw)
-            row[1].plot(g["level"], g["error_mean_mm"], **kw)
+            # lines at the same drop rate would hide each other: each is lifted by its own
+            # fraction of a percentage point
+            lift = 1.2 * keys.index((arr, mode)) - spread
+            row[0].plot(factor * g["level"], 100 * g["drop_rate"] + lift, **kw)
+            row[1].plot(factor * g["level"], g["error_mean_mm"], **kw)
             out[dist][(arr, mode)] = list(zip(g["level"], g["drop_rate"], g["error_mean_mm"]))
         for ax in row:
-            ax.set_xlabel(f"{dist} [{DISTURBANCE_UNITS.get(dist, '')}]")
+            ax.set_xlabel(label)
             ax.grid(alpha=0.3)
         if dist == "mu_scale":  # less friction to the right
             for ax in row:
                 ax.invert_xaxis()
-        row[0].set_ylabel("runs that dropped [%]")
+        row[0].set_ylabel(f"runs that dropped [%]\n(lines offset ±{spread:.1f} to stay apart)")
         row[0].set_ylim(-5, 105)
         row[1].set_ylabel("object error [mm]\n(runs that kept all)")
         row[1].set_yscale("log")
         row[0].set_title(f"{dist}: drop rate", fontsize=10)
         row[1].set_title(f"{dist}: object error", fontsize=10)
-    handles, labels = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", ncol=min(6, len(labels)), fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / height))
+    legend = {}
+    for ax in axes[:, 0]:  # every line, in the order of the keys, whichever rows it is in
+        legend.update(zip(*reversed(ax.get_legend_handles_labels())))
+    labels = [f"{a} {m}" for a, m in keys if f"{a} {m}" in legend]
+    fig.legend([legend[lb] for lb in labels], labels, loc="upper center", ncol=min(5, len(labels)), fontsize=8,
+               frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.6 / height))
     fig.savefig(path, dpi=110, format="png")
     plt.close(fig)
     return out
