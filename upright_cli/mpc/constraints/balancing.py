@@ -1,0 +1,143 @@
+"""The balancing rows (docs/design.md §Balancing, §Slack model): the Newton–Euler equalities,
+the friction pyramids, wrench-cone facets and aligned mode's rows.
+
+The equality residual h(x, xi) (one value per object wrench component) is shared: the rows the
+forces can meet (``T_f h = 0``, hard), the force-free rows (``|T_k h| ≤ s``) and the least-squares
+rows (``T_c h``, a penalty, see :mod:`..objective`) are projections of one evaluation, made
+once per point by :class:`BalancingResidual`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...balancing import BalancingConstraints
+from .base import Block, Point
+
+
+def chain(J, ee) -> np.ndarray:
+    """Rows' derivative with respect to x = [q, v, a], shape (N+1, rows, 27), by the chain rule
+    through the EE's (theta, omega, alpha, a_e); J: :class:`~upright_cli.balancing.KinematicJacobians`
+    of the rows, ee: :class:`~upright_cli.robot.EEKinematics` with derivatives."""
+    d = ee.derivatives
+    Hq = J.theta @ d.dtheta_dq + J.omega @ d.domega_dq + J.alpha @ d.dalpha_dq + J.a @ d.da_dq
+    Hv = J.omega @ d.domega_dv + J.alpha @ d.dalpha_dv + J.a @ d.da_dv
+    Ha = J.alpha @ d.dalpha_da + J.a @ d.da_da
+    return np.concatenate([Hq, Hv, Ha], axis=2)
+
+
+class BalancingResidual:
+    """h at every node, shape (N+1, n_eq), and dh/dx (N+1, n_eq, 27), cached on the point.
+
+    With forces (``forces``): h = GI(x) − F xi; with the forces eliminated through wrench cones:
+    GI(x) itself; in the kinematic modes (upward, aligned): their equality rows."""
+
+    def __init__(self, bc: BalancingConstraints, forces: bool, cone: bool):
+        self.bc, self.forces, self.cone = bc, forces, cone
+
+    def value(self, p: Point) -> np.ndarray:
+        key = (id(self), "h")
+        if key not in p.cache:
+            if self.cone:
+                p.cache[key] = self.bc.gravito_inertial(p.kin)
+            else:
+                p.cache[key] = self.bc.equality(p.kin, p.XI if self.forces else None)
+        return p.cache[key]
+
+    def jacobian(self, p: Point) -> np.ndarray:
+        key = (id(self), "Hx")
+        if key not in p.cache:
+            p.cache[key] = chain(self.bc.equality_jacobians(p.kin), p.ee)
+        return p.cache[key]
+
+
+class BalancingEquality(Block):
+    """``T_f h(x, xi) = 0`` at nodes 1…N: the Newton–Euler rows the contact forces can meet
+    (hard). T_f: (rows, n_eq); force Jacobian −T_f F."""
+
+    name = "balancing equality"
+    kind = "equality"
+    state_columns = 27
+
+    def __init__(self, residual: BalancingResidual, T_f: np.ndarray):
+        self.residual, self.T = residual, T_f
+        self.rows = len(T_f)
+        if residual.forces:
+            Fm = -T_f @ residual.bc.F
+            Fm[np.abs(Fm) < 1e-14] = 0.0  # exact zeros stay out of the sparsity pattern
+            self.force_jacobian = Fm
+
+    def value(self, p: Point) -> np.ndarray:
+        return self.residual.value(p) @ self.T.T
+
+    def state_jacobian(self, p: Point) -> np.ndarray:
+        return self.T @ self.residual.jacobian(p)
+
+
+class ForceFreeBand(BalancingEquality):
+    """``|T_k h(x)| ≤ s`` at nodes 1…N: balancing rows no contact force can meet (the tangential
+    gravito-inertial acceleration of frictionless contacts, or upward/aligned mode's equalities),
+    held within the balancing slack so that a measured state that breaks them stays feasible."""
+
+    name = "force-free balancing band"
+    kind = "band"
+    slack = "balancing"
+
+    def __init__(self, residual: BalancingResidual, T_k: np.ndarray):
+        super().__init__(residual, T_k)
+        self.force_jacobian = None  # force-free by construction
+
+
+class FrictionPyramid(Block):
+    """``D xi + s ≥ 0`` at nodes 0…N: each frictional contact's inner pyramid
+    ``mu f_n ∓ f_t1 ∓ f_t2 ≥ 0`` and each frictionless one's ``f_n ≥ 0``. D: (rows, n_xi)."""
+
+    name = "friction pyramid"
+    first_node = 0
+    slack = "balancing"
+
+    def __init__(self, D: np.ndarray):
+        self.D = D
+        self.rows = len(D)
+        self.force_jacobian = D
+
+    def value(self, p: Point) -> np.ndarray:
+        return p.XI @ self.D.T
+
+
+class WrenchCone(Block):
+    """``−H GI(x) + s ≥ 0`` at nodes 1…N: the facets of each object's contact wrench cone, with
+    the forces eliminated (``balancing: cone``). H: (rows, n_eq)."""
+
+    name = "wrench cone"
+    slack = "balancing"
+    state_columns = 27
+
+    def __init__(self, residual: BalancingResidual, H: np.ndarray):
+        self.residual, self.H = residual, H
+        self.rows = len(H)
+
+    def value(self, p: Point) -> np.ndarray:
+        return -self.residual.value(p) @ self.H.T
+
+    def state_jacobian(self, p: Point) -> np.ndarray:
+        return -self.H @ self.residual.jacobian(p)
+
+
+class AlignedNormal(Block):
+    """``n_eᵀ (a_e − g_e) + s ≥ 0`` at nodes 1…N: aligned mode's tray pushing up along its
+    normal (its equalities are a :class:`ForceFreeBand`)."""
+
+    name = "aligned normal"
+    slack = "balancing"
+    state_columns = 27
+
+    def __init__(self, bc: BalancingConstraints):
+        self.bc = bc
+        self.rows = bc.n_ineq
+
+    def value(self, p: Point) -> np.ndarray:
+        return self.bc.inequality(p.kin)
+
+    def state_jacobian(self, p: Point) -> np.ndarray:
+        return chain(self.bc.inequality_jacobians(p.kin), p.ee)
