@@ -11,6 +11,7 @@ from upright_cli.arrangement import load_arrangement
 from upright_cli.balancing import KinematicState, balancing_constraints
 from upright_cli.mpc import MPC, load_config
 from upright_cli.mpc.config import ConfigError
+from upright_cli.mpc.constraints import ForceFreeBand, FrictionPyramid, SelfCollision, WrenchCone
 from upright_cli.mpc.model import NQ, NX, discrete_dynamics, integrate
 from upright_cli.mpc.qp import make_solver
 from upright_cli.planning import goal_from_offset, home_state, shared_robot
@@ -166,7 +167,7 @@ def sample_qp(robot, arrangements):
         mpc.update(0.01 * i, x)
         x = mpc.plan_.state(0.01 * (i + 1))
     z = mpc.shifted(mpc.plan_, 0.3)
-    return mpc._assemble(mpc._linearise(z), x)
+    return mpc._assemble(mpc._point(z), x)
 
 
 def assert_same_optimum(qp, solver):
@@ -183,7 +184,7 @@ def test_every_backend_finds_the_same_optimum(robot, arrangements, solver):
     """The first QP from home in `none` mode: dynamics, limits and EE tracking."""
     mpc = make_mpc(robot, arrangements["bottle"], "none", min_tray_height=None, self_collision=False)
     x = home_state(robot)
-    assert_same_optimum(mpc._assemble(mpc._linearise(mpc.initial_guess(x)), x), solver)
+    assert_same_optimum(mpc._assemble(mpc._point(mpc.initial_guess(x)), x), solver)
 
 
 @pytest.mark.parametrize("solver", ["piqp", "piqp-multistage", "clarabel", "proxqp"])
@@ -243,9 +244,9 @@ def test_problem_sizes(robot, arrangements):
     assert mpc.nz == 21 * 27 + 20 * 9 + 21 * 4 + 21
     assert make_mpc(robot, arrangements["bottle"], "robust", balancing="forces").nz == mpc.nz + 21
     cone = make_mpc(robot, arrangements["bottle"], "robust", min_tray_height=None, self_collision=False)
-    assert cone.cone and cone.nz == 21 * 27 + 20 * 9 + 21 and cone.m_kin_in == 4
+    assert cone.cone and cone.nz == 21 * 27 + 20 * 9 + 21 and cone.block(WrenchCone).rows == 4
     full = make_mpc(robot, arrangements["cups"], "full", balancing="forces")
-    assert full.nf == 84 and full.m_fric == 112
+    assert full.nf == 84 and full.block(FrictionPyramid).rows == 112
 
 
 def test_config_errors(tmp_path):
@@ -293,21 +294,13 @@ def test_static_obstacle_is_avoided(robot, arrangements):
     assert mpc.evaluate(plan)["balance_eq_max"] < 1e-6
 
 
-def test_self_collision_clearance_jacobian(robot, arrangements):
-    """The objects' sphere against forearm, shoulder and base: clearance positive at home and
-    its q-Jacobian matching central finite differences."""
+def test_self_collision_pairs_are_clear_at_home(robot, arrangements):
+    """The objects' sphere against forearm, shoulder and base: four pairs, each more than 10 cm
+    clear at home (their Jacobian: tests/test_constraints.py)."""
     mpc = make_mpc(robot, arrangements["bottle"], "robust")
-    assert mpc.m_self == 4
-    rng = np.random.default_rng(2)
-    q = robot.home + 0.3 * rng.standard_normal(NQ)
-    r_s, J_s = robot.sphere_positions(q[None])
-    d, J = mpc._self_distances(r_s, J_s)
-    assert (mpc._self_distances(*robot.sphere_positions(robot.home[None]))[0] > 0.1).all()
-    h = 1e-6
-    fd = np.stack([(mpc._self_distances(robot.sphere_positions((q + h * e)[None], jacobians=False)[0])[0]
-                    - mpc._self_distances(robot.sphere_positions((q - h * e)[None], jacobians=False)[0])[0]) / (2 * h)
-                   for e in np.eye(NQ)], axis=-1)
-    np.testing.assert_allclose(J, fd, atol=1e-7)
+    block = mpc.block(SelfCollision)
+    assert block.rows == 4
+    assert (block.value(mpc._point(mpc.initial_guess(home_state(robot)), derivatives=False)) > 0.1).all()
 
 
 def test_slack_grouping_per_row(robot, arrangements):
@@ -321,11 +314,13 @@ def test_slack_grouping_per_row(robot, arrangements):
     assert row.nz == node.nz + 21 * 111
     x = home_state(robot)
     z = row.initial_guess(x)
-    qp = row._assemble(row._linearise(z), x)
+    qp = row._assemble(row._point(z), x)
     sol = make_solver("piqp", 1e-9).solve(qp)
     assert sol.success and qp.violation(sol.x) < 1e-7
     _, _, XI, S = row.unpack(z + sol.x)  # the QP solves for the step
-    np.testing.assert_array_less(-1e-7, XI @ row.bc.D.T + S[:, row.s_fric])
+    fric = row.block(FrictionPyramid)
+    assert row.layout.slacks[row.blocks.index(fric)] == slice(0, 112)
+    np.testing.assert_array_less(-1e-7, XI @ row.bc.D.T + S[:, :112])
 
 
 def test_soft_equalities_move_force_free_rows_into_least_squares(robot):
@@ -333,8 +328,8 @@ def test_soft_equalities_move_force_free_rows_into_least_squares(robot):
     r_d = goal_from_offset(robot, GOALS[0])
     soft = MPC(robot, arr, load_config(mode="robust"), r_d)
     exact = MPC(robot, arr, _with_slack(load_config(mode="robust"), equalities="exact"), r_d)
-    assert soft.m_bsoft == 0 and len(soft.T_c) == exact.m_bsoft + len(exact.T_c) > 0
-    assert exact.m_bsoft > 0
+    assert soft.block(ForceFreeBand) is None
+    assert len(soft.T_c) == exact.block(ForceFreeBand).rows + len(exact.T_c) > len(exact.T_c)
 
 
 @pytest.mark.parametrize("name,mode,equalities,balancing", [
@@ -349,13 +344,14 @@ def test_balancing_and_collision_rows_never_share_a_slack(robot, name, mode, equ
     cfg = _with_slack(load_config(mode=mode, balancing=balancing), equalities=equalities)
     mpc = MPC(robot, arr, cfg, goal_from_offset(robot, GOALS[0]))
     G = mpc.pat_G.matrix().tocsr()
-    k = 3
-    slack_cols = {int(mpc.so[k]): "balancing", int(mpc.sc[k]): "collision"}
+    k, L = 3, mpc.layout
+    slack_cols = {int(L.so[k]): "balancing", int(L.so[k] + L.n_sbal): "collision"}
     assert len(slack_cols) == 2 and mpc.ns == 2
-    bal_rows = [r for r0, m in ((mpc.row_fric[k], mpc.m_fric), (mpc.row_bsoft[k], 2 * mpc.m_bsoft),
-                                (mpc.row_kin[k], mpc.m_kin_in)) for r in range(r0, r0 + m)]
-    col_rows = list(range(mpc.row_gnd[k], mpc.row_gnd[k] + mpc.m_gnd)) + \
-        list(range(mpc.row_self[k], mpc.row_self[k] + mpc.m_self))
+    rows = {"balancing": [], "collision": []}
+    for i, b in enumerate(mpc.blocks):
+        if b.slack is not None:
+            rows[b.slack] += range(L.rows[i][k], L.rows[i][k] + b.rows * (2 if b.kind == "band" else 1))
+    bal_rows, col_rows = rows["balancing"], rows["collision"]
     assert bal_rows and col_rows
     for rows, kind in ((bal_rows, "balancing"), (col_rows, "collision")):
         for r in rows:

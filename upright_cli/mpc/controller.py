@@ -335,7 +335,6 @@ class MPC:
                                       spheres=spheres)
         return Point(X, U, XI, S, ee, self.robot, self._t, self._tau)
 
-    _linearise = _point
 
     def _slack_of(self, i: int, S: np.ndarray) -> np.ndarray:
         """The slack values of block i at every node, (N+1, 1 or rows) (zeros if not softened)."""
