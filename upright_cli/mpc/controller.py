@@ -37,13 +37,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..arrangement import Arrangement
-from ..balancing import KinematicState, balancing_constraints, contact_wrench_cone, residual_scale, split_equalities
-from ..errors import UprightError
+from ..balancing import KinematicState
 from .config import ControllerConfig
-from .model import NQ, NU, NX, discrete_dynamics, integrate
-from .constraints import (AlignedNormal, BalancingEquality, BalancingResidual, ForceFreeBand, FrictionPyramid,
-                          ObstacleClearance, Point, SelfCollision, TrayAboveGround, WrenchCone, build_layout)
-from .pattern import PatternBuilder
+from .model import NQ, NU, integrate
+from .problem import Transcription
 from .qp import QP, QPSolution, make_solver
 
 
@@ -146,155 +143,20 @@ class Plan:
         return u, x[2 * NQ :], x[NQ : 2 * NQ]
 
 
-class MPC:
-    """The balancing MPC for one robot, arrangement, goal and configuration.
-
-    robot: :class:`upright_cli.robot.RobotModel`
-    r_dw_w: goal EE position in the world, shape (3,) [m]
-    obstacles: spheres the robot's collision spheres must stay clear of (anything with name,
-        radius and ``nearest(t, tau, r_s, names)``, see :mod:`upright_cli.obstacles`)
-    mu_min: robust-mode friction per contact (computed from the arrangement when None)
-    """
+class MPC(Transcription):
+    """The balancing MPC: real-time SQP on the horizon's QP (:class:`~.problem.Transcription`,
+    which takes the same arguments), a plan in force between updates, and planning to
+    convergence. solver: the QP solver's name (default the configuration's)."""
 
     def __init__(self, robot, arrangement: Arrangement, config: ControllerConfig, r_dw_w, obstacles=(), mu_min=None,
                  solver: str | None = None):
-        self.robot, self.arr, self.cfg = robot, arrangement, config
-        self.r_dw_w = np.asarray(r_dw_w, float)
-        self.obstacles = tuple(obstacles)
-        self.N, self.dt = config.n_nodes, config.dt
-        self.A, self.B = discrete_dynamics(self.dt)
-        self.bc = balancing_constraints(arrangement, config.mode, mu_min)
+        super().__init__(robot, arrangement, config, r_dw_w, obstacles, mu_min)
         self.solver_name = solver or config.solver
         self.solver = make_solver(self.solver_name, config.qp_tolerance, stages=self.N + 1)
-        self.blocks = self._build_blocks()
-        self.m_bcen = len(self.T_c)  # least-squares balancing rows per node (k ≥ 1), a penalty
-        self.layout = build_layout(self.N, self.nf, self.blocks, config.slack.grouping)
-        self.nz, self.ns = self.layout.nz, self.layout.ns
-        self._t = 0.0  # time of the current update [s]: obstacles are predicted from it
-        self._tau = np.arange(self.N + 1) * self.dt
-        self._build_patterns()
         self.plan_: Plan | None = None
         self._z: np.ndarray | None = None  # current iterate (the plan in force, flattened)
 
-    # ---- blocks and layout ---------------------------------------------------------------------
-
-    def _build_blocks(self) -> list:
-        """The constraint blocks of this mode, configuration and scene, in row order."""
-        bc, sl = self.bc, self.cfg.slack
-        force_mode = bc.mode in ("full", "robust")
-        self.H_cone = None
-        if force_mode and self.cfg.balancing != "forces":
-            try:
-                self.H_cone = contact_wrench_cone(bc)
-            except UprightError:
-                if self.cfg.balancing == "cone":
-                    raise
-        self.cone = self.H_cone is not None
-        self.nf = bc.n_xi if force_mode and not self.cone else 0
-        # balancing equalities: rows the forces can always meet stay hard; the purely kinematic,
-        # possibly redundant rest is softened (see balancing.split_equalities)
-        if force_mode:
-            scale = residual_scale(bc) if sl.contact_scaling else None
-            T_f, T_k, self.T_c = split_equalities(bc, scale=scale)
-            if self.cone:  # no forces: only the force-free rows remain as equalities
-                T_f = np.zeros((0, bc.n_eq))
-            if sl.equalities == "soft":  # the authors' model: force-free rows are a least-squares penalty
-                self.T_c = np.vstack([T_k, self.T_c])
-                T_k = np.zeros((0, bc.n_eq))
-        else:  # upward / aligned: kinematic rows a measured (tilted) state may not meet at once
-            T_f, T_k, self.T_c = np.zeros((0, bc.n_eq)), np.eye(bc.n_eq), np.zeros((0, bc.n_eq))
-        self.residual = BalancingResidual(bc, forces=bool(self.nf), cone=self.cone)
-        from ..robot import SELF_COLLISION_PAIRS
-
-        names = self.sphere_names = [sp.name for sp in self.robot.spheres]
-        radii = self.robot.sphere_radii
-        pairs = [(names.index(a), names.index(b)) for a, b in SELF_COLLISION_PAIRS if a in names and b in names]
-        candidates = [
-            BalancingEquality(self.residual, T_f),
-            FrictionPyramid(bc.D) if self.nf else None,
-            ForceFreeBand(self.residual, T_k),
-            AlignedNormal(bc) if bc.mode == "aligned" else WrenchCone(self.residual, self.H_cone) if self.cone else None,
-            ObstacleClearance(self.obstacles, radii, names) if self.obstacles else None,
-            TrayAboveGround(self.cfg.min_tray_height) if self.cfg.min_tray_height is not None else None,
-            SelfCollision(np.array(pairs).reshape(-1, 2), radii) if self.cfg.self_collision else None,
-        ]
-        return [b for b in candidates if b is not None and b.rows > 0]
-
-    def block(self, kind: type):
-        """The block of a class (None if this problem has none)."""
-        return next((b for b in self.blocks if isinstance(b, kind)), None)
-
-    def _add_slack(self, Gb, b, i, rows, nodes) -> None:
-        """Slack columns of a block's rows at these nodes: the shared slack or one per row."""
-        group = self.layout.slacks[i]
-        width = group.stop - group.start
-        mask = np.ones((b.rows, 1), bool) if width == 1 and b.rows > 1 else np.eye(b.rows, dtype=bool)
-        Gb.add(rows, self.layout.so[nodes] + group.start, mask, 1.0)
-
-    def _build_patterns(self):
-        N, dt, w, L = self.N, self.dt, self.cfg.weights, self.layout
-        # --- equality constraint matrix: the initial state, the dynamics, the equality blocks
-        Ab = PatternBuilder((L.m_eq, L.nz))
-        Ab.add(0, L.xo[0], np.eye(NX, dtype=bool), np.eye(NX))
-        Ab.add(L.row_dyn, L.xo[:N], self.A != 0, -self.A)
-        Ab.add(L.row_dyn, L.uo, self.B != 0, -self.B)
-        Ab.add(L.row_dyn, L.xo[1:], np.eye(NX, dtype=bool), np.eye(NX))
-        # --- inequality matrix (rows ≥ h)
-        Gb = PatternBuilder((L.m_in, L.nz))
-        self._state_slices = []
-        for i, b in enumerate(self.blocks):
-            nodes = L.nodes(b)
-            rows = L.rows[i][nodes]
-            builder = Ab if b.kind == "equality" else Gb
-            rr, nn = (np.r_[rows, rows + b.rows], np.r_[nodes, nodes]) if b.kind == "band" else (rows, nodes)
-            self._state_slices.append(
-                builder.add(rr, L.xo[nn], np.ones((b.rows, b.state_columns), bool)) if b.state_columns else None)
-            if b.force_jacobian is not None:
-                F = b.force_jacobian
-                builder.add(rows, L.fo[nodes], F != 0, F)
-                if b.kind == "band":
-                    builder.add(rows + b.rows, L.fo[nodes], F != 0, -F)
-            if b.slack is not None:
-                self._add_slack(Gb, b, i, rr, nn)
-        self.pat_A, self.pat_G = Ab.build(), Gb.build()
-        # --- Hessian (block diagonal per stage)
-        Pb = PatternBuilder((L.nz, L.nz))
-        # state block: dense q-block (EE tracking) or, with least-squares balancing rows, dense 27 x 27
-        self.Px_diag = dt * np.r_[np.full(NQ, w.joint_position), np.full(NQ, w.joint_velocity),
-                                  np.full(NQ, w.joint_acceleration)]
-        if self.m_bcen:
-            self.sl_Px = Pb.add(L.xo, L.xo, np.ones((NX, NX), bool))
-        else:
-            self.sl_Px = Pb.add(L.xo, L.xo, np.ones((NQ, NQ), bool))
-            Pb.add(L.xo + NQ, L.xo + NQ, np.eye(2 * NQ, dtype=bool), np.diag(self.Px_diag[NQ:]))
-        Pb.add(L.uo, L.uo, np.eye(NU, dtype=bool), np.eye(NU) * w.jerk * dt)
-        if self.nf:
-            Wf = np.eye(self.nf) * w.force * dt
-            Pb.add(L.fo[1:], L.fo[1:], np.eye(self.nf, dtype=bool), Wf)
-            F = self.bc.F
-            P0 = Wf + self.cfg.slack.initial_balance * F.T @ F
-            P0[np.abs(P0) < 1e-14] = 0.0
-            Pb.add(L.fo[0], L.fo[0], P0 != 0, P0)
-        if L.ns:
-            Pb.add(L.so, L.so, np.eye(L.ns, dtype=bool), self.cfg.slack.quadratic * np.eye(L.ns))
-        self.pat_P = Pb.build()
-        # --- constant pieces of the bounds
-        lim = self.robot.limits
-        self.x_lo = np.r_[lim.q_min, -lim.v_max, -lim.a_max]
-        self.x_hi = np.r_[lim.q_max, lim.v_max, lim.a_max]
-
-    # ---- packing -------------------------------------------------------------------------------
-
-    def unpack(self, z: np.ndarray):
-        """(X (N+1, 27), U (N, 9), XI (N+1, nf), S (N+1, ns)), copies out of a flat z."""
-        L = self.layout
-        return z[L.ix], z[L.iu], z[L.if_], z[L.is_]
-
-    def pack(self, X, U, XI, S) -> np.ndarray:
-        L = self.layout
-        z = np.zeros(L.nz)
-        z[L.ix], z[L.iu], z[L.if_], z[L.is_] = X, U, XI, S
-        return z
+    # ---- warm starts -----------------------------------------------------------------------------
 
     def initial_guess(self, x0: np.ndarray) -> np.ndarray:
         """Hold x0 over the horizon with zero jerk; forces that balance the objects at x0."""
@@ -323,127 +185,6 @@ class MPC:
         frac = np.clip(sigma / dt, 0, 1)[:, None]
         XI = plan.XI[j] + frac * (plan.XI[jn] - plan.XI[j])
         return self.pack(X, U, XI, np.zeros((N + 1, self.ns)))
-
-    # ---- linearise and assemble ------------------------------------------------------------------
-
-    def _point(self, z: np.ndarray, derivatives: bool = True) -> Point:
-        """The linearisation point at z (kinematics with derivatives for a QP, without for a
-        cost or a merit)."""
-        X, U, XI, S = self.unpack(z)
-        spheres = derivatives and any(b.needs_spheres for b in self.blocks)
-        ee = self.robot.ee_kinematics(X[:, :NQ], X[:, NQ : 2 * NQ], X[:, 2 * NQ :], derivatives=derivatives,
-                                      spheres=spheres)
-        return Point(X, U, XI, S, ee, self.robot, self._t, self._tau)
-
-
-    def _slack_of(self, i: int, S: np.ndarray) -> np.ndarray:
-        """The slack values of block i at every node, (N+1, 1 or rows) (zeros if not softened)."""
-        group = self.layout.slacks[i]
-        return np.zeros((len(S), 1)) if group is None else S[:, group]
-
-    def _assemble(self, p: Point, x_hat) -> QP:
-        N, dt, w, sl, L = self.N, self.dt, self.cfg.weights, self.cfg.slack, self.layout
-        X, U, XI, S, ee = p.X, p.U, p.XI, p.S, p.ee
-        # Hessian: q block dt (Wr J_rᵀ J_r + Wq I)
-        Jr = ee.derivatives.dr_dq
-        Pq = dt * (w.ee_position * np.einsum("nik,nil->nkl", Jr, Jr) + w.joint_position * np.eye(NQ))
-        if self.m_bcen:
-            Jc = self.T_c @ self.residual.jacobian(p)  # (N+1, r, 27); node 0 is fixed, its block is harmless
-            Jc[0] = 0.0
-            Px = sl.quadratic * np.einsum("nri,nrj->nij", Jc, Jc) + np.diag(self.Px_diag)
-            Px[:, :NQ, :NQ] += Pq - dt * w.joint_position * np.eye(NQ)
-            self.pat_P.values[self.sl_Px] = Px.ravel()
-        else:
-            self.pat_P.values[self.sl_Px] = Pq.ravel()
-        # gradient
-        e = ee.r_ew_w - self.r_dw_w
-        gx = np.concatenate([dt * (w.ee_position * np.einsum("nik,ni->nk", Jr, e) + w.joint_position * X[:, :NQ]),
-                             dt * w.joint_velocity * X[:, NQ : 2 * NQ], dt * w.joint_acceleration * X[:, 2 * NQ :]], axis=1)
-        if self.m_bcen:
-            hc = self.residual.value(p) @ self.T_c.T
-            hc[0] = 0.0
-            gx = gx + sl.quadratic * np.einsum("nri,nr->ni", Jc, hc)
-        c = self.pack(gx, dt * w.jerk * U, dt * w.force * XI, sl.linear + sl.quadratic * S)
-        if self.nf:
-            h0 = self.bc.equality(KinematicState(*(a[:1] for a in p.kin)), XI[:1])[0]
-            c[L.fo[0] : L.fo[0] + self.nf] += -sl.initial_balance * self.bc.F.T @ h0
-        # constraint rows: b for equalities (A dz = b), h for inequalities (G dz ≥ h)
-        b = np.zeros(L.m_eq)
-        b[:NX] = x_hat - X[0]
-        dyn = X[1:] - X[:-1] @ self.A.T - U @ self.B.T
-        b[L.row_dyn[:, None] + np.arange(NX)] = -dyn
-        h = np.zeros(L.m_in)
-        for i, blk in enumerate(self.blocks):
-            nodes = L.nodes(blk)
-            rows = (L.rows[i][nodes][:, None] + np.arange(blk.rows)).ravel()
-            g = blk.value(p)[nodes]
-            pattern = self.pat_A if blk.kind == "equality" else self.pat_G
-            J = blk.state_jacobian(p)[nodes] if blk.state_columns else None
-            if blk.kind == "equality":
-                b[rows] = -g.ravel()
-            elif blk.kind == "band":
-                s = self._slack_of(i, S)[nodes]
-                h[rows] = -(g + s).ravel()
-                h[rows + blk.rows] = -(-g + s).ravel()
-                J = None if J is None else np.concatenate([J, -J])
-            else:
-                h[rows] = -(g + self._slack_of(i, S)[nodes]).ravel()
-            if J is not None:
-                pattern.values[self._state_slices[i]] = J.ravel()
-        # bounds on the step
-        lb = np.full(L.nz, -np.inf)
-        ub = np.full(L.nz, np.inf)
-        j_max = self.robot.limits.j_max
-        lb[L.ix[1:]], ub[L.ix[1:]] = self.x_lo - X[1:], self.x_hi - X[1:]
-        lb[L.iu], ub[L.iu] = -j_max - U, j_max - U
-        lb[L.is_] = -S
-        return QP(self.pat_P.matrix(), c, self.pat_A.matrix(), b, self.pat_G.matrix(), h, lb, ub)
-
-    # ---- evaluation --------------------------------------------------------------------------------
-
-    def cost(self, z: np.ndarray, p: Point | None = None) -> float:
-        """The objective at z [dimensionless units of the weights]."""
-        p = p or self._point(z, derivatives=False)
-        X, U, XI, S, ee = p.X, p.U, p.XI, p.S, p.ee
-        w, dt, sl = self.cfg.weights, self.dt, self.cfg.slack
-        e = ee.r_ew_w - self.r_dw_w
-        J = 0.5 * dt * (w.ee_position * np.sum(e**2) + w.joint_position * np.sum(X[:, :NQ] ** 2)
-                        + w.joint_velocity * np.sum(X[:, NQ : 2 * NQ] ** 2) + w.joint_acceleration * np.sum(X[:, 2 * NQ :] ** 2)
-                        + w.jerk * np.sum(U**2) + w.force * np.sum(XI**2))
-        J += np.sum(sl.linear * S + 0.5 * sl.quadratic * S**2)
-        if self.m_bcen:
-            hc = self.residual.value(p)[1:] @ self.T_c.T
-            J += 0.5 * sl.quadratic * float(np.sum(hc**2))
-        if self.nf:
-            h0 = self.bc.equality(KinematicState(*(a[:1] for a in p.kin)), XI[:1])[0]
-            J += 0.5 * sl.initial_balance * float(h0 @ h0)
-        return float(J)
-
-    def merit(self, z: np.ndarray, x_hat: np.ndarray, nu: float = 1.0) -> float:
-        """L1 merit of the softened problem: cost + nu · (sum of |equality residuals| + sum of
-        inequality shortfalls), from kinematics without derivatives (for line searches)."""
-        p = self._point(z, derivatives=False)
-        X, U = p.X, p.U
-        v = np.abs(X[1:] - X[:-1] @ self.A.T - U @ self.B.T).sum() + np.abs(X[0] - x_hat).sum()
-        for i, blk in enumerate(self.blocks):
-            k0 = blk.first_node
-            v += blk.shortfall(blk.value(p)[k0:], self._slack_of(i, p.S)[k0:]).sum()
-        return self.cost(z, p) + nu * float(v)
-
-    def violation(self, p: Point, x_hat=None) -> float:
-        """Largest violation of the nonlinear constraints at a linearisation point (slack counted
-        as violation for the inequalities: what the plan really does)."""
-        X, U = p.X, p.U
-        v = [np.abs(X[1:] - X[:-1] @ self.A.T - U @ self.B.T).max()]
-        if x_hat is not None:
-            v.append(np.abs(X[0] - x_hat).max())
-        for blk in self.blocks:
-            v.append(blk.shortfall(blk.value(p)[blk.first_node:]).max(initial=0.0))
-        lim = self.robot.limits
-        v.append(np.maximum(X[1:] - self.x_hi, 0).max())
-        v.append(np.maximum(self.x_lo - X[1:], 0).max())
-        v.append(np.maximum(np.abs(U) - lim.j_max, 0).max())
-        return float(max(v))
 
     # ---- SQP -----------------------------------------------------------------------------------------
 
@@ -528,24 +269,3 @@ class MPC:
         """Whether a :meth:`plan` run ended by its convergence test."""
         r = results[-1]
         return r.success and (r.step_norm < tol or (len(results) > 1 and abs(results[-2].cost - r.cost) <= 1e-9 * abs(r.cost)))
-
-    def evaluate(self, plan: Plan, x_hat=None) -> dict:
-        """Constraint residuals of a plan: max balancing equality |h| (k ≥ 1; with contact
-        scaling in the scaled rows' units, m/s² per √contact point, not newtons), min inequality
-        value, min collision distance, and the largest limit violation."""
-        z = self.pack(plan.X, plan.U, plan.XI, plan.S)
-        p = self._point(z)
-        out = {"violation": self.violation(p, x_hat), "cost": self.cost(z, p)}
-
-        def extreme(kind, reduce, start=1, default=0.0):
-            values = [reduce(np.abs(b.value(p)[start:]) if reduce is np.max else b.value(p)[start:])
-                      for b in self.blocks if type(b) in kind]
-            return float(reduce(values)) if values else default
-
-        out["balance_eq_max"] = extreme((BalancingEquality, ForceFreeBand), np.max)
-        out["centripetal_max"] = float(np.abs(self.residual.value(p)[1:] @ self.T_c.T).max(initial=0.0)) \
-            if self.m_bcen else 0.0
-        fric = self.block(FrictionPyramid)
-        out["friction_min"] = float(fric.value(p).min()) if fric else extreme((WrenchCone,), np.min, default=math.inf)
-        out["collision_min"] = extreme((ObstacleClearance,), np.min, default=math.inf)
-        return out

@@ -1,0 +1,67 @@
+"""Which constraint blocks a problem has (docs/design.md §Balancing, §Slack model): how the
+balancing mode enters the QP — contact forces or wrench cones, which equality rows stay hard,
+which are softened and which become a least-squares penalty — and the scene's clearance rows."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..balancing import BalancingConstraints, contact_wrench_cone, residual_scale, split_equalities
+from ..errors import UprightError
+from .config import ControllerConfig
+from .constraints import (AlignedNormal, BalancingEquality, BalancingResidual, Block, ForceFreeBand, FrictionPyramid,
+                          ObstacleClearance, SelfCollision, TrayAboveGround, WrenchCone)
+
+
+class Formulation(NamedTuple):
+    """blocks: in row order; nf: force variables per node (0 with the forces eliminated);
+    H_cone: the wrench-cone facets (None: forces kept); T_c: the least-squares balancing rows
+    (r, n_eq) of the objective; residual: the balancing residual the blocks share."""
+
+    blocks: list[Block]
+    nf: int
+    H_cone: np.ndarray | None
+    T_c: np.ndarray
+    residual: BalancingResidual
+
+
+def formulate(bc: BalancingConstraints, cfg: ControllerConfig, robot, obstacles=()) -> Formulation:
+    """The blocks of a mode (``bc``), configuration and scene (robot spheres, obstacles)."""
+    sl = cfg.slack
+    force_mode = bc.mode in ("full", "robust")
+    H_cone = None
+    if force_mode and cfg.balancing != "forces":
+        try:
+            H_cone = contact_wrench_cone(bc)
+        except UprightError:
+            if cfg.balancing == "cone":
+                raise
+    nf = bc.n_xi if force_mode and H_cone is None else 0
+    # balancing equalities: rows the forces can always meet stay hard; the purely kinematic,
+    # possibly redundant rest is softened (see balancing.split_equalities)
+    if force_mode:
+        T_f, T_k, T_c = split_equalities(bc, scale=residual_scale(bc) if sl.contact_scaling else None)
+        if H_cone is not None:  # no forces: only the force-free rows remain as equalities
+            T_f = np.zeros((0, bc.n_eq))
+        if sl.equalities == "soft":  # the authors' model: force-free rows are a least-squares penalty
+            T_c, T_k = np.vstack([T_k, T_c]), np.zeros((0, bc.n_eq))
+    else:  # upward / aligned: kinematic rows a measured (tilted) state may not meet at once
+        T_f, T_k, T_c = np.zeros((0, bc.n_eq)), np.eye(bc.n_eq), np.zeros((0, bc.n_eq))
+    residual = BalancingResidual(bc, forces=bool(nf), cone=H_cone is not None)
+    from ..robot import SELF_COLLISION_PAIRS
+
+    names = [sp.name for sp in robot.spheres]
+    radii = robot.sphere_radii
+    pairs = [(names.index(a), names.index(b)) for a, b in SELF_COLLISION_PAIRS if a in names and b in names]
+    candidates = [
+        BalancingEquality(residual, T_f),
+        FrictionPyramid(bc.D) if nf else None,
+        ForceFreeBand(residual, T_k),
+        AlignedNormal(bc) if bc.mode == "aligned" else WrenchCone(residual, H_cone) if H_cone is not None else None,
+        ObstacleClearance(obstacles, radii, names) if obstacles else None,
+        TrayAboveGround(cfg.min_tray_height) if cfg.min_tray_height is not None else None,
+        SelfCollision(np.array(pairs).reshape(-1, 2), radii) if cfg.self_collision else None,
+    ]
+    return Formulation([b for b in candidates if b is not None and b.rows > 0], nf, H_cone, T_c, residual)

@@ -1,0 +1,105 @@
+"""The MPC's objective (docs/design.md §Model predictive controller, §Slack model):
+
+    Σ_k dt/2 (‖r_d − r_e(q_k)‖²_Wr + ‖x_k‖²_Wx + ‖u_k‖²_Wu + ‖xi_k‖²_Wf)
+    + Σ_k (rho_1 s_k + rho_2 s_k²/2)                      slack penalty (exact, then quadratic)
+    + rho_2/2 Σ_{k≥1} ‖T_c h(x_k)‖²                        least-squares balancing rows
+    + w_0/2 ‖h_0(x̂, xi_0)‖²                               node 0's balancing, on the forces alone
+
+and its Gauss–Newton model for the QP: Hessian blocks per stage (EE tracking ``dt Wr J_rᵀ J_r``,
+the least-squares rows ``rho_2 J_cᵀ J_c``) and the gradient.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .constraints import BalancingResidual, Point
+from .constraints.layout import Layout
+from .model import NQ, NU, NX
+
+
+class Objective:
+    """The objective of one horizon. T_c: the least-squares balancing rows (r, n_eq) applied to
+    ``residual``; r_dw_w: goal EE position (3,) [m]; bc: the balancing constraints (F for node 0)."""
+
+    def __init__(self, cfg, layout: Layout, residual: BalancingResidual, T_c: np.ndarray, r_dw_w: np.ndarray):
+        self.cfg, self.L, self.residual, self.T_c = cfg, layout, residual, T_c
+        self.bc = residual.bc
+        self.r_dw_w = r_dw_w
+        self.dt = cfg.dt
+        w = cfg.weights
+        self.Px_diag = self.dt * np.r_[np.full(NQ, w.joint_position), np.full(NQ, w.joint_velocity),
+                                       np.full(NQ, w.joint_acceleration)]
+
+    @property
+    def least_squares(self) -> bool:
+        return len(self.T_c) > 0
+
+    def register(self, Pb) -> None:
+        """Register the Hessian's blocks (per stage) in a :class:`~.pattern.PatternBuilder`."""
+        L, w, dt, nf = self.L, self.cfg.weights, self.dt, self.L.nf
+        # state block: dense q-block (EE tracking) or, with least-squares rows, dense 27 x 27
+        if self.least_squares:
+            self.sl_Px = Pb.add(L.xo, L.xo, np.ones((NX, NX), bool))
+        else:
+            self.sl_Px = Pb.add(L.xo, L.xo, np.ones((NQ, NQ), bool))
+            Pb.add(L.xo + NQ, L.xo + NQ, np.eye(2 * NQ, dtype=bool), np.diag(self.Px_diag[NQ:]))
+        Pb.add(L.uo, L.uo, np.eye(NU, dtype=bool), np.eye(NU) * w.jerk * dt)
+        if nf:
+            Wf = np.eye(nf) * w.force * dt
+            Pb.add(L.fo[1:], L.fo[1:], np.eye(nf, dtype=bool), Wf)
+            F = self.bc.F
+            P0 = Wf + self.cfg.slack.initial_balance * F.T @ F
+            P0[np.abs(P0) < 1e-14] = 0.0
+            Pb.add(L.fo[0], L.fo[0], P0 != 0, P0)
+        if L.ns:
+            Pb.add(L.so, L.so, np.eye(L.ns, dtype=bool), self.cfg.slack.quadratic * np.eye(L.ns))
+
+    def _h0(self, p: Point) -> np.ndarray:
+        """Node 0's balancing residual (n_eq,) at its forces."""
+        return self.bc.equality(type(p.kin)(*(a[:1] for a in p.kin)), p.XI[:1])[0]
+
+    def model(self, p: Point, P_values: np.ndarray) -> np.ndarray:
+        """Write the Hessian's per-update values into P_values (the pattern's flat vector) and
+        return the gradient c (nz,) at the point."""
+        L, w, sl, dt = self.L, self.cfg.weights, self.cfg.slack, self.dt
+        X, U, XI, S, ee = p.X, p.U, p.XI, p.S, p.ee
+        Jr = ee.derivatives.dr_dq
+        Pq = dt * (w.ee_position * np.einsum("nik,nil->nkl", Jr, Jr) + w.joint_position * np.eye(NQ))
+        if self.least_squares:
+            Jc = self.T_c @ self.residual.jacobian(p)  # (N+1, r, 27); node 0 is fixed, its block is harmless
+            Jc[0] = 0.0
+            Px = sl.quadratic * np.einsum("nri,nrj->nij", Jc, Jc) + np.diag(self.Px_diag)
+            Px[:, :NQ, :NQ] += Pq - dt * w.joint_position * np.eye(NQ)
+            P_values[self.sl_Px] = Px.ravel()
+        else:
+            P_values[self.sl_Px] = Pq.ravel()
+        e = ee.r_ew_w - self.r_dw_w
+        gx = np.concatenate([dt * (w.ee_position * np.einsum("nik,ni->nk", Jr, e) + w.joint_position * X[:, :NQ]),
+                             dt * w.joint_velocity * X[:, NQ : 2 * NQ], dt * w.joint_acceleration * X[:, 2 * NQ :]], axis=1)
+        if self.least_squares:
+            hc = self.residual.value(p) @ self.T_c.T
+            hc[0] = 0.0
+            gx = gx + sl.quadratic * np.einsum("nri,nr->ni", Jc, hc)
+        c = np.zeros(L.nz)
+        c[L.ix], c[L.iu], c[L.if_], c[L.is_] = gx, dt * w.jerk * U, dt * w.force * XI, sl.linear + sl.quadratic * S
+        if L.nf:
+            c[L.fo[0] : L.fo[0] + L.nf] += -sl.initial_balance * self.bc.F.T @ self._h0(p)
+        return c
+
+    def value(self, p: Point) -> float:
+        """The objective at a point [dimensionless units of the weights]."""
+        X, U, XI, S, ee = p.X, p.U, p.XI, p.S, p.ee
+        w, dt, sl = self.cfg.weights, self.dt, self.cfg.slack
+        e = ee.r_ew_w - self.r_dw_w
+        J = 0.5 * dt * (w.ee_position * np.sum(e**2) + w.joint_position * np.sum(X[:, :NQ] ** 2)
+                        + w.joint_velocity * np.sum(X[:, NQ : 2 * NQ] ** 2) + w.joint_acceleration * np.sum(X[:, 2 * NQ :] ** 2)
+                        + w.jerk * np.sum(U**2) + w.force * np.sum(XI**2))
+        J += np.sum(sl.linear * S + 0.5 * sl.quadratic * S**2)
+        if self.least_squares:
+            hc = self.residual.value(p)[1:] @ self.T_c.T
+            J += 0.5 * sl.quadratic * float(np.sum(hc**2))
+        if self.L.nf:
+            h0 = self._h0(p)
+            J += 0.5 * sl.initial_balance * float(h0 @ h0)
+        return float(J)

@@ -1,0 +1,225 @@
+"""The transcription of one horizon into a QP (docs/design.md §Model predictive controller):
+the constraint blocks of a mode, configuration and scene, their layout, the sparsity patterns,
+and the QP of the step at a linearisation point; also the nonlinear problem's cost, merit and
+constraint violation there. :class:`~.controller.MPC` runs SQP on it.
+
+Problem (times t_k = t + k dt, k = 0…N), objective in :mod:`.objective`:
+
+    min  J(x, u, xi, s)
+    s.t. x_0 = x̂,  x_{k+1} = A x_k + B u_k          (exact triple integrator)
+         equality blocks g(x_k, xi_k) = 0           (balancing rows the forces can meet)
+         inequality blocks g(x_k, xi_k) + s_k ≥ 0,  band blocks |g(x_k)| ≤ s_k,  s_k ≥ 0
+         x_min ≤ x_k ≤ x_max (k ≥ 1),  |u_k| ≤ u_max
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..arrangement import Arrangement
+from ..balancing import balancing_constraints
+from .config import ControllerConfig
+from .constraints import BalancingEquality, ForceFreeBand, FrictionPyramid, ObstacleClearance, Point, WrenchCone, build_layout
+from .formulation import formulate
+from .model import NQ, NX, discrete_dynamics
+from .objective import Objective
+from .pattern import PatternBuilder
+from .qp import QP
+
+
+class Transcription:
+    """The QP pieces of the balancing MPC for one robot, arrangement, goal and configuration.
+
+    robot: :class:`upright_cli.robot.RobotModel`
+    r_dw_w: goal EE position in the world, shape (3,) [m]
+    obstacles: spheres the robot's collision spheres must stay clear of (anything with name,
+        radius and ``nearest(t, tau, r_s, names)``, see :mod:`upright_cli.obstacles`)
+    mu_min: robust-mode friction per contact (computed from the arrangement when None)
+    """
+
+    def __init__(self, robot, arrangement: Arrangement, config: ControllerConfig, r_dw_w, obstacles=(), mu_min=None):
+        self.robot, self.arr, self.cfg = robot, arrangement, config
+        self.r_dw_w = np.asarray(r_dw_w, float)
+        self.obstacles = tuple(obstacles)
+        self.N, self.dt = config.n_nodes, config.dt
+        self.A, self.B = discrete_dynamics(self.dt)
+        self.bc = balancing_constraints(arrangement, config.mode, mu_min)
+        f = formulate(self.bc, config, robot, self.obstacles)
+        self.blocks, self.nf, self.H_cone, self.T_c, self.residual = f.blocks, f.nf, f.H_cone, f.T_c, f.residual
+        self.cone = f.H_cone is not None
+        self.sphere_names = [sp.name for sp in robot.spheres]
+        self.layout = build_layout(self.N, self.nf, self.blocks, config.slack.grouping)
+        self.nz, self.ns = self.layout.nz, self.layout.ns
+        self.objective = Objective(config, self.layout, self.residual, self.T_c, self.r_dw_w)
+        self._t = 0.0  # time of the current update [s]: obstacles are predicted from it
+        self._tau = np.arange(self.N + 1) * self.dt
+        self._build_patterns()
+
+    # ---- blocks and layout ---------------------------------------------------------------------
+
+    def block(self, kind: type):
+        """The block of a class (None if this problem has none)."""
+        return next((b for b in self.blocks if isinstance(b, kind)), None)
+
+    def _add_slack(self, Gb, b, i, rows, nodes) -> None:
+        """Slack columns of a block's rows at these nodes: the shared slack or one per row."""
+        group = self.layout.slacks[i]
+        width = group.stop - group.start
+        mask = np.ones((b.rows, 1), bool) if width == 1 and b.rows > 1 else np.eye(b.rows, dtype=bool)
+        Gb.add(rows, self.layout.so[nodes] + group.start, mask, 1.0)
+
+    def _build_patterns(self):
+        N, L = self.N, self.layout
+        # --- equality constraint matrix: the initial state, the dynamics, the equality blocks
+        Ab = PatternBuilder((L.m_eq, L.nz))
+        Ab.add(0, L.xo[0], np.eye(NX, dtype=bool), np.eye(NX))
+        Ab.add(L.row_dyn, L.xo[:N], self.A != 0, -self.A)
+        Ab.add(L.row_dyn, L.uo, self.B != 0, -self.B)
+        Ab.add(L.row_dyn, L.xo[1:], np.eye(NX, dtype=bool), np.eye(NX))
+        # --- inequality matrix (rows ≥ h)
+        Gb = PatternBuilder((L.m_in, L.nz))
+        self._state_slices = []
+        for i, b in enumerate(self.blocks):
+            nodes = L.nodes(b)
+            rows = L.rows[i][nodes]
+            builder = Ab if b.kind == "equality" else Gb
+            rr, nn = (np.r_[rows, rows + b.rows], np.r_[nodes, nodes]) if b.kind == "band" else (rows, nodes)
+            self._state_slices.append(
+                builder.add(rr, L.xo[nn], np.ones((b.rows, b.state_columns), bool)) if b.state_columns else None)
+            if b.force_jacobian is not None:
+                F = b.force_jacobian
+                builder.add(rows, L.fo[nodes], F != 0, F)
+                if b.kind == "band":
+                    builder.add(rows + b.rows, L.fo[nodes], F != 0, -F)
+            if b.slack is not None:
+                self._add_slack(Gb, b, i, rr, nn)
+        self.pat_A, self.pat_G = Ab.build(), Gb.build()
+        # --- Hessian (block diagonal per stage)
+        Pb = PatternBuilder((L.nz, L.nz))
+        self.objective.register(Pb)
+        self.pat_P = Pb.build()
+        # --- constant pieces of the bounds
+        lim = self.robot.limits
+        self.x_lo = np.r_[lim.q_min, -lim.v_max, -lim.a_max]
+        self.x_hi = np.r_[lim.q_max, lim.v_max, lim.a_max]
+
+    # ---- packing -------------------------------------------------------------------------------
+
+    def unpack(self, z: np.ndarray):
+        """(X (N+1, 27), U (N, 9), XI (N+1, nf), S (N+1, ns)), copies out of a flat z."""
+        L = self.layout
+        return z[L.ix], z[L.iu], z[L.if_], z[L.is_]
+
+    def pack(self, X, U, XI, S) -> np.ndarray:
+        L = self.layout
+        z = np.zeros(L.nz)
+        z[L.ix], z[L.iu], z[L.if_], z[L.is_] = X, U, XI, S
+        return z
+
+    # ---- linearise and assemble ------------------------------------------------------------------
+
+    def _point(self, z: np.ndarray, derivatives: bool = True) -> Point:
+        """The linearisation point at z (kinematics with derivatives for a QP, without for a
+        cost or a merit)."""
+        X, U, XI, S = self.unpack(z)
+        spheres = derivatives and any(b.needs_spheres for b in self.blocks)
+        ee = self.robot.ee_kinematics(X[:, :NQ], X[:, NQ : 2 * NQ], X[:, 2 * NQ :], derivatives=derivatives,
+                                      spheres=spheres)
+        return Point(X, U, XI, S, ee, self.robot, self._t, self._tau)
+
+
+    def _slack_of(self, i: int, S: np.ndarray) -> np.ndarray:
+        """The slack values of block i at every node, (N+1, 1 or rows) (zeros if not softened)."""
+        group = self.layout.slacks[i]
+        return np.zeros((len(S), 1)) if group is None else S[:, group]
+
+    def _assemble(self, p: Point, x_hat) -> QP:
+        L = self.layout
+        X, U, S = p.X, p.U, p.S
+        c = self.objective.model(p, self.pat_P.values)
+        # constraint rows: b for equalities (A dz = b), h for inequalities (G dz ≥ h)
+        b = np.zeros(L.m_eq)
+        b[:NX] = x_hat - X[0]
+        dyn = X[1:] - X[:-1] @ self.A.T - U @ self.B.T
+        b[L.row_dyn[:, None] + np.arange(NX)] = -dyn
+        h = np.zeros(L.m_in)
+        for i, blk in enumerate(self.blocks):
+            nodes = L.nodes(blk)
+            rows = (L.rows[i][nodes][:, None] + np.arange(blk.rows)).ravel()
+            g = blk.value(p)[nodes]
+            pattern = self.pat_A if blk.kind == "equality" else self.pat_G
+            J = blk.state_jacobian(p)[nodes] if blk.state_columns else None
+            if blk.kind == "equality":
+                b[rows] = -g.ravel()
+            elif blk.kind == "band":
+                s = self._slack_of(i, S)[nodes]
+                h[rows] = -(g + s).ravel()
+                h[rows + blk.rows] = -(-g + s).ravel()
+                J = None if J is None else np.concatenate([J, -J])
+            else:
+                h[rows] = -(g + self._slack_of(i, S)[nodes]).ravel()
+            if J is not None:
+                pattern.values[self._state_slices[i]] = J.ravel()
+        # bounds on the step
+        lb = np.full(L.nz, -np.inf)
+        ub = np.full(L.nz, np.inf)
+        j_max = self.robot.limits.j_max
+        lb[L.ix[1:]], ub[L.ix[1:]] = self.x_lo - X[1:], self.x_hi - X[1:]
+        lb[L.iu], ub[L.iu] = -j_max - U, j_max - U
+        lb[L.is_] = -S
+        return QP(self.pat_P.matrix(), c, self.pat_A.matrix(), b, self.pat_G.matrix(), h, lb, ub)
+
+    # ---- evaluation --------------------------------------------------------------------------------
+
+    def cost(self, z: np.ndarray, p: Point | None = None) -> float:
+        """The objective at z [dimensionless units of the weights]."""
+        return self.objective.value(p or self._point(z, derivatives=False))
+
+    def merit(self, z: np.ndarray, x_hat: np.ndarray, nu: float = 1.0) -> float:
+        """L1 merit of the softened problem: cost + nu · (sum of |equality residuals| + sum of
+        inequality shortfalls), from kinematics without derivatives (for line searches)."""
+        p = self._point(z, derivatives=False)
+        X, U = p.X, p.U
+        v = np.abs(X[1:] - X[:-1] @ self.A.T - U @ self.B.T).sum() + np.abs(X[0] - x_hat).sum()
+        for i, blk in enumerate(self.blocks):
+            k0 = blk.first_node
+            v += blk.shortfall(blk.value(p)[k0:], self._slack_of(i, p.S)[k0:]).sum()
+        return self.cost(z, p) + nu * float(v)
+
+    def violation(self, p: Point, x_hat=None) -> float:
+        """Largest violation of the nonlinear constraints at a linearisation point (slack counted
+        as violation for the inequalities: what the plan really does)."""
+        X, U = p.X, p.U
+        v = [np.abs(X[1:] - X[:-1] @ self.A.T - U @ self.B.T).max()]
+        if x_hat is not None:
+            v.append(np.abs(X[0] - x_hat).max())
+        for blk in self.blocks:
+            v.append(blk.shortfall(blk.value(p)[blk.first_node:]).max(initial=0.0))
+        lim = self.robot.limits
+        v.append(np.maximum(X[1:] - self.x_hi, 0).max())
+        v.append(np.maximum(self.x_lo - X[1:], 0).max())
+        v.append(np.maximum(np.abs(U) - lim.j_max, 0).max())
+        return float(max(v))
+
+    def evaluate(self, plan: Plan, x_hat=None) -> dict:
+        """Constraint residuals of a plan: max balancing equality |h| (k ≥ 1; with contact
+        scaling in the scaled rows' units, m/s² per √contact point, not newtons), min inequality
+        value, min collision distance, and the largest limit violation."""
+        z = self.pack(plan.X, plan.U, plan.XI, plan.S)
+        p = self._point(z)
+        out = {"violation": self.violation(p, x_hat), "cost": self.cost(z, p)}
+
+        def extreme(kind, reduce, start=1, default=0.0):
+            values = [reduce(np.abs(b.value(p)[start:]) if reduce is np.max else b.value(p)[start:])
+                      for b in self.blocks if type(b) in kind]
+            return float(reduce(values)) if values else default
+
+        out["balance_eq_max"] = extreme((BalancingEquality, ForceFreeBand), np.max)
+        out["centripetal_max"] = float(np.abs(self.residual.value(p)[1:] @ self.T_c.T).max(initial=0.0)) \
+            if self.objective.least_squares else 0.0
+        fric = self.block(FrictionPyramid)
+        out["friction_min"] = float(fric.value(p).min()) if fric else extreme((WrenchCone,), np.min, default=math.inf)
+        out["collision_min"] = extreme((ObstacleClearance,), np.min, default=math.inf)
+        return out
