@@ -7,7 +7,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from upright_cli.arrangement import load_arrangement, parse_arrangement
-from upright_cli.balancing import MODES, KinematicState, balancing_constraints
+from upright_cli.balancing import KinematicState, balancing_constraints
+from upright_cli.vocabulary import MODES
 from upright_cli.errors import UprightError
 
 ARR = Path(__file__).resolve().parent.parent / "arrangements"

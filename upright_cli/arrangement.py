@@ -26,10 +26,11 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import Field, ValidationError, field_validator
 
 from . import geometry
 from .errors import ArrangementError, InputProblem, parse_yaml, read_text, validation_problem
+from .vocabulary import Strict
 
 TRAY = "tray"
 #: The tray: a cuboid whose top face is the plane z = 0 of frame e [m].
@@ -51,11 +52,7 @@ Friction = Annotated[float, Field(ge=0, le=MAX_MU)]
 InertiaEntry = Annotated[float, Field(ge=-MAX_INERTIA, le=MAX_INERTIA)]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)  # non-finite numbers are bad input
-
-
-class ObjectSpec(_Strict):
+class ObjectSpec(Strict):
     """One object as written in the file."""
 
     name: str = Field(max_length=64)
@@ -84,7 +81,7 @@ class ObjectSpec(_Strict):
         return v
 
 
-class ContactSpec(_Strict):
+class ContactSpec(Strict):
     """One contact pair as written in the file."""
 
     between: Annotated[list[str], Field(min_length=2, max_length=2)]
@@ -93,7 +90,7 @@ class ContactSpec(_Strict):
     support_inset: Annotated[float, Field(ge=0, le=MAX_LENGTH)] = 0.0
 
 
-class ArrangementSpec(_Strict):
+class ArrangementSpec(Strict):
     description: str = ""
     objects: Annotated[list[ObjectSpec], Field(min_length=1)]
     contacts: list[ContactSpec] = []

@@ -26,27 +26,13 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from typing import Literal, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
 from .arrangement import Arrangement
 from .errors import UprightError
-
-GRAVITY_W = np.array([0.0, 0.0, -9.81])
-Mode = Literal["none", "upward", "full", "robust", "aligned"]
-MODES: tuple[str, ...] = ("none", "upward", "full", "robust", "aligned")
-
-
-def skew(v: np.ndarray) -> np.ndarray:
-    """Skew-symmetric matrices [v]× with [v]× w = v × w: v shape (..., 3) -> (..., 3, 3)."""
-    v = np.asarray(v)
-    S = np.zeros(v.shape[:-1] + (3, 3))
-    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
-    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
-    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
-    return S
-
+from .vocabulary import GRAVITY_W, MODES, Mode, skew
 
 class KinematicState(NamedTuple):
     """EE kinematic state at N nodes, everything expressed in e.
@@ -383,8 +369,8 @@ def balancing_constraints(arr: Arrangement, mode: str, mu_min=None) -> Balancing
 
 
 __all__ = [
-    "MODES", "KinematicState", "KinematicJacobians", "BalancingConstraints",
-    "balancing_constraints", "force_layout", "contact_wrench_matrix", "pyramid_matrix", "residual_scale", "skew",
+    "KinematicState", "KinematicJacobians", "BalancingConstraints",
+    "balancing_constraints", "force_layout", "contact_wrench_matrix", "pyramid_matrix", "residual_scale",
     "split_equalities",
 ]
 

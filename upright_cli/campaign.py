@@ -39,15 +39,15 @@ import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import Field, ValidationError
 
 from .errors import UprightError, read_yaml, short_repr, validation_problem
 from .disturbances import NOMINAL
 from .sim import SimOptions, check_options, goal_text
+from .vocabulary import Mode, Strict
 
-Mode = Literal["none", "upward", "full", "robust", "aligned"]
 Goal = Annotated[list[Annotated[float, Field(ge=-20, le=20)]], Field(min_length=3, max_length=3)]
 #: Options a campaign may sweep, one at a time (``sweeps:``), and their nominal values.
 SWEEPABLE = {**NOMINAL, "latency": "none", "mu_noise": None}
@@ -60,15 +60,11 @@ class CampaignError(UprightError):
     """A campaign file is malformed."""
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)  # non-finite numbers are bad input
-
-
 MAX_REPEATS = 1000
 MAX_RUNS = 10_000
 
 
-class ExtraRun(_Strict):
+class ExtraRun(Strict):
     arrangement: str
     mode: Mode
     goal: Goal
@@ -76,7 +72,7 @@ class ExtraRun(_Strict):
     overrides: dict = {}
 
 
-class Exclusion(_Strict):
+class Exclusion(Strict):
     """Grid cells to leave out: every cell matching all the keys given (at least one)."""
 
     arrangement: str | None = None
@@ -91,7 +87,7 @@ class Exclusion(_Strict):
                 and (self.scenario is None or self.scenario == scenario))
 
 
-class CampaignSpec(_Strict):
+class CampaignSpec(Strict):
     name: str = Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}$")  # one path component, never . or ..
     description: str = ""
     arrangements: list[str] = []

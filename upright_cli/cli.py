@@ -17,6 +17,7 @@ import click
 
 from . import __version__
 from .errors import UprightError
+from .vocabulary import MODES
 
 
 class UserError(click.ClickException):
@@ -174,7 +175,7 @@ LATENCY = LatencyType()
 GOAL = GoalType()
 SOLVER_CHOICE = click.Choice(_solvers())
 SEED = click.IntRange(0, 2**32 - 1)
-MODE_CHOICE = click.Choice(["none", "upward", "full", "robust", "aligned"])
+MODE_CHOICE = click.Choice(list(MODES))
 
 
 def run_options(f):

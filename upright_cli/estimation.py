@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .obstacles import FORGET_BELOW, GRAVITY_W
+from .obstacles import FORGET_BELOW
+from .vocabulary import GRAVITY_W
 
 
 class BallEstimator:

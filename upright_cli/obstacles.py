@@ -29,7 +29,8 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 
-GRAVITY_W = np.array([0.0, 0.0, -9.81])
+from .vocabulary import GRAVITY_W
+
 #: Where unknown obstacles are predicted [m]: far below the ground, every constraint inactive.
 FAR = np.array([0.0, 0.0, -1.0e3])
 

@@ -104,7 +104,8 @@ def plot_plan(mpc: MPC, plan, path) -> dict:
     from matplotlib.patches import Patch
     from scipy import sparse
 
-    from .balancing import GRAVITY_W, KinematicState, balancing_constraints
+    from .balancing import KinematicState, balancing_constraints
+    from .vocabulary import GRAVITY_W
 
     robot = mpc.robot
     ee = robot.ee_kinematics(plan.X[:, :NQ], plan.X[:, NQ : 2 * NQ], plan.X[:, 2 * NQ :], derivatives=False)

@@ -56,8 +56,9 @@ import numpy as np
 
 from .disturbances import NOMINAL
 from .errors import UprightError, short_repr
+from .vocabulary import MODES
 
-MODE_ORDER = ["none", "upward", "full", "robust", "aligned"]
+MODE_ORDER = list(MODES)
 #: The paper's order of arrangements and goals (others follow in order of appearance).
 ARRANGEMENT_ORDER = ["bottle", "arch", "cups"]
 GOAL_ORDER = ["-2,1,0", "2,0,-0.25", "0,-2,0.25"]

@@ -48,7 +48,7 @@ import numpy as np
 import pinocchio as pin
 
 from .arrangement import TRAY_SIDE_LENGTHS
-from .balancing import skew
+from .vocabulary import skew
 from .errors import UprightError
 
 #: Joint names in q order (the arm joints keep the UR10 URDF's names).

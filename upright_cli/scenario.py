@@ -32,10 +32,11 @@ from pathlib import Path
 from typing import Annotated
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import Field, ValidationError
 
 from .errors import UprightError, read_yaml, validation_problem
 from .obstacles import Obstacle, Projectile, SuddenObstacle
+from .vocabulary import Strict
 
 #: Bounds of a scenario's numbers (docs/design.md §Input files): the robot works within metres
 #: of its start, so anything larger is a typo or a unit mistake.
@@ -56,17 +57,13 @@ class ScenarioError(UprightError):
     """A scenario file is malformed."""
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)  # non-finite numbers are bad input
-
-
-class _ObstacleSpec(_Strict):
+class _ObstacleSpec(Strict):
     name: str = Field(min_length=1, max_length=64)
     position: Vec3
     radius: Radius
 
 
-class _SuddenSpec(_Strict):
+class _SuddenSpec(Strict):
     name: str = Field(min_length=1, max_length=64)
     radius: Radius
     position: Vec3 | None = None
@@ -74,12 +71,12 @@ class _SuddenSpec(_Strict):
     at: Time
 
 
-class _Perturbation(_Strict):
+class _Perturbation(Strict):
     position: float = Field(0.0, ge=0, le=MAX_RADIUS)
     velocity: float = Field(0.0, ge=0, le=MAX_SPEED)
 
 
-class ProjectileSpec(_Strict):
+class ProjectileSpec(Strict):
     """A throw as written in the file (see the module docstring)."""
 
     name: str = Field(min_length=1, max_length=64)
@@ -93,7 +90,7 @@ class ProjectileSpec(_Strict):
     perturbation: _Perturbation = _Perturbation()
 
 
-class _ScenarioSpec(_Strict):
+class _ScenarioSpec(Strict):
     description: str = ""
     base_home: Annotated[list[Annotated[float, Field(ge=-BASE_POSITION_LIMIT, le=BASE_POSITION_LIMIT)]],
                          Field(min_length=3, max_length=3)] | None = None  # within the base joints' limits

@@ -42,6 +42,7 @@ from .arrangement import TRAY_SIDE_LENGTHS, Arrangement, load_arrangement, resol
 from .errors import UprightError, short_repr, check_output_dir
 from .disturbances import BaseVibration, TrackingLag, measured_vibration
 from .obstacles import FORGET_BELOW
+from .vocabulary import MODES
 
 HALF_TRAY = TRAY_SIDE_LENGTHS[0] / 2
 FAR_MARKER = (0.0, 0.0, -50.0)  # where an absent obstacle's marker waits [m]
@@ -106,7 +107,6 @@ MAX_GOAL = 20.0  # |goal offset component| [m]
 MAX_SEED = 2**32 - 1
 #: A run name is one file-name component: it can never point outside the output directory.
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.,+=-]{0,99}$")
-MODES = ("none", "upward", "full", "robust", "aligned")
 LATENCIES = ("none", "measured")
 MAX_LATENCY = 1.0  # a fixed delay [s]
 

@@ -11,17 +11,14 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, model_validator
 
 from ..errors import UprightError, read_yaml, validation_problem
+from ..vocabulary import Mode, Strict
 
 
 class ConfigError(UprightError):
     """A controller configuration file is malformed."""
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)  # non-finite numbers are bad input
 
 
 #: Bounds of the configuration's numbers (docs/design.md §Input files). Weights beyond
@@ -35,7 +32,7 @@ Weight = Annotated[float, Field(ge=0, le=MAX_WEIGHT)]
 PositiveWeight = Annotated[float, Field(gt=0, le=MAX_WEIGHT)]
 
 
-class Weights(_Strict):
+class Weights(Strict):
     """Cost weights (each a multiple of the identity of its block)."""
 
     ee_position: Weight = 1.0
@@ -46,7 +43,7 @@ class Weights(_Strict):
     force: PositiveWeight = 0.001
 
 
-class Slack(_Strict):
+class Slack(Strict):
     """How the QP is softened so that it stays feasible from any measured state
     (``docs/design.md`` §Slack model).
 
@@ -72,7 +69,7 @@ class Slack(_Strict):
     initial_balance: PositiveWeight = 100.0
 
 
-class ProjectileConfig(_Strict):
+class ProjectileConfig(Strict):
     """How thrown balls are estimated and avoided (``docs/design.md`` §Obstacles and projectiles).
 
     constraint: ``nodes`` — every robot sphere against the ball's predicted centre at each node's
@@ -97,7 +94,7 @@ class ProjectileConfig(_Strict):
     measure_velocity: bool = False
 
 
-class ControllerConfig(_Strict):
+class ControllerConfig(Strict):
     """horizon T [s], dt [s], constraint mode, QP solver, weights, slack penalties.
 
     min_tray_height: lowest allowed height of the tray's top surface above the ground [m]
@@ -112,7 +109,7 @@ class ControllerConfig(_Strict):
 
     horizon: float = Field(2.0, gt=0, le=20.0)
     dt: float = Field(0.1, ge=0.001, le=1.0)
-    mode: Literal["none", "upward", "full", "robust", "aligned"] = "robust"
+    mode: Mode = "robust"
     solver: Literal[SOLVERS] = "piqp"
     balancing: Literal["auto", "forces", "cone"] = "auto"
     weights: Weights = Weights()
