@@ -30,6 +30,7 @@ from pydantic import Field, ValidationError, field_validator
 
 from . import geometry
 from .errors import ArrangementError, InputProblem, parse_yaml, read_text, validation_problem
+from .shapes import SHAPE_FIELDS, SHAPE_NAMES, SHAPES
 from .vocabulary import Strict
 
 TRAY = "tray"
@@ -56,7 +57,7 @@ class ObjectSpec(Strict):
     """One object as written in the file."""
 
     name: str = Field(max_length=64)
-    shape: Literal["cuboid", "cylinder", "wedge"]
+    shape: Literal[SHAPE_NAMES]
     radius: Size | None = None
     height: Size | None = None
     side_lengths: Annotated[list[Size], Field(min_length=3, max_length=3)] | None = None
@@ -232,23 +233,19 @@ def parse_arrangement(text: str, source: str = "<string>", name: str = "arrangem
 
 
 def _shape_dims(source: str, o: ObjectSpec) -> tuple[float, ...]:
-    item = f"object '{o.name}'"
-    needed = {"cuboid": ("side_lengths",), "wedge": ("side_lengths",), "cylinder": ("radius", "height")}[o.shape]
-    for key in ("side_lengths", "radius", "height"):
+    item, shape = f"object '{o.name}'", SHAPES[o.shape]
+    for key in SHAPE_FIELDS:
         value = getattr(o, key)
-        if key in needed and value is None:
+        if key in shape.fields and value is None:
             raise ArrangementError(source, item, key, f"required for shape '{o.shape}'")
-        if key not in needed and value is not None:
+        if key not in shape.fields and value is not None:
             raise ArrangementError(source, item, key, f"not used by shape '{o.shape}'")
-    return tuple(o.side_lengths) if o.shape != "cylinder" else (o.radius, o.height)
+    return shape.dims(o)
 
 
 def _local_geometry(o: ObjectSpec, dims) -> tuple[geometry.Polyhedron, geometry.MassProperties]:
-    if o.shape == "cuboid":
-        return geometry.cuboid(dims), geometry.cuboid_mass_properties(dims)
-    if o.shape == "cylinder":
-        return geometry.cylinder(*dims), geometry.cylinder_mass_properties(*dims)
-    return geometry.wedge(dims), geometry.wedge_mass_properties(dims)
+    shape = SHAPES[o.shape]
+    return shape.polyhedron(dims), shape.mass_properties(dims)
 
 
 def _inertia(source: str, o: ObjectSpec, default: np.ndarray) -> np.ndarray:

@@ -303,28 +303,19 @@ def object_shape(body):
     (origin at its reference point)."""
     import rerun as rr
 
-    if body.shape == "cuboid":
-        return rr.Boxes3D(half_sizes=[np.asarray(body.dims) / 2], colors=[_OBJECT_COLOUR], fill_mode="solid")
-    if body.shape == "cylinder":
-        radius, height = body.dims
-        return rr.Cylinders3D(lengths=[height], radii=[radius], colors=[_CYLINDER_COLOUR], fill_mode="solid")
-    if body.shape == "wedge":
-        from scipy.spatial import ConvexHull
+    from .shapes import SHAPES, Box, Cylinder
 
-        from .geometry import wedge
+    prim = SHAPES[body.shape].primitive(body.dims)
+    if isinstance(prim, Box):
+        return rr.Boxes3D(half_sizes=[np.asarray(prim.size) / 2], colors=[_OBJECT_COLOUR], fill_mode="solid")
+    if isinstance(prim, Cylinder):
+        return rr.Cylinders3D(lengths=[prim.height], radii=[prim.radius], colors=[_CYLINDER_COLOUR], fill_mode="solid")
+    # one vertex per corner of every face, so each face is flat-shaded
+    pos = prim.vertices[prim.triangles.reshape(-1)]
+    normals = np.repeat(prim.face_normals(), 3, axis=0)
+    return rr.Mesh3D(vertex_positions=pos, triangle_indices=np.arange(len(pos)).reshape(-1, 3),
+                     vertex_normals=normals, albedo_factor=_OBJECT_COLOUR)
 
-        v = np.asarray(wedge(body.dims).vertices, float)
-        tri = ConvexHull(v).simplices.copy()
-        centre = v.mean(axis=0)
-        n = np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]])
-        flip = np.einsum("ij,ij->i", n, v[tri[:, 0]] - centre) < 0  # wind every face outward
-        tri[flip] = tri[flip][:, ::-1]
-        # one vertex per corner of every face, so each face is flat-shaded
-        pos = v[tri.reshape(-1)]
-        normals = np.repeat(n / np.linalg.norm(n, axis=1, keepdims=True) * np.where(flip, -1, 1)[:, None], 3, axis=0)
-        return rr.Mesh3D(vertex_positions=pos, triangle_indices=np.arange(len(pos)).reshape(-1, 3),
-                         vertex_normals=normals, albedo_factor=_OBJECT_COLOUR)
-    raise UprightError(f"replay: unknown object shape '{body.shape}'")
 
 
 def _log_objects(rec, run) -> None:

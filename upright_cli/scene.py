@@ -234,37 +234,23 @@ def _entity(t: float, frame: str, entity_id: str, kind: str, frame_locked: bool 
     return e
 
 
-def _outward_triangles(vertices: np.ndarray) -> np.ndarray:
-    """The convex hull of ``vertices`` (n, 3) as triangles (T, 3, 3), each wound
-    counter-clockwise seen from outside (so a viewer culling back faces shows it)."""
-    from scipy.spatial import ConvexHull
-
-    tri = vertices[ConvexHull(vertices).simplices]
-    centre = vertices.mean(axis=0)
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    inward = np.einsum("ij,ij->i", n, tri[:, 0] - centre) < 0
-    tri[inward] = tri[inward][:, ::-1]
-    return tri
-
-
 def object_entity(t: float, body) -> dict:
     """The scene entity of a placed arrangement body (:class:`~upright_cli.arrangement.Body`)
     in its own frame (named as the body, posed by ``/objects/pose``), about its reference point
     (bounding-box centre): a cube (cuboid), a cylinder along z, or a wedge as a triangle list."""
-    from .geometry import wedge
+    from .shapes import SHAPES, Box, Cylinder
 
-    if body.shape == "cuboid":
-        prim = {"cubes": [{"pose": _pose(), "size": _xyz(body.dims), "color": _colour(OBJECT_RGBA)}]}
-    elif body.shape == "cylinder":
-        radius, height = body.dims
-        prim = {"cylinders": [{"pose": _pose(), "size": _xyz((2 * radius, 2 * radius, height)), "bottom_scale": 1.0,
+    shape = SHAPES[body.shape].primitive(body.dims)
+    if isinstance(shape, Box):
+        prim = {"cubes": [{"pose": _pose(), "size": _xyz(shape.size), "color": _colour(OBJECT_RGBA)}]}
+    elif isinstance(shape, Cylinder):
+        d = 2 * shape.radius
+        prim = {"cylinders": [{"pose": _pose(), "size": _xyz((d, d, shape.height)), "bottom_scale": 1.0,
                                "top_scale": 1.0, "color": _colour(CYLINDER_RGBA)}]}
-    elif body.shape == "wedge":
-        tri = _outward_triangles(np.asarray(wedge(body.dims).vertices, float))
+    else:
+        tri = shape.vertices[shape.triangles]
         prim = {"triangles": [{"pose": _pose(), "points": [_xyz(p) for p in tri.reshape(-1, 3)],
                                "color": _colour(OBJECT_RGBA), "colors": [], "indices": []}]}
-    else:
-        raise UprightError(f"scene: unknown object shape '{body.shape}'")
     return _entity(t, body.name, f"object/{body.name}", body.shape, **prim)
 
 

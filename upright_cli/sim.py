@@ -42,6 +42,7 @@ from .arrangement import TRAY_SIDE_LENGTHS, Arrangement, load_arrangement, resol
 from .errors import UprightError, short_repr, check_output_dir
 from .disturbances import BaseVibration, TrackingLag, measured_vibration
 from .obstacles import FORGET_BELOW
+from .shapes import SHAPES, Box, Cylinder, Mesh
 from .vocabulary import MODES
 
 HALF_TRAY = TRAY_SIDE_LENGTHS[0] / 2
@@ -285,7 +286,7 @@ class World:
                 **pc)
             p.changeDynamics(body, -1, localInertiaDiagonal=lam.tolist(), lateralFriction=mu.get(b.name, 1.0),
                              spinningFriction=0.0, rollingFriction=0.0, restitution=0.0, frictionAnchor=1, **pc)
-            if b.shape == "wedge":  # a convex mesh's default margin floats what rests on it
+            if isinstance(SHAPES[b.shape].primitive(b.dims), Mesh):  # a mesh's default margin floats what rests on it
                 p.changeDynamics(body, -1, collisionMargin=0.0, **pc)
             if b.fixture:
                 # constraint frames are relative to the links' inertial frames
@@ -335,21 +336,21 @@ class World:
         return tray, robot
 
     def _shapes(self, b):
+        """PyBullet collision and visual shapes of a body, from its shape's primitive."""
         p, pc = self.p, self.pc
-        colour = [0.85, 0.35, 0.55, 1.0] if b.shape == "cylinder" else [0.75, 0.6, 0.35, 1.0]
-        if b.shape == "cuboid":
-            half = (np.array(b.dims) / 2).tolist()
+        prim = SHAPES[b.shape].primitive(b.dims)
+        colour = [0.85, 0.35, 0.55, 1.0] if isinstance(prim, Cylinder) else [0.75, 0.6, 0.35, 1.0]
+        if isinstance(prim, Box):
+            half = (np.array(prim.size) / 2).tolist()
             return (p.createCollisionShape(p.GEOM_BOX, halfExtents=half, **pc),
                     p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=colour, **pc))
-        if b.shape == "cylinder":
-            r, h = b.dims
-            return (p.createCollisionShape(p.GEOM_CYLINDER, radius=r, height=h, **pc),
-                    p.createVisualShape(p.GEOM_CYLINDER, radius=r, length=h, rgbaColor=colour, **pc))
-        from .geometry import wedge
-
-        verts = wedge(b.dims).vertices.tolist()
+        if isinstance(prim, Cylinder):
+            return (p.createCollisionShape(p.GEOM_CYLINDER, radius=prim.radius, height=prim.height, **pc),
+                    p.createVisualShape(p.GEOM_CYLINDER, radius=prim.radius, length=prim.height, rgbaColor=colour, **pc))
+        verts = prim.vertices.tolist()
         return (p.createCollisionShape(p.GEOM_MESH, vertices=verts, **pc),
-                p.createVisualShape(p.GEOM_MESH, vertices=verts, indices=_hull_indices(np.array(verts)), rgbaColor=colour, **pc))
+                p.createVisualShape(p.GEOM_MESH, vertices=verts, indices=prim.triangles.ravel().tolist(),
+                                    rgbaColor=colour, **pc))
 
     def tray_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """r_ew_w (3,), C_we (3, 3) of the tray frame e."""
@@ -397,12 +398,6 @@ class World:
             self.p.disconnect(**self.pc)
         except Exception:  # already gone (GUI closed by the user)
             pass
-
-
-def _hull_indices(verts: np.ndarray) -> list[int]:
-    from scipy.spatial import ConvexHull
-
-    return ConvexHull(verts).simplices.ravel().tolist()
 
 
 def object_errors(r_ew_w, C_we, coms: dict, r0_e: dict) -> tuple[dict[str, float], dict[str, np.ndarray]]:
