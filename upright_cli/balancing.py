@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
@@ -165,7 +165,9 @@ def pyramid_matrix(layout: ContactForceLayout) -> np.ndarray:
 
 @dataclass(frozen=True)
 class BalancingConstraints:
-    """The balancing constraints of one arrangement in one mode.
+    """The balancing constraints of one arrangement in one mode; one subclass per family of
+    modes (:class:`NoBalancing`, :class:`UpwardTray`, :class:`AlignedTray`,
+    :class:`ContactForces`), built by :func:`balancing_constraints`.
 
     mass: shape (n_obj,) [kg]; com_e: shape (n_obj, 3) [m]; inertia_e: shape (n_obj, 3, 3)
     F: contact wrench matrix, shape (n_eq, n_xi) (only for force modes)
@@ -181,19 +183,20 @@ class BalancingConstraints:
     F: np.ndarray
     D: np.ndarray
 
+    #: Whether the family has contact-force variables.
+    has_forces: ClassVar[bool] = False
+
     @property
     def n_xi(self) -> int:
         return self.layout.n_xi
 
     @property
     def n_eq(self) -> int:
-        return {"none": 0, "upward": 2, "aligned": 2}.get(self.mode, 6 * len(self.mass))
+        return 0
 
     @property
     def n_ineq(self) -> int:
-        return {"none": 0, "upward": 0, "aligned": 1}.get(self.mode, self.D.shape[0])
-
-    # ---- equalities ----------------------------------------------------------------------
+        return 0
 
     def gravito_inertial(self, kin: KinematicState) -> np.ndarray:
         """GI(kin), shape (N, 6 n_obj): the left-hand side of every object's Newton–Euler rows."""
@@ -208,78 +211,32 @@ class BalancingConstraints:
         euler = np.einsum("oij,nj->noi", I, al) + np.einsum("nij,noj->noi", Sw, Iw)
         return np.concatenate([newton, euler], axis=2).reshape(len(w), -1)
 
+    def _zeros(self, kin: KinematicState, rows: int) -> KinematicJacobians:
+        z = np.zeros((len(kin.C_we), rows, 3))
+        return KinematicJacobians(z, z, z, z)
+
     def equality(self, kin: KinematicState, xi: np.ndarray | None = None) -> np.ndarray:
         """Residual of the equality rows, shape (N, n_eq); zero when balanced."""
-        if self.mode == "none":
-            return np.zeros((len(kin.C_we), 0))
-        if self.mode == "upward":
-            return kin.C_we[:, 2, :2].copy()  # x, y of C_weᵀ e_z
-        if self.mode == "aligned":
-            g_e = np.einsum("nji,j->ni", kin.C_we, GRAVITY_W)
-            return (kin.a_e - g_e)[:, :2]
-        return self.gravito_inertial(kin) - np.atleast_2d(xi) @ self.F.T
+        return np.zeros((len(kin.C_we), 0))
 
     def equality_jacobians(self, kin: KinematicState) -> KinematicJacobians:
-        """d(equality)/d(kinematics), each shape (N, n_eq, 3). The force Jacobian is ``-F``
-        (constant; see :meth:`equality_force_jacobian`)."""
-        N = len(kin.C_we)
-        g_e = np.einsum("nji,j->ni", kin.C_we, GRAVITY_W)
-        if self.mode == "none":
-            z = np.zeros((N, 0, 3))
-            return KinematicJacobians(z, z, z, z)
-        if self.mode == "upward":
-            z_e = kin.C_we[:, 2, :]  # C_weᵀ e_z; perturbed: z_e + z_e × dtheta
-            z = np.zeros((N, 2, 3))
-            return KinematicJacobians(skew(z_e)[:, :2], z, z.copy(), z.copy())
-        if self.mode == "aligned":
-            z = np.zeros((N, 2, 3))
-            return KinematicJacobians(-skew(g_e)[:, :2], z, z.copy(), np.broadcast_to(np.eye(3)[:2], (N, 2, 3)).copy())
-        m, c, I = self.mass, self.com_e, self.inertia_e
-        w, n_obj = kin.omega_e, len(m)
-        J = [np.zeros((N, n_obj, 6, 3)) for _ in range(4)]
-        Jth, Jw, Jal, Ja = J
-        Jth[:, :, :3] = -m[None, :, None, None] * skew(g_e)[:, None]
-        Ja[:, :, :3] = m[None, :, None, None] * np.eye(3)
-        Jal[:, :, :3] = -m[None, :, None, None] * skew(c)[None]
-        Jal[:, :, 3:] = I[None]
-        wc = np.einsum("ni,oi->no", w, c)
-        Jw[:, :, :3] = m[None, :, None, None] * (
-            np.einsum("ni,oj->noij", w, c) + wc[..., None, None] * np.eye(3) - 2 * np.einsum("oi,nj->noij", c, w))
-        Iw = np.einsum("oij,nj->noi", I, w)
-        Jw[:, :, 3:] = np.einsum("nij,ojk->noik", skew(w), I) - skew(Iw)
-        return KinematicJacobians(*(j.reshape(N, 6 * n_obj, 3) for j in J))
+        """d(equality)/d(kinematics), each shape (N, n_eq, 3)."""
+        return self._zeros(kin, 0)
 
     def equality_force_jacobian(self) -> np.ndarray:
         """d(equality)/d(xi), shape (n_eq, n_xi), the same at every node."""
-        if self.mode in ("none", "upward", "aligned"):
-            return np.zeros((self.n_eq, self.n_xi))
-        return -self.F
-
-    # ---- inequalities --------------------------------------------------------------------
+        return np.zeros((self.n_eq, self.n_xi))
 
     def inequality(self, kin: KinematicState, xi: np.ndarray | None = None) -> np.ndarray:
         """Inequality rows, shape (N, n_ineq); each must be ≥ 0."""
-        N = len(kin.C_we)
-        if self.mode in ("none", "upward"):
-            return np.zeros((N, 0))
-        if self.mode == "aligned":
-            g_e = np.einsum("nji,j->ni", kin.C_we, GRAVITY_W)
-            return (kin.a_e - g_e)[:, 2:]  # the tray pushes up along its normal
-        return np.atleast_2d(xi) @ self.D.T
+        return np.zeros((len(kin.C_we), 0))
 
     def inequality_jacobians(self, kin: KinematicState) -> KinematicJacobians:
         """d(inequality)/d(kinematics), each shape (N, n_ineq, 3)."""
-        N = len(kin.C_we)
-        z = np.zeros((N, self.n_ineq, 3))
-        if self.mode != "aligned":
-            return KinematicJacobians(z, z, z, z)
-        g_e = np.einsum("nji,j->ni", kin.C_we, GRAVITY_W)
-        return KinematicJacobians(-skew(g_e)[:, 2:], z, z.copy(), np.broadcast_to(np.eye(3)[2:], (N, 1, 3)).copy())
+        return self._zeros(kin, self.n_ineq)
 
     def inequality_force_jacobian(self) -> np.ndarray:
         """d(inequality)/d(xi), shape (n_ineq, n_xi)."""
-        if self.mode in ("full", "robust"):
-            return self.D
         return np.zeros((self.n_ineq, self.n_xi))
 
     # ---- helpers -------------------------------------------------------------------------
@@ -334,6 +291,112 @@ class BalancingConstraints:
         return out
 
 
+class NoBalancing(BalancingConstraints):
+    """``none``: no balancing rows."""
+
+
+class UpwardTray(BalancingConstraints):
+    """``upward``: the tray normal vertical, ``(C_weᵀ e_z)_xy = 0`` (two rows)."""
+
+    @property
+    def n_eq(self) -> int:
+        return 2
+
+    def equality(self, kin, xi=None):
+        return kin.C_we[:, 2, :2].copy()  # x, y of C_weᵀ e_z
+
+    def equality_jacobians(self, kin):
+        z_e = kin.C_we[:, 2, :]  # C_weᵀ e_z; perturbed: z_e + z_e × dtheta
+        z = np.zeros((len(kin.C_we), 2, 3))
+        return KinematicJacobians(skew(z_e)[:, :2], z, z.copy(), z.copy())
+
+
+class AlignedTray(BalancingConstraints):
+    """``aligned``: the tray normal along the gravito-inertial acceleration at the EE, ``(a_e −
+    g_e)_xy = 0`` (two rows), the tray pushing up, ``(a_e − g_e)_z ≥ 0`` (one)."""
+
+    @property
+    def n_eq(self) -> int:
+        return 2
+
+    @property
+    def n_ineq(self) -> int:
+        return 1
+
+    @staticmethod
+    def _specific_force(kin):
+        return kin.a_e - np.einsum("nji,j->ni", kin.C_we, GRAVITY_W)
+
+    def _jacobians(self, kin, rows: slice) -> KinematicJacobians:
+        N = len(kin.C_we)
+        g_e = np.einsum("nji,j->ni", kin.C_we, GRAVITY_W)
+        z = np.zeros((N, rows.stop - rows.start, 3))
+        return KinematicJacobians(-skew(g_e)[:, rows], z, z.copy(), np.broadcast_to(np.eye(3)[rows], z.shape).copy())
+
+    def equality(self, kin, xi=None):
+        return self._specific_force(kin)[:, :2]
+
+    def equality_jacobians(self, kin):
+        return self._jacobians(kin, slice(0, 2))
+
+    def inequality(self, kin, xi=None):
+        return self._specific_force(kin)[:, 2:]  # the tray pushes up along its normal
+
+    def inequality_jacobians(self, kin):
+        return self._jacobians(kin, slice(2, 3))
+
+
+class ContactForces(BalancingConstraints):
+    """``full`` and ``robust``: every object's Newton–Euler rows ``GI(x) − F xi = 0`` (6 per
+    object) and the friction pyramids ``D xi ≥ 0`` on the contact forces."""
+
+    has_forces: ClassVar[bool] = True
+
+    @property
+    def n_eq(self) -> int:
+        return 6 * len(self.mass)
+
+    @property
+    def n_ineq(self) -> int:
+        return self.D.shape[0]
+
+    def equality(self, kin, xi=None):
+        return self.gravito_inertial(kin) - np.atleast_2d(xi) @ self.F.T
+
+    def equality_jacobians(self, kin):
+        """The force Jacobian is ``-F`` (constant; see :meth:`equality_force_jacobian`)."""
+        N = len(kin.C_we)
+        g_e = np.einsum("nji,j->ni", kin.C_we, GRAVITY_W)
+        m, c, I = self.mass, self.com_e, self.inertia_e
+        w, n_obj = kin.omega_e, len(m)
+        J = [np.zeros((N, n_obj, 6, 3)) for _ in range(4)]
+        Jth, Jw, Jal, Ja = J
+        Jth[:, :, :3] = -m[None, :, None, None] * skew(g_e)[:, None]
+        Ja[:, :, :3] = m[None, :, None, None] * np.eye(3)
+        Jal[:, :, :3] = -m[None, :, None, None] * skew(c)[None]
+        Jal[:, :, 3:] = I[None]
+        wc = np.einsum("ni,oi->no", w, c)
+        Jw[:, :, :3] = m[None, :, None, None] * (
+            np.einsum("ni,oj->noij", w, c) + wc[..., None, None] * np.eye(3) - 2 * np.einsum("oi,nj->noij", c, w))
+        Iw = np.einsum("oij,nj->noi", I, w)
+        Jw[:, :, 3:] = np.einsum("nij,ojk->noik", skew(w), I) - skew(Iw)
+        return KinematicJacobians(*(j.reshape(N, 6 * n_obj, 3) for j in J))
+
+    def equality_force_jacobian(self):
+        return -self.F
+
+    def inequality(self, kin, xi=None):
+        return np.atleast_2d(xi) @ self.D.T
+
+    def inequality_force_jacobian(self):
+        return self.D
+
+
+#: The class of each mode.
+FAMILIES: dict[str, type[BalancingConstraints]] = {"none": NoBalancing, "upward": UpwardTray, "aligned": AlignedTray,
+                                                   "full": ContactForces, "robust": ContactForces}
+
+
 def mode_mu(arr: Arrangement, mode: str, mu_min=None) -> list[float]:
     """The friction coefficient each contact uses in ``mode``: mu - mu_margin in ``full``, the
     minimum statically-feasible value in ``robust`` (computed when ``mu_min`` is None)."""
@@ -356,7 +419,8 @@ def balancing_constraints(arr: Arrangement, mode: str, mu_min=None) -> Balancing
     """
     if mode not in MODES:
         raise UprightError(f"unknown constraint mode '{mode}' (choose from {', '.join(MODES)})")
-    force_mode = mode in ("full", "robust")
+    family = FAMILIES[mode]
+    force_mode = family.has_forces
     # modes without forces get an empty layout (zip over no coefficients)
     layout = force_layout(arr, mode_mu(arr, mode, mu_min) if force_mode else [], inset=True)
     bodies = arr.balanced_bodies
@@ -365,11 +429,12 @@ def balancing_constraints(arr: Arrangement, mode: str, mu_min=None) -> Balancing
     inertia = np.array([b.inertia_e for b in bodies]).reshape(-1, 3, 3)
     F = contact_wrench_matrix(arr, layout) if force_mode else np.zeros((0, 0))
     D = pyramid_matrix(layout) if force_mode else np.zeros((0, 0))
-    return BalancingConstraints(mode, arr, layout, mass, com, inertia, F, D)
+    return family(mode, arr, layout, mass, com, inertia, F, D)
 
 
 __all__ = [
-    "KinematicState", "KinematicJacobians", "BalancingConstraints",
+    "KinematicState", "KinematicJacobians", "BalancingConstraints", "NoBalancing", "UpwardTray", "AlignedTray",
+    "ContactForces", "FAMILIES",
     "balancing_constraints", "force_layout", "contact_wrench_matrix", "pyramid_matrix", "residual_scale",
     "split_equalities",
 ]

@@ -8,7 +8,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..balancing import BalancingConstraints, contact_wrench_cone, residual_scale, split_equalities
+from ..balancing import AlignedTray, BalancingConstraints, contact_wrench_cone, residual_scale, split_equalities
 from ..errors import UprightError
 from .config import ControllerConfig
 from .constraints import (AlignedNormal, BalancingEquality, BalancingResidual, Block, ForceFreeBand, FrictionPyramid,
@@ -30,7 +30,7 @@ class Formulation(NamedTuple):
 def formulate(bc: BalancingConstraints, cfg: ControllerConfig, robot, obstacles=()) -> Formulation:
     """The blocks of a mode (``bc``), configuration and scene (robot spheres, obstacles)."""
     sl = cfg.slack
-    force_mode = bc.mode in ("full", "robust")
+    force_mode = bc.has_forces
     H_cone = None
     if force_mode and cfg.balancing != "forces":
         try:
@@ -59,7 +59,7 @@ def formulate(bc: BalancingConstraints, cfg: ControllerConfig, robot, obstacles=
         BalancingEquality(residual, T_f),
         FrictionPyramid(bc.D) if nf else None,
         ForceFreeBand(residual, T_k),
-        AlignedNormal(bc) if bc.mode == "aligned" else WrenchCone(residual, H_cone) if H_cone is not None else None,
+        AlignedNormal(bc) if isinstance(bc, AlignedTray) else WrenchCone(residual, H_cone) if H_cone is not None else None,
         ObstacleClearance(obstacles, radii, names) if obstacles else None,
         TrayAboveGround(cfg.min_tray_height) if cfg.min_tray_height is not None else None,
         SelfCollision(np.array(pairs).reshape(-1, 2), radii) if cfg.self_collision else None,
