@@ -31,7 +31,7 @@ from typing import Literal
 import numpy as np
 
 from .arrangement import Arrangement
-from .balancing import contact_wrench_matrix, force_layout, pyramid_matrix
+from .contacts import contact_wrench_matrix, force_layout, pyramid_matrix
 
 Cone = Literal["pyramid", "exact"]
 G = 9.81
