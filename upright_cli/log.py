@@ -50,6 +50,11 @@ import numpy as np
 
 from .errors import UprightError
 
+#: Version of the log's layout (topics, their fields, the metadata records), written in every
+#: log's ``upright`` metadata record (docs/design.md §Logs, reports, replay). Raise it when a
+#: change would make an older reader misread a log; logs from before it was recorded read as 0.
+LOG_SCHEMA = 1
+
 
 def _vec(n: int) -> dict:
     return {"type": "array", "items": {"type": "number"}, "minItems": n, "maxItems": n}
@@ -197,7 +202,10 @@ class RunLogWriter:
             raise UprightError(f"cannot create log '{self.path}': {exc.strerror}") from None
         self._writer = Writer(self._file, use_chunking=False)
         self._writer.start(profile="", library="upright")
+        from . import __version__
+
         self._channels: dict[str, int] = {}
+        self.metadata("upright", {"log_schema": LOG_SCHEMA, "version": __version__})
         for topic, (name, schema) in SCHEMAS.items():
             sid = self._writer.register_schema(name, "jsonschema", json.dumps(schema).encode())
             self._channels[topic] = self._writer.register_channel(topic, "json", sid)
@@ -256,8 +264,9 @@ def json_safe(m):
 
 @dataclass
 class RunData:
-    """A run read back: configuration, attachments, one DataFrame per topic, and whether the
-    file ended cleanly (``complete``) or was cut off (an interrupted or killed run)."""
+    """A run read back: configuration, attachments, one DataFrame per topic, whether the file
+    ended cleanly (``complete``) or was cut off (an interrupted or killed run), and the
+    :data:`LOG_SCHEMA` it was written with (0: before versions were recorded)."""
 
     path: Path
     config: dict
@@ -265,6 +274,7 @@ class RunData:
     frames: dict = field(default_factory=dict)
     complete: bool = True
     summary: dict | None = None
+    log_schema: int = 0
 
     def frame(self, topic: str):
         """The DataFrame of ``topic`` (empty if it has no messages)."""
@@ -321,6 +331,7 @@ def read_run(path: str | Path, topics=None) -> RunData:
     attachments: dict[str, bytes] = {}
     complete = False
     summary = None
+    schema = 0
     try:
         with open(path, "rb") as f:
             try:
@@ -335,6 +346,8 @@ def read_run(path: str | Path, topics=None) -> RunData:
                             rows.setdefault(topic, []).extend(_rows(topic, json.loads(rec.data)))
                     elif isinstance(rec, Metadata) and rec.name == "config":
                         config = {k: json.loads(v) for k, v in rec.metadata.items()}
+                    elif isinstance(rec, Metadata) and rec.name == "upright":
+                        schema = rec.metadata.get("log_schema")  # checked below: errors here mean a cut-off file
                     elif isinstance(rec, Attachment):
                         attachments[rec.name] = rec.data
                     elif isinstance(rec, Footer):
@@ -344,5 +357,22 @@ def read_run(path: str | Path, topics=None) -> RunData:
                     raise UprightError(f"{path}: not a readable MCAP log (no valid MCAP records)") from None
     except OSError as exc:
         raise UprightError(f"{path}: cannot read ({exc.strerror})") from None
+    schema = _log_schema(path, schema) if schema != 0 else 0
     frames = {topic: pd.DataFrame(r) for topic, r in rows.items()}
-    return RunData(path, config, attachments, frames, complete, summary)
+    return RunData(path, config, attachments, frames, complete, summary, schema)
+
+
+def _log_schema(path: Path, text) -> int:
+    """The log schema a metadata value names; a newer one than this reader knows is an error
+    (its fields may mean something else), not a misread."""
+    try:
+        schema = json.loads(text)
+    except (TypeError, ValueError):
+        schema = None
+    if not isinstance(schema, int) or isinstance(schema, bool) or schema < 1:
+        raise UprightError(f"{path}: metadata 'upright' field 'log_schema': expected a version number "
+                           f"(got {str(text)[:40]!r})")
+    if schema > LOG_SCHEMA:
+        raise UprightError(f"{path}: written with log schema {schema}, newer than this upright reads "
+                           f"({LOG_SCHEMA}); upgrade upright (pip install -U upright) to read it")
+    return schema
