@@ -81,8 +81,7 @@ class Objective:
             hc = self.residual.value(p) @ self.T_c.T
             hc[0] = 0.0
             gx = gx + sl.quadratic * np.einsum("nri,nr->ni", Jc, hc)
-        c = np.zeros(L.nz)
-        c[L.ix], c[L.iu], c[L.if_], c[L.is_] = gx, dt * w.jerk * U, dt * w.force * XI, sl.linear + sl.quadratic * S
+        c = L.pack(gx, dt * w.jerk * U, dt * w.force * XI, sl.linear + sl.quadratic * S)
         if L.nf:
             c[L.fo[0] : L.fo[0] + L.nf] += -sl.initial_balance * self.bc.F.T @ self._h0(p)
         return c

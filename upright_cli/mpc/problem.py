@@ -49,7 +49,6 @@ class Transcription:
         f = formulate(self.bc, config, robot, self.obstacles)
         self.blocks, self.nf, self.H_cone, self.T_c, self.residual = f.blocks, f.nf, f.H_cone, f.T_c, f.residual
         self.cone = f.H_cone is not None
-        self.sphere_names = [sp.name for sp in robot.spheres]
         self.layout = build_layout(self.N, self.nf, self.blocks, config.slack.grouping)
         self.nz, self.ns = self.layout.nz, self.layout.ns
         self.objective = Objective(config, self.layout, self.residual, self.T_c, self.r_dw_w)
@@ -109,14 +108,10 @@ class Transcription:
 
     def unpack(self, z: np.ndarray):
         """(X (N+1, 27), U (N, 9), XI (N+1, nf), S (N+1, ns)), copies out of a flat z."""
-        L = self.layout
-        return z[L.ix], z[L.iu], z[L.if_], z[L.is_]
+        return self.layout.unpack(z)
 
     def pack(self, X, U, XI, S) -> np.ndarray:
-        L = self.layout
-        z = np.zeros(L.nz)
-        z[L.ix], z[L.iu], z[L.if_], z[L.is_] = X, U, XI, S
-        return z
+        return self.layout.pack(X, U, XI, S)
 
     # ---- linearise and assemble ------------------------------------------------------------------
 
@@ -128,7 +123,6 @@ class Transcription:
         ee = self.robot.ee_kinematics(X[:, :NQ], X[:, NQ : 2 * NQ], X[:, 2 * NQ :], derivatives=derivatives,
                                       spheres=spheres)
         return Point(X, U, XI, S, ee, self.robot, self._t, self._tau)
-
 
     def _slack_of(self, i: int, S: np.ndarray) -> np.ndarray:
         """The slack values of block i at every node, (N+1, 1 or rows) (zeros if not softened)."""

@@ -51,21 +51,15 @@ class BalancingResidual:
         return p.cache[key]
 
 
-class BalancingEquality(Block):
-    """``T_f h(x, xi) = 0`` at nodes 1…N: the Newton–Euler rows the contact forces can meet
-    (hard). T_f: (rows, n_eq); force Jacobian −T_f F."""
+class ResidualRows(Block):
+    """Rows ``T h(x, xi)``: a projection T (rows, n_eq) of the shared balancing residual, with
+    Jacobian ``T dh/dx`` (every node's 27 state columns)."""
 
-    name = "balancing equality"
-    kind = "equality"
     state_columns = 27
 
-    def __init__(self, residual: BalancingResidual, T_f: np.ndarray):
-        self.residual, self.T = residual, T_f
-        self.rows = len(T_f)
-        if residual.forces:
-            Fm = -T_f @ residual.bc.F
-            Fm[np.abs(Fm) < 1e-14] = 0.0  # exact zeros stay out of the sparsity pattern
-            self.force_jacobian = Fm
+    def __init__(self, residual: BalancingResidual, T: np.ndarray):
+        self.residual, self.T = residual, T
+        self.rows = len(T)
 
     def value(self, p: Point) -> np.ndarray:
         return self.residual.value(p) @ self.T.T
@@ -74,18 +68,30 @@ class BalancingEquality(Block):
         return self.T @ self.residual.jacobian(p)
 
 
-class ForceFreeBand(BalancingEquality):
+class BalancingEquality(ResidualRows):
+    """``T_f h(x, xi) = 0`` at nodes 1…N: the Newton–Euler rows the contact forces can meet
+    (hard). T_f: (rows, n_eq); force Jacobian −T_f F."""
+
+    name = "balancing equality"
+    kind = "equality"
+
+    def __init__(self, residual: BalancingResidual, T_f: np.ndarray):
+        super().__init__(residual, T_f)
+        if residual.forces:
+            Fm = -T_f @ residual.bc.F
+            Fm[np.abs(Fm) < 1e-14] = 0.0  # exact zeros stay out of the sparsity pattern
+            self.force_jacobian = Fm
+
+
+class ForceFreeBand(ResidualRows):
     """``|T_k h(x)| ≤ s`` at nodes 1…N: balancing rows no contact force can meet (the tangential
     gravito-inertial acceleration of frictionless contacts, or upward/aligned mode's equalities),
-    held within the balancing slack so that a measured state that breaks them stays feasible."""
+    held within the balancing slack so that a measured state that breaks them stays feasible.
+    Force-free by construction: no force Jacobian."""
 
     name = "force-free balancing band"
     kind = "band"
     slack = "balancing"
-
-    def __init__(self, residual: BalancingResidual, T_k: np.ndarray):
-        super().__init__(residual, T_k)
-        self.force_jacobian = None  # force-free by construction
 
 
 class FrictionPyramid(Block):
@@ -105,23 +111,17 @@ class FrictionPyramid(Block):
         return p.XI @ self.D.T
 
 
-class WrenchCone(Block):
+class WrenchCone(ResidualRows):
     """``−H GI(x) + s ≥ 0`` at nodes 1…N: the facets of each object's contact wrench cone, with
-    the forces eliminated (``balancing: cone``). H: (rows, n_eq)."""
+    the forces eliminated (``balancing: cone``). H: (rows, n_eq); the rows are the residual's
+    projection by −H."""
 
     name = "wrench cone"
     slack = "balancing"
-    state_columns = 27
 
     def __init__(self, residual: BalancingResidual, H: np.ndarray):
-        self.residual, self.H = residual, H
-        self.rows = len(H)
-
-    def value(self, p: Point) -> np.ndarray:
-        return -self.residual.value(p) @ self.H.T
-
-    def state_jacobian(self, p: Point) -> np.ndarray:
-        return -self.H @ self.residual.jacobian(p)
+        super().__init__(residual, -H)
+        self.H = H
 
 
 class AlignedNormal(Block):

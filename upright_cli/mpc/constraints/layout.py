@@ -15,6 +15,7 @@ Slacks per node: the balancing group (one column shared by all its blocks, or wi
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -50,21 +51,31 @@ class Layout:
     slacks: tuple[slice | None, ...]
     n_sbal: int
 
-    @property
+    @cached_property
     def ix(self) -> np.ndarray:
         return self.xo[:, None] + np.arange(NX)
 
-    @property
+    @cached_property
     def iu(self) -> np.ndarray:
         return self.uo[:, None] + np.arange(NU)
 
-    @property
+    @cached_property
     def if_(self) -> np.ndarray:
         return self.fo[:, None] + np.arange(self.nf)
 
-    @property
+    @cached_property
     def is_(self) -> np.ndarray:
         return self.so[:, None] + np.arange(self.ns)
+
+    def unpack(self, z: np.ndarray):
+        """(X (N+1, 27), U (N, 9), XI (N+1, nf), S (N+1, ns)), copies out of a flat z (nz,)."""
+        return z[self.ix], z[self.iu], z[self.if_], z[self.is_]
+
+    def pack(self, X, U, XI, S) -> np.ndarray:
+        """The flat z (nz,) of states, jerks, forces and slacks (shapes as :meth:`unpack`)."""
+        z = np.zeros(self.nz)
+        z[self.ix], z[self.iu], z[self.if_], z[self.is_] = X, U, XI, S
+        return z
 
     def nodes(self, block: Block) -> np.ndarray:
         """The nodes a block applies to."""
