@@ -44,13 +44,13 @@ from typing import Annotated
 from pydantic import Field, ValidationError
 
 from .errors import UprightError, read_yaml, short_repr, validation_problem
-from .disturbances import NOMINAL
+from .disturbances import SWEPT
 from .sim import SimOptions, check_options, goal_text
 from .vocabulary import Mode, Strict
 
 Goal = Annotated[list[Annotated[float, Field(ge=-20, le=20)]], Field(min_length=3, max_length=3)]
 #: Options a campaign may sweep, one at a time (``sweeps:``), and their nominal values.
-SWEEPABLE = {**NOMINAL, "latency": "none", "mu_noise": None}
+SWEEPABLE = {**SWEPT, "mu_noise": None}
 #: Run options a campaign may override (everything of SimOptions but what the grid sets).
 OVERRIDABLE = {f.name for f in dataclasses.fields(SimOptions)} - {"arrangement", "mode", "goal", "duration", "seed",
                                                                    "out", "name", "gui", "log_file"}

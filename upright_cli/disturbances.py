@@ -67,6 +67,9 @@ class Disturbances:
 
 #: The disturbance run options (``SimOptions`` fields of the same names) and their nominal values.
 NOMINAL = {f.name: f.default for f in dataclasses.fields(Disturbances)}
+#: What a robustness study varies: the disturbances and a fixed latency (the run option
+#: ``latency`` as a delay in seconds), with their nominal values.
+SWEPT = {**NOMINAL, "latency": "none"}
 
 
 @dataclass(frozen=True)
@@ -146,9 +149,9 @@ class BaseVibration:
     ADAPT = 0.5  # [s] time constant of the gain's adaptation
     GAIN_RANGE = 4.0  # the gain stays within [EE_GAIN / 4, 4 EE_GAIN]
 
-    def __init__(self, level: float, seed: int, h: float, gain: float | None = None):
+    def __init__(self, level: float, seed: int, h: float):
         self.level, self.h = level, h
-        self.gain = EE_GAIN if gain is None else gain
+        self.gain = EE_GAIN
         self.freqs = np.arange(VIBRATION_BAND[0], VIBRATION_BAND[1] + 1e-9, TONE_SPACING)
         rng = _rng(seed, "vibration")
         self.phases = rng.uniform(0.0, 2 * np.pi, len(self.freqs))
@@ -157,7 +160,6 @@ class BaseVibration:
         self._zi = np.zeros((self._sos.shape[0], 2, 3))
         self._v_prev: np.ndarray | None = None
         self._ea = self._ev = 0.0  # running means of |a_hp|² and |v_b|² over the last WINDOW
-        self.target = RING_DOWN
 
     def velocity(self, t: float, base_speed: float) -> np.ndarray:
         """δv (2,) [m/s] at time t [s] for a base moving at ``base_speed`` [m/s]."""
@@ -180,7 +182,7 @@ class BaseVibration:
         self._ev += lam * (base_speed**2 - self._ev)
         if self._ev >= MOVING**2 and self._ea > 0:
             ratio = math.sqrt(self._ea / self._ev)
-            g = self.gain * (self.level * self.target / ratio) ** (self.h / self.ADAPT)
+            g = self.gain * (self.level * RING_DOWN / ratio) ** (self.h / self.ADAPT)
             self.gain = min(EE_GAIN * self.GAIN_RANGE, max(EE_GAIN / self.GAIN_RANGE, g))
 
 

@@ -54,7 +54,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .disturbances import NOMINAL
+from .disturbances import SWEPT
 from .errors import UprightError, short_repr
 from .vocabulary import MODES
 
@@ -371,7 +371,7 @@ def collect_runs(root: str | Path):
 
 
 #: The disturbances a sweep varies, with their nominal values (the run options of that name).
-DISTURBANCES = {**NOMINAL, "latency": "none"}
+DISTURBANCES = SWEPT
 
 
 def _disturbance_of(opts: dict) -> dict:
@@ -513,9 +513,6 @@ def robustness_table(df):
     return pd.DataFrame(rows).sort_values(["disturbance", "arrangement", "mode", "level"]).reset_index(drop=True)
 
 
-#: Units of each disturbance's level, for the axes.
-DISTURBANCE_UNITS = {"mu_scale": "× mu", "mass_error": "relative", "com_error": "m", "pose_error": "m",
-                     "vibration": "m/s² at 1 m/s", "tracking_lag": "s", "latency": "s"}
 #: How each disturbance's axis is drawn: (label, factor from the level's unit).
 DISTURBANCE_AXES = {"mu_scale": ("friction scale [× the file's mu]", 1.0), "mass_error": ("mass error [± %]", 100.0),
                     "com_error": ("CoM error [± mm]", 1e3), "pose_error": ("placement error [± mm]", 1e3),
@@ -544,7 +541,7 @@ def plot_robustness(table, path: Path) -> dict:
     spread = 1.2 * (len(keys) - 1) / 2  # [percentage points] the outermost lines' lift
     for row, dist in zip(axes, dists):
         part = table[table["disturbance"] == dist]
-        label, factor = DISTURBANCE_AXES.get(dist, (f"{dist} [{DISTURBANCE_UNITS.get(dist, '')}]", 1.0))
+        label, factor = DISTURBANCE_AXES[dist]
         out[dist] = {}
         for (arr, mode), g in part.groupby(["arrangement", "mode"], sort=False):
             g = g.sort_values("level")

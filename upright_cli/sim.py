@@ -40,7 +40,7 @@ import numpy as np
 from . import __version__
 from .arrangement import TRAY_SIDE_LENGTHS, Arrangement, load_arrangement, resolve_arrangement
 from .errors import UprightError, short_repr, check_output_dir
-from .disturbances import BaseVibration, TrackingLag, measured_vibration
+from .disturbances import NOMINAL, BaseVibration, Disturbances, TrackingLag, draw_body_errors, measured_vibration
 from .obstacles import FORGET_BELOW
 from .shapes import SHAPES, Box, Cylinder, Mesh
 from .vocabulary import MODES
@@ -97,8 +97,6 @@ class SimOptions:
 
     def disturbances(self):
         """The run's :class:`~upright_cli.disturbances.Disturbances`."""
-        from .disturbances import NOMINAL, Disturbances
-
         return Disturbances(**{name: getattr(self, name) for name in NOMINAL})
 
 
@@ -265,7 +263,7 @@ class World:
 
         for b in arr.bodies:
             col, vis = self._shapes(b)
-            f = errors.mass_factor.get(b.name, 1.0) if errors else 1.0  # true mass and inertia: f × nominal
+            f = errors.mass_factor.get(b.name, 1.0) if errors is not None else 1.0  # true mass and inertia: f × nominal
             # principal axes of the inertia about the CoM, in the object frame
             I_o = f * (b.C_eo.T @ b.inertia_e @ b.C_eo)
             lam, R = np.linalg.eigh(I_o)
@@ -273,7 +271,7 @@ class World:
                 R[:, 0] *= -1
             c_o = b.C_eo.T @ (b.com_e - b.r_oe_e)
             r_oe_e = b.r_oe_e
-            if errors:
+            if errors is not None:
                 c_o = c_o + errors.com_offset_o.get(b.name, np.zeros(3))
                 shift = errors.pose_offset_e.get(b.name, np.zeros(2))
                 r_oe_e = r_oe_e + np.array([shift[0], shift[1], 0.0])
@@ -477,8 +475,6 @@ class Simulation:
         self.r_d = goal_from_offset(robot, opt.goal, self.q_home)
         self.mpc = MPC(robot, arr, cfg, self.r_d, self.obstacles)
         self.mpc.warm_up(home_state(robot, self.q_home))
-        from .disturbances import draw_body_errors
-
         self.disturbances = opt.disturbances()
         mu, self.warnings = friction_assignment(arr, opt.mu_scale)
         if self.mpc.solver_name == "osqp" and self.mpc.bc.mode not in ("none",):
