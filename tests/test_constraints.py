@@ -10,9 +10,11 @@ from upright_cli.arrangement import load_arrangement
 from upright_cli.mpc import MPC, load_config
 from upright_cli.mpc.constraints import (AlignedNormal, BalancingEquality, Block, ForceFreeBand, FrictionPyramid,
                                          ObstacleClearance, SelfCollision, TrayAboveGround, WrenchCone, build_layout)
-from upright_cli.mpc.model import NQ, NU, NX
 from upright_cli.planning import goal_from_offset, home_state, shared_robot
 from upright_cli.scenario import load_scenario
+
+NQ = 9  # the default robot's joints (the paper's: base x, y, yaw and the UR10's six)
+NX, NU = 3 * NQ, NQ
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -39,7 +41,7 @@ def _mpc(arrangement, mode, changes, scenario):
     obstacles, q_home = (), robot.home.copy()
     if scenario:
         sc = load_scenario(ROOT / "scenarios" / f"{scenario}.yaml")
-        obstacles, q_home = sc.controller_obstacles(cfg.projectile.constraint), sc.start(q_home)
+        obstacles, q_home = sc.controller_obstacles(cfg.projectile.constraint), sc.start(robot)
     arr = load_arrangement(ROOT / "arrangements" / f"{arrangement}.yaml")
     return MPC(robot, arr, cfg, goal_from_offset(robot, (-2.0, 1.0, 0.0), q_home), obstacles), home_state(robot, q_home)
 
@@ -128,7 +130,7 @@ def test_layout_places_rows_and_slacks_by_node_and_block_order():
     N, nf = 3, 2
     blocks = [_Rows("inequality", 2, 0, "balancing"), _Rows("equality", 3), _Rows("band", 1, 1, "balancing"),
               _Rows("inequality", 4, 1, "collision")]
-    L = build_layout(N, nf, blocks, "node")
+    L = build_layout(N, NQ, nf, blocks, "node")
     assert (L.ns, L.n_sbal) == (2, 1)
     assert L.slacks == (slice(0, 1), None, slice(0, 1), slice(1, 2))
     stage = NX + NU + nf + 2
@@ -139,5 +141,5 @@ def test_layout_places_rows_and_slacks_by_node_and_block_order():
     # inequalities: node 0 has the first block alone; then 2 + 2 x 1 + 4 = 8 rows per node
     assert list(L.rows[0]) == [0, 2, 10, 18] and list(L.rows[2]) == [-1, 4, 12, 20]
     assert list(L.rows[3]) == [-1, 6, 14, 22] and L.m_in == 26
-    row = build_layout(N, nf, blocks, "row")
+    row = build_layout(N, NQ, nf, blocks, "row")
     assert row.slacks == (slice(0, 2), None, slice(2, 3), slice(3, 4)) and row.ns == 4

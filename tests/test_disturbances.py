@@ -16,7 +16,6 @@ from upright_cli.disturbances import (COMMAND_RATE, TONE_SPACING, VIBRATION_BAND
                                       draw_body_errors, multisine)
 from upright_cli.log import read_run
 from upright_cli.planning import shared_robot
-from upright_cli.robot import JOINT_NAMES
 from upright_cli.sim import SimOptions, Simulation, World, check_options, run_simulation
 
 ARR = Path(__file__).resolve().parent.parent / "arrangements"
@@ -139,7 +138,7 @@ def test_a_velocity_step_through_the_lag_reaches_63_percent_after_tau(tau):
     robot = shared_robot()
     h = 0.001
     world = World(load_arrangement(ARR / "bottle.yaml"),
-                  robot.urdf_path, robot.home, JOINT_NAMES)
+                  robot.urdf_path, robot.home, robot.joint_names)
     try:
         lag = TrackingLag(tau, h, robot.home)
         step = np.zeros(9)

@@ -311,7 +311,7 @@ def test_every_log_records_its_schema_and_a_newer_one_is_refused(tmp_path):
 
     with RunLogWriter(tmp_path / "now.mcap") as w:
         w.write("/run/summary", 0.0, {"sim_s": 0.0})
-    assert read_run(tmp_path / "now.mcap").log_schema == LOG_SCHEMA == 1
+    assert read_run(tmp_path / "now.mcap").log_schema == LOG_SCHEMA == 2
     for value, problem in ((LOG_SCHEMA + 1, "newer than this upright reads"), ("x", "expected a version number")):
         with RunLogWriter(tmp_path / f"{value}.mcap") as w:
             w.metadata("upright", {"log_schema": value})  # the later record is the one read

@@ -12,7 +12,10 @@ from upright_cli.balancing import KinematicState, balancing_constraints
 from upright_cli.mpc import MPC, load_config
 from upright_cli.mpc.config import ConfigError
 from upright_cli.mpc.constraints import ForceFreeBand, FrictionPyramid, SelfCollision, WrenchCone
-from upright_cli.mpc.model import NQ, NX, discrete_dynamics, integrate
+from upright_cli.mpc.model import discrete_dynamics, integrate
+
+NQ = 9  # the default robot's joints (the paper's: base x, y, yaw and the UR10's six)
+NX = 3 * NQ
 from upright_cli.mpc.qp import make_solver
 from upright_cli.planning import goal_from_offset, home_state, shared_robot
 
@@ -43,7 +46,7 @@ def test_discretisation_is_the_exact_flow_of_the_triple_integrator():
     Ac[NQ : 2 * NQ, 2 * NQ :] = np.eye(NQ)
     Bc = np.vstack([np.zeros((2 * NQ, NQ)), np.eye(NQ)])
     M = scipy.linalg.expm(np.block([[Ac, Bc], [np.zeros((NQ, NX + NQ))]]) * h)
-    A, B = discrete_dynamics(h)
+    A, B = discrete_dynamics(h, NQ)
     np.testing.assert_allclose(A, M[:NX, :NX], atol=1e-14)
     np.testing.assert_allclose(B, M[:NX, NX:], atol=1e-14)
     rng = np.random.default_rng(0)

@@ -1,7 +1,7 @@
-"""Robot model: generated URDF, home pose, EE kinematics and derivatives against finite differences."""
+"""Robot model of the default robot file (the paper's robot): generated URDF, home pose, EE
+kinematics and derivatives against finite differences. Robot files themselves: test_robot_file.py."""
 
 import dataclasses
-import importlib.metadata
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -9,9 +9,25 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from upright_cli import robot as robot_mod
-from upright_cli.errors import UprightError
-from upright_cli.robot import HOME, JOINT_NAMES, CollisionSphere, Limits, RobotModel, urdf_path, urdf_text
+from upright_cli import robot_file
+from upright_cli import urdf as urdf_mod
+from upright_cli.errors import RobotFileError, UprightError
+from upright_cli.robot import CollisionSphere, RobotModel
+from upright_cli.robot_file import load_robot_file
+
+#: The paper's robot, written out independently of robots/thing.yaml.
+JOINT_NAMES = ("base_x", "base_y", "base_yaw", "shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
+               "wrist_1_joint", "wrist_2_joint", "wrist_3_joint")
+HOME = np.array([-1.0, 1.0, 0.0, np.pi / 2, -np.pi / 4, np.pi / 2, -np.pi / 4, np.pi / 2, 0.417 * np.pi])
+THING = load_robot_file("thing")
+
+
+def urdf_text():
+    return urdf_mod.urdf_text(THING)
+
+
+def urdf_path():
+    return urdf_mod.urdf_path(THING)
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +89,7 @@ def test_urdf_content():
 
 
 def test_urdf_limits_match_limits(robot):
-    lim = Limits.default()
+    lim = robot.limits
     np.testing.assert_allclose(robot.model.lowerPositionLimit, lim.q_min)
     np.testing.assert_allclose(robot.model.upperPositionLimit, lim.q_max)
     np.testing.assert_allclose(robot.model.velocityLimit, lim.v_max)
@@ -89,21 +105,17 @@ def test_urdf_limits_match_limits(robot):
 
 def test_urdf_path_cache_dir(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    p = robot_mod.urdf_path.__wrapped__()
+    p = urdf_path()
     assert p.parent == tmp_path / "upright" and p.read_text() == urdf_text()
-    assert p == robot_mod.urdf_path.__wrapped__()  # same content, same name
+    assert p == urdf_path()  # same content, same name
     assert not list(p.parent.glob("*.tmp"))
 
 
-def test_missing_ur10_raises(monkeypatch):
-    def missing(name):
-        raise importlib.metadata.PackageNotFoundError(name)
-
-    monkeypatch.setattr(robot_mod.importlib.metadata, "distribution", missing)
-    monkeypatch.setattr(robot_mod.pin, "__file__", "/nonexistent/pinocchio/__init__.py")
-    monkeypatch.setattr(robot_mod.sys, "path", [])
-    with pytest.raises(UprightError, match="ur10_robot.urdf"):
-        robot_mod._find_ur10_urdf()
+def test_missing_example_robot_data_is_a_one_line_error(monkeypatch):
+    monkeypatch.setattr(robot_file, "_share_dirs", lambda: [])
+    with pytest.raises(RobotFileError, match=r"thing.yaml: arm: field 'urdf.example_robot_data': example-robot-data is "
+                                             r"not installed; install it with 'pip install example-robot-data'"):
+        load_robot_file("thing")
 
 
 # ---- home pose and mounting --------------------------------------------------------------------

@@ -49,13 +49,12 @@ def test_error_is_settling_noise_when_the_robot_holds_still(name):
     """Zero velocity commands for 1 s: objects placed exactly touching stay put to within
     PyBullet's contact settling (well under a millimetre), stacked and sloped ones included."""
     from upright_cli.planning import shared_robot
-    from upright_cli.robot import JOINT_NAMES
     from upright_cli.sim import World, object_errors
 
     robot = shared_robot()
     arr = load_arrangement(ARR / f"{name}.yaml")
     mu, _ = friction_assignment(arr)
-    world = World(arr, robot.urdf_path, robot.home, JOINT_NAMES, mu=mu)
+    world = World(arr, robot.urdf_path, robot.home, robot.joint_names, mu=mu)
     try:
         r_ew_w, C_we = world.tray_pose()
         r0 = {n: C_we.T @ (r - r_ew_w) for n, r in world.com_positions().items()}

@@ -30,6 +30,7 @@ class BenchResult:
     times_ms: np.ndarray
     failures: int
     qp_iterations_median: float
+    robot: str = "thing"
 
     def stats(self) -> dict:
         out = {}
@@ -39,15 +40,17 @@ class BenchResult:
         return out
 
     def as_dict(self) -> dict:
-        return {"arrangement": self.arrangement, "constraints": self.constraints, "solver": self.solver,
+        return {"robot": self.robot, "arrangement": self.arrangement, "constraints": self.constraints, "solver": self.solver,
                 "updates": int(len(self.times_ms)), **self.stats(), "failures": self.failures,
                 "qp_iterations_median": self.qp_iterations_median}
 
 
 def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: int = 200,
-               goal=(2.0, 0.0, -0.25), control_period: float = 0.01, config_path=None, on_update=None) -> BenchResult:
-    """Time ``updates`` policy updates of one case (see the module docstring)."""
-    robot = shared_robot()
+               goal=(2.0, 0.0, -0.25), control_period: float = 0.01, config_path=None, on_update=None,
+               robot=None) -> BenchResult:
+    """Time ``updates`` policy updates of one case (see the module docstring); robot: a robot
+    file or shipped robot's name (None: the default)."""
+    robot = shared_robot(robot)
     arr = load_arrangement(resolve_arrangement(arrangement))
     cfg = load_config(config_path, mode=mode, solver=solver)
     mpc = MPC(robot, arr, cfg, goal_from_offset(robot, goal))
@@ -67,4 +70,5 @@ def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: 
         x = advance(x, t + control_period)
         if on_update:
             on_update()
-    return BenchResult(arr.name, cfg.mode, mpc.solver_name, np.array(rows) * 1e3, failures, float(np.median(iters)))
+    return BenchResult(arr.name, cfg.mode, mpc.solver_name, np.array(rows) * 1e3, failures, float(np.median(iters)),
+                       robot.name)

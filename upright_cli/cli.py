@@ -178,9 +178,15 @@ SEED = click.IntRange(0, 2**32 - 1)
 MODE_CHOICE = click.Choice(list(MODES))
 
 
+ROBOT_OPTION = click.option(
+    "--robot", "-r", "robot", default=None, metavar="FILE|NAME",
+    help="Robot file, or the name of a shipped one (thing, ur10, panda) [default: thing, the paper's Ridgeback + UR10].")
+
+
 def run_options(f):
     """The options that define a controller run, shared by ``plan`` and ``sim``."""
     for opt in reversed([
+        ROBOT_OPTION,
         click.option("--arrangement", "-a", default="bottle", show_default=True,
                      help="Arrangement file, or the name of a shipped one (bottle, arch, cups, dice, box, wedge)."),
         click.option("--constraints", "-c", "mode", type=MODE_CHOICE, default=None,
@@ -305,22 +311,28 @@ def min_friction(file, cone, as_json):
 
 
 @main.command("robot")
+@ROBOT_OPTION
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of tables.")
 @translate_errors
-def robot_cmd(as_json):
+def robot_cmd(robot, as_json):
     """The robot as upright builds it: joints and limits, home, the tray at home, collision spheres.
 
     The tray pose is that of frame e (the tray's top centre) at the home configuration, in the
-    mobile base's frame and in the world; rpy is the tray's orientation in the base frame.
+    base's frame (the world, for a fixed base) and in the world; rpy is the tray's orientation
+    in the base frame.
     """
     from .planning import shared_robot
     from .robot import describe
 
-    d = describe(shared_robot())
+    d = describe(shared_robot(robot))
     if as_json:
         click.echo(_dumps(d))
         return
-    click.echo(f"robot: {d['urdf']}")
+    click.echo(f"robot: {d['name']} ({d['file']}), {d['base']} base, {d['nq']} joints")
+    if d["description"]:
+        click.echo(f"  {d['description']}")
+    click.echo(f"arm: {d['arm']['urdf']}, root {d['arm']['root']}, flange {d['arm']['flange']}")
+    click.echo(f"URDF: {d['urdf']}")
     click.echo(_table([{"joint": j["name"], "type": j["type"], "position": f"[{j['position'][0]:g}, {j['position'][1]:g}]",
                         "velocity": f"{j['velocity']:g}", "acceleration": f"{j['acceleration']:g}",
                         "jerk": f"{j['jerk']:g}", "home": f"{h:.4f}"} for j, h in zip(d["joints"], d["home"])]))
@@ -340,7 +352,7 @@ def robot_cmd(as_json):
               help="Write EE position, tray tilt and contact forces over the horizon to this PNG.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @translate_errors
-def plan(arrangement, mode, goal, solver, config_path, scenario, iterations, plot_path, as_json):
+def plan(robot, arrangement, mode, goal, solver, config_path, scenario, iterations, plot_path, as_json):
     """Plan from the home configuration to a goal by SQP run to convergence.
 
     Prints the planned EE path: final distance to the goal, peak EE speed and acceleration,
@@ -354,7 +366,7 @@ def plan(arrangement, mode, goal, solver, config_path, scenario, iterations, plo
             raise UserError(f"--plot {plot_path}: directory '{folder}' does not exist")
         if Path(plot_path).is_dir():
             raise UserError(f"--plot {plot_path}: is a directory")
-    summary, plan_, mpc = plan_from_home(arrangement, mode, goal, solver, config_path, scenario, iterations)
+    summary, plan_, mpc = plan_from_home(arrangement, mode, goal, solver, config_path, scenario, iterations, robot=robot)
     if plot_path:
         from .planning import plot_plan
 
@@ -363,7 +375,7 @@ def plan(arrangement, mode, goal, solver, config_path, scenario, iterations, plo
     if as_json:
         click.echo(_dumps(summary))
         return
-    click.echo(f"{summary['arrangement']} / {summary['constraints']} / goal {summary['goal']} / {summary['solver']}")
+    click.echo(f"{summary['robot']} / {summary['arrangement']} / {summary['constraints']} / goal {summary['goal']} / {summary['solver']}")
     click.echo(f"  converged: {summary['converged']} after {summary['iterations']} SQP iterations")
     click.echo(f"  final distance to goal: {summary['final_distance_m']:.4f} m (from {summary['initial_distance_m']:.4f} m)")
     click.echo(f"  peak EE speed {summary['peak_speed_mps']:.3f} m/s, peak EE acceleration {summary['peak_accel_mps2']:.3f} m/s^2")
@@ -407,7 +419,7 @@ def plan(arrangement, mode, goal, solver, config_path, scenario, iterations, plo
 @click.option("--gui", is_flag=True, help="Watch in the PyBullet window (needs a display).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @translate_errors
-def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, name, seed, mu_noise, latency,
+def sim(robot, arrangement, mode, goal, solver, config_path, scenario, duration, out, name, seed, mu_noise, latency,
         mu_scale, mass_error, com_error, pose_error, vibration, tracking_lag, gui, as_json):
     """Closed-loop PyBullet simulation of the balancing MPC, logged to an MCAP file.
 
@@ -417,7 +429,7 @@ def sim(arrangement, mode, goal, solver, config_path, scenario, duration, out, n
     """
     from .sim import SimOptions, Simulation
 
-    opt = SimOptions(arrangement=arrangement, mode=mode, goal=goal, duration=duration, solver=solver,
+    opt = SimOptions(arrangement=arrangement, robot=robot, mode=mode, goal=goal, duration=duration, solver=solver,
                      config_path=config_path, scenario=scenario, out=out, name=name, seed=seed, mu_noise=mu_noise,
                      gui=gui, latency=latency, mu_scale=mu_scale, mass_error=mass_error, com_error=com_error,
                      pose_error=pose_error, vibration=vibration, tracking_lag=tracking_lag)
@@ -594,9 +606,10 @@ def campaign(file, out, jobs, dry_run):
 @click.option("--updates", default=200, show_default=True, type=click.IntRange(10, 100_000), help="Timed updates per case.")
 @click.option("--goal", "-g", type=GOAL, default="2,0,-0.25", show_default=True, help="Goal offset the rollout moves toward [m].")
 @click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None, help="Controller configuration YAML.")
+@ROBOT_OPTION
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON list, one entry per case.")
 @translate_errors
-def bench(arrangements, modes, solver, updates, goal, config_path, as_json):
+def bench(arrangements, modes, solver, updates, goal, config_path, robot, as_json):
     """Time the MPC policy update on a closed-loop rollout of the model (per arrangement x mode).
 
     Prints median, p95 and max [ms] of the whole update and of each stage (linearise,
@@ -608,7 +621,8 @@ def bench(arrangements, modes, solver, updates, goal, config_path, as_json):
     results = []
     with click.progressbar(length=len(cases) * updates, label="benchmarking", file=sys.stderr) as bar:
         for a, m in cases:
-            results.append(bench_case(a, m, solver, updates, goal, config_path=config_path, on_update=lambda: bar.update(1)))
+            results.append(bench_case(a, m, solver, updates, goal, config_path=config_path, robot=robot,
+                                      on_update=lambda: bar.update(1)))
     rows = [r.as_dict() for r in results]
     if as_json:
         click.echo(_dumps(rows))

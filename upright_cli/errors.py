@@ -29,11 +29,12 @@ class UprightError(Exception):
     """Root of every error the library raises on bad input or an impossible request."""
 
 
-class ArrangementError(UprightError):
-    """An arrangement file is malformed or physically inconsistent.
+class FileError(UprightError):
+    """A user's file is malformed or inconsistent.
 
     The message is one line: ``FILE: ITEM: field 'FIELD': PROBLEM``, where ITEM names the
-    object or contact (``object 'bottle'``, ``contact [tray, bottle]``) and FIELD the key.
+    entry (``object 'bottle'``, ``contact [tray, bottle]``, ``joint 'elbow_joint'``) and FIELD
+    the key; either may be absent.
     """
 
     def __init__(self, source: str, item: str | None, field: str | None, problem: str):
@@ -49,6 +50,14 @@ class ArrangementError(UprightError):
     def __reduce__(self):
         # Exception pickles as cls(*self.args), and args holds only the joined message
         return (type(self), (self.source, self.item, self.field, self.problem))
+
+
+class ArrangementError(FileError):
+    """An arrangement file is malformed or physically inconsistent."""
+
+
+class RobotFileError(FileError):
+    """A robot file is malformed, or names a URDF, link or joint that does not fit it."""
 
 
 class InputProblem(Exception):

@@ -33,7 +33,9 @@ Topics (one message per control step, 100 Hz, unless said otherwise):
   only in a killed run)
 
 Metadata ``config`` holds the resolved configuration (values JSON-encoded); the arrangement
-file is the attachment ``arrangement.yaml`` and the URDF the simulator loaded ``robot.urdf``.
+file is the attachment ``arrangement.yaml``, the robot file ``robot.yaml`` (schema 2 on) and the
+URDF the simulator loaded ``robot.urdf``. ``/robot/state`` q, v, a have the robot's nq joints
+(``config`` ``joint_names``; 9 before schema 2).
 """
 
 from __future__ import annotations
@@ -53,7 +55,7 @@ from .errors import UprightError
 #: Version of the log's layout (topics, their fields, the metadata records), written in every
 #: log's ``upright`` metadata record (docs/design.md §Logs, reports, replay). Raise it when a
 #: change would make an older reader misread a log; logs from before it was recorded read as 0.
-LOG_SCHEMA = 1
+LOG_SCHEMA = 2
 
 
 def _vec(n: int) -> dict:

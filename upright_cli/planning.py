@@ -8,7 +8,7 @@ import numpy as np
 
 from .arrangement import load_arrangement, resolve_arrangement
 from .mpc import MPC, load_config
-from .mpc.model import NQ
+from .mpc.model import split_state
 
 
 def goal_from_offset(robot, offset, q_home=None) -> np.ndarray:
@@ -19,27 +19,31 @@ def goal_from_offset(robot, offset, q_home=None) -> np.ndarray:
 
 
 def home_state(robot, q_home=None) -> np.ndarray:
-    """x = [q_home, 0, 0], shape (27,) (``q_home`` default: the robot's home)."""
-    return np.r_[robot.home if q_home is None else q_home, np.zeros(2 * NQ)]
+    """x = [q_home, 0, 0], shape (3 nq,) (``q_home`` default: the robot's home)."""
+    return np.r_[robot.home if q_home is None else q_home, np.zeros(2 * robot.nq)]
 
 
-_ROBOT = None
+_ROBOTS: dict = {}
 
 
-def shared_robot():
-    """One robot model per process (building it parses and writes the URDF)."""
-    global _ROBOT
-    if _ROBOT is None:
-        from .robot import RobotModel
+def shared_robot(robot=None):
+    """One robot model per robot file per process (building one parses its file and writes its
+    URDF). robot: a robot file's path or a shipped robot's name (None: the default robot), or a
+    :class:`~upright_cli.robot_file.RobotDescription`."""
+    from .robot import RobotModel
+    from .robot_file import RobotDescription, load_robot_file
 
-        _ROBOT = RobotModel()
-    return _ROBOT
+    desc = robot if isinstance(robot, RobotDescription) else load_robot_file(robot)
+    if desc not in _ROBOTS:
+        _ROBOTS[desc] = RobotModel(desc)
+    return _ROBOTS[desc]
 
 
 def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solver=None, config_path=None,
-                   scenario=None, iterations=50):
-    """Run SQP to convergence from home; returns (summary dict, plan, mpc)."""
-    robot = shared_robot()
+                   scenario=None, iterations=50, robot=None):
+    """Run SQP to convergence from home; returns (summary dict, plan, mpc). robot: a robot
+    file or shipped robot's name (None: the default)."""
+    robot = shared_robot(robot)
     arr = load_arrangement(resolve_arrangement(arrangement))
     cfg = load_config(config_path, mode=mode, solver=solver)
     obstacles = ()
@@ -49,7 +53,7 @@ def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solv
 
         sc = load_scenario(scenario)
         obstacles = sc.controller_obstacles(cfg.projectile.constraint)
-        q_home = sc.start(q_home)
+        q_home = sc.start(robot)
     r_d = goal_from_offset(robot, goal, q_home)
     mpc = MPC(robot, arr, cfg, r_d, obstacles)
     x0 = home_state(robot, q_home)
@@ -59,11 +63,11 @@ def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solv
 
         raise UprightError(f"the first SQP iteration failed ({results[-1].status}); nothing was planned")
     ev = mpc.evaluate(plan, x0)
-    ee = robot.ee_kinematics(plan.X[:, :NQ], plan.X[:, NQ : 2 * NQ], plan.X[:, 2 * NQ :], derivatives=False)
+    ee = robot.ee_kinematics(*split_state(plan.X), derivatives=False)
     dist = np.linalg.norm(ee.r_ew_w - r_d, axis=1)
     tilt = np.degrees(np.arccos(np.clip(ee.C_we[:, 2, 2], -1, 1)))
     summary = {
-        "arrangement": arr.name, "constraints": cfg.mode, "solver": mpc.solver_name, "goal": list(goal),
+        "robot": robot.name, "arrangement": arr.name, "constraints": cfg.mode, "solver": mpc.solver_name, "goal": list(goal),
         "converged": bool(mpc.converged(results)),
         "iterations": len(results), "costs": [r.cost for r in results],
         "initial_distance_m": float(dist[0]), "final_distance_m": float(dist[-1]),
@@ -108,7 +112,7 @@ def plot_plan(mpc: MPC, plan, path) -> dict:
     from .vocabulary import GRAVITY_W
 
     robot = mpc.robot
-    ee = robot.ee_kinematics(plan.X[:, :NQ], plan.X[:, NQ : 2 * NQ], plan.X[:, 2 * NQ :], derivatives=False)
+    ee = robot.ee_kinematics(*split_state(plan.X), derivatives=False)
     t = plan.t0 + np.arange(len(plan.X)) * plan.dt
     kin = KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)
     real = balancing_constraints(mpc.arr, "full")

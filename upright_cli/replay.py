@@ -123,7 +123,7 @@ def log_run(rec, run) -> None:
     import rerun as rr
 
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    _log_robot(rec, run.frame("/robot/state"))
+    _log_robot(rec, run.frame("/robot/state"), run_robot(run))
     _log_tray(rec, run.frame("/ee/pose"))
     _log_objects(rec, run)
     _log_goal_and_obstacles(rec, run.config, run.frame("/obstacles/pose"))
@@ -211,16 +211,33 @@ def _shape_of(geom: ET.Element, colour):
     return None
 
 
-def _log_robot(rec, state) -> None:
-    """Static link shapes and per-step link poses oMf from FK of q (N, 9) at every step."""
+def run_robot(run):
+    """The robot a run was made with: its logged robot file (``robot.yaml``, its URDF found on
+    this machine), or the default robot for logs from before robot files."""
+    from .planning import shared_robot
+    from .robot_file import parse_robot
+
+    text = run.attachments.get("robot.yaml")
+    if text is None:
+        return shared_robot()
+    try:
+        text = text.decode()
+    except UnicodeDecodeError:
+        raise UprightError(f"{run.path}: attachment 'robot.yaml' is not UTF-8 text") from None
+    source = str(run.config.get("robot_file") or "")
+    desc = parse_robot(text, source=f"{run.path}:robot.yaml", name=str(run.config.get("robot") or "robot"),
+                       directory=Path(source).parent if source else None)
+    return shared_robot(desc)
+
+
+def _log_robot(rec, state, robot) -> None:
+    """Static link shapes and per-step link poses oMf from FK of q (N, nq) at every step."""
     import pinocchio as pin
     import rerun as rr
     from scipy.spatial.transform import Rotation
 
-    from .planning import shared_robot
-    from .robot import BASE_LINK, EE_LINK, NQ
+    from .robot_file import EE_LINK
 
-    robot = shared_robot()
     model = robot.model
     data = model.createData()
     geometry = collision_geometry(robot.urdf_path)
@@ -229,7 +246,7 @@ def _log_robot(rec, state) -> None:
 
     for name, _ in links:
         entity = f"world/robot/{name}"
-        colour = _BASE_COLOUR if name == BASE_LINK else _ROBOT_COLOUR
+        colour = _BASE_COLOUR if name in robot.description.body_links else _ROBOT_COLOUR
         items = geometry[name]
         for k, (xyz, rpy, geom) in enumerate(items):
             shape = _shape_of(geom, colour)
@@ -244,7 +261,10 @@ def _log_robot(rec, state) -> None:
                 rec.log(child, rr.Transform3D(translation=xyz, quaternion=rr.Quaternion(xyzw=quat)), static=True)
                 rec.log(child, shape, static=True)
 
-    q = state[[f"q_{i}" for i in range(NQ)]].to_numpy(float)
+    columns = [f"q_{i}" for i in range(robot.nq)]
+    if not set(columns) <= set(state.columns) or f"q_{robot.nq}" in state.columns:
+        raise UprightError(f"/robot/state: q does not have the {robot.nq} joints of robot '{robot.name}'")
+    q = state[columns].to_numpy(float)
     N = len(q)
     r = np.empty((len(links), N, 3))
     C = np.empty((len(links), N, 3, 3))

@@ -45,7 +45,7 @@ MAX_RADIUS = 10.0  # [m]
 MAX_SPEED = 100.0  # |velocity component| [m/s]
 MAX_TIME = 3600.0  # [s]
 MAX_OBSTACLES = 50  # per list
-BASE_POSITION_LIMIT = 10.0  # the base joints' limits, robot.BASE_POSITION_LIMIT (robot.py imports pinocchio)
+BASE_POSITION_LIMIT = 10.0  # |base_home| [m, rad]: the default robot's base limits (robots/thing.yaml)
 
 Coord = Annotated[float, Field(ge=-MAX_DISTANCE, le=MAX_DISTANCE)]
 Vec3 = Annotated[list[Coord], Field(min_length=3, max_length=3)]
@@ -129,11 +129,19 @@ class Scenario:
             out.append(Throw(p, r0, v0))
         return tuple(out)
 
-    def start(self, q_home: np.ndarray) -> np.ndarray:
-        """The robot's initial configuration (9,): ``q_home`` with the base at ``base_home`` if
-        the scenario sets one (the arm stays at home)."""
-        q = np.array(q_home, float)
+    def start(self, robot) -> np.ndarray:
+        """The initial configuration (nq,) of ``robot`` (a :class:`~upright_cli.robot.RobotModel`):
+        its home with the base (q[:3]) at ``base_home`` if the scenario sets one (the arm stays
+        at home); a fixed-base robot cannot move there, nor a base past its joints' limits."""
+        q = np.array(robot.home, float)
         if self.base_home is not None:
+            if not robot.planar:
+                raise ScenarioError(f"{self.source}: base_home: robot '{robot.name}' has a fixed base; remove "
+                                    "base_home or use a robot with a planar base")
+            lo, hi = robot.limits.q_min[:3], robot.limits.q_max[:3]
+            if np.any(self.base_home < lo) or np.any(self.base_home > hi):
+                raise ScenarioError(f"{self.source}: base_home: {self.base_home.tolist()} is outside robot "
+                                    f"'{robot.name}''s base limits {lo.tolist()} to {hi.tolist()}")
             q[:3] = self.base_home
         return q
 

@@ -146,14 +146,15 @@ def _rgba(c) -> str:
 
 
 @lru_cache(maxsize=2)
-def foxglove_urdf(urdf: str) -> str:
+def foxglove_urdf(urdf: str, body_links: tuple[str, ...] = ()) -> str:
     """The URDF text ``urdf`` (the simulator's, meshes by file path) made self-contained for a
     viewer: in every link, mesh visuals (the Collada files) and mesh collisions give way to one
     visual per collision mesh, its STL embedded as a binary-glTF ``data:`` URL; box collisions
     are kept. The tray's visual is dropped (the scene draws the tray, see :func:`scene_update`).
-    Visuals get the colours ``BASE_RGBA`` (base and arch) and ``ARM_RGBA`` (the rest).
+    Visuals get the colours ``BASE_RGBA`` (``body_links``: the base and mount chain) and
+    ``ARM_RGBA`` (the rest).
     Joints, links and frames are unchanged."""
-    from .robot import ARCH_LINK, BASE_LINK, EE_LINK
+    from .robot_file import EE_LINK
 
     try:
         robot = ET.fromstring(urdf)
@@ -164,7 +165,7 @@ def foxglove_urdf(urdf: str) -> str:
     urls: dict[str, str] = {}
     for link in robot.findall("link"):
         name = link.get("name")
-        material = "upright_base" if name in (BASE_LINK, ARCH_LINK) else "upright_arm"
+        material = "upright_base" if name in body_links else "upright_arm"
         for visual in link.findall("visual"):
             if visual.find("geometry/mesh") is not None or name == EE_LINK:
                 link.remove(visual)
@@ -303,7 +304,7 @@ class LinkTransforms:
         self.moving = [(p, c, fid[p], fid[c]) for _, kind, p, c in joints if kind != "fixed"]
 
     def transforms(self, t: float, q, fixed: bool = False) -> list[dict]:
-        """foxglove.FrameTransform dicts at time t [s] for configuration q (9,): of the fixed
+        """foxglove.FrameTransform dicts at time t [s] for configuration q (nq,): of the fixed
         joints (``fixed``; the same at every q) or of the moving ones. Rounded to TF_DIGITS."""
         import pinocchio as pin
 
@@ -330,14 +331,15 @@ class FoxgloveScene:
         self.links = LinkTransforms(robot, self.urdf)
         self.bodies, self.obstacles, self.goal_w = tuple(bodies), list(obstacles), np.asarray(goal_w, float)
         self.q_any = robot.home
+        self.body_links = robot.description.body_links
 
     def start(self, log, t: float = 0.0) -> None:
         """The once-per-run content: URDF attachment and topic, fixed-joint transforms, scene."""
         log.attach("robot.urdf", "application/xml", self.urdf.encode())
-        log.write("/robot_description", t, {"data": foxglove_urdf(self.urdf)})
+        log.write("/robot_description", t, {"data": foxglove_urdf(self.urdf, self.body_links)})
         log.write("/robot/tf_static", t, {"transforms": self.links.transforms(t, self.q_any, fixed=True)})
         log.write("/scene", t, scene_update(t, self.bodies, self.obstacles, self.goal_w))
 
     def control_step(self, log, t: float, q) -> None:
-        """The moving joints' transforms at time t [s] for the measured q (9,)."""
+        """The moving joints' transforms at time t [s] for the measured q (nq,)."""
         log.write("/robot/tf", t, {"transforms": self.links.transforms(t, q)})

@@ -73,6 +73,7 @@ class SimOptions:
     """
 
     arrangement: str = "bottle"
+    robot: str | None = None  # a robot file or shipped robot's name; None: the default (docs/design.md §Robot files)
     mode: str | None = None
     goal: tuple[float, float, float] = (2.0, 0.0, -0.25)
     duration: float = 10.0
@@ -126,6 +127,8 @@ def option_problems(opt: SimOptions) -> list[tuple[str, str]]:
             bad.append((name, f"{problem} (got {short_repr(getattr(opt, name))})"))
 
     need(isinstance(opt.arrangement, str) and opt.arrangement.strip() != "", "arrangement", "must be a file or a shipped name")
+    need(opt.robot is None or (isinstance(opt.robot, str) and opt.robot.strip() != ""), "robot",
+         "must be a robot file or a shipped robot's name")
     need(opt.mode is None or opt.mode in MODES, "mode", f"must be one of {', '.join(MODES)}")
     goal_ok = isinstance(opt.goal, (tuple, list)) and len(opt.goal) == 3 and all(_number(g) for g in opt.goal)
     need(goal_ok and all(abs(g) <= MAX_GOAL for g in opt.goal), "goal", f"must be 3 finite numbers within ±{MAX_GOAL:g} m")
@@ -447,7 +450,6 @@ class Simulation:
     def __init__(self, opt: SimOptions):
         from .mpc import MPC, load_config
         from .planning import goal_from_offset, home_state, shared_robot
-        from .robot import JOINT_NAMES
 
         check_options(opt)
         if opt.gui:
@@ -460,8 +462,11 @@ class Simulation:
         self.cfg = cfg = load_config(opt.config_path, mode=opt.mode, solver=opt.solver)
         self.scenario = None
         self.obstacles = ()
-        robot = shared_robot()
+        robot = shared_robot(opt.robot)
         self.robot = robot
+        if opt.vibration > 0 and not robot.planar:
+            raise UprightError(f"option 'vibration': it shakes the mobile base, and robot '{robot.name}' has a fixed base "
+                               "(use a robot with a planar base, or no vibration)")
         self.rng = np.random.default_rng(opt.seed)
         self.throws = ()
         self.q_home = robot.home.copy()
@@ -469,7 +474,7 @@ class Simulation:
             from .scenario import load_scenario
 
             self.scenario = load_scenario(opt.scenario)
-            self.q_home = self.scenario.start(self.q_home)  # its own start (e.g. the authors' throws)
+            self.q_home = self.scenario.start(robot)  # its own start (e.g. the authors' throws)
             self.obstacles = self.scenario.controller_obstacles(cfg.projectile.constraint)
             self.throws = self.scenario.throws(goal_from_offset(robot, (0.0, 0.0, 0.0), self.q_home), self.rng)
         self.r_d = goal_from_offset(robot, opt.goal, self.q_home)
@@ -488,7 +493,7 @@ class Simulation:
         # the objects' true bodies: the controller keeps the file's (its MPC is built above)
         self.body_errors = draw_body_errors(self.disturbances, [b.name for b in arr.bodies],
                                             {b.name: b.parent for b in arr.bodies}, opt.seed)
-        self.world = World(arr, robot.urdf_path, self.q_home, JOINT_NAMES, opt.gui, opt.physics_dt, mu,
+        self.world = World(arr, robot.urdf_path, self.q_home, robot.joint_names, opt.gui, opt.physics_dt, mu,
                            self.body_errors)
         if self.scenario is not None:
             for o in self.scenario.static + self.scenario.sudden:
@@ -687,8 +692,12 @@ def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
     if opt.log_file:  # its folder was made when the run was set up
         path = Path(opt.log_file)
     else:
-        path = log_path(opt.out, opt.name or f"{arr.name}-{cfg.mode}-g{goal_text(opt.goal)}")
+        from .robot_file import DEFAULT_ROBOT
+
+        robot = "" if sim.robot.name == DEFAULT_ROBOT else f"{sim.robot.name}-"  # the default's names as before
+        path = log_path(opt.out, opt.name or f"{robot}{arr.name}-{cfg.mode}-g{goal_text(opt.goal)}")
     resolved = {"options": asdict(opt), "arrangement_file": str(arr_path), "arrangement": arr.name, "mode": cfg.mode,
+                "robot": sim.robot.name, "robot_file": sim.robot.description.source, "joint_names": list(sim.robot.joint_names),
                 "goal_offset": list(opt.goal), "goal_w": r_d.tolist(), "solver": mpc.solver_name,
                 "controller": cfg.model_dump(), "seed": opt.seed, "friction_sim": mu, "version": __version__,
                 "balancing_formulation": "cone" if mpc.cone else "forces",
@@ -711,14 +720,15 @@ def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
     with RunLogWriter(path) as log:
         log.metadata("config", resolved)
         log.attach("arrangement.yaml", "application/yaml", arr.text.encode())
+        log.attach("robot.yaml", "application/yaml", sim.robot.description.text.encode())
         scene = FoxgloveScene(sim.robot, arr.bodies, resolved["obstacles"], r_d)
         scene.start(log)  # robot description, fixed-joint transforms and scene entities, at t = 0
         try:
             r_ew_w, C_we = world.tray_pose()
             r0_e = {n: C_we.T @ (r - r_ew_w) for n, r in world.com_positions().items()}
             q_cmd, _ = world.joint_state()
-            v_cmd = np.zeros(9)
-            a_cmd = np.zeros(9)
+            v_cmd = np.zeros(sim.robot.nq)
+            a_cmd = np.zeros(sim.robot.nq)
             plan, pending, next_update = None, [], 0  # pending: (plan, time it takes effect), in order
             lag = TrackingLag(opt.tracking_lag, h, q_cmd) if opt.tracking_lag is not None else None
             vib = BaseVibration(opt.vibration, opt.seed, h) if opt.vibration > 0 else None
@@ -752,12 +762,12 @@ def _run_logged(sim: Simulation, on_progress, on_interrupted) -> SimSummary:
                     if on_progress:
                         on_progress(t)  # the bar ends at 100 %
                     break
-                u = plan.command(t)[0] if plan is not None else np.zeros(9)
+                u = plan.command(t)[0] if plan is not None else np.zeros(sim.robot.nq)
                 q_cmd = q_cmd + h * v_cmd + h * h / 2 * a_cmd + h**3 / 6 * u
                 v_cmd = v_cmd + h * a_cmd + h * h / 2 * u
                 a_cmd = a_cmd + h * u
                 v_ref, q_ref = lag.step(step, v_cmd) if lag is not None else (v_cmd, q_cmd)
-                base_speed.append(float(np.hypot(v_cmd[0], v_cmd[1])))
+                base_speed.append(float(np.hypot(v_cmd[0], v_cmd[1])) if sim.robot.planar else 0.0)
                 if vib is not None:  # a physical disturbance of the base, not a command
                     dv = vib.velocity(t, base_speed[-1])
                     v_ref, q_ref = v_ref.copy(), q_ref.copy()

@@ -100,7 +100,7 @@ class ControllerConfig(Strict):
     min_tray_height: lowest allowed height of the tray's top surface above the ground [m]
     (a soft constraint like the collision distances; None: no ground).
     self_collision: keep the balanced objects' collision sphere clear of the arm and base
-    (``robot.SELF_COLLISION_PAIRS``; soft, like the obstacle distances).
+    (the robot file's ``self_collision`` pairs; soft, like the obstacle distances).
     balancing: how full/robust balancing enters the QP — ``forces`` (contact-force variables,
     as in the paper), ``cone`` (forces eliminated through each object's contact wrench cone;
     only for objects that share no contact with another object) or ``auto`` (cone where

@@ -39,7 +39,7 @@ import numpy as np
 from ..arrangement import Arrangement
 from ..balancing import KinematicState
 from .config import ControllerConfig
-from .model import NQ, NU, integrate
+from .model import integrate, split_state
 from .problem import Transcription
 from .qp import QP, QPSolution, make_solver
 
@@ -115,7 +115,7 @@ class UpdateResult:
 
 @dataclass(frozen=True)
 class Plan:
-    """A solved trajectory starting at time t0 [s]: states X (N+1, 27), jerks U (N, 9),
+    """A solved trajectory starting at time t0 [s]: states X (N+1, 3 nq), jerks U (N, nq),
     forces XI (N+1, n_xi), slacks S (N+1, n_s), node spacing dt [s]."""
 
     t0: float
@@ -131,16 +131,17 @@ class Plan:
         tau = t - self.t0
         k = int(np.clip(math.floor(tau / self.dt), 0, N - 1))
         if tau >= N * self.dt:
-            return integrate(self.X[N], np.zeros(NU), tau - N * self.dt)
+            return integrate(self.X[N], np.zeros_like(self.U[0]), tau - N * self.dt)
         return integrate(self.X[k], self.U[k], tau - k * self.dt)
 
     def command(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(jerk, acceleration, velocity) commands at time t, each shape (9,)."""
+        """(jerk, acceleration, velocity) commands at time t, each shape (nq,)."""
         N = len(self.U)
         k = int(np.clip(math.floor((t - self.t0) / self.dt), 0, N - 1))
         x = self.state(t)
-        u = self.U[k] if t - self.t0 < N * self.dt else np.zeros(NU)
-        return u, x[2 * NQ :], x[NQ : 2 * NQ]
+        u = self.U[k] if t - self.t0 < N * self.dt else np.zeros_like(self.U[0])
+        _, v, a = split_state(x)
+        return u, a, v
 
 
 class MPC(Transcription):
@@ -161,10 +162,10 @@ class MPC(Transcription):
     def initial_guess(self, x0: np.ndarray) -> np.ndarray:
         """Hold x0 over the horizon with zero jerk; forces that balance the objects at x0."""
         X = np.tile(x0, (self.N + 1, 1))
-        U = np.zeros((self.N, NU))
+        U = np.zeros((self.N, self.nq))
         XI = np.zeros((self.N + 1, self.nf))
         if self.nf:
-            ee = self.robot.ee_kinematics(x0[:NQ], x0[NQ : 2 * NQ], x0[2 * NQ :], derivatives=False)
+            ee = self.robot.ee_kinematics(*split_state(x0), derivatives=False)
             kin = KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)
             xi = self.bc.static_forces(kin)
             if xi is None:  # not balanceable here: least-squares forces are the best start
@@ -178,7 +179,7 @@ class MPC(Transcription):
         tau = t - plan.t0 + np.arange(N + 1) * dt
         j = np.clip(np.floor(tau / dt + 1e-9).astype(int), 0, N)
         sigma = tau - j * dt
-        Uext = np.vstack([plan.U, np.zeros((1, NU))])
+        Uext = np.vstack([plan.U, np.zeros((1, self.nq))])
         X = integrate(plan.X[j], Uext[j], sigma)
         U = Uext[j[:N]]
         jn = np.minimum(j + 1, N)

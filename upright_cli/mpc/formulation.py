@@ -50,11 +50,9 @@ def formulate(bc: BalancingConstraints, cfg: ControllerConfig, robot, obstacles=
     else:  # upward / aligned: kinematic rows a measured (tilted) state may not meet at once
         T_f, T_k, T_c = np.zeros((0, bc.n_eq)), np.eye(bc.n_eq), np.zeros((0, bc.n_eq))
     residual = BalancingResidual(bc, forces=bool(nf), cone=H_cone is not None)
-    from ..robot import SELF_COLLISION_PAIRS
-
     names = [sp.name for sp in robot.spheres]
     radii = robot.sphere_radii
-    pairs = [(names.index(a), names.index(b)) for a, b in SELF_COLLISION_PAIRS if a in names and b in names]
+    pairs = [(names.index(a), names.index(b)) for a, b in robot.self_collision]
     candidates = [
         BalancingEquality(residual, T_f),
         FrictionPyramid(bc.D) if nf else None,

@@ -15,7 +15,7 @@ import numpy as np
 
 from .constraints import BalancingResidual, Point
 from .constraints.layout import Layout
-from .model import NQ, NU, NX
+from .model import split_state
 
 
 class Objective:
@@ -28,8 +28,9 @@ class Objective:
         self.r_dw_w = r_dw_w
         self.dt = cfg.dt
         w = cfg.weights
-        self.Px_diag = self.dt * np.r_[np.full(NQ, w.joint_position), np.full(NQ, w.joint_velocity),
-                                       np.full(NQ, w.joint_acceleration)]
+        nq = layout.nq
+        self.Px_diag = self.dt * np.r_[np.full(nq, w.joint_position), np.full(nq, w.joint_velocity),
+                                       np.full(nq, w.joint_acceleration)]
 
     @property
     def least_squares(self) -> bool:
@@ -38,7 +39,8 @@ class Objective:
     def register(self, Pb) -> None:
         """Register the Hessian's blocks (per stage) in a :class:`~.pattern.PatternBuilder`."""
         L, w, dt, nf = self.L, self.cfg.weights, self.dt, self.L.nf
-        # state block: dense q-block (EE tracking) or, with least-squares rows, dense 27 x 27
+        NQ, NX, NU = L.nq, 3 * L.nq, L.nq
+        # state block: dense q-block (EE tracking) or, with least-squares rows, dense 3 nq x 3 nq
         if self.least_squares:
             self.sl_Px = Pb.add(L.xo, L.xo, np.ones((NX, NX), bool))
         else:
@@ -64,10 +66,12 @@ class Objective:
         return the gradient c (nz,) at the point."""
         L, w, sl, dt = self.L, self.cfg.weights, self.cfg.slack, self.dt
         X, U, XI, S, ee = p.X, p.U, p.XI, p.S, p.ee
+        NQ = L.nq
+        q, v, a = split_state(X)
         Jr = ee.derivatives.dr_dq
         Pq = dt * (w.ee_position * np.einsum("nik,nil->nkl", Jr, Jr) + w.joint_position * np.eye(NQ))
         if self.least_squares:
-            Jc = self.T_c @ self.residual.jacobian(p)  # (N+1, r, 27); node 0 is fixed, its block is harmless
+            Jc = self.T_c @ self.residual.jacobian(p)  # (N+1, r, 3 nq); node 0 is fixed, its block is harmless
             Jc[0] = 0.0
             Px = sl.quadratic * np.einsum("nri,nrj->nij", Jc, Jc) + np.diag(self.Px_diag)
             Px[:, :NQ, :NQ] += Pq - dt * w.joint_position * np.eye(NQ)
@@ -75,8 +79,8 @@ class Objective:
         else:
             P_values[self.sl_Px] = Pq.ravel()
         e = ee.r_ew_w - self.r_dw_w
-        gx = np.concatenate([dt * (w.ee_position * np.einsum("nik,ni->nk", Jr, e) + w.joint_position * X[:, :NQ]),
-                             dt * w.joint_velocity * X[:, NQ : 2 * NQ], dt * w.joint_acceleration * X[:, 2 * NQ :]], axis=1)
+        gx = np.concatenate([dt * (w.ee_position * np.einsum("nik,ni->nk", Jr, e) + w.joint_position * q),
+                             dt * w.joint_velocity * v, dt * w.joint_acceleration * a], axis=1)
         if self.least_squares:
             hc = self.residual.value(p) @ self.T_c.T
             hc[0] = 0.0
@@ -91,8 +95,9 @@ class Objective:
         X, U, XI, S, ee = p.X, p.U, p.XI, p.S, p.ee
         w, dt, sl = self.cfg.weights, self.dt, self.cfg.slack
         e = ee.r_ew_w - self.r_dw_w
-        J = 0.5 * dt * (w.ee_position * np.sum(e**2) + w.joint_position * np.sum(X[:, :NQ] ** 2)
-                        + w.joint_velocity * np.sum(X[:, NQ : 2 * NQ] ** 2) + w.joint_acceleration * np.sum(X[:, 2 * NQ :] ** 2)
+        q, v, a = split_state(X)
+        J = 0.5 * dt * (w.ee_position * np.sum(e**2) + w.joint_position * np.sum(q**2)
+                        + w.joint_velocity * np.sum(v**2) + w.joint_acceleration * np.sum(a**2)
                         + w.jerk * np.sum(U**2) + w.force * np.sum(XI**2))
         J += np.sum(sl.linear * S + 0.5 * sl.quadratic * S**2)
         if self.least_squares:

@@ -23,7 +23,7 @@ from ..balancing import balancing_constraints
 from .config import ControllerConfig
 from .constraints import BalancingEquality, ForceFreeBand, FrictionPyramid, ObstacleClearance, Point, WrenchCone, build_layout
 from .formulation import formulate
-from .model import NQ, NX, discrete_dynamics
+from .model import discrete_dynamics, split_state
 from .objective import Objective
 from .pattern import PatternBuilder
 from .qp import QP
@@ -44,12 +44,13 @@ class Transcription:
         self.r_dw_w = np.asarray(r_dw_w, float)
         self.obstacles = tuple(obstacles)
         self.N, self.dt = config.n_nodes, config.dt
-        self.A, self.B = discrete_dynamics(self.dt)
+        self.nq = robot.nq
+        self.A, self.B = discrete_dynamics(self.dt, self.nq)
         self.bc = balancing_constraints(arrangement, config.mode, mu_min)
         f = formulate(self.bc, config, robot, self.obstacles)
         self.blocks, self.nf, self.H_cone, self.T_c, self.residual = f.blocks, f.nf, f.H_cone, f.T_c, f.residual
         self.cone = f.H_cone is not None
-        self.layout = build_layout(self.N, self.nf, self.blocks, config.slack.grouping)
+        self.layout = build_layout(self.N, self.nq, self.nf, self.blocks, config.slack.grouping)
         self.nz, self.ns = self.layout.nz, self.layout.ns
         self.objective = Objective(config, self.layout, self.residual, self.T_c, self.r_dw_w)
         self._t = 0.0  # time of the current update [s]: obstacles are predicted from it
@@ -73,6 +74,7 @@ class Transcription:
         N, L = self.N, self.layout
         # --- equality constraint matrix: the initial state, the dynamics, the equality blocks
         Ab = PatternBuilder((L.m_eq, L.nz))
+        NX = 3 * self.nq
         Ab.add(0, L.xo[0], np.eye(NX, dtype=bool), np.eye(NX))
         Ab.add(L.row_dyn, L.xo[:N], self.A != 0, -self.A)
         Ab.add(L.row_dyn, L.uo, self.B != 0, -self.B)
@@ -120,7 +122,7 @@ class Transcription:
         cost or a merit)."""
         X, U, XI, S = self.unpack(z)
         spheres = derivatives and any(b.needs_spheres for b in self.blocks)
-        ee = self.robot.ee_kinematics(X[:, :NQ], X[:, NQ : 2 * NQ], X[:, 2 * NQ :], derivatives=derivatives,
+        ee = self.robot.ee_kinematics(*split_state(X), derivatives=derivatives,
                                       spheres=spheres)
         return Point(X, U, XI, S, ee, self.robot, self._t, self._tau)
 
@@ -135,6 +137,7 @@ class Transcription:
         c = self.objective.model(p, self.pat_P.values)
         # constraint rows: b for equalities (A dz = b), h for inequalities (G dz ≥ h)
         b = np.zeros(L.m_eq)
+        NX = 3 * self.nq
         b[:NX] = x_hat - X[0]
         dyn = X[1:] - X[:-1] @ self.A.T - U @ self.B.T
         b[L.row_dyn[:, None] + np.arange(NX)] = -dyn

@@ -25,7 +25,6 @@ from typing import ClassVar, Literal
 import numpy as np
 
 from ...balancing import KinematicState
-from ..model import NQ
 
 Kind = Literal["equality", "inequality", "band"]
 SlackGroup = Literal["balancing", "collision"]
@@ -60,7 +59,7 @@ class Point:
         (N+1, S, 3, 9)."""
         if self.ee.spheres is not None:
             return self.ee.spheres
-        return self.robot.sphere_positions(self.X[:, :NQ], jacobians=self.derivatives)
+        return self.robot.sphere_positions(self.X[:, : self.robot.nq], jacobians=self.derivatives)
 
 
 class Block:

@@ -19,16 +19,15 @@ from functools import cached_property
 
 import numpy as np
 
-from ..model import NU, NX
 from .base import Block
 
 
 @dataclass(frozen=True, eq=False)
 class Layout:
-    """N: intervals; nf: forces per node; ns: slacks per node; nz: variables.
+    """N: intervals; nq: joints; nf: forces per node; ns: slacks per node; nz: variables.
 
     xo, fo, so: offset of x_k, xi_k, s_k in z, shape (N+1,); uo: of u_k, shape (N,)
-    ix, iu, if_, is_: every variable's index in z, shapes (N+1, 27), (N, 9), (N+1, nf), (N+1, ns)
+    ix, iu, if_, is_: every variable's index in z, shapes (N+1, 3 nq), (N, nq), (N+1, nf), (N+1, ns)
     m_eq, m_in: equality and inequality rows; row_dyn: first row of the dynamics k → k+1 (N,)
     rows: per block, its first row at each node (equality or inequality rows by its kind),
         shape (N+1,), −1 at nodes before its first
@@ -37,6 +36,7 @@ class Layout:
     """
 
     N: int
+    nq: int
     nf: int
     ns: int
     nz: int
@@ -53,11 +53,11 @@ class Layout:
 
     @cached_property
     def ix(self) -> np.ndarray:
-        return self.xo[:, None] + np.arange(NX)
+        return self.xo[:, None] + np.arange(3 * self.nq)
 
     @cached_property
     def iu(self) -> np.ndarray:
-        return self.uo[:, None] + np.arange(NU)
+        return self.uo[:, None] + np.arange(self.nq)
 
     @cached_property
     def if_(self) -> np.ndarray:
@@ -68,7 +68,7 @@ class Layout:
         return self.so[:, None] + np.arange(self.ns)
 
     def unpack(self, z: np.ndarray):
-        """(X (N+1, 27), U (N, 9), XI (N+1, nf), S (N+1, ns)), copies out of a flat z (nz,)."""
+        """(X (N+1, 3 nq), U (N, nq), XI (N+1, nf), S (N+1, ns)), copies out of a flat z (nz,)."""
         return z[self.ix], z[self.iu], z[self.if_], z[self.is_]
 
     def pack(self, X, U, XI, S) -> np.ndarray:
@@ -82,8 +82,8 @@ class Layout:
         return np.arange(block.first_node, self.N + 1)
 
 
-def build_layout(N: int, nf: int, blocks: list[Block], grouping: str = "node") -> Layout:
-    """The layout of a horizon of N intervals with nf forces per node and these blocks.
+def build_layout(N: int, nq: int, nf: int, blocks: list[Block], grouping: str = "node") -> Layout:
+    """The layout of a horizon of N intervals for nq joints, with nf forces per node and these blocks.
     grouping: ``node`` (one balancing slack per node) or ``row`` (one per balancing row)."""
     slacks: list[slice | None] = []
     balancing = [b for b in blocks if b.slack == "balancing"]
@@ -102,6 +102,7 @@ def build_layout(N: int, nf: int, blocks: list[Block], grouping: str = "node") -
         else:
             slacks.append(None)
     ns = n_sbal + n_col
+    NX, NU = 3 * nq, nq
     stage = NX + NU + nf + ns
     xo = np.arange(N + 1) * stage
     uo = xo[:N] + NX
@@ -125,4 +126,4 @@ def build_layout(N: int, nf: int, blocks: list[Block], grouping: str = "node") -
             if b.kind != "equality" and k >= b.first_node:
                 rows[i][k] = r
                 r += b.rows * (2 if b.kind == "band" else 1)
-    return Layout(N, nf, ns, nz, xo, uo, fo, so, m_eq, r, row_dyn, tuple(rows), tuple(slacks), n_sbal)
+    return Layout(N, nq, nf, ns, nz, xo, uo, fo, so, m_eq, r, row_dyn, tuple(rows), tuple(slacks), n_sbal)
