@@ -75,11 +75,11 @@ def test_every_block_jacobian_matches_central_differences(problem):
         def value(X_, XI_):
             return b.value(mpc._point(mpc.pack(X_, U, XI_, S), derivatives=False))[nodes]
 
-        if b.state_columns:
+        if b.state:
             J = b.state_jacobian(p)[nodes]
-            assert J.shape == (len(nodes), b.rows, b.state_columns)
+            assert J.shape == (len(nodes), b.rows, b.state_columns(NQ))
             fd = np.empty_like(J)
-            for j in range(b.state_columns):
+            for j in range(b.state_columns(NQ)):
                 E = np.zeros_like(X)
                 E[:, j] = h
                 fd[:, :, j] = (value(X + E, XI) - value(X - E, XI)) / (2 * h)
@@ -116,8 +116,8 @@ def test_qp_rows_are_the_blocks_values(problem):
         np.testing.assert_allclose(rhs[rows], -(g + (0 if b.kind == "equality" else s)), rtol=1e-12, atol=1e-12)
         if b.kind == "band":
             np.testing.assert_allclose(qp.h[rows + b.rows], -(-g + s), rtol=1e-12, atol=1e-12)
-        if b.state_columns:
-            cols = L.xo[k] + np.arange(b.state_columns)
+        if b.state:
+            cols = L.xo[k] + np.arange(b.state_columns(NQ))
             np.testing.assert_allclose(M[np.ix_(rows, cols)], b.state_jacobian(p)[k], rtol=1e-12, atol=1e-12)
 
 

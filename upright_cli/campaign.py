@@ -11,8 +11,8 @@ duration: 10.0
 seed: 0                          # repeat r of every cell uses seed + r
 mu_noise: 0.05                   # seeded perturbation of the simulated friction (repeats differ)
 scenarios: [scenarios/throw_front.yaml]   # optional grid dimension (default: no scenario)
-# scenario and config_path files: as given, or relative to this file's folder
-overrides: {latency: none}       # any other run option, for every run
+# scenario, config_path and robot files: as given, or relative to this file's folder
+overrides: {latency: none}       # any other run option, for every run (robot: ur10 runs them on another robot)
 sweeps:                          # optional: each option swept alone (disturbances, latency, mu_noise)
   mu_scale: [1.0, 0.5, 0.2]      # run ids get -mu_scale0.5 ...; the nominal run once, as -nominal
 runs:                            # optional extra runs, each with its own overrides
@@ -181,6 +181,8 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
             extra["scenario"] = str(_relative_to(path, scenario))
         if extra.get("config_path"):
             extra["config_path"] = str(_relative_to(path, extra["config_path"]))
+        if extra.get("robot") and Path(extra["robot"]).suffix in (".yaml", ".yml"):  # a file, not a shipped name
+            extra["robot"] = str(_relative_to(path, extra["robot"]))
         fields = {"mu_noise": spec.mu_noise, **extra}
         opt = SimOptions(arrangement=arr, mode=mode, goal=tuple(float(g) for g in goal), duration=spec.duration,
                          seed=spec.seed + repeat, out=str(folder), log_file=str(folder / f"{run_id}.mcap"), **fields)
@@ -230,10 +232,11 @@ def _sweep_points(source: str, sweeps: dict, common: dict) -> list[tuple[str, di
 
 
 def _mark_unloadable(runs: list[CampaignRun]) -> list[CampaignRun]:
-    """The runs, each whose arrangement, scenario or controller file does not load marked
+    """The runs, each whose arrangement, robot, scenario or controller file does not load marked
     ``invalid`` with the loader's one-line message (each distinct file is loaded once)."""
     from .arrangement import load_arrangement
     from .mpc.config import load_config
+    from .robot_file import load_robot_file
     from .scenario import load_scenario
 
     problems: dict[tuple[str, str], str] = {}
@@ -252,7 +255,8 @@ def _mark_unloadable(runs: list[CampaignRun]) -> list[CampaignRun]:
     out = []
     for r in runs:
         o = r.options
-        why = (problem("arrangement", o.arrangement, load_arrangement) or problem("scenario", o.scenario, load_scenario)
+        why = (problem("arrangement", o.arrangement, load_arrangement) or problem("robot", o.robot, load_robot_file)
+               or problem("scenario", o.scenario, load_scenario)
                or problem("config", o.config_path, load_config))
         out.append(dataclasses.replace(r, invalid=why) if why else r)
     return out

@@ -56,6 +56,7 @@ import numpy as np
 
 from .disturbances import SWEPT
 from .errors import UprightError, short_repr
+from .robot_file import DEFAULT_ROBOT
 from .vocabulary import MODES
 
 MODE_ORDER = list(MODES)
@@ -260,8 +261,12 @@ def _run_row(rel: str, cfg, s) -> dict:
     scenario = _opt_scalar(cfg.get("scenario"), "config field 'scenario'", (str,))
     mu_noise = opts.get("mu_noise")
     mu_noise = None if mu_noise is None else _num(mu_noise, "config field 'options.mu_noise'")
-    row = {"file": rel, "arrangement": arrangement, "mode": mode, "goal": ",".join(f"{g:g}" for g in goal),
-           "scenario": Path(scenario).stem if scenario else "", "config": config_label(config_path),
+    robot = _opt_scalar(cfg.get("robot"), "config field 'robot'", (str,)) or DEFAULT_ROBOT  # older logs: the paper's
+    label = config_label(config_path)
+    if robot != DEFAULT_ROBOT:  # another robot is another series, like another controller
+        label = f"{label} on {robot}"
+    row = {"file": rel, "robot": robot, "arrangement": arrangement, "mode": mode, "goal": ",".join(f"{g:g}" for g in goal),
+           "scenario": Path(scenario).stem if scenario else "", "config": label,
            "duration_s": duration,
            "solver": _opt_scalar(cfg.get("solver"), "config field 'solver'", (str,)),
            "seed": _opt_scalar(cfg.get("seed"), "config field 'seed'", (int,)), "mu_noise": mu_noise,

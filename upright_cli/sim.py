@@ -369,7 +369,7 @@ class World:
         return np.array([s[0] for s in states]), np.array([s[1] for s in states])
 
     def command(self, v: np.ndarray, q: np.ndarray) -> None:
-        """Joint velocity command v (9,) [rad/s or m/s]; q (9,) is its integral (the servo's
+        """Joint velocity command v (nq,) [rad/s or m/s]; q (nq,) is its integral (the servo's
         position reference)."""
         n = len(self.joints)
         self.p.setJointMotorControlArray(self.robot, self.joints, self.p.POSITION_CONTROL, targetPositions=q.tolist(),

@@ -2,7 +2,7 @@
 
 Decision variables, ordered stage by stage (what piqp's multistage KKT solver needs):
 ``z = [x_0, u_0, xi_0, s_0,  x_1, u_1, xi_1, s_1,  …,  x_N, xi_N, s_N]`` with state
-``x = [q, v, a]`` (27), jerk ``u`` (9), contact forces ``xi`` (per the balancing mode) and up to
+``x = [q, v, a]`` (3 nq), jerk ``u`` (nq), contact forces ``xi`` (per the balancing mode) and up to
 two slacks ``s ≥ 0`` per node: one softens that node's balancing inequalities, the other its
 collision distances (kept apart so an unavoidable collision never relaxes balancing).
 
@@ -210,7 +210,7 @@ class MPC(Transcription):
         self.solver.solve(self._assemble(self._point(z), x0))
 
     def update(self, t: float, x_hat: np.ndarray, line_search: bool = False) -> UpdateResult:
-        """One real-time SQP iteration from the measured state x̂ = [q, v, a] (27,) at time t [s].
+        """One real-time SQP iteration from the measured state x̂ = [q, v, a] (3 nq,) at time t [s].
 
         Takes the full step (the real-time iteration) unless ``line_search``, which halves the
         step until the L1 merit (:meth:`merit`) does not increase. Never raises on a solver

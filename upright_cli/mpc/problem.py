@@ -88,7 +88,7 @@ class Transcription:
             builder = Ab if b.kind == "equality" else Gb
             rr, nn = (np.r_[rows, rows + b.rows], np.r_[nodes, nodes]) if b.kind == "band" else (rows, nodes)
             self._state_slices.append(
-                builder.add(rr, L.xo[nn], np.ones((b.rows, b.state_columns), bool)) if b.state_columns else None)
+                builder.add(rr, L.xo[nn], np.ones((b.rows, b.state_columns(self.nq)), bool)) if b.state else None)
             if b.force_jacobian is not None:
                 F = b.force_jacobian
                 builder.add(rows, L.fo[nodes], F != 0, F)
@@ -109,7 +109,7 @@ class Transcription:
     # ---- packing -------------------------------------------------------------------------------
 
     def unpack(self, z: np.ndarray):
-        """(X (N+1, 27), U (N, 9), XI (N+1, nf), S (N+1, ns)), copies out of a flat z."""
+        """(X (N+1, 3 nq), U (N, nq), XI (N+1, nf), S (N+1, ns)), copies out of a flat z."""
         return self.layout.unpack(z)
 
     def pack(self, X, U, XI, S) -> np.ndarray:
@@ -147,7 +147,7 @@ class Transcription:
             rows = (L.rows[i][nodes][:, None] + np.arange(blk.rows)).ravel()
             g = blk.value(p)[nodes]
             pattern = self.pat_A if blk.kind == "equality" else self.pat_G
-            J = blk.state_jacobian(p)[nodes] if blk.state_columns else None
+            J = blk.state_jacobian(p)[nodes] if blk.state else None
             if blk.kind == "equality":
                 b[rows] = -g.ravel()
             elif blk.kind == "band":

@@ -16,7 +16,7 @@ from .base import Block, Point
 
 
 def chain(J, ee) -> np.ndarray:
-    """Rows' derivative with respect to x = [q, v, a], shape (N+1, rows, 27), by the chain rule
+    """Rows' derivative with respect to x = [q, v, a], shape (N+1, rows, 3 nq), by the chain rule
     through the EE's (theta, omega, alpha, a_e); J: :class:`~upright_cli.balancing.KinematicJacobians`
     of the rows, ee: :class:`~upright_cli.robot.EEKinematics` with derivatives."""
     d = ee.derivatives
@@ -27,7 +27,7 @@ def chain(J, ee) -> np.ndarray:
 
 
 class BalancingResidual:
-    """h at every node, shape (N+1, n_eq), and dh/dx (N+1, n_eq, 27), cached on the point.
+    """h at every node, shape (N+1, n_eq), and dh/dx (N+1, n_eq, 3 nq), cached on the point.
 
     With forces (``forces``): h = GI(x) − F xi; with the forces eliminated through wrench cones:
     GI(x) itself; in the kinematic modes (upward, aligned): their equality rows."""
@@ -53,9 +53,9 @@ class BalancingResidual:
 
 class ResidualRows(Block):
     """Rows ``T h(x, xi)``: a projection T (rows, n_eq) of the shared balancing residual, with
-    Jacobian ``T dh/dx`` (every node's 27 state columns)."""
+    Jacobian ``T dh/dx`` (every node's 3 nq state columns)."""
 
-    state_columns = 27
+    state = "x"
 
     def __init__(self, residual: BalancingResidual, T: np.ndarray):
         self.residual, self.T = residual, T
@@ -130,7 +130,7 @@ class AlignedNormal(Block):
 
     name = "aligned normal"
     slack = "balancing"
-    state_columns = 27
+    state = "x"
 
     def __init__(self, bc: BalancingConstraints):
         self.bc = bc

@@ -8,7 +8,8 @@ A block states, once, everything the controller needs to place and fill its rows
 - ``first_node``: the first node it applies to (0 for rows on free variables, 1 for rows on the
   state, since node 0's state is the measurement);
 - ``slack``: the slack group that relaxes it (``balancing``, ``collision`` or None);
-- ``rows``: values per node; ``state_columns``: 27 (all of x = [q, v, a]), 9 (q only) or 0;
+- ``rows``: values per node; ``state``: ``x`` (its rows depend on all of x = [q, v, a]), ``q``
+  (on q only) or None, so :meth:`Block.state_columns` is 3 nq, nq or 0 for nq joints;
 - :meth:`Block.value` (N+1, rows) and :meth:`Block.state_jacobian` (N+1, rows, state_columns)
   at a :class:`Point`, for every node at once; ``force_jacobian`` (rows, n_xi), constant, or
   None when the block does not involve the contact forces.
@@ -33,7 +34,7 @@ SlackGroup = Literal["balancing", "collision"]
 class Point:
     """A linearisation point: every node's decision variables and the kinematics they imply.
 
-    X: states (N+1, 27); U: jerks (N, 9); XI: forces (N+1, n_xi); S: slacks (N+1, n_s)
+    X: states (N+1, 3 nq); U: jerks (N, nq); XI: forces (N+1, n_xi); S: slacks (N+1, n_s)
     ee: :class:`upright_cli.robot.EEKinematics` of every node (with derivatives when the point
         is for a QP, without for a merit or a cost)
     t: time of the update [s]; tau: node times relative to t, shape (N+1,) [s]
@@ -56,7 +57,7 @@ class Point:
     @cached_property
     def spheres(self) -> tuple[np.ndarray, np.ndarray | None]:
         """Collision-sphere centres (N+1, S, 3) [m] and, at a QP point, their q-Jacobians
-        (N+1, S, 3, 9)."""
+        (N+1, S, 3, nq)."""
         if self.ee.spheres is not None:
             return self.ee.spheres
         return self.robot.sphere_positions(self.X[:, : self.robot.nq], jacobians=self.derivatives)
@@ -65,16 +66,20 @@ class Point:
 class Block:
     """One kind of QP rows (see the module docstring). Subclasses set the class attributes
     (or the instance's, where they depend on the data) and implement :meth:`value` and, if
-    ``state_columns``, :meth:`state_jacobian`."""
+    ``state``, :meth:`state_jacobian`."""
 
     name: ClassVar[str] = "block"
     kind: Kind = "inequality"
     first_node: int = 1
     slack: SlackGroup | None = None
     rows: int = 0
-    state_columns: int = 0
+    state: ClassVar[str | None] = None
     force_jacobian: np.ndarray | None = None
     needs_spheres: ClassVar[bool] = False
+
+    def state_columns(self, nq: int) -> int:
+        """Columns of :meth:`state_jacobian` for a robot of nq joints: 3 nq, nq or 0."""
+        return {"x": 3 * nq, "q": nq, None: 0}[self.state]
 
     def value(self, p: Point) -> np.ndarray:
         """g at every node, shape (N+1, rows)."""

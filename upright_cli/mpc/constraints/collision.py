@@ -20,7 +20,7 @@ class ObstacleClearance(Block):
 
     name = "obstacle clearance"
     slack = "collision"
-    state_columns = 9
+    state = "q"
     needs_spheres = True
 
     def __init__(self, obstacles, radii: np.ndarray, names: list[str]):
@@ -52,7 +52,7 @@ class SelfCollision(Block):
 
     name = "self-collision"
     slack = "collision"
-    state_columns = 9
+    state = "q"
     needs_spheres = True
 
     def __init__(self, pairs: np.ndarray, radii: np.ndarray):
@@ -78,7 +78,7 @@ class TrayAboveGround(Block):
 
     name = "tray above ground"
     slack = "collision"
-    state_columns = 9
+    state = "q"
     rows = 1
 
     def __init__(self, min_height: float):

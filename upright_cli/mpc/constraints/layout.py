@@ -4,7 +4,7 @@ constraint blocks (docs/design.md §Model predictive controller).
 Variables, stage by stage (what piqp's multistage KKT solver needs):
 ``z = [x_0, u_0, xi_0, s_0,  x_1, u_1, xi_1, s_1,  …,  x_N, xi_N, s_N]``.
 
-Equality rows: the initial state (27), then per node k the equality blocks applying at k and the
+Equality rows: the initial state (3 nq), then per node k the equality blocks applying at k and the
 dynamics k → k+1. Inequality rows: per node k, the inequality and band blocks applying at k, in
 the order of the list (a band's two rows per value: ``+g`` rows, then ``−g`` rows).
 
