@@ -28,11 +28,13 @@ PROBLEMS = [
     ("bottle", "robust", {}, "static"),                                      # static obstacles
     ("bottle", "robust", {}, "throw_front"),                                 # a ball predicted at each node
     ("bottle", "robust", {"projectile": {"constraint": "path"}}, "throw_side"),  # nearest point of its flight
+    ("cups", "full", {"balancing": "forces"}, None, "panda"),               # 7 joints, no base
+    ("arch", "robust", {}, "static", "ur10"),                                # 6 joints, a pedestal
 ]
 
 
-def _mpc(arrangement, mode, changes, scenario):
-    robot = shared_robot()
+def _mpc(arrangement, mode, changes, scenario, robot=None):
+    robot = shared_robot(robot)
     cfg = load_config(mode=mode)
     d = cfg.model_dump()
     for k, v in changes.items():
@@ -46,7 +48,7 @@ def _mpc(arrangement, mode, changes, scenario):
     return MPC(robot, arr, cfg, goal_from_offset(robot, (-2.0, 1.0, 0.0), q_home), obstacles), home_state(robot, q_home)
 
 
-@pytest.fixture(scope="module", params=PROBLEMS, ids=lambda p: "-".join(str(x) for x in (p[0], p[1], p[3]) if x))
+@pytest.fixture(scope="module", params=PROBLEMS, ids=lambda p: "-".join(str(x) for x in (p[0], p[1], *p[3:]) if x))
 def problem(request):
     return _mpc(*request.param)
 
@@ -56,7 +58,7 @@ def _perturbed(mpc, x0, seed):
     rng = np.random.default_rng(seed)
     z = mpc.initial_guess(x0) + 0.05 * rng.standard_normal(mpc.nz)
     X, U, XI, S = mpc.unpack(z)
-    X[:, NQ:] *= 10  # velocities and accelerations of ~0.5: every term of the chain rule matters
+    X[:, mpc.nq :] *= 10  # velocities and accelerations of ~0.5: every term of the chain rule matters
     mpc._t = 0.3  # obstacles predicted from a time in flight
     return mpc.pack(X, U, XI, np.abs(S))
 
@@ -77,9 +79,9 @@ def test_every_block_jacobian_matches_central_differences(problem):
 
         if b.state:
             J = b.state_jacobian(p)[nodes]
-            assert J.shape == (len(nodes), b.rows, b.state_columns(NQ))
+            assert J.shape == (len(nodes), b.rows, b.state_columns(mpc.nq))
             fd = np.empty_like(J)
-            for j in range(b.state_columns(NQ)):
+            for j in range(b.state_columns(mpc.nq)):
                 E = np.zeros_like(X)
                 E[:, j] = h
                 fd[:, :, j] = (value(X + E, XI) - value(X - E, XI)) / (2 * h)
@@ -117,7 +119,7 @@ def test_qp_rows_are_the_blocks_values(problem):
         if b.kind == "band":
             np.testing.assert_allclose(qp.h[rows + b.rows], -(-g + s), rtol=1e-12, atol=1e-12)
         if b.state:
-            cols = L.xo[k] + np.arange(b.state_columns(NQ))
+            cols = L.xo[k] + np.arange(b.state_columns(mpc.nq))
             np.testing.assert_allclose(M[np.ix_(rows, cols)], b.state_jacobian(p)[k], rtol=1e-12, atol=1e-12)
 
 

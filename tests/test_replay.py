@@ -183,3 +183,24 @@ def test_thrown_ball_moves_in_the_recording(tmp_path):
     assert len(t) == len(ball) >= 40
     np.testing.assert_allclose(tr[-1][0], ball[["r_x", "r_y", "r_z"]].iloc[-1].to_numpy(), atol=1e-9)
     assert tr[0][0][0] - tr[-1][0][0] > 1.0  # flew over a metre toward the tray (-x)
+
+
+def test_a_panda_run_replays_with_its_own_robot(tmp_path):
+    """The log carries its robot file: replay rebuilds the 7-joint Panda, not the default robot."""
+    from upright_cli.replay import run_robot
+    from upright_cli.sim import SimOptions, run_simulation
+
+    summary = run_simulation(SimOptions(robot="panda", goal=(0.2, 0.0, 0.0), duration=0.3, out=str(tmp_path)))
+    run = read_run(summary.log)
+    robot = run_robot(run)
+    assert (robot.name, robot.nq) == ("panda", 7)
+    rrd = replay(summary.log, save=tmp_path / "p.rrd")
+    entities = {c.entity_path for c in rr.chunk.RrdReader(rrd).stream()}
+    assert "/world/robot/panda_link7" in entities and not any("shoulder_link" in e for e in entities)
+    # the link pose replayed at the last step is pinocchio's FK of the logged q
+    t, vals = _temporal(list(rr.chunk.RrdReader(rrd).stream()), "/world/robot/panda_link7", "Transform3D:translation")
+    q = run.frame("/robot/state")[[f"q_{i}" for i in range(7)]].to_numpy(float)
+    import pinocchio as pin
+
+    pin.framesForwardKinematics(robot.model, robot.data, q[-1])
+    np.testing.assert_allclose(np.ravel(vals[-1]), robot.data.oMf[robot.model.getFrameId("panda_link7")].translation, atol=1e-6)

@@ -377,3 +377,74 @@ def test_sphere_jacobians(robot):
         fd = _central(lambda qp, qm: robot.sphere_positions(qp, False)[0][0] - robot.sphere_positions(qm, False)[0][0],
                       q[n], h)
         assert rel_err(J[n], fd) <= 1e-6
+
+
+# ---- the other shipped robots: their tray poses against independently composed chains ------------
+
+def _panda_flange(q7):
+    """Panda flange (panda_link8) in panda_link0, from Franka's published modified-DH table
+    (independent of any URDF): T_i = Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i), then d = 0.107."""
+    a = [0.0, 0.0, 0.0, 0.0825, -0.0825, 0.0, 0.088]
+    d = [0.333, 0.0, 0.316, 0.0, 0.384, 0.0, 0.0]
+    alpha = [0.0, -np.pi / 2, np.pi / 2, np.pi / 2, -np.pi / 2, np.pi / 2, np.pi / 2]
+    M = np.eye(4)
+    for i in range(7):
+        M = M @ _T(_Rx(alpha[i])) @ _T(p=(a[i], 0.0, 0.0)) @ _T(Rz(q7[i])) @ _T(p=(0.0, 0.0, d[i]))
+    return M @ _T(p=(0.0, 0.0, 0.107))
+
+
+def _ur10_on_pedestal(q):
+    """robots/ur10.yaml by hand: pedestal 0.7 m, arm turned -90 deg, the paper's gripper and tray."""
+    return (_T(Rz(-np.pi / 2), (0.0, 0.0, 0.7)) @ _T(Rz(np.pi)) @ _ur10_dh(q)
+            @ _T(Rz(np.radians(15.0))) @ _T(Rz(np.pi) @ _Ry(-np.pi / 2), (0.0367, -0.0004, 0.3086)))
+
+
+def _panda_with_bracket(q):
+    """robots/panda.yaml by hand: the tray 0.2 m out along the flange axis, 5 cm to its -x, z = flange -x."""
+    return _panda_flange(q) @ _T(_Ry(-np.pi / 2), (-0.05, 0.0, 0.2))
+
+
+@pytest.mark.parametrize("name, nq, by_hand", [("ur10", 6, _ur10_on_pedestal), ("panda", 7, _panda_with_bracket)])
+def test_fixed_base_arms_match_their_published_kinematics(name, nq, by_hand):
+    from upright_cli.planning import shared_robot
+
+    robot = shared_robot(name)
+    assert (robot.nq, robot.nv, robot.planar) == (nq, nq, False) and robot.home.shape == (nq,)
+    rng = np.random.default_rng(3)
+    lo, hi = robot.limits.q_min, robot.limits.q_max
+    for q in [robot.home] + [np.clip(robot.home + 0.4 * rng.standard_normal(nq), lo, hi) for _ in range(4)]:
+        M = by_hand(q)
+        r, C = robot.ee_pose(q)
+        np.testing.assert_allclose(r, M[:3, 3], atol=1e-6)  # the URDFs round their constants to ~1e-7
+        np.testing.assert_allclose(C, M[:3, :3], atol=1e-6)
+    _, C = robot.ee_pose(robot.home)
+    assert np.degrees(np.arccos(C[2, 2])) < 0.1  # level at home
+    # the generic EE derivatives hold for these chains too
+    q = robot.home + 0.1 * rng.standard_normal(nq)
+    k = robot.ee_kinematics(q, np.zeros(nq), np.zeros(nq))
+    h = 1e-6
+    for j in range(nq):
+        e = np.zeros(nq)
+        e[j] = h
+        fd = (robot.ee_pose(q + e)[0] - robot.ee_pose(q - e)[0]) / (2 * h)
+        np.testing.assert_allclose(k.derivatives.dr_dq[0, :, j], fd, atol=1e-7)
+
+
+def test_robot_cli_describes_the_panda():
+    import json
+
+    from click.testing import CliRunner
+
+    from upright_cli.cli import main
+
+    res = CliRunner().invoke(main, ["robot", "--robot", "panda", "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output)
+    assert (d["name"], d["base"], d["nq"]) == ("panda", "fixed", 7)
+    assert [j["name"] for j in d["joints"]] == [f"panda_joint{i}" for i in range(1, 8)]
+    assert d["joints"][3]["position"] == pytest.approx([-3.0718, -0.0698])  # the URDF's, the file gives none
+    assert d["joints"][0]["acceleration"] == 15 and all(j["type"] == "revolute" for j in d["joints"])
+    M = _panda_with_bracket(np.array(d["home"]))
+    np.testing.assert_allclose(d["tray_at_home"]["position_world"], M[:3, 3], atol=1e-6)
+    np.testing.assert_allclose(d["tray_at_home"]["position_world"], [0.6, 0.0, 0.5], atol=1e-3)
+    assert d["self_collision"] == [["objects", "shoulder"], ["objects", "elbow"]]

@@ -17,7 +17,8 @@ from upright_cli.cli import main
 from upright_cli.log import read_run
 from upright_cli.sim import SimOptions, friction_assignment, is_dropped, run_simulation
 
-ARR = Path(__file__).resolve().parent.parent / "arrangements"
+ROOT = Path(__file__).resolve().parent.parent
+ARR = ROOT / "arrangements"
 TOPICS = {"/robot/state", "/robot/command", "/ee/pose", "/objects/pose", "/objects/error", "/mpc/stats", "/run/summary",
           "/obstacles/pose", "/ball/estimate",
           "/robot_description", "/robot/tf_static", "/robot/tf", "/scene"}  # the 3-D content, see test_log.py
@@ -339,3 +340,30 @@ def test_two_quick_ctrl_c_still_give_130_and_the_whole_summary(tmp_path):
     assert b"(interrupted)" in out  # the last line of the summary reached stdout
     run = read_run(path)
     assert run.complete and run.summary["interrupted"] is True
+
+
+@pytest.mark.parametrize("robot", ["ur10", "panda"])
+def test_fixed_base_arms_balance_the_bottle_in_robust_mode(tmp_path, robot):
+    """The issue's runs: `sim --robot R --goal 0.3,0.2,0 --arrangement bottle` (robust, 10 s)."""
+    r = CliRunner().invoke(main, ["sim", "--robot", robot, "--goal", "0.3,0.2,0", "--arrangement", "bottle",
+                                  "--out", str(tmp_path), "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.output[r.output.index("{"):])
+    assert d["dropped"] == [] and d["failed_updates"] == 0
+    assert d["goal_distance_m"] < 0.02 and d["max_error_m"]["bottle"] < 0.005
+    run = read_run(d["log"])
+    nq = {"ur10": 6, "panda": 7}[robot]
+    assert run.config["robot"] == robot and len(run.config["joint_names"]) == nq
+    assert run.attachments["robot.yaml"].decode() == (ROOT / "robots" / f"{robot}.yaml").read_text()
+    q = run.frame("/robot/state")
+    assert f"q_{nq - 1}" in q.columns and f"q_{nq}" not in q.columns
+    assert Path(d["log"]).name.startswith(f"{robot}-bottle-robust-")
+
+
+def test_a_fixed_base_cannot_vibrate_or_start_elsewhere(tmp_path):
+    r = CliRunner().invoke(main, ["sim", "--robot", "ur10", "--vibration", "2", "-d", "0.1", "--out", str(tmp_path)])
+    assert r.exit_code == 2 and "robot 'ur10' has a fixed base" in r.output and "vibration" in r.output
+    r = CliRunner().invoke(main, ["sim", "--robot", "panda", "--scenario", str(ROOT / "scenarios" / "throw_front.yaml"),
+                                  "-d", "0.1", "--out", str(tmp_path)])
+    assert r.exit_code == 2 and "base_home: robot 'panda' has a fixed base" in r.output
+    assert not list(tmp_path.iterdir())

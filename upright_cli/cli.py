@@ -616,7 +616,9 @@ def bench(arrangements, modes, solver, updates, goal, config_path, robot, as_jso
     assemble, solve). The machine's load moves absolute numbers: compare rows of one run.
     """
     from .bench import bench_case
+    from .planning import shared_robot
 
+    shared_robot(robot)  # a bad robot file fails before the progress bar
     cases = [(a, m) for a in arrangements for m in modes]
     results = []
     with click.progressbar(length=len(cases) * updates, label="benchmarking", file=sys.stderr) as bar:

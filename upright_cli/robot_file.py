@@ -358,7 +358,7 @@ def _pydantic_error(source: str, raw: Any, err: ValidationError) -> RobotFileErr
     e = err.errors()[0]
     loc, node, item, rest = list(e["loc"]), raw, None, []
     for k, part in enumerate(loc):
-        if isinstance(part, int):
+        if isinstance(part, int) and k and str(loc[k - 1]) in _ITEMS:
             entry = node[part] if isinstance(node, list) and part < len(node) else None
             kind = _ITEMS.get(str(loc[k - 1]), str(loc[k - 1])) if k else "entry"
             label = entry.get("name") if isinstance(entry, dict) else None
@@ -371,11 +371,19 @@ def _pydantic_error(source: str, raw: Any, err: ValidationError) -> RobotFileErr
         if k == 1 and loc[0] == "base" and part in ("planar", "fixed"):
             continue  # the discriminator pydantic adds to the path
         rest.append(str(part))
-        node = node.get(part) if isinstance(node, dict) else None
+        node = node.get(part) if isinstance(node, dict) else node[part] if isinstance(node, list) and isinstance(
+            part, int) and part < len(node) else None
     if item is None and rest:
         item, rest = rest[0], rest[1:]
+    problem = validation_problem(e)
+    if e["type"] == "value_error":  # our own checks say what is wrong, value included
+        problem = str(e.get("ctx", {}).get("error", problem))
+    if e["type"] in ("union_tag_invalid", "union_tag_not_found"):  # the base's type
+        tag = e.get("ctx", {}).get("tag")
+        rest.append(e.get("ctx", {}).get("discriminator", "'type'").strip("'"))
+        problem = "must be 'planar' or 'fixed'" + (f" (got {tag!r})" if tag is not None else "")
     field = ".".join(rest) or None
-    return RobotFileError(source, item, field, validation_problem(e))
+    return RobotFileError(source, item, field, problem)
 
 
 def _vec(v) -> tuple[float, float, float]:
