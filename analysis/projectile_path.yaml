@@ -1,4 +1,4 @@
-# Projectile formulations compared (issue 9): the same 40 throws, 20 head-on and 20 from the
+# Projectile formulations compared: the same 40 throws, 20 head-on and 20 from the
 # side, from the authors' two homes (scenarios/throw_*.yaml), bottle, robust constraints, 10 s
 # runs. Controller: projectile/path.yaml.
 name: projectile_path

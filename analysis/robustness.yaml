@@ -1,4 +1,4 @@
-# The robustness study (issue 11): each simulator-only disturbance swept alone, from nominal to
+# The robustness study: each simulator-only disturbance swept alone, from nominal to
 # where objects fall, for the paper's arrangements and the wedge (whose minimum friction is not
 # zero), full and robust constraints, three seeds per point; and aligned where it applies: the
 # bottle, one object on the tray. Aligned holds the tray normal along the EE's gravito-inertial

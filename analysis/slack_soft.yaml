@@ -1,4 +1,4 @@
-# Slack-model comparison (issue 9): arrangements with and without stacks, full and robust
+# Slack-model comparison: arrangements with and without stacks, full and robust
 # constraints, the three Fig. 5 goals, 10 s runs, nominal friction. Controller: slack/soft.yaml.
 name: slack_soft
 description: Slack model 'soft' (analysis/slack/soft.yaml)

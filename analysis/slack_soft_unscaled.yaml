@@ -1,4 +1,4 @@
-# Slack-model comparison (issue 9): arrangements with and without stacks, full and robust
+# Slack-model comparison: arrangements with and without stacks, full and robust
 # constraints, the three Fig. 5 goals, 10 s runs, nominal friction. Controller: slack/soft_unscaled.yaml.
 name: slack_soft_unscaled
 description: Slack model 'soft_unscaled' (analysis/slack/soft_unscaled.yaml)

@@ -68,6 +68,42 @@ def test_no_import_circles():
     assert _cycle(graph) == [], " -> ".join(_cycle(graph))
 
 
+#: The layers, in import order: a module imports only from its own layer or those before it.
+#: Data flows the other way: files are read into arrangements and robots, which the balancing
+#: and robot models turn into the MPC's rows; a simulation runs the MPC and writes a log that
+#: reports and replays read (docs/design.md §Conventions). A module prefix covers a subpackage.
+LAYERS = [
+    ("foundation", {"", "_quiet", "errors", "vocabulary", "geometry", "disturbances", "log", "mpc.model",
+                    "mpc.pattern"}),
+    ("inputs", {"shapes", "arrangement", "robot_file", "obstacles", "scenario", "estimation", "mpc.config", "mpc.qp"}),
+    ("models", {"contacts", "friction", "balancing", "urdf", "robot"}),
+    ("controller", {"mpc"}),
+    ("runs", {"planning", "bench", "scene", "sim"}),
+    ("studies", {"campaign", "report", "replay"}),
+    ("interface", {"cli"}),
+]
+
+
+def _layer(module: str) -> int:
+    """The layer of a module: that of its longest listed prefix."""
+    name = module.removeprefix("upright_cli").removeprefix(".")
+    best, rank = -1, None
+    for i, (_, names) in enumerate(LAYERS):
+        for n in names:
+            if (name == n or name.startswith(n + ".") or n == "") and len(n) > best:
+                best, rank = len(n), i
+    return rank
+
+
+def test_imports_follow_the_layers():
+    graph = _graph()
+    upward = [f"{a} ({LAYERS[_layer(a)][0]}) imports {b} ({LAYERS[_layer(b)][0]})"
+              for a, targets in graph.items() for b in targets if _layer(b) > _layer(a)]
+    assert upward == []
+    assert _layer("upright_cli.mpc.constraints.base") == 3 and _layer("upright_cli.mpc.model") == 0
+    assert _layer("upright_cli.sim.world") == 4 and _layer("upright_cli.cli") == 6
+
+
 def test_no_class_over_about_200_lines():
     long = []
     for path in PACKAGE.rglob("*.py"):
