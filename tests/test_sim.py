@@ -270,9 +270,9 @@ def test_static_obstacle_is_avoided_in_closed_loop(tmp_path):
 def test_compute_time_is_summarised_over_the_first_window(tmp_path, monkeypatch):
     """compute_ms covers the updates before COMPUTE_WINDOW_S (the paper's first 6 s), and
     compute_ms_all every update; both agree with the per-update log."""
-    from upright_cli import sim as sim_mod
+    from upright_cli.sim import summary as sim_summary  # the window's home, where the run reads it
 
-    monkeypatch.setattr(sim_mod, "COMPUTE_WINDOW_S", 0.25)
+    monkeypatch.setattr(sim_summary, "COMPUTE_WINDOW_S", 0.25)
     s = run_simulation(SimOptions(arrangement="bottle", mode="robust", duration=0.5, out=str(tmp_path)))
     stats = read_run(s.log).frame("/mpc/stats")
     early = stats[stats["t"] < 0.25]["total_ms"]

@@ -1,0 +1,298 @@
+"""The run loop: PyBullet stepped at 1 kHz, the MPC updated every control period, the metrics
+tracked and everything logged (docs/design.md §One control step and the metrics,
+§Interruptions and failures).
+
+- Every ``control_period`` (10 ms) of simulated time the MPC is updated from
+  x̂ = [measured q, measured v, commanded a] (3 nq,). Between updates the plan's jerk u (nq,)
+  is integrated exactly into the commands at every physics step h [s]:
+  ``q += h v + h²/2 a + h³/6 u``, ``v += h a + h²/2 u``, ``a += h u``.
+- ``latency="measured"`` applies each new plan only once its measured compute time has
+  elapsed in simulated time (the next update waits for the previous one); a number is a fixed
+  delay [s]; ``"none"`` applies it at once.
+- A tracking lag filters what the joint servos get; a base vibration adds a velocity [m/s] to
+  the base's x, y (a physical disturbance, not a command) (:mod:`upright_cli.disturbances`).
+- After every physics step: each object's error and drop (:mod:`upright_cli.sim.metrics`) and
+  the scenario's events (:mod:`upright_cli.sim.tracker`).
+- Compute time is the wall time of the whole policy update call.
+- Ctrl-C or SIGTERM end the run early with a complete, readable log (its summary marked
+  ``interrupted``); more signals while the log is finished are ignored.
+
+``sim`` is a set-up :class:`~upright_cli.sim.simulation.Simulation`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..disturbances import BaseVibration, TrackingLag, measured_vibration
+from .metrics import is_dropped, object_errors
+from .naming import goal_text, log_path
+from .summary import SimSummary, compute_summaries
+from .tracker import ScenarioTracker, obstacle_meta
+
+
+class _Interrupt(BaseException):
+    """SIGTERM, raised like KeyboardInterrupt so no ``except Exception`` on the way swallows it."""
+
+
+def simulate(sim, on_progress) -> SimSummary:
+    """The run with its signal handling: SIGTERM ends it like Ctrl-C, and whatever happens the
+    caller gets its own SIGTERM and SIGINT handlers back."""
+
+    def on_term(signum, frame):
+        raise _Interrupt()
+
+    def on_int(signum, frame):  # the first Ctrl-C stops the run; more must not cut its log short
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        raise KeyboardInterrupt
+
+    saved = {}
+    try:
+        if os.name == "posix":
+            saved[signal.SIGTERM] = signal.signal(signal.SIGTERM, on_term)
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # leave others' handlers be
+            saved[signal.SIGINT] = signal.signal(signal.SIGINT, on_int)
+    except ValueError:  # not the main thread: signals are not ours to handle
+        pass
+
+    def quiet():  # once interrupted, more signals must not cut the log short (a campaign worker
+        for sig in saved:  # can get SIGTERM twice: from the campaign and as its parent dies)
+            signal.signal(sig, signal.SIG_IGN)
+
+    try:
+        return _run_logged(sim, on_progress, quiet)
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+
+
+def _log_file(sim) -> Path:
+    """The run's log: the option's exact path, or a new name in ``out``."""
+    opt = sim.opt
+    if opt.log_file:  # its folder was made when the run was set up
+        return Path(opt.log_file)
+    from ..robot_file import DEFAULT_ROBOT
+
+    robot = "" if sim.robot.name == DEFAULT_ROBOT else f"{sim.robot.name}-"  # the default's names as before
+    return log_path(opt.out, opt.name or f"{robot}{sim.arr.name}-{sim.cfg.mode}-g{goal_text(opt.goal)}")
+
+
+def _resolved_config(sim) -> dict:
+    """The log's ``config`` metadata: the options and everything the set-up resolved from them."""
+    opt, arr, cfg, mpc = sim.opt, sim.arr, sim.cfg, sim.mpc
+    return {"options": asdict(opt), "arrangement_file": str(sim.arr_path), "arrangement": arr.name, "mode": cfg.mode,
+            "robot": sim.robot.name, "robot_file": sim.robot.description.source, "joint_names": list(sim.robot.joint_names),
+            "goal_offset": list(opt.goal), "goal_w": sim.r_d.tolist(), "solver": mpc.solver_name,
+            "controller": cfg.model_dump(), "seed": opt.seed, "friction_sim": sim.mu, "version": __version__,
+            "balancing_formulation": "cone" if mpc.cone else "forces",
+            "scenario": sim.scenario.source if sim.scenario else None,
+            "obstacles": obstacle_meta(sim),
+            "disturbances": sim.disturbances.as_dict() | {"drawn": sim.body_errors.as_dict()}}
+
+
+def _run_logged(sim, on_progress, on_interrupted) -> SimSummary:
+    """Open the log, run the loop until its end or an interruption, and log the summary."""
+    from ..log import RunLogWriter
+    from ..scene import FoxgloveScene
+
+    path = _log_file(sim)
+    resolved = _resolved_config(sim)
+    t_wall0 = time.perf_counter()
+    tracker = ScenarioTracker(sim)
+    sim.log_file = path
+    with RunLogWriter(path) as log:
+        log.metadata("config", resolved)
+        log.attach("arrangement.yaml", "application/yaml", sim.arr.text.encode())
+        log.attach("robot.yaml", "application/yaml", sim.robot.description.text.encode())
+        scene = FoxgloveScene(sim.robot, sim.arr.bodies, resolved["obstacles"], sim.r_d)
+        scene.start(log)  # robot description, fixed-joint transforms and scene entities, at t = 0
+        loop = _ControlLoop(sim, tracker, log, scene, on_progress)
+        try:
+            loop.run()
+        except (KeyboardInterrupt, _Interrupt):
+            loop.interrupted = True
+            on_interrupted()
+        summary = loop.summary(path, resolved["disturbances"], t_wall0)
+        log.write("/run/summary", loop.t, summary.as_dict() | {"dropped_at": loop.dropped})
+    return summary
+
+
+class _ControlLoop:
+    """One run's loop and its state between steps: the commands q_cmd, v_cmd, a_cmd (nq,)
+    integrated from the plan in force, the plans waiting for their time to take effect, and
+    what the run measures (largest object errors [m], drop times [s], update wall times [s])."""
+
+    def __init__(self, sim, tracker: ScenarioTracker, log, scene, on_progress):
+        opt = sim.opt
+        self.sim, self.opt, self.world, self.mpc = sim, opt, sim.world, sim.mpc
+        self.tracker, self.log, self.scene, self.on_progress = tracker, log, scene, on_progress
+        self.h = opt.physics_dt
+        self.steps_per_update = int(round(opt.control_period / opt.physics_dt))
+        self.n_steps = int(round(opt.duration / opt.physics_dt))
+        self.compute: list[tuple[float, float]] = []  # every update: (its time, its wall time) [s]
+        self.failures = 0
+        self.max_err = {b.name: 0.0 for b in sim.arr.bodies}
+        self.dropped: dict[str, float] = {}  # object: when it dropped [s]
+        self.interrupted = False
+        self.t = 0.0
+        self.v_tray, self.base_speed = [], []  # every physics step: the tray's velocity, the base's commanded speed
+
+    def run(self) -> None:
+        """Every physics step to the run's end, each preceded by the control step due then."""
+        self._start()
+        for step in range(self.n_steps + 1):
+            self.t = t = step * self.h
+            if step == self.next_update and step < self.n_steps:
+                self.control_step(step, t)
+            while self.pending and t >= self.pending[0][1] - 1e-12:
+                self.plan = self.pending.pop(0)[0]
+            if step == self.n_steps:
+                if self.on_progress:
+                    self.on_progress(t)  # the bar ends at 100 %
+                break
+            self.physics_step(step, t)
+            if self.on_progress and step % self.steps_per_update == 0:
+                self.on_progress(t)
+
+    def _start(self) -> None:
+        """The state at t = 0: the objects' r(0), the commands at rest where the robot is, no plan."""
+        world, opt, h = self.world, self.opt, self.h
+        self.r_ew_w, self.C_we = world.tray_pose()
+        self.r0_e = {n: self.C_we.T @ (r - self.r_ew_w) for n, r in world.com_positions().items()}
+        self.q_cmd, _ = world.joint_state()
+        self.v_cmd = np.zeros(self.sim.robot.nq)
+        self.a_cmd = np.zeros(self.sim.robot.nq)
+        self.plan, self.pending, self.next_update = None, [], 0  # pending: (plan, time it takes effect), in order
+        self.lag = TrackingLag(opt.tracking_lag, h, self.q_cmd) if opt.tracking_lag is not None else None
+        self.vib = BaseVibration(opt.vibration, opt.seed, h) if opt.vibration > 0 else None
+        self.err = {n: 0.0 for n in self.r0_e}  # object errors of the latest physics step
+        self.tracker.physics_step(0.0, self.r_ew_w, self.C_we)  # launches at t = 0
+
+    def control_step(self, step: int, t: float) -> None:
+        """The MPC updated at t from x̂ = [measured q, measured v, commanded a]; a successful
+        plan queued for the time it takes effect; the state logged."""
+        q, v = self.world.joint_state()
+        self.tracker.control_step(t, q, self.log)
+        x_hat = np.r_[q, v, self.a_cmd]
+        w0 = time.perf_counter()
+        res = self.mpc.update(t, x_hat)
+        wall = time.perf_counter() - w0
+        self.compute.append((t, wall))
+        self.failures += not res.success
+        apply_at = t + self._delay(wall)
+        if res.success:
+            self.pending.append((self.mpc.plan_, apply_at))
+        self.next_update = step + self._wait(wall)
+        self.scene.control_step(self.log, t, q)
+        _log_control_step(self.log, t, q, v, self.a_cmd, self.world, self.r_ew_w, self.C_we, res, wall, apply_at,
+                          self.err, self.dropped)
+
+    def _delay(self, wall: float) -> float:
+        """The latency [s] between an update's state and its plan taking effect, for an update
+        that took ``wall`` [s]."""
+        latency = self.opt.latency
+        return wall if latency == "measured" else 0.0 if latency == "none" else latency
+
+    def _wait(self, wall: float) -> int:
+        """Physics steps to the next update: one control period, or with measured latency as
+        many whole periods as this update took."""
+        if self.opt.latency == "measured":  # the next update starts when this one is done
+            return self.steps_per_update * max(1, math.ceil(wall / self.opt.control_period - 1e-9))
+        return self.steps_per_update
+
+    def physics_step(self, step: int, t: float) -> None:
+        """From t to t + h: the commands integrated and sent to the servos, PyBullet stepped, the
+        scenario's events and the objects' errors updated."""
+        world = self.world
+        u = self._integrate(t)
+        v_ref, q_ref = self._servo_references(step, t)
+        world.command(v_ref, q_ref)
+        if step % self.steps_per_update == 0:
+            self.log.write("/robot/command", t, {"t": t, "v": self.v_cmd, "a": self.a_cmd, "u": u})
+        world.step()
+        self.v_tray.append(world.tray_velocity())
+        if self.vib is not None:
+            self.vib.observe(self.v_tray[-1], self.base_speed[-1])
+        self.r_ew_w, self.C_we = world.tray_pose()
+        self.tracker.physics_step(t + self.h, self.r_ew_w, self.C_we)
+        self._measure(t + self.h)
+
+    def _integrate(self, t: float) -> np.ndarray:
+        """The plan's jerk u (nq,) at t (zero before the first plan), integrated exactly over one
+        physics step into the q, v, a commands; returns u."""
+        h = self.h
+        u = self.plan.command(t)[0] if self.plan is not None else np.zeros(self.sim.robot.nq)
+        self.q_cmd = self.q_cmd + h * self.v_cmd + h * h / 2 * self.a_cmd + h**3 / 6 * u
+        self.v_cmd = self.v_cmd + h * self.a_cmd + h * h / 2 * u
+        self.a_cmd = self.a_cmd + h * u
+        return u
+
+    def _servo_references(self, step: int, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(v_ref, q_ref) (nq,) for the joint servos: the commands, through the tracking lag and
+        shaken by the base vibration when the run has them."""
+        h = self.h
+        v_ref, q_ref = self.lag.step(step, self.v_cmd) if self.lag is not None else (self.v_cmd, self.q_cmd)
+        self.base_speed.append(float(np.hypot(self.v_cmd[0], self.v_cmd[1])) if self.sim.robot.planar else 0.0)
+        if self.vib is not None:  # a physical disturbance of the base, not a command
+            dv = self.vib.velocity(t, self.base_speed[-1])
+            v_ref, q_ref = v_ref.copy(), q_ref.copy()
+            v_ref[:2] += dv
+            # the base's x, y servo tracks velocity alone while it shakes: its stiff position
+            # term would turn the disturbance into a resonance (3x the level at the EE)
+            q_ref[:2] = self.world.joint_state()[0][:2] + h * v_ref[:2]
+        return v_ref, q_ref
+
+    def _measure(self, t: float) -> None:
+        """Every object's error after the physics step that ends at t; an object off the tray is
+        dropped at t."""
+        self.err, rel = object_errors(self.r_ew_w, self.C_we, self.world.com_positions(), self.r0_e)
+        for n, e in self.err.items():
+            self.max_err[n] = max(self.max_err[n], e)
+            if n not in self.dropped and is_dropped(rel[n]):
+                self.dropped[n] = t
+
+    def summary(self, path: Path, disturbances: dict, t_wall0: float) -> SimSummary:
+        """The run's summary, once it has ended (the world is closed here); ``disturbances``
+        are the logged settings and drawn bodies, ``t_wall0`` the run's start [s, perf_counter]."""
+        sim, world = self.sim, self.world
+        r_ew_w, _ = world.tray_pose()
+        world.close()
+        compute_ms, compute_ms_all = compute_summaries(self.compute)
+        summary = SimSummary(
+            log=str(path), max_error_m={n: float(e) for n, e in self.max_err.items()}, dropped=sorted(self.dropped),
+            goal_distance_m=float(np.linalg.norm(r_ew_w - sim.r_d)), compute_ms=compute_ms, compute_ms_all=compute_ms_all,
+            sim_s=float(self.t), wall_s=float(time.perf_counter() - t_wall0), updates=len(self.compute),
+            failed_updates=self.failures, interrupted=self.interrupted, warnings=list(sim.warnings))
+        if self.failures:
+            summary.warnings.append(f"{self.failures} of {len(self.compute)} policy updates failed (previous plan kept; "
+                                    "the statuses are in /mpc/stats)")
+        summary.scenario = self.tracker.summary() if sim.scenario is not None else None
+        summary.disturbances = disturbances | {"measured": measured_vibration(self.v_tray, self.base_speed, self.h)}
+        return summary
+
+
+def _log_control_step(log, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall, apply_at, err, dropped):
+    """Log the state at a control step; ``err`` are the object errors the loop has just
+    computed for this very state."""
+    from scipy.spatial.transform import Rotation
+
+    from ..log import frame_transform
+
+    log.write("/robot/state", t, {"t": t, "q": q, "v": v, "a": a_cmd})
+    log.write("/ee/pose", t, frame_transform(t, "world", "tray_measured", r_ew_w, Rotation.from_matrix(C_we).as_quat()))
+    for n, (r, quat) in world.object_poses().items():
+        log.write("/objects/pose", t, frame_transform(t, "world", n, r, quat))
+    log.write("/objects/error", t, {"t": t, "error_m": err, "dropped": sorted(dropped)})
+    log.write("/mpc/stats", t, {"t": t, "success": res.success, "status": res.status, "qp_iterations": res.qp_iterations,
+                                "cost": res.cost, "slack_max": res.slack_max, "violation_max": res.violation_max,
+                                "linearise_ms": res.t_linearise * 1e3, "assemble_ms": res.t_assemble * 1e3,
+                                "solve_ms": res.t_solve * 1e3, "total_ms": wall * 1e3, "applied_at": apply_at})
+    log.flush()
