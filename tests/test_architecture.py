@@ -34,8 +34,10 @@ def _graph() -> dict[str, set[str]]:
     modules = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
     graph = {}
     for name, path in modules.items():
-        # a package's __init__ re-exports its modules: an edge to the package is to its parts
-        graph[name] = {m for m in _imports(path, name) if m in modules and m != name}
+        # a package's __init__ re-exports its modules, so an edge to a package leads on to its
+        # parts; a module's import of its own package is of a sibling (``from . import x`` is
+        # recorded as ``pkg.x`` too), not of the __init__, so that edge is left out
+        graph[name] = {m for m in _imports(path, name) if m in modules and m != name and not name.startswith(m + ".")}
     return graph
 
 
@@ -46,8 +48,6 @@ def _cycle(graph) -> list[str]:
         state[n] = "open"
         stack.append(n)
         for m in sorted(graph[n]):
-            if m.startswith(n + "."):  # a package importing its own submodules is not a circle
-                continue
             if state.get(m) == "open":
                 return stack[stack.index(m):] + [m]
             if m not in state and (c := visit(m)):
@@ -116,3 +116,5 @@ def test_no_class_over_about_200_lines():
 def test_the_circle_finder_finds_circles():
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert _cycle({"a": {"b", "a.x"}, "b": set(), "a.x": {"b"}}) == []
+    # through a package's re-exports: c imports the package p, whose module p.x imports c
+    assert _cycle({"c": {"p"}, "p": {"p.x"}, "p.x": {"c"}}) == ["c", "p", "p.x", "c"]
