@@ -607,9 +607,11 @@ def campaign(file, out, jobs, dry_run):
 @click.option("--goal", "-g", type=GOAL, default="2,0,-0.25", show_default=True, help="Goal offset the rollout moves toward [m].")
 @click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None, help="Controller configuration YAML.")
 @ROBOT_OPTION
+@click.option("--compare", type=SOLVER_CHOICE, default=None,
+              help="Time a second QP solver on the same updates, in the same run, and print the ratio.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON list, one entry per case.")
 @translate_errors
-def bench(arrangements, modes, solver, updates, goal, config_path, robot, as_json):
+def bench(arrangements, modes, solver, updates, goal, config_path, robot, compare, as_json):
     """Time the MPC policy update on a closed-loop rollout of the model (per arrangement x mode).
 
     Prints median, p95 and max [ms] of the whole update and of each stage (linearise,
@@ -624,7 +626,7 @@ def bench(arrangements, modes, solver, updates, goal, config_path, robot, as_jso
     with click.progressbar(length=len(cases) * updates, label="benchmarking", file=sys.stderr) as bar:
         for a, m in cases:
             results.append(bench_case(a, m, solver, updates, goal, config_path=config_path, robot=robot,
-                                      on_update=lambda: bar.update(1)))
+                                      compare=compare, on_update=lambda: bar.update(1)))
     rows = [r.as_dict() for r in results]
     if as_json:
         click.echo(_dumps(rows))
@@ -636,6 +638,13 @@ def bench(arrangements, modes, solver, updates, goal, config_path, robot, as_jso
             s = r[f"{stage}_ms"]
             entry[f"{stage} med/p95/max [ms]"] = f"{s['median']:.2f} / {s['p95']:.2f} / {s['max']:.2f}"
         entry["fails"] = r["failures"]
+        entry["re-solves max/total"] = f"{r['resolves']['max']} / {r['resolves']['total']}"
+        entry["fallbacks"] = r["fallbacks"]
+        if "compare" in r:
+            c = r["compare"]
+            entry[f"vs {c['solver']}: total med/p95/max [ms]"] = \
+                f"{c['total_ms']['median']:.2f} / {c['total_ms']['p95']:.2f} / {c['total_ms']['max']:.2f}"
+            entry["ratio"] = f"{c['ratio']:.2f}"
         table.append(entry)
     click.echo(_table(table))
 

@@ -107,6 +107,8 @@ class UpdateResult:
     t_linearise: float
     t_assemble: float
     t_solve: float
+    resolves: int = 0  # daqp: solves after the first, rows added that the first broke
+    fallback: bool = False  # daqp failed and the sparse QP was solved by piqp
 
     @property
     def t_total(self) -> float:
@@ -153,7 +155,22 @@ class MPC(Transcription):
                  solver: str | None = None):
         super().__init__(robot, arrangement, config, r_dw_w, obstacles, mu_min)
         self.solver_name = solver or config.solver
-        self.solver = make_solver(self.solver_name, config.qp_tolerance, stages=self.N + 1)
+        self.condenser = None
+        if self.solver_name == "daqp":  # condensed QP, active set; piqp on the sparse QP if it fails
+            from .condensing import Condenser
+            from .daqp_backend import DaqpBackend
+
+            self.condenser = Condenser(self)
+            self.active_set = DaqpBackend()
+            # its dense algebra is on matrices of a few hundred: BLAS threads only contend (on 2
+            # cores: medians 3x, spikes to 100 ms), so the process keeps to one from here on
+            import threadpoolctl
+
+            threadpoolctl.threadpool_limits(1, user_api="blas")
+            self.solver = make_solver("piqp", config.qp_tolerance, stages=self.N + 1)
+        else:
+            self.solver = make_solver(self.solver_name, config.qp_tolerance, stages=self.N + 1)
+        self.fallbacks = 0  # updates daqp could not solve (piqp solved them)
         self.plan_: Plan | None = None
         self._z: np.ndarray | None = None  # current iterate (the plan in force, flattened)
 
@@ -190,6 +207,8 @@ class MPC(Transcription):
     # ---- SQP -----------------------------------------------------------------------------------------
 
     def _sqp_step(self, z: np.ndarray, x_hat: np.ndarray):
+        if self.condenser is not None:
+            return self._condensed_step(z, x_hat)
         t0 = time.perf_counter()
         p = self._point(z)
         t1 = time.perf_counter()
@@ -203,11 +222,38 @@ class MPC(Transcription):
         t3 = time.perf_counter()
         return p, qp, sol, (t1 - t0, t2 - t1, t3 - t2)
 
+    def _condensed_step(self, z: np.ndarray, x_hat: np.ndarray):
+        """:meth:`_sqp_step` on the condensed QP with daqp; on its failure, the sparse QP with
+        piqp (``sol.fallback``). Returns the problem as :class:`~.condensing.CondensedStep` or
+        :class:`~.qp.QP`, whichever was solved."""
+        from .condensing import CondensedStep
+
+        t0 = time.perf_counter()
+        p = self._point(z)
+        t1 = time.perf_counter()
+        cq, const = self.condenser.assemble(p, x_hat)
+        problem = CondensedStep(cq, const, self.condenser.free)
+        t2 = time.perf_counter()
+        bad = problem.non_finite()
+        if bad:
+            sol = QPSolution(None, f"rejected: QP data '{bad}' not finite", 0, 0.0)
+            return p, problem, sol, (t1 - t0, t2 - t1, 0.0)
+        r = self.active_set.solve(cq)
+        if r.w is not None:
+            sol = QPSolution(self.condenser.expand(r.w, cq.d), "solved", r.iterations, r.solve_time, r.resolves)
+            return p, problem, sol, (t1 - t0, t2 - t1, time.perf_counter() - t2)
+        qp = self._assemble(p, x_hat)
+        sol = self.solver.solve(qp)
+        sol = QPSolution(sol.x, f"{sol.status} (fallback: {r.status})", sol.iterations, sol.solve_time, r.resolves, True)
+        return p, qp, sol, (t1 - t0, t2 - t1, time.perf_counter() - t2)
+
     def warm_up(self, x0: np.ndarray) -> None:
         """Pay the one-off costs — the solver's set-up and sparsity analysis, piqp's choice of KKT
         solver — on the QP at x0, before the clock starts. The plan is left untouched."""
         z = self.initial_guess(np.asarray(x0, float))
         self.solver.solve(self._assemble(self._point(z), x0))
+        if self.condenser is not None:  # the cold active-set solve, whose active set warm-starts update 0
+            self._condensed_step(z, np.asarray(x0, float))
 
     def update(self, t: float, x_hat: np.ndarray, line_search: bool = False) -> UpdateResult:
         """One real-time SQP iteration from the measured state x̂ = [q, v, a] (3 nq,) at time t [s].
@@ -225,12 +271,15 @@ class MPC(Transcription):
         except Exception as exc:  # numerical trouble anywhere must not kill a running robot
             return UpdateResult(False, f"error: {type(exc).__name__}: {exc}", 0, math.nan, math.nan, math.nan,
                                 0.0, 0.0, 0.0, 0.0)
+        self.fallbacks += sol.fallback
         problem = "" if sol.success else sol.status
         if sol.success:
-            problem = unsafe_solution(qp, sol.x, self.cfg.qp_tolerance)
+            problem = unsafe_solution(qp, sol.x, self.cfg.qp_tolerance) if isinstance(qp, QP) else \
+                qp.unsafe(sol.x, self.cfg.qp_tolerance)
         if problem:
             kept = self.cost(self._z) if self._z is not None else math.nan
-            return UpdateResult(False, problem, sol.iterations, kept, math.nan, violation, 0.0, tl, ta, ts)
+            return UpdateResult(False, problem, sol.iterations, kept, math.nan, violation, 0.0, tl, ta, ts,
+                                sol.resolves, sol.fallback)
         step = sol.x
         if line_search:
             m0 = self.merit(z, x_hat)
@@ -245,7 +294,7 @@ class MPC(Transcription):
         X, U, XI, S = self.unpack(z_new)
         self.plan_ = Plan(t, self.dt, X, U, XI, S)
         return UpdateResult(True, sol.status, sol.iterations, qp.objective(step) + self.cost(z, p),
-                            float(S.max(initial=0.0)), violation, float(step_max), tl, ta, ts)
+                            float(S.max(initial=0.0)), violation, float(step_max), tl, ta, ts, sol.resolves, sol.fallback)
 
     def plan(self, x0: np.ndarray, max_iterations: int = 50, tol: float = 1e-4) -> tuple[Plan | None, list[UpdateResult]]:
         """SQP with a merit line search to convergence from x0 at t = 0.

@@ -51,6 +51,8 @@ class QPSolution:
     status: str
     iterations: int
     solve_time: float  # [s]
+    resolves: int = 0  # an active-set solver's solves after its first (rows added)
+    fallback: bool = False  # solved by the fallback solver after the first one failed
 
     @property
     def success(self) -> bool:

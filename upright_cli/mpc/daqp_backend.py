@@ -1,0 +1,112 @@
+"""The condensed QP solved by daqp, a dual active-set solver, warm-started from the previous
+update's active set (docs/design.md §Condensed QP and the active-set solver).
+
+With H = RᵀR (Cholesky) and u = R⁻ᵀ f, the substitution v = R w + u turns the condensed QP
+into a least-distance problem,
+
+    min ½ |v|²   s.t.  lo + M u ≤ M v ≤ hi + M u,   M = C R⁻¹,
+
+which daqp solves with an identity Hessian (``H=None``): the triangular solves for M are
+BLAS's, and only for the rows handed to daqp. Those are *screened*: the equalities, the rows
+active in the previous solution, and the rows whose distance to a bound at the current
+iterate (w = 0) is below ``margin`` in w's units. The solution is then checked against every
+row of the QP; any row it violates by more than ``tolerance (1 + |bound|)`` is added and the
+problem re-solved, at most ``max_resolves`` times. So what is returned is the optimum of the
+whole QP, to that tolerance, or a failure (the controller then solves the sparse QP with its
+fallback).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import cho_factor, solve_triangular
+
+from .condensing import CondensedQP
+
+
+@dataclass(frozen=True)
+class ActiveSetResult:
+    """w (nw,) or None; status; iterations (daqp's, summed); resolves: solves after the
+    first; rows: rows handed to daqp in the last solve; solve_time [s]."""
+
+    w: np.ndarray | None
+    status: str
+    iterations: int
+    resolves: int
+    rows: int
+    solve_time: float
+
+
+class DaqpBackend:
+    """daqp on condensed QPs, screened and verified (see the module docstring)."""
+
+    name = "daqp"
+
+    def __init__(self, tolerance: float = 1e-9, max_resolves: int = 3, margin: float = 0.0, iter_limit: int = 2000):
+        import daqp
+
+        self._daqp = daqp
+        self.tolerance, self.max_resolves, self.margin, self.iter_limit = tolerance, max_resolves, margin, iter_limit
+        self._active: np.ndarray | None = None  # rows active in the last solution (bool, m)
+        self._lower: np.ndarray | None = None  # ... at their lower bound
+
+    def reset(self) -> None:
+        """Forget the active set (the next solve starts cold)."""
+        self._active = None
+
+    def solve(self, q: CondensedQP) -> ActiveSetResult:
+        t0 = time.perf_counter()
+        m, n = q.C.shape
+        try:
+            R = cho_factor(q.H, lower=False, check_finite=False)[0]
+        except np.linalg.LinAlgError:
+            return ActiveSetResult(None, "daqp: Hessian not positive definite", 0, 0, 0, time.perf_counter() - t0)
+        R = np.triu(R)
+        u = solve_triangular(R, q.f, trans="T", check_finite=False)
+        work = q.eq | (np.minimum(-q.lo, q.hi) <= 0.0)  # equalities, rows active or broken at w = 0
+        if self.margin > 0:
+            work |= np.minimum(-q.lo, q.hi) <= self.margin * np.linalg.norm(q.C, axis=1)
+        warm = self._active is not None and len(self._active) == m
+        active, lower = (self._active, self._lower) if warm else (np.zeros(m, bool), np.zeros(m, bool))
+        work |= active
+        scale = self.tolerance * (1.0 + np.maximum(np.abs(np.where(np.isfinite(q.lo), q.lo, 0.0)),
+                                                    np.abs(np.where(np.isfinite(q.hi), q.hi, 0.0))))
+        iterations, resolves = 0, 0
+        while True:
+            rows = np.flatnonzero(work)
+            M = solve_triangular(R, q.C[rows].T, trans="T", check_finite=False).T  # C R⁻¹
+            shift = M @ u
+            sense = np.where(q.eq[rows], 5, 0).astype(np.int32)
+            if warm:  # warm start: the active rows at the same bound (daqp: 1 active, 2 lower)
+                act = active[rows] & ~q.eq[rows]
+                sense[act] = np.where(lower[rows][act], 3, 1)
+            v, _, flag, info = self._daqp.solve(None, None, M, q.hi[rows] + shift, q.lo[rows] + shift, sense,
+                                                iter_limit=self.iter_limit, primal_tol=self.tolerance)
+            iterations += int(info["iterations"])
+            w = solve_triangular(R, v - u, check_finite=False) if flag == 1 else None
+            if w is None or not np.all(np.isfinite(w)):
+                if warm:  # a warm active set daqp could not use (degenerate rows): once more, cold
+                    warm = False
+                    continue
+                self._active = None
+                why = f"exit flag {flag}" if flag != 1 else "solution not finite"
+                return ActiveSetResult(None, f"daqp: {why}", iterations, resolves, len(rows), time.perf_counter() - t0)
+            lam = info["lam"]
+            active, lower = np.zeros(m, bool), np.zeros(m, bool)
+            active[rows[lam != 0]] = True
+            lower[rows[lam < 0]] = True
+            warm = True
+            Cw = q.C @ w
+            violated = ~(((q.lo - Cw) <= scale) & ((Cw - q.hi) <= scale))  # NaN counts as violated
+            if not violated.any():
+                self._active, self._lower = active, lower
+                return ActiveSetResult(w, "solved", iterations, resolves, len(rows), time.perf_counter() - t0)
+            if resolves >= self.max_resolves:
+                self._active = None
+                return ActiveSetResult(None, f"daqp: rows still violated after {resolves} re-solves", iterations,
+                                       resolves, len(rows), time.perf_counter() - t0)
+            work |= violated
+            resolves += 1
