@@ -18,7 +18,8 @@ Topics (one message per control step, 100 Hz, unless said otherwise):
   (the URDF link ``tray`` is the same frame from forward kinematics, see ``/robot/tf``)
 - ``/objects/pose``: FrameTransform world -> object, one message per object
 - ``/objects/error``: t, per-object error [m], dropped objects
-- ``/mpc/stats``: t, success, status, iterations, cost, slack, violation, stage times [ms]
+- ``/mpc/stats``: t, success, status, iterations, cost, slack, violation, stage times [ms],
+  daqp's re-solves and whether piqp solved the update instead (``fallback``)
 - ``/obstacles/pose``: FrameTransform world -> obstacle (true positions of balls and markers)
 - ``/ball/estimate``: t, name, tracking, measured position, estimated r and v (null until seen)
 - ``/robot_description``: std_msgs/String ``{"data": URDF}``, once at t = 0: the robot for
@@ -145,7 +146,8 @@ SCHEMAS = {
         "t": {"type": "number"}, "success": {"type": "boolean"}, "status": {"type": "string"},
         "qp_iterations": {"type": "integer"}, "cost": {"type": "number"}, "slack_max": {"type": "number"},
         "violation_max": {"type": "number"}, "linearise_ms": {"type": "number"}, "assemble_ms": {"type": "number"},
-        "solve_ms": {"type": "number"}, "total_ms": {"type": "number"}, "applied_at": {"type": "number"}}}),
+        "solve_ms": {"type": "number"}, "total_ms": {"type": "number"}, "applied_at": {"type": "number"},
+        "resolves": {"type": "integer"}, "fallback": {"type": "boolean"}}}),
     "/obstacles/pose": ("foxglove.FrameTransform", FRAME_TRANSFORM),
     "/ball/estimate": ("upright.BallEstimate", {"type": "object", "properties": {
         "t": {"type": "number"}, "name": {"type": "string"}, "tracking": {"type": "boolean"},

@@ -270,7 +270,8 @@ class _ControlLoop:
             log=str(path), max_error_m={n: float(e) for n, e in self.max_err.items()}, dropped=sorted(self.dropped),
             goal_distance_m=float(np.linalg.norm(r_ew_w - sim.r_d)), compute_ms=compute_ms, compute_ms_all=compute_ms_all,
             sim_s=float(self.t), wall_s=float(time.perf_counter() - t_wall0), updates=len(self.compute),
-            failed_updates=self.failures, interrupted=self.interrupted, warnings=list(sim.warnings))
+            failed_updates=self.failures, interrupted=self.interrupted, warnings=list(sim.warnings),
+            fallback_updates=sim.mpc.fallbacks)
         if self.failures:
             summary.warnings.append(f"{self.failures} of {len(self.compute)} policy updates failed (previous plan kept; "
                                     "the statuses are in /mpc/stats)")
@@ -294,5 +295,6 @@ def _log_control_step(log, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall, apply
     log.write("/mpc/stats", t, {"t": t, "success": res.success, "status": res.status, "qp_iterations": res.qp_iterations,
                                 "cost": res.cost, "slack_max": res.slack_max, "violation_max": res.violation_max,
                                 "linearise_ms": res.t_linearise * 1e3, "assemble_ms": res.t_assemble * 1e3,
-                                "solve_ms": res.t_solve * 1e3, "total_ms": wall * 1e3, "applied_at": apply_at})
+                                "solve_ms": res.t_solve * 1e3, "total_ms": wall * 1e3, "applied_at": apply_at,
+                                "resolves": res.resolves, "fallback": res.fallback})
     log.flush()

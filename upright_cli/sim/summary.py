@@ -49,6 +49,7 @@ class SimSummary:
     scenario: dict | None = None  # clearances and projectile metrics (see ScenarioTracker)
     compute_ms_all: dict[str, float] | None = None  # every update of the run
     disturbances: dict | None = None  # settings, the drawn true bodies, the measured vibration
+    fallback_updates: int = 0  # solver daqp: updates piqp solved instead (see /mpc/stats)
 
     def as_dict(self) -> dict:
         return asdict(self)

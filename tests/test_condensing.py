@@ -1,0 +1,122 @@
+"""The condensed QP and the active-set backend: the condensed QP built from the blocks equals
+the sparse QP condensed by brute force (z = T w + d), daqp's plan is the sparse QP's optimum,
+and a daqp failure falls back to piqp without losing the update."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from upright_cli.arrangement import load_arrangement
+from upright_cli.mpc import MPC, load_config
+from upright_cli.mpc.condensing import Condensation, Condenser
+from upright_cli.mpc.controller import Plan
+from upright_cli.mpc.qp import PiqpSolver
+from upright_cli.planning import goal_from_offset, home_state, shared_robot
+
+CASES = [("bottle", "robust", None), ("cups", "full", None), ("arch", "full", None), ("arch", "robust", None),
+         ("cups", "full", "panda")]
+
+
+def _rolled(arrangement, mode, robot=None, solver=None, updates=3):
+    """An MPC a few updates into a rollout from home, and the state it is at."""
+    robot = shared_robot(robot)
+    mpc = MPC(robot, load_arrangement(arrangement), load_config(None, mode=mode, solver=solver),
+              goal_from_offset(robot, (0.3, 0.2, 0.0) if robot.name != "thing" else (2.0, 0.0, -0.25)))
+    x = home_state(robot)
+    mpc.warm_up(x)
+    for i in range(updates):
+        mpc.update(0.01 * i, x)
+        x = mpc.plan_.state(0.01 * (i + 1))
+    return mpc, x
+
+
+@pytest.mark.parametrize("arrangement, mode, robot", CASES)
+def test_the_condensed_qp_is_the_sparse_qp_with_the_states_eliminated(arrangement, mode, robot):
+    mpc, x = _rolled(arrangement, mode, robot)
+    t = 0.03
+    mpc._t = t
+    z = mpc.shifted(mpc.plan_, t)
+    x = x + 1e-3  # a measurement off the plan: the initial-state rows matter
+    p = mpc._point(z)
+    qp = mpc._assemble(p, x)
+    brute = Condensation(mpc.layout, mpc.A, mpc.B)
+    ref = brute.condense(qp)
+    cd = Condenser(mpc)
+    cq, const = cd.assemble(p, x)
+    perm = np.searchsorted(brute.free, cd.free)  # the two order w differently
+    ref = dataclasses.replace(ref, H=ref.H[np.ix_(perm, perm)], f=ref.f[perm], C=ref.C[:, perm])
+    scale = 1.0 + np.abs(ref.H).max()
+    np.testing.assert_allclose(cq.H, ref.H, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(cq.f, ref.f, rtol=0, atol=1e-12 * (1 + np.abs(ref.f).max()))
+    m = cd.m_eq + cd.m_in  # the equality and inequality rows are numbered alike in both
+    np.testing.assert_allclose(cq.C[:m], ref.C[:m], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(cq.lo[:m], ref.lo[:m], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(cq.d, ref.d)
+    # any w: the full QP's objective and rows at z = T w + d are the condensed ones
+    w = np.random.default_rng(1).standard_normal(cd.nw) * 0.01
+    zw = cd.expand(w, cq.d)
+    np.testing.assert_allclose(zw, brute.expand(w[np.argsort(perm)], cq.d), rtol=0, atol=1e-15)
+    assert abs(qp.objective(zw) - (0.5 * w @ cq.H @ w + cq.f @ w + const)) <= 1e-10 * (1 + abs(qp.objective(zw)))
+    full = np.r_[(qp.A @ zw - qp.b)[cd.eq_rows], qp.G @ zw - qp.h]
+    np.testing.assert_allclose(cq.C[:m] @ w - cq.lo[:m], full, rtol=0, atol=1e-12)
+    # the bound rows: every state of nodes 1…N, then the jerks and slacks, as lb ≤ z ≤ ub
+    Cw = cq.C[m:] @ w
+    L = mpc.layout
+    bz = np.r_[zw[L.ix[1:]].ravel() - cq.d[L.ix[1:]].ravel(), zw[L.iu].ravel(), zw[L.is_].ravel()]
+    np.testing.assert_allclose(Cw, bz, rtol=0, atol=1e-14)
+    lb = np.r_[qp.lb[L.ix[1:]].ravel() - cq.d[L.ix[1:]].ravel(), qp.lb[L.iu].ravel(), qp.lb[L.is_].ravel()]
+    np.testing.assert_allclose(cq.lo[m:], lb, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("arrangement, mode", [("bottle", "robust"), ("cups", "full"), ("arch", "robust")])
+def test_daqp_gives_the_sparse_qps_optimum_over_a_rollout(arrangement, mode):
+    """30 closed-loop updates: each daqp step within 1e-6 (relative) of piqp solving the same
+    sparse QP to 1e-11, and its objective no worse than piqp's at the controller's tolerance."""
+    mpc, x = _rolled(arrangement, mode, solver="daqp", updates=1)
+    ref_solver = PiqpSolver(1e-11, "sparse_ldlt", max_iter=500)
+    worst = 0.0
+    for i in range(1, 31):
+        t = 0.01 * i
+        z = mpc.shifted(mpc.plan_, t)
+        mpc._t = t
+        p, problem, sol, _ = mpc._sqp_step(z, x)
+        assert sol.success and not sol.fallback, sol.status
+        qp = mpc._assemble(p, x)
+        ref = ref_solver.solve(qp)
+        assert ref.success
+        X1, U1, _, S1 = mpc.unpack(sol.x)
+        X2, U2, _, S2 = mpc.unpack(ref.x)
+        worst = max(worst, np.abs(X1 - X2).max(), np.abs(U1 - U2).max() / (1 + np.abs(U2).max()), np.abs(S1 - S2).max())
+        assert qp.objective(sol.x) <= qp.objective(ref.x) + 1e-8 * (1 + abs(qp.objective(ref.x)))
+        assert qp.violation(sol.x) <= 1e-8
+        zn = z + sol.x
+        X, U, XI, S = mpc.unpack(zn)
+        mpc.plan_, mpc._z = Plan(t, mpc.dt, X, U, XI, S), zn
+        x = mpc.plan_.state(t + 0.01)
+    assert worst <= 1e-6, worst
+
+
+def test_a_daqp_failure_falls_back_to_piqp_and_is_counted():
+    mpc, x = _rolled("cups", "full", solver="daqp", updates=1)
+    mpc.active_set.max_resolves = 0
+    mpc.active_set.reset()  # cold, and no re-solve allowed: the first screened solve breaks rows
+    r = mpc.update(0.01, x)
+    assert r.success and r.fallback and "fallback" in r.status and mpc.fallbacks == 1
+    assert r.resolves == 0
+
+
+def test_bench_compare_reports_both_solvers_and_their_ratio():
+    from upright_cli.cli import main
+
+    res = CliRunner().invoke(main, ["bench", "-a", "bottle", "-c", "robust", "--solver", "daqp", "--compare", "piqp",
+                                    "--updates", "12", "--json"])
+    assert res.exit_code == 0, res.output
+    row = json.loads(res.output[res.output.index("["):])[0]
+    assert row["solver"] == "daqp" and row["compare"]["solver"] == "piqp" and row["failures"] == 0
+    c = row["compare"]
+    assert set(c["total_ms"]) == {"median", "p95", "max"}
+    assert c["ratio"] == pytest.approx(row["total_ms"]["median"] / c["total_ms"]["median"])
+    assert row["fallbacks"] == 0 and row["resolves"]["max"] <= 3
