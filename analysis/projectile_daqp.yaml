@@ -9,4 +9,4 @@ scenarios: [../scenarios/throw_front.yaml, ../scenarios/throw_side.yaml]
 repeats: 10
 duration: 10.0
 seed: 100
-overrides: {solver: daqp}
+overrides: {solver: auto}

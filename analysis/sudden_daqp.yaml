@@ -8,4 +8,4 @@ scenarios: [../scenarios/sudden.yaml]
 repeats: 3
 duration: 10.0
 mu_noise: 0.05
-overrides: {solver: daqp}
+overrides: {solver: auto}

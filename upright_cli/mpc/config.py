@@ -26,7 +26,7 @@ class ConfigError(UprightError):
 MAX_WEIGHT = 1e9
 MAX_NODES = 200
 #: The QP solvers upright knows (``mpc/qp.py``); piqp is the default.
-SOLVERS = ("piqp", "piqp-ldlt", "piqp-multistage", "daqp", "clarabel", "proxqp", "osqp")
+SOLVERS = ("piqp", "piqp-ldlt", "piqp-multistage", "daqp", "auto", "clarabel", "proxqp", "osqp")
 
 Weight = Annotated[float, Field(ge=0, le=MAX_WEIGHT)]
 PositiveWeight = Annotated[float, Field(gt=0, le=MAX_WEIGHT)]

@@ -155,6 +155,8 @@ class MPC(Transcription):
                  solver: str | None = None):
         super().__init__(robot, arrangement, config, r_dw_w, obstacles, mu_min)
         self.solver_name = solver or config.solver
+        if self.solver_name == "auto":  # condensing pays where w is the jerks and slacks alone
+            self.solver_name = "piqp" if self.nf else "daqp"
         self.condenser = None
         if self.solver_name == "daqp":  # condensed QP, active set; piqp on the sparse QP if it fails
             from .condensing import Condenser
