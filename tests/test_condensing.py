@@ -120,3 +120,14 @@ def test_bench_compare_reports_both_solvers_and_their_ratio():
     assert set(c["total_ms"]) == {"median", "p95", "max"}
     assert c["ratio"] == pytest.approx(row["total_ms"]["median"] / c["total_ms"]["median"])
     assert row["fallbacks"] == 0 and row["resolves"]["max"] <= 3
+
+
+@pytest.mark.parametrize("arrangement, mode, chosen", [("bottle", "robust", "daqp"), ("cups", "full", "daqp"),
+                                                        ("arch", "none", "daqp"), ("arch", "robust", "piqp"),
+                                                        ("arch", "full", "piqp")])
+def test_auto_condenses_only_qps_without_contact_forces(arrangement, mode, chosen):
+    robot = shared_robot()
+    mpc = MPC(robot, load_arrangement(arrangement), load_config(None, mode=mode, solver="auto"),
+              goal_from_offset(robot, (2.0, 0.0, -0.25)))
+    assert mpc.solver_name == chosen and (mpc.condenser is not None) == (chosen == "daqp")
+    assert (mpc.nf == 0) == (chosen == "daqp")
