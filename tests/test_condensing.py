@@ -131,3 +131,18 @@ def test_auto_condenses_only_qps_without_contact_forces(arrangement, mode, chose
               goal_from_offset(robot, (2.0, 0.0, -0.25)))
     assert mpc.solver_name == chosen and (mpc.condenser is not None) == (chosen == "daqp")
     assert (mpc.nf == 0) == (chosen == "daqp")
+
+
+def test_both_rows_of_a_band_are_screened_together():
+    """Upward mode's band |g| ≤ s: a step that moves g across zero trades one row for the
+    other; with the pair screened together no update needs the fallback."""
+    mpc, x = _rolled("bottle", "upward", solver="daqp", updates=1)
+    cq, _ = mpc.condenser.assemble(mpc._point(mpc.shifted(mpc.plan_, 0.01)), x)
+    pairs = np.flatnonzero(cq.partner >= 0)
+    assert len(pairs) and np.array_equal(cq.partner[cq.partner[pairs]], pairs)
+    # the halves' jerk columns are opposite (g and −g), their slack columns alike (+s)
+    np.testing.assert_allclose(cq.C[pairs, : mpc.condenser.nu], -cq.C[cq.partner[pairs], : mpc.condenser.nu])
+    for i in range(1, 40):
+        r = mpc.update(0.01 * i, x)
+        assert r.success and not r.fallback, r.status
+        x = mpc.plan_.state(0.01 * (i + 1))

@@ -34,7 +34,9 @@ class CondensedQP:
     """min ½ wᵀ H w + fᵀ w  s.t.  lo ≤ C w ≤ hi, rows ``eq`` with lo = hi.
 
     H (nw, nw), f (nw,), C (m, nw) dense; lo, hi (m,) (±inf where one side is open);
-    eq: boolean (m,); d (nz,): z = T w + d."""
+    eq: boolean (m,); d (nz,): z = T w + d; partner (m,): for the two rows of a band
+    ``|g| ≤ s``, each the other's index (−1 for other rows): a step that moves g across zero
+    trades one for the other, so an active-set solver takes both or neither."""
 
     H: np.ndarray
     f: np.ndarray
@@ -43,6 +45,7 @@ class CondensedQP:
     hi: np.ndarray
     eq: np.ndarray
     d: np.ndarray
+    partner: np.ndarray | None = None
 
 
 class Condensation:
@@ -176,6 +179,11 @@ class Condenser:
         self.eq_index = np.full(L.m_eq, -1)
         self.eq_index[self.eq_rows] = np.arange(self.m_eq)
         self._C = np.vstack([self.A_w, self.G_w, self.C_bx, C_bw])
+        self.partner = np.full(len(self._C), -1)
+        for i, blk in enumerate(tr.blocks):
+            if blk.kind == "band":
+                rows = self.m_eq + (L.rows[i][L.nodes(blk)][:, None] + np.arange(blk.rows)).ravel()
+                self.partner[rows], self.partner[rows + blk.rows] = rows + blk.rows, rows
         # no block has jerk columns in A or G, so the rows' jerk columns are exactly the folded
         # state Jacobians, written afresh every update (rows of blocks without state stay zero)
         if self._C[: self.m_eq + self.m_in, self.ucols].any():
@@ -277,7 +285,7 @@ class Condenser:
         eq[: self.m_eq] = True
         z_d = np.zeros(L.nz)
         z_d[L.ix] = d
-        return CondensedQP(H, f, C, lo, hi, eq, z_d), const
+        return CondensedQP(H, f, C, lo, hi, eq, z_d, self.partner), const
 
     def expand(self, w: np.ndarray, d: np.ndarray) -> np.ndarray:
         """The full step z (nz,) of w (nw,): w on its entries, Γ w + d on the states."""

@@ -72,6 +72,9 @@ class DaqpBackend:
         warm = self._active is not None and len(self._active) == m
         active, lower = (self._active, self._lower) if warm else (np.zeros(m, bool), np.zeros(m, bool))
         work |= active
+        paired = q.partner is not None and bool((q.partner >= 0).any())
+        if paired:  # both halves of a band
+            work[q.partner[work & (q.partner >= 0)]] = True
         scale = self.tolerance * (1.0 + np.maximum(np.abs(np.where(np.isfinite(q.lo), q.lo, 0.0)),
                                                     np.abs(np.where(np.isfinite(q.hi), q.hi, 0.0))))
         iterations, resolves = 0, 0
@@ -109,4 +112,6 @@ class DaqpBackend:
                 return ActiveSetResult(None, f"daqp: rows still violated after {resolves} re-solves", iterations,
                                        resolves, len(rows), time.perf_counter() - t0)
             work |= violated
+            if paired:
+                work[q.partner[work & (q.partner >= 0)]] = True
             resolves += 1
