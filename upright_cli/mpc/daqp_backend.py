@@ -8,8 +8,9 @@ into a least-distance problem,
 
 which daqp solves with an identity Hessian (``H=None``): the triangular solves for M are
 BLAS's, and only for the rows handed to daqp. Those are *screened*: the equalities, the rows
-active in the previous solution, and the rows whose distance to a bound at the current
-iterate (w = 0) is below ``margin`` in w's units. The solution is then checked against every
+active in the previous solution (warm-started at the same bound), the rows active or broken at
+the current iterate (w = 0) — with ``margin`` > 0 also those nearer a bound than ``margin`` in
+w's units — and, for a band ``|g| ≤ s``, both of its rows. The solution is then checked against every
 row of the QP; any row it violates by more than ``tolerance (1 + |bound|)`` is added and the
 problem re-solved, at most ``max_resolves`` times. So what is returned is the optimum of the
 whole QP, to that tolerance, or a failure (the controller then solves the sparse QP with its
