@@ -6,6 +6,12 @@ linearisation point, and with it the QP's active set, moves as it does in a simu
 untimed solve first pays the one-off costs (sparsity analysis, KKT-solver choice), as a
 controller would before the robot starts moving (:meth:`MPC.warm_up`). Reported per stage: median, p95 and max [ms].
 
+``scenario``: the rollout starts at the scenario's start and the controllers avoid its
+obstacles; a sudden obstacle jumps at its time, and each thrown ball is known exactly (its
+ballistic state, as a perfect estimator would give it) from when it rises above its
+``visible_above`` height until it falls low again, so the update after a ball is first
+seen — the worst case of an active-set solver — is timed too.
+
 ``compare``: a second controller with another QP solver is updated from the same states at
 the same times, each warm-started from its own plans, and timed alongside (so both see the
 same machine load); ``ratio`` is this solver's median total over the other's.
@@ -63,17 +69,28 @@ class BenchResult:
 
 def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: int = 200,
                goal=(2.0, 0.0, -0.25), control_period: float = 0.01, config_path=None, on_update=None,
-               robot=None, compare: str | None = None) -> BenchResult:
+               robot=None, compare: str | None = None, scenario=None, seed: int = 0) -> BenchResult:
     """Time ``updates`` policy updates of one case (see the module docstring); robot: a robot
     file or shipped robot's name (None: the default); compare: a second QP solver timed on the
-    same updates."""
+    same updates; scenario: a scenario file whose obstacles and balls are avoided (seed: of
+    the balls' launch perturbations)."""
     robot = shared_robot(robot)
     arr = load_arrangement(resolve_arrangement(arrangement))
     cfg = load_config(config_path, mode=mode, solver=solver)
-    mpcs = [MPC(robot, arr, cfg, goal_from_offset(robot, goal))]
-    if compare is not None:
-        mpcs.append(MPC(robot, arr, cfg, goal_from_offset(robot, goal), solver=compare))
-    x = home_state(robot)
+    q0, throws, sc = robot.home.copy(), (), None
+    if scenario is not None:
+        from .scenario import load_scenario
+
+        sc = load_scenario(scenario)
+        q0 = sc.start(robot)
+        throws = sc.throws(goal_from_offset(robot, (0.0, 0.0, 0.0), q0), np.random.default_rng(seed))
+
+    def controller(name=None):
+        obstacles = sc.controller_obstacles(cfg.projectile.constraint) if sc is not None else ()
+        return MPC(robot, arr, cfg, goal_from_offset(robot, goal, q0), obstacles, solver=name)
+
+    mpcs = [controller()] + ([controller(compare)] if compare is not None else [])
+    x = home_state(robot, q0)
     for mpc in mpcs:
         mpc.warm_up(x)  # one-off set-up, untimed
     mpc = mpcs[0]
@@ -81,6 +98,8 @@ def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: 
     failures, iters, resolves = [0] * len(mpcs), [[] for _ in mpcs], [[] for _ in mpcs]
     for i in range(updates):
         t = i * control_period
+        for m in mpcs:
+            _see_balls(m, throws, t)
         for j, m in enumerate(mpcs):  # the same state and time for each
             r = m.update(t, x)
             rows[j].append((r.t_total, r.t_linearise, r.t_assemble, r.t_solve))
@@ -95,3 +114,23 @@ def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: 
                            float(np.median(iters[j])), robot.name, np.array(resolves[j]), m.fallbacks)
                for j, m in enumerate(mpcs)]
     return dataclasses.replace(results[0], compare=results[1]) if compare is not None else results[0]
+
+
+def _see_balls(mpc, throws, t: float) -> None:
+    """Each thrown ball's exact state (t, r, v) handed to the controller's projectile of that
+    name once it is above its visible_above height, until it falls below FORGET_BELOW (as the
+    simulator's tracker forgets it)."""
+    from .obstacles import FORGET_BELOW, Projectile
+    from .vocabulary import GRAVITY_W
+
+    known = {o.name: o for o in mpc.obstacles if isinstance(o, Projectile)}
+    for th in throws:
+        h = t - th.spec.launch_time
+        if h < 0 or th.spec.name not in known:
+            continue
+        r = th.r0_w + th.v0_w * h + 0.5 * GRAVITY_W * h * h
+        p = known[th.spec.name]
+        if r[2] < FORGET_BELOW:
+            p.estimate = None
+        elif p.estimate is not None or r[2] >= th.spec.visible_above:
+            p.estimate = (t, r, th.v0_w + GRAVITY_W * h)

@@ -609,9 +609,12 @@ def campaign(file, out, jobs, dry_run):
 @ROBOT_OPTION
 @click.option("--compare", type=SOLVER_CHOICE, default=None,
               help="Time a second QP solver on the same updates, in the same run, and print the ratio.")
+@click.option("--scenario", type=click.Path(dir_okay=False), default=None,
+              help="Scenario file: start where it starts and avoid its obstacles and thrown balls (each ball "
+                   "known exactly once visible), so sudden events are timed.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON list, one entry per case.")
 @translate_errors
-def bench(arrangements, modes, solver, updates, goal, config_path, robot, compare, as_json):
+def bench(arrangements, modes, solver, updates, goal, config_path, robot, compare, scenario, as_json):
     """Time the MPC policy update on a closed-loop rollout of the model (per arrangement x mode).
 
     Prints median, p95 and max [ms] of the whole update and of each stage (linearise,
@@ -620,13 +623,17 @@ def bench(arrangements, modes, solver, updates, goal, config_path, robot, compar
     from .bench import bench_case
     from .planning import shared_robot
 
-    shared_robot(robot)  # a bad robot file fails before the progress bar
+    shared_robot(robot)  # a bad robot or scenario file fails before the progress bar
+    if scenario is not None:
+        from .scenario import load_scenario
+
+        load_scenario(scenario)
     cases = [(a, m) for a in arrangements for m in modes]
     results = []
     with click.progressbar(length=len(cases) * updates, label="benchmarking", file=sys.stderr) as bar:
         for a, m in cases:
             results.append(bench_case(a, m, solver, updates, goal, config_path=config_path, robot=robot,
-                                      compare=compare, on_update=lambda: bar.update(1)))
+                                      compare=compare, scenario=scenario, on_update=lambda: bar.update(1)))
     rows = [r.as_dict() for r in results]
     if as_json:
         click.echo(_dumps(rows))
