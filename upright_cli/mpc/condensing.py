@@ -157,6 +157,8 @@ class Condenser:
             Gk[k, :, :k] = g[k - 1 :: -1].T
         self.Gk = Gk
         self._O = np.einsum("kai,kbj->kabij", Gk, Gk).reshape((N + 1) * 9, N * N)  # (k a b, i j)
+        self._O00 = self._O.reshape(N + 1, 9, N * N)[:, 0].copy()  # a = b = 0: the q blocks
+        self._H_fixed = None
         # constant pieces: the Hessian on w without the states, the rows' w columns
         P = tr.pat_P
         vals = P.values.copy()
@@ -298,13 +300,34 @@ class Condenser:
     def hessian(self, Px: np.ndarray) -> np.ndarray:
         """H (nw, nw) from the state Hessians Px (N+1, nx, nx):
         ``H_uu[(i,p),(j,q)] = Σ_{k,a,b} g[k,a,i] g[k,b,j] Px_k[(a,p),(b,q)]``, one matrix product
-        with the constant outer products of the g's."""
+        with the constant outer products of the g's. Without least-squares rows only the q
+        blocks (a = b = 0) vary: the rest of H is built once and the product is 9× smaller."""
         N, nq = self.L.N, self.nq
-        Pab = Px.reshape(N + 1, 3, nq, 3, nq).transpose(0, 1, 3, 2, 4).reshape(-1, nq * nq)  # (k a b, p q)
-        Huu = (self._O.T @ Pab).reshape(N, N, nq, nq).transpose(0, 2, 1, 3).reshape(N * nq, N * nq)
-        H = self.P_ww.copy()
+        if self.tr.objective.least_squares:
+            Pab = Px.reshape(N + 1, 3, nq, 3, nq).transpose(0, 1, 3, 2, 4).reshape(-1, nq * nq)  # (k a b, p q)
+            Huu = self._kron_sum(self._O, Pab)
+            H = self.P_ww.copy()
+        else:
+            if self._H_fixed is None:  # the constant v, a blocks, once
+                fixed = Px.copy()
+                fixed[:, :nq, :nq] = 0.0
+                self._H_fixed = self._full_hessian(fixed)
+            Huu = self._kron_sum(self._O00, Px[:, :nq, :nq].reshape(N + 1, nq * nq))
+            H = self._H_fixed.copy()
         H[self.ucols, self.ucols] += Huu
         return 0.5 * (H + H.T)
+
+    def _kron_sum(self, O: np.ndarray, P: np.ndarray) -> np.ndarray:
+        """Σ_rows O[row, (i, j)] P[row, (p, q)] arranged as the (N nq, N nq) block matrix."""
+        N, nq = self.L.N, self.nq
+        return (O.T @ P).reshape(N, N, nq, nq).transpose(0, 2, 1, 3).reshape(N * nq, N * nq)
+
+    def _full_hessian(self, Px: np.ndarray) -> np.ndarray:
+        N, nq = self.L.N, self.nq
+        Pab = Px.reshape(N + 1, 3, nq, 3, nq).transpose(0, 1, 3, 2, 4).reshape(-1, nq * nq)
+        H = self.P_ww.copy()
+        H[self.ucols, self.ucols] += self._kron_sum(self._O, Pab)
+        return H
 
 
 def _dense(pattern, values) -> np.ndarray:
