@@ -367,3 +367,20 @@ def test_a_fixed_base_cannot_vibrate_or_start_elsewhere(tmp_path):
                                   "-d", "0.1", "--out", str(tmp_path)])
     assert r.exit_code == 2 and "base_home: robot 'panda' has a fixed base" in r.output
     assert not list(tmp_path.iterdir())
+
+
+def test_ctrl_c_while_the_scene_is_written_still_ends_the_log(tmp_path, monkeypatch):
+    """The 3-D scene takes a moment to write (meshes embedded); a Ctrl-C then still leaves a
+    complete log whose summary says the run was interrupted (the campaign's Ctrl-C test saw
+    this race on a slow machine)."""
+    from upright_cli.scene import FoxgloveScene
+    from upright_cli.sim import Simulation
+
+    def interrupted(self, log, t=0.0):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(FoxgloveScene, "start", interrupted)
+    summary = Simulation(SimOptions(duration=1.0, out=str(tmp_path), name="s")).run()
+    assert summary.interrupted and summary.updates == 0
+    run = read_run(summary.log, topics=())
+    assert run.complete and run.summary["interrupted"] and run.config["arrangement"] == "bottle"

@@ -113,13 +113,18 @@ def _run_logged(sim, on_progress, on_interrupted) -> SimSummary:
         log.attach("arrangement.yaml", "application/yaml", sim.arr.text.encode())
         log.attach("robot.yaml", "application/yaml", sim.robot.description.text.encode())
         scene = FoxgloveScene(sim.robot, sim.arr.bodies, resolved["obstacles"], sim.r_d)
-        scene.start(log)  # robot description, fixed-joint transforms and scene entities, at t = 0
-        loop = _ControlLoop(sim, tracker, log, scene, on_progress)
+        loop = None
         try:
+            # the 3-D scene (meshes embedded) takes a moment: a Ctrl-C during it still ends
+            # the log with an interrupted run's summary
+            scene.start(log)  # robot description, fixed-joint transforms and scene entities, at t = 0
+            loop = _ControlLoop(sim, tracker, log, scene, on_progress)
             loop.run()
         except (KeyboardInterrupt, _Interrupt):
-            loop.interrupted = True
             on_interrupted()
+            if loop is None:  # stopped before the first step: a summary of the robot at rest
+                loop = _ControlLoop(sim, tracker, log, scene, on_progress)
+            loop.interrupted = True
         summary = loop.summary(path, resolved["disturbances"], t_wall0)
         log.write("/run/summary", loop.t, summary.as_dict() | {"dropped_at": loop.dropped})
     return summary
