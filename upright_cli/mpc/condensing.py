@@ -304,17 +304,14 @@ class Condenser:
         blocks (a = b = 0) vary: the rest of H is built once and the product is 9× smaller."""
         N, nq = self.L.N, self.nq
         if self.tr.objective.least_squares:
-            Pab = Px.reshape(N + 1, 3, nq, 3, nq).transpose(0, 1, 3, 2, 4).reshape(-1, nq * nq)  # (k a b, p q)
-            Huu = self._kron_sum(self._O, Pab)
-            H = self.P_ww.copy()
+            H = self._full_hessian(Px)
         else:
             if self._H_fixed is None:  # the constant v, a blocks, once
                 fixed = Px.copy()
                 fixed[:, :nq, :nq] = 0.0
                 self._H_fixed = self._full_hessian(fixed)
-            Huu = self._kron_sum(self._O00, Px[:, :nq, :nq].reshape(N + 1, nq * nq))
             H = self._H_fixed.copy()
-        H[self.ucols, self.ucols] += Huu
+            H[self.ucols, self.ucols] += self._kron_sum(self._O00, Px[:, :nq, :nq].reshape(N + 1, nq * nq))
         return 0.5 * (H + H.T)
 
     def _kron_sum(self, O: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -323,6 +320,7 @@ class Condenser:
         return (O.T @ P).reshape(N, N, nq, nq).transpose(0, 2, 1, 3).reshape(N * nq, N * nq)
 
     def _full_hessian(self, Px: np.ndarray) -> np.ndarray:
+        """P_ww plus the jerk block of every 3 × 3 block of Px (not symmetrised)."""
         N, nq = self.L.N, self.nq
         Pab = Px.reshape(N + 1, 3, nq, 3, nq).transpose(0, 1, 3, 2, 4).reshape(-1, nq * nq)
         H = self.P_ww.copy()
