@@ -26,7 +26,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import sparse
 
-from .qp import QP
 
 
 @dataclass(frozen=True)
@@ -46,78 +45,6 @@ class CondensedQP:
     eq: np.ndarray
     d: np.ndarray
     partner: np.ndarray | None = None
-
-
-class Condensation:
-    """The constant elimination of the states of one horizon's QP (see the module docstring).
-
-    layout: the :class:`~.constraints.layout.Layout`; A (nx, nx), B (nx, nu): the dynamics.
-    Rows of C, in order: the equality rows after the dynamics, the inequality rows, then the
-    bounds (every variable with a finite bound on either side, in z's order)."""
-
-    def __init__(self, layout, A: np.ndarray, B: np.ndarray):
-        L = layout
-        self.L, self.A = L, A
-        N, nx = L.N, A.shape[0]
-        self.nx = nx
-        self.ix = L.ix  # (N+1, nx)
-        is_state = np.zeros(L.nz, bool)
-        is_state[L.ix.ravel()] = True
-        self.free = np.flatnonzero(~is_state)  # w's entries in z
-        self.nw = len(self.free)
-        col = np.full(L.nz, -1)
-        col[self.free] = np.arange(self.nw)
-        # dX_k = Γ_k w: Γ_0 = 0, Γ_{k+1} = A Γ_k + B E_k, E_k selecting u_k's columns of w
-        G = np.zeros((N + 1, nx, self.nw))
-        for k in range(N):
-            G[k + 1] = A @ G[k]
-            G[k + 1][:, col[L.iu[k]]] += B
-        T = np.zeros((L.nz, self.nw))
-        T[self.free, np.arange(self.nw)] = 1.0
-        T[L.ix.ravel()] = G.reshape(-1, self.nw)
-        self.T = sparse.csr_matrix(T)
-        self.TT = self.T.T.tocsr()
-        self._dyn_rows = np.r_[np.arange(nx), (L.row_dyn[:, None] + np.arange(nx)).ravel()]
-        rest = np.ones(L.m_eq, bool)
-        rest[self._dyn_rows] = False
-        self.eq_rows = np.flatnonzero(rest)
-
-    def offset(self, b: np.ndarray) -> np.ndarray:
-        """d (nz,): the states the initial-state and dynamics rows of b give with w = 0."""
-        L, A, nx = self.L, self.A, self.nx
-        d = np.zeros(L.nz)
-        x = b[:nx].copy()
-        d[self.ix[0]] = x
-        for k in range(L.N):
-            x = A @ x + b[L.row_dyn[k] : L.row_dyn[k] + nx]
-            d[self.ix[k + 1]] = x
-        return d
-
-    def condense(self, qp: QP) -> CondensedQP:
-        """The condensed form of a QP of this layout."""
-        d = self.offset(qp.b)
-        T, TT = self.T, self.TT
-        PT = qp.P @ T
-        H = (TT @ PT).toarray()
-        H = 0.5 * (H + H.T)
-        f = TT @ (qp.P @ d + qp.c)
-        Ae = qp.A[self.eq_rows]
-        be = qp.b[self.eq_rows] - Ae @ d
-        Ce = (Ae @ T).toarray()
-        Ci = (qp.G @ T).toarray()
-        hi_ = qp.h - qp.G @ d
-        bounded = np.flatnonzero(np.isfinite(qp.lb) | np.isfinite(qp.ub))
-        Cb = T[bounded].toarray()
-        C = np.vstack([Ce, Ci, Cb])
-        lo = np.concatenate([be, hi_, qp.lb[bounded] - d[bounded]])
-        hi = np.concatenate([be, np.full(len(hi_), np.inf), qp.ub[bounded] - d[bounded]])
-        eq = np.zeros(len(lo), bool)
-        eq[: len(be)] = True
-        return CondensedQP(H, f, C, lo, hi, eq, d)
-
-    def expand(self, w: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """z = T w + d."""
-        return self.T @ w + d
 
 
 class Condenser:
