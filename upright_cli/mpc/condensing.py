@@ -162,13 +162,12 @@ class Condenser:
 
     def assemble(self, p, x_hat) -> tuple[CondensedQP, float]:
         """The condensed QP at a linearisation point, and the constant its objective omits
-        (``½ zᵀPz + cᵀz = ½ wᵀHw + fᵀw + const``). Mirrors
-        :meth:`~.problem.Transcription._assemble` row for row."""
-        tr, L, nx, nq = self.tr, self.L, self.nx, self.nq
-        X, U, S = p.X, p.U, p.S
+        (``½ zᵀPz + cᵀz = ½ wᵀHw + fᵀw + const``), from the same block rows and step bounds
+        as :meth:`~.problem.Transcription._assemble`."""
+        tr, L, nq = self.tr, self.L, self.nq
         c = tr.objective.model(p, tr.pat_P.values)
         Px = self.state_hessians()
-        d = self.offset(x_hat - X[0], -(X[1:] - X[:-1] @ tr.A.T - U @ tr.B.T))
+        d = self.offset(x_hat - p.X[0], -tr._dynamics_defect(p.X, p.U))
         # objective: f = c_w + Γᵀ (Px d + c_x), const = ½ dᵀ Px d + c_xᵀ d
         cx = c[L.ix]
         v = np.einsum("kab,kb->ka", Px, d) + cx
@@ -180,11 +179,7 @@ class Condenser:
         C = self._C
         Ce, Ci = C[: self.m_eq], C[self.m_eq : self.m_eq + self.m_in]
         le, li = np.zeros(self.m_eq), np.zeros(self.m_in)
-        for i, blk in enumerate(tr.blocks):
-            nodes = L.nodes(blk)
-            rows = (L.rows[i][nodes][:, None] + np.arange(blk.rows)).ravel()
-            g = blk.value(p)[nodes]
-            J = blk.state_jacobian(p)[nodes] if blk.state else None
+        for _, blk, nodes, rows, g, J, s in tr._block_rows(p):
             Jd = 0.0 if J is None else np.einsum("krc,kc->kr", J, d[nodes][:, : J.shape[2]]).ravel()
             coef = None if J is None else self.fold(J, nodes, blk.state).reshape(len(rows), -1)
             if blk.kind == "equality":
@@ -193,7 +188,6 @@ class Condenser:
                 if coef is not None:
                     Ce[r, self.ucols] = coef
                 continue
-            s = tr._slack_of(i, S)[nodes]
             li[rows] = -(g + s).ravel() - Jd
             if coef is not None:
                 Ci[rows, self.ucols] = coef
@@ -202,14 +196,10 @@ class Condenser:
                 if coef is not None:
                     Ci[rows + blk.rows, self.ucols] = -coef
         # bounds: states of nodes 1…N, then jerks and slacks
-        dx = d[1:]
-        lo_x = (tr.x_lo - X[1:] - dx).ravel()
-        hi_x = (tr.x_hi - X[1:] - dx).ravel()
-        j_max = tr.robot.limits.j_max
-        lo_w = np.r_[(-j_max - U).ravel(), -S.ravel()]
-        hi_w = np.r_[(j_max - U).ravel(), np.full(S.size, np.inf)]
-        lo = np.concatenate([le, li, lo_x, lo_w])
-        hi = np.concatenate([le, np.full(self.m_in, np.inf), hi_x, hi_w])
+        lb, ub = tr._step_bounds(p)
+        lo = np.concatenate([le, li, (lb[L.ix[1:]] - d[1:]).ravel(), lb[L.iu].ravel(), lb[L.is_].ravel()])
+        hi = np.concatenate([le, np.full(self.m_in, np.inf), (ub[L.ix[1:]] - d[1:]).ravel(), ub[L.iu].ravel(),
+                             ub[L.is_].ravel()])
         eq = np.zeros(len(lo), bool)
         eq[: self.m_eq] = True
         z_d = np.zeros(L.nz)

@@ -131,41 +131,56 @@ class Transcription:
         group = self.layout.slacks[i]
         return np.zeros((len(S), 1)) if group is None else S[:, group]
 
-    def _assemble(self, p: Point, x_hat) -> QP:
+    def _dynamics_defect(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """x_{k+1} − A x_k − B u_k, shape (N, 3 nq): zero on a trajectory of the model."""
+        return X[1:] - X[:-1] @ self.A.T - U @ self.B.T
+
+    def _block_rows(self, p: Point):
+        """Per block, at the nodes it applies to: (i, block, nodes, its first rows' indices
+        (n rows,) in A or G, g (n, rows), the state Jacobian (n, rows, columns) or None, and the
+        slacks (n, 1 or rows) — None for an equality)."""
         L = self.layout
-        X, U, S = p.X, p.U, p.S
-        c = self.objective.model(p, self.pat_P.values)
-        # constraint rows: b for equalities (A dz = b), h for inequalities (G dz ≥ h)
-        b = np.zeros(L.m_eq)
-        NX = 3 * self.nq
-        b[:NX] = x_hat - X[0]
-        dyn = X[1:] - X[:-1] @ self.A.T - U @ self.B.T
-        b[L.row_dyn[:, None] + np.arange(NX)] = -dyn
-        h = np.zeros(L.m_in)
         for i, blk in enumerate(self.blocks):
             nodes = L.nodes(blk)
             rows = (L.rows[i][nodes][:, None] + np.arange(blk.rows)).ravel()
-            g = blk.value(p)[nodes]
-            pattern = self.pat_A if blk.kind == "equality" else self.pat_G
             J = blk.state_jacobian(p)[nodes] if blk.state else None
-            if blk.kind == "equality":
-                b[rows] = -g.ravel()
-            elif blk.kind == "band":
-                s = self._slack_of(i, S)[nodes]
-                h[rows] = -(g + s).ravel()
-                h[rows + blk.rows] = -(-g + s).ravel()
-                J = None if J is None else np.concatenate([J, -J])
-            else:
-                h[rows] = -(g + self._slack_of(i, S)[nodes]).ravel()
-            if J is not None:
-                pattern.values[self._state_slices[i]] = J.ravel()
-        # bounds on the step
+            s = None if blk.kind == "equality" else self._slack_of(i, p.S)[nodes]
+            yield i, blk, nodes, rows, blk.value(p)[nodes], J, s
+
+    def _step_bounds(self, p: Point) -> tuple[np.ndarray, np.ndarray]:
+        """lb, ub (nz,) of the step: the robot's limits on the states of nodes 1…N and on the
+        jerks, slacks non-negative; ±inf elsewhere."""
+        L, X, U = self.layout, p.X, p.U
         lb = np.full(L.nz, -np.inf)
         ub = np.full(L.nz, np.inf)
         j_max = self.robot.limits.j_max
         lb[L.ix[1:]], ub[L.ix[1:]] = self.x_lo - X[1:], self.x_hi - X[1:]
         lb[L.iu], ub[L.iu] = -j_max - U, j_max - U
-        lb[L.is_] = -S
+        lb[L.is_] = -p.S
+        return lb, ub
+
+    def _assemble(self, p: Point, x_hat) -> QP:
+        L = self.layout
+        c = self.objective.model(p, self.pat_P.values)
+        # constraint rows: b for equalities (A dz = b), h for inequalities (G dz ≥ h)
+        b = np.zeros(L.m_eq)
+        NX = 3 * self.nq
+        b[:NX] = x_hat - p.X[0]
+        b[L.row_dyn[:, None] + np.arange(NX)] = -self._dynamics_defect(p.X, p.U)
+        h = np.zeros(L.m_in)
+        for i, blk, _, rows, g, J, s in self._block_rows(p):
+            pattern = self.pat_A if blk.kind == "equality" else self.pat_G
+            if blk.kind == "equality":
+                b[rows] = -g.ravel()
+            elif blk.kind == "band":
+                h[rows] = -(g + s).ravel()
+                h[rows + blk.rows] = -(-g + s).ravel()
+                J = None if J is None else np.concatenate([J, -J])
+            else:
+                h[rows] = -(g + s).ravel()
+            if J is not None:
+                pattern.values[self._state_slices[i]] = J.ravel()
+        lb, ub = self._step_bounds(p)
         return QP(self.pat_P.matrix(), c, self.pat_A.matrix(), b, self.pat_G.matrix(), h, lb, ub)
 
     # ---- evaluation --------------------------------------------------------------------------------
@@ -179,7 +194,7 @@ class Transcription:
         inequality shortfalls), from kinematics without derivatives (for line searches)."""
         p = self._point(z, derivatives=False)
         X, U = p.X, p.U
-        v = np.abs(X[1:] - X[:-1] @ self.A.T - U @ self.B.T).sum() + np.abs(X[0] - x_hat).sum()
+        v = np.abs(self._dynamics_defect(X, U)).sum() + np.abs(X[0] - x_hat).sum()
         for i, blk in enumerate(self.blocks):
             k0 = blk.first_node
             v += blk.shortfall(blk.value(p)[k0:], self._slack_of(i, p.S)[k0:]).sum()
@@ -189,7 +204,7 @@ class Transcription:
         """Largest violation of the nonlinear constraints at a linearisation point (slack counted
         as violation for the inequalities: what the plan really does)."""
         X, U = p.X, p.U
-        v = [np.abs(X[1:] - X[:-1] @ self.A.T - U @ self.B.T).max()]
+        v = [np.abs(self._dynamics_defect(X, U)).max()]
         if x_hat is not None:
             v.append(np.abs(X[0] - x_hat).max())
         for blk in self.blocks:
