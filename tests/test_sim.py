@@ -384,3 +384,26 @@ def test_ctrl_c_while_the_scene_is_written_still_ends_the_log(tmp_path, monkeypa
     assert summary.interrupted and summary.updates == 0
     run = read_run(summary.log, topics=())
     assert run.complete and run.summary["interrupted"] and run.config["arrangement"] == "bottle"
+
+
+def test_ctrl_c_between_a_command_and_its_physics_step_still_summarises(tmp_path, monkeypatch):
+    """A Ctrl-C landing inside a physics step leaves one commanded base speed without its
+    measured tray velocity; the measured-vibration summary must still be computed (CI once
+    failed here with an index error and exit 1 instead of 130)."""
+    from upright_cli.sim import Simulation, World
+
+    calls = {"n": 0}
+    step = World.step
+
+    def interrupted_step(self):
+        calls["n"] += 1
+        if calls["n"] == 900:  # the base moving by then (the summary measures per unit base speed)
+            raise KeyboardInterrupt
+        step(self)
+
+    monkeypatch.setattr(World, "step", interrupted_step)
+    summary = Simulation(SimOptions(duration=1.0, out=str(tmp_path), name="s")).run()
+    assert summary.interrupted and summary.updates == 90
+    assert summary.disturbances["measured"]["ee_hp_accel_rms_per_base_speed"] >= 0.0  # the base was moving
+    run = read_run(summary.log, topics=())
+    assert run.complete and run.summary["interrupted"]

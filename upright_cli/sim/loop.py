@@ -281,7 +281,9 @@ class _ControlLoop:
             summary.warnings.append(f"{self.failures} of {len(self.compute)} policy updates failed (previous plan kept; "
                                     "the statuses are in /mpc/stats)")
         summary.scenario = self.tracker.summary() if sim.scenario is not None else None
-        summary.disturbances = disturbances | {"measured": measured_vibration(self.v_tray, self.base_speed, self.h)}
+        # a run stopped between a step's command and its physics has one speed more than velocities
+        n = min(len(self.v_tray), len(self.base_speed))
+        summary.disturbances = disturbances | {"measured": measured_vibration(self.v_tray[:n], self.base_speed[:n], self.h)}
         return summary
 
 
