@@ -386,6 +386,55 @@ def test_ctrl_c_while_the_scene_is_written_still_ends_the_log(tmp_path, monkeypa
     assert run.complete and run.summary["interrupted"] and run.config["arrangement"] == "bottle"
 
 
+@pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="POSIX signal masks")
+def test_two_signals_while_the_scene_is_built_still_end_the_log(tmp_path, monkeypatch):
+    """A campaign worker can get SIGINT and SIGTERM together (the terminal's group signal, the
+    campaign's stop, its parent dying) while the scene is built, before the loop starts: the
+    first ends the run, the second must not escape the handler that writes the summary
+    (CI saw a log with no summary once)."""
+    from upright_cli.scene import FoxgloveScene
+    from upright_cli.sim import Simulation
+
+    init = FoxgloveScene.__init__
+
+    def signalled(self, *args, **kwargs):
+        before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        os.kill(os.getpid(), signal.SIGTERM)
+        os.kill(os.getpid(), signal.SIGINT)
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)  # both delivered at once
+        init(self, *args, **kwargs)
+
+    monkeypatch.setattr(FoxgloveScene, "__init__", signalled)
+    previous = signal.getsignal(signal.SIGTERM)
+    summary = Simulation(SimOptions(duration=1.0, out=str(tmp_path), name="s")).run()
+    assert signal.getsignal(signal.SIGTERM) is previous  # the caller's handlers are back
+    assert summary.interrupted and summary.updates == 0
+    run = read_run(summary.log, topics=())
+    assert run.complete and run.summary["interrupted"]
+
+
+@pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="POSIX signal masks")
+def test_a_signal_while_the_log_is_created_waits_for_its_header(tmp_path, monkeypatch):
+    """SIGTERM landing as the log file is created is held back until the config and both
+    attachments are in it, then ends the run with a complete log."""
+    from upright_cli.log import RunLogWriter
+    from upright_cli.sim import Simulation
+
+    attach = RunLogWriter.attach
+
+    def signalled(self, name, media_type, data):
+        if name == "arrangement.yaml":
+            os.kill(os.getpid(), signal.SIGTERM)
+        attach(self, name, media_type, data)
+
+    monkeypatch.setattr(RunLogWriter, "attach", signalled)
+    summary = Simulation(SimOptions(duration=1.0, out=str(tmp_path), name="s")).run()
+    assert summary.interrupted and summary.updates == 0
+    run = read_run(summary.log, topics=())
+    assert run.complete and run.summary["interrupted"] and run.config["arrangement"] == "bottle"
+    assert set(run.attachments) >= {"arrangement.yaml", "robot.yaml"}
+
+
 def test_ctrl_c_between_a_command_and_its_physics_step_still_summarises(tmp_path, monkeypatch):
     """A Ctrl-C landing inside a physics step leaves one commanded base speed without its
     measured tray velocity; the measured-vibration summary must still be computed (CI once

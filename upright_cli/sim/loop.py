@@ -43,18 +43,29 @@ class _Interrupt(BaseException):
     """SIGTERM, raised like KeyboardInterrupt so no ``except Exception`` on the way swallows it."""
 
 
+def _ignore(signum, frame) -> None:
+    """The handler of a signal that comes after the run was interrupted."""
+
+
 def simulate(sim, on_progress) -> SimSummary:
     """The run with its signal handling: SIGTERM ends it like Ctrl-C, and whatever happens the
     caller gets its own SIGTERM and SIGINT handlers back."""
+    saved = {}
+
+    def quiet():  # once interrupted, more signals must not cut the log short (a campaign worker
+        for sig in saved:  # can get SIGTERM twice: from the campaign and as its parent dies)
+            # a handler that does nothing, not SIG_IGN: a signal already delivered but not yet
+            # handled would make Python print "ignored due to race condition" to stderr
+            signal.signal(sig, _ignore)
 
     def on_term(signum, frame):
+        quiet()  # at once: a second signal inside the interruption's handler would escape it
         raise _Interrupt()
 
     def on_int(signum, frame):  # the first Ctrl-C stops the run; more must not cut its log short
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        quiet()
         raise KeyboardInterrupt
 
-    saved = {}
     try:
         if os.name == "posix":
             saved[signal.SIGTERM] = signal.signal(signal.SIGTERM, on_term)
@@ -63,15 +74,24 @@ def simulate(sim, on_progress) -> SimSummary:
     except ValueError:  # not the main thread: signals are not ours to handle
         pass
 
-    def quiet():  # once interrupted, more signals must not cut the log short (a campaign worker
-        for sig in saved:  # can get SIGTERM twice: from the campaign and as its parent dies)
-            signal.signal(sig, signal.SIG_IGN)
-
     try:
-        return _run_logged(sim, on_progress, quiet)
+        return _run_logged(sim, on_progress, quiet, tuple(saved))
     finally:
         for sig, handler in saved.items():
             signal.signal(sig, handler)
+
+
+def _hold(sigs):
+    """Hold the signals ``sigs`` back (POSIX); returns the mask to :func:`_release`, or None."""
+    if not sigs or not hasattr(signal, "pthread_sigmask"):
+        return None
+    return signal.pthread_sigmask(signal.SIG_BLOCK, set(sigs))
+
+
+def _release(mask) -> None:
+    """Deliver the signals held back by :func:`_hold`: their handlers run here."""
+    if mask is not None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
 def _log_file(sim) -> Path:
@@ -98,8 +118,9 @@ def _resolved_config(sim) -> dict:
             "disturbances": sim.disturbances.as_dict() | {"drawn": sim.body_errors.as_dict()}}
 
 
-def _run_logged(sim, on_progress, on_interrupted) -> SimSummary:
-    """Open the log, run the loop until its end or an interruption, and log the summary."""
+def _run_logged(sim, on_progress, on_interrupted, held=()) -> SimSummary:
+    """Open the log (the signals ``held`` held back meanwhile), run the loop until its end or
+    an interruption, and log the summary."""
     from ..log import RunLogWriter
     from ..scene import FoxgloveScene
 
@@ -108,15 +129,28 @@ def _run_logged(sim, on_progress, on_interrupted) -> SimSummary:
     t_wall0 = time.perf_counter()
     tracker = ScenarioTracker(sim)
     sim.log_file = path
-    with RunLogWriter(path) as log:
-        log.metadata("config", resolved)
-        log.attach("arrangement.yaml", "application/yaml", sim.arr.text.encode())
-        log.attach("robot.yaml", "application/yaml", sim.robot.description.text.encode())
-        scene = FoxgloveScene(sim.robot, sim.arr.bodies, resolved["obstacles"], sim.r_d)
-        loop = None
+    # the log comes into being with its config and attachments, signals held back meanwhile:
+    # an interruption finds either no log or one whose summary it can write
+    mask = _hold(held)
+    try:
+        log = RunLogWriter(path)
         try:
-            # the 3-D scene (meshes embedded) takes a moment: a Ctrl-C during it still ends
-            # the log with an interrupted run's summary
+            log.metadata("config", resolved)
+            log.attach("arrangement.yaml", "application/yaml", sim.arr.text.encode())
+            log.attach("robot.yaml", "application/yaml", sim.robot.description.text.encode())
+        except BaseException:
+            log.close()
+            raise
+    except BaseException:
+        _release(mask)
+        raise
+    with log:
+        loop = scene = None
+        try:
+            _release(mask)  # a signal held back is raised here, inside the handler below
+            # the 3-D scene (meshes read and embedded) takes a moment: a Ctrl-C or SIGTERM during
+            # it still ends the log with an interrupted run's summary
+            scene = FoxgloveScene(sim.robot, sim.arr.bodies, resolved["obstacles"], sim.r_d)
             scene.start(log)  # robot description, fixed-joint transforms and scene entities, at t = 0
             loop = _ControlLoop(sim, tracker, log, scene, on_progress)
             loop.run()
