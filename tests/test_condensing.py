@@ -126,7 +126,8 @@ def test_the_condensed_qp_is_the_sparse_qp_with_the_states_eliminated(arrangemen
     np.testing.assert_allclose(cq.H, ref.H, rtol=0, atol=1e-12 * scale)
     np.testing.assert_allclose(cq.f, ref.f, rtol=0, atol=1e-12 * (1 + np.abs(ref.f).max()))
     m = cd.m_eq + cd.m_in  # the equality and inequality rows are numbered alike in both
-    np.testing.assert_allclose(cq.C[:m], ref.C[:m], rtol=0, atol=1e-12)
+    C = cq.C.dense()
+    np.testing.assert_allclose(C[:m], ref.C[:m], rtol=0, atol=1e-12)
     np.testing.assert_allclose(cq.lo[:m], ref.lo[:m], rtol=0, atol=1e-12)
     np.testing.assert_array_equal(cq.d, ref.d)
     # any w: the full QP's objective and rows at z = T w + d are the condensed ones
@@ -135,9 +136,15 @@ def test_the_condensed_qp_is_the_sparse_qp_with_the_states_eliminated(arrangemen
     np.testing.assert_allclose(zw, brute.expand(w[np.argsort(perm)], cq.d), rtol=0, atol=1e-15)
     assert abs(qp.objective(zw) - (0.5 * w @ cq.H @ w + cq.f @ w + const)) <= 1e-10 * (1 + abs(qp.objective(zw)))
     full = np.r_[(qp.A @ zw - qp.b)[cd.eq_rows], qp.G @ zw - qp.h]
-    np.testing.assert_allclose(cq.C[:m] @ w - cq.lo[:m], full, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(C[:m] @ w - cq.lo[:m], full, rtol=0, atol=1e-12)
+    # the structured product and a few rows taken alone are the dense matrix's
+    np.testing.assert_allclose(cq.C.dot(w), C @ w, rtol=0, atol=1e-13 * (1 + np.abs(C).max()))
+    some = np.random.default_rng(2).choice(len(C), 25, replace=False)
+    np.testing.assert_array_equal(cq.C.take(some), C[some])
+    # H is block diagonal at split: the jerks meet nothing else in the objective
+    assert cq.split == cd.nu and not np.any(cq.H[: cq.split, cq.split :])
     # the bound rows: every state of nodes 1…N, then the jerks and slacks, as lb ≤ z ≤ ub
-    Cw = cq.C[m:] @ w
+    Cw = C[m:] @ w
     L = mpc.layout
     bz = np.r_[zw[L.ix[1:]].ravel() - cq.d[L.ix[1:]].ravel(), zw[L.iu].ravel(), zw[L.is_].ravel()]
     np.testing.assert_allclose(Cw, bz, rtol=0, atol=1e-14)
@@ -215,7 +222,8 @@ def test_both_rows_of_a_band_are_screened_together():
     pairs = np.flatnonzero(cq.partner >= 0)
     assert len(pairs) and np.array_equal(cq.partner[cq.partner[pairs]], pairs)
     # the halves' jerk columns are opposite (g and −g), their slack columns alike (+s)
-    np.testing.assert_allclose(cq.C[pairs, : mpc.condenser.nu], -cq.C[cq.partner[pairs], : mpc.condenser.nu])
+    C = cq.C.dense()
+    np.testing.assert_allclose(C[pairs, : mpc.condenser.nu], -C[cq.partner[pairs], : mpc.condenser.nu])
     for i in range(1, 40):
         r = mpc.update(0.01 * i, x)
         assert r.success and not r.fallback, r.status

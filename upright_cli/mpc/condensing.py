@@ -28,23 +28,72 @@ from scipy import sparse
 
 
 
+class CondensedRows:
+    """The rows C (m, nw) of a condensed QP, kept in the structure the dynamics give them:
+
+        C = K + [fold of J],   (C w)_i = (K w)_i + J_i · dX_{node_i},   dX_k = Σ_j (g_{k-1-j} ⊗ I) u_j,
+
+    K (m, nw) the rows' constant part (forces, slacks, the bounds of w: dense and CSR), J (m, nx)
+    each row's state Jacobian at its node (zero for rows without state; a row on the q of
+    ``x = [q, v, a]`` alone has zeros on v, a) and node (m,) that node. So a product with every
+    row costs m nx, not m nw, and only the rows a solver asks for are ever made dense
+    (:meth:`take`). Gk (N+1, 3, N): the fold, ``Gk[k, :, j] = g_{k-1-j}`` (zero for j ≥ k)."""
+
+    def __init__(self, K: np.ndarray, K_csr, J: np.ndarray, node: np.ndarray, Gk: np.ndarray):
+        self.K, self.K_csr, self.J, self.node, self.Gk = K, K_csr, J, node, Gk
+        self.nq = J.shape[1] // 3
+        self.nu = Gk.shape[2] * self.nq
+        self.shape = K.shape
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def take(self, rows: np.ndarray) -> np.ndarray:
+        """The dense rows ``C[rows]`` (len(rows), nw)."""
+        out = self.K[rows]
+        nodes = self.node[rows]
+        out[:, : self.nu] += np.einsum("raj,rap->rjp", self.Gk[nodes], self.J[rows].reshape(len(rows), 3, self.nq)
+                                       ).reshape(len(rows), self.nu)
+        return out
+
+    def dense(self) -> np.ndarray:
+        """C (m, nw), dense."""
+        return self.take(np.arange(self.shape[0]))
+
+    def states(self, w: np.ndarray) -> np.ndarray:
+        """dX (N+1, nx): the states' change a step w (nw,) makes (zero at node 0)."""
+        N = self.Gk.shape[0] - 1
+        return np.einsum("kaj,jp->kap", self.Gk, w[: self.nu].reshape(-1, self.nq)).reshape(N + 1, 3 * self.nq)
+
+    def dot(self, w: np.ndarray, dX: np.ndarray | None = None) -> np.ndarray:
+        """C w (m,), from dX = :meth:`states` (w) if already at hand."""
+        dX = self.states(w) if dX is None else dX
+        return self.K_csr @ w + np.einsum("rc,rc->r", self.J, dX[self.node])
+
+
 @dataclass(frozen=True)
 class CondensedQP:
     """min ½ wᵀ H w + fᵀ w  s.t.  lo ≤ C w ≤ hi, rows ``eq`` with lo = hi.
 
-    H (nw, nw), f (nw,), C (m, nw) dense; lo, hi (m,) (±inf where one side is open);
-    eq: boolean (m,); d (nz,): z = T w + d; partner (m,): for the two rows of a band
+    H (nw, nw), f (nw,); C: :class:`CondensedRows` (m, nw); lo, hi (m,) (±inf where one side
+    is open); eq: boolean (m,); d (nz,): z = T w + d; partner (m,): for the two rows of a band
     ``|g| ≤ s``, each the other's index (−1 for other rows): a step that moves g across zero
-    trades one for the other, so an active-set solver takes both or neither."""
+    trades one for the other, so an active-set solver takes both or neither. split: H is
+    block diagonal, ``H[:split, split:] = 0`` (the jerks do not meet forces or slacks in the
+    objective), so it factors in two pieces. lb, ub (nz,): the bounds of the full step z (the
+    robot's limits among them), for checking a solution as the sparse QP's bounds are."""
 
     H: np.ndarray
     f: np.ndarray
-    C: np.ndarray
+    C: CondensedRows
     lo: np.ndarray
     hi: np.ndarray
     eq: np.ndarray
     d: np.ndarray
     partner: np.ndarray | None = None
+    split: int | None = None
+    lb: np.ndarray | None = None
+    ub: np.ndarray | None = None
 
 
 class Condenser:
@@ -83,9 +132,7 @@ class Condenser:
         for k in range(1, N + 1):
             Gk[k, :, :k] = g[k - 1 :: -1].T
         self.Gk = Gk
-        self._O = np.einsum("kai,kbj->kabij", Gk, Gk).reshape((N + 1) * 9, N * N)  # (k a b, i j)
-        self._O00 = self._O.reshape(N + 1, 9, N * N)[:, 0].copy()  # a = b = 0: the q blocks
-        self._H_fixed = None
+        self._GkT = np.ascontiguousarray(Gk.transpose(0, 2, 1)[:, None])  # (N+1, 1, N, 3)
         # constant pieces: the Hessian on w without the states, the rows' w columns
         P = tr.pat_P
         vals = P.values.copy()
@@ -95,28 +142,54 @@ class Condenser:
         self.A_w = self._const_rows(tr.pat_A, equality=True)
         self.eq_rows = np.setdiff1d(np.arange(L.m_eq), np.r_[np.arange(self.nx), (L.row_dyn[:, None] + np.arange(self.nx)).ravel()])
         self.A_w = self.A_w[self.eq_rows]
-        # state bounds of nodes 1…N: rows g ⊗ I on the jerks (constant)
-        Cb = np.zeros((N, self.nx, self.nw))
-        for k in range(1, N + 1):
-            Cb[k - 1][:, self.ucols] = np.kron(Gk[k], np.eye(nq))
-        self.C_bx = Cb.reshape(N * self.nx, self.nw)
-        w_bounded = np.r_[np.arange(self.nu), s_cols]
-        C_bw = np.zeros((len(w_bounded), self.nw))
-        C_bw[np.arange(len(w_bounded)), w_bounded] = 1.0
-        # C, filled once with its constant parts; each update rewrites the rows' jerk columns
+        if np.any(self.P_ww[: self.nu, self.nu :]):
+            raise NotImplementedError("condensing: an objective coupling the jerks with forces or slacks")
+        self.split = self.nu
+        # the constant part of H: P_ww and, on the jerks, Σ_k Γ_kᵀ diag(Px_diag) Γ_k
+        self._D = tr.objective.Px_diag
+        Gd = self._fold(np.broadcast_to(np.diag(np.sqrt(self._D)), (N + 1, self.nx, self.nx)))[1:].reshape(-1, self.nu)
+        self._H_const = self.P_ww.copy()
+        self._H_const[self.ucols, self.ucols] += Gd.T @ Gd
+        self._H_const = 0.5 * (self._H_const + self._H_const.T)
+        # the rows' constant part K: the forces' and slacks' columns of the block rows, no
+        # columns for the state bounds of nodes 1…N (their fold alone), the identity on the
+        # bounded entries of w (the jerks and slacks)
         self.m_eq, self.m_in = len(self.eq_rows), L.m_in
         self.eq_index = np.full(L.m_eq, -1)
         self.eq_index[self.eq_rows] = np.arange(self.m_eq)
-        self._C = np.vstack([self.A_w, self.G_w, self.C_bx, C_bw])
-        self.partner = np.full(len(self._C), -1)
-        for i, blk in enumerate(tr.blocks):
-            if blk.kind == "band":
-                rows = self.m_eq + (L.rows[i][L.nodes(blk)][:, None] + np.arange(blk.rows)).ravel()
-                self.partner[rows], self.partner[rows + blk.rows] = rows + blk.rows, rows
-        # no block has jerk columns in A or G, so the rows' jerk columns are exactly the folded
-        # state Jacobians, written afresh every update (rows of blocks without state stay zero)
-        if self._C[: self.m_eq + self.m_in, self.ucols].any():
+        w_bounded = np.r_[np.arange(self.nu), s_cols]
+        C_bw = np.zeros((len(w_bounded), self.nw))
+        C_bw[np.arange(len(w_bounded)), w_bounded] = 1.0
+        self._K = np.vstack([self.A_w, self.G_w, np.zeros((N * self.nx, self.nw)), C_bw])
+        # no block has jerk columns in A or G: the rows' jerk columns are their folded state Jacobians
+        if self._K[: self.m_eq + self.m_in, self.ucols].any():
             raise NotImplementedError("condensing: a constraint block with jerk columns")
+        if not np.all(np.isfinite(self._K)):
+            raise NotImplementedError("condensing: a constant constraint coefficient is not finite")
+        self._K_csr = sparse.csr_matrix(self._K)
+        m = len(self._K)
+        self._eq_mask = np.zeros(m, bool)
+        self._eq_mask[: self.m_eq] = True
+        # each row's node and the J of the state bounds (a unit row), written once; the block
+        # rows' J every update, into a copy
+        self._node = np.zeros(m, int)
+        self._J0 = np.zeros((m, self.nx))
+        rb = self.m_eq + self.m_in + np.arange(N * self.nx)
+        self._node[rb] = np.repeat(np.arange(1, N + 1), self.nx)
+        self._J0[rb, np.tile(np.arange(self.nx), N)] = 1.0
+        self.partner = np.full(m, -1)
+        for i, blk in enumerate(tr.blocks):
+            nodes = L.nodes(blk)
+            rows = (L.rows[i][nodes][:, None] + np.arange(blk.rows)).ravel()
+            at = np.repeat(nodes, blk.rows)
+            if blk.kind == "equality":
+                self._node[self.eq_index[rows]] = at
+                continue
+            self._node[self.m_eq + rows] = at
+            if blk.kind == "band":
+                self._node[self.m_eq + rows + blk.rows] = at
+                r = self.m_eq + rows
+                self.partner[r], self.partner[r + blk.rows] = r + blk.rows, r
 
     def _const_rows(self, pattern, equality: bool) -> np.ndarray:
         """A pattern's matrix (A's if ``equality``, else G's) with the blocks' state-column
@@ -138,110 +211,75 @@ class Condenser:
             d[k + 1] = A @ d[k] + b_dyn[k]
         return d
 
-    def fold(self, J: np.ndarray, nodes: np.ndarray, state: str) -> np.ndarray:
-        """Jerk coefficients (n, r, N nq) of rows with state Jacobians J (n, r, nx or nq) at nodes."""
-        n, r = J.shape[:2]
-        if state == "x":
-            out = np.einsum("kaj,krap->krjp", self.Gk[nodes], J.reshape(n, r, 3, self.nq))
-        else:
-            out = np.einsum("kj,krp->krjp", self.Gk[nodes, 0], J)
-        return out.reshape(n, r, -1)
-
-    def state_hessians(self) -> np.ndarray:
-        """Px (N+1, nx, nx): each node's state block of the Hessian, as the objective's model
-        just wrote it (the q block alone varies without least-squares rows)."""
-        tr, L, nq = self.tr, self.L, self.nq
-        ob = tr.objective
-        vals = tr.pat_P.values[ob.sl_Px]
-        if ob.least_squares:
-            return vals.reshape(L.N + 1, self.nx, self.nx)
-        Px = np.zeros((L.N + 1, self.nx, self.nx))
-        Px[:, :nq, :nq] = vals.reshape(L.N + 1, nq, nq)
-        Px[:, nq:, nq:] = np.diag(ob.Px_diag[nq:])
-        return Px
-
     def assemble(self, p, x_hat) -> tuple[CondensedQP, float]:
         """The condensed QP at a linearisation point, and the constant its objective omits
         (``½ zᵀPz + cᵀz = ½ wᵀHw + fᵀw + const``), from the same block rows and step bounds
         as :meth:`~.problem.Transcription._assemble`."""
         tr, L, nq = self.tr, self.L, self.nq
-        c = tr.objective.model(p, tr.pat_P.values)
-        Px = self.state_hessians()
+        c, F = tr.objective.factored(p)  # each node's state Hessian: diag(D) + F_kᵀ F_k
         d = self.offset(x_hat - p.X[0], -tr._dynamics_defect(p.X, p.U))
         # objective: f = c_w + Γᵀ (Px d + c_x), const = ½ dᵀ Px d + c_xᵀ d
         cx = c[L.ix]
-        v = np.einsum("kab,kb->ka", Px, d) + cx
+        Fd = np.einsum("krc,kc->kr", F, d)
+        v = self._D * d + np.einsum("krc,kr->kc", F, Fd) + cx
         f = c[self.free]
         f[self.ucols] += np.einsum("kaj,kap->jp", self.Gk, v.reshape(L.N + 1, 3, nq)).ravel()
-        const = float(0.5 * np.einsum("ka,kab,kb->", d, Px, d) + np.sum(cx * d))
-        H = self.hessian(Px)
-        # rows: the jerk columns of the equality and inequality rows, rewritten
-        C = self._C
-        Ce, Ci = C[: self.m_eq], C[self.m_eq : self.m_eq + self.m_in]
+        const = float(0.5 * (np.sum(self._D * d * d) + np.sum(Fd * Fd)) + np.sum(cx * d))
+        H = self.hessian(F)
+        # rows: each block row's state Jacobian at its node, and its constant side
+        J_all = self._J0.copy()
         le, li = np.zeros(self.m_eq), np.zeros(self.m_in)
         for _, blk, nodes, rows, g, J, s in tr._block_rows(p):
-            Jd = 0.0 if J is None else np.einsum("krc,kc->kr", J, d[nodes][:, : J.shape[2]]).ravel()
-            coef = None if J is None else self.fold(J, nodes, blk.state).reshape(len(rows), -1)
+            Jr = None if J is None else J.reshape(-1, J.shape[2])
             if blk.kind == "equality":
                 r = self.eq_index[rows]
-                le[r] = -g.ravel() - Jd
-                if coef is not None:
-                    Ce[r, self.ucols] = coef
+                le[r] = -g.ravel()
+                if Jr is not None:
+                    J_all[r, : Jr.shape[1]] = Jr
                 continue
-            li[rows] = -(g + s).ravel() - Jd
-            if coef is not None:
-                Ci[rows, self.ucols] = coef
+            r = self.m_eq + rows
+            li[rows] = -(g + s).ravel()
+            if Jr is not None:
+                J_all[r, : Jr.shape[1]] = Jr
             if blk.kind == "band":
-                li[rows + blk.rows] = -(-g + s).ravel() + Jd
-                if coef is not None:
-                    Ci[rows + blk.rows, self.ucols] = -coef
-        # bounds: states of nodes 1…N, then jerks and slacks
+                li[rows + blk.rows] = -(-g + s).ravel()
+                if Jr is not None:
+                    J_all[r + blk.rows, : Jr.shape[1]] = -Jr
+        Jd = np.einsum("rc,rc->r", J_all, d[self._node])  # every row at the states d
+        # bounds: states of nodes 1…N (C w = dX there), then jerks and slacks
         lb, ub = tr._step_bounds(p)
-        lo = np.concatenate([le, li, (lb[L.ix[1:]] - d[1:]).ravel(), lb[L.iu].ravel(), lb[L.is_].ravel()])
-        hi = np.concatenate([le, np.full(self.m_in, np.inf), (ub[L.ix[1:]] - d[1:]).ravel(), ub[L.iu].ravel(),
+        lo = np.concatenate([le, li, lb[L.ix[1:]].ravel(), lb[L.iu].ravel(), lb[L.is_].ravel()])
+        hi = np.concatenate([le, np.full(self.m_in, np.inf), ub[L.ix[1:]].ravel(), ub[L.iu].ravel(),
                              ub[L.is_].ravel()])
-        eq = np.zeros(len(lo), bool)
-        eq[: self.m_eq] = True
+        lo -= Jd
+        hi -= Jd  # an equality's hi is its lo, bit for bit
         z_d = np.zeros(L.nz)
         z_d[L.ix] = d
-        return CondensedQP(H, f, C, lo, hi, eq, z_d, self.partner), const
+        C = CondensedRows(self._K, self._K_csr, J_all, self._node, self.Gk)
+        return CondensedQP(H, f, C, lo, hi, self._eq_mask, z_d, self.partner, self.split, lb, ub), const
 
     def expand(self, w: np.ndarray, d: np.ndarray) -> np.ndarray:
         """The full step z (nz,) of w (nw,): w on its entries, Γ w + d on the states."""
         z = d.copy()
         z[self.free] = w
-        dX = np.einsum("kaj,jp->kap", self.Gk, w[self.ucols].reshape(-1, self.nq)).reshape(self.L.N + 1, self.nx)
-        z[self.L.ix] += dX
+        z[self.L.ix] += np.einsum("kaj,jp->kap", self.Gk, w[self.ucols].reshape(-1, self.nq)).reshape(self.L.N + 1, self.nx)
         return z
 
-    def hessian(self, Px: np.ndarray) -> np.ndarray:
-        """H (nw, nw) from the state Hessians Px (N+1, nx, nx):
-        ``H_uu[(i,p),(j,q)] = Σ_{k,a,b} g[k,a,i] g[k,b,j] Px_k[(a,p),(b,q)]``, one matrix product
-        with the constant outer products of the g's. Without least-squares rows only the q
-        blocks (a = b = 0) vary: the rest of H is built once and the product is 9× smaller."""
-        N, nq = self.L.N, self.nq
-        if self.tr.objective.least_squares:
-            H = self._full_hessian(Px)
-        else:
-            if self._H_fixed is None:  # the constant v, a blocks, once
-                fixed = Px.copy()
-                fixed[:, :nq, :nq] = 0.0
-                self._H_fixed = self._full_hessian(fixed)
-            H = self._H_fixed.copy()
-            H[self.ucols, self.ucols] += self._kron_sum(self._O00, Px[:, :nq, :nq].reshape(N + 1, nq * nq))
-        return 0.5 * (H + H.T)
+    def _fold(self, F: np.ndarray) -> np.ndarray:
+        """Rows with state coefficients F (N+1, r, nx) at every node, as coefficients on the
+        jerks (N+1, r, N nq): ``F_k Γ_k``, Γ_k = Gk[k] ⊗ I."""
+        n, r = F.shape[:2]
+        # (k, 1, N, 3) @ (k, r, 3, nq): a batched product, several times faster than einsum here
+        return np.matmul(self._GkT, F.reshape(n, r, 3, self.nq)).reshape(n, r, self.nu)
 
-    def _kron_sum(self, O: np.ndarray, P: np.ndarray) -> np.ndarray:
-        """Σ_rows O[row, (i, j)] P[row, (p, q)] arranged as the (N nq, N nq) block matrix."""
-        N, nq = self.L.N, self.nq
-        return (O.T @ P).reshape(N, N, nq, nq).transpose(0, 2, 1, 3).reshape(N * nq, N * nq)
-
-    def _full_hessian(self, Px: np.ndarray) -> np.ndarray:
-        """P_ww plus the jerk block of every 3 × 3 block of Px (not symmetrised)."""
-        N, nq = self.L.N, self.nq
-        Pab = Px.reshape(N + 1, 3, nq, 3, nq).transpose(0, 1, 3, 2, 4).reshape(-1, nq * nq)
-        H = self.P_ww.copy()
-        H[self.ucols, self.ucols] += self._kron_sum(self._O, Pab)
+    def hessian(self, F: np.ndarray) -> np.ndarray:
+        """H (nw, nw) for the state Hessians ``diag(D) + F_kᵀ F_k`` (F (N+1, r, nx)): the constant
+        part plus ``Σ_k (F_k Γ_k)ᵀ (F_k Γ_k)``, one product of the folded rows of nodes 1…N with
+        themselves (node 0's state is fixed: Γ_0 = 0; numpy computes ``Aᵀ A`` as a symmetric
+        rank-k update, exactly symmetric)."""
+        Fu = self._fold(F)[1:].reshape(-1, self.nu)
+        H = self._H_const.copy()
+        H[self.ucols, self.ucols] += Fu.T @ Fu
         return H
 
 
@@ -253,38 +291,46 @@ def _dense(pattern, values) -> np.ndarray:
 @dataclass(frozen=True)
 class CondensedStep:
     """A condensed QP as the controller sees it: the objective of a full step z and the
-    safety check of a solution, with the rules of :func:`~.controller.unsafe_solution` applied
-    to the rows of C (the robot's limits among them)."""
+    safety check of a solution, by the rules of :func:`~.controller.unsafe_solution`: the bounds
+    of z (the robot's limits) to ``rtol (1 + |bound|)``, the rows to ``rtol (1 + |bound| + max|w|)``."""
 
     q: CondensedQP
     const: float
     free: np.ndarray
+    rows: int  # the rows of C that are constraint rows (the rest bound entries of z)
 
     def objective(self, z: np.ndarray) -> float:
         w = z[self.free]
         return float(0.5 * w @ (self.q.H @ w) + self.q.f @ w + self.const)
 
     def unsafe(self, z: np.ndarray, tolerance: float) -> str:
+        from .controller import bound_violation
+
         if not np.all(np.isfinite(z)):
             return "rejected: solution not finite"
-        w = z[self.free]
         rtol = max(1e-6, 10 * tolerance)
-        Cw = self.q.C @ w
+        worst = bound_violation(self.q.lb, self.q.ub, z, rtol)
+        if worst > 0:
+            return f"rejected: solution breaks a bound (a robot limit) by {worst:.3g}"
+        w = z[self.free]
+        m = self.rows
+        Cw = self.q.C.dot(w)[:m]
         wmax = float(np.abs(w).max(initial=0.0))
-        lo, hi = self.q.lo, self.q.hi
+        lo, hi = self.q.lo[:m], self.q.hi[:m]
         with np.errstate(invalid="ignore"):
-            over = np.maximum(np.where(np.isfinite(lo), lo - Cw - rtol * (1 + np.abs(lo) + wmax), -1.0),
+            over = np.maximum(lo - Cw - rtol * (1 + np.abs(lo) + wmax),
                               np.where(np.isfinite(hi), Cw - hi - rtol * (1 + np.abs(hi) + wmax), -1.0))
         worst = float(np.concatenate([over, [-1.0]]).max())
         if not np.isfinite(worst) or worst > 0:
-            return f"rejected: solution breaks a constraint row or limit by {worst:.3g}"
+            return f"rejected: solution breaks a constraint row by {worst:.3g}"
         return ""
 
     def non_finite(self) -> str:
-        """Which part holds NaN or ±inf where only finite numbers make sense ("" if none)."""
+        """Which part holds NaN or ±inf where only finite numbers make sense ("" if none; the
+        constant part of C was checked when the condenser was built)."""
         q = self.q
-        for name in ("H", "f", "C", "d"):
-            if not np.all(np.isfinite(getattr(q, name))):
+        for name, a in (("H", q.H), ("f", q.f), ("C", q.C.J), ("d", q.d), ("lo", q.lo[: self.rows])):
+            if not np.all(np.isfinite(a)):
                 return name
         if np.isnan(q.lo).any() or np.isnan(q.hi).any():
             return "lo/hi"

@@ -60,6 +60,14 @@ def non_finite_data(qp: QP) -> str:
     return ""
 
 
+def bound_violation(lb: np.ndarray, ub: np.ndarray, z: np.ndarray, rtol: float) -> float:
+    """How far z (n,) is outside ``lb ≤ z ≤ ub`` beyond ``rtol (1 + |bound|)`` at worst (≤ 0:
+    within; infinite bounds are open)."""
+    lo, hi = np.isfinite(lb), np.isfinite(ub)
+    over = np.concatenate([(lb - z)[lo] - rtol * (1 + np.abs(lb[lo])), (z - ub)[hi] - rtol * (1 + np.abs(ub[hi]))])
+    return float(over.max(initial=-1.0))
+
+
 def unsafe_solution(qp: QP, z: np.ndarray, tolerance: float) -> str:
     """Why a solver's "solved" ``z`` (n,) of ``qp`` must not become the plan ("" if it may).
 
@@ -72,11 +80,9 @@ def unsafe_solution(qp: QP, z: np.ndarray, tolerance: float) -> str:
     if not np.all(np.isfinite(z)):
         return "rejected: solution not finite"
     rtol = max(1e-6, 10 * tolerance)
-    lo, hi = np.isfinite(qp.lb), np.isfinite(qp.ub)
-    over = np.concatenate([(qp.lb - z)[lo] - rtol * (1 + np.abs(qp.lb[lo])),
-                           (z - qp.ub)[hi] - rtol * (1 + np.abs(qp.ub[hi]))])
-    if over.size and over.max() > 0:
-        return f"rejected: solution breaks a bound (a robot limit) by {over.max():.3g}"
+    worst = bound_violation(qp.lb, qp.ub, z, rtol)
+    if worst > 0:
+        return f"rejected: solution breaks a bound (a robot limit) by {worst:.3g}"
     zmax = float(np.abs(z).max(initial=0.0))
     eq = np.abs(qp.A @ z - qp.b) - rtol * (1 + np.abs(qp.b) + zmax)
     ineq = (qp.h - qp.G @ z) - rtol * (1 + np.abs(qp.h) + zmax)
@@ -234,7 +240,7 @@ class MPC(Transcription):
         p = self._point(z)
         t1 = time.perf_counter()
         cq, const = self.condenser.assemble(p, x_hat)
-        problem = CondensedStep(cq, const, self.condenser.free)
+        problem = CondensedStep(cq, const, self.condenser.free, self.condenser.m_eq + self.condenser.m_in)
         t2 = time.perf_counter()
         bad = problem.non_finite()
         if bad:

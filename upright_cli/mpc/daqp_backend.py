@@ -7,10 +7,10 @@ into a least-distance problem,
     min ½ |v|²   s.t.  lo + M u ≤ M v ≤ hi + M u,   M = C R⁻¹,
 
 which daqp solves with an identity Hessian (``H=None``): the triangular solves for M are
-BLAS's, and only for the rows handed to daqp. Those are *screened*: the equalities, the rows
+BLAS's, and only for the rows handed to daqp. H is block diagonal (the jerks, then the rest:
+``CondensedQP.split``), so R is too, and each block is factored and solved on its own. Those are *screened*: the equalities, the rows
 active in the previous solution (warm-started at the same bound), the rows active or broken at
-the current iterate (w = 0) — with ``margin`` > 0 also those nearer a bound than ``margin`` in
-w's units — and, for a band ``|g| ≤ s``, both of its rows. The solution is then checked against every
+the current iterate (w = 0) and, for a band ``|g| ≤ s``, both of its rows. The solution is then checked against every
 row of the QP; any row it violates by more than ``tolerance (1 + |bound|)`` is added and the
 problem re-solved, at most ``max_resolves`` times. So what is returned is the optimum of the
 whole QP, to that tolerance, or a failure (the controller then solves the sparse QP with its
@@ -23,7 +23,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import cho_factor, solve_triangular
+from scipy.linalg import blas, lapack
 
 from .condensing import CondensedQP
 
@@ -46,13 +46,14 @@ class DaqpBackend:
 
     name = "daqp"
 
-    def __init__(self, tolerance: float = 1e-9, max_resolves: int = 3, margin: float = 0.0, iter_limit: int = 2000):
+    def __init__(self, tolerance: float = 1e-9, max_resolves: int = 3, iter_limit: int = 2000):
         import daqp
 
         self._daqp = daqp
-        self.tolerance, self.max_resolves, self.margin, self.iter_limit = tolerance, max_resolves, margin, iter_limit
+        self.tolerance, self.max_resolves, self.iter_limit = tolerance, max_resolves, iter_limit
         self._active: np.ndarray | None = None  # rows active in the last solution (bool, m)
         self._lower: np.ndarray | None = None  # ... at their lower bound
+        self._factor = None  # the constant block of H and its Cholesky factor
 
     def reset(self) -> None:
         """Forget the active set (the next solve starts cold)."""
@@ -62,26 +63,24 @@ class DaqpBackend:
         t0 = time.perf_counter()
         m, n = q.C.shape
         try:
-            R = cho_factor(q.H, lower=False, check_finite=False)[0]
+            R = _BlockCholesky(q.H, q.split, self._factor)
         except np.linalg.LinAlgError:
             return ActiveSetResult(None, "daqp: Hessian not positive definite", 0, 0, 0, time.perf_counter() - t0)
-        R = np.triu(R)
-        u = solve_triangular(R, q.f, trans="T", check_finite=False)
+        self._factor = R.cache
+        u = R.solve_t(q.f)
         work = q.eq | (np.minimum(-q.lo, q.hi) <= 0.0)  # equalities, rows active or broken at w = 0
-        if self.margin > 0:
-            work |= np.minimum(-q.lo, q.hi) <= self.margin * np.linalg.norm(q.C, axis=1)
         warm = self._active is not None and len(self._active) == m
         active, lower = (self._active, self._lower) if warm else (np.zeros(m, bool), np.zeros(m, bool))
         work |= active
         paired = q.partner is not None and bool((q.partner >= 0).any())
         if paired:  # both halves of a band
             work[q.partner[work & (q.partner >= 0)]] = True
-        scale = self.tolerance * (1.0 + np.maximum(np.abs(np.where(np.isfinite(q.lo), q.lo, 0.0)),
-                                                    np.abs(np.where(np.isfinite(q.hi), q.hi, 0.0))))
+        tol_lo = self.tolerance * (1.0 + np.abs(q.lo))  # infinite for an open side, which then cannot break
+        tol_hi = self.tolerance * (1.0 + np.abs(q.hi))
         iterations, resolves = 0, 0
         while True:
             rows = np.flatnonzero(work)
-            M = solve_triangular(R, q.C[rows].T, trans="T", check_finite=False).T  # C R⁻¹
+            M = R.right_inverse(q.C.take(rows))  # C R⁻¹
             shift = M @ u
             sense = np.where(q.eq[rows], 5, 0).astype(np.int32)
             if warm:  # warm start: the active rows at the same bound (daqp: 1 active, 2 lower)
@@ -90,7 +89,7 @@ class DaqpBackend:
             v, _, flag, info = self._daqp.solve(None, None, M, q.hi[rows] + shift, q.lo[rows] + shift, sense,
                                                 iter_limit=self.iter_limit, primal_tol=self.tolerance)
             iterations += int(info["iterations"])
-            w = solve_triangular(R, v - u, check_finite=False) if flag == 1 else None
+            w = R.solve(v - u) if flag == 1 else None
             if w is None or not np.all(np.isfinite(w)):
                 if warm:  # a warm active set daqp could not use (degenerate rows): once more, cold
                     warm = False
@@ -103,8 +102,8 @@ class DaqpBackend:
             active[rows[lam != 0]] = True
             lower[rows[lam < 0]] = True
             warm = True
-            Cw = q.C @ w
-            violated = ~(((q.lo - Cw) <= scale) & ((Cw - q.hi) <= scale))  # NaN counts as violated
+            Cw = q.C.dot(w)
+            violated = ~(((q.lo - Cw) <= tol_lo) & ((Cw - q.hi) <= tol_hi))  # NaN counts as violated
             if not violated.any():
                 self._active, self._lower = active, lower
                 return ActiveSetResult(w, "solved", iterations, resolves, len(rows), time.perf_counter() - t0)
@@ -116,3 +115,43 @@ class DaqpBackend:
             if paired:
                 work[q.partner[work & (q.partner >= 0)]] = True
             resolves += 1
+
+
+class _BlockCholesky:
+    """H = RᵀR with R upper triangular and block diagonal: ``H[:split, :split]`` and
+    ``H[split:, split:]`` factored apart (split None: one block). LAPACK and BLAS are called
+    directly: scipy's checked wrappers cost more than the work on these sizes. ``cache``: a
+    (block, factor) of the second block from before, reused when the block is the same (it is
+    constant: the slacks' and forces' weights)."""
+
+    def __init__(self, H: np.ndarray, split: int | None, cache=None):
+        n = len(H)
+        s = n if split is None else split
+        self.cuts = [c for c in ((0, s), (s, n)) if c[1] > c[0]]
+        self.R, self.cache = [], cache
+        for a, b in self.cuts:
+            block = H[a:b, a:b]
+            if a > 0 and cache is not None and np.array_equal(cache[0], block):
+                self.R.append(cache[1])
+                continue
+            R, info = lapack.dpotrf(block, lower=0, clean=1)
+            if info != 0:
+                raise np.linalg.LinAlgError("not positive definite")
+            self.R.append(R)
+            if a > 0:
+                self.cache = (block.copy(), R)
+
+    def solve_t(self, f: np.ndarray) -> np.ndarray:
+        """R⁻ᵀ f (n,)."""
+        return np.concatenate([blas.dtrsv(R, f[a:b], trans=1) for R, (a, b) in zip(self.R, self.cuts)])
+
+    def solve(self, v: np.ndarray) -> np.ndarray:
+        """R⁻¹ v (n,)."""
+        return np.concatenate([blas.dtrsv(R, v[a:b]) for R, (a, b) in zip(self.R, self.cuts)])
+
+    def right_inverse(self, C: np.ndarray) -> np.ndarray:
+        """C R⁻¹ (r, n): Rᵀ Y = Cᵀ solved for Y = (C R⁻¹)ᵀ, on Fortran-ordered views."""
+        out = np.empty_like(C)
+        for R, (a, b) in zip(self.R, self.cuts):
+            out[:, a:b] = blas.dtrsm(1.0, R, np.asfortranarray(C[:, a:b].T), side=0, lower=0, trans_a=1).T
+        return out

@@ -65,30 +65,51 @@ class Objective:
         """Write the Hessian's per-update values into P_values (the pattern's flat vector) and
         return the gradient c (nz,) at the point."""
         L, w, sl, dt = self.L, self.cfg.weights, self.cfg.slack, self.dt
-        X, U, XI, S, ee = p.X, p.U, p.XI, p.S, p.ee
         NQ = L.nq
-        q, v, a = split_state(X)
-        Jr = ee.derivatives.dr_dq
+        c, Jr, Jc = self._gradient(p)
         Pq = dt * (w.ee_position * np.einsum("nik,nil->nkl", Jr, Jr) + w.joint_position * np.eye(NQ))
         if self.least_squares:
-            Jc = self.T_c @ self.residual.jacobian(p)  # (N+1, r, 3 nq); node 0 is fixed, its block is harmless
-            Jc[0] = 0.0
             Px = sl.quadratic * np.einsum("nri,nrj->nij", Jc, Jc) + np.diag(self.Px_diag)
             Px[:, :NQ, :NQ] += Pq - dt * w.joint_position * np.eye(NQ)
             P_values[self.sl_Px] = Px.ravel()
         else:
             P_values[self.sl_Px] = Pq.ravel()
+        return c
+
+    def factored(self, p: Point) -> tuple[np.ndarray, np.ndarray]:
+        """The gradient c (nz,) and the state Hessian's varying part as factors: each node's
+        state block is ``diag(Px_diag) + F_kᵀ F_k``, F (N+1, 3 + r, 3 nq) the EE-tracking rows
+        ``√(dt w_ee) J_r`` (on q) over the least-squares rows ``√rho_2 J_c`` (r of them, if any)."""
+        L, w, sl, dt = self.L, self.cfg.weights, self.cfg.slack, self.dt
+        NQ = L.nq
+        c, Jr, Jc = self._gradient(p)
+        F = np.zeros((L.N + 1, 3 + len(self.T_c), 3 * NQ))
+        F[:, :3, :NQ] = np.sqrt(dt * w.ee_position) * Jr
+        if self.least_squares:
+            F[:, 3:] = np.sqrt(sl.quadratic) * Jc
+        return c, F
+
+    def _gradient(self, p: Point) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """c (nz,), the EE position Jacobians J_r (N+1, 3, nq) and the least-squares rows'
+        Jacobians J_c (N+1, r, 3 nq) (node 0's zero; None without such rows)."""
+        L, w, sl, dt = self.L, self.cfg.weights, self.cfg.slack, self.dt
+        X, U, XI, S, ee = p.X, p.U, p.XI, p.S, p.ee
+        q, v, a = split_state(X)
+        Jr = ee.derivatives.dr_dq
+        Jc = None
         e = ee.r_ew_w - self.r_dw_w
         gx = np.concatenate([dt * (w.ee_position * np.einsum("nik,ni->nk", Jr, e) + w.joint_position * q),
                              dt * w.joint_velocity * v, dt * w.joint_acceleration * a], axis=1)
         if self.least_squares:
+            Jc = self.T_c @ self.residual.jacobian(p)  # (N+1, r, 3 nq); node 0 is fixed, its block is harmless
+            Jc[0] = 0.0
             hc = self.residual.value(p) @ self.T_c.T
             hc[0] = 0.0
             gx = gx + sl.quadratic * np.einsum("nri,nr->ni", Jc, hc)
         c = L.pack(gx, dt * w.jerk * U, dt * w.force * XI, sl.linear + sl.quadratic * S)
         if L.nf:
             c[L.fo[0] : L.fo[0] + L.nf] += -sl.initial_balance * self.bc.F.T @ self._h0(p)
-        return c
+        return c, Jr, Jc
 
     def value(self, p: Point) -> float:
         """The objective at a point [dimensionless units of the weights]."""
