@@ -167,55 +167,58 @@ class RobotModel:
     def ee_kinematics(self, q, v, a, derivatives: bool = True, spheres: bool = False) -> EEKinematics:
         """EE kinematics at N nodes from q, v, a, each shape (N, nq) (or (nq,) for N = 1).
 
-        With omega, v_lin the LOCAL twist and alpha, a_lin the LOCAL spatial acceleration, the
-        classical acceleration is ``a_e = a_lin + omega × v_lin``, so
-        ``d a_e = d a_lin + [omega]× d v_lin - [v_lin]× d omega`` (d v_lin / dv = J_lin,
-        d omega / dv = J_ang, J the LOCAL frame Jacobian = d a / d a).
+        Per node, pinocchio's C++ does the joint-level work — one forward pass (with its
+        derivatives when asked) and, for the derivatives, the frame's LOCAL Jacobian J and
+        ``∂V/∂q``, ``∂A/∂q``, ``∂A/∂v`` of its twist V = [v_lin; omega] and spatial acceleration
+        A = [a_lin; alpha] — and everything after it is computed for all nodes at once
+        (docs/design.md §Batched linearisation):
 
-        spheres (with derivatives): also the collision spheres' centres and Jacobians, as
-        :meth:`sphere_positions` gives them, from the same forward pass (pinocchio's derivative
-        routine already fills the joint placements and Jacobians).
+        - ``V = J v`` and ``A = J a + ½ (∂A/∂v) v`` (A is linear in a and quadratic in v, so
+          ``(∂A/∂v) v`` is twice its velocity-product part);
+        - the classical acceleration ``a_e = a_lin + omega × v_lin``, so
+          ``d a_e = d a_lin + [omega]× d v_lin - [v_lin]× d omega`` (d v_lin / dv = J_lin,
+          d omega / dv = J_ang);
+        - spheres (with derivatives): the collision spheres' centres and Jacobians, as
+          :meth:`sphere_positions` gives them, from the same forward pass.
+
+        Without derivatives, pinocchio's forward pass gives V and A directly.
         """
         q, v, a = _batch(q, "q", self.nq), _batch(v, "v", self.nq), _batch(a, "a", self.nq)
         N = len(q)
         if not (len(v) == N and len(a) == N):
             raise UprightError(f"ee_kinematics: q, v, a have {len(q)}, {len(v)}, {len(a)} nodes")
         model, data, fid = self.model, self.data, self.ee_frame_id
-        r = np.empty((N, 3))
-        C = np.empty((N, 3, 3))
-        vel = np.empty((N, 6))
-        acc = np.empty((N, 6))
-        if derivatives:
-            dv_dq = np.empty((N, 6, self.nv))
-            da_dq = np.empty((N, 6, self.nv))
-            da_dv = np.empty((N, 6, self.nv))
-            J = np.empty((N, 6, self.nv))
-            if spheres:
-                joints = self._sphere_joints[0]
-                H, Jw = np.empty((N, len(joints), 4, 4)), np.empty((N, 6, self.nv))
-                oMi = data.oMi
-            for k in range(N):
-                pin.computeForwardKinematicsDerivatives(model, data, q[k], v[k], a[k])
-                if spheres:  # one homogeneous-matrix copy per joint: the cheapest read here
-                    Jw[k] = data.J
-                    for i, j in enumerate(joints):
-                        H[k, i] = oMi[j].homogeneous
-                dv_dq[k], da_dq[k], da_dv[k], J[k] = pin.getFrameAccelerationDerivatives(model, data, fid, pin.LOCAL)
-                M = pin.updateFramePlacement(model, data, fid)
-                r[k], C[k] = M.translation, M.rotation
-                vel[k] = pin.getFrameVelocity(model, data, fid, pin.LOCAL).vector
-                acc[k] = pin.getFrameAcceleration(model, data, fid, pin.LOCAL).vector
-        else:
+        He = np.empty((N, 4, 4))
+        if not derivatives:
+            vel = np.empty((N, 6))
+            acc = np.empty((N, 6))
             for k in range(N):
                 pin.forwardKinematics(model, data, q[k], v[k], a[k])
-                M = pin.updateFramePlacement(model, data, fid)
-                r[k], C[k] = M.translation, M.rotation
+                He[k] = pin.updateFramePlacement(model, data, fid).homogeneous
                 vel[k] = pin.getFrameVelocity(model, data, fid, pin.LOCAL).vector
                 acc[k] = pin.getFrameAcceleration(model, data, fid, pin.LOCAL).vector
+            r, C = He[:, :3, 3], He[:, :3, :3]
+            v_lin, omega = vel[:, :3], vel[:, 3:]
+            return EEKinematics(r, C, v_lin, omega, acc[:, :3] + _cross(omega, v_lin), acc[:, 3:], None)
+        D = np.empty((4, N, 6, self.nv))  # dV/dq, dA/dq, dA/dv, J
+        if spheres:
+            joints = self._sphere_joints[0]
+            H, Jw = np.empty((N, len(joints), 4, 4)), np.empty((N, 6, self.nv))
+            oMi = data.oMi
+        for k in range(N):
+            pin.computeForwardKinematicsDerivatives(model, data, q[k], v[k], a[k])
+            D[:, k] = pin.getFrameAccelerationDerivatives(model, data, fid, pin.LOCAL)
+            He[k] = pin.updateFramePlacement(model, data, fid).homogeneous
+            if spheres:  # one homogeneous-matrix copy per joint: the cheapest read here
+                Jw[k] = data.J
+                for i, j in enumerate(joints):
+                    H[k, i] = oMi[j].homogeneous
+        dv_dq, da_dq, da_dv, J = D
+        r, C = He[:, :3, 3], He[:, :3, :3]
+        vel = (J @ v[..., None])[..., 0]
+        acc = (J @ a[..., None] + 0.5 * (da_dv @ v[..., None]))[..., 0]
         v_lin, omega = vel[:, :3], vel[:, 3:]
-        a_e = acc[:, :3] + np.cross(omega, v_lin)
-        if not derivatives:
-            return EEKinematics(r, C, v_lin, omega, a_e, acc[:, 3:], None)
+        a_e = acc[:, :3] + _cross(omega, v_lin)
         W, V = skew(omega), skew(v_lin)
         Jl, Ja = J[:, :3], J[:, 3:]
         d = EEDerivatives(
@@ -244,6 +247,7 @@ class RobotModel:
         Jl, Ja = Jw[:, None, :3], Jw[:, None, 3:]
         return p, (Jl - skew(p) @ Ja) * self._sphere_mask[None, :, None, :]
 
+
     def sphere_positions(self, q, jacobians: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """Sphere centres r_sw_w, shape (N, S, 3) [m], and d r_sw_w / dq, shape (N, S, 3, nq)
         (world frame), for q shape (N, nq) or (nq,).
@@ -268,6 +272,12 @@ class RobotModel:
                 R[k, i], t[k, i] = M.rotation, M.translation
         return self._spheres_from(R, t, Jw)
 
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b of (N, 3) vectors (np.cross's axis handling costs ten times the arithmetic here)."""
+    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
 
 
 # ---- description ------------------------------------------------------------------------------
