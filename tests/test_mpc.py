@@ -384,23 +384,28 @@ def test_unsafe_solutions_are_recognised(sample_qp):
     assert "row" in unsafe_solution(sample_qp, broken, 1e-7)
 
 
-class _NaNObstacle:
+class _BrokenObstacle:
     """An obstacle whose predicted position is not finite (a broken estimator, say)."""
 
     name, radius = "broken", 0.1
 
+    def __init__(self, value=np.nan):
+        self.value = value
+
     def nearest(self, t, tau, r_s, names):
-        return np.full(r_s.shape, np.nan)
+        return np.full(r_s.shape, self.value)
 
 
-def test_a_non_finite_obstacle_never_becomes_the_plan(robot, arrangements):
-    cfg = load_config(mode="robust")
+@pytest.mark.parametrize("solver", ["piqp", "daqp"])
+@pytest.mark.parametrize("value", [np.nan, np.inf])
+def test_a_non_finite_obstacle_never_becomes_the_plan(robot, arrangements, solver, value):
+    cfg = load_config(mode="robust", solver=solver)
     x = home_state(robot)
     mpc = MPC(robot, arrangements["bottle"], cfg, goal_from_offset(robot, (2.0, 0.0, -0.25)))
     assert mpc.update(0.0, x).success
     good = mpc.plan_
-    broken = MPC(robot, arrangements["bottle"], cfg, goal_from_offset(robot, (2.0, 0.0, -0.25)), (_NaNObstacle(),))
+    broken = MPC(robot, arrangements["bottle"], cfg, goal_from_offset(robot, (2.0, 0.0, -0.25)), (_BrokenObstacle(value),))
     broken.plan_, broken._z = good, broken.pack(good.X, good.U, good.XI, good.S)
     r = broken.update(0.01, good.state(0.01))
-    assert not r.success and broken.plan_ is good
+    assert not r.success and broken.plan_ is good and "not finite" in r.status, r.status
     assert np.all(np.isfinite(broken.plan_.U))

@@ -329,7 +329,12 @@ class CondensedStep:
         """Which part holds NaN or ±inf where only finite numbers make sense ("" if none; the
         constant part of C was checked when the condenser was built)."""
         q = self.q
-        for name, a in (("H", q.H), ("f", q.f), ("C", q.C.J), ("d", q.d), ("lo", q.lo[: self.rows])):
+        parts = (("H", q.H), ("f", q.f), ("C", q.C.J), ("d", q.d), ("lo", q.lo[: self.rows]))
+        # one sum per part first: it is NaN or ±inf when an entry is (or, harmlessly, when
+        # finite entries overflow), and costs a fraction of an elementwise test
+        if np.isfinite(sum(float(np.sum(a)) for _, a in parts)) and not (np.isnan(q.lo).any() or np.isnan(q.hi).any()):
+            return ""
+        for name, a in parts:
             if not np.all(np.isfinite(a)):
                 return name
         if np.isnan(q.lo).any() or np.isnan(q.hi).any():

@@ -15,15 +15,30 @@ from ...balancing import BalancingConstraints
 from .base import Block, Point
 
 
-def chain(J, ee) -> np.ndarray:
+def chain(J, p: Point) -> np.ndarray:
     """Rows' derivative with respect to x = [q, v, a], shape (N+1, rows, 3 nq), by the chain rule
     through the EE's (theta, omega, alpha, a_e); J: :class:`~upright_cli.balancing.KinematicJacobians`
-    of the rows, ee: :class:`~upright_cli.robot.EEKinematics` with derivatives."""
-    d = ee.derivatives
-    Hq = J.theta @ d.dtheta_dq + J.omega @ d.domega_dq + J.alpha @ d.dalpha_dq + J.a @ d.da_dq
-    Hv = J.omega @ d.domega_dv + J.alpha @ d.dalpha_dv + J.a @ d.da_dv
-    Ha = J.alpha @ d.dalpha_da + J.a @ d.da_da
-    return np.concatenate([Hq, Hv, Ha], axis=2)
+    of the rows at the point p (its kinematics with derivatives).
+
+    One product ``[J_theta J_omega J_alpha J_a] D``, (N+1, rows, 12) @ (N+1, 12, 3 nq), with D
+    the EE's derivatives stacked once per point: ten products of 3-column blocks cost ten times
+    the Python overhead."""
+    return np.concatenate([J.theta, J.omega, J.alpha, J.a], axis=2) @ ee_state_jacobian(p)
+
+
+def ee_state_jacobian(p: Point) -> np.ndarray:
+    """D (N+1, 12, 3 nq): d(theta, omega, alpha, a_e)/d[q, v, a] at p (cached on it)."""
+    key = ("ee", "D")
+    if key not in p.cache:
+        d = p.ee.derivatives
+        N, _, nq = d.dr_dq.shape
+        D = np.zeros((N, 12, 3 * nq))
+        D[:, 0:3, :nq] = d.dtheta_dq
+        D[:, 3:6, :nq], D[:, 3:6, nq : 2 * nq] = d.domega_dq, d.domega_dv
+        D[:, 6:9, :nq], D[:, 6:9, nq : 2 * nq], D[:, 6:9, 2 * nq :] = d.dalpha_dq, d.dalpha_dv, d.dalpha_da
+        D[:, 9:12, :nq], D[:, 9:12, nq : 2 * nq], D[:, 9:12, 2 * nq :] = d.da_dq, d.da_dv, d.da_da
+        p.cache[key] = D
+    return p.cache[key]
 
 
 class BalancingResidual:
@@ -47,7 +62,7 @@ class BalancingResidual:
     def jacobian(self, p: Point) -> np.ndarray:
         key = (id(self), "Hx")
         if key not in p.cache:
-            p.cache[key] = chain(self.bc.equality_jacobians(p.kin), p.ee)
+            p.cache[key] = chain(self.bc.equality_jacobians(p.kin), p)
         return p.cache[key]
 
 
@@ -140,4 +155,4 @@ class AlignedNormal(Block):
         return self.bc.inequality(p.kin)
 
     def state_jacobian(self, p: Point) -> np.ndarray:
-        return chain(self.bc.inequality_jacobians(p.kin), p.ee)
+        return chain(self.bc.inequality_jacobians(p.kin), p)

@@ -41,7 +41,8 @@ class ObstacleClearance(Block):
         J_s = p.spheres[1]
         out = []
         for _, diff, dist in self._geometry(p):
-            n = diff / np.maximum(dist, 1e-9)[..., None]
+            with np.errstate(invalid="ignore"):  # an obstacle at infinity: NaN rows, refused before solving
+                n = diff / np.maximum(dist, 1e-9)[..., None]
             out.append(np.einsum("nsi,nsij->nsj", n, J_s))
         return np.concatenate(out, axis=1)
 
