@@ -129,7 +129,7 @@ def test_the_condensed_qp_is_the_sparse_qp_with_the_states_eliminated(arrangemen
     C = cq.C.dense()
     np.testing.assert_allclose(C[:m], ref.C[:m], rtol=0, atol=1e-12)
     np.testing.assert_allclose(cq.lo[:m], ref.lo[:m], rtol=0, atol=1e-12)
-    np.testing.assert_array_equal(cq.d, ref.d)
+    np.testing.assert_allclose(cq.d, ref.d, rtol=0, atol=1e-12 * (1 + np.abs(ref.d).max()))  # a sum of powers vs the recursion
     # any w: the full QP's objective and rows at z = T w + d are the condensed ones
     w = np.random.default_rng(1).standard_normal(cd.nw) * 0.01
     zw = cd.expand(w, cq.d)

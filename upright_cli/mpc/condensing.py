@@ -132,6 +132,16 @@ class Condenser:
         for k in range(1, N + 1):
             Gk[k, :, :k] = g[k - 1 :: -1].T
         self.Gk = Gk
+        # Phi ((N+1) 3, (N+1) 3): block (k, j) is A3^(k-j) for j ≤ k (j = 0: the initial state)
+        Phi = np.zeros((N + 1, 3, N + 1, 3))
+        P = np.eye(3)
+        powers = [P]
+        for _ in range(N):
+            powers.append(A3 @ powers[-1])
+        for k in range(N + 1):
+            for j in range(k + 1):
+                Phi[k, :, j] = powers[k - j]
+        self._Phi = Phi.reshape((N + 1) * 3, (N + 1) * 3)
         self._GkT = np.ascontiguousarray(Gk.transpose(0, 2, 1)[:, None])  # (N+1, 1, N, 3)
         # constant pieces: the Hessian on w without the states, the rows' w columns
         P = tr.pat_P
@@ -203,13 +213,11 @@ class Condenser:
 
     def offset(self, b0: np.ndarray, b_dyn: np.ndarray) -> np.ndarray:
         """d_k (N+1, nx): the states the initial-state rows b0 (nx,) and dynamics rows b_dyn
-        (N, nx) give with w = 0."""
-        A = self.tr.A
-        d = np.empty((self.L.N + 1, self.nx))
-        d[0] = b0
-        for k in range(self.L.N):
-            d[k + 1] = A @ d[k] + b_dyn[k]
-        return d
+        (N, nx) give with w = 0: ``d_k = A^k b0 + Σ_{j<k} A^{k-1-j} b_j``, one product with the
+        constant powers of A3 (the dynamics act alike on every joint)."""
+        N, nq = self.L.N, self.nq
+        b = np.concatenate([b0[None], b_dyn]).reshape((N + 1) * 3, nq)
+        return (self._Phi @ b).reshape(N + 1, self.nx)
 
     def assemble(self, p, x_hat) -> tuple[CondensedQP, float]:
         """The condensed QP at a linearisation point, and the constant its objective omits
@@ -298,6 +306,7 @@ class CondensedStep:
     const: float
     free: np.ndarray
     rows: int  # the rows of C that are constraint rows (the rest bound entries of z)
+    known: tuple[np.ndarray, np.ndarray] | None = None  # (w, C w) the solver already computed
 
     def objective(self, z: np.ndarray) -> float:
         w = z[self.free]
@@ -314,7 +323,8 @@ class CondensedStep:
             return f"rejected: solution breaks a bound (a robot limit) by {worst:.3g}"
         w = z[self.free]
         m = self.rows
-        Cw = self.q.C.dot(w)[:m]
+        known = self.known is not None and np.array_equal(self.known[0], w)
+        Cw = (self.known[1] if known else self.q.C.dot(w))[:m]
         wmax = float(np.abs(w).max(initial=0.0))
         lo, hi = self.q.lo[:m], self.q.hi[:m]
         with np.errstate(invalid="ignore"):
@@ -332,7 +342,7 @@ class CondensedStep:
         parts = (("H", q.H), ("f", q.f), ("C", q.C.J), ("d", q.d), ("lo", q.lo[: self.rows]))
         # one sum per part first: it is NaN or ±inf when an entry is (or, harmlessly, when
         # finite entries overflow), and costs a fraction of an elementwise test
-        if np.isfinite(sum(float(np.sum(a)) for _, a in parts)) and not (np.isnan(q.lo).any() or np.isnan(q.hi).any()):
+        if np.isfinite(sum(float(a.sum()) for _, a in parts)) and not (np.isnan(q.lo).any() or np.isnan(q.hi).any()):
             return ""
         for name, a in parts:
             if not np.all(np.isfinite(a)):

@@ -248,6 +248,7 @@ class MPC(Transcription):
             return p, problem, sol, (t1 - t0, t2 - t1, 0.0)
         r = self.active_set.solve(cq)
         if r.w is not None:
+            problem = dataclasses.replace(problem, known=(r.w, r.Cw))
             sol = QPSolution(self.condenser.expand(r.w, cq.d), "solved", r.iterations, r.solve_time, r.resolves)
             return p, problem, sol, (t1 - t0, t2 - t1, time.perf_counter() - t2)
         qp = self._assemble(p, x_hat)

@@ -31,7 +31,7 @@ from .condensing import CondensedQP
 @dataclass(frozen=True)
 class ActiveSetResult:
     """w (nw,) or None; status; iterations (daqp's, summed); resolves: solves after the
-    first; rows: rows handed to daqp in the last solve; solve_time [s]."""
+    first; rows: rows handed to daqp in the last solve; solve_time [s]; Cw: every row at w."""
 
     w: np.ndarray | None
     status: str
@@ -39,6 +39,7 @@ class ActiveSetResult:
     resolves: int
     rows: int
     solve_time: float
+    Cw: np.ndarray | None = None  # C w (m,), as verified
 
 
 class DaqpBackend:
@@ -106,7 +107,7 @@ class DaqpBackend:
             violated = ~(((q.lo - Cw) <= tol_lo) & ((Cw - q.hi) <= tol_hi))  # NaN counts as violated
             if not violated.any():
                 self._active, self._lower = active, lower
-                return ActiveSetResult(w, "solved", iterations, resolves, len(rows), time.perf_counter() - t0)
+                return ActiveSetResult(w, "solved", iterations, resolves, len(rows), time.perf_counter() - t0, Cw)
             if resolves >= self.max_resolves:
                 self._active = None
                 return ActiveSetResult(None, f"daqp: rows still violated after {resolves} re-solves", iterations,

@@ -63,14 +63,15 @@ class SelfCollision(Block):
     def value(self, p: Point) -> np.ndarray:
         i, j = self.pairs.T
         r_s = p.spheres[0]
-        return np.linalg.norm(r_s[:, i] - r_s[:, j], axis=-1) - self.radii[i] - self.radii[j]
+        diff = r_s[:, i] - r_s[:, j]
+        return np.sqrt((diff * diff).sum(-1)) - self.radii[i] - self.radii[j]
 
     def state_jacobian(self, p: Point) -> np.ndarray:
         i, j = self.pairs.T
         r_s, J_s = p.spheres
         diff = r_s[:, i] - r_s[:, j]
-        n = diff / np.maximum(np.linalg.norm(diff, axis=-1), 1e-9)[..., None]
-        return np.einsum("npi,npij->npj", n, J_s[:, i] - J_s[:, j])
+        n = diff / np.maximum(np.sqrt((diff * diff).sum(-1)), 1e-9)[..., None]
+        return (n[..., None, :] @ (J_s[:, i] - J_s[:, j]))[..., 0, :]
 
 
 class TrayAboveGround(Block):
