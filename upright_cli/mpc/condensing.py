@@ -29,31 +29,53 @@ from scipy import sparse
 
 
 class CondensedRows:
-    """The rows C (m, nw) of a condensed QP, kept in the structure the dynamics give them:
+    """The rows C (m, nw) of a condensed QP, kept in the structure the dynamics give them. In
+    order:
 
-        C = K + [fold of J],   (C w)_i = (K w)_i + J_i · dX_{node_i},   dX_k = Σ_j (g_{k-1-j} ⊗ I) u_j,
+    - the block rows (m_b): ``K_b w + J_i · dX_{node_i}``, K_b (m_b, nw) their constant part (the
+      forces' and slacks' columns, dense and CSR), J (m_b, nx) each row's state Jacobian at its
+      node (zero for a row without state; a row on the q of ``x = [q, v, a]`` alone has zeros
+      on v, a), node (m_b,);
+    - the state bounds of nodes 1…N, every component: ``dX_k``;
+    - the bounds of w's bounded entries (the jerks and slacks) ``w_bounded``: ``w[w_bounded]``;
 
-    K (m, nw) the rows' constant part (forces, slacks, the bounds of w: dense and CSR), J (m, nx)
-    each row's state Jacobian at its node (zero for rows without state; a row on the q of
-    ``x = [q, v, a]`` alone has zeros on v, a) and node (m,) that node. So a product with every
-    row costs m nx, not m nw, and only the rows a solver asks for are ever made dense
-    (:meth:`take`). Gk (N+1, 3, N): the fold, ``Gk[k, :, j] = g_{k-1-j}`` (zero for j ≥ k)."""
+    with ``dX_k = Σ_j (g_{k-1-j} ⊗ I) u_j`` and Gk (N+1, 3, N) the fold,
+    ``Gk[k, :, j] = g_{k-1-j}`` (zero for j ≥ k). So a product with every row costs m_b nx + m,
+    not m nw, and only the rows a solver asks for are ever made dense (:meth:`take`)."""
 
-    def __init__(self, K: np.ndarray, K_csr, J: np.ndarray, node: np.ndarray, Gk: np.ndarray):
-        self.K, self.K_csr, self.J, self.node, self.Gk = K, K_csr, J, node, Gk
+    def __init__(self, K_b: np.ndarray, K_b_csr, J: np.ndarray, node: np.ndarray, Gk: np.ndarray,
+                 w_bounded: np.ndarray):
+        self.K_b, self.K_b_csr, self.J, self.node, self.Gk, self.w_bounded = K_b, K_b_csr, J, node, Gk, w_bounded
         self.nq = J.shape[1] // 3
-        self.nu = Gk.shape[2] * self.nq
-        self.shape = K.shape
+        self.N = Gk.shape[2]
+        self.nu = self.N * self.nq
+        self.m_b = len(J)
+        self.m_x = self.N * 3 * self.nq
+        self.shape = (self.m_b + self.m_x + len(w_bounded), K_b.shape[1])
 
     def __len__(self) -> int:
         return self.shape[0]
 
     def take(self, rows: np.ndarray) -> np.ndarray:
         """The dense rows ``C[rows]`` (len(rows), nw)."""
-        out = self.K[rows]
-        nodes = self.node[rows]
-        out[:, : self.nu] += np.einsum("raj,rap->rjp", self.Gk[nodes], self.J[rows].reshape(len(rows), 3, self.nq)
-                                       ).reshape(len(rows), self.nu)
+        nq, nx = self.nq, 3 * self.nq
+        out = np.zeros((len(rows), self.shape[1]))
+        b = rows < self.m_b
+        if b.any():
+            r = rows[b]
+            fold = np.einsum("raj,rap->rjp", self.Gk[self.node[r]], self.J[r].reshape(len(r), 3, nq))
+            out[b] = self.K_b[r]
+            out[b, : self.nu] += fold.reshape(len(r), self.nu)
+        x = (rows >= self.m_b) & (rows < self.m_b + self.m_x)
+        if x.any():  # state bound (k, a, p): g_{k-1-j}[a] on every jerk j of joint p
+            i = rows[x] - self.m_b
+            k, c = i // nx + 1, i % nx
+            block = out[x, : self.nu].reshape(-1, self.N, nq)
+            block[np.arange(len(i)), :, c % nq] = self.Gk[k, c // nq]
+            out[np.flatnonzero(x), : self.nu] = block.reshape(len(i), self.nu)
+        u = rows >= self.m_b + self.m_x
+        if u.any():
+            out[np.flatnonzero(u), self.w_bounded[rows[u] - self.m_b - self.m_x]] = 1.0
         return out
 
     def dense(self) -> np.ndarray:
@@ -62,13 +84,13 @@ class CondensedRows:
 
     def states(self, w: np.ndarray) -> np.ndarray:
         """dX (N+1, nx): the states' change a step w (nw,) makes (zero at node 0)."""
-        N = self.Gk.shape[0] - 1
-        return np.einsum("kaj,jp->kap", self.Gk, w[: self.nu].reshape(-1, self.nq)).reshape(N + 1, 3 * self.nq)
+        return np.einsum("kaj,jp->kap", self.Gk, w[: self.nu].reshape(-1, self.nq)).reshape(self.N + 1, 3 * self.nq)
 
     def dot(self, w: np.ndarray, dX: np.ndarray | None = None) -> np.ndarray:
         """C w (m,), from dX = :meth:`states` (w) if already at hand."""
         dX = self.states(w) if dX is None else dX
-        return self.K_csr @ w + np.einsum("rc,rc->r", self.J, dX[self.node])
+        blocks = self.K_b_csr @ w + np.einsum("rc,rc->r", self.J, dX[self.node])
+        return np.concatenate([blocks, dX[1:].ravel(), w[self.w_bounded]])
 
 
 @dataclass(frozen=True)
@@ -167,26 +189,19 @@ class Condenser:
         self.m_eq, self.m_in = len(self.eq_rows), L.m_in
         self.eq_index = np.full(L.m_eq, -1)
         self.eq_index[self.eq_rows] = np.arange(self.m_eq)
-        w_bounded = np.r_[np.arange(self.nu), s_cols]
-        C_bw = np.zeros((len(w_bounded), self.nw))
-        C_bw[np.arange(len(w_bounded)), w_bounded] = 1.0
-        self._K = np.vstack([self.A_w, self.G_w, np.zeros((N * self.nx, self.nw)), C_bw])
+        self.w_bounded = np.r_[np.arange(self.nu), s_cols]
+        self._K = np.vstack([self.A_w, self.G_w])  # the block rows' constant part
         # no block has jerk columns in A or G: the rows' jerk columns are their folded state Jacobians
-        if self._K[: self.m_eq + self.m_in, self.ucols].any():
+        if self._K[:, self.ucols].any():
             raise NotImplementedError("condensing: a constraint block with jerk columns")
         if not np.all(np.isfinite(self._K)):
             raise NotImplementedError("condensing: a constant constraint coefficient is not finite")
         self._K_csr = sparse.csr_matrix(self._K)
-        m = len(self._K)
+        m_b = self.m_eq + self.m_in
+        m = m_b + N * self.nx + len(self.w_bounded)
         self._eq_mask = np.zeros(m, bool)
         self._eq_mask[: self.m_eq] = True
-        # each row's node and the J of the state bounds (a unit row), written once; the block
-        # rows' J every update, into a copy
-        self._node = np.zeros(m, int)
-        self._J0 = np.zeros((m, self.nx))
-        rb = self.m_eq + self.m_in + np.arange(N * self.nx)
-        self._node[rb] = np.repeat(np.arange(1, N + 1), self.nx)
-        self._J0[rb, np.tile(np.arange(self.nx), N)] = 1.0
+        self._node = np.zeros(m_b, int)  # each block row's node
         self.partner = np.full(m, -1)
         for i, blk in enumerate(tr.blocks):
             nodes = L.nodes(blk)
@@ -235,7 +250,7 @@ class Condenser:
         const = float(0.5 * (np.sum(self._D * d * d) + np.sum(Fd * Fd)) + np.sum(cx * d))
         H = self.hessian(F)
         # rows: each block row's state Jacobian at its node, and its constant side
-        J_all = self._J0.copy()
+        J_all = np.zeros((self.m_eq + self.m_in, self.nx))
         le, li = np.zeros(self.m_eq), np.zeros(self.m_in)
         for _, blk, nodes, rows, g, J, s in tr._block_rows(p):
             Jr = None if J is None else J.reshape(-1, J.shape[2])
@@ -253,17 +268,17 @@ class Condenser:
                 li[rows + blk.rows] = -(-g + s).ravel()
                 if Jr is not None:
                     J_all[r + blk.rows, : Jr.shape[1]] = -Jr
-        Jd = np.einsum("rc,rc->r", J_all, d[self._node])  # every row at the states d
+        Jd = np.einsum("rc,rc->r", J_all, d[self._node])  # the block rows at the states d
         # bounds: states of nodes 1…N (C w = dX there), then jerks and slacks
         lb, ub = tr._step_bounds(p)
-        lo = np.concatenate([le, li, lb[L.ix[1:]].ravel(), lb[L.iu].ravel(), lb[L.is_].ravel()])
-        hi = np.concatenate([le, np.full(self.m_in, np.inf), ub[L.ix[1:]].ravel(), ub[L.iu].ravel(),
+        d_x = d[1:].ravel()
+        lo = np.concatenate([le - Jd[: self.m_eq], li - Jd[self.m_eq :], lb[L.ix[1:]].ravel() - d_x, lb[L.iu].ravel(),
+                             lb[L.is_].ravel()])
+        hi = np.concatenate([lo[: self.m_eq], np.full(self.m_in, np.inf), ub[L.ix[1:]].ravel() - d_x, ub[L.iu].ravel(),
                              ub[L.is_].ravel()])
-        lo -= Jd
-        hi -= Jd  # an equality's hi is its lo, bit for bit
         z_d = np.zeros(L.nz)
         z_d[L.ix] = d
-        C = CondensedRows(self._K, self._K_csr, J_all, self._node, self.Gk)
+        C = CondensedRows(self._K, self._K_csr, J_all, self._node, self.Gk, self.w_bounded)
         return CondensedQP(H, f, C, lo, hi, self._eq_mask, z_d, self.partner, self.split, lb, ub), const
 
     def expand(self, w: np.ndarray, d: np.ndarray) -> np.ndarray:
