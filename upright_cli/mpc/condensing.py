@@ -84,7 +84,8 @@ class CondensedRows:
 
     def states(self, w: np.ndarray) -> np.ndarray:
         """dX (N+1, nx): the states' change a step w (nw,) makes (zero at node 0)."""
-        return np.einsum("kaj,jp->kap", self.Gk, w[: self.nu].reshape(-1, self.nq)).reshape(self.N + 1, 3 * self.nq)
+        # (N+1) 3 × N times N × nq: one 2-D product (einsum's own loop is 10x slower here)
+        return (self.Gk.reshape(-1, self.N) @ w[: self.nu].reshape(-1, self.nq)).reshape(self.N + 1, 3 * self.nq)
 
     def dot(self, w: np.ndarray, dX: np.ndarray | None = None) -> np.ndarray:
         """C w (m,), from dX = :meth:`states` (w) if already at hand."""
@@ -243,10 +244,10 @@ class Condenser:
         d = self.offset(x_hat - p.X[0], -tr._dynamics_defect(p.X, p.U))
         # objective: f = c_w + Γᵀ (Px d + c_x), const = ½ dᵀ Px d + c_xᵀ d
         cx = c[L.ix]
-        Fd = np.einsum("krc,kc->kr", F, d)
-        v = self._D * d + np.einsum("krc,kr->kc", F, Fd) + cx
+        Fd = (F @ d[..., None])[..., 0]
+        v = self._D * d + (Fd[:, None, :] @ F)[:, 0] + cx
         f = c[self.free]
-        f[self.ucols] += np.einsum("kaj,kap->jp", self.Gk, v.reshape(L.N + 1, 3, nq)).ravel()
+        f[self.ucols] += (self.Gk.reshape(-1, L.N).T @ v.reshape(-1, nq)).ravel()  # Σ_k Γ_kᵀ v_k
         const = float(0.5 * (np.sum(self._D * d * d) + np.sum(Fd * Fd)) + np.sum(cx * d))
         H = self.hessian(F)
         # rows: each block row's state Jacobian at its node, and its constant side
@@ -285,7 +286,7 @@ class Condenser:
         """The full step z (nz,) of w (nw,): w on its entries, Γ w + d on the states."""
         z = d.copy()
         z[self.free] = w
-        z[self.L.ix] += np.einsum("kaj,jp->kap", self.Gk, w[self.ucols].reshape(-1, self.nq)).reshape(self.L.N + 1, self.nx)
+        z[self.L.ix] += (self.Gk.reshape(-1, self.L.N) @ w[self.ucols].reshape(-1, self.nq)).reshape(self.L.N + 1, self.nx)
         return z
 
     def _fold(self, F: np.ndarray) -> np.ndarray:
