@@ -98,15 +98,16 @@ class CondensedRows:
 class CondensedQP:
     """min ½ wᵀ H w + fᵀ w  s.t.  lo ≤ C w ≤ hi, rows ``eq`` with lo = hi.
 
-    H (nw, nw), f (nw,); C: :class:`CondensedRows` (m, nw); lo, hi (m,) (±inf where one side
-    is open); eq: boolean (m,); d (nz,): z = T w + d; partner (m,): for the two rows of a band
-    ``|g| ≤ s``, each the other's index (−1 for other rows): a step that moves g across zero
-    trades one for the other, so an active-set solver takes both or neither. split: H is
-    block diagonal, ``H[:split, split:] = 0`` (the jerks do not meet forces or slacks in the
-    objective), so it factors in two pieces. lb, ub (nz,): the bounds of the full step z (the
-    robot's limits among them), for checking a solution as the sparse QP's bounds are."""
+    H_blocks: the diagonal blocks of H, which is block diagonal (the jerks (N nq, N nq), then
+    the forces and slacks: the jerks meet nothing else in the objective), so it factors block
+    by block; f (nw,); C: :class:`CondensedRows` (m, nw) (or, for a reference, a dense array);
+    lo, hi (m,) (±inf where one side is open); eq: boolean (m,); d (nz,): z = T w + d; partner
+    (m,): for the two rows of a band ``|g| ≤ s``, each the other's index (−1 for other rows): a
+    step that moves g across zero trades one for the other, so an active-set solver takes both
+    or neither. lb, ub (nz,): the bounds of the full step z (the robot's limits among them), for
+    checking a solution as the sparse QP's bounds are."""
 
-    H: np.ndarray
+    H_blocks: tuple
     f: np.ndarray
     C: CondensedRows
     lo: np.ndarray
@@ -114,9 +115,23 @@ class CondensedQP:
     eq: np.ndarray
     d: np.ndarray
     partner: np.ndarray | None = None
-    split: int | None = None
     lb: np.ndarray | None = None
     ub: np.ndarray | None = None
+
+    @property
+    def H(self) -> np.ndarray:
+        """H (nw, nw), dense."""
+        from scipy.linalg import block_diag
+
+        return block_diag(*self.H_blocks)
+
+    def hessian_times(self, w: np.ndarray) -> np.ndarray:
+        """H w (nw,), block by block."""
+        out, i = [], 0
+        for B in self.H_blocks:
+            out.append(B @ w[i : i + len(B)])
+            i += len(B)
+        return np.concatenate(out)
 
 
 class Condenser:
@@ -177,13 +192,12 @@ class Condenser:
         self.A_w = self.A_w[self.eq_rows]
         if np.any(self.P_ww[: self.nu, self.nu :]):
             raise NotImplementedError("condensing: an objective coupling the jerks with forces or slacks")
-        self.split = self.nu
         # the constant part of H: P_ww and, on the jerks, Σ_k Γ_kᵀ diag(Px_diag) Γ_k
         self._D = tr.objective.Px_diag
         Gd = self._fold(np.broadcast_to(np.diag(np.sqrt(self._D)), (N + 1, self.nx, self.nx)))[1:].reshape(-1, self.nu)
-        self._H_const = self.P_ww.copy()
-        self._H_const[self.ucols, self.ucols] += Gd.T @ Gd
-        self._H_const = 0.5 * (self._H_const + self._H_const.T)
+        H_uu = self.P_ww[self.ucols, self.ucols] + Gd.T @ Gd
+        self._H_uu = 0.5 * (H_uu + H_uu.T)
+        self._H_rest = (self.P_ww[self.nu :, self.nu :].copy(),) if self.nw > self.nu else ()
         # the rows' constant part K: the forces' and slacks' columns of the block rows, no
         # columns for the state bounds of nodes 1…N (their fold alone), the identity on the
         # bounded entries of w (the jerks and slacks)
@@ -249,7 +263,7 @@ class Condenser:
         f = c[self.free]
         f[self.ucols] += (self.Gk.reshape(-1, L.N).T @ v.reshape(-1, nq)).ravel()  # Σ_k Γ_kᵀ v_k
         const = float(0.5 * (np.sum(self._D * d * d) + np.sum(Fd * Fd)) + np.sum(cx * d))
-        H = self.hessian(F)
+        H_blocks = self.hessian(F)
         # rows: each block row's state Jacobian at its node, and its constant side
         J_all = np.zeros((self.m_eq + self.m_in, self.nx))
         le, li = np.zeros(self.m_eq), np.zeros(self.m_in)
@@ -280,7 +294,7 @@ class Condenser:
         z_d = np.zeros(L.nz)
         z_d[L.ix] = d
         C = CondensedRows(self._K, self._K_csr, J_all, self._node, self.Gk, self.w_bounded)
-        return CondensedQP(H, f, C, lo, hi, self._eq_mask, z_d, self.partner, self.split, lb, ub), const
+        return CondensedQP(H_blocks, f, C, lo, hi, self._eq_mask, z_d, self.partner, lb, ub), const
 
     def expand(self, w: np.ndarray, d: np.ndarray) -> np.ndarray:
         """The full step z (nz,) of w (nw,): w on its entries, Γ w + d on the states."""
@@ -296,15 +310,16 @@ class Condenser:
         # (k, 1, N, 3) @ (k, r, 3, nq): a batched product, several times faster than einsum here
         return np.matmul(self._GkT, F.reshape(n, r, 3, self.nq)).reshape(n, r, self.nu)
 
-    def hessian(self, F: np.ndarray) -> np.ndarray:
-        """H (nw, nw) for the state Hessians ``diag(D) + F_kᵀ F_k`` (F (N+1, r, nx)): the constant
-        part plus ``Σ_k (F_k Γ_k)ᵀ (F_k Γ_k)``, one product of the folded rows of nodes 1…N with
-        themselves (node 0's state is fixed: Γ_0 = 0; numpy computes ``Aᵀ A`` as a symmetric
-        rank-k update, exactly symmetric)."""
+    def hessian(self, F: np.ndarray) -> tuple[np.ndarray, ...]:
+        """H's diagonal blocks for the state Hessians ``diag(D) + F_kᵀ F_k`` (F (N+1, r, nx)):
+        the jerks' — the constant part plus ``Σ_k (F_k Γ_k)ᵀ (F_k Γ_k)``, one product of the
+        folded rows of nodes 1…N with themselves (node 0's state is fixed: Γ_0 = 0; numpy
+        computes ``Aᵀ A`` as a symmetric rank-k update, exactly symmetric) — and the constant
+        block of the forces and slacks (if any)."""
         Fu = self._fold(F)[1:].reshape(-1, self.nu)
-        H = self._H_const.copy()
-        H[self.ucols, self.ucols] += Fu.T @ Fu
-        return H
+        H_uu = Fu.T @ Fu
+        H_uu += self._H_uu
+        return (H_uu,) + self._H_rest
 
 
 def _dense(pattern, values) -> np.ndarray:
@@ -326,7 +341,7 @@ class CondensedStep:
 
     def objective(self, z: np.ndarray) -> float:
         w = z[self.free]
-        return float(0.5 * w @ (self.q.H @ w) + self.q.f @ w + self.const)
+        return float(0.5 * w @ self.q.hessian_times(w) + self.q.f @ w + self.const)
 
     def unsafe(self, z: np.ndarray, tolerance: float) -> str:
         from .controller import bound_violation
@@ -355,7 +370,7 @@ class CondensedStep:
         """Which part holds NaN or ±inf where only finite numbers make sense ("" if none; the
         constant part of C was checked when the condenser was built)."""
         q = self.q
-        parts = (("H", q.H), ("f", q.f), ("C", q.C.J), ("d", q.d), ("lo", q.lo[: self.rows]))
+        parts = (("H", q.H_blocks[0]), ("f", q.f), ("C", q.C.J), ("d", q.d), ("lo", q.lo[: self.rows]))
         # one sum per part first: it is NaN or ±inf when an entry is (or, harmlessly, when
         # finite entries overflow), and costs a fraction of an elementwise test
         if np.isfinite(sum(float(a.sum()) for _, a in parts)) and not (np.isnan(q.lo).any() or np.isnan(q.hi).any()):

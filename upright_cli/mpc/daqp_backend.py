@@ -7,14 +7,17 @@ into a least-distance problem,
     min ½ |v|²   s.t.  lo + M u ≤ M v ≤ hi + M u,   M = C R⁻¹,
 
 which daqp solves with an identity Hessian (``H=None``): the triangular solves for M are
-BLAS's, and only for the rows handed to daqp. H is block diagonal (the jerks, then the rest:
-``CondensedQP.split``), so R is too, and each block is factored and solved on its own. Those are *screened*: the equalities, the rows
-active in the previous solution (warm-started at the same bound), the rows active or broken at
-the current iterate (w = 0) and, for a band ``|g| ≤ s``, both of its rows. The solution is then checked against every
-row of the QP; any row it violates by more than ``tolerance (1 + |bound|)`` is added and the
-problem re-solved, at most ``max_resolves`` times. So what is returned is the optimum of the
-whole QP, to that tolerance, or a failure (the controller then solves the sparse QP with its
-fallback).
+BLAS's, and only for the rows handed to daqp. H is block diagonal (the jerks, then the forces
+and slacks: ``CondensedQP.H_blocks``), so R is too: each block is factored on its own, and the
+constant one once.
+
+The rows handed to daqp are *screened*: the equalities, the rows active in the previous
+solution (warm-started at the same bound), the rows active or broken at the current iterate
+(w = 0) and, for a band ``|g| ≤ s``, both of its rows. The solution is then checked against
+every row of the QP; any row it violates by more than ``tolerance (1 + |bound|)`` is added and
+the problem re-solved, at most ``max_resolves`` times. So what is returned is the optimum of
+the whole QP, to that tolerance, or a failure (the controller then solves the sparse QP with
+its fallback).
 """
 
 from __future__ import annotations
@@ -54,7 +57,7 @@ class DaqpBackend:
         self.tolerance, self.max_resolves, self.iter_limit = tolerance, max_resolves, iter_limit
         self._active: np.ndarray | None = None  # rows active in the last solution (bool, m)
         self._lower: np.ndarray | None = None  # ... at their lower bound
-        self._factor = None  # the constant block of H and its Cholesky factor
+        self._factors: dict = {}  # Cholesky factors of H's blocks, by the block's id (constant ones recur)
 
     def reset(self) -> None:
         """Forget the active set (the next solve starts cold)."""
@@ -64,10 +67,10 @@ class DaqpBackend:
         t0 = time.perf_counter()
         m, n = q.C.shape
         try:
-            R = _BlockCholesky(q.H, q.split, self._factor)
+            R = _BlockCholesky(q.H_blocks, self._factors)
         except np.linalg.LinAlgError:
             return ActiveSetResult(None, "daqp: Hessian not positive definite", 0, 0, 0, time.perf_counter() - t0)
-        self._factor = R.cache
+        self._factors = R.factors
         u = R.solve_t(q.f)
         work = q.eq | (np.minimum(-q.lo, q.hi) <= 0.0)  # equalities, rows active or broken at w = 0
         warm = self._active is not None and len(self._active) == m
@@ -119,28 +122,30 @@ class DaqpBackend:
 
 
 class _BlockCholesky:
-    """H = RᵀR with R upper triangular and block diagonal: ``H[:split, :split]`` and
-    ``H[split:, split:]`` factored apart (split None: one block). LAPACK and BLAS are called
-    directly: scipy's checked wrappers cost more than the work on these sizes. ``cache``: a
-    (block, factor) of the second block from before, reused when the block is the same (it is
-    constant: the slacks' and forces' weights)."""
+    """H = RᵀR with H and R block diagonal (``blocks``: H's diagonal blocks), R upper
+    triangular, each block factored on its own. LAPACK and BLAS are called directly: scipy's
+    checked wrappers cost more than the work on these sizes. ``known``: factors from before,
+    by the id of their block, reused for a block that is the same object (the constant block
+    of the forces and slacks); ``factors`` keeps those of this H."""
 
-    def __init__(self, H: np.ndarray, split: int | None, cache=None):
-        n = len(H)
-        s = n if split is None else split
-        self.cuts = [c for c in ((0, s), (s, n)) if c[1] > c[0]]
-        self.R, self.cache = [], cache
-        for a, b in self.cuts:
-            block = H[a:b, a:b]
-            if a > 0 and cache is not None and np.array_equal(cache[0], block):
-                self.R.append(cache[1])
-                continue
-            R, info = lapack.dpotrf(block, lower=0, clean=1)
-            if info != 0:
-                raise np.linalg.LinAlgError("not positive definite")
+    def __init__(self, blocks: tuple, known: dict | None = None):
+        known = known or {}
+        self.cuts, self.R, self.factors = [], [], {}
+        start = 0
+        for B in blocks:
+            n = len(B)
+            self.cuts.append((start, start + n))
+            start += n
+            hit = known.get(id(B))
+            if hit is not None and hit[0] is B:
+                R = hit[1]
+            else:
+                # B is symmetric: its transpose is the Fortran-ordered array LAPACK takes, uncopied
+                R, info = lapack.dpotrf(B.T, lower=0, clean=1)
+                if info != 0:
+                    raise np.linalg.LinAlgError("not positive definite")
             self.R.append(R)
-            if a > 0:
-                self.cache = (block.copy(), R)
+            self.factors[id(B)] = (B, R)
 
     def solve_t(self, f: np.ndarray) -> np.ndarray:
         """R⁻ᵀ f (n,)."""
