@@ -109,10 +109,10 @@ class BalancingConstraints:
         g_e = kin.C_we[:, 2, :] * GRAVITY_W[2]  # C_weᵀ g with g along world z
         Sw = skew(w)
         M = skew(al) + Sw @ Sw  # alpha × c + omega × (omega × c) = M c
-        a_o = kin.a_e[:, None, :] + np.einsum("nij,oj->noi", M, c)  # (N, n_obj, 3)
+        a_o = kin.a_e[:, None, :] + np.swapaxes(M @ c.T, 1, 2)  # (N, n_obj, 3)
         newton = m[None, :, None] * (a_o - g_e[:, None, :])
-        Iw = np.einsum("oij,nj->noi", I, w)
-        euler = np.einsum("oij,nj->noi", I, al) + np.einsum("nij,noj->noi", Sw, Iw)
+        Iw = np.swapaxes(I @ w.T, 0, 2).swapaxes(1, 2)  # (N, n_obj, 3): I_o omega_n
+        euler = np.swapaxes(I @ al.T, 0, 2).swapaxes(1, 2) + np.swapaxes(Sw @ np.swapaxes(Iw, 1, 2), 1, 2)
         return np.concatenate([newton, euler], axis=2).reshape(len(w), -1)
 
     def _zeros(self, kin: KinematicState, rows: int) -> KinematicJacobians:
@@ -268,23 +268,39 @@ class ContactForces(BalancingConstraints):
         return self.gravito_inertial(kin) - np.atleast_2d(xi) @ self.F.T
 
     def equality_jacobians(self, kin):
-        """The force Jacobian is ``-F`` (constant; see :meth:`equality_force_jacobian`)."""
+        """The force Jacobian is ``-F`` (constant; see :meth:`equality_force_jacobian`).
+
+        Per object (mass m, CoM c, inertia I) the Newton rows are ``m (a + [alpha]× c + [omega]×² c − g_e)``
+        and the Euler rows ``I alpha + omega × I omega``, so (right perturbation theta of C_we,
+        g_e = C_weᵀ g): d/dtheta = [−m [g_e]×; 0] (``g_e(theta) ≈ g_e + g_e × theta``),
+        d/domega = [m (omega cᵀ + (omegaᵀc) I − 2 c omegaᵀ); [omega]× I − [I omega]×],
+        d/dalpha = [−m [c]×; I], d/da = [m I; 0]. The alpha and a blocks are constant."""
         N = len(kin.C_we)
-        g_e = np.einsum("nji,j->ni", kin.C_we, GRAVITY_W)
         m, c, I = self.mass, self.com_e, self.inertia_e
-        w, n_obj = kin.omega_e, len(m)
-        J = [np.zeros((N, n_obj, 6, 3)) for _ in range(4)]
-        Jth, Jw, Jal, Ja = J
-        Jth[:, :, :3] = -m[None, :, None, None] * skew(g_e)[:, None]
-        Ja[:, :, :3] = m[None, :, None, None] * np.eye(3)
-        Jal[:, :, :3] = -m[None, :, None, None] * skew(c)[None]
-        Jal[:, :, 3:] = I[None]
-        wc = np.einsum("ni,oi->no", w, c)
-        Jw[:, :, :3] = m[None, :, None, None] * (
-            np.einsum("ni,oj->noij", w, c) + wc[..., None, None] * np.eye(3) - 2 * np.einsum("oi,nj->noij", c, w))
-        Iw = np.einsum("oij,nj->noi", I, w)
-        Jw[:, :, 3:] = np.einsum("nij,ojk->noik", skew(w), I) - skew(Iw)
-        return KinematicJacobians(*(j.reshape(N, 6 * n_obj, 3) for j in J))
+        n_obj = len(m)
+        w = kin.omega_e
+        g_e = kin.C_we[:, 2, :] * GRAVITY_W[2]
+        mm = m[None, :, None, None]
+        Jth = np.zeros((N, n_obj, 6, 3))
+        Jth[:, :, :3] = -mm * skew(g_e)[:, None]
+        Jw = np.empty((N, n_obj, 6, 3))
+        wc = w @ c.T  # (N, n_obj): omegaᵀ c
+        Jw[:, :, :3] = mm * (w[:, None, :, None] * c[None, :, None, :] + wc[..., None, None] * np.eye(3)
+                             - 2 * c[None, :, :, None] * w[:, None, None, :])
+        Iw = np.swapaxes(I @ w.T, 0, 2).swapaxes(1, 2)  # (N, n_obj, 3): I_o omega_n
+        Jw[:, :, 3:] = skew(w)[:, None] @ I[None] - skew(Iw)
+        Jal, Ja = self._constant_jacobians(N)
+        return KinematicJacobians(*(j.reshape(N, 6 * n_obj, 3) for j in (Jth, Jw, Jal, Ja)))
+
+    def _constant_jacobians(self, N: int) -> tuple[np.ndarray, np.ndarray]:
+        """d/dalpha, d/da at N nodes, (N, n_obj, 6, 3) each."""
+        m, c, I = self.mass, self.com_e, self.inertia_e
+        Jal = np.zeros((len(m), 6, 3))
+        Jal[:, :3] = -m[:, None, None] * skew(c)
+        Jal[:, 3:] = I
+        Ja = np.zeros((len(m), 6, 3))
+        Ja[:, :3] = m[:, None, None] * np.eye(3)
+        return np.broadcast_to(Jal, (N,) + Jal.shape), np.broadcast_to(Ja, (N,) + Ja.shape)
 
     def equality_force_jacobian(self):
         return -self.F
