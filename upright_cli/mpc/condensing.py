@@ -294,7 +294,8 @@ class Condenser:
         z_d = np.zeros(L.nz)
         z_d[L.ix] = d
         C = CondensedRows(self._K, self._K_csr, J_all, self._node, self.Gk, self.w_bounded)
-        return CondensedQP(H_blocks, f, C, lo, hi, self._eq_mask, z_d, self.partner, lb, ub), const
+        partner = self.partner if (self.partner >= 0).any() else None  # None: no band to pair
+        return CondensedQP(H_blocks, f, C, lo, hi, self._eq_mask, z_d, partner, lb, ub), const
 
     def expand(self, w: np.ndarray, d: np.ndarray) -> np.ndarray:
         """The full step z (nz,) of w (nw,): w on its entries, Γ w + d on the states."""

@@ -76,7 +76,7 @@ class DaqpBackend:
         warm = self._active is not None and len(self._active) == m
         active, lower = (self._active, self._lower) if warm else (np.zeros(m, bool), np.zeros(m, bool))
         work |= active
-        paired = q.partner is not None and bool((q.partner >= 0).any())
+        paired = q.partner is not None
         if paired:  # both halves of a band
             work[q.partner[work & (q.partner >= 0)]] = True
         tol_lo = self.tolerance * (1.0 + np.abs(q.lo))  # infinite for an open side, which then cannot break

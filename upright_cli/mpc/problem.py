@@ -52,6 +52,9 @@ class Transcription:
         self.cone = f.H_cone is not None
         self.layout = build_layout(self.N, self.nq, self.nf, self.blocks, config.slack.grouping)
         self.nz, self.ns = self.layout.nz, self.layout.ns
+        L = self.layout  # each block's nodes and first rows, fixed by the layout
+        self._placed = [(L.nodes(b), (L.rows[i][L.nodes(b)][:, None] + np.arange(b.rows)).ravel())
+                        for i, b in enumerate(self.blocks)]
         self.objective = Objective(config, self.layout, self.residual, self.T_c, self.r_dw_w)
         self._t = 0.0  # time of the current update [s]: obstacles are predicted from it
         self._tau = np.arange(self.N + 1) * self.dt
@@ -139,10 +142,8 @@ class Transcription:
         """Per block, at the nodes it applies to: (i, block, nodes, its first rows' indices
         (n rows,) in A or G, g (n, rows), the state Jacobian (n, rows, columns) or None, and the
         slacks (n, 1 or rows) — None for an equality)."""
-        L = self.layout
         for i, blk in enumerate(self.blocks):
-            nodes = L.nodes(blk)
-            rows = (L.rows[i][nodes][:, None] + np.arange(blk.rows)).ravel()
+            nodes, rows = self._placed[i]
             J = blk.state_jacobian(p)[nodes] if blk.state else None
             s = None if blk.kind == "equality" else self._slack_of(i, p.S)[nodes]
             yield i, blk, nodes, rows, blk.value(p)[nodes], J, s
