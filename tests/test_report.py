@@ -95,8 +95,8 @@ duration: 1.2
 # ------------------------------------------------------------------------------------------------
 
 CONFIG = {"options": {"duration": 10.0, "mu_noise": 0.05, "latency": "none", "config_path": None},
-          "arrangement": "bottle", "mode": "robust", "goal_offset": [2.0, 0.0, -0.25], "solver": "piqp", "seed": 0,
-          "scenario": None}
+          "arrangement": "bottle", "mode": "robust", "goal_offset": [2.0, 0.0, -0.25], "solver": "daqp", "seed": 0,
+          "scenario": None, "controller": {"solver": "auto"}}  # the default: auto, which chose daqp
 SUMMARY = {"max_error_m": {"bottle": 2e-5}, "dropped": [], "goal_distance_m": 1e-4,
            "compute_ms": {"mean": 5.0, "p95": 6.0, "max": 9.0, "min": 4.0}, "sim_s": 10.0, "wall_s": 12.0,
            "updates": 1000, "failed_updates": 0, "interrupted": False, "scenario": None}
@@ -384,7 +384,7 @@ def test_solver_latency_and_controller_contents_are_separate_series(tmp_path):
     """Runs of one cell that differ in solver, latency or the configuration file's contents are
     different experiments; two folders' files of one name with one content are one."""
     write_log(tmp_path / "a.mcap")
-    write_log(tmp_path / "b.mcap", config__solver="clarabel")
+    write_log(tmp_path / "b.mcap", config__solver="clarabel", config__controller={"solver": "clarabel"})
     write_log(tmp_path / "c.mcap", config__options__latency="measured")
     write_log(tmp_path / "d.mcap", config__options__config_path="A/configs/fast.yaml", config__controller={"dt": 0.1})
     write_log(tmp_path / "e.mcap", config__options__config_path="B/configs/fast.yaml", config__controller={"dt": 0.05})
@@ -400,6 +400,17 @@ def test_solver_latency_and_controller_contents_are_separate_series(tmp_path):
               config__options__config_path="A/configs/fast.yaml")
     by_file = write_report(tmp_path).runs.set_index("file")["config"]
     assert by_file["g.mcap"] == by_file["d.mcap"]
+
+
+def test_the_default_solver_is_one_series_whichever_solver_it_chose(tmp_path):
+    """auto solves one problem with daqp and another with piqp: both are the default controller;
+    a log of a version whose default was piqp says so."""
+    write_log(tmp_path / "a.mcap")  # auto, daqp
+    write_log(tmp_path / "b.mcap", config__solver="piqp", config__mode="full")  # auto, piqp (contact forces)
+    write_log(tmp_path / "old.mcap", config__controller={"solver": "piqp"})
+    by_file = write_report(tmp_path).runs.set_index("file")["config"]
+    assert by_file["a.mcap"] == by_file["b.mcap"] == "default"
+    assert by_file["old.mcap"] == "default solver=piqp"
 
 
 def test_a_disturbance_sweep_gets_its_own_figure_and_stays_out_of_fig5(tmp_path):

@@ -194,7 +194,8 @@ def run_options(f):
         click.option("--goal", "-g", type=GOAL, default="2,0,-0.25", show_default=True,
                      help="Goal offset of the EE from its initial position, world frame [m]."),
         click.option("--solver", type=SOLVER_CHOICE, default=None,
-                     help="QP solver [default: the config's, piqp]; piqp-ldlt and piqp-multistage fix piqp's KKT solver."),
+                     help="QP solver [default: the config's, auto: daqp on the condensed QP without contact-force variables, "
+                          "else piqp]; piqp-ldlt and piqp-multistage fix piqp's KKT solver."),
         click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
                      help="Controller configuration YAML overriding the shipped defaults."),
         click.option("--scenario", type=click.Path(dir_okay=False), default=None,
@@ -602,7 +603,7 @@ def campaign(file, out, jobs, dry_run):
               help="Arrangement (repeat for several).")
 @click.option("--constraints", "-c", "modes", multiple=True, type=MODE_CHOICE,
               default=("none", "upward", "full", "robust"), show_default=True, help="Constraint mode (repeat for several).")
-@click.option("--solver", type=SOLVER_CHOICE, default=None, help="QP solver [default: the config's, piqp].")
+@click.option("--solver", type=SOLVER_CHOICE, default=None, help="QP solver [default: the config's, auto].")
 @click.option("--updates", default=200, show_default=True, type=click.IntRange(10, 100_000), help="Timed updates per case.")
 @click.option("--goal", "-g", type=GOAL, default="2,0,-0.25", show_default=True, help="Goal offset the rollout moves toward [m].")
 @click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None, help="Controller configuration YAML.")

@@ -57,7 +57,7 @@ import numpy as np
 from .disturbances import SWEPT
 from .errors import UprightError, short_repr
 from .robot_file import DEFAULT_ROBOT
-from .vocabulary import MODES
+from .vocabulary import DEFAULT_SOLVER, MODES
 
 MODE_ORDER = list(MODES)
 #: The paper's order of arrangements and goals (others follow in order of appearance).
@@ -269,6 +269,7 @@ def _run_row(rel: str, cfg, s) -> dict:
            "scenario": Path(scenario).stem if scenario else "", "config": label,
            "duration_s": duration,
            "solver": _opt_scalar(cfg.get("solver"), "config field 'solver'", (str,)),
+           "solver_setting": _solver_setting(cfg),
            "seed": _opt_scalar(cfg.get("seed"), "config field 'seed'", (int,)), "mu_noise": mu_noise,
            "latency": _opt_scalar(opts.get("latency"), "config field 'options.latency'", (str, int, float)),
            "controller_id": _controller_id(cfg.get("controller"))}
@@ -410,15 +411,24 @@ def _controller_id(controller) -> str:
     return hashlib.sha1(json.dumps(rest, sort_keys=True, default=str).encode()).hexdigest()[:6]
 
 
+def _solver_setting(cfg: dict) -> str | None:
+    """The solver a run's configuration asked for (``auto`` picks one per problem; the log's
+    ``solver`` is the one that solved), or, in logs without it, the one that solved."""
+    controller = cfg.get("controller")
+    asked = controller.get("solver") if isinstance(controller, dict) else None
+    return asked if isinstance(asked, str) else _opt_scalar(cfg.get("solver"), "config field 'solver'", (str,))
+
+
 def _distinguish(df):
-    """Make ``config`` name one experiment: runs differ in solver or latency from the default
-    (piqp, none) get it appended (``default solver=clarabel``), and a label that still covers
+    """Make ``config`` name one experiment: runs whose solver setting or latency differ from the
+    default (auto, none) get it appended (``default solver=clarabel``; runs of versions whose
+    default was piqp: ``default solver=piqp``), and a label that still covers
     several resolved controller configurations (two folders' ``fast.yaml``) gets each one's digest,
     so no series averages different controllers."""
     if df.empty:
         return df
     df = df.copy()
-    extra = (df["solver"].map(lambda s: f" solver={s}" if s not in (None, "piqp") else "")
+    extra = (df["solver_setting"].map(lambda s: f" solver={s}" if s not in (None, DEFAULT_SOLVER) else "")
              # a fixed delay is a disturbance (the ``disturbance`` column), not another controller
              + df["latency"].map(lambda v: f" latency={v}" if isinstance(v, str) and v != "none" else ""))
     df["config"] = df["config"] + extra

@@ -1,5 +1,5 @@
-"""The words every module shares (docs/design.md §Conventions): the balancing modes, gravity,
-the skew-symmetric matrix, and the strict base of every input file's schema."""
+"""The words every module shares (docs/design.md §Conventions): the balancing modes, the default
+solver, gravity, the skew-symmetric matrix, and the strict base of every input file's schema."""
 
 from __future__ import annotations
 
@@ -11,6 +11,11 @@ from pydantic import BaseModel, ConfigDict
 #: Balancing constraint modes (docs/design.md §Balancing), in the order reports list them.
 Mode = Literal["none", "upward", "full", "robust", "aligned"]
 MODES: tuple[str, ...] = get_args(Mode)
+
+#: The QP solver a configuration gets without a ``solver`` key: daqp on the condensed QP when the
+#: problem has no contact-force variables, piqp on the sparse QP when it has (docs/design.md
+#: §Condensed QP and the active-set solver).
+DEFAULT_SOLVER = "auto"
 
 #: Gravity in the world frame [m/s²].
 GRAVITY_W = np.array([0.0, 0.0, -9.81])

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import sparse
 
+from .qp import bound_violation
+
 
 
 class CondensedRows:
@@ -345,8 +347,6 @@ class CondensedStep:
         return float(0.5 * w @ self.q.hessian_times(w) + self.q.f @ w + self.const)
 
     def unsafe(self, z: np.ndarray, tolerance: float) -> str:
-        from .controller import bound_violation
-
         if not np.all(np.isfinite(z)):
             return "rejected: solution not finite"
         rtol = max(1e-6, 10 * tolerance)

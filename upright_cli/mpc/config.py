@@ -14,7 +14,7 @@ import yaml
 from pydantic import Field, ValidationError, model_validator
 
 from ..errors import UprightError, read_yaml, validation_problem
-from ..vocabulary import Mode, Strict
+from ..vocabulary import DEFAULT_SOLVER, Mode, Strict
 
 
 class ConfigError(UprightError):
@@ -25,7 +25,9 @@ class ConfigError(UprightError):
 #: MAX_WEIGHT make the QP's conditioning, not the controller, decide the result.
 MAX_WEIGHT = 1e9
 MAX_NODES = 200
-#: The QP solvers upright knows (``mpc/qp.py``); piqp is the default.
+#: The QP solvers upright knows (``mpc/qp.py``, ``mpc/daqp_backend.py``). The default, auto, is
+#: daqp on the condensed QP where there are no contact-force variables, piqp on the sparse QP
+#: where there are (docs/design.md §Condensed QP and the active-set solver).
 SOLVERS = ("piqp", "piqp-ldlt", "piqp-multistage", "daqp", "auto", "clarabel", "proxqp", "osqp")
 
 Weight = Annotated[float, Field(ge=0, le=MAX_WEIGHT)]
@@ -110,7 +112,7 @@ class ControllerConfig(Strict):
     horizon: float = Field(2.0, gt=0, le=20.0)
     dt: float = Field(0.1, ge=0.001, le=1.0)
     mode: Mode = "robust"
-    solver: Literal[SOLVERS] = "piqp"
+    solver: Literal[SOLVERS] = DEFAULT_SOLVER
     balancing: Literal["auto", "forces", "cone"] = "auto"
     weights: Weights = Weights()
     slack: Slack = Slack()

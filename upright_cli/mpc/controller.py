@@ -41,7 +41,7 @@ from ..balancing import KinematicState
 from .config import ControllerConfig
 from .model import integrate, split_state
 from .problem import Transcription
-from .qp import QP, QPSolution, make_solver
+from .qp import QP, QPSolution, bound_violation, make_solver
 
 
 def non_finite_data(qp: QP) -> str:
@@ -58,14 +58,6 @@ def non_finite_data(qp: QP) -> str:
         if np.isnan(getattr(qp, name)).any():
             return name
     return ""
-
-
-def bound_violation(lb: np.ndarray, ub: np.ndarray, z: np.ndarray, rtol: float) -> float:
-    """How far z (n,) is outside ``lb ≤ z ≤ ub`` beyond ``rtol (1 + |bound|)`` at worst (≤ 0:
-    within; infinite bounds are open)."""
-    lo, hi = np.isfinite(lb), np.isfinite(ub)
-    over = np.concatenate([(lb - z)[lo] - rtol * (1 + np.abs(lb[lo])), (z - ub)[hi] - rtol * (1 + np.abs(ub[hi]))])
-    return float(over.max(initial=-1.0))
 
 
 def unsafe_solution(qp: QP, z: np.ndarray, tolerance: float) -> str:

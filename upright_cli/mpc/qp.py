@@ -169,3 +169,11 @@ def make_solver(name: str, tolerance: float = 1e-7, stages: int = 21):
     if name == "piqp-multistage":
         return PiqpSolver(tolerance, "sparse_multistage")
     return QpsolversSolver(name)
+
+
+def bound_violation(lb: np.ndarray, ub: np.ndarray, z: np.ndarray, rtol: float) -> float:
+    """How far z (n,) is outside ``lb ≤ z ≤ ub`` beyond ``rtol (1 + |bound|)`` at worst (≤ 0:
+    within; infinite bounds are open)."""
+    lo, hi = np.isfinite(lb), np.isfinite(ub)
+    over = np.concatenate([(lb - z)[lo] - rtol * (1 + np.abs(lb[lo])), (z - ub)[hi] - rtol * (1 + np.abs(ub[hi]))])
+    return float(over.max(initial=-1.0))
