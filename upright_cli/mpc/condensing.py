@@ -29,7 +29,6 @@ from scipy import sparse
 from .qp import bound_violation
 
 
-
 class CondensedRows:
     """The rows C (m, nw) of a condensed QP, kept in the structure the dynamics give them. In
     order:
@@ -140,14 +139,14 @@ class Condenser:
     """The condensed QP of a :class:`~.problem.Transcription` built directly from its blocks.
 
     The dynamics are ``A = A3 ⊗ I``, ``B = b3 ⊗ I`` (the scalar triple integrator on every
-    joint), so ``dx_k = Σ_{j<k} (g_{k-1-j} ⊗ I) du_j`` with ``g_m = A3^m b3`` (3,): a state
-    row's coefficients on the jerks are its Jacobian folded with the 3-vectors g, and the
-    Hessian's jerk block is ``Σ_k Σ_ab g g ⊗ P_k^{ab}`` over the 3 × 3 blocks of each node's
-    state Hessian P_k — no (nz × nw) product is ever formed. The columns of forces and slacks,
-    the non-state Hessian and the state-bound rows are constant and built once.
-    Rows of C: the equality blocks' rows (numbered as the QP's A, after the dynamics), the
-    inequality rows (as G), the state bounds of nodes 1…N, then the bounds of the jerks and
-    slacks.
+    joint), so ``dx_k = Γ_k u = Σ_{j<k} (g_{k-1-j} ⊗ I) u_j`` with ``g_m = A3^m b3`` (3,): a
+    state row's coefficients on the jerks are its Jacobian folded with the 3-vectors g, and
+    with each node's state Hessian ``diag(D) + F_kᵀ F_k`` (:meth:`~.objective.Objective.factored`)
+    the jerk block of H is a constant plus ``Σ_k (F_k Γ_k)ᵀ (F_k Γ_k)`` — no (nz × nw) product
+    is ever formed. The forces' and slacks' columns and Hessian are constant, built once.
+    Rows of C (:class:`CondensedRows`): the equality blocks' rows (numbered as the QP's A, after
+    the dynamics), the inequality rows (as G), the state bounds of nodes 1…N, then the bounds
+    of the jerks and slacks.
     """
 
     def __init__(self, tr):
@@ -174,8 +173,7 @@ class Condenser:
         self.Gk = Gk
         # Phi ((N+1) 3, (N+1) 3): block (k, j) is A3^(k-j) for j ≤ k (j = 0: the initial state)
         Phi = np.zeros((N + 1, 3, N + 1, 3))
-        P = np.eye(3)
-        powers = [P]
+        powers = [np.eye(3)]
         for _ in range(N):
             powers.append(A3 @ powers[-1])
         for k in range(N + 1):
