@@ -139,7 +139,7 @@ def test_the_condensed_qp_is_the_sparse_qp_with_the_states_eliminated(arrangemen
     np.testing.assert_allclose(C[:m] @ w - cq.lo[:m], full, rtol=0, atol=1e-12)
     # the structured product and a few rows taken alone are the dense matrix's
     np.testing.assert_allclose(cq.C.dot(w), C @ w, rtol=0, atol=1e-13 * (1 + np.abs(C).max()))
-    some = np.random.default_rng(2).choice(len(C), 25, replace=False)
+    some = np.sort(np.random.default_rng(2).choice(len(C), 25, replace=False))
     np.testing.assert_array_equal(cq.C.take(some), C[some])
     # H is block diagonal: the jerks meet nothing else in the objective (the reference's H is whole)
     assert len(cq.H_blocks[0]) == cd.nu and not np.any(ref.H[: cd.nu, cd.nu :])

@@ -58,25 +58,24 @@ class CondensedRows:
         return self.shape[0]
 
     def take(self, rows: np.ndarray) -> np.ndarray:
-        """The dense rows ``C[rows]`` (len(rows), nw)."""
+        """The dense rows ``C[rows]`` (len(rows), nw), rows ascending."""
         nq, nx = self.nq, 3 * self.nq
+        if len(rows) > 1 and (rows[1:] < rows[:-1]).any():
+            raise ValueError("CondensedRows.take: rows must be in ascending order")
         out = np.zeros((len(rows), self.shape[1]))
-        b = rows < self.m_b
-        if b.any():
-            r = rows[b]
-            fold = np.einsum("raj,rap->rjp", self.Gk[self.node[r]], self.J[r].reshape(len(r), 3, nq))
-            out[b] = self.K_b[r]
-            out[b, : self.nu] += fold.reshape(len(r), self.nu)
-        x = (rows >= self.m_b) & (rows < self.m_b + self.m_x)
-        if x.any():  # state bound (k, a, p): g_{k-1-j}[a] on every jerk j of joint p
-            i = rows[x] - self.m_b
+        i1, i2 = np.searchsorted(rows, (self.m_b, self.m_b + self.m_x))  # block rows | state bounds | w bounds
+        if i1:
+            r = rows[:i1]
+            fold = np.matmul(self.Gk[self.node[r]].transpose(0, 2, 1), self.J[r].reshape(i1, 3, nq))  # (r, N, nq)
+            out[:i1] = self.K_b[r]
+            out[:i1, : self.nu] += fold.reshape(i1, self.nu)
+        if i2 > i1:  # state bound (k, a, p): g_{k-1-j}[a] on every jerk j of joint p
+            i = rows[i1:i2] - self.m_b
             k, c = i // nx + 1, i % nx
-            block = out[x, : self.nu].reshape(-1, self.N, nq)
+            block = out[i1:i2, : self.nu].reshape(-1, self.N, nq)  # a view: written in place
             block[np.arange(len(i)), :, c % nq] = self.Gk[k, c // nq]
-            out[np.flatnonzero(x), : self.nu] = block.reshape(len(i), self.nu)
-        u = rows >= self.m_b + self.m_x
-        if u.any():
-            out[np.flatnonzero(u), self.w_bounded[rows[u] - self.m_b - self.m_x]] = 1.0
+        if len(rows) > i2:
+            out[np.arange(i2, len(rows)), self.w_bounded[rows[i2:] - self.m_b - self.m_x]] = 1.0
         return out
 
     def dense(self) -> np.ndarray:

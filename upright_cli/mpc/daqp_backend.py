@@ -159,5 +159,5 @@ class _BlockCholesky:
         """C R⁻¹ (r, n): Rᵀ Y = Cᵀ solved for Y = (C R⁻¹)ᵀ, on Fortran-ordered views."""
         out = np.empty_like(C)
         for R, (a, b) in zip(self.R, self.cuts):
-            out[:, a:b] = blas.dtrsm(1.0, R, np.asfortranarray(C[:, a:b].T), side=0, lower=0, trans_a=1).T
+            out[:, a:b] = blas.dtrsm(1.0, R, np.asfortranarray(C[:, a:b].T), side=0, lower=0, trans_a=1, overwrite_b=1).T
         return out
