@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from functools import cached_property
 from typing import ClassVar, NamedTuple
 
 import numpy as np
@@ -293,14 +294,19 @@ class ContactForces(BalancingConstraints):
         return KinematicJacobians(*(j.reshape(N, 6 * n_obj, 3) for j in (Jth, Jw, Jal, Ja)))
 
     def _constant_jacobians(self, N: int) -> tuple[np.ndarray, np.ndarray]:
-        """d/dalpha, d/da at N nodes, (N, n_obj, 6, 3) each."""
+        """d/dalpha, d/da at N nodes, (N, n_obj, 6, 3) each (read-only views of one node's)."""
+        Jal, Ja = self._node_constant_jacobians
+        return np.broadcast_to(Jal, (N,) + Jal.shape), np.broadcast_to(Ja, (N,) + Ja.shape)
+
+    @cached_property
+    def _node_constant_jacobians(self) -> tuple[np.ndarray, np.ndarray]:
         m, c, I = self.mass, self.com_e, self.inertia_e
         Jal = np.zeros((len(m), 6, 3))
         Jal[:, :3] = -m[:, None, None] * skew(c)
         Jal[:, 3:] = I
         Ja = np.zeros((len(m), 6, 3))
         Ja[:, :3] = m[:, None, None] * np.eye(3)
-        return np.broadcast_to(Jal, (N,) + Jal.shape), np.broadcast_to(Ja, (N,) + Ja.shape)
+        return Jal, Ja
 
     def equality_force_jacobian(self):
         return -self.F
