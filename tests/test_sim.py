@@ -5,6 +5,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -398,10 +399,12 @@ def test_two_signals_while_the_scene_is_built_still_end_the_log(tmp_path, monkey
     init = FoxgloveScene.__init__
 
     def signalled(self, *args, **kwargs):
+        # directed at this (the main) thread, which blocks them: both stay pending until the
+        # unblock delivers them together (a process-directed signal could go to a BLAS thread)
         before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-        os.kill(os.getpid(), signal.SIGTERM)
-        os.kill(os.getpid(), signal.SIGINT)
-        signal.pthread_sigmask(signal.SIG_SETMASK, before)  # both delivered at once
+        signal.pthread_kill(threading.get_ident(), signal.SIGTERM)
+        signal.pthread_kill(threading.get_ident(), signal.SIGINT)
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)
         init(self, *args, **kwargs)
 
     monkeypatch.setattr(FoxgloveScene, "__init__", signalled)
@@ -416,7 +419,8 @@ def test_two_signals_while_the_scene_is_built_still_end_the_log(tmp_path, monkey
 @pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="POSIX signal masks")
 def test_a_signal_while_the_log_is_created_waits_for_its_header(tmp_path, monkeypatch):
     """SIGTERM landing as the log file is created is held back until the config and both
-    attachments are in it, then ends the run with a complete log."""
+    attachments are in it, then ends the run with a complete log (CI once had another thread
+    take the signal a signal mask held back in the main thread)."""
     from upright_cli.log import RunLogWriter
     from upright_cli.sim import Simulation
 

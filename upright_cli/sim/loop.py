@@ -47,51 +47,71 @@ def _ignore(signum, frame) -> None:
     """The handler of a signal that comes after the run was interrupted."""
 
 
-def simulate(sim, on_progress) -> SimSummary:
-    """The run with its signal handling: SIGTERM ends it like Ctrl-C, and whatever happens the
-    caller gets its own SIGTERM and SIGINT handlers back."""
-    saved = {}
+class _Signals:
+    """The run's SIGTERM and SIGINT handling. The first signal raises (:class:`_Interrupt` or
+    KeyboardInterrupt) and silences both at once: a second one inside the interruption's handler
+    would escape it (a campaign worker can get SIGTERM twice: from the campaign and as its
+    parent dies). Between :meth:`hold` and :meth:`release` a signal is only noted, and raised on
+    release — a signal mask would not do: another thread (BLAS, PyBullet) may take a
+    process-directed signal the main thread blocks, and Python runs the handler anyway."""
 
-    def quiet():  # once interrupted, more signals must not cut the log short (a campaign worker
-        for sig in saved:  # can get SIGTERM twice: from the campaign and as its parent dies)
-            # a handler that does nothing, not SIG_IGN: a signal already delivered but not yet
-            # handled would make Python print "ignored due to race condition" to stderr
-            signal.signal(sig, _ignore)
+    def __init__(self):
+        self.saved: dict = {}
+        self.holding = False
+        self.pending: type[BaseException] | None = None
 
-    def on_term(signum, frame):
-        quiet()  # at once: a second signal inside the interruption's handler would escape it
-        raise _Interrupt()
+    def install(self) -> None:
+        try:
+            if os.name == "posix":
+                self.saved[signal.SIGTERM] = signal.signal(signal.SIGTERM, self._on_term)
+            if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # leave others' handlers be
+                self.saved[signal.SIGINT] = signal.signal(signal.SIGINT, self._on_int)
+        except ValueError:  # not the main thread: signals are not ours to handle
+            pass
 
-    def on_int(signum, frame):  # the first Ctrl-C stops the run; more must not cut its log short
-        quiet()
-        raise KeyboardInterrupt
-
-    try:
-        if os.name == "posix":
-            saved[signal.SIGTERM] = signal.signal(signal.SIGTERM, on_term)
-        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # leave others' handlers be
-            saved[signal.SIGINT] = signal.signal(signal.SIGINT, on_int)
-    except ValueError:  # not the main thread: signals are not ours to handle
-        pass
-
-    try:
-        return _run_logged(sim, on_progress, quiet, tuple(saved))
-    finally:
-        for sig, handler in saved.items():
+    def restore(self) -> None:
+        for sig, handler in self.saved.items():
             signal.signal(sig, handler)
 
+    def quiet(self) -> None:
+        """Later signals do nothing (a handler that does nothing, not SIG_IGN: a signal already
+        delivered but not yet handled would make Python print "ignored due to race condition")."""
+        for sig in self.saved:
+            signal.signal(sig, _ignore)
 
-def _hold(sigs):
-    """Hold the signals ``sigs`` back (POSIX); returns the mask to :func:`_release`, or None."""
-    if not sigs or not hasattr(signal, "pthread_sigmask"):
-        return None
-    return signal.pthread_sigmask(signal.SIG_BLOCK, set(sigs))
+    def hold(self) -> None:
+        self.holding = True
+
+    def release(self) -> None:
+        """End :meth:`hold`: a signal that came meanwhile is raised here."""
+        self.holding = False
+        if self.pending is not None:
+            self.quiet()
+            raise self.pending()
+
+    def _raise(self, exc: type[BaseException]) -> None:
+        if self.holding:
+            self.pending = self.pending or exc
+            return
+        self.quiet()
+        raise exc()
+
+    def _on_term(self, signum, frame) -> None:
+        self._raise(_Interrupt)
+
+    def _on_int(self, signum, frame) -> None:
+        self._raise(KeyboardInterrupt)
 
 
-def _release(mask) -> None:
-    """Deliver the signals held back by :func:`_hold`: their handlers run here."""
-    if mask is not None:
-        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+def simulate(sim, on_progress) -> SimSummary:
+    """The run with its signal handling (:class:`_Signals`): SIGTERM ends it like Ctrl-C, and
+    whatever happens the caller gets its own SIGTERM and SIGINT handlers back."""
+    signals = _Signals()
+    signals.install()
+    try:
+        return _run_logged(sim, on_progress, signals)
+    finally:
+        signals.restore()
 
 
 def _log_file(sim) -> Path:
@@ -118,9 +138,9 @@ def _resolved_config(sim) -> dict:
             "disturbances": sim.disturbances.as_dict() | {"drawn": sim.body_errors.as_dict()}}
 
 
-def _run_logged(sim, on_progress, on_interrupted, held=()) -> SimSummary:
-    """Open the log (the signals ``held`` held back meanwhile), run the loop until its end or
-    an interruption, and log the summary."""
+def _run_logged(sim, on_progress, signals: _Signals) -> SimSummary:
+    """Open the log (signals held meanwhile), run the loop until its end or an interruption,
+    and log the summary."""
     from ..log import RunLogWriter
     from ..scene import FoxgloveScene
 
@@ -129,9 +149,9 @@ def _run_logged(sim, on_progress, on_interrupted, held=()) -> SimSummary:
     t_wall0 = time.perf_counter()
     tracker = ScenarioTracker(sim)
     sim.log_file = path
-    # the log comes into being with its config and attachments, signals held back meanwhile:
-    # an interruption finds either no log or one whose summary it can write
-    mask = _hold(held)
+    # the log comes into being with its config and attachments, signals held meanwhile: an
+    # interruption finds either no log or one whose summary it can write
+    signals.hold()
     try:
         log = RunLogWriter(path)
         try:
@@ -142,12 +162,12 @@ def _run_logged(sim, on_progress, on_interrupted, held=()) -> SimSummary:
             log.close()
             raise
     except BaseException:
-        _release(mask)
+        signals.holding = False
         raise
     with log:
         loop = scene = None
         try:
-            _release(mask)  # a signal held back is raised here, inside the handler below
+            signals.release()  # a signal held back is raised here, inside the handler below
             # the 3-D scene (meshes read and embedded) takes a moment: a Ctrl-C or SIGTERM during
             # it still ends the log with an interrupted run's summary
             scene = FoxgloveScene(sim.robot, sim.arr.bodies, resolved["obstacles"], sim.r_d)
@@ -155,7 +175,7 @@ def _run_logged(sim, on_progress, on_interrupted, held=()) -> SimSummary:
             loop = _ControlLoop(sim, tracker, log, scene, on_progress)
             loop.run()
         except (KeyboardInterrupt, _Interrupt):
-            on_interrupted()
+            signals.quiet()
             if loop is None:  # stopped before the first step: a summary of the robot at rest
                 loop = _ControlLoop(sim, tracker, log, scene, on_progress)
             loop.interrupted = True
