@@ -300,7 +300,10 @@ def _worker_init(stop, parent_pid: int) -> None:
     global _STOP
     import signal
 
+    from .mpc.controller import single_blas_thread
+
     _STOP = stop
+    single_blas_thread()  # one run per core; and a run's numbers must not depend on the engine's threads
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, lambda signum, frame: os._exit(1))  # idle or setting up: nothing to save
     _die_with_parent(parent_pid)
@@ -367,18 +370,41 @@ def _prepare(runs: list[CampaignRun], report) -> list[CampaignRun]:
     return todo
 
 
-def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=None) -> list[RunOutcome]:
+def outcome_of(run: CampaignRun, summary: dict) -> RunOutcome:
+    """A finished run's outcome from its summary (as a dict)."""
+    detail = f"max error {max(summary['max_error_m'].values(), default=0.0) * 1e3:.1f} mm" + (
+        f", dropped {', '.join(summary['dropped'])}" if summary["dropped"] else "")
+    return RunOutcome(run.run_id, "done", detail)
+
+
+#: The engines a campaign runs on: worker processes on this machine, or Ray tasks.
+ENGINES = ("local", "ray")
+
+
+def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=None, engine: str = "local",
+                 address: str | None = None, on_started=None) -> list[RunOutcome]:
     """Run every run that has no complete log yet, ``jobs`` at a time (default: the core count).
     ``on_outcome(RunOutcome)`` is called as each finishes (or is skipped, or is invalid).
 
-    Ctrl-C (KeyboardInterrupt) or SIGTERM stops the running simulations — each leaves a
-    readable log of an interrupted run, which the next invocation starts again — starts no
-    queued run, and raises :class:`CampaignInterrupted`. A worker that crashes (a segfault)
-    fails only its own run: the others are tried again, up to :data:`ATTEMPTS` times each."""
+    engine "local": worker processes here. Ctrl-C (KeyboardInterrupt) or SIGTERM stops the
+    running simulations — each leaves a readable log of an interrupted run, which the next
+    invocation starts again — starts no queued run, and raises :class:`CampaignInterrupted`. A
+    worker that crashes (a segfault) fails only its own run: the others are tried again, up to
+    :data:`ATTEMPTS` times each.
+
+    engine "ray": Ray tasks (:mod:`upright_cli.ray_engine`), on a local instance of ``jobs``
+    CPUs or the cluster at ``address``; ``on_started(seconds)`` once Ray is up. Ctrl-C cancels
+    the outstanding tasks (their runs leave no log) and raises :class:`CampaignInterrupted`."""
     import multiprocessing
     import signal
     from concurrent.futures.process import BrokenProcessPool
 
+    if engine not in ENGINES:
+        raise UprightError(f"engine '{engine}': one of {', '.join(ENGINES)}")
+    if engine == "ray":
+        from .ray_engine import import_ray
+
+        import_ray()  # before anything is touched: without Ray, say how to install it
     outcomes: list[RunOutcome] = []
 
     def report(o: RunOutcome):
@@ -388,6 +414,15 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
 
     todo = _prepare(runs, report)
     if not todo:
+        return outcomes
+    if engine == "ray":
+        from .ray_engine import run_ray
+
+        try:
+            run_ray(todo, lambda run, summary: report(outcome_of(run, summary)),
+                    lambda run, why: report(RunOutcome(run.run_id, "failed", why)), jobs, address, on_started)
+        except KeyboardInterrupt:
+            raise CampaignInterrupted(outcomes) from None
         return outcomes
     ctx = multiprocessing.get_context("spawn")
     stop = ctx.Event()
@@ -415,9 +450,7 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
                     summary = fut.result()
                     if summary is None:
                         continue  # the campaign is stopping
-                    detail = f"max error {max(summary['max_error_m'].values(), default=0.0) * 1e3:.1f} mm" + (
-                        f", dropped {', '.join(summary['dropped'])}" if summary["dropped"] else "")
-                    report(RunOutcome(run.run_id, "done", detail))
+                    report(outcome_of(run, summary))
                 except BrokenProcessPool:
                     attempts[run.run_id] += 1
                     if attempts[run.run_id] < ATTEMPTS:

@@ -554,8 +554,13 @@ def replay(log, save, spawn):
               help="Root directory; the campaign's runs go to OUT/<campaign name>/.")
 @click.option("--jobs", "-j", default=None, type=click.IntRange(1, 256), help="Parallel runs [default: the core count].")
 @click.option("--dry-run", is_flag=True, help="List the runs and whether each is already complete, then stop.")
+@click.option("--engine", type=click.Choice(["local", "ray"]), default="local", show_default=True,
+              help="Where the runs execute: worker processes here, or Ray tasks (needs the ray extra).")
+@click.option("--address", default=None,
+              help="With --engine ray: the cluster to join (auto, or ray://host:port) [default: start a local "
+                   "Ray instance on --jobs CPUs].")
 @translate_errors
-def campaign(file, out, jobs, dry_run):
+def campaign(file, out, jobs, dry_run, engine, address):
     """Run a campaign FILE: a grid of simulations (arrangements x modes x goals x repeats).
 
     Runs whose logs are complete are skipped, so an interrupted campaign resumes where it
@@ -579,9 +584,26 @@ def campaign(file, out, jobs, dry_run):
         if bad:  # a dry run is a check: its findings are bad input
             raise UserError(f"{file}: {len(bad)} of {len(runs)} runs are invalid (listed above)")
         return
+    if address is not None and engine != "ray":
+        raise UserError("option '--address': only with --engine ray")
+    if engine == "ray":
+        from .ray_engine import import_ray
+
+        import_ray()  # without Ray: how to install it, before anything starts
     try:
         with click.progressbar(length=len(runs), label=f"campaign {spec.name}", file=sys.stderr) as bar:
-            outcomes = run_campaign(runs, jobs, on_outcome=lambda o: bar.update(1))
+            counts = {"done": 0, "failed": 0}
+
+            def on_outcome(o):
+                counts["failed" if o.status == "failed" else "done"] += 1
+                bar.label = f"campaign {spec.name} ({counts['done']} done, {counts['failed']} failed)"
+                bar.update(1)
+
+            def on_started(seconds):
+                click.echo(f"Ray up in {seconds:.1f} s", err=True)
+
+            outcomes = run_campaign(runs, jobs, on_outcome=on_outcome, engine=engine, address=address,
+                                    on_started=on_started)
     except CampaignInterrupted as exc:
         _ignore_sigint()
         done = sum(o.status in ("done", "skipped") for o in exc.outcomes)

@@ -44,6 +44,14 @@ from .problem import Transcription
 from .qp import QP, QPSolution, bound_violation, make_solver
 
 
+def single_blas_thread() -> None:
+    """Keep this process's BLAS (numpy's and scipy's) to one thread from here on."""
+    import scipy.linalg  # noqa: F401 (loaded first: threadpoolctl limits the libraries loaded)
+    import threadpoolctl
+
+    threadpoolctl.threadpool_limits(1, user_api="blas")
+
+
 def non_finite_data(qp: QP) -> str:
     """Which part of ``qp`` holds NaN or ±inf where only finite numbers make sense ("" if none;
     the bounds lb, ub may be infinite but not NaN). Solvers differ on such data — piqp drops a
@@ -160,13 +168,13 @@ class MPC(Transcription):
             from .condensing import Condenser
             from .daqp_backend import DaqpBackend
 
+            # its dense algebra is on matrices of a few hundred: BLAS threads only contend (on 2
+            # cores: medians 3x, spikes to 100 ms), so the process keeps to one from here on —
+            # the condenser's constants included, whose last bits would otherwise depend on how
+            # many threads BLAS started with
+            single_blas_thread()
             self.condenser = Condenser(self)
             self.active_set = DaqpBackend()
-            # its dense algebra is on matrices of a few hundred: BLAS threads only contend (on 2
-            # cores: medians 3x, spikes to 100 ms), so the process keeps to one from here on
-            import threadpoolctl
-
-            threadpoolctl.threadpool_limits(1, user_api="blas")
             self.solver = make_solver("piqp", config.qp_tolerance, stages=self.N + 1)
         else:
             self.solver = make_solver(self.solver_name, config.qp_tolerance, stages=self.N + 1)

@@ -153,7 +153,7 @@ def _run_logged(sim, on_progress, signals: _Signals) -> SimSummary:
     # interruption finds either no log or one whose summary it can write
     signals.hold()
     try:
-        log = RunLogWriter(path)
+        log = RunLogWriter(sim.write_to or path)  # elsewhere for a remote worker; the log records path
         try:
             log.metadata("config", resolved)
             log.attach("arrangement.yaml", "application/yaml", sim.arr.text.encode())

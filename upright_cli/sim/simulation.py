@@ -35,14 +35,19 @@ def _check_display() -> None:
 class Simulation:
     """One run, set up (inputs validated, controller built, world loaded) and ready to :meth:`run`."""
 
-    def __init__(self, opt: SimOptions):
+    def __init__(self, opt: SimOptions, write_to: str | Path | None = None):
+        """``write_to``: write the log to this file instead, the log still recording the run's
+        own options and path (a campaign worker on another machine: its driver writes the log
+        where it belongs)."""
         from ..mpc import MPC, load_config
         from ..planning import goal_from_offset, home_state, shared_robot
 
         check_options(opt)
         if opt.gui:
             _check_display()
-        out_dir = Path(opt.log_file).parent if opt.log_file else Path(opt.out)
+        self.write_to = Path(write_to) if write_to is not None else None
+        out_dir = self.write_to.parent if write_to is not None else (
+            Path(opt.log_file).parent if opt.log_file else Path(opt.out))
         check_output_dir(out_dir, create=False)  # made once every input is valid
         self.opt = opt
         self.arr_path = resolve_arrangement(opt.arrangement)
@@ -101,6 +106,6 @@ class Simulation:
             self.world.close()  # idempotent; the run closes it too
 
 
-def run_simulation(opt: SimOptions, on_progress=None) -> SimSummary:
+def run_simulation(opt: SimOptions, on_progress=None, write_to: str | Path | None = None) -> SimSummary:
     """Set up and run one closed-loop simulation (see :class:`Simulation`)."""
-    return Simulation(opt).run(on_progress)
+    return Simulation(opt, write_to).run(on_progress)

@@ -1,0 +1,98 @@
+"""Campaigns on Ray (upright_cli.ray_engine): the same per-run summaries as the local engine, an
+interrupted Ray campaign resumes with only its incomplete runs, and without Ray a one-line hint."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from click.testing import CliRunner
+
+from upright_cli.campaign import load_campaign, log_is_complete, run_campaign
+from upright_cli.cli import main
+from upright_cli.log import read_run
+
+try:
+    import ray  # noqa: F401
+
+    HAVE_RAY = True
+except ImportError:
+    HAVE_RAY = False
+
+needs_ray = pytest.mark.skipif(not HAVE_RAY, reason="Ray is not installed (pip install -e '.[ray]')")
+
+FOUR = "name: four\narrangements: [bottle]\nmodes: [full, robust]\ngoals: [[0.3, 0, 0]]\nrepeats: 2\nduration: 0.5\nmu_noise: 0.05\n"
+#: what a run's result is: everything of its summary but the times it took and where it was written
+RESULT = ("max_error_m", "dropped", "goal_distance_m", "updates", "failed_updates", "sim_s", "interrupted", "disturbances",
+          "fallback_updates")
+
+
+@needs_ray
+def test_ray_and_local_engines_give_identical_summaries(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # Ray ships the working directory to its workers: keep it small
+    (tmp_path / "four.yaml").write_text(FOUR)
+    logs = {}
+    for engine in ("local", "ray"):
+        _, runs = load_campaign("four.yaml", out=engine)
+        outcomes = run_campaign(runs, jobs=2, engine=engine)
+        assert [o.status for o in outcomes] == ["done"] * 4, outcomes
+        logs[engine] = {r.run_id: read_run(r.log, topics=()) for r in runs}
+    assert len(logs["ray"]) == 4
+    for run_id, local in logs["local"].items():
+        remote = logs["ray"][run_id]
+        assert remote.complete and not list((tmp_path / "ray" / "four").glob(".*.part"))
+        for key in RESULT:
+            assert remote.summary[key] == local.summary[key], (run_id, key)
+        # the log records the run as a local run would: same options but for the output folder
+        lo, ro = local.config["options"], remote.config["options"]
+        assert {k for k in lo if lo[k] != ro[k]} == {"out", "log_file"}
+        assert ro["log_file"] == f"ray/four/{run_id}.mcap" and remote.summary["log"] == ro["log_file"]
+
+
+@needs_ray
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals to a process group")
+def test_an_interrupted_ray_campaign_resumes_with_only_its_incomplete_runs(tmp_path):
+    text = "name: q\narrangements: [bottle]\nmodes: [robust, full, none, upward]\ngoals: [[0, 0, 0]]\nduration: 8\n"
+    (tmp_path / "q.yaml").write_text(text)  # one CPU: the runs one after another
+    proc = subprocess.Popen([sys.executable, "-m", "upright_cli.cli", "campaign", "q.yaml", "--out", "runs", "-j", "1",
+                             "--engine", "ray"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    folder = tmp_path / "runs" / "q"
+    deadline = time.time() + 120
+    while time.time() < deadline and not list(folder.glob("*.mcap")):  # the first run is done
+        time.sleep(0.2)
+    first = sorted(folder.glob("*.mcap"))
+    assert len(first) == 1, first
+    stamp = first[0].stat().st_mtime_ns
+    os.killpg(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err.decode()
+    assert "Traceback" not in err.decode(), err.decode()
+    assert sorted(folder.glob("*.mcap")) == first and log_is_complete(first[0])
+    assert not list(folder.glob(".*.part"))
+    # resumed (shorter runs now, the same run ids): the complete log is kept, the others run
+    (tmp_path / "q.yaml").write_text(text.replace("duration: 8", "duration: 0.3"))
+    _, runs = load_campaign(tmp_path / "q.yaml", out=tmp_path / "runs")
+    outcomes = run_campaign(runs, jobs=2, engine="ray")
+    status = {o.run_id: o.status for o in outcomes}
+    assert status[first[0].stem] == "skipped" and sorted(status.values()).count("done") == 3, status
+    assert first[0].stat().st_mtime_ns == stamp
+
+
+def test_without_ray_the_ray_engine_says_how_to_install_it(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
+    (tmp_path / "four.yaml").write_text(FOUR)
+    r = CliRunner().invoke(main, ["campaign", str(tmp_path / "four.yaml"), "--out", str(tmp_path / "runs"),
+                                  "--engine", "ray"])
+    assert r.exit_code == 2 and "pip install 'upright-cli[ray]'" in r.output and "Traceback" not in r.output
+    assert len(r.output.strip().splitlines()) == 1
+    assert not (tmp_path / "runs").exists()  # nothing written
+
+
+def test_address_needs_the_ray_engine(tmp_path):
+    (tmp_path / "four.yaml").write_text(FOUR)
+    r = CliRunner().invoke(main, ["campaign", str(tmp_path / "four.yaml"), "--out", str(tmp_path / "runs"),
+                                  "--address", "auto"])
+    assert r.exit_code == 2 and "--address" in r.output and "--engine ray" in r.output

@@ -1,0 +1,136 @@
+"""Campaign runs as Ray tasks (``upright campaign FILE --engine ray [--address ADDR]``;
+docs/design.md §Campaigns on a Ray cluster).
+
+Each run is one task (one CPU). Without an address Ray starts a local instance on this
+machine's cores (``jobs`` of them); ``auto`` or ``ray://host:port`` joins a running cluster.
+No filesystem is shared: the driver's working directory is shipped to the workers (Ray's
+``working_dir``, without the campaign's output and ``.git``) so that the input files a campaign
+names by relative path resolve there as here; a worker simulates into its own temporary file
+and returns the finished log's bytes and its summary, and the driver writes the log where a
+local run would have (atomically: a file appears only complete). A worker that dies loses only
+its run, reported as failed, and since no log was written the next invocation runs it again.
+Ctrl-C or SIGTERM cancels every outstanding task and keeps the logs already written.
+
+Results equal the local engine's: every run's seed comes from the campaign (its options),
+never from the worker or the timing, and the log records the run's own options and path.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from pathlib import Path
+
+from .errors import UprightError
+from .sim import SimOptions
+
+#: What ``--engine ray`` says when Ray is missing.
+INSTALL_HINT = "--engine ray needs Ray: pip install 'upright-cli[ray]' (or pip install 'ray>=2.9'), or use --engine local"
+
+
+def import_ray():
+    """The ray module, or a one-line error saying how to install it."""
+    try:
+        import ray
+    except ImportError:
+        raise UprightError(INSTALL_HINT) from None
+    return ray
+
+
+def simulate_remote(options: SimOptions) -> tuple[bytes, dict]:
+    """A worker's task: one simulation into a temporary file; (the log's bytes, its summary)."""
+    from .mpc.controller import single_blas_thread
+    from .sim import run_simulation
+
+    single_blas_thread()  # as the local engine's workers: the same numbers, bit for bit
+    with tempfile.TemporaryDirectory(prefix="upright-ray-") as tmp:
+        log = Path(tmp) / "run.mcap"
+        summary = run_simulation(options, write_to=log).as_dict()
+        return log.read_bytes(), summary
+
+
+def _write_atomically(path: Path, data: bytes) -> None:
+    """The complete log at ``path``, or nothing there (a temporary name, then one rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.part")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _excludes(out_dirs: set[Path]) -> list[str]:
+    """working_dir exclusions: .git, the campaign's output, anything under runs/ (logs)."""
+    cwd = Path.cwd().resolve()
+    out = {".git", "runs", "**/__pycache__"}
+    for d in out_dirs:
+        try:
+            out.add(str(d.resolve().relative_to(cwd)))
+        except ValueError:  # outside the working directory: not shipped anyway
+            pass
+    return sorted(out)
+
+
+def run_ray(todo, done, failed, jobs: int | None, address: str | None, on_started=None) -> None:
+    """Run the CampaignRuns ``todo`` as Ray tasks (see the module docstring), calling
+    ``done(run, summary)`` once a run's log is written and ``failed(run, why)`` for a run that
+    did not finish; raises KeyboardInterrupt after cancelling on Ctrl-C or SIGTERM."""
+    import signal
+
+    ray = import_ray()
+    env = {"working_dir": str(Path.cwd()), "excludes": _excludes({r.log.parent for r in todo})}
+    kwargs = dict(runtime_env=env, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    if address is None:
+        kwargs["num_cpus"] = max(1, jobs or os.cpu_count() or 1)
+    else:
+        kwargs["address"] = address
+    t0 = time.perf_counter()
+    try:
+        ray.init(**kwargs)
+    except Exception as exc:  # a wrong address, a cluster that is not there
+        raise UprightError(f"cannot start or reach Ray{f' at {address}' if address else ''}: "
+                           f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
+    if on_started:
+        on_started(time.perf_counter() - t0)
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    previous_term = None
+    try:
+        previous_term = signal.signal(signal.SIGTERM, on_term)
+    except ValueError:  # not the main thread
+        pass
+    task = ray.remote(num_cpus=1, max_retries=0)(simulate_remote)
+    pending = {}
+    try:
+        pending = {task.remote(run.options): run for run in todo}
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                run = pending.pop(ref)
+                try:
+                    data, summary = ray.get(ref)
+                except Exception as exc:  # the run's own error, or its worker died: that run alone
+                    cause = getattr(exc, "cause", None) or exc
+                    failed(run, f"{type(cause).__name__}: {cause}".splitlines()[0])
+                    continue
+                if summary.get("interrupted"):  # its worker was stopped: nothing to keep
+                    failed(run, "interrupted on its worker")
+                    continue
+                _write_atomically(run.log, data)
+                done(run, summary)
+    except KeyboardInterrupt:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not leave tasks behind
+        try:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+        finally:
+            signal.signal(signal.SIGINT, previous)
+        raise
+    finally:
+        if previous_term is not None:
+            signal.signal(signal.SIGTERM, previous_term)
+        ray.shutdown()
