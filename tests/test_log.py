@@ -317,3 +317,48 @@ def test_every_log_records_its_schema_and_a_newer_one_is_refused(tmp_path):
             w.metadata("upright", {"log_schema": value})  # the later record is the one read
         with pytest.raises(UprightError, match=problem):
             read_run(tmp_path / f"{value}.mcap")
+
+
+def test_a_summary_read_of_a_complete_log_uses_its_index_and_equals_the_full_read(free_run, monkeypatch):
+    """read_run(topics=()) of a complete log comes from the metadata index (no message is
+    decoded) and gives what reading every record gives."""
+    import upright_cli.log as log
+
+    path = free_run.log
+    full = read_run(path, topics=None)
+    calls = []
+    indexed = log._read_indexed
+    monkeypatch.setattr(log, "_read_indexed", lambda p: calls.append(indexed(p)) or calls[-1])
+    fast = read_run(path, topics=())
+    assert len(calls) == 1 and calls[0] is fast  # the index answered
+    assert fast.summary == full.summary and fast.config == full.config
+    assert fast.attachments == full.attachments and fast.complete and fast.log_schema == full.log_schema
+
+
+def test_a_cut_off_log_or_one_without_the_summary_copy_is_read_through(free_run, tmp_path):
+    data = Path(free_run.log).read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])  # no footer, no index: the stream read's answer
+    run = read_run(cut, topics=())
+    assert not run.complete and run.summary is None and run.config == read_run(free_run.log, topics=()).config
+    # a log of a version that did not copy the summary into the metadata: the message's
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    old = tmp_path / "old.mcap"
+    with open(free_run.log, "rb") as f, open(old, "wb") as g:
+        reader = make_reader(f)
+        w = Writer(g, use_chunking=False)
+        w.start(profile="", library="upright")
+        for m in reader.iter_metadata():
+            if m.name != "summary":
+                w.add_metadata(m.name, m.metadata)
+        channels = {}
+        for schema, channel, message in reader.iter_messages(topics=["/run/summary"]):
+            if channel.id not in channels:
+                sid = w.register_schema(schema.name, schema.encoding, schema.data)
+                channels[channel.id] = w.register_channel(channel.topic, channel.message_encoding, sid)
+            w.add_message(channels[channel.id], message.log_time, message.data, message.publish_time)
+        w.finish()
+    run = read_run(old, topics=())
+    assert run.complete and run.summary == read_run(free_run.log, topics=()).summary

@@ -216,8 +216,15 @@ class RunLogWriter:
         self._finished = False
 
     def metadata(self, name: str, values: dict) -> None:
-        """Metadata record: every value JSON-encoded (MCAP metadata maps strings to strings)."""
-        self._writer.add_metadata(name, {k: json.dumps(v, default=_json_default) for k, v in values.items()})
+        """Metadata record: every value JSON-encoded as messages are (strict JSON, NaN/±inf as
+        null; MCAP metadata maps strings to strings)."""
+        def encode(v):
+            try:
+                return json.dumps(v, default=_json_default, allow_nan=False, separators=_COMPACT)
+            except ValueError:
+                return json.dumps(json_safe(v), default=_json_default, separators=_COMPACT)
+
+        self._writer.add_metadata(name, {k: encode(v) for k, v in values.items()})
 
     def attach(self, name: str, media_type: str, data: bytes) -> None:
         now = time.time_ns()
@@ -317,7 +324,10 @@ def _rows(topic: str, msg: dict) -> list[dict]:
 def read_run(path: str | Path, topics=None) -> RunData:
     """Read a run log, complete or cut off. Raises :class:`UprightError` if it is not MCAP.
 
-    topics: decode only these topics (all when None); the summary is always read."""
+    topics: decode only these topics (all when None); the summary is always read. With
+    ``topics=()`` a complete log is read through its index — the metadata (the summary's copy
+    among them) and the attachments, not one message — which is what makes a report of a
+    thousand logs fast; a log without that (cut off, or older) is read through."""
     import pandas as pd
     from mcap.records import Attachment, Channel, Footer, Message, Metadata
     from mcap.stream_reader import StreamReader
@@ -329,6 +339,10 @@ def read_run(path: str | Path, topics=None) -> RunData:
         raise UprightError(f"{path}: cannot read ({exc.strerror})") from None
     if not stat.S_ISREG(mode):  # opening a FIFO would block; a device may never end
         raise UprightError(f"{path}: not a regular file")
+    if topics is not None and len(topics) == 0:
+        indexed = _read_indexed(path)
+        if indexed is not None:
+            return indexed
     channels: dict[int, str] = {}
     rows: dict[str, list] = {}
     config: dict = {}
@@ -364,6 +378,33 @@ def read_run(path: str | Path, topics=None) -> RunData:
     schema = _log_schema(path, schema) if schema != 0 else 0
     frames = {topic: pd.DataFrame(r) for topic, r in rows.items()}
     return RunData(path, config, attachments, frames, complete, summary, schema)
+
+
+def _read_indexed(path: Path) -> RunData | None:
+    """A complete log's metadata, summary and attachments through its summary section's
+    indexes, or None when the log has no such index or no ``summary`` metadata (the caller then
+    reads it through)."""
+    from mcap.reader import make_reader
+
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            if reader.get_summary() is None:
+                return None
+            meta = {m.name: m.metadata for m in reader.iter_metadata()}
+            if "summary" not in meta or "config" not in meta:
+                return None
+            attachments = {a.name: a.data for a in reader.iter_attachments()}
+    except Exception:  # anything unexpected: the full read decides
+        return None
+    try:
+        summary = json.loads(meta["summary"]["summary"])
+        config = {k: json.loads(v) for k, v in meta["config"].items()}
+    except (KeyError, TypeError, ValueError):
+        return None
+    schema = meta.get("upright", {}).get("log_schema")
+    schema = _log_schema(path, schema) if schema is not None else 0
+    return RunData(path, config, attachments, {}, True, summary, schema)
 
 
 def _log_schema(path: Path, text) -> int:

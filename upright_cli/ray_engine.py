@@ -17,6 +17,7 @@ never from the worker or the timing, and the log records the run's own options a
 
 from __future__ import annotations
 
+import logging
 import os
 import tempfile
 import time
@@ -87,6 +88,7 @@ def run_ray(todo, done, failed, jobs: int | None, address: str | None, on_starte
     else:
         kwargs["address"] = address
     t0 = time.perf_counter()
+    logging.getLogger("ray").setLevel(logging.ERROR)  # its notes on packaging are not the user's business
     try:
         ray.init(**kwargs)
     except Exception as exc:  # a wrong address, a cluster that is not there

@@ -180,7 +180,9 @@ def _run_logged(sim, on_progress, signals: _Signals) -> SimSummary:
                 loop = _ControlLoop(sim, tracker, log, scene, on_progress)
             loop.interrupted = True
         summary = loop.summary(path, resolved["disturbances"], t_wall0)
-        log.write("/run/summary", loop.t, summary.as_dict() | {"dropped_at": loop.dropped})
+        final = summary.as_dict() | {"dropped_at": loop.dropped}
+        log.write("/run/summary", loop.t, final)
+        log.metadata("summary", {"summary": final})  # indexed: a report reads it without the messages
     return summary
 
 
