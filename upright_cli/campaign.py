@@ -393,7 +393,7 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
     :data:`ATTEMPTS` times each.
 
     engine "ray": Ray tasks (:mod:`upright_cli.ray_engine`), on a local instance of ``jobs``
-    CPUs or the cluster at ``address``; ``on_started(seconds)`` once Ray is up. Ctrl-C cancels
+    CPUs or the cluster at ``address``; ``on_started(seconds, cpus)`` once Ray is up. Ctrl-C cancels
     the outstanding tasks (their runs leave no log) and raises :class:`CampaignInterrupted`."""
     import multiprocessing
     import signal

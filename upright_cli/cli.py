@@ -592,15 +592,19 @@ def campaign(file, out, jobs, dry_run, engine, address):
         import_ray()  # without Ray: how to install it, before anything starts
     try:
         with click.progressbar(length=len(runs), label=f"campaign {spec.name}", file=sys.stderr) as bar:
-            counts = {"done": 0, "failed": 0}
+            counts = {"done": 0, "failed": 0, "skipped": 0}
+            slots = {"n": jobs or os.cpu_count() or 1}  # runs at once: the pool's, or Ray's CPUs
 
             def on_outcome(o):
-                counts["failed" if o.status == "failed" else "done"] += 1
-                bar.label = f"campaign {spec.name} ({counts['done']} done, {counts['failed']} failed)"
+                counts[o.status if o.status in counts else "done"] += 1
+                left = len(runs) - sum(counts.values())
+                bar.label = (f"campaign {spec.name} ({counts['done']} done, {counts['failed']} failed, "
+                             f"{min(slots['n'], left)} running)")
                 bar.update(1)
 
-            def on_started(seconds):
-                click.echo(f"Ray up in {seconds:.1f} s", err=True)
+            def on_started(seconds, cpus):
+                slots["n"] = cpus or slots["n"]
+                click.echo(f"Ray up in {seconds:.1f} s ({cpus} CPUs)", err=True)
 
             outcomes = run_campaign(runs, jobs, on_outcome=on_outcome, engine=engine, address=address,
                                     on_started=on_started)

@@ -94,8 +94,8 @@ def run_ray(todo, done, failed, jobs: int | None, address: str | None, on_starte
     except Exception as exc:  # a wrong address, a cluster that is not there
         raise UprightError(f"cannot start or reach Ray{f' at {address}' if address else ''}: "
                            f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
-    if on_started:
-        on_started(time.perf_counter() - t0)
+    if on_started:  # how long Ray took to come up [s], and the CPUs it has
+        on_started(time.perf_counter() - t0, int(ray.cluster_resources().get("CPU", 0)))
 
     def on_term(signum, frame):
         raise KeyboardInterrupt
