@@ -96,3 +96,27 @@ def test_address_needs_the_ray_engine(tmp_path):
     r = CliRunner().invoke(main, ["campaign", str(tmp_path / "four.yaml"), "--out", str(tmp_path / "runs"),
                                   "--address", "auto"])
     assert r.exit_code == 2 and "--address" in r.output and "--engine ray" in r.output
+
+
+@needs_ray
+def test_a_run_whose_worker_dies_fails_alone_and_leaves_no_log(tmp_path, monkeypatch):
+    """A worker process that dies mid-task (here: it exits at once for one run) fails that run
+    only; the others are written, and the dead run has no log, so a resume runs it again."""
+    import upright_cli.ray_engine as engine
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "four.yaml").write_text(FOUR)
+    _, runs = load_campaign("four.yaml", out="runs")
+    doomed = runs[1].options.log_file
+    real = engine.simulate_remote
+
+    def dies_on_one(options):  # shipped to the worker by value
+        if options.log_file == doomed:
+            os._exit(1)
+        return real(options)
+
+    monkeypatch.setattr(engine, "simulate_remote", dies_on_one)
+    outcomes = {o.run_id: o for o in run_campaign(runs, jobs=2, engine="ray")}
+    assert outcomes[runs[1].run_id].status == "failed" and "Worker" in outcomes[runs[1].run_id].detail
+    assert [outcomes[r.run_id].status for r in runs if r is not runs[1]] == ["done"] * 3
+    assert not runs[1].log.exists() and all(log_is_complete(r.log) for r in runs if r is not runs[1])
