@@ -415,6 +415,15 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
     todo = _prepare(runs, report)
     if not todo:
         return outcomes
+
+    def on_term(signum, frame):  # SIGTERM stops a campaign as Ctrl-C does, on either engine
+        raise KeyboardInterrupt
+
+    previous_term = None
+    try:
+        previous_term = signal.signal(signal.SIGTERM, on_term)
+    except ValueError:  # not the main thread
+        pass
     if engine == "ray":
         from .ray_engine import run_ray
 
@@ -423,20 +432,14 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
                     lambda run, why: report(RunOutcome(run.run_id, "failed", why)), jobs, address, on_started)
         except KeyboardInterrupt:
             raise CampaignInterrupted(outcomes) from None
+        finally:
+            if previous_term is not None:
+                signal.signal(signal.SIGTERM, previous_term)
         return outcomes
     ctx = multiprocessing.get_context("spawn")
     stop = ctx.Event()
     jobs = max(1, jobs or os.cpu_count() or 1)
     attempts = {run.run_id: 0 for run in todo}
-
-    def on_term(signum, frame):
-        raise KeyboardInterrupt
-
-    previous_term = None
-    try:
-        previous_term = signal.signal(signal.SIGTERM, on_term)
-    except ValueError:  # not the main thread
-        pass
     pool = None
     try:
         while todo:

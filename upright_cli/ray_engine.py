@@ -77,7 +77,8 @@ def _excludes(out_dirs: set[Path]) -> list[str]:
 def run_ray(todo, done, failed, jobs: int | None, address: str | None, on_started=None) -> None:
     """Run the CampaignRuns ``todo`` as Ray tasks (see the module docstring), calling
     ``done(run, summary)`` once a run's log is written and ``failed(run, why)`` for a run that
-    did not finish; raises KeyboardInterrupt after cancelling on Ctrl-C or SIGTERM."""
+    did not finish; raises KeyboardInterrupt after cancelling on Ctrl-C (or SIGTERM, which the
+    caller, :func:`upright_cli.campaign.run_campaign`, turns into one)."""
     import signal
 
     ray = import_ray()
@@ -97,14 +98,6 @@ def run_ray(todo, done, failed, jobs: int | None, address: str | None, on_starte
     if on_started:  # how long Ray took to come up [s], and the CPUs it has
         on_started(time.perf_counter() - t0, int(ray.cluster_resources().get("CPU", 0)))
 
-    def on_term(signum, frame):
-        raise KeyboardInterrupt
-
-    previous_term = None
-    try:
-        previous_term = signal.signal(signal.SIGTERM, on_term)
-    except ValueError:  # not the main thread
-        pass
     task = ray.remote(num_cpus=1, max_retries=0)(simulate_remote)
     pending = {}
     try:
@@ -133,6 +126,4 @@ def run_ray(todo, done, failed, jobs: int | None, address: str | None, on_starte
             signal.signal(signal.SIGINT, previous)
         raise
     finally:
-        if previous_term is not None:
-            signal.signal(signal.SIGTERM, previous_term)
         ray.shutdown()
