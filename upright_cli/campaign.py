@@ -401,10 +401,6 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
 
     if engine not in ENGINES:
         raise UprightError(f"engine '{engine}': one of {', '.join(ENGINES)}")
-    if engine == "ray":
-        from .ray_engine import import_ray
-
-        import_ray()  # before anything is touched: without Ray, say how to install it
     outcomes: list[RunOutcome] = []
 
     def report(o: RunOutcome):

@@ -596,7 +596,7 @@ def campaign(file, out, jobs, dry_run, engine, address):
             slots = {"n": jobs or os.cpu_count() or 1}  # runs at once: the pool's, or Ray's CPUs
 
             def on_outcome(o):
-                counts[o.status if o.status in counts else "done"] += 1
+                counts[o.status] += 1
                 left = len(runs) - sum(counts.values())
                 bar.label = (f"campaign {spec.name} ({counts['done']} done, {counts['failed']} failed, "
                              f"{min(slots['n'], left)} running)")

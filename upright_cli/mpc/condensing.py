@@ -29,6 +29,14 @@ from scipy import sparse
 from .qp import bound_violation
 
 
+def state_change(Gk: np.ndarray, u: np.ndarray, nq: int) -> np.ndarray:
+    """dX (N+1, 3 nq): the states' change the jerks u (N nq,) make, ``dX_k = Σ_j (g_{k-1-j} ⊗ I) u_j``,
+    Gk (N+1, 3, N) the fold; one 2-D product ((N+1) 3 × N by N × nq: einsum's own loop is 10x
+    slower here)."""
+    N = Gk.shape[2]
+    return (Gk.reshape(-1, N) @ u.reshape(N, nq)).reshape(N + 1, 3 * nq)
+
+
 class CondensedRows:
     """The rows C (m, nw) of a condensed QP, kept in the structure the dynamics give them. In
     order:
@@ -84,8 +92,7 @@ class CondensedRows:
 
     def states(self, w: np.ndarray) -> np.ndarray:
         """dX (N+1, nx): the states' change a step w (nw,) makes (zero at node 0)."""
-        # (N+1) 3 × N times N × nq: one 2-D product (einsum's own loop is 10x slower here)
-        return (self.Gk.reshape(-1, self.N) @ w[: self.nu].reshape(-1, self.nq)).reshape(self.N + 1, 3 * self.nq)
+        return state_change(self.Gk, w[: self.nu], self.nq)
 
     def dot(self, w: np.ndarray, dX: np.ndarray | None = None) -> np.ndarray:
         """C w (m,), from dX = :meth:`states` (w) if already at hand."""
@@ -197,9 +204,8 @@ class Condenser:
         H_uu = self.P_ww[self.ucols, self.ucols] + Gd.T @ Gd
         self._H_uu = 0.5 * (H_uu + H_uu.T)
         self._H_rest = (self.P_ww[self.nu :, self.nu :].copy(),) if self.nw > self.nu else ()
-        # the rows' constant part K: the forces' and slacks' columns of the block rows, no
-        # columns for the state bounds of nodes 1…N (their fold alone), the identity on the
-        # bounded entries of w (the jerks and slacks)
+        # the block rows' constant part K: their forces' and slacks' columns (the bound rows of C
+        # need none: they are the states' change and w's bounded entries themselves)
         self.m_eq, self.m_in = len(self.eq_rows), L.m_in
         self.eq_index = np.full(L.m_eq, -1)
         self.eq_index[self.eq_rows] = np.arange(self.m_eq)
@@ -216,10 +222,8 @@ class Condenser:
         self._eq_mask = np.zeros(m, bool)
         self._eq_mask[: self.m_eq] = True
         self._node = np.zeros(m_b, int)  # each block row's node
-        self.partner = np.full(m, -1)
-        for i, blk in enumerate(tr.blocks):
-            nodes = L.nodes(blk)
-            rows = (L.rows[i][nodes][:, None] + np.arange(blk.rows)).ravel()
+        partner = np.full(m, -1)
+        for blk, (nodes, rows) in zip(tr.blocks, tr._placed):
             at = np.repeat(nodes, blk.rows)
             if blk.kind == "equality":
                 self._node[self.eq_index[rows]] = at
@@ -228,7 +232,8 @@ class Condenser:
             if blk.kind == "band":
                 self._node[self.m_eq + rows + blk.rows] = at
                 r = self.m_eq + rows
-                self.partner[r], self.partner[r + blk.rows] = r + blk.rows, r
+                partner[r], partner[r + blk.rows] = r + blk.rows, r
+        self.partner = partner if (partner >= 0).any() else None  # None: no band to pair
 
     def _const_rows(self, pattern, equality: bool) -> np.ndarray:
         """A pattern's matrix (A's if ``equality``, else G's) with the blocks' state-column
@@ -293,14 +298,13 @@ class Condenser:
         z_d = np.zeros(L.nz)
         z_d[L.ix] = d
         C = CondensedRows(self._K, self._K_csr, J_all, self._node, self.Gk, self.w_bounded)
-        partner = self.partner if (self.partner >= 0).any() else None  # None: no band to pair
-        return CondensedQP(H_blocks, f, C, lo, hi, self._eq_mask, z_d, partner, lb, ub), const
+        return CondensedQP(H_blocks, f, C, lo, hi, self._eq_mask, z_d, self.partner, lb, ub), const
 
     def expand(self, w: np.ndarray, d: np.ndarray) -> np.ndarray:
         """The full step z (nz,) of w (nw,): w on its entries, Γ w + d on the states."""
         z = d.copy()
         z[self.free] = w
-        z[self.L.ix] += (self.Gk.reshape(-1, self.L.N) @ w[self.ucols].reshape(-1, self.nq)).reshape(self.L.N + 1, self.nx)
+        z[self.L.ix] += state_change(self.Gk, w[self.ucols], self.nq)
         return z
 
     def _fold(self, F: np.ndarray) -> np.ndarray:

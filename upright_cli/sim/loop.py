@@ -151,22 +151,13 @@ def _run_logged(sim, on_progress, signals: _Signals) -> SimSummary:
     sim.log_file = path
     # the log comes into being with its config and attachments, signals held meanwhile: an
     # interruption finds either no log or one whose summary it can write
-    signals.hold()
-    try:
-        log = RunLogWriter(sim.write_to or path)  # elsewhere for a remote worker; the log records path
+    signals.hold()  # (a run that fails here ends; simulate then restores the caller's handlers)
+    with RunLogWriter(sim.write_to or path) as log:  # elsewhere for a remote worker; the log records path
+        loop = scene = None
         try:
             log.metadata("config", resolved)
             log.attach("arrangement.yaml", "application/yaml", sim.arr.text.encode())
             log.attach("robot.yaml", "application/yaml", sim.robot.description.text.encode())
-        except BaseException:
-            log.close()
-            raise
-    except BaseException:
-        signals.holding = False
-        raise
-    with log:
-        loop = scene = None
-        try:
             signals.release()  # a signal held back is raised here, inside the handler below
             # the 3-D scene (meshes read and embedded) takes a moment: a Ctrl-C or SIGTERM during
             # it still ends the log with an interrupted run's summary
