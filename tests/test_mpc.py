@@ -76,7 +76,7 @@ def test_converged_plan_respects_every_constraint(robot, arrangements, name, mod
     np.testing.assert_allclose(plan.X[0], x0, atol=1e-9)
     # the controller's own account: hard equalities to 1e-6, inequalities hold, no slack
     ev = mpc.evaluate(plan, x0)
-    assert ev["balance_eq_max"] < 1e-6 and ev["friction_min"] > -1e-7 and plan.S.max() < 1e-7
+    assert ev.balance_eq_max < 1e-6 and ev.friction_min > -1e-7 and plan.S.max() < 1e-7
     # independent account: forces within the friction pyramids balance every object at every
     # planned node (a least-squares QP over the forces, whatever the MPC's formulation)
     ee = robot.ee_kinematics(plan.X[:, :NQ], plan.X[:, NQ : 2 * NQ], plan.X[:, 2 * NQ :], derivatives=False)
@@ -294,7 +294,7 @@ def test_static_obstacle_is_avoided(robot, arrangements):
     assert mpc.converged(results)
     r_s, _ = robot.sphere_positions(plan.X[:, :NQ], jacobians=False)
     assert (np.linalg.norm(r_s - ball.r_ow_w, axis=-1) - radii - ball.radius).min() > -1e-6
-    assert mpc.evaluate(plan)["balance_eq_max"] < 1e-6
+    assert mpc.evaluate(plan).balance_eq_max < 1e-6
 
 
 def test_self_collision_pairs_are_clear_at_home(robot, arrangements):

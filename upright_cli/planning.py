@@ -74,9 +74,9 @@ def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solv
         "peak_speed_mps": float(np.linalg.norm(ee.v_e, axis=1).max()),
         "peak_accel_mps2": float(np.linalg.norm(ee.a_e, axis=1).max()),
         "max_tilt_deg": float(tilt.max()),
-        "balance_eq_max": ev["balance_eq_max"],
-        "friction_min": ev["friction_min"] if math.isfinite(ev["friction_min"]) else None,
-        "violation": ev["violation"],
+        "balance_eq_max": ev.balance_eq_max,
+        "friction_min": ev.friction_min if math.isfinite(ev.friction_min) else None,
+        "violation": ev.violation,
         "slack_max": float(plan.S.max(initial=0.0)),
     }
     return summary, plan, mpc

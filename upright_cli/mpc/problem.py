@@ -15,6 +15,7 @@ Problem (times t_k = t + k dt, k = 0…N), objective in :mod:`.objective`:
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -216,23 +217,47 @@ class Transcription:
         v.append(np.maximum(np.abs(U) - lim.j_max, 0).max())
         return float(max(v))
 
-    def evaluate(self, plan: Plan, x_hat=None) -> dict:
-        """Constraint residuals of a plan: max balancing equality |h| (k ≥ 1; with contact
-        scaling in the scaled rows' units, m/s² per √contact point, not newtons), min inequality
-        value, min collision distance, and the largest limit violation."""
-        z = self.pack(plan.X, plan.U, plan.XI, plan.S)
-        p = self._point(z)
-        out = {"violation": self.violation(p, x_hat), "cost": self.cost(z, p)}
+    def evaluate(self, plan, x_hat=None) -> PlanResiduals:
+        """The plan's constraint residuals (:func:`plan_residuals`)."""
+        return plan_residuals(self, plan, x_hat)
 
-        def extreme(kind, reduce, start=1, default=0.0):
-            values = [reduce(np.abs(b.value(p)[start:]) if reduce is np.max else b.value(p)[start:])
-                      for b in self.blocks if type(b) in kind]
-            return float(reduce(values)) if values else default
 
-        out["balance_eq_max"] = extreme((BalancingEquality, ForceFreeBand), np.max)
-        out["centripetal_max"] = float(np.abs(self.residual.value(p)[1:] @ self.T_c.T).max(initial=0.0)) \
-            if self.objective.least_squares else 0.0
-        fric = self.block(FrictionPyramid)
-        out["friction_min"] = float(fric.value(p).min()) if fric else extreme((WrenchCone,), np.min, default=math.inf)
-        out["collision_min"] = extreme((ObstacleClearance,), np.min, default=math.inf)
-        return out
+class PlanResiduals(NamedTuple):
+    """How well a plan meets the nonlinear problem's constraints.
+
+    violation: largest violation of any constraint, slack counted as violation (what the plan
+        really does) [the rows' units: m, m/s², rad, ...]
+    cost: the objective [dimensionless units of the weights]
+    balance_eq_max: max |balancing equality| over nodes 1…N (with contact scaling in the scaled
+        rows' units, m/s² per √contact point, not newtons)
+    centripetal_max: max |centripetal residual| the least-squares objective penalises [m/s²]
+    friction_min: min friction-pyramid (or wrench-cone) row value; inf without such rows
+    collision_min: min obstacle clearance [m]; inf without obstacles
+    """
+
+    violation: float
+    cost: float
+    balance_eq_max: float
+    centripetal_max: float
+    friction_min: float
+    collision_min: float
+
+
+def plan_residuals(tr: Transcription, plan, x_hat=None) -> PlanResiduals:
+    """The constraint residuals of a plan (X, U, XI, S) of transcription ``tr``, from x̂ when given."""
+    z = tr.pack(plan.X, plan.U, plan.XI, plan.S)
+    p = tr._point(z)
+
+    def extreme(kind, reduce, start=1, default=0.0):
+        values = [reduce(np.abs(b.value(p)[start:]) if reduce is np.max else b.value(p)[start:])
+                  for b in tr.blocks if type(b) in kind]
+        return float(reduce(values)) if values else default
+
+    fric = tr.block(FrictionPyramid)
+    return PlanResiduals(
+        violation=tr.violation(p, x_hat), cost=tr.cost(z, p),
+        balance_eq_max=extreme((BalancingEquality, ForceFreeBand), np.max),
+        centripetal_max=float(np.abs(tr.residual.value(p)[1:] @ tr.T_c.T).max(initial=0.0))
+        if tr.objective.least_squares else 0.0,
+        friction_min=float(fric.value(p).min()) if fric else extreme((WrenchCone,), np.min, default=math.inf),
+        collision_min=extreme((ObstacleClearance,), np.min, default=math.inf))
