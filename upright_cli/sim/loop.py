@@ -270,10 +270,10 @@ class _ControlLoop:
         if step % self.steps_per_update == 0:
             self.log.write("/robot/command", t, {"t": t, "v": self.v_cmd, "a": self.a_cmd, "u": u})
         world.step()
-        self.v_tray.append(world.tray_velocity())
+        self.r_ew_w, self.C_we, v_tray = world.tray_state()
+        self.v_tray.append(v_tray)
         if self.vib is not None:
-            self.vib.observe(self.v_tray[-1], self.base_speed[-1])
-        self.r_ew_w, self.C_we = world.tray_pose()
+            self.vib.observe(v_tray, self.base_speed[-1])
         self.tracker.physics_step(t + self.h, self.r_ew_w, self.C_we)
         self._measure(t + self.h)
 

@@ -207,11 +207,12 @@ class World:
         s = self.p.getLinkState(self.robot, self.tray_link, computeForwardKinematics=True, **self.pc)
         return np.array(s[4]), np.array(self.p.getMatrixFromQuaternion(s[5], **self.pc)).reshape(3, 3)
 
-    def tray_velocity(self) -> np.ndarray:
-        """Linear velocity (3,) [m/s] of the tray link in the world."""
+    def tray_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """r_ew_w (3,) [m], C_we (3, 3) and the linear velocity v_ew_w (3,) [m/s] of the tray
+        frame e, from one link-state query (each physics step needs all three)."""
         s = self.p.getLinkState(self.robot, self.tray_link, computeLinkVelocity=True, computeForwardKinematics=True,
                                 **self.pc)
-        return np.array(s[6])
+        return np.array(s[4]), np.array(self.p.getMatrixFromQuaternion(s[5], **self.pc)).reshape(3, 3), np.array(s[6])
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
         states = self.p.getJointStates(self.robot, self.joints, **self.pc)
