@@ -110,10 +110,10 @@ def test_a_run_whose_worker_dies_fails_alone_and_leaves_no_log(tmp_path, monkeyp
     doomed = runs[1].options.log_file
     real = engine.simulate_remote
 
-    def dies_on_one(options):  # shipped to the worker by value
+    def dies_on_one(options, driver):  # shipped to the worker by value
         if options.log_file == doomed:
             os._exit(1)
-        return real(options)
+        return real(options, driver)
 
     monkeypatch.setattr(engine, "simulate_remote", dies_on_one)
     outcomes = {o.run_id: o for o in run_campaign(runs, jobs=2, engine="ray")}

@@ -207,9 +207,10 @@ class RunLogWriter:
         self._writer = Writer(self._file, use_chunking=False)
         self._writer.start(profile="", library="upright")
         from . import __version__
+        from .provenance import software
 
         self._channels: dict[str, int] = {}
-        self.metadata("upright", {"log_schema": LOG_SCHEMA, "version": __version__})
+        self.metadata("upright", {"log_schema": LOG_SCHEMA, "version": __version__, "software": software()})
         for topic, (name, schema) in SCHEMAS.items():
             sid = self._writer.register_schema(name, "jsonschema", json.dumps(schema).encode())
             self._channels[topic] = self._writer.register_channel(topic, "json", sid)

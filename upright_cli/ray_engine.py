@@ -39,11 +39,21 @@ def import_ray():
     return ray
 
 
-def simulate_remote(options: SimOptions) -> tuple[bytes, dict]:
-    """A worker's task: one simulation into a temporary file; (the log's bytes, its summary)."""
+def simulate_remote(options: SimOptions, driver: dict[str, str] | None = None) -> tuple[bytes, dict]:
+    """A worker's task: one simulation into a temporary file; (the log's bytes, its summary).
+
+    driver: the driver's :func:`~upright_cli.provenance.software`; a worker whose software
+    differs refuses the run (its numbers would not be the driver's).
+    """
     from .mpc.controller import single_blas_thread
+    from .provenance import differences, software
     from .sim import run_simulation
 
+    if driver is not None and (diff := differences(software(), driver)):
+        import socket
+
+        raise UprightError(f"node {socket.gethostname()} has other software than the driver ({'; '.join(diff)}, "
+                           "'there' being the driver): install the same upright and packages on every node")
     single_blas_thread()  # as the local engine's workers: the same numbers, bit for bit
     with tempfile.TemporaryDirectory(prefix="upright-ray-") as tmp:
         log = Path(tmp) / "run.mcap"
@@ -98,10 +108,13 @@ def run_ray(todo, done, failed, jobs: int | None, address: str | None, on_starte
     if on_started:  # how long Ray took to come up [s], and the CPUs it has
         on_started(time.perf_counter() - t0, int(ray.cluster_resources().get("CPU", 0)))
 
+    from .provenance import software
+
     task = ray.remote(num_cpus=1, max_retries=0)(simulate_remote)
     pending = {}
     try:
-        pending = {task.remote(run.options): run for run in todo}
+        driver = ray.put(software())
+        pending = {task.remote(run.options, driver): run for run in todo}
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
