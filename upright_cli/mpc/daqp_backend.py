@@ -75,10 +75,7 @@ class DaqpBackend:
         work = q.eq | (np.minimum(-q.lo, q.hi) <= 0.0)  # equalities, rows active or broken at w = 0
         warm = self._active is not None and len(self._active) == m
         active, lower = (self._active, self._lower) if warm else (np.zeros(m, bool), np.zeros(m, bool))
-        work |= active
-        paired = q.partner is not None
-        if paired:  # both halves of a band
-            work[q.partner[work & (q.partner >= 0)]] = True
+        work = _with_partners(work | active, q.partner)
         tol_lo = self.tolerance * (1.0 + np.abs(q.lo))  # infinite for an open side, which then cannot break
         tol_hi = self.tolerance * (1.0 + np.abs(q.hi))
         iterations, resolves = 0, 0
@@ -115,10 +112,17 @@ class DaqpBackend:
                 self._active = None
                 return ActiveSetResult(None, f"daqp: rows still violated after {resolves} re-solves", iterations,
                                        resolves, len(rows), time.perf_counter() - t0)
-            work |= violated
-            if paired:
-                work[q.partner[work & (q.partner >= 0)]] = True
+            work = _with_partners(work | violated, q.partner)
             resolves += 1
+
+
+def _with_partners(work: np.ndarray, partner: np.ndarray | None) -> np.ndarray:
+    """The rows ``work`` (bool, m, changed in place) and the other half of every band among them
+    (``partner``: that half's row, −1 for a row of no band; None when the QP has no bands): a
+    band's two rows go to daqp together or not at all."""
+    if partner is not None:
+        work[partner[work & (partner >= 0)]] = True
+    return work
 
 
 class _BlockCholesky:
