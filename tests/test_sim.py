@@ -460,3 +460,25 @@ def test_ctrl_c_between_a_command_and_its_physics_step_still_summarises(tmp_path
     assert summary.disturbances["measured"]["ee_hp_accel_rms_per_base_speed"] >= 0.0  # the base was moving
     run = read_run(summary.log, topics=())
     assert run.complete and run.summary["interrupted"]
+
+
+def test_a_late_plan_never_drives_the_robot_past_its_limits(tmp_path):
+    """Plans applied 100 ms after their update are integrated onto commands they were not made
+    from; unguarded, the arm's commanded velocities passed twice their limits within 2 s (and
+    89 rad/s by 10 s). Every command logged stays inside the robot's limits, the guard says it
+    acted, and the measured velocities follow within 5 %."""
+    from upright_cli.planning import shared_robot
+
+    s = run_simulation(SimOptions(arrangement="bottle", mode="robust", goal=(-2.0, 1.0, 0.0), duration=2.5,
+                                  out=str(tmp_path), latency=0.1))
+    lim = shared_robot().limits
+    run = read_run(s.log)
+    cmd, state = run.frame("/robot/command"), run.frame("/robot/state")
+    n = len(lim.v_max)
+    V = cmd[[f"v_{j}" for j in range(n)]].to_numpy()
+    A = cmd[[f"a_{j}" for j in range(n)]].to_numpy()
+    assert np.all(np.abs(V) <= lim.v_max) and np.all(np.abs(A) <= lim.a_max)
+    assert s.commands_limited_s > 0 and cmd["limited"].any()
+    assert s.commands_limited_s == pytest.approx(1e-3 * round(s.commands_limited_s / 1e-3))  # whole steps
+    V_measured = state[[f"v_{j}" for j in range(n)]].to_numpy()
+    assert np.all(np.abs(V_measured) <= 1.05 * lim.v_max)

@@ -457,7 +457,8 @@ def sim(robot, arrangement, mode, goal, solver, config_path, scenario, duration,
         d = summary.as_dict()
         click.echo(_dumps({k: d[k] for k in ("log", "max_error_m", "dropped", "goal_distance_m", "compute_ms",
                                                  "compute_ms_all", "sim_s", "wall_s", "updates", "failed_updates", "interrupted",
-                                                 "scenario", "disturbances", "fallback_updates")}))
+                                                 "scenario", "disturbances", "fallback_updates", "commands_limited_s",
+                                                 "braking_s")}))
     else:
         click.echo(f"log: {summary.log}")
         click.echo(_table([{"object": n, "max error [mm]": f"{e * 1e3:.2f}", "dropped": "yes" if n in summary.dropped else "no"}

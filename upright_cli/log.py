@@ -136,7 +136,8 @@ SCHEMAS = {
     "/robot/state": ("upright.RobotState", {"type": "object", "properties": {
         "t": {"type": "number"}, "q": _vec(9), "v": _vec(9), "a": _vec(9)}}),
     "/robot/command": ("upright.Command", {"type": "object", "properties": {
-        "t": {"type": "number"}, "v": _vec(9), "a": _vec(9), "u": _vec(9)}}),
+        "t": {"type": "number"}, "v": _vec(9), "a": _vec(9), "u": _vec(9), "limited": {"type": "boolean"},
+        "braking": {"type": "boolean"}}}),
     "/ee/pose": ("foxglove.FrameTransform", FRAME_TRANSFORM),
     "/objects/pose": ("foxglove.FrameTransform", FRAME_TRANSFORM),
     "/objects/error": ("upright.ObjectError", {"type": "object", "properties": {

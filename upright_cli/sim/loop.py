@@ -4,8 +4,9 @@ tracked and everything logged (docs/design.md §One control step and the metrics
 
 - Every ``control_period`` (10 ms) of simulated time the MPC is updated from
   x̂ = [measured q, measured v, commanded a] (3 nq,). Between updates the plan's jerk u (nq,)
-  is integrated exactly into the commands at every physics step h [s]:
-  ``q += h v + h²/2 a + h³/6 u``, ``v += h a + h²/2 u``, ``a += h u``.
+  is integrated exactly into the commands at every physics step, held inside the robot's
+  limits, and once the plan in force has run out the commands brake to rest
+  (:mod:`upright_cli.sim.commands`).
 - ``latency="measured"`` applies each new plan only once its measured compute time has
   elapsed in simulated time (the next update waits for the previous one); a number is a fixed
   delay [s]; ``"none"`` applies it at once.
@@ -33,6 +34,7 @@ import numpy as np
 
 from .. import __version__
 from ..disturbances import BaseVibration, TrackingLag, measured_vibration
+from .commands import Commands
 from .metrics import is_dropped, object_errors
 from .naming import goal_text, log_path
 from .summary import SimSummary, compute_summaries
@@ -178,7 +180,7 @@ def _run_logged(sim, on_progress, signals: _Signals) -> SimSummary:
 
 
 class _ControlLoop:
-    """One run's loop and its state between steps: the commands q_cmd, v_cmd, a_cmd (nq,)
+    """One run's loop and its state between steps: the commands (:class:`Commands`)
     integrated from the plan in force, the plans waiting for their time to take effect, and
     what the run measures (largest object errors [m], drop times [s], update wall times [s])."""
 
@@ -219,11 +221,10 @@ class _ControlLoop:
         world, opt, h = self.world, self.opt, self.h
         self.r_ew_w, self.C_we = world.tray_pose()
         self.r0_e = {n: self.C_we.T @ (r - self.r_ew_w) for n, r in world.com_positions().items()}
-        self.q_cmd, _ = world.joint_state()
-        self.v_cmd = np.zeros(self.sim.robot.nq)
-        self.a_cmd = np.zeros(self.sim.robot.nq)
+        self.cmd = Commands(world.joint_state()[0], self.sim.robot.limits, h)
         self.plan, self.pending, self.next_update = None, [], 0  # pending: (plan, time it takes effect), in order
-        self.lag = TrackingLag(opt.tracking_lag, h, self.q_cmd) if opt.tracking_lag is not None else None
+        self.ran_out_at: float | None = None  # when the plan in force first ran out [s]
+        self.lag = TrackingLag(opt.tracking_lag, h, self.cmd.q) if opt.tracking_lag is not None else None
         self.vib = BaseVibration(opt.vibration, opt.seed, h) if opt.vibration > 0 else None
         self.err = {n: 0.0 for n in self.r0_e}  # object errors of the latest physics step
         self.tracker.physics_step(0.0, self.r_ew_w, self.C_we)  # launches at t = 0
@@ -233,7 +234,7 @@ class _ControlLoop:
         plan queued for the time it takes effect; the state logged."""
         q, v = self.world.joint_state()
         self.tracker.control_step(t, q, self.log)
-        x_hat = np.r_[q, v, self.a_cmd]
+        x_hat = np.r_[q, v, self.cmd.a]
         w0 = time.perf_counter()
         res = self.mpc.update(t, x_hat)
         wall = time.perf_counter() - w0
@@ -244,7 +245,7 @@ class _ControlLoop:
             self.pending.append((self.mpc.plan_, apply_at))
         self.next_update = step + self._wait(wall)
         self.scene.control_step(self.log, t, q)
-        _log_control_step(self.log, t, q, v, self.a_cmd, self.world, self.r_ew_w, self.C_we, res, wall, apply_at,
+        _log_control_step(self.log, t, q, v, self.cmd.a, self.world, self.r_ew_w, self.C_we, res, wall, apply_at,
                           self.err, self.dropped)
 
     def _delay(self, wall: float) -> float:
@@ -264,11 +265,12 @@ class _ControlLoop:
         """From t to t + h: the commands integrated and sent to the servos, PyBullet stepped, the
         scenario's events and the objects' errors updated."""
         world = self.world
-        u = self._integrate(t)
+        u, limited = self._integrate(t)
         v_ref, q_ref = self._servo_references(step, t)
         world.command(v_ref, q_ref)
         if step % self.steps_per_update == 0:
-            self.log.write("/robot/command", t, {"t": t, "v": self.v_cmd, "a": self.a_cmd, "u": u})
+            self.log.write("/robot/command", t, {"t": t, "v": self.cmd.v, "a": self.cmd.a, "u": u, "limited": limited,
+                                                 "braking": self.ran_out_at is not None and not self.plan.covers(t)})
         world.step()
         self.r_ew_w, self.C_we, v_tray = world.tray_state()
         self.v_tray.append(v_tray)
@@ -277,22 +279,28 @@ class _ControlLoop:
         self.tracker.physics_step(t + self.h, self.r_ew_w, self.C_we)
         self._measure(t + self.h)
 
-    def _integrate(self, t: float) -> np.ndarray:
-        """The plan's jerk u (nq,) at t (zero before the first plan), integrated exactly over one
-        physics step into the q, v, a commands; returns u."""
-        h = self.h
-        u = self.plan.command(t)[0] if self.plan is not None else np.zeros(self.sim.robot.nq)
-        self.q_cmd = self.q_cmd + h * self.v_cmd + h * h / 2 * self.a_cmd + h**3 / 6 * u
-        self.v_cmd = self.v_cmd + h * self.a_cmd + h * h / 2 * u
-        self.a_cmd = self.a_cmd + h * u
-        return u
+    def _integrate(self, t: float) -> tuple[np.ndarray, bool]:
+        """One physics step of the commands: the plan's jerk at t (zero before the first plan),
+        or braking once the plan in force has run out; (the jerk used (nq,), whether a limit
+        held a command)."""
+        plan = self.plan
+        if plan is None:
+            u = np.zeros(self.sim.robot.nq)
+        elif plan.covers(t):
+            u = plan.command(t)[0]
+        else:
+            u = None
+            if self.ran_out_at is None:
+                self.ran_out_at = t
+        return self.cmd.step(u)
 
     def _servo_references(self, step: int, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(v_ref, q_ref) (nq,) for the joint servos: the commands, through the tracking lag and
         shaken by the base vibration when the run has them."""
         h = self.h
-        v_ref, q_ref = self.lag.step(step, self.v_cmd) if self.lag is not None else (self.v_cmd, self.q_cmd)
-        self.base_speed.append(float(np.hypot(self.v_cmd[0], self.v_cmd[1])) if self.sim.robot.planar else 0.0)
+        cmd = self.cmd
+        v_ref, q_ref = self.lag.step(step, cmd.v) if self.lag is not None else (cmd.v, cmd.q)
+        self.base_speed.append(float(np.hypot(cmd.v[0], cmd.v[1])) if self.sim.robot.planar else 0.0)
         if self.vib is not None:  # a physical disturbance of the base, not a command
             dv = self.vib.velocity(t, self.base_speed[-1])
             v_ref, q_ref = v_ref.copy(), q_ref.copy()
@@ -323,10 +331,14 @@ class _ControlLoop:
             goal_distance_m=float(np.linalg.norm(r_ew_w - sim.r_d)), compute_ms=compute_ms, compute_ms_all=compute_ms_all,
             sim_s=float(self.t), wall_s=float(time.perf_counter() - t_wall0), updates=len(self.compute),
             failed_updates=self.failures, interrupted=self.interrupted, warnings=list(sim.warnings),
-            fallback_updates=sim.mpc.fallbacks)
+            fallback_updates=sim.mpc.fallbacks, commands_limited_s=self.cmd.limited_steps * self.h,
+            braking_s=self.cmd.braking_steps * self.h)
         if self.failures:
             summary.warnings.append(f"{self.failures} of {len(self.compute)} policy updates failed (previous plan kept; "
                                     "the statuses are in /mpc/stats)")
+        if self.ran_out_at is not None:
+            summary.warnings.append(f"the plan in force ran out at {self.ran_out_at:.2f} s (no update succeeded for a "
+                                    f"horizon): the commands braked to rest for {summary.braking_s:.2f} s")
         summary.scenario = self.tracker.summary() if sim.scenario is not None else None
         # a run stopped between a step's command and its physics has one speed more than velocities
         n = min(len(self.v_tray), len(self.base_speed))

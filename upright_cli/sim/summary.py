@@ -50,6 +50,8 @@ class SimSummary:
     compute_ms_all: dict[str, float] | None = None  # every update of the run
     disturbances: dict | None = None  # settings, the drawn true bodies, the measured vibration
     fallback_updates: int = 0  # solver daqp: updates piqp solved instead (see /mpc/stats)
+    commands_limited_s: float = 0.0  # time a command guard held a command at the robot's limits [s]
+    braking_s: float = 0.0  # time the commands braked because the plan in force had run out [s]
 
     def as_dict(self) -> dict:
         return asdict(self)
