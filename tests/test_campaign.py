@@ -62,6 +62,7 @@ def test_an_error_raised_in_a_worker_reaches_the_parent_intact(tmp_path):
     ("physics_dt: -0.001", "option 'physics_dt'"),
     ("control_period: 0.0155", "option 'control_period'"),
     ("latency: bogus", "option 'latency'"),
+    ("compensate_latency: 1", "option 'compensate_latency'"),
     ("solver: no-such-solver", "option 'solver'"),
     ("scenario: 5", "option 'scenario'"),
     ("warp: 9", "overrides.warp"),

@@ -466,3 +466,16 @@ def test_equal_errors_draw_an_error_bar_of_zero(tmp_path):
     rep = write_report(tmp_path)
     (mean, lo, hi), = (c["error_mm"] for c in fig5_cells(rep.runs).values())
     assert lo <= mean <= hi and rep.files["fig5"].read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_latency_compensated_run_is_another_controller(tmp_path):
+    """The same fixed latency with and without compensation: two series, never averaged; logs
+    from before the option read as uncompensated."""
+    write_log(tmp_path / "a.mcap", config__options__latency=0.1)
+    write_log(tmp_path / "b.mcap", config__options__latency=0.1, config__options__compensate_latency=True)
+    write_log(tmp_path / "c.mcap", config__options__latency=0.1, config__options__compensate_latency=False)
+    runs = write_report(tmp_path).runs.set_index("file")
+    assert runs.loc["b.mcap", "config"].endswith("compensated")
+    assert runs.loc["a.mcap", "config"] == runs.loc["c.mcap", "config"] != runs.loc["b.mcap", "config"]
+    assert list(runs.loc[["a.mcap", "b.mcap"], "compensate_latency"]) == [False, True]
+    assert set(runs["disturbance"]) == {"latency"}  # the delay is the same disturbance in both

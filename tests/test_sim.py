@@ -482,3 +482,36 @@ def test_a_late_plan_never_drives_the_robot_past_its_limits(tmp_path):
     assert s.commands_limited_s == pytest.approx(1e-3 * round(s.commands_limited_s / 1e-3))  # whole steps
     V_measured = state[[f"v_{j}" for j in range(n)]].to_numpy()
     assert np.all(np.abs(V_measured) <= 1.05 * lim.v_max)
+
+
+def test_latency_compensation_plans_from_the_state_its_plan_will_meet(tmp_path, monkeypatch):
+    """With a fixed 100 ms latency the uncompensated bottle drops within 0.9 s. Compensated,
+    every update plans for t + 100 ms from the commanded acceleration the robot will have then
+    (exactly: the commands are the controller's own), no update fails and the bottle stays."""
+    from upright_cli.sim import Simulation
+
+    sim = Simulation(SimOptions(arrangement="bottle", mode="robust", goal=(-2.0, 1.0, 0.0), duration=2.5,
+                                out=str(tmp_path), latency=0.1, compensate_latency=True))
+    seen, real = [], sim.mpc.update
+
+    def recorded(t, x_hat, **kw):  # the real update, its arguments kept
+        seen.append((t, np.array(x_hat)))
+        return real(t, x_hat, **kw)
+
+    monkeypatch.setattr(sim.mpc, "update", recorded)
+    s = sim.run()
+    assert s.dropped == [] and s.failed_updates == 0 and max(s.max_error_m.values()) < 1e-3
+    run = read_run(s.log)
+    stats, state = run.frame("/mpc/stats"), run.frame("/robot/state")
+    np.testing.assert_allclose(stats["planned_for"] - stats["t"], 0.1, atol=1e-9)
+    nq = sim.robot.nq
+    a_logged = state[[f"a_{j}" for j in range(nq)]].to_numpy()
+    by_time = {round(t, 6): i for i, t in enumerate(state["t"])}
+    checked = 0
+    for t_plan, x_hat in seen:
+        i = by_time.get(round(t_plan, 6))
+        if i is not None:  # the control step at t + 100 ms logs the commanded a the update predicted
+            np.testing.assert_array_equal(x_hat[2 * nq:], a_logged[i])
+            checked += 1
+    assert checked == len(seen) - 10  # all but the last 100 ms of updates
+    assert np.abs(a_logged).max() > 0.5  # the robot did accelerate

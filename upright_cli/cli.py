@@ -403,6 +403,9 @@ def plan(robot, arrangement, mode, goal, solver, config_path, scenario, iteratio
 @click.option("--latency", type=LATENCY, default="none", show_default=True,
               help="none: plans apply at once (as in the paper's simulations); measured: after their compute "
                    "time; a number: after that fixed delay [s].")
+@click.option("--compensate-latency", is_flag=True,
+              help="Plan each update from the state predicted for when its plan takes effect (the fixed "
+                   "--latency, or the previous update's compute time with measured).")
 @click.option("--mu-scale", type=FiniteRange(0.01, 10), default=1.0, show_default=True,
               help="Disturbance: every simulated friction coefficient is this times the file's mu.")
 @click.option("--mass-error", type=FiniteRange(0, 0.9), default=0.0, show_default=True,
@@ -421,7 +424,7 @@ def plan(robot, arrangement, mode, goal, solver, config_path, scenario, iteratio
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @translate_errors
 def sim(robot, arrangement, mode, goal, solver, config_path, scenario, duration, out, name, seed, mu_noise, latency,
-        mu_scale, mass_error, com_error, pose_error, vibration, tracking_lag, gui, as_json):
+        compensate_latency, mu_scale, mass_error, com_error, pose_error, vibration, tracking_lag, gui, as_json):
     """Closed-loop PyBullet simulation of the balancing MPC, logged to an MCAP file.
 
     The robot starts at home with the objects at rest on the tray and moves the tray toward
@@ -432,7 +435,7 @@ def sim(robot, arrangement, mode, goal, solver, config_path, scenario, duration,
 
     opt = SimOptions(arrangement=arrangement, robot=robot, mode=mode, goal=goal, duration=duration, solver=solver,
                      config_path=config_path, scenario=scenario, out=out, name=name, seed=seed, mu_noise=mu_noise,
-                     gui=gui, latency=latency, mu_scale=mu_scale, mass_error=mass_error, com_error=com_error,
+                     gui=gui, latency=latency, compensate_latency=compensate_latency, mu_scale=mu_scale, mass_error=mass_error, com_error=com_error,
                      pose_error=pose_error, vibration=vibration, tracking_lag=tracking_lag)
     simulation = Simulation(opt)  # bad input fails here, before any progress output
     early = list(simulation.warnings)

@@ -148,6 +148,7 @@ SCHEMAS = {
         "qp_iterations": {"type": "integer"}, "cost": {"type": "number"}, "slack_max": {"type": "number"},
         "violation_max": {"type": "number"}, "linearise_ms": {"type": "number"}, "assemble_ms": {"type": "number"},
         "solve_ms": {"type": "number"}, "total_ms": {"type": "number"}, "applied_at": {"type": "number"},
+        "planned_for": {"type": "number"},
         "resolves": {"type": "integer"}, "fallback": {"type": "boolean"}}}),
     "/obstacles/pose": ("foxglove.FrameTransform", FRAME_TRANSFORM),
     "/ball/estimate": ("upright.BallEstimate", {"type": "object", "properties": {

@@ -272,6 +272,8 @@ def _run_row(rel: str, cfg, s) -> dict:
            "solver_setting": _solver_setting(cfg),
            "seed": _opt_scalar(cfg.get("seed"), "config field 'seed'", (int,)), "mu_noise": mu_noise,
            "latency": _opt_scalar(opts.get("latency"), "config field 'options.latency'", (str, int, float)),
+           "compensate_latency": _opt_scalar(opts.get("compensate_latency", False),
+                                             "config field 'options.compensate_latency'", (bool,)),
            "controller_id": _controller_id(cfg.get("controller"))}
     row.update(_disturbance_of(opts))
 
@@ -421,7 +423,7 @@ def _solver_setting(cfg: dict) -> str | None:
 
 def _distinguish(df):
     """Make ``config`` name one experiment: runs whose solver setting or latency differ from the
-    default (auto, none) get it appended (``default solver=clarabel``; runs of versions whose
+    default (auto, none) get it appended, latency-compensated runs ``compensated`` (``default solver=clarabel``; runs of versions whose
     default was piqp: ``default solver=piqp``), and a label that still covers
     several resolved controller configurations (two folders' ``fast.yaml``) gets each one's digest,
     so no series averages different controllers."""
@@ -430,7 +432,9 @@ def _distinguish(df):
     df = df.copy()
     extra = (df["solver_setting"].map(lambda s: f" solver={s}" if s not in (None, DEFAULT_SOLVER) else "")
              # a fixed delay is a disturbance (the ``disturbance`` column), not another controller
-             + df["latency"].map(lambda v: f" latency={v}" if isinstance(v, str) and v != "none" else ""))
+             + df["latency"].map(lambda v: f" latency={v}" if isinstance(v, str) and v != "none" else "")
+             # compensation changes what the controller does with a latency: another controller
+             + df["compensate_latency"].map(lambda c: " compensated" if c else ""))
     df["config"] = df["config"] + extra
     ids = df.groupby("config")["controller_id"].transform("nunique")
     df.loc[ids > 1, "config"] = df.loc[ids > 1, "config"] + " #" + df.loc[ids > 1, "controller_id"]

@@ -46,6 +46,13 @@ class Commands:
         self.limited_steps = 0  # physics steps in which a guard held a command at a limit
         self.braking_steps = 0  # physics steps braked for want of a plan
 
+    def copy(self) -> Commands:
+        """An independent copy (to predict with: stepping it leaves this one as it is)."""
+        c = Commands.__new__(Commands)
+        c.__dict__.update(self.__dict__)
+        c.q, c.v, c.a = self.q.copy(), self.v.copy(), self.a.copy()
+        return c
+
     def brake_jerk(self) -> np.ndarray:
         """The jerk (nq,) that brings every joint to rest within its limits (see module docstring)."""
         lim = self.lim

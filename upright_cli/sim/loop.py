@@ -224,20 +224,24 @@ class _ControlLoop:
         self.cmd = Commands(world.joint_state()[0], self.sim.robot.limits, h)
         self.plan, self.pending, self.next_update = None, [], 0  # pending: (plan, time it takes effect), in order
         self.ran_out_at: float | None = None  # when the plan in force first ran out [s]
+        self._last_wall = 0.0  # the previous update's compute time [s] (measured latency's prediction)
         self.lag = TrackingLag(opt.tracking_lag, h, self.cmd.q) if opt.tracking_lag is not None else None
         self.vib = BaseVibration(opt.vibration, opt.seed, h) if opt.vibration > 0 else None
         self.err = {n: 0.0 for n in self.r0_e}  # object errors of the latest physics step
         self.tracker.physics_step(0.0, self.r_ew_w, self.C_we)  # launches at t = 0
 
     def control_step(self, step: int, t: float) -> None:
-        """The MPC updated at t from x̂ = [measured q, measured v, commanded a]; a successful
-        plan queued for the time it takes effect; the state logged."""
+        """The MPC updated at t from x̂ = [measured q, measured v, commanded a] (or, with
+        compensation, from x̂ predicted for when the plan takes effect); a successful plan
+        queued for the time it takes effect; the state logged."""
         q, v = self.world.joint_state()
         self.tracker.control_step(t, q, self.log)
-        x_hat = np.r_[q, v, self.cmd.a]
         w0 = time.perf_counter()
-        res = self.mpc.update(t, x_hat)
+        lead = self._lead()
+        t_plan, x_hat = (t, np.r_[q, v, self.cmd.a]) if lead == 0 else (t + lead, self._predicted(t, lead, q, v))
+        res = self.mpc.update(t_plan, x_hat)
         wall = time.perf_counter() - w0
+        self._last_wall = wall
         self.compute.append((t, wall))
         self.failures += not res.success
         apply_at = t + self._delay(wall)
@@ -246,7 +250,31 @@ class _ControlLoop:
         self.next_update = step + self._wait(wall)
         self.scene.control_step(self.log, t, q)
         _log_control_step(self.log, t, q, v, self.cmd.a, self.world, self.r_ew_w, self.C_we, res, wall, apply_at,
-                          self.err, self.dropped)
+                          self.err, self.dropped, t_plan)
+
+    def _lead(self) -> float:
+        """How far ahead [s] an update plans with latency compensation: the fixed latency, or
+        with measured latency the previous update's compute time in whole physics steps
+        (0 without compensation)."""
+        latency = self.opt.latency
+        if not self.opt.compensate_latency or latency == "none":
+            return 0.0
+        lead = self._last_wall if latency == "measured" else float(latency)
+        return math.ceil(lead / self.h - 1e-9) * self.h
+
+    def _predicted(self, t: float, lead: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The state [q, v, a] (3 nq,) expected at t + lead: the measured q, v plus the change
+        the commands will make by then (each physics step's jerk from the plan that will be in
+        force, the plans already queued included, through the same guard), and the commanded a
+        then. The commands are the controller's own, so it knows them; the measured part
+        carries the tracking error as it is now."""
+        cmd = self.cmd.copy()
+        plans = [(self.plan, -math.inf)] + list(self.pending)
+        for k in range(int(round(lead / self.h))):
+            tau = t + k * self.h
+            plan = next((p for p, at in reversed(plans) if at <= tau + 1e-12), None)
+            cmd.step(_jerk(plan, tau, len(q)))
+        return np.r_[q + (cmd.q - self.cmd.q), v + (cmd.v - self.cmd.v), cmd.a]
 
     def _delay(self, wall: float) -> float:
         """The latency [s] between an update's state and its plan taking effect, for an update
@@ -283,15 +311,9 @@ class _ControlLoop:
         """One physics step of the commands: the plan's jerk at t (zero before the first plan),
         or braking once the plan in force has run out; (the jerk used (nq,), whether a limit
         held a command)."""
-        plan = self.plan
-        if plan is None:
-            u = np.zeros(self.sim.robot.nq)
-        elif plan.covers(t):
-            u = plan.command(t)[0]
-        else:
-            u = None
-            if self.ran_out_at is None:
-                self.ran_out_at = t
+        u = _jerk(self.plan, t, self.sim.robot.nq)
+        if u is None and self.ran_out_at is None:
+            self.ran_out_at = t
         return self.cmd.step(u)
 
     def _servo_references(self, step: int, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -346,9 +368,18 @@ class _ControlLoop:
         return summary
 
 
-def _log_control_step(log, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall, apply_at, err, dropped):
+def _jerk(plan, t: float, nq: int) -> np.ndarray | None:
+    """The jerk (nq,) the commands get at t from the plan in force: zero before the first plan,
+    None (brake) once the plan has run out."""
+    if plan is None:
+        return np.zeros(nq)
+    return plan.command(t)[0] if plan.covers(t) else None
+
+
+def _log_control_step(log, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall, apply_at, err, dropped, t_plan):
     """Log the state at a control step; ``err`` are the object errors the loop has just
-    computed for this very state."""
+    computed for this very state, ``t_plan`` the time the update planned from [s] (t, or
+    later with latency compensation)."""
     from scipy.spatial.transform import Rotation
 
     from ..log import frame_transform
@@ -362,5 +393,5 @@ def _log_control_step(log, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall, apply
                                 "cost": res.cost, "slack_max": res.slack_max, "violation_max": res.violation_max,
                                 "linearise_ms": res.t_linearise * 1e3, "assemble_ms": res.t_assemble * 1e3,
                                 "solve_ms": res.t_solve * 1e3, "total_ms": wall * 1e3, "applied_at": apply_at,
-                                "resolves": res.resolves, "fallback": res.fallback})
+                                "planned_for": t_plan, "resolves": res.resolves, "fallback": res.fallback})
     log.flush()

@@ -23,7 +23,8 @@ class SimOptions:
     goal: EE goal offset from its initial position, world frame [m]; duration [s];
     mu_noise: relative standard deviation of seeded perturbations of the simulated friction
     coefficients (0: none); physics_dt, control_period [s]. latency: "none", "measured" or a
-    fixed delay [s] between an update's state and its plan taking effect.
+    fixed delay [s] between an update's state and its plan taking effect; compensate_latency:
+    each update plans from the state predicted for the time its plan will take effect.
     mu_scale, mass_error, com_error [m], pose_error [m], vibration [m/s²], tracking_lag [s]:
     the simulator-only disturbances of :mod:`upright_cli.disturbances`.
     """
@@ -42,6 +43,7 @@ class SimOptions:
     mu_noise: float = 0.0
     gui: bool = False
     latency: str | float = "none"
+    compensate_latency: bool = False  # plan from the state predicted for when the plan takes effect
     physics_dt: float = 0.001
     control_period: float = 0.01
     log_file: str | None = None  # exact log path (campaigns); default: a new name in ``out``
@@ -102,6 +104,7 @@ def option_problems(opt: SimOptions) -> list[tuple[str, str]]:
     need(isinstance(opt.gui, bool), "gui", "must be true or false")
     need(opt.latency in LATENCIES or (_number(opt.latency) and 0 <= opt.latency <= MAX_LATENCY), "latency",
          f"must be one of {', '.join(LATENCIES)} or a delay in [0, {MAX_LATENCY:g}] s")
+    need(isinstance(opt.compensate_latency, bool), "compensate_latency", "must be true or false")
     need(_number(opt.mu_scale) and 0.01 <= opt.mu_scale <= 10, "mu_scale", "must be a number in [0.01, 10]")
     need(_number(opt.mass_error) and 0 <= opt.mass_error <= 0.9, "mass_error", "must be a number in [0, 0.9]")
     need(_number(opt.com_error) and 0 <= opt.com_error <= 0.1, "com_error", "must be in [0, 0.1] m")
