@@ -24,6 +24,8 @@ Two guards stand between the plan and the robot, as a robot's driver would:
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 
@@ -48,8 +50,7 @@ class Commands:
 
     def copy(self) -> Commands:
         """An independent copy (to predict with: stepping it leaves this one as it is)."""
-        c = Commands.__new__(Commands)
-        c.__dict__.update(self.__dict__)
+        c = copy.copy(self)
         c.q, c.v, c.a = self.q.copy(), self.v.copy(), self.a.copy()
         return c
 
