@@ -82,3 +82,26 @@ def test_braking_brings_every_joint_to_rest_within_its_limits(robot, sign):
         assert np.all(sign * c.v >= -0.01 * lim.v_max)
     assert np.all(np.abs(c.v) < 1e-6 * lim.v_max) and np.all(np.abs(c.a) < 1e-5 * lim.a_max)
     assert c.braking_steps == int(t_rest / H)
+
+
+def test_ahead_is_the_steps_taken_one_by_one(robot):
+    """In closed form where no limit is met (to rounding), and through the guard, bit for
+    bit, where one is; the commands it starts from are left as they were."""
+    lim = robot.limits
+    rng = np.random.default_rng(3)
+    c = Commands(robot.home, lim, H)
+    c.v, c.a = 0.3 * lim.v_max, -0.2 * lim.a_max
+    for scale, exact in ((0.5, False), (40.0, True)):  # gentle jerks; jerks that hit the limits
+        U = scale * lim.j_max * rng.uniform(-1, 1, (100, robot.nq))
+        before = (c.q.copy(), c.v.copy(), c.a.copy())
+        ahead = c.ahead(U)
+        stepped = c.copy()
+        for u in U:
+            stepped.step(u)
+        for x, y in ((ahead.q, stepped.q), (ahead.v, stepped.v), (ahead.a, stepped.a)):
+            if exact:
+                np.testing.assert_array_equal(x, y)
+            else:
+                np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+        assert stepped.limited_steps > 0 if exact else stepped.limited_steps == 0
+        assert all(np.array_equal(b, n) for b, n in zip(before, (c.q, c.v, c.a)))

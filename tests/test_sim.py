@@ -487,7 +487,7 @@ def test_a_late_plan_never_drives_the_robot_past_its_limits(tmp_path):
 def test_latency_compensation_plans_from_the_state_its_plan_will_meet(tmp_path, monkeypatch):
     """With a fixed 100 ms latency the uncompensated bottle drops within 0.9 s. Compensated,
     every update plans for t + 100 ms from the commanded acceleration the robot will have then
-    (exactly: the commands are the controller's own), no update fails and the bottle stays."""
+    (to rounding: the commands are the controller's own), no update fails and the bottle stays."""
     from upright_cli.sim import Simulation
 
     sim = Simulation(SimOptions(arrangement="bottle", mode="robust", goal=(-2.0, 1.0, 0.0), duration=2.5,
@@ -511,7 +511,7 @@ def test_latency_compensation_plans_from_the_state_its_plan_will_meet(tmp_path, 
     for t_plan, x_hat in seen:
         i = by_time.get(round(t_plan, 6))
         if i is not None:  # the control step at t + 100 ms logs the commanded a the update predicted
-            np.testing.assert_array_equal(x_hat[2 * nq:], a_logged[i])
+            np.testing.assert_allclose(x_hat[2 * nq:], a_logged[i], rtol=1e-12, atol=1e-12)
             checked += 1
     assert checked == len(seen) - 10  # all but the last 100 ms of updates
     assert np.abs(a_logged).max() > 0.5  # the robot did accelerate

@@ -54,6 +54,30 @@ class Commands:
         c.q, c.v, c.a = self.q.copy(), self.v.copy(), self.a.copy()
         return c
 
+    def ahead(self, U: np.ndarray) -> Commands:
+        """The commands after physics steps with the jerks U (K, nq), this one unchanged.
+
+        Where no limit is met on the way this is the closed form of the K steps (a_j, v_j, q_j
+        as running sums of the steps' increments: the polynomial :meth:`step` computes, to
+        rounding); otherwise the steps are taken one by one, through the guard.
+        """
+        h, lim = self.h, self.lim
+        A = self.a + h * np.cumsum(U, axis=0)  # after each step
+        A_prev = np.vstack([self.a, A[:-1]])
+        V = self.v + h * np.cumsum(A_prev, axis=0) + h * h / 2 * np.cumsum(U, axis=0)
+        V_prev = np.vstack([self.v, V[:-1]])
+        Q = self.q + h * np.cumsum(V_prev, axis=0) + h * h / 2 * np.cumsum(A_prev, axis=0) \
+            + h**3 / 6 * np.cumsum(U, axis=0)
+        c = self.copy()
+        inside = (np.all(np.abs(A) <= lim.a_max) and np.all(np.abs(V) < lim.v_max)
+                  and np.all((Q >= lim.q_min) & (Q <= lim.q_max)))
+        if inside:
+            c.q, c.v, c.a = Q[-1], V[-1], A[-1]
+        else:
+            for u in U:
+                c.step(u)
+        return c
+
     def brake_jerk(self) -> np.ndarray:
         """The jerk (nq,) that brings every joint to rest within its limits (see module docstring)."""
         lim = self.lim

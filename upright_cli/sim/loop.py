@@ -268,12 +268,15 @@ class _ControlLoop:
         force, the plans already queued included, through the same guard), and the commanded a
         then. The commands are the controller's own, so it knows them; the measured part
         carries the tracking error as it is now."""
-        cmd = self.cmd.copy()
         plans = [(self.plan, -math.inf)] + list(self.pending)
-        for k in range(int(round(lead / self.h))):
-            tau = t + k * self.h
-            plan = next((p for p, at in reversed(plans) if at <= tau + 1e-12), None)
-            cmd.step(_jerk(plan, tau, len(q)))
+        taus = t + self.h * np.arange(int(round(lead / self.h)))
+        U = _jerks(plans, taus, len(q))
+        if U is not None:
+            cmd = self.cmd.ahead(U)
+        else:  # a plan runs out on the way: braking, step by step
+            cmd = self.cmd.copy()
+            for tau in taus:
+                cmd.step(_jerk(next((p for p, at in reversed(plans) if at <= tau + 1e-12), None), tau, len(q)))
         return np.r_[q + (cmd.q - self.cmd.q), v + (cmd.v - self.cmd.v), cmd.a]
 
     def _delay(self, wall: float) -> float:
@@ -374,6 +377,23 @@ def _jerk(plan, t: float, nq: int) -> np.ndarray | None:
     if plan is None:
         return np.zeros(nq)
     return plan.command(t)[0] if plan.covers(t) else None
+
+
+def _jerks(plans, taus: np.ndarray, nq: int) -> np.ndarray | None:
+    """The jerks (K, nq) the commands get at the times ``taus`` (K,) from the plans that will be
+    in force then (``plans``: (plan or None, the time it takes effect), in that order), as
+    :func:`_jerk` gives them one by one; None if a plan has run out at one of them."""
+    U = np.zeros((len(taus), nq))
+    owner = np.searchsorted(np.array([at for _, at in plans]), taus + 1e-12, side="right") - 1
+    for i, (plan, _) in enumerate(plans):
+        sel = owner == i
+        if plan is None or not sel.any():
+            continue
+        rel = taus[sel] - plan.t0
+        if np.any(rel >= len(plan.U) * plan.dt):
+            return None
+        U[sel] = plan.U[np.clip(np.floor(rel / plan.dt).astype(int), 0, len(plan.U) - 1)]
+    return U
 
 
 def _log_control_step(log, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall, apply_at, err, dropped, t_plan):
