@@ -198,6 +198,11 @@ class _ControlLoop:
         self.interrupted = False
         self.t = 0.0
         self.v_tray, self.base_speed = [], []  # every physics step: the tray's velocity, the base's commanded speed
+        # the commands, at rest where the robot stands (made here: a run stopped before its
+        # first step still has a summary, with nothing limited or braked)
+        self.cmd = Commands(self.world.joint_state()[0], sim.robot.limits, self.h)
+        self.ran_out_at: float | None = None  # when the plan in force first ran out [s]
+        self._last_wall = 0.0  # the previous update's compute time [s] (measured latency's prediction)
 
     def run(self) -> None:
         """Every physics step to the run's end, each preceded by the control step due then."""
@@ -217,14 +222,11 @@ class _ControlLoop:
                 self.on_progress(t)
 
     def _start(self) -> None:
-        """The state at t = 0: the objects' r(0), the commands at rest where the robot is, no plan."""
+        """The state at t = 0: the objects' r(0), no plan, the disturbances' state."""
         world, opt, h = self.world, self.opt, self.h
         self.r_ew_w, self.C_we = world.tray_pose()
         self.r0_e = {n: self.C_we.T @ (r - self.r_ew_w) for n, r in world.com_positions().items()}
-        self.cmd = Commands(world.joint_state()[0], self.sim.robot.limits, h)
         self.plan, self.pending, self.next_update = None, [], 0  # pending: (plan, time it takes effect), in order
-        self.ran_out_at: float | None = None  # when the plan in force first ran out [s]
-        self._last_wall = 0.0  # the previous update's compute time [s] (measured latency's prediction)
         self.lag = TrackingLag(opt.tracking_lag, h, self.cmd.q) if opt.tracking_lag is not None else None
         self.vib = BaseVibration(opt.vibration, opt.seed, h) if opt.vibration > 0 else None
         self.err = {n: 0.0 for n in self.r0_e}  # object errors of the latest physics step
