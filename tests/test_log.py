@@ -362,3 +362,22 @@ def test_a_cut_off_log_or_one_without_the_summary_copy_is_read_through(free_run,
         w.finish()
     run = read_run(old, topics=())
     assert run.complete and run.summary == read_run(free_run.log, topics=()).summary
+
+
+def test_a_seven_joint_robots_messages_fit_their_channels_schemas(tmp_path):
+    """Joint vectors have as many entries as the robot has joints: a Panda log's state and
+    command messages (7 joints) must not break the sizes their JSON schemas declare."""
+    from mcap.reader import make_reader
+
+    s = run_simulation(SimOptions(robot="panda", goal=(0.1, 0.0, 0.0), duration=0.2, out=str(tmp_path)))
+    with open(s.log, "rb") as f:
+        checked = 0
+        for schema, channel, message in make_reader(f).iter_messages(topics=["/robot/state", "/robot/command"]):
+            props = json.loads(schema.data)["properties"]
+            data = json.loads(message.data)
+            for key, spec in props.items():
+                if spec.get("type") == "array" and key in data:
+                    assert len(data[key]) == 7, (channel.topic, key)
+                    assert spec.get("minItems", 0) <= 7 <= spec.get("maxItems", 7), (channel.topic, key, spec)
+                    checked += 1
+    assert checked == 20 * 3 + 20 * 3  # q, v, a and v, a, u of 20 control steps

@@ -479,7 +479,8 @@ def test_a_late_plan_never_drives_the_robot_past_its_limits(tmp_path):
     A = cmd[[f"a_{j}" for j in range(n)]].to_numpy()
     assert np.all(np.abs(V) <= lim.v_max) and np.all(np.abs(A) <= lim.a_max)
     assert s.commands_limited_s > 0 and cmd["limited"].any()
-    assert s.commands_limited_s == pytest.approx(1e-3 * round(s.commands_limited_s / 1e-3))  # whole steps
+    # the log flags the physics steps that start a control period; the summary counts them all
+    assert 0 < cmd["limited"].sum() <= round(s.commands_limited_s / 1e-3) <= 10 * len(cmd)
     V_measured = state[[f"v_{j}" for j in range(n)]].to_numpy()
     assert np.all(np.abs(V_measured) <= 1.05 * lim.v_max)
 
@@ -515,3 +516,33 @@ def test_latency_compensation_plans_from_the_state_its_plan_will_meet(tmp_path, 
             checked += 1
     assert checked == len(seen) - 10  # all but the last 100 ms of updates
     assert np.abs(a_logged).max() > 0.5  # the robot did accelerate
+
+
+def test_the_latency_prediction_follows_a_plan_kept_through_failed_updates(tmp_path, monkeypatch):
+    """Updates that fail (here a measurement dropout: NaN velocities in the updates from 0.5 to
+    2.7 s, which the MPC rejects) leave a plan in force that grows older than its node spacing
+    and, 2 s after it took effect, runs out; the prediction must still meet the commands the
+    robot will have, node boundaries and braking included."""
+    from upright_cli.sim import Simulation
+
+    sim = Simulation(SimOptions(arrangement="bottle", mode="robust", goal=(-2.0, 1.0, 0.0), duration=3.0,
+                                out=str(tmp_path), latency=0.1, compensate_latency=True))
+    nq, seen, real = sim.robot.nq, [], sim.mpc.update
+
+    def dropout(t, x_hat, **kw):
+        seen.append((t, np.array(x_hat)))
+        if 0.6 - 1e-9 <= t < 2.8 - 1e-9:  # planned for the update's time + 0.1 s
+            x_hat = np.array(x_hat)
+            x_hat[nq:2 * nq] = np.nan
+        return real(t, x_hat, **kw)
+
+    monkeypatch.setattr(sim.mpc, "update", dropout)
+    s = sim.run()
+    # the plan planned for 0.59 s is in force until 2.59 s, then the commands brake until the
+    # first good plan after the dropout takes effect at 2.8 s
+    assert s.failed_updates == 220 and s.braking_s == pytest.approx(0.21, abs=2e-3)
+    state = read_run(s.log).frame("/robot/state")
+    a_logged = state[[f"a_{j}" for j in range(nq)]].to_numpy()
+    by_time = {round(t, 6): i for i, t in enumerate(state["t"])}
+    worst = max(np.abs(x[2 * nq:] - a_logged[by_time[round(t, 6)]]).max() for t, x in seen if round(t, 6) in by_time)
+    assert worst < 1e-9

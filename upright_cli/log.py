@@ -12,13 +12,17 @@ can seek in it.
 
 Topics (one message per control step, 100 Hz, unless said otherwise):
 
-- ``/robot/state``: t, q (9), v (9), a (9, the commanded acceleration the MPC is fed)
-- ``/robot/command``: t, v (9), a (9), u (9): velocity sent to the joints, acceleration, jerk
+- ``/robot/state``: t, q (nq), v (nq), a (nq, the commanded acceleration; with latency
+  compensation the MPC is fed the one predicted for when its plan takes effect)
+- ``/robot/command``: t, v (nq), a (nq), u (nq): velocity sent to the joints, acceleration,
+  jerk; ``limited`` and ``braking``: whether the command guard held a command at a limit, and
+  whether the commands were braking because the plan in force had run out
 - ``/ee/pose``: FrameTransform world -> tray_measured: frame e as the simulator measures it
   (the URDF link ``tray`` is the same frame from forward kinematics, see ``/robot/tf``)
 - ``/objects/pose``: FrameTransform world -> object, one message per object
 - ``/objects/error``: t, per-object error [m], dropped objects
 - ``/mpc/stats``: t, success, status, iterations, cost, slack, violation, stage times [ms],
+  when the plan took effect (``applied_at``) and the time it planned for (``planned_for``),
   daqp's re-solves and whether piqp solved the update instead (``fallback``)
 - ``/obstacles/pose``: FrameTransform world -> obstacle (true positions of balls and markers)
 - ``/ball/estimate``: t, name, tracking, measured position, estimated r and v (null until seen)
@@ -26,7 +30,7 @@ Topics (one message per control step, 100 Hz, unless said otherwise):
   viewers, meshes embedded (:func:`upright_cli.scene.foxglove_urdf`)
 - ``/robot/tf_static``: foxglove.FrameTransforms, once at t = 0: the URDF's fixed joints,
   parent link -> child link
-- ``/robot/tf``: foxglove.FrameTransforms: the URDF's nine moving joints, parent link -> child
+- ``/robot/tf``: foxglove.FrameTransforms: the URDF's nq moving joints, parent link -> child
   link, forward kinematics of the q of ``/robot/state``
 - ``/scene``: foxglove.SceneUpdate, once at t = 0: tray, objects, obstacles and balls, goal,
   each in the frame that moves it (:func:`upright_cli.scene.scene_update`)
@@ -61,6 +65,10 @@ LOG_SCHEMA = 2
 
 def _vec(n: int) -> dict:
     return {"type": "array", "items": {"type": "number"}, "minItems": n, "maxItems": n}
+
+
+#: A vector of one entry per joint: as many as the run's robot has (config ``robot``)
+_JOINTS = {"type": "array", "items": {"type": "number"}, "description": "one entry per joint of the run's robot"}
 
 
 _TIME = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
@@ -134,9 +142,9 @@ STD_STRING = {"title": "std_msgs/String", "type": "object", "properties": {"data
 
 SCHEMAS = {
     "/robot/state": ("upright.RobotState", {"type": "object", "properties": {
-        "t": {"type": "number"}, "q": _vec(9), "v": _vec(9), "a": _vec(9)}}),
+        "t": {"type": "number"}, "q": _JOINTS, "v": _JOINTS, "a": _JOINTS}}),
     "/robot/command": ("upright.Command", {"type": "object", "properties": {
-        "t": {"type": "number"}, "v": _vec(9), "a": _vec(9), "u": _vec(9), "limited": {"type": "boolean"},
+        "t": {"type": "number"}, "v": _JOINTS, "a": _JOINTS, "u": _JOINTS, "limited": {"type": "boolean"},
         "braking": {"type": "boolean"}}}),
     "/ee/pose": ("foxglove.FrameTransform", FRAME_TRANSFORM),
     "/objects/pose": ("foxglove.FrameTransform", FRAME_TRANSFORM),

@@ -240,7 +240,7 @@ class _ControlLoop:
         self.tracker.control_step(t, q, self.log)
         w0 = time.perf_counter()
         lead = self._lead()
-        t_plan, x_hat = (t, np.r_[q, v, self.cmd.a]) if lead == 0 else (t + lead, self._predicted(t, lead, q, v))
+        t_plan, x_hat = (t, np.r_[q, v, self.cmd.a]) if lead == 0 else (t + lead, self._predicted(step, lead, q, v))
         res = self.mpc.update(t_plan, x_hat)
         wall = time.perf_counter() - w0
         self._last_wall = wall
@@ -264,14 +264,16 @@ class _ControlLoop:
         lead = self._last_wall if latency == "measured" else float(latency)
         return math.ceil(lead / self.h - 1e-9) * self.h
 
-    def _predicted(self, t: float, lead: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The state [q, v, a] (3 nq,) expected at t + lead: the measured q, v plus the change
+    def _predicted(self, step: int, lead: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The state [q, v, a] (3 nq,) expected ``lead`` [s] after physics step ``step``: the measured q, v plus the change
         the commands will make by then (each physics step's jerk from the plan that will be in
         force, the plans already queued included, through the same guard), and the commanded a
         then. The commands are the controller's own, so it knows them; the measured part
         carries the tracking error as it is now."""
         plans = [(self.plan, -math.inf)] + list(self.pending)
-        taus = t + self.h * np.arange(int(round(lead / self.h)))
+        # the times of the steps ahead exactly as the loop computes them (step · h): a plan's node
+        # boundary then falls on the same step here as there
+        taus = (step + np.arange(int(round(lead / self.h)))) * self.h
         U = _jerks(plans, taus, len(q))
         if U is not None:
             cmd = self.cmd.ahead(U)
