@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import shutil
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -70,9 +72,16 @@ def test_entity_paths(recording):
         assert p in paths, p
     links = {p.split("/")[3] for p in paths if p.startswith("/world/robot/")}
     assert {"base_link_mobile", "shoulder_link", "upper_arm_link", "forearm_link", "wrist_3_link"} <= links
-    # the UR10 links carry their collision STL as a static asset
+    # the UR10 links carry their collision mesh, from the log itself, as a static asset: the
+    # binary glTF of the collision STL the simulator loaded
+    from upright_cli.planning import shared_robot
+    from upright_cli.replay import collision_geometry
+    from upright_cli.scene import glb_from_triangles, stl_triangles
+
     asset = _static(chunks, "/world/robot/forearm_link")
-    assert asset["Asset3D:media_type"] == ["model/stl"] and len(asset["Asset3D:blob"][0]) > 1000
+    stl = Path(collision_geometry(shared_robot().urdf_path)["forearm_link"][0][2].get("filename"))
+    assert asset["Asset3D:media_type"] == ["model/gltf-binary"]
+    assert bytes(asset["Asset3D:blob"][0]) == glb_from_triangles(stl_triangles(stl.read_bytes()))
     assert "Cylinders3D:radii" in _static(chunks, "/world/objects/bottle")  # the bottle is a cylinder
 
 
@@ -204,3 +213,61 @@ def test_a_panda_run_replays_with_its_own_robot(tmp_path):
 
     pin.framesForwardKinematics(robot.model, robot.data, q[-1])
     np.testing.assert_allclose(np.ravel(vals[-1]), robot.data.oMf[robot.model.getFrameId("panda_link7")].translation, atol=1e-6)
+
+
+def test_a_log_replays_without_its_robot_file_or_urdf(tmp_path):
+    """A user's own arm, URDF by path: once the robot file, the URDF and its meshes are gone,
+    the log still replays with the robot drawn and posed, from its own /robot_description."""
+    import pinocchio as pin
+    import yaml
+
+    from upright_cli.planning import shared_robot
+    from upright_cli.replay import run_robot
+    from upright_cli.robot_file import RobotFileError, example_robot_data_file
+    from upright_cli.sim import SimOptions, run_simulation
+
+    src, _ = example_robot_data_file("panda_description/urdf/panda.urdf", RobotFileError)
+    mine = tmp_path / "mine"
+    shutil.copytree(src.parents[1], mine / "panda_description")  # its meshes come along
+    text = src.read_text().replace("package://example-robot-data/robots/panda_description/",
+                                   "package://panda_description/")
+    (mine / "panda_description" / "urdf" / "panda.urdf").write_text(text)
+    raw = yaml.safe_load((Path(shared_robot("panda").description.source)).read_text())
+    raw["arm"]["urdf"] = {"path": "panda_description/urdf/panda.urdf"}
+    (mine / "arm.yaml").write_text(yaml.safe_dump(raw))
+    robot = shared_robot(str(mine / "arm.yaml"))
+    summary = run_simulation(SimOptions(robot=str(mine / "arm.yaml"), goal=(0.2, 0.0, 0.0), duration=0.3,
+                                        out=str(tmp_path / "runs")))
+    shutil.rmtree(mine)
+    run = read_run(summary.log)
+    with pytest.raises(UprightError):  # the robot file's way needs the URDF on this machine
+        run_robot(run)
+    rrd = replay(summary.log, save=tmp_path / "p.rrd")
+    chunks = list(rr.chunk.RrdReader(rrd).stream())
+    asset = _static(chunks, "/world/robot/panda_link7")
+    assert asset["Asset3D:media_type"] == ["model/gltf-binary"] and len(asset["Asset3D:blob"][0]) > 1000
+    _, vals = _temporal(chunks, "/world/robot/panda_link7", "Transform3D:translation")
+    q = run.frame("/robot/state")[[f"q_{i}" for i in range(7)]].to_numpy(float)
+    pin.framesForwardKinematics(robot.model, robot.data, q[-1])  # the model built while the URDF was there
+    np.testing.assert_allclose(np.ravel(vals[-1]), robot.data.oMf[robot.model.getFrameId("panda_link7")].translation,
+                               atol=1e-9)
+
+
+def test_older_logs_draw_the_robot_from_its_file_and_both_ways_agree(run_log):
+    """A log without /robot_description (older than the 3-D logs) falls back to its robot file;
+    the two descriptions give the same links and the same link poses."""
+    import pinocchio as pin
+
+    from upright_cli.replay import viewed_robot
+
+    from_log = viewed_robot(read_run(run_log))
+    from_file = viewed_robot(read_run(run_log, topics=["/robot/state"]))
+    assert set(from_log.shapes) == set(from_file.shapes) and from_log.model.nq == from_file.model.nq == 9
+    assert any(g.get("filename", "").startswith("data:") for items in from_log.shapes.values() for _, _, g, _ in items)
+    q = pin.randomConfiguration(from_file.model, -np.ones(9), np.ones(9))
+    poses = []
+    for robot in (from_log, from_file):
+        data = robot.model.createData()
+        pin.framesForwardKinematics(robot.model, data, q)
+        poses.append(data.oMf[robot.model.getFrameId("wrist_3_link")].homogeneous)
+    np.testing.assert_allclose(poses[0], poses[1], atol=1e-12)

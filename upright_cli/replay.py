@@ -4,11 +4,15 @@ One MCAP run log (:mod:`upright_cli.log`) becomes one Rerun recording on the dur
 timeline ``sim_time`` (simulated time [s]), every control step (100 Hz) of every topic.
 Entity layout (world frame w, z up, metres):
 
-- ``world/robot/<link>``: every URDF link with collision geometry (the tray excepted): its
-  collision STL as a static ``Asset3D`` (boxes as ``Boxes3D``), posed per step by a
-  ``Transform3D`` = the link frame C_wl, r_lw_w from pinocchio forward kinematics of the
-  logged q (``/robot/state``). A collision element with a non-identity ``<origin>`` sits in a
-  child ``world/robot/<link>/collision_<i>`` with that origin as a static transform.
+- ``world/robot/<link>``: every URDF link with geometry to draw (the tray excepted), posed
+  per step by a ``Transform3D`` = the link frame C_wl, r_lw_w from pinocchio forward
+  kinematics of the logged q (``/robot/state``). The robot comes from the log alone: the URDF
+  of its ``/robot_description``, whose visuals embed the collision meshes as binary glTF
+  (static ``Asset3D``; boxes as ``Boxes3D``), so a log replays on a machine that has neither
+  its robot file nor its URDF. Logs from before that topic fall back to the robot file
+  attached to them (its URDF found on this machine) and its collision meshes. An element
+  with a non-identity ``<origin>`` sits in a child ``world/robot/<link>/collision_<i>`` with
+  that origin as a static transform.
 - ``world/tray``: the ``TRAY_SIDE_LENGTHS`` box below the plane z = 0 of frame e, posed from
   ``/ee/pose`` (the simulator's measured tray pose, not FK).
 - ``world/objects/<name>``: each object's shape about its reference point (bounding-box
@@ -29,10 +33,12 @@ Everything is sent column-wise (``RecordingStream.send_columns``), one call per 
 
 from __future__ import annotations
 
+import base64
 import os
 import sys
 import uuid
 import xml.etree.ElementTree as ET
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -123,7 +129,7 @@ def log_run(rec, run) -> None:
     import rerun as rr
 
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    _log_robot(rec, run.frame("/robot/state"), run_robot(run))
+    _log_robot(rec, run.frame("/robot/state"), viewed_robot(run))
     _log_tray(rec, run.frame("/ee/pose"))
     _log_objects(rec, run)
     _log_goal_and_obstacles(rec, run.config, run.frame("/obstacles/pose"))
@@ -176,17 +182,69 @@ def _floats(text: str | None, default) -> np.ndarray:
 
 def collision_geometry(urdf: Path) -> dict[str, list[tuple[np.ndarray, np.ndarray, ET.Element]]]:
     """Collision elements per URDF link: (xyz (3,) [m], rpy (3,) [rad], geometry element)."""
+    return {name: [(xyz, rpy, g) for xyz, rpy, g, _ in items]
+            for name, items in _elements(ET.parse(urdf).getroot(), "collision").items()}
+
+
+def _elements(root: ET.Element, kind: str) -> dict[str, list[tuple[np.ndarray, np.ndarray, ET.Element, str]]]:
+    """``kind`` ("collision" or "visual") elements per URDF link: (xyz (3,) [m], rpy (3,) [rad],
+    geometry element, material name or "")."""
     out: dict[str, list] = {}
-    for link in ET.parse(urdf).getroot().iter("link"):
-        for col in link.findall("collision"):
-            geom = col.find("geometry")
+    for link in root.iter("link"):
+        for el in link.findall(kind):
+            geom = el.find("geometry")
             if geom is None or len(geom) == 0:
                 continue
-            origin = col.find("origin")
+            origin = el.find("origin")
             xyz = _floats(origin.get("xyz") if origin is not None else None, (0, 0, 0))
             rpy = _floats(origin.get("rpy") if origin is not None else None, (0, 0, 0))
-            out.setdefault(link.get("name"), []).append((xyz, rpy, geom[0]))
+            material = el.find("material")
+            out.setdefault(link.get("name"), []).append(
+                (xyz, rpy, geom[0], material.get("name", "") if material is not None else ""))
     return out
+
+
+@dataclass(frozen=True)
+class ViewedRobot:
+    """What replay draws of a robot.
+
+    name: the robot's name; model: its pinocchio model (kinematics only, q as logged);
+    shapes: per link, (xyz (3,) [m], rpy (3,) [rad], URDF geometry element, RGBA colour) of
+    each element to draw in the link frame.
+    """
+
+    name: str
+    model: object
+    shapes: dict
+
+
+def viewed_robot(run) -> ViewedRobot:
+    """The robot of a run as the log itself describes it (its ``/robot_description`` URDF, meshes
+    embedded), or for older logs through :func:`run_robot` (the robot file, its URDF on this
+    machine)."""
+    import pinocchio as pin
+
+    name = str(run.config.get("robot") or "robot")
+    description = run.frame("/robot_description")
+    if not description.empty and isinstance(description["data"].iloc[0], str):
+        text = description["data"].iloc[0]
+        try:
+            model = pin.buildModelFromXML(text)
+            root = ET.fromstring(text)
+        except (RuntimeError, ValueError, ET.ParseError) as exc:
+            raise UprightError(f"{run.path}: /robot_description is not a URDF pinocchio reads: "
+                               f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+        colours = {"upright_base": _BASE_COLOUR}  # scene.foxglove_urdf's materials: base and mount, arm
+        # a link's visuals (its collision meshes, embedded), else its collision boxes (a link
+        # with no visual, such as a UR arm's ee_link)
+        elements = {**_elements(root, "collision"), **_elements(root, "visual")}
+        shapes = {link: [(xyz, rpy, g, colours.get(m, _ROBOT_COLOUR)) for xyz, rpy, g, m in items]
+                  for link, items in elements.items()}
+        return ViewedRobot(name, model, shapes)
+    robot = run_robot(run)
+    shapes = {link: [(xyz, rpy, g, _BASE_COLOUR if link in robot.description.body_links else _ROBOT_COLOUR)
+                     for xyz, rpy, g in items] for link, items in collision_geometry(robot.urdf_path).items()}
+    return ViewedRobot(robot.name, robot.model, shapes)
 
 
 def _shape_of(geom: ET.Element, colour):
@@ -194,7 +252,17 @@ def _shape_of(geom: ET.Element, colour):
     import rerun as rr
 
     if geom.tag == "mesh":
-        path = Path(geom.get("filename", ""))
+        url = geom.get("filename", "")
+        if url.startswith("data:"):  # data:<media type>;base64,<bytes> (the log's own meshes)
+            header, _, payload = url.partition(",")
+            if not header.endswith(";base64"):
+                return None
+            try:
+                contents = base64.b64decode(payload, validate=True)
+            except ValueError:
+                return None
+            return rr.Asset3D(contents=contents, media_type=header[5:].split(";")[0], albedo_factor=colour)
+        path = Path(url)
         if not path.is_file() or path.suffix.lower() not in (".stl", ".obj", ".glb", ".gltf"):
             return None
         scale = _floats(geom.get("scale"), (1, 1, 1))
@@ -230,7 +298,7 @@ def run_robot(run):
     return shared_robot(desc)
 
 
-def _log_robot(rec, state, robot) -> None:
+def _log_robot(rec, state, robot: ViewedRobot) -> None:
     """Static link shapes and per-step link poses oMf from FK of q (N, nq) at every step."""
     import pinocchio as pin
     import rerun as rr
@@ -240,15 +308,14 @@ def _log_robot(rec, state, robot) -> None:
 
     model = robot.model
     data = model.createData()
-    geometry = collision_geometry(robot.urdf_path)
+    geometry = robot.shapes
     links = [(f.name, i) for i, f in enumerate(model.frames)
              if f.type == pin.FrameType.BODY and f.name in geometry and f.name != EE_LINK]
 
     for name, _ in links:
         entity = f"world/robot/{name}"
-        colour = _BASE_COLOUR if name in robot.description.body_links else _ROBOT_COLOUR
         items = geometry[name]
-        for k, (xyz, rpy, geom) in enumerate(items):
+        for k, (xyz, rpy, geom, colour) in enumerate(items):
             shape = _shape_of(geom, colour)
             if shape is None:
                 continue
@@ -261,9 +328,9 @@ def _log_robot(rec, state, robot) -> None:
                 rec.log(child, rr.Transform3D(translation=xyz, quaternion=rr.Quaternion(xyzw=quat)), static=True)
                 rec.log(child, shape, static=True)
 
-    columns = [f"q_{i}" for i in range(robot.nq)]
-    if not set(columns) <= set(state.columns) or f"q_{robot.nq}" in state.columns:
-        raise UprightError(f"/robot/state: q does not have the {robot.nq} joints of robot '{robot.name}'")
+    columns = [f"q_{i}" for i in range(model.nq)]
+    if not set(columns) <= set(state.columns) or f"q_{model.nq}" in state.columns:
+        raise UprightError(f"/robot/state: q does not have the {model.nq} joints of robot '{robot.name}'")
     q = state[columns].to_numpy(float)
     N = len(q)
     r = np.empty((len(links), N, 3))
