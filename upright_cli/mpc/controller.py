@@ -142,8 +142,9 @@ class Plan:
             return integrate(self.X[N], np.zeros_like(self.U[0]), tau - N * self.dt)
         return integrate(self.X[k], self.U[k], tau - k * self.dt)
 
-    def covers(self, t: float) -> bool:
-        """Whether time t [s] is inside the plan's horizon (past it the plan has no jerk to give)."""
+    def covers(self, t):
+        """Whether time t [s] (a float, or an array of times: then elementwise) is inside the
+        plan's horizon (past it the plan has no jerk to give)."""
         return t - self.t0 < len(self.U) * self.dt
 
     def command(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -274,13 +274,13 @@ class _ControlLoop:
         # the times of the steps ahead exactly as the loop computes them (step · h): a plan's node
         # boundary then falls on the same step here as there
         taus = (step + np.arange(int(round(lead / self.h)))) * self.h
-        U = _jerks(plans, taus, len(q))
-        if U is not None:
+        U, brake = _jerks(plans, taus, len(q))
+        if not brake.any():
             cmd = self.cmd.ahead(U)
         else:  # a plan runs out on the way: braking, step by step
             cmd = self.cmd.copy()
-            for tau in taus:
-                cmd.step(_jerk(next((p for p, at in reversed(plans) if at <= tau + 1e-12), None), tau, len(q)))
+            for u, b in zip(U, brake):
+                cmd.step(None if b else u)
         return np.r_[q + (cmd.q - self.cmd.q), v + (cmd.v - self.cmd.v), cmd.a]
 
     def _delay(self, wall: float) -> float:
@@ -300,12 +300,12 @@ class _ControlLoop:
         """From t to t + h: the commands integrated and sent to the servos, PyBullet stepped, the
         scenario's events and the objects' errors updated."""
         world = self.world
-        u, limited = self._integrate(t)
+        u, limited, braking = self._integrate(t)
         v_ref, q_ref = self._servo_references(step, t)
         world.command(v_ref, q_ref)
         if step % self.steps_per_update == 0:
             self.log.write("/robot/command", t, {"t": t, "v": self.cmd.v, "a": self.cmd.a, "u": u, "limited": limited,
-                                                 "braking": self.ran_out_at is not None and not self.plan.covers(t)})
+                                                 "braking": braking})
         world.step()
         self.r_ew_w, self.C_we, v_tray = world.tray_state()
         self.v_tray.append(v_tray)
@@ -314,14 +314,15 @@ class _ControlLoop:
         self.tracker.physics_step(t + self.h, self.r_ew_w, self.C_we)
         self._measure(t + self.h)
 
-    def _integrate(self, t: float) -> tuple[np.ndarray, bool]:
+    def _integrate(self, t: float) -> tuple[np.ndarray, bool, bool]:
         """One physics step of the commands: the plan's jerk at t (zero before the first plan),
         or braking once the plan in force has run out; (the jerk used (nq,), whether a limit
-        held a command)."""
+        held a command, whether it braked)."""
         u = _jerk(self.plan, t, self.sim.robot.nq)
-        if u is None and self.ran_out_at is None:
+        braking = u is None
+        if braking and self.ran_out_at is None:
             self.ran_out_at = t
-        return self.cmd.step(u)
+        return (*self.cmd.step(u), braking)
 
     def _servo_references(self, step: int, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(v_ref, q_ref) (nq,) for the joint servos: the commands, through the tracking lag and
@@ -383,21 +384,23 @@ def _jerk(plan, t: float, nq: int) -> np.ndarray | None:
     return plan.command(t)[0] if plan.covers(t) else None
 
 
-def _jerks(plans, taus: np.ndarray, nq: int) -> np.ndarray | None:
+def _jerks(plans, taus: np.ndarray, nq: int) -> tuple[np.ndarray, np.ndarray]:
     """The jerks (K, nq) the commands get at the times ``taus`` (K,) from the plans that will be
     in force then (``plans``: (plan or None, the time it takes effect), in that order), as
-    :func:`_jerk` gives them one by one; None if a plan has run out at one of them."""
+    :func:`_jerk` gives them one by one, and where they brake instead (bool (K,): the plan in
+    force has run out; its jerk row is left zero)."""
     U = np.zeros((len(taus), nq))
+    brake = np.zeros(len(taus), bool)
     owner = np.searchsorted(np.array([at for _, at in plans]), taus + 1e-12, side="right") - 1
     for i, (plan, _) in enumerate(plans):
-        sel = owner == i
-        if plan is None or not sel.any():
+        sel = np.flatnonzero(owner == i)
+        if plan is None or not len(sel):
             continue
         rel = taus[sel] - plan.t0
-        if np.any(rel >= len(plan.U) * plan.dt):
-            return None
-        U[sel] = plan.U[np.clip(np.floor(rel / plan.dt).astype(int), 0, len(plan.U) - 1)]
-    return U
+        out = ~plan.covers(taus[sel])
+        brake[sel[out]] = True
+        U[sel[~out]] = plan.U[np.clip(np.floor(rel[~out] / plan.dt).astype(int), 0, len(plan.U) - 1)]
+    return U, brake
 
 
 def _log_control_step(log, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall, apply_at, err, dropped, t_plan):

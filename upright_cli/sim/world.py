@@ -204,8 +204,7 @@ class World:
 
     def tray_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """r_ew_w (3,), C_we (3, 3) of the tray frame e."""
-        s = self.p.getLinkState(self.robot, self.tray_link, computeForwardKinematics=True, **self.pc)
-        return np.array(s[4]), np.array(self.p.getMatrixFromQuaternion(s[5], **self.pc)).reshape(3, 3)
+        return self.tray_state()[:2]
 
     def tray_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """r_ew_w (3,) [m], C_we (3, 3) and the linear velocity v_ew_w (3,) [m/s] of the tray
