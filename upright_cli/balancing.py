@@ -68,6 +68,12 @@ class KinematicJacobians(NamedTuple):
     a: np.ndarray
 
 
+def _per_object(I: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """I_o v_n (N, n_obj, 3) for every object's matrix I (n_obj, 3, 3) and node's vector v (N, 3)
+    (one batched product, then the axes put in node, object order)."""
+    return np.swapaxes(I @ v.T, 0, 2).swapaxes(1, 2)
+
+
 @dataclass(frozen=True)
 class BalancingConstraints:
     """The balancing constraints of one arrangement in one mode; one subclass per family of
@@ -112,8 +118,8 @@ class BalancingConstraints:
         M = skew(al) + Sw @ Sw  # alpha × c + omega × (omega × c) = M c
         a_o = kin.a_e[:, None, :] + np.swapaxes(M @ c.T, 1, 2)  # (N, n_obj, 3)
         newton = m[None, :, None] * (a_o - g_e[:, None, :])
-        Iw = np.swapaxes(I @ w.T, 0, 2).swapaxes(1, 2)  # (N, n_obj, 3): I_o omega_n
-        euler = np.swapaxes(I @ al.T, 0, 2).swapaxes(1, 2) + np.swapaxes(Sw @ np.swapaxes(Iw, 1, 2), 1, 2)
+        Iw = _per_object(I, w)
+        euler = _per_object(I, al) + np.swapaxes(Sw @ np.swapaxes(Iw, 1, 2), 1, 2)
         return np.concatenate([newton, euler], axis=2).reshape(len(w), -1)
 
     def _zeros(self, kin: KinematicState, rows: int) -> KinematicJacobians:
@@ -288,7 +294,7 @@ class ContactForces(BalancingConstraints):
         wc = w @ c.T  # (N, n_obj): omegaᵀ c
         Jw[:, :, :3] = mm * (w[:, None, :, None] * c[None, :, None, :] + wc[..., None, None] * np.eye(3)
                              - 2 * c[None, :, :, None] * w[:, None, None, :])
-        Iw = np.swapaxes(I @ w.T, 0, 2).swapaxes(1, 2)  # (N, n_obj, 3): I_o omega_n
+        Iw = _per_object(I, w)
         Jw[:, :, 3:] = skew(w)[:, None] @ I[None] - skew(Iw)
         Jal, Ja = self._constant_jacobians(N)
         return KinematicJacobians(*(j.reshape(N, 6 * n_obj, 3) for j in (Jth, Jw, Jal, Ja)))

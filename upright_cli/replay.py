@@ -234,7 +234,9 @@ def viewed_robot(run) -> ViewedRobot:
         except (RuntimeError, ValueError, ET.ParseError) as exc:
             raise UprightError(f"{run.path}: /robot_description is not a URDF pinocchio reads: "
                                f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
-        colours = {"upright_base": _BASE_COLOUR}  # scene.foxglove_urdf's materials: base and mount, arm
+        from .scene import BASE_MATERIAL
+
+        colours = {BASE_MATERIAL: _BASE_COLOUR}  # scene.foxglove_urdf's materials: base and mount, arm
         # a link's visuals (its collision meshes, embedded), else its collision boxes (a link
         # with no visual, such as a UR arm's ee_link)
         elements = {**_elements(root, "collision"), **_elements(root, "visual")}

@@ -423,8 +423,8 @@ def _solver_setting(cfg: dict) -> str | None:
 
 def _distinguish(df):
     """Make ``config`` name one experiment: runs whose solver setting or latency differ from the
-    default (auto, none) get it appended, latency-compensated runs ``compensated`` (``default solver=clarabel``; runs of versions whose
-    default was piqp: ``default solver=piqp``), and a label that still covers
+    default (auto, none) get it appended (``default solver=clarabel``; runs of versions whose
+    default was piqp: ``default solver=piqp``), latency-compensated runs ``compensated``, and a label that still covers
     several resolved controller configurations (two folders' ``fast.yaml``) gets each one's digest,
     so no series averages different controllers."""
     if df.empty:

@@ -145,6 +145,11 @@ def _rgba(c) -> str:
     return " ".join(f"{v:g}" for v in c)
 
 
+#: The materials :func:`foxglove_urdf` gives the base and mount links, and the arm's
+#: (``replay`` colours the robot by them).
+BASE_MATERIAL, ARM_MATERIAL = "upright_base", "upright_arm"
+
+
 @lru_cache(maxsize=2)
 def foxglove_urdf(urdf: str, body_links: tuple[str, ...] = ()) -> str:
     """The URDF text ``urdf`` (the simulator's, meshes by file path) made self-contained for a
@@ -160,12 +165,12 @@ def foxglove_urdf(urdf: str, body_links: tuple[str, ...] = ()) -> str:
         robot = ET.fromstring(urdf)
     except ET.ParseError as exc:
         raise UprightError(f"robot URDF: not XML ({exc})") from None
-    for name, rgba in (("upright_arm", ARM_RGBA), ("upright_base", BASE_RGBA)):
+    for name, rgba in ((ARM_MATERIAL, ARM_RGBA), (BASE_MATERIAL, BASE_RGBA)):
         ET.SubElement(ET.SubElement(robot, "material", name=name), "color", rgba=_rgba(rgba))
     urls: dict[str, str] = {}
     for link in robot.findall("link"):
         name = link.get("name")
-        material = "upright_base" if name in body_links else "upright_arm"
+        material = BASE_MATERIAL if name in body_links else ARM_MATERIAL
         for visual in link.findall("visual"):
             if visual.find("geometry/mesh") is not None or name == EE_LINK:
                 link.remove(visual)
