@@ -1,10 +1,7 @@
-"""The root error type survives pickling; files are read safely (special files, sizes, UTF-8,
-YAML depth and alias expansion)."""
+"""The root error type survives pickling; YAML is parsed within its depth and alias-expansion limits."""
 
 import inspect
-import os
 import pickle
-import sys
 
 import pytest
 
@@ -14,8 +11,7 @@ import upright_cli.mpc.config  # noqa: F401
 import upright_cli.report  # noqa: F401
 import upright_cli.scenario  # noqa: F401
 from test_bad_input import within
-from upright_cli.errors import (MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES, ArrangementError, InputProblem, UprightError,
-                                parse_yaml, read_text, read_yaml)
+from upright_cli.errors import MAX_DEPTH, MAX_NODES, ArrangementError, InputProblem, UprightError, parse_yaml
 
 
 def _subclasses(cls):
@@ -49,40 +45,7 @@ def test_error_classes_were_found():
     assert {"ArrangementError", "ScenarioError", "ConfigError", "CampaignError"} <= names
 
 
-# ---- reading files -----------------------------------------------------------------------------
-
-
-def _problem(path) -> str:
-    with pytest.raises(InputProblem) as info:
-        read_text(path)
-    return info.value.problem
-
-
-@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
-def test_a_fifo_is_refused_without_blocking(tmp_path):
-    fifo = tmp_path / "x.yaml"
-    os.mkfifo(fifo)
-    # opening a FIFO for reading blocks without O_NONBLOCK: guarded, not timed
-    assert "not a regular file" in within(60, lambda: _problem(fifo))
-
-
-@pytest.mark.skipif(not os.path.exists("/dev/zero"), reason="no /dev/zero")
-def test_a_device_is_refused():
-    assert "not a regular file" in _problem("/dev/zero")
-
-
-def test_directory_missing_large_and_non_utf8_files(tmp_path):
-    assert "directory" in _problem(tmp_path)
-    assert "No such file" in _problem(tmp_path / "missing.yaml")
-    big = tmp_path / "big.yaml"
-    big.write_bytes(b"#" * (MAX_FILE_BYTES + 1))
-    assert "too large" in _problem(big)
-    latin = tmp_path / "latin.yaml"
-    latin.write_bytes("name: caf\u00e9\n".encode("latin-1"))
-    assert _problem(latin) == "not UTF-8 text (byte 0xe9 at offset 9)"
-    ok = tmp_path / "ok.yaml"
-    ok.write_text("name: caf\u00e9\n", encoding="utf-8")
-    assert read_text(ok) == "name: caf\u00e9\n"
+# ---- YAML limits ---------------------------------------------------------------------------------
 
 
 def _bomb(levels: int) -> str:
@@ -112,11 +75,3 @@ def test_deep_nesting_and_recursive_aliases_are_refused():
     with pytest.raises(InputProblem, match="contains it"):
         parse_yaml("a: &a [1, *a]\n")
     assert parse_yaml("[" * 10 + "]" * 10) == [[[[[[[[[[]]]]]]]]]]
-
-
-def test_read_yaml_names_the_file(tmp_path):
-    f = tmp_path / "c.yaml"
-    f.write_text("a: [1, 2\n")
-    with pytest.raises(UprightError, match=r"c.yaml: not valid YAML .* at line \d"):
-        read_yaml(f)
-    assert sys.getrecursionlimit() >= 1000  # parse_yaml did not lower it

@@ -29,7 +29,8 @@ import numpy as np
 from pydantic import Field, ValidationError, field_validator
 
 from . import geometry
-from .errors import ArrangementError, InputProblem, parse_yaml, read_text, validation_problem
+from .errors import ArrangementError, InputProblem, parse_yaml, validation_problem
+from .files import read_text
 from .shapes import SHAPE_FIELDS, SHAPE_NAMES, SHAPES
 from .vocabulary import Strict
 

@@ -43,7 +43,8 @@ from typing import Annotated
 
 from pydantic import Field, ValidationError
 
-from .errors import UprightError, read_yaml, short_repr, validation_problem
+from .errors import UprightError, short_repr, validation_problem
+from .files import read_yaml
 from .disturbances import SWEPT
 from .sim import SimOptions, check_options, goal_text
 from .vocabulary import Mode, Strict

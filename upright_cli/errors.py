@@ -1,23 +1,16 @@
-"""The package's exception types and the one safe way it reads a user's file.
+"""The package's exception types, and the limits on a YAML document.
 
 Everything a user can cause derives from :class:`UprightError`. Every error survives
 pickling (campaign runs raise them in worker processes and the parent reports them).
 
-Input files are read by :func:`read_text` / :func:`parse_yaml` with limits
-(``docs/design.md`` §Input files): regular files only (a FIFO or device would block or never
-end), at most :data:`MAX_FILE_BYTES`, UTF-8, YAML nested at most :data:`MAX_DEPTH` deep and, with
-aliases expanded, at most :data:`MAX_NODES` nodes (an alias "bomb" of a few lines otherwise
-expands into gigabytes).
+YAML is parsed by :func:`parse_yaml` with limits (``docs/design.md`` §Input files): nested at
+most :data:`MAX_DEPTH` deep and, with aliases expanded, at most :data:`MAX_NODES` nodes (an
+alias "bomb" of a few lines otherwise expands into gigabytes). Files are read through
+:mod:`upright_cli.files`.
 """
 
 from __future__ import annotations
 
-import os
-import stat
-from pathlib import Path
-
-#: Largest input file read [bytes].
-MAX_FILE_BYTES = 1 << 20
 #: Deepest nesting of YAML collections accepted.
 MAX_DEPTH = 32
 #: Most YAML nodes accepted once aliases are expanded (a 1 MiB file without aliases has fewer;
@@ -87,37 +80,6 @@ def validation_problem(error: dict) -> str:
     return f"{msg} (got {short_repr(error.get('input'))})"
 
 
-def read_text(path) -> str:
-    """The UTF-8 text of the regular file at ``path``; :class:`InputProblem` otherwise.
-
-    The file is opened non-blocking and checked before any read, so a FIFO, a device such as
-    /dev/zero or a directory is refused instead of hanging or reading forever."""
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
-    except OSError as exc:
-        raise InputProblem(f"cannot read file ({exc.strerror})") from None
-    try:
-        st = os.fstat(fd)
-        if stat.S_ISDIR(st.st_mode):
-            raise InputProblem("is a directory, not a file")
-        if not stat.S_ISREG(st.st_mode):
-            raise InputProblem("not a regular file (a FIFO, socket or device cannot be read)")
-        if st.st_size > MAX_FILE_BYTES:
-            raise InputProblem(f"file is too large ({st.st_size} bytes; at most {MAX_FILE_BYTES})")
-        with os.fdopen(fd, "rb", closefd=False) as f:
-            data = f.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise InputProblem(f"cannot read file ({exc.strerror})") from None
-    finally:
-        os.close(fd)
-    if len(data) > MAX_FILE_BYTES:
-        raise InputProblem(f"file is too large (more than {MAX_FILE_BYTES} bytes)")
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise InputProblem(f"not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start})") from None
-
-
 def parse_yaml(text: str):
     """The YAML document in ``text`` (None if empty), read with the safe loader under the
     depth and expanded-size limits; :class:`InputProblem` for invalid or oversized YAML."""
@@ -179,41 +141,3 @@ def _check_expanded_size(root) -> None:
         return n
 
     size(root)
-
-
-def read_yaml(path, error: type[UprightError] = UprightError):
-    """The YAML document in the file at ``path``; any problem with the file or its YAML
-    raises ``error`` with a one-line message naming the file (and the line, for a syntax error)."""
-    try:
-        return parse_yaml(read_text(path))
-    except InputProblem as p:
-        raise error(f"{path}: {p.problem}") from None
-
-
-def check_output_dir(path, what: str = "output directory", create: bool = True) -> Path:
-    """Create the directory ``path`` (and parents) if needed; :class:`UprightError` with a
-    one-line message if it cannot be (a file in the way, a read-only filesystem, …).
-
-    create=False: only check, creating nothing, that the nearest existing ancestor is a
-    writable directory (so bad input found later leaves no empty directory behind)."""
-    p = Path(path)
-    if p.exists() and not p.is_dir():
-        raise UprightError(f"cannot create {what} '{p}': a file of that name is in the way")
-    if not create:
-        q = p.absolute()
-        while not q.exists() and q != q.parent:
-            q = q.parent
-        if not q.is_dir():
-            raise UprightError(f"cannot create {what} '{p}': '{q}' is a file, not a directory")
-        if not os.access(q, os.W_OK | os.X_OK):
-            raise UprightError(f"cannot create {what} '{p}': '{q}' is not writable")
-        return p
-    try:
-        p.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UprightError(f"cannot create {what} '{p}': {exc.strerror or exc}") from None
-    if not p.is_dir():
-        raise UprightError(f"cannot create {what} '{p}': not a directory")
-    if not os.access(p, os.W_OK | os.X_OK):
-        raise UprightError(f"cannot write to {what} '{p}': permission denied")
-    return p

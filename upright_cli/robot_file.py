@@ -23,7 +23,8 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import BeforeValidator, Field, ValidationError, model_validator
 
-from .errors import InputProblem, RobotFileError, parse_yaml, read_text, validation_problem
+from .errors import InputProblem, RobotFileError, parse_yaml, validation_problem
+from .files import read_text
 from .vocabulary import Strict
 
 #: Bounds of a robot file's numbers: anything outside them is a typo or a unit mistake.

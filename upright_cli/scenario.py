@@ -34,7 +34,8 @@ from typing import Annotated
 import numpy as np
 from pydantic import Field, ValidationError
 
-from .errors import UprightError, read_yaml, validation_problem
+from .errors import UprightError, validation_problem
+from .files import read_yaml
 from .obstacles import Obstacle, Projectile, SuddenObstacle
 from .vocabulary import Strict
 

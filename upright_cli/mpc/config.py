@@ -13,7 +13,8 @@ from typing import Annotated, Literal
 import yaml
 from pydantic import Field, ValidationError, model_validator
 
-from ..errors import UprightError, read_yaml, validation_problem
+from ..errors import UprightError, validation_problem
+from ..files import read_yaml
 from ..vocabulary import DEFAULT_SOLVER, Mode, Strict
 
 

@@ -16,7 +16,8 @@ import numpy as np
 
 from ..arrangement import load_arrangement, resolve_arrangement
 from ..disturbances import draw_body_errors
-from ..errors import UprightError, check_output_dir
+from ..errors import UprightError
+from ..files import check_output_dir
 from .loop import simulate
 from .options import SimOptions, check_options
 from .summary import SimSummary
