@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UprightError
+from .palette import ARM_RGBA, BALL_RGBA, BASE_RGBA, CYLINDER_RGBA, GOAL_RGBA, OBJECT_RGBA, OBSTACLE_RGBA, TRAY_RGBA
 
 #: Media type of the embedded meshes (binary glTF 2.0).
 MESH_MEDIA_TYPE = "model/gltf-binary"
@@ -55,16 +56,6 @@ MESH_MEDIA_TYPE = "model/gltf-binary"
 #: component, far below what a viewer shows; ``/robot/tf`` is then about 1.9 kB a step.
 TF_DIGITS = 7
 
-# Colours (r, g, b, a in [0, 1]); objects, obstacles and balls as the simulator draws them
-# (sim.World), the robot as the Rerun replay does.
-ARM_RGBA = (0.67, 0.69, 0.73, 1.0)
-BASE_RGBA = (0.35, 0.37, 0.41, 1.0)
-TRAY_RGBA = (0.24, 0.24, 0.27, 1.0)
-OBJECT_RGBA = (0.75, 0.6, 0.35, 1.0)
-CYLINDER_RGBA = (0.85, 0.35, 0.55, 1.0)
-OBSTACLE_RGBA = (0.9, 0.2, 0.2, 0.5)
-BALL_RGBA = (0.95, 0.85, 0.2, 1.0)
-GOAL_RGBA = (0.12, 0.78, 0.24, 0.8)
 GOAL_DIAMETER = 0.04  # [m]
 
 _GLB_MAGIC, _GLB_JSON, _GLB_BIN = 0x46546C67, 0x4E4F534A, 0x004E4942  # "glTF", "JSON", "BIN\0"

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..arrangement import Arrangement
 from ..errors import UprightError
+from ..palette import BALL_RGBA, CYLINDER_RGBA, OBJECT_RGBA, OBSTACLE_RGBA
 from ..shapes import SHAPES, Box, Cylinder, Mesh
 
 FAR_MARKER = (0.0, 0.0, -50.0)  # where an absent obstacle's marker waits [m]
@@ -155,7 +156,7 @@ class World:
         """A sphere the robot must avoid, drawn but not colliding (its clearance is measured, not
         felt); ``position`` None hides it below the ground."""
         p, pc = self.p, self.pc
-        vis = p.createVisualShape(p.GEOM_SPHERE, radius=radius, rgbaColor=[0.9, 0.2, 0.2, 0.5], **pc)
+        vis = p.createVisualShape(p.GEOM_SPHERE, radius=radius, rgbaColor=list(OBSTACLE_RGBA), **pc)
         pos = FAR_MARKER if position is None else position
         self.markers[name] = p.createMultiBody(baseMass=0, baseVisualShapeIndex=vis, basePosition=list(pos), **pc)
 
@@ -167,7 +168,7 @@ class World:
         """A real ball at r0 (3,) [m] with velocity v0 (3,) [m/s]: it can hit the tray and objects."""
         p, pc = self.p, self.pc
         col = p.createCollisionShape(p.GEOM_SPHERE, radius=radius, **pc)
-        vis = p.createVisualShape(p.GEOM_SPHERE, radius=radius, rgbaColor=[0.95, 0.85, 0.2, 1.0], **pc)
+        vis = p.createVisualShape(p.GEOM_SPHERE, radius=radius, rgbaColor=list(BALL_RGBA), **pc)
         b = p.createMultiBody(baseMass=mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
                               basePosition=list(map(float, r0)), **pc)
         p.changeDynamics(b, -1, restitution=0.6, lateralFriction=0.5, linearDamping=0.0, angularDamping=0.0, **pc)
@@ -189,7 +190,7 @@ class World:
         """PyBullet collision and visual shapes of a body, from its shape's primitive."""
         p, pc = self.p, self.pc
         prim = SHAPES[b.shape].primitive(b.dims)
-        colour = [0.85, 0.35, 0.55, 1.0] if isinstance(prim, Cylinder) else [0.75, 0.6, 0.35, 1.0]
+        colour = list(CYLINDER_RGBA if isinstance(prim, Cylinder) else OBJECT_RGBA)
         if isinstance(prim, Box):
             half = (np.array(prim.size) / 2).tolist()
             return (p.createCollisionShape(p.GEOM_BOX, halfExtents=half, **pc),
