@@ -131,9 +131,14 @@ def test_values_match_log(recording):
     np.testing.assert_allclose(ball["Ellipsoids3D:centers"][0], [1.5, 1.17, 0.9], atol=1e-6)
     np.testing.assert_allclose(ball["Ellipsoids3D:half_sizes"][0], [0.2] * 3, atol=1e-6)
 
-    # the EE path grows: the strip at step k has k + 1 points
+    # the EE path grows by one segment a step, from the point before to this step's point
+    # (the view shows the segments up to the time cursor: test_ee_path_is_shown_up_to_the_cursor),
+    # so the recording holds each point at most twice, not every point so far at every step
     _, strips = _temporal(chunks, "/world/ee_path", "LineStrips3D:strips")
-    assert len(strips[0][0]) == 1 and len(strips[k][0]) == k + 1
+    p = ee[["r_x", "r_y", "r_z"]].to_numpy(float)
+    assert len(strips) == len(ee) and len(strips[0][0]) == 1
+    np.testing.assert_allclose(strips[k][0], p[k - 1:k + 1], atol=1e-6)
+    assert sum(len(s[0]) for s in strips) == 2 * len(ee) - 1
 
 
 def test_default_saves_next_to_log_without_display(run_log, tmp_path, monkeypatch):

@@ -18,8 +18,9 @@ Entity layout (world frame w, z up, metres):
 - ``world/objects/<name>``: each object's shape about its reference point (bounding-box
   centre), posed from ``/objects/pose``; cuboid ``Boxes3D``, cylinder ``Cylinders3D`` (axis
   along the object's z), wedge ``Mesh3D`` of :func:`upright_cli.geometry.wedge`'s hull.
-- ``world/ee_path``: ``LineStrips3D`` of the tray origin r_ew_w from t = 0 up to the current
-  step (it grows as time advances).
+- ``world/ee_path``: ``LineStrips3D`` of the tray origin r_ew_w: at each step the segment
+  from the previous step's point to this one (the first step: its point alone), shown by the
+  blueprint from t = 0 up to the time cursor, so the path grows as time advances.
 - ``world/goal``: ``Points3D`` at the metadata's ``goal_w`` (static).
 - ``world/obstacles/<name>``: ``Ellipsoids3D`` spheres of the scenario's obstacles (static).
 - ``plots/error/<name>``: object error ‖r(t) − r(0)‖ (``/objects/error``) [mm].
@@ -27,8 +28,14 @@ Entity layout (world frame w, z up, metres):
 - ``plots/slack``: the largest slack of each update (``/mpc/stats`` slack_max), unitless.
 - ``events``: a ``TextLog`` line when an object is first reported dropped.
 
-Everything is sent column-wise (``RecordingStream.send_columns``), one call per entity, so a
-6 s run replays in well under a second; nothing is subsampled.
+Names of objects, links and obstacles are escaped as single entity path parts
+(``rr.escape_entity_path_part``): an object named ``a/b`` is the one entity
+``world/objects/a\\/b``, not ``a`` with a child ``b``.
+
+The log is read one message at a time (:mod:`upright_cli.replay_stream`) and sent column-wise
+(``RecordingStream.send_columns``) in batches of at most :data:`BATCH_ROWS` rows per entity,
+to a file sink that writes as it goes: memory stays bounded whatever the run's length, and
+nothing is subsampled.
 """
 
 from __future__ import annotations
@@ -43,11 +50,23 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import UprightError
+from .errors import FileError, UprightError
 
 #: Rerun application id and the timeline all data is logged on (simulated time, duration [s]).
 APPLICATION_ID = "upright"
 TIMELINE = "sim_time"
+
+#: Rows of one entity held before they are sent (one ``send_columns`` call, one chunk of the
+#: recording): 10 s of a 100 Hz topic.
+BATCH_ROWS = 1000
+
+#: How every .rrd file starts (Rerun's file signature): a file that does is a recording,
+#: which a replay may replace; anything else is not overwritten.
+RRD_MAGIC = b"RRF2"
+
+#: The topics replay draws.
+TOPICS = ("/robot_description", "/robot/state", "/ee/pose", "/objects/pose", "/obstacles/pose", "/objects/error",
+          "/mpc/stats")
 
 _ROBOT_COLOUR = (170, 175, 185, 255)
 _BASE_COLOUR = (90, 95, 105, 255)
@@ -71,37 +90,60 @@ def default_rrd_path(log_path: str | Path) -> Path:
     return Path(log_path).with_suffix(".rrd")
 
 
-def replay(log_path, save: str | Path | None = None, spawn: bool | None = None) -> Path | None:
+def replay(log_path, save: str | Path | None = None, spawn: bool | None = None, *,
+           batch: int | None = None) -> Path | None:
     """Show a run in Rerun: robot links, tray and objects as 3-D shapes moving over time, the EE path and goal,
     obstacles, and time series of object error, compute time and slack. save=FILE.rrd writes a recording without
     a viewer; spawn=None means: spawn a viewer only if a display is available (DISPLAY/WAYLAND_DISPLAY set),
     otherwise save next to the log as <log>.rrd. Returns the .rrd path when one was written.
 
-    ``save`` and ``spawn=True`` together both write the file and show the viewer. Raises
-    :class:`UprightError` if the file is not a readable run log, the .rrd cannot be written
-    or the viewer cannot be started.
-    """
-    import rerun as rr
+    The log is streamed (:mod:`upright_cli.replay_stream`) and sent in batches of at most
+    ``batch`` rows per entity (default :data:`BATCH_ROWS`), so memory does not grow with the
+    run's length. The .rrd is written to a temporary file beside its name and renamed over it
+    once complete; an existing
+    file of that name is replaced only if it is a Rerun recording (it starts with
+    :data:`RRD_MAGIC`), and a symbolic link or anything else there is refused
+    (:func:`upright_cli.files.write_files`).
 
+    ``save`` and ``spawn=True`` together both write the file and show the viewer. Raises
+    :class:`UprightError` if the file is not a readable run log, the .rrd may not or cannot be
+    written, or the viewer cannot be started.
+    """
+    from .files import starts_with, write_files
     from .log import read_run
+    from .replay_stream import has_messages
 
     log_path = Path(log_path)
-    run = read_run(log_path)  # UprightError for a missing or non-MCAP file
-    state = run.frame("/robot/state")
-    if state.empty or "q_0" not in state:
+    batch = BATCH_ROWS if batch is None else int(batch)
+    if batch < 1:
+        raise UprightError(f"replay batch must be at least 1 row (got {batch})")
+    # config and attachments (a complete log's through its index); UprightError for a missing,
+    # special or non-MCAP file and for a newer log schema
+    header = read_run(log_path, topics=())
+    if not has_messages(log_path, "/robot/state"):
         raise UprightError(f"{log_path}: not an upright run log (no /robot/state messages)")
 
     if spawn is None:
         spawn = save is None and has_display()
     rrd = Path(save) if save is not None else (None if spawn else default_rrd_path(log_path))
-    if rrd is not None and not rrd.parent.is_dir():
+    if rrd is None:
+        _record(header, None, spawn, batch)
+        return None
+    if not rrd.parent.is_dir():
         raise UprightError(f"cannot write '{rrd}': directory '{rrd.parent}' does not exist")
+    write_files(rrd.parent, [rrd.name], lambda tmp: _record(header, tmp, spawn, batch), ours=starts_with(RRD_MAGIC))
+    return rrd
+
+
+def _record(header, rrd: Path | None, spawn: bool, batch: int) -> None:
+    """One recording of the run whose log ``header`` (:class:`~upright_cli.log.RunData`
+    without messages) describes: streamed to the file ``rrd`` and/or a spawned viewer."""
+    import rerun as rr
 
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
-    blueprint = _blueprint()
     sinks = []
     if rrd is not None:
-        sinks.append(rr.FileSink(str(rrd)))
+        sinks.append(rr.FileSink(str(rrd)))  # written as the data comes, not held in memory
     if spawn:
         try:
             rr.spawn(connect=False, recording=rec)  # blocks until the viewer accepts connections
@@ -109,59 +151,101 @@ def replay(log_path, save: str | Path | None = None, spawn: bool | None = None) 
             raise UprightError(f"cannot start the Rerun viewer: {exc}") from None
         sinks.append(rr.GrpcSink())
     try:
-        rec.set_sinks(*sinks, default_blueprint=blueprint)
+        rec.set_sinks(*sinks, default_blueprint=_blueprint())
     except Exception as exc:
         raise UprightError(f"cannot open Rerun output ({rrd or 'viewer'}): {exc}") from None
     try:
-        rec.send_recording_name(log_path.stem)
-        log_run(rec, run)
+        rec.send_recording_name(header.path.stem)
+        log_stream(rec, header, batch)
         rec.flush()
     except RuntimeError as exc:  # the SDK's sink errors (viewer unreachable, file not writable)
         hint = "; without a viewer, save a recording instead (save=FILE.rrd)" if spawn else ""
-        raise UprightError(f"replay of '{log_path}' failed: {exc}{hint}") from None
+        raise UprightError(f"replay of '{header.path}' failed: {exc}{hint}") from None
     finally:
-        rec.disconnect()
-    return rrd
+        rec.disconnect()  # closes the file sink: the footer is written before the rename
 
 
-def log_run(rec, run) -> None:
-    """Log everything of a :class:`~upright_cli.log.RunData` to the recording stream ``rec``."""
+def log_stream(rec, header, batch: int = BATCH_ROWS) -> None:
+    """Log the run of ``header`` to the recording stream ``rec``, reading its messages one at a
+    time from the file (at most ``batch`` rows per entity held before they are sent)."""
     import rerun as rr
+
+    from .replay_stream import iter_messages
 
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    _log_robot(rec, run.frame("/robot/state"), viewed_robot(run))
-    _log_tray(rec, run.frame("/ee/pose"))
-    _log_objects(rec, run)
-    _log_goal_and_obstacles(rec, run.config, run.frame("/obstacles/pose"))
-    _log_plots(rec, run)
+    scene = _Replay(rec, header, batch)
+    for msg in iter_messages(header.path, TOPICS):
+        scene.add(msg)
+    scene.finish()
 
 
-# ---- helpers --------------------------------------------------------------------------------
+# ---- batches --------------------------------------------------------------------------------
 
 
-def _times(df):
+class _Series:
+    """One entity's rows not yet sent: times t [s] and one value per row, at most ``limit``
+    of them; ``columns(values)`` makes the component columns of a batch for ``send_columns``."""
+
+    def __init__(self, rec, entity: str, columns, limit: int):
+        self.rec, self.entity, self.columns, self.limit = rec, entity, columns, limit
+        self.times: list[float] = []
+        self.values: list = []
+
+    def add(self, t: float, value) -> None:
+        self.times.append(t)
+        self.values.append(value)
+        if len(self.times) >= self.limit:
+            self.flush()
+
+    def flush(self) -> None:
+        import rerun as rr
+
+        if self.times:
+            self.rec.send_columns(self.entity, indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(self.times))],
+                                  columns=self.columns(self.values))
+            self.times, self.values = [], []
+
+
+def _pose_columns(values):
+    """Transform3D columns of (r (3,) [m], quaternion xyzw (4,)) rows."""
     import rerun as rr
 
-    return [rr.TimeColumn(TIMELINE, duration=df["t"].to_numpy(float))]
+    return rr.Transform3D.columns(translation=np.array([r for r, _ in values], float),
+                                  quaternion=np.array([q for _, q in values], float))
 
 
-def _send_poses(rec, entity: str, df) -> None:
-    """Transform3D per row of a pose frame (columns t, r_x..r_z, q_x..q_w: parent -> entity)."""
+def _frame_columns(values):
+    """Transform3D columns of (r (3,) [m], rotation matrix C (3, 3)) rows."""
+    import rerun as rr
+    from scipy.spatial.transform import Rotation
+
+    return rr.Transform3D.columns(translation=np.array([r for r, _ in values], float),
+                                  quaternion=Rotation.from_matrix(np.array([C for _, C in values])).as_quat())
+
+
+def _scalar_columns(values):
     import rerun as rr
 
-    if df.empty:
-        return
-    r = df[["r_x", "r_y", "r_z"]].to_numpy(float)
-    quat = df[["q_x", "q_y", "q_z", "q_w"]].to_numpy(float)
-    rec.send_columns(entity, indexes=_times(df), columns=rr.Transform3D.columns(translation=r, quaternion=quat))
+    return rr.Scalars.columns(scalars=np.array(values, float))
+
+
+def _strip_columns(values):
+    import rerun as rr
+
+    return rr.LineStrips3D.columns(strips=values)
 
 
 def _blueprint():
     import rerun.blueprint as rrb
 
+    # the EE path is one segment per step, shown from t = 0 up to the time cursor: the path
+    # grows as time advances while the recording holds each point once (a strip of every
+    # point so far at every step would grow as the square of the run's length)
+    path_so_far = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
+                                       end=rrb.TimeRangeBoundary.cursor_relative())
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(name="scene", origin="world"),
+            rrb.Spatial3DView(name="scene", origin="world", overrides={f"/{EE_PATH}": [path_so_far]}),
             rrb.Vertical(
                 rrb.TimeSeriesView(name="object error [mm]", origin="plots/error"),
                 rrb.TimeSeriesView(name="MPC compute time [ms]", origin="plots/compute_ms"),
@@ -219,18 +303,25 @@ class ViewedRobot:
 
 
 def viewed_robot(run) -> ViewedRobot:
-    """The robot of a run as the log itself describes it (its ``/robot_description`` URDF, meshes
-    embedded), or for older logs through :func:`run_robot` (the robot file, its URDF on this
-    machine)."""
+    """The robot of a run (:class:`~upright_cli.log.RunData`) as the log itself describes it
+    (its ``/robot_description`` URDF, meshes embedded), or for older logs through
+    :func:`run_robot` (the robot file, its URDF on this machine)."""
+    description = run.frame("/robot_description")
+    text = description["data"].iloc[0] if not description.empty else None
+    return described_robot(run, text if isinstance(text, str) else None)
+
+
+def described_robot(run, description: str | None) -> ViewedRobot:
+    """The robot drawn from the URDF text ``description`` (a log's ``/robot_description``), or
+    when it is None from the run's robot file (:func:`run_robot`); ``run`` gives the log's
+    path, config and attachments."""
     import pinocchio as pin
 
     name = str(run.config.get("robot") or "robot")
-    description = run.frame("/robot_description")
-    if not description.empty and isinstance(description["data"].iloc[0], str):
-        text = description["data"].iloc[0]
+    if description is not None:
         try:
-            model = pin.buildModelFromXML(text)
-            root = ET.fromstring(text)
+            model = pin.buildModelFromXML(description)
+            root = ET.fromstring(description)
         except (RuntimeError, ValueError, ET.ParseError) as exc:
             raise UprightError(f"{run.path}: /robot_description is not a URDF pinocchio reads: "
                                f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
@@ -300,75 +391,220 @@ def run_robot(run):
     return shared_robot(desc)
 
 
-def _log_robot(rec, state, robot: ViewedRobot) -> None:
-    """Static link shapes and per-step link poses oMf from FK of q (N, nq) at every step."""
-    import pinocchio as pin
+class _RobotPoser:
+    """The robot's links: static shapes once, then per /robot/state message the link frames
+    C_wl, r_lw_w from pinocchio forward kinematics of the logged q (nq,)."""
+
+    def __init__(self, rec, robot: ViewedRobot, batch: int):
+        import pinocchio as pin
+
+        from .robot_file import EE_LINK
+
+        self.robot, self.data = robot, robot.model.createData()
+        self.links = [(f.name, i) for i, f in enumerate(robot.model.frames)
+                      if f.type == pin.FrameType.BODY and f.name in robot.shapes and f.name != EE_LINK]
+        self.series = []
+        for name, _ in self.links:
+            entity = f"world/robot/{rr_part(name)}"
+            _log_link_shapes(rec, entity, robot.shapes[name])
+            self.series.append(_Series(rec, entity, _frame_columns, batch))
+
+    def add(self, source: str, t: float, q) -> None:
+        import pinocchio as pin
+
+        from .replay_stream import message_item
+
+        nq = self.robot.model.nq
+        if not isinstance(q, list) or len(q) != nq or not all(_is_finite(x) for x in q):
+            got = f"{len(q)} entries" if isinstance(q, list) else type(q).__name__
+            raise FileError(source, message_item("/robot/state", t), "q",
+                            f"expected the {nq} finite joint positions of robot '{self.robot.name}' (got {got})")
+        pin.framesForwardKinematics(self.robot.model, self.data, np.asarray(q, float))
+        for series, (_, fid) in zip(self.series, self.links):
+            M = self.data.oMf[fid]
+            series.add(t, (M.translation.copy(), M.rotation.copy()))
+
+
+def _log_link_shapes(rec, entity: str, items) -> None:
+    """A link's shapes, static: on the link's entity, or (an element with a non-identity
+    ``<origin>``, or one of several) on a child ``collision_<i>`` with the origin as its transform."""
     import rerun as rr
     from scipy.spatial.transform import Rotation
 
-    from .robot_file import EE_LINK
-
-    model = robot.model
-    data = model.createData()
-    geometry = robot.shapes
-    links = [(f.name, i) for i, f in enumerate(model.frames)
-             if f.type == pin.FrameType.BODY and f.name in geometry and f.name != EE_LINK]
-
-    for name, _ in links:
-        entity = f"world/robot/{name}"
-        items = geometry[name]
-        for k, (xyz, rpy, geom, colour) in enumerate(items):
-            shape = _shape_of(geom, colour)
-            if shape is None:
-                continue
-            identity = np.allclose(xyz, 0) and np.allclose(rpy, 0)
-            if identity and len(items) == 1:
-                rec.log(entity, shape, static=True)
-            else:
-                child = f"{entity}/collision_{k}"
-                quat = Rotation.from_euler("xyz", rpy).as_quat()  # URDF rpy: fixed-axis roll, pitch, yaw
-                rec.log(child, rr.Transform3D(translation=xyz, quaternion=rr.Quaternion(xyzw=quat)), static=True)
-                rec.log(child, shape, static=True)
-
-    columns = [f"q_{i}" for i in range(model.nq)]
-    if not set(columns) <= set(state.columns) or f"q_{model.nq}" in state.columns:
-        raise UprightError(f"/robot/state: q does not have the {model.nq} joints of robot '{robot.name}'")
-    q = state[columns].to_numpy(float)
-    N = len(q)
-    r = np.empty((len(links), N, 3))
-    C = np.empty((len(links), N, 3, 3))
-    for k in range(N):
-        pin.framesForwardKinematics(model, data, q[k])
-        for j, (_, fid) in enumerate(links):
-            M = data.oMf[fid]
-            r[j, k], C[j, k] = M.translation, M.rotation
-    times = _times(state)
-    for j, (name, _) in enumerate(links):
-        quat = Rotation.from_matrix(C[j]).as_quat()
-        rec.send_columns(f"world/robot/{name}", indexes=times,
-                         columns=rr.Transform3D.columns(translation=r[j], quaternion=quat))
+    for k, (xyz, rpy, geom, colour) in enumerate(items):
+        shape = _shape_of(geom, colour)
+        if shape is None:
+            continue
+        identity = np.allclose(xyz, 0) and np.allclose(rpy, 0)
+        if identity and len(items) == 1:
+            rec.log(entity, shape, static=True)
+        else:
+            child = f"{entity}/collision_{k}"
+            quat = Rotation.from_euler("xyz", rpy).as_quat()  # URDF rpy: fixed-axis roll, pitch, yaw
+            rec.log(child, rr.Transform3D(translation=xyz, quaternion=rr.Quaternion(xyzw=quat)), static=True)
+            rec.log(child, shape, static=True)
 
 
-# ---- tray, objects, scene -------------------------------------------------------------------
-
-
-def _log_tray(rec, ee) -> None:
+def rr_part(name: str) -> str:
+    """``name`` as one part of a Rerun entity path: a ``/`` (or space, dot, ...) in an object's
+    or link's name is escaped, so ``a/b`` is the single entity ``a\\/b``, not ``a`` with a child ``b``."""
     import rerun as rr
 
-    from .arrangement import TRAY_SIDE_LENGTHS
+    return rr.escape_entity_path_part(name)
 
-    tl = np.asarray(TRAY_SIDE_LENGTHS, float)
-    rec.log("world/tray", rr.Boxes3D(half_sizes=[tl / 2], centers=[(0.0, 0.0, -tl[2] / 2)], colors=[_TRAY_COLOUR],
-                                     fill_mode="solid"), static=True)
-    ee = ee.sort_values("t") if not ee.empty else ee
-    _send_poses(rec, "world/tray", ee)
-    if ee.empty:
-        return
-    # growing path of the tray origin: the strip at step k holds points 0..k
-    p = ee[["r_x", "r_y", "r_z"]].to_numpy(np.float32)
-    strips = [p[: k + 1] for k in range(len(p))]
-    rec.log("world/ee_path", rr.LineStrips3D.from_fields(colors=[_PATH_COLOUR], radii=[0.004]), static=True)
-    rec.send_columns("world/ee_path", indexes=_times(ee), columns=rr.LineStrips3D.columns(strips=strips))
+
+def _is_finite(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x)
+
+
+def _number(x) -> float:
+    """A logged number as a float; null (a NaN or infinity the log could not hold) as NaN."""
+    return float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) else np.nan
+
+
+def _pose(source: str, msg) -> tuple[np.ndarray, np.ndarray]:
+    """(r (3,) [m], quaternion xyzw (4,)) of a ``foxglove.FrameTransform`` message; a null
+    coordinate is NaN, a missing translation or rotation is bad input."""
+    from .replay_stream import message_item
+
+    out = []
+    for key, axes in (("translation", "xyz"), ("rotation", "xyzw")):
+        v = msg.data.get(key)
+        if not isinstance(v, dict) or not set(axes) <= set(v):
+            raise FileError(source, message_item(msg.topic, msg.t), key, f"expected an object with {', '.join(axes)}")
+        out.append(np.array([_number(v[a]) for a in axes]))
+    return out[0], out[1]
+
+
+# ---- the run, message by message --------------------------------------------------------------
+
+
+#: The entity of the EE path (segments shown from t = 0 up to the time cursor, see _blueprint).
+EE_PATH = "world/ee_path"
+
+
+class _Replay:
+    """Everything of one run sent to ``rec`` as its messages come (:meth:`add`), at most
+    ``batch`` rows per entity held; :meth:`finish` sends the rest and the static obstacles."""
+
+    def __init__(self, rec, header, batch: int):
+        import rerun as rr
+
+        from .arrangement import TRAY_SIDE_LENGTHS
+
+        self.rec, self.header, self.batch, self.source = rec, header, batch, str(header.path)
+        self.robot: ViewedRobot | None = None
+        self.poser: _RobotPoser | None = None
+        self.series: dict[str, _Series] = {}
+        self.path_end: np.ndarray | None = None  # the EE path's last point
+        self.dropped: set[str] = set()
+        tl = np.asarray(TRAY_SIDE_LENGTHS, float)
+        rec.log("world/tray", rr.Boxes3D(half_sizes=[tl / 2], centers=[(0.0, 0.0, -tl[2] / 2)],
+                                         colors=[_TRAY_COLOUR], fill_mode="solid"), static=True)
+        rec.log(EE_PATH, rr.LineStrips3D.from_fields(colors=[_PATH_COLOUR], radii=[0.004]), static=True)
+        arr = _arrangement(header)
+        self.bodies = {b.name: b for b in arr.bodies} if arr is not None else {}
+        for name, body in self.bodies.items():
+            rec.log(self._object(name), object_shape(body), static=True)
+        self.obstacles = {str(ob.get("name") or f"obstacle_{k}"): ob
+                          for k, ob in enumerate(header.config.get("obstacles") or [])}
+        goal = header.config.get("goal_w")
+        if goal is not None and len(goal) == 3:
+            rec.log("world/goal", rr.Points3D([goal], radii=[0.02], colors=[_GOAL_COLOUR], labels=["goal"]),
+                    static=True)
+
+    def _series(self, entity: str, columns) -> _Series:
+        if entity not in self.series:
+            self.series[entity] = _Series(self.rec, entity, columns, self.batch)
+        return self.series[entity]
+
+    @staticmethod
+    def _object(name: str) -> str:
+        return f"world/objects/{rr_part(name)}"
+
+    def add(self, msg) -> None:
+        """One message of the log (:class:`~upright_cli.replay_stream.LogMessage`)."""
+        import rerun as rr
+
+        topic, t, data = msg.topic, msg.t, msg.data
+        if topic == "/robot_description":
+            if self.robot is None and isinstance(data.get("data"), str):
+                self.robot = described_robot(self.header, data["data"])
+        elif topic == "/robot/state":
+            if self.poser is None:  # a log without /robot_description: its robot file
+                self.poser = _RobotPoser(self.rec, self.robot or described_robot(self.header, None), self.batch)
+            self.poser.add(self.source, t, data.get("q"))
+        elif topic == "/ee/pose":
+            r, quat = _pose(self.source, msg)
+            self._series("world/tray", _pose_columns).add(t, (r, quat))
+            p = r.astype(np.float32)
+            self._series(EE_PATH, _strip_columns).add(t, [p] if self.path_end is None else [self.path_end, p])
+            self.path_end = p
+        elif topic == "/objects/pose":
+            name = str(data.get("child_frame_id"))
+            entity = self._object(name)
+            if name not in self.bodies and entity not in self.series:  # no arrangement to say what it looks like
+                self.rec.log(entity, rr.Points3D([(0.0, 0.0, 0.0)], radii=[0.02], colors=[_OBJECT_COLOUR]), static=True)
+            self._series(entity, _pose_columns).add(t, _pose(self.source, msg))
+        elif topic == "/obstacles/pose":
+            name = str(data.get("child_frame_id"))
+            if self.obstacles.get(name, {}).get("kind") in _MOVING:
+                self._series(_obstacle(name), _pose_columns).add(t, _pose(self.source, msg))
+        elif topic == "/objects/error":
+            self._errors(t, data)
+        elif topic == "/mpc/stats":
+            for key, entity, label in (("total_ms", "plots/compute_ms", "compute time [ms]"),
+                                       ("slack_max", "plots/slack", "slack (max)")):
+                if key in data:
+                    if entity not in self.series:
+                        self.rec.log(entity, rr.SeriesLines(names=[label]), static=True)
+                    self._series(entity, _scalar_columns).add(t, _number(data[key]))
+
+    def _errors(self, t: float, data: dict) -> None:
+        """Object errors ‖r(t) − r(0)‖ [m] plotted in mm; a TextLog line when an object is first dropped."""
+        import rerun as rr
+
+        errors = data.get("error_m")
+        for name, value in (errors.items() if isinstance(errors, dict) else ()):
+            entity = f"plots/error/{rr_part(name)}"
+            if entity not in self.series:
+                self.rec.log(entity, rr.SeriesLines(names=[name]), static=True)
+            self._series(entity, _scalar_columns).add(t, _number(value) * 1e3)
+        dropped = data.get("dropped")
+        for name in dropped if isinstance(dropped, list) else ():
+            if isinstance(name, str) and name not in self.dropped:
+                self.dropped.add(name)
+                self.rec.set_time(TIMELINE, duration=t)
+                self.rec.log("events", rr.TextLog(f"object '{name}' dropped", level="WARN"))
+
+    def finish(self) -> None:
+        """Send what is held; the obstacles' spheres (static: moving ones about their pose
+        track, the others at their metadata position)."""
+        import rerun as rr
+
+        if self.poser is None:
+            raise UprightError(f"{self.source}: not an upright run log (no /robot/state messages)")
+        for series in [*self.poser.series, *self.series.values()]:
+            series.flush()
+        for name, ob in self.obstacles.items():
+            moving = ob.get("kind") in _MOVING and _obstacle(name) in self.series
+            centre = [0.0, 0.0, 0.0] if moving else ob.get("position")
+            if centre is None:
+                continue
+            self.rec.log(_obstacle(name), rr.Ellipsoids3D(centers=[centre], half_sizes=[[float(ob["radius"])] * 3],
+                                                          colors=[_OBSTACLE_COLOUR], fill_mode="solid",
+                                                          labels=[name]), static=True)
+
+
+#: Obstacle kinds that move (thrown balls, sudden obstacles): posed over time from ``/obstacles/pose``.
+_MOVING = ("sudden", "projectile")
+
+
+def _obstacle(name: str) -> str:
+    return f"world/obstacles/{rr_part(name)}"
+
+
+# ---- what the run's objects look like ----------------------------------------------------------
 
 
 def _arrangement(run):
@@ -404,82 +640,3 @@ def object_shape(body):
     normals = np.repeat(prim.face_normals(), 3, axis=0)
     return rr.Mesh3D(vertex_positions=pos, triangle_indices=np.arange(len(pos)).reshape(-1, 3),
                      vertex_normals=normals, albedo_factor=_OBJECT_COLOUR)
-
-
-
-def _log_objects(rec, run) -> None:
-    import rerun as rr
-
-    poses = run.frame("/objects/pose")
-    arr = _arrangement(run)
-    bodies = {b.name: b for b in arr.bodies} if arr is not None else {}
-    names = list(bodies) + sorted(set(poses["frame"]) - set(bodies) if not poses.empty else [])
-    for name in names:
-        entity = f"world/objects/{name}"
-        if name in bodies:
-            rec.log(entity, object_shape(bodies[name]), static=True)
-        else:  # no arrangement to say what it looks like
-            rec.log(entity, rr.Points3D([(0.0, 0.0, 0.0)], radii=[0.02], colors=[_OBJECT_COLOUR]), static=True)
-        if not poses.empty:
-            _send_poses(rec, entity, poses[poses["frame"] == name].sort_values("t"))
-
-
-def _log_goal_and_obstacles(rec, config: dict, poses) -> None:
-    """Goal point; obstacles as spheres — moving ones (thrown balls, sudden obstacles) posed over
-    time from ``/obstacles/pose``, static ones at their metadata position."""
-    import rerun as rr
-
-    goal = config.get("goal_w")
-    if goal is not None and len(goal) == 3:
-        rec.log("world/goal", rr.Points3D([goal], radii=[0.02], colors=[_GOAL_COLOUR], labels=["goal"]), static=True)
-    for k, ob in enumerate(config.get("obstacles") or []):
-        name = str(ob.get("name") or f"obstacle_{k}")
-        entity = f"world/obstacles/{rr.escape_entity_path_part(name)}"
-        track = poses[poses["frame"] == name].sort_values("t") if not poses.empty else poses
-        moving = ob.get("kind") in ("sudden", "projectile") and not track.empty
-        centre = [0.0, 0.0, 0.0] if moving else ob.get("position")
-        if centre is None:
-            continue
-        rec.log(entity, rr.Ellipsoids3D(centers=[centre], half_sizes=[[float(ob["radius"])] * 3],
-                                        colors=[_OBSTACLE_COLOUR], fill_mode="solid", labels=[name]), static=True)
-        if moving:
-            _send_poses(rec, entity, track)
-
-
-# ---- plots ----------------------------------------------------------------------------------
-
-
-def _numeric(series) -> np.ndarray:
-    """A column as float64 with missing values (null in the JSON) as NaN."""
-    import pandas as pd
-
-    return pd.to_numeric(series, errors="coerce").to_numpy(float)
-
-
-def _log_plots(rec, run) -> None:
-    import rerun as rr
-
-    err = run.frame("/objects/error")
-    if not err.empty:
-        err = err.sort_values("t")
-        for col in [c for c in err.columns if c.startswith("error_m.")]:
-            name = col[len("error_m."):]
-            entity = f"plots/error/{rr.escape_entity_path_part(name)}"
-            rec.log(entity, rr.SeriesLines(names=[name]), static=True)
-            rec.send_columns(entity, indexes=_times(err), columns=rr.Scalars.columns(scalars=_numeric(err[col]) * 1e3))
-        if "dropped" in err:
-            seen: set[str] = set()
-            for t, dropped in zip(err["t"], err["dropped"]):
-                for name in dropped if isinstance(dropped, list) else []:
-                    if name not in seen:
-                        seen.add(name)
-                        rec.set_time(TIMELINE, duration=float(t))
-                        rec.log("events", rr.TextLog(f"object '{name}' dropped", level="WARN"))
-    stats = run.frame("/mpc/stats")
-    if not stats.empty:
-        stats = stats.sort_values("t")
-        for col, entity, label in (("total_ms", "plots/compute_ms", "compute time [ms]"),
-                                   ("slack_max", "plots/slack", "slack (max)")):
-            if col in stats:
-                rec.log(entity, rr.SeriesLines(names=[label]), static=True)
-                rec.send_columns(entity, indexes=_times(stats), columns=rr.Scalars.columns(scalars=_numeric(stats[col])))
