@@ -276,3 +276,96 @@ def test_older_logs_draw_the_robot_from_its_file_and_both_ways_agree(run_log):
         pin.framesForwardKinematics(robot.model, data, q)
         poses.append(data.oMf[robot.model.getFrameId("wrist_3_link")].homogeneous)
     np.testing.assert_allclose(poses[0], poses[1], atol=1e-12)
+
+
+# ---- memory: the log is streamed, not held ---------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def longer_log(tmp_path_factory):
+    """A run twice as long as ``run_log``, otherwise the same."""
+    from upright_cli.sim import SimOptions, run_simulation
+
+    out = tmp_path_factory.mktemp("replay_longer")
+    return run_simulation(SimOptions(duration=2.0, out=str(out), scenario="scenarios/static.yaml", name="longer")).log
+
+
+def _python_peak(f) -> int:
+    """The largest Python heap (numpy arrays and pandas frames included) while ``f()`` runs [bytes]."""
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        f()
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def test_memory_does_not_grow_with_the_run(run_log, longer_log, tmp_path, monkeypatch):
+    """With batches of 50 rows, replaying a 2 s run needs no more memory than a 1 s run: what is
+    held is one batch per entity, not the log (reading the log whole held ~2 MB per simulated
+    second in pandas frames, and the EE path's strips grew as the square of the run)."""
+    monkeypatch.setattr("upright_cli.replay.BATCH_ROWS", 50, raising=False)
+    replay(run_log, save=tmp_path / "warm.rrd")  # the lazy imports' allocations, outside the measurement
+    short = _python_peak(lambda: replay(run_log, save=tmp_path / "1.rrd"))
+    long = _python_peak(lambda: replay(longer_log, save=tmp_path / "2.rrd"))
+    assert long - short < 0.3e6, (short, long)
+
+
+def _chunk_rows(rrd) -> dict[str, list[int]]:
+    """Rows of each temporal chunk of the recording, per entity."""
+    out: dict[str, list[int]] = {}
+    for c in rr.chunk.RrdReader(rrd).stream():
+        if not c.is_static:
+            out.setdefault(c.entity_path, []).append(c.to_record_batch().num_rows)
+    return out
+
+
+def test_rows_are_sent_in_bounded_batches(recording, tmp_path):
+    """Each entity's rows go out in batches (one chunk each) of at most ``batch``; the recording
+    holds the same rows as one sent whole."""
+    rrd, _, _ = recording
+    whole, batched = _chunk_rows(rrd), _chunk_rows(replay(recording[2].path, save=tmp_path / "b.rrd", batch=30))
+    assert set(whole) == set(batched) and len(whole) > 15
+    assert {e: sum(n) for e, n in whole.items()} == {e: sum(n) for e, n in batched.items()}
+    assert max(max(n) for n in batched.values()) == 30
+    assert batched["/world/robot/wrist_3_link"] == [30, 30, 30, 10]  # the 1 s run's 100 steps
+
+
+def test_ee_path_is_shown_up_to_the_cursor(recording):
+    """The blueprint shows the EE path's segments from t = 0 (unbounded start) up to the time
+    cursor (cursor-relative 0), so the path drawn grows as time advances."""
+    rrd = recording[0]
+    reader = rr.chunk.RrdReader(rrd)
+    ranges = []
+    for c in reader.stream(store=reader.blueprints()[0]):
+        if c.entity_path.endswith("/overrides/world/ee_path/visualizers"):
+            rb = c.to_record_batch()
+            ranges += rb.column("VisibleTimeRanges:ranges").to_pylist()
+    assert ranges == [[{"timeline": TIMELINE, "range": {"start": None, "end": 0}}]]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/status").is_file(), reason="reads the peak RSS from /proc")
+def test_peak_rss_of_a_replay_does_not_grow_with_the_run(tmp_path):
+    """Peak resident memory of ``upright replay --save`` in a fresh process, a 1 s and a 12 s
+    run: the difference (Rerun's own buffers included) stays within 25 MB. Reading the log
+    whole needed ~41 MB more for 10 s than for 1 s, and ~1 GB more for 60 s."""
+    import subprocess
+    import sys
+
+    from upright_cli.sim import SimOptions, run_simulation
+
+    # VmHWM: the peak RSS of the process's own memory since exec (getrusage's ru_maxrss would
+    # count the forked copy of this test process too)
+    code = ("import sys; from upright_cli.cli import main\n"
+            "try:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
+            "print(next(ln for ln in open('/proc/self/status') if ln.startswith('VmHWM')).split()[1])")
+    rss = []
+    for duration in (1.0, 12.0):
+        log = Path(run_simulation(SimOptions(duration=duration, out=str(tmp_path), name=f"d{duration:g}")).log)
+        out = subprocess.run([sys.executable, "-c", code, "replay", str(log), "--save", str(log.with_suffix(".rrd")),
+                              "--no-spawn"], capture_output=True, text=True, check=True)
+        rss.append(int(out.stdout.split()[-1]) * 1024)  # [bytes] (the file says kB)
+    assert rss[1] - rss[0] < 25e6, rss
