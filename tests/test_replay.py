@@ -149,6 +149,9 @@ def test_default_saves_next_to_log_without_display(run_log, tmp_path, monkeypatc
     shutil.copy(run_log, log)
     out = replay(log)
     assert out == default_rrd_path(log) == tmp_path / "copy.rrd" and out.is_file()
+    first = rr.chunk.RrdReader(out).recordings()[0].recording_id
+    assert replay(log) == out  # the LOG.rrd an earlier replay wrote is replaced
+    assert rr.chunk.RrdReader(out).recordings()[0].recording_id != first
     # a second replay in the same process is a distinct recording
     ids = {rr.chunk.RrdReader(p).recordings()[0].recording_id for p in (out, replay(log, save=tmp_path / "b.rrd"))}
     assert len(ids) == 2
@@ -276,6 +279,104 @@ def test_older_logs_draw_the_robot_from_its_file_and_both_ways_agree(run_log):
         pin.framesForwardKinematics(robot.model, data, q)
         poses.append(data.oMf[robot.model.getFrameId("wrist_3_link")].homogeneous)
     np.testing.assert_allclose(poses[0], poses[1], atol=1e-12)
+
+
+# ---- the .rrd written: never through a link, never over someone else's file, whole or not at all ----
+
+
+def _files(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir())
+
+
+def test_save_refuses_a_link_and_a_file_it_did_not_write(run_log, tmp_path):
+    victim = tmp_path / "notes.txt"
+    victim.write_text("mine\n")
+    link = tmp_path / "r.rrd"
+    link.symlink_to(victim)
+    with pytest.raises(UprightError, match=r"r\.rrd: is a symbolic link; refusing to write through or replace it"):
+        replay(run_log, save=link)
+    assert link.is_symlink() and victim.read_text() == "mine\n"
+    other = tmp_path / "other.rrd"
+    other.write_bytes(b"RRF not a recording")
+    with pytest.raises(UprightError, match=r"other\.rrd: exists and was not written by upright; refusing to overwrite"):
+        replay(run_log, save=other)
+    assert other.read_bytes() == b"RRF not a recording"
+    assert _files(tmp_path) == ["notes.txt", "other.rrd", "r.rrd"]  # no temporary file left
+
+
+def test_cli_refuses_an_existing_file_in_one_line(run_log, tmp_path):
+    from click.testing import CliRunner
+
+    from upright_cli.cli import main
+
+    mine = tmp_path / "run.rrd"
+    mine.write_text("my notes\n")
+    r = CliRunner().invoke(main, ["replay", str(run_log), "--save", str(mine), "--no-spawn"])
+    assert r.exit_code == 2, r.output
+    assert r.output.strip().splitlines() == [f"Error: {mine}: exists and was not written by upright; refusing to "
+                                             "overwrite it (remove it or choose another name)"]
+    assert mine.read_text() == "my notes\n"
+
+
+def test_a_recording_is_replaced_whole_or_not_at_all(run_log, tmp_path):
+    """A recording replay wrote is replaced; a replay that fails half-way (a corrupt message at
+    t = 0.5 s) leaves the old one as it was, and no temporary file."""
+    from upright_cli.errors import FileError
+    from upright_cli.replay import RRD_MAGIC
+
+    out = tmp_path / "r.rrd"
+    replay(run_log, save=out)
+    assert out.read_bytes()[:4] == RRD_MAGIC
+    replay(run_log, save=out)
+    before = out.read_bytes()
+    data = bytearray(Path(run_log).read_bytes())
+    i = data.index(b'{"t":0.5,"q":[')  # /robot/state half-way (the same length, so the MCAP stays valid)
+    data[i + len(b'{"t":0.5,"q":')] = ord("{")
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(FileError) as e:
+        replay(bad, save=out)
+    assert str(e.value) == f"{bad}: message on '/robot/state' at t = 0.500 s: not valid JSON"
+    assert out.read_bytes() == before and _files(tmp_path) == ["bad.mcap", "r.rrd"]
+
+
+def test_non_finite_joint_positions_are_bad_input(run_log, tmp_path):
+    """A null (a NaN the log could not hold) among q is reported, not drawn."""
+    import re
+
+    from upright_cli.errors import FileError
+
+    data = Path(run_log).read_bytes()
+    m = re.search(rb'\{"t":0\.3,"q":\[(-?[0-9.e+-]+),', data)
+    number = m.group(1)
+    bad = tmp_path / "null.mcap"
+    bad.write_bytes(data[:m.start(1)] + b"null".ljust(len(number)) + data[m.end(1):])
+    with pytest.raises(FileError, match=r"null\.mcap: message on '/robot/state' at t = 0\.300 s: field 'q': "
+                                        r"expected the 9 finite joint positions of robot 'thing'"):
+        replay(bad, save=tmp_path / "x.rrd")
+    assert not (tmp_path / "x.rrd").exists()
+
+
+# ---- names: one object, one entity -------------------------------------------------------------
+
+
+def test_an_object_named_with_a_slash_is_one_entity(tmp_path):
+    """Object names may hold '/' (the arrangement schema allows any non-empty name): escaped,
+    'a/b' is the single entity world/objects/a\\/b, posed every step, not 'a' with a child 'b'."""
+    from upright_cli.sim import SimOptions, run_simulation
+
+    text = Path("arrangements/bottle.yaml").read_text().replace("name: bottle", "name: a/b")
+    arrangement = tmp_path / "slash.yaml"
+    arrangement.write_text(text.replace("[tray, bottle]", "[tray, a/b]"))
+    log = run_simulation(SimOptions(duration=0.3, arrangement=str(arrangement), out=str(tmp_path))).log
+    rrd = replay(log, save=tmp_path / "slash.rrd")
+    rows = {e: sum(n) for e, n in _chunk_rows(rrd).items()}
+    entities = {c.entity_path for c in rr.chunk.RrdReader(rrd).stream()}
+    poses = read_run(log).frame("/objects/pose")
+    assert rows["/world/objects/a\\/b"] == (poses["frame"] == "a/b").sum() == 30
+    assert "/plots/error/a\\/b" in rows
+    assert not any(e.startswith(("/world/objects/a/", "/plots/error/a/")) for e in entities)
+    assert "Cylinders3D:radii" in _static(list(rr.chunk.RrdReader(rrd).stream()), "/world/objects/a\\/b")
 
 
 # ---- memory: the log is streamed, not held ---------------------------------------------------
