@@ -79,7 +79,7 @@ LAYERS = [
     ("models", {"contacts", "friction", "balancing", "urdf", "robot"}),
     ("controller", {"mpc"}),
     ("runs", {"planning", "bench", "scene", "sim"}),
-    ("studies", {"campaign", "ray_engine", "report", "replay"}),
+    ("studies", {"campaign", "ray_engine", "report", "replay", "replay_stream"}),
     ("interface", {"cli"}),
 ]
 

@@ -281,6 +281,43 @@ def test_older_logs_draw_the_robot_from_its_file_and_both_ways_agree(run_log):
     np.testing.assert_allclose(poses[0], poses[1], atol=1e-12)
 
 
+def _copy_without(log, topic: str, out: Path) -> Path:
+    """A copy of the MCAP ``log`` with every message on ``topic`` left out (as an older log)."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    with open(log, "rb") as f, open(out, "wb") as g:
+        reader, writer = make_reader(f), Writer(g, use_chunking=False)
+        writer.start()
+        for m in reader.iter_metadata():
+            writer.add_metadata(m.name, m.metadata)
+        for a in reader.iter_attachments():
+            writer.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
+        ids: dict[int, int] = {}
+        for schema, channel, msg in reader.iter_messages(log_time_order=False):
+            if channel.topic == topic:
+                continue
+            if channel.id not in ids:
+                sid = writer.register_schema(schema.name, schema.encoding, schema.data)
+                ids[channel.id] = writer.register_channel(channel.topic, channel.message_encoding, sid)
+            writer.add_message(ids[channel.id], msg.log_time, msg.data, msg.publish_time)
+        writer.finish()
+    return out
+
+
+def test_a_log_without_robot_description_replays_from_its_robot_file(recording, tmp_path):
+    """Streamed, a log without /robot_description draws the robot from its robot file: the
+    same links, posed as from the log's own description."""
+    rrd, chunks, run = recording
+    older = replay(_copy_without(run.path, "/robot_description", tmp_path / "older.mcap"), save=tmp_path / "o.rrd")
+    links = {e for e in _chunk_rows(rrd) if e.startswith("/world/robot/")}
+    assert links == {e for e in _chunk_rows(older) if e.startswith("/world/robot/")} and len(links) == 10
+    _, want = _temporal(chunks, "/world/robot/wrist_3_link", "Transform3D:translation")
+    t, got = _temporal(list(rr.chunk.RrdReader(older).stream()), "/world/robot/wrist_3_link", "Transform3D:translation")
+    assert len(t) == 100
+    np.testing.assert_allclose(np.ravel(got), np.ravel(want), atol=1e-9)
+
+
 # ---- the .rrd written: never through a link, never over someone else's file, whole or not at all ----
 
 
