@@ -100,10 +100,10 @@ def replay(log_path, save: str | Path | None = None, spawn: bool | None = None, 
     The log is streamed (:mod:`upright_cli.replay_stream`) and sent in batches of at most
     ``batch`` rows per entity (default :data:`BATCH_ROWS`), so memory does not grow with the
     run's length. The .rrd is written to a temporary file beside its name and renamed over it
-    once complete; an existing
-    file of that name is replaced only if it is a Rerun recording (it starts with
-    :data:`RRD_MAGIC`), and a symbolic link or anything else there is refused
-    (:func:`upright_cli.files.write_files`).
+    once complete (:func:`upright_cli.files.write_files`): an existing file of that name is
+    replaced only if it is a Rerun recording (it starts with :data:`RRD_MAGIC`); a symbolic
+    link, a directory or any other file there is refused, and a replay that fails leaves it
+    as it was.
 
     ``save`` and ``spawn=True`` together both write the file and show the viewer. Raises
     :class:`UprightError` if the file is not a readable run log, the .rrd may not or cannot be
