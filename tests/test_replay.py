@@ -318,6 +318,18 @@ def test_a_log_without_robot_description_replays_from_its_robot_file(recording, 
     np.testing.assert_allclose(np.ravel(got), np.ravel(want), atol=1e-9)
 
 
+def test_a_cut_off_log_replays_up_to_its_last_complete_record(recording, tmp_path):
+    """A killed run's log (cut off mid-record, no summary) replays the steps it holds."""
+    rrd, _, run = recording
+    data = Path(run.path).read_bytes()
+    cut = tmp_path / "killed.mcap"
+    cut.write_bytes(data[: len(data) * 6 // 10 + 7])  # some way into a record
+    rows = {e: sum(n) for e, n in _chunk_rows(replay(cut, save=tmp_path / "k.rrd")).items()}
+    steps = len(read_run(cut).frame("/robot/state"))
+    assert 30 < steps < 100 and rows["/world/robot/wrist_3_link"] == steps
+    assert set(rows) == set(_chunk_rows(rrd))
+
+
 # ---- the .rrd written: never through a link, never over someone else's file, whole or not at all ----
 
 

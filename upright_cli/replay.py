@@ -405,7 +405,7 @@ class _RobotPoser:
                       if f.type == pin.FrameType.BODY and f.name in robot.shapes and f.name != EE_LINK]
         self.series = []
         for name, _ in self.links:
-            entity = f"world/robot/{rr_part(name)}"
+            entity = f"world/robot/{entity_part(name)}"
             _log_link_shapes(rec, entity, robot.shapes[name])
             self.series.append(_Series(rec, entity, _frame_columns, batch))
 
@@ -445,7 +445,7 @@ def _log_link_shapes(rec, entity: str, items) -> None:
             rec.log(child, shape, static=True)
 
 
-def rr_part(name: str) -> str:
+def entity_part(name: str) -> str:
     """``name`` as one part of a Rerun entity path: a ``/`` (or space, dot, ...) in an object's
     or link's name is escaped, so ``a/b`` is the single entity ``a\\/b``, not ``a`` with a child ``b``."""
     import rerun as rr
@@ -520,7 +520,7 @@ class _Replay:
 
     @staticmethod
     def _object(name: str) -> str:
-        return f"world/objects/{rr_part(name)}"
+        return f"world/objects/{entity_part(name)}"
 
     def add(self, msg) -> None:
         """One message of the log (:class:`~upright_cli.replay_stream.LogMessage`)."""
@@ -566,7 +566,7 @@ class _Replay:
 
         errors = data.get("error_m")
         for name, value in (errors.items() if isinstance(errors, dict) else ()):
-            entity = f"plots/error/{rr_part(name)}"
+            entity = f"plots/error/{entity_part(name)}"
             if entity not in self.series:
                 self.rec.log(entity, rr.SeriesLines(names=[name]), static=True)
             self._series(entity, _scalar_columns).add(t, _number(value) * 1e3)
@@ -601,7 +601,7 @@ _MOVING = ("sudden", "projectile")
 
 
 def _obstacle(name: str) -> str:
-    return f"world/obstacles/{rr_part(name)}"
+    return f"world/obstacles/{entity_part(name)}"
 
 
 # ---- what the run's objects look like ----------------------------------------------------------
