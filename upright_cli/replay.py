@@ -41,6 +41,7 @@ nothing is subsampled.
 from __future__ import annotations
 
 import base64
+import json
 import os
 import sys
 import uuid
@@ -415,8 +416,10 @@ class _RobotPoser:
         from .replay_stream import message_item
 
         nq = self.robot.model.nq
-        if not isinstance(q, list) or len(q) != nq or not all(_is_finite(x) for x in q):
-            got = f"{len(q)} entries" if isinstance(q, list) else type(q).__name__
+        bad = next((i for i, x in enumerate(q) if not _is_finite(x)), None) if isinstance(q, list) else None
+        if not isinstance(q, list) or len(q) != nq or bad is not None:
+            got = (type(q).__name__ if not isinstance(q, list) else f"{len(q)} entries" if len(q) != nq
+                   else f"entry {bad} is {json.dumps(q[bad])}")
             raise FileError(source, message_item("/robot/state", t), "q",
                             f"expected the {nq} finite joint positions of robot '{self.robot.name}' (got {got})")
         pin.framesForwardKinematics(self.robot.model, self.data, np.asarray(q, float))
