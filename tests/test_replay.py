@@ -400,8 +400,8 @@ def test_non_finite_joint_positions_are_bad_input(run_log, tmp_path):
     number = m.group(1)
     bad = tmp_path / "null.mcap"
     bad.write_bytes(data[:m.start(1)] + b"null".ljust(len(number)) + data[m.end(1):])
-    with pytest.raises(FileError, match=r"null\.mcap: message on '/robot/state' at t = 0\.300 s: field 'q': "
-                                        r"expected the 9 finite joint positions of robot 'thing' \(got entry 0 is null\)$"):
+    with pytest.raises(FileError, match=r"null\.mcap: message on '/robot/state' at t = 0\.300 s: field 'q': expected "
+                                        r"the 9 finite joint positions of robot 'thing' \(got entry 0 is null\)$"):
         replay(bad, save=tmp_path / "x.rrd")
     assert not (tmp_path / "x.rrd").exists()
 
