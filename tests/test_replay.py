@@ -131,9 +131,14 @@ def test_values_match_log(recording):
     np.testing.assert_allclose(ball["Ellipsoids3D:centers"][0], [1.5, 1.17, 0.9], atol=1e-6)
     np.testing.assert_allclose(ball["Ellipsoids3D:half_sizes"][0], [0.2] * 3, atol=1e-6)
 
-    # the EE path grows: the strip at step k has k + 1 points
+    # the EE path grows by one segment a step, from the point before to this step's point
+    # (the view shows the segments up to the time cursor: test_ee_path_is_shown_up_to_the_cursor),
+    # so the recording holds each point at most twice, not every point so far at every step
     _, strips = _temporal(chunks, "/world/ee_path", "LineStrips3D:strips")
-    assert len(strips[0][0]) == 1 and len(strips[k][0]) == k + 1
+    p = ee[["r_x", "r_y", "r_z"]].to_numpy(float)
+    assert len(strips) == len(ee) and len(strips[0][0]) == 1
+    np.testing.assert_allclose(strips[k][0], p[k - 1:k + 1], atol=1e-6)
+    assert sum(len(s[0]) for s in strips) == 2 * len(ee) - 1
 
 
 def test_default_saves_next_to_log_without_display(run_log, tmp_path, monkeypatch):
@@ -144,6 +149,9 @@ def test_default_saves_next_to_log_without_display(run_log, tmp_path, monkeypatc
     shutil.copy(run_log, log)
     out = replay(log)
     assert out == default_rrd_path(log) == tmp_path / "copy.rrd" and out.is_file()
+    first = rr.chunk.RrdReader(out).recordings()[0].recording_id
+    assert replay(log) == out  # the LOG.rrd an earlier replay wrote is replaced
+    assert rr.chunk.RrdReader(out).recordings()[0].recording_id != first
     # a second replay in the same process is a distinct recording
     ids = {rr.chunk.RrdReader(p).recordings()[0].recording_id for p in (out, replay(log, save=tmp_path / "b.rrd"))}
     assert len(ids) == 2
@@ -271,3 +279,243 @@ def test_older_logs_draw_the_robot_from_its_file_and_both_ways_agree(run_log):
         pin.framesForwardKinematics(robot.model, data, q)
         poses.append(data.oMf[robot.model.getFrameId("wrist_3_link")].homogeneous)
     np.testing.assert_allclose(poses[0], poses[1], atol=1e-12)
+
+
+def _copy_without(log, topic: str, out: Path) -> Path:
+    """A copy of the MCAP ``log`` with every message on ``topic`` left out (as an older log)."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    with open(log, "rb") as f, open(out, "wb") as g:
+        reader, writer = make_reader(f), Writer(g, use_chunking=False)
+        writer.start()
+        for m in reader.iter_metadata():
+            writer.add_metadata(m.name, m.metadata)
+        for a in reader.iter_attachments():
+            writer.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
+        ids: dict[int, int] = {}
+        for schema, channel, msg in reader.iter_messages(log_time_order=False):
+            if channel.topic == topic:
+                continue
+            if channel.id not in ids:
+                sid = writer.register_schema(schema.name, schema.encoding, schema.data)
+                ids[channel.id] = writer.register_channel(channel.topic, channel.message_encoding, sid)
+            writer.add_message(ids[channel.id], msg.log_time, msg.data, msg.publish_time)
+        writer.finish()
+    return out
+
+
+def test_a_log_without_robot_description_replays_from_its_robot_file(recording, tmp_path):
+    """Streamed, a log without /robot_description draws the robot from its robot file: the
+    same links, posed as from the log's own description."""
+    rrd, chunks, run = recording
+    older = replay(_copy_without(run.path, "/robot_description", tmp_path / "older.mcap"), save=tmp_path / "o.rrd")
+    links = {e for e in _chunk_rows(rrd) if e.startswith("/world/robot/")}
+    assert links == {e for e in _chunk_rows(older) if e.startswith("/world/robot/")} and len(links) == 10
+    _, want = _temporal(chunks, "/world/robot/wrist_3_link", "Transform3D:translation")
+    t, got = _temporal(list(rr.chunk.RrdReader(older).stream()), "/world/robot/wrist_3_link", "Transform3D:translation")
+    assert len(t) == 100
+    np.testing.assert_allclose(np.ravel(got), np.ravel(want), atol=1e-9)
+
+
+def test_a_cut_off_log_replays_up_to_its_last_complete_record(recording, tmp_path):
+    """A killed run's log (cut off mid-record, no summary) replays the steps it holds."""
+    rrd, _, run = recording
+    data = Path(run.path).read_bytes()
+    cut = tmp_path / "killed.mcap"
+    cut.write_bytes(data[: len(data) * 6 // 10 + 7])  # some way into a record
+    rows = {e: sum(n) for e, n in _chunk_rows(replay(cut, save=tmp_path / "k.rrd")).items()}
+    steps = len(read_run(cut).frame("/robot/state"))
+    assert 30 < steps < 100 and rows["/world/robot/wrist_3_link"] == steps
+    assert set(rows) == set(_chunk_rows(rrd))
+
+
+# ---- the .rrd written: never through a link, never over someone else's file, whole or not at all ----
+
+
+def _files(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir())
+
+
+def test_save_refuses_a_link_and_a_file_it_did_not_write(run_log, tmp_path):
+    victim = tmp_path / "notes.txt"
+    victim.write_text("mine\n")
+    link = tmp_path / "r.rrd"
+    link.symlink_to(victim)
+    with pytest.raises(UprightError, match=r"r\.rrd: is a symbolic link; refusing to write through or replace it"):
+        replay(run_log, save=link)
+    assert link.is_symlink() and victim.read_text() == "mine\n"
+    other = tmp_path / "other.rrd"
+    other.write_bytes(b"RRF not a recording")
+    with pytest.raises(UprightError, match=r"other\.rrd: exists and was not written by upright; refusing to overwrite"):
+        replay(run_log, save=other)
+    assert other.read_bytes() == b"RRF not a recording"
+    assert _files(tmp_path) == ["notes.txt", "other.rrd", "r.rrd"]  # no temporary file left
+
+
+def test_cli_refuses_an_existing_file_in_one_line(run_log, tmp_path):
+    from click.testing import CliRunner
+
+    from upright_cli.cli import main
+
+    mine = tmp_path / "run.rrd"
+    mine.write_text("my notes\n")
+    r = CliRunner().invoke(main, ["replay", str(run_log), "--save", str(mine), "--no-spawn"])
+    assert r.exit_code == 2, r.output
+    assert r.output.strip().splitlines() == [f"Error: {mine}: exists and was not written by upright; refusing to "
+                                             "overwrite it (remove it or choose another name)"]
+    assert mine.read_text() == "my notes\n"
+
+
+def test_a_recording_is_replaced_whole_or_not_at_all(run_log, tmp_path):
+    """A recording replay wrote is replaced; a replay that fails half-way (a corrupt message at
+    t = 0.5 s) leaves the old one as it was, and no temporary file."""
+    from upright_cli.errors import FileError
+    from upright_cli.replay import RRD_MAGIC
+
+    out = tmp_path / "r.rrd"
+    replay(run_log, save=out)
+    assert out.read_bytes()[:4] == RRD_MAGIC
+    replay(run_log, save=out)
+    before = out.read_bytes()
+    data = bytearray(Path(run_log).read_bytes())
+    i = data.index(b'{"t":0.5,"q":[')  # /robot/state half-way (the same length, so the MCAP stays valid)
+    data[i + len(b'{"t":0.5,"q":')] = ord("{")
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(FileError) as e:
+        replay(bad, save=out)
+    assert str(e.value) == f"{bad}: message on '/robot/state' at t = 0.500 s: not valid JSON"
+    assert out.read_bytes() == before and _files(tmp_path) == ["bad.mcap", "r.rrd"]
+
+
+def test_non_finite_joint_positions_are_bad_input(run_log, tmp_path):
+    """A null (a NaN the log could not hold) among q is reported, not drawn."""
+    import re
+
+    from upright_cli.errors import FileError
+
+    data = Path(run_log).read_bytes()
+    m = re.search(rb'\{"t":0\.3,"q":\[(-?[0-9.e+-]+),', data)
+    number = m.group(1)
+    bad = tmp_path / "null.mcap"
+    bad.write_bytes(data[:m.start(1)] + b"null".ljust(len(number)) + data[m.end(1):])
+    with pytest.raises(FileError, match=r"null\.mcap: message on '/robot/state' at t = 0\.300 s: field 'q': expected "
+                                        r"the 9 finite joint positions of robot 'thing' \(got entry 0 is null\)$"):
+        replay(bad, save=tmp_path / "x.rrd")
+    assert not (tmp_path / "x.rrd").exists()
+
+
+# ---- names: one object, one entity -------------------------------------------------------------
+
+
+def test_an_object_named_with_a_slash_is_one_entity(tmp_path):
+    """Object names may hold '/' (the arrangement schema allows any non-empty name): escaped,
+    'a/b' is the single entity world/objects/a\\/b, posed every step, not 'a' with a child 'b'."""
+    from upright_cli.sim import SimOptions, run_simulation
+
+    text = Path("arrangements/bottle.yaml").read_text().replace("name: bottle", "name: a/b")
+    arrangement = tmp_path / "slash.yaml"
+    arrangement.write_text(text.replace("[tray, bottle]", "[tray, a/b]"))
+    log = run_simulation(SimOptions(duration=0.3, arrangement=str(arrangement), out=str(tmp_path))).log
+    rrd = replay(log, save=tmp_path / "slash.rrd")
+    rows = {e: sum(n) for e, n in _chunk_rows(rrd).items()}
+    entities = {c.entity_path for c in rr.chunk.RrdReader(rrd).stream()}
+    poses = read_run(log).frame("/objects/pose")
+    assert rows["/world/objects/a\\/b"] == (poses["frame"] == "a/b").sum() == 30
+    assert "/plots/error/a\\/b" in rows
+    assert not any(e.startswith(("/world/objects/a/", "/plots/error/a/")) for e in entities)
+    assert "Cylinders3D:radii" in _static(list(rr.chunk.RrdReader(rrd).stream()), "/world/objects/a\\/b")
+
+
+# ---- memory: the log is streamed, not held ---------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def longer_log(tmp_path_factory):
+    """A run twice as long as ``run_log``, otherwise the same."""
+    from upright_cli.sim import SimOptions, run_simulation
+
+    out = tmp_path_factory.mktemp("replay_longer")
+    return run_simulation(SimOptions(duration=2.0, out=str(out), scenario="scenarios/static.yaml", name="longer")).log
+
+
+def _python_peak(f) -> int:
+    """The largest Python heap (numpy arrays and pandas frames included) while ``f()`` runs [bytes]."""
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        f()
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def test_memory_does_not_grow_with_the_run(run_log, longer_log, tmp_path, monkeypatch):
+    """With batches of 50 rows, replaying a 2 s run needs no more memory than a 1 s run: what is
+    held is one batch per entity, not the log (reading the log whole held ~2 MB per simulated
+    second in pandas frames, and the EE path's strips grew as the square of the run)."""
+    monkeypatch.setattr("upright_cli.replay.BATCH_ROWS", 50, raising=False)
+    replay(run_log, save=tmp_path / "warm.rrd")  # the lazy imports' allocations, outside the measurement
+    short = _python_peak(lambda: replay(run_log, save=tmp_path / "1.rrd"))
+    long = _python_peak(lambda: replay(longer_log, save=tmp_path / "2.rrd"))
+    assert long - short < 0.3e6, (short, long)
+
+
+def _chunk_rows(rrd) -> dict[str, list[int]]:
+    """Rows of each temporal chunk of the recording, per entity."""
+    out: dict[str, list[int]] = {}
+    for c in rr.chunk.RrdReader(rrd).stream():
+        if not c.is_static:
+            out.setdefault(c.entity_path, []).append(c.to_record_batch().num_rows)
+    return out
+
+
+def test_rows_are_sent_in_bounded_batches(recording, tmp_path):
+    """Each entity's rows go out in batches (one chunk each) of at most ``batch``; the recording
+    holds the same rows as one sent whole."""
+    rrd, _, _ = recording
+    whole, batched = _chunk_rows(rrd), _chunk_rows(replay(recording[2].path, save=tmp_path / "b.rrd", batch=30))
+    assert set(whole) == set(batched) and len(whole) > 15
+    assert {e: sum(n) for e, n in whole.items()} == {e: sum(n) for e, n in batched.items()}
+    assert max(max(n) for n in batched.values()) == 30
+    assert batched["/world/robot/wrist_3_link"] == [30, 30, 30, 10]  # the 1 s run's 100 steps
+
+
+def test_ee_path_is_shown_up_to_the_cursor(recording):
+    """The blueprint shows the EE path's segments from t = 0 (unbounded start) up to the time
+    cursor (cursor-relative 0), so the path drawn grows as time advances."""
+    rrd = recording[0]
+    reader = rr.chunk.RrdReader(rrd)
+    ranges = []
+    for c in reader.stream(store=reader.blueprints()[0]):
+        if c.entity_path.endswith("/overrides/world/ee_path/visualizers"):
+            rb = c.to_record_batch()
+            ranges += rb.column("VisibleTimeRanges:ranges").to_pylist()
+    assert ranges == [[{"timeline": TIMELINE, "range": {"start": None, "end": 0}}]]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/status").is_file(), reason="reads the peak RSS from /proc")
+def test_peak_rss_of_a_replay_does_not_grow_with_the_run(tmp_path):
+    """Peak resident memory of ``upright replay --save`` in a fresh process, a 1 s and a 12 s
+    run: the difference (Rerun's own buffers included) stays within 25 MB. Reading the log
+    whole needed ~41 MB more for 10 s than for 1 s, and ~1 GB more for 60 s."""
+    import subprocess
+    import sys
+
+    from upright_cli.sim import SimOptions, run_simulation
+
+    # VmHWM: the peak RSS of the process's own memory since exec (getrusage's ru_maxrss would
+    # count the forked copy of this test process too)
+    code = ("import sys; from upright_cli.cli import main\n"
+            "try:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
+            "print(next(ln for ln in open('/proc/self/status') if ln.startswith('VmHWM')).split()[1])")
+    rss = []
+    for duration in (1.0, 12.0):
+        log = Path(run_simulation(SimOptions(duration=duration, out=str(tmp_path), name=f"d{duration:g}")).log)
+        out = subprocess.run([sys.executable, "-c", code, "replay", str(log), "--save", str(log.with_suffix(".rrd")),
+                              "--no-spawn"], capture_output=True, text=True, check=True)
+        rss.append(int(out.stdout.split()[-1]) * 1024)  # [bytes] (the file says kB)
+    assert rss[1] - rss[0] < 25e6, rss
