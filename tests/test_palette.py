@@ -1,5 +1,5 @@
 """One palette: an object is drawn in the same colour in the PyBullet window and in the log's
-Foxglove scene (the Rerun replay's colours are checked in test_replay)."""
+Foxglove scene (the Rerun replay takes the same constants, as bytes through rgba8)."""
 
 from pathlib import Path
 

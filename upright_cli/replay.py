@@ -52,6 +52,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import FileError, UprightError
+from .palette import ARM_RGBA, BASE_RGBA, CYLINDER_RGBA, GOAL_RGBA, OBJECT_RGBA, OBSTACLE_RGBA, PATH_RGBA, TRAY_RGBA, rgba8
 
 #: Rerun application id and the timeline all data is logged on (simulated time, duration [s]).
 APPLICATION_ID = "upright"
@@ -69,14 +70,14 @@ RRD_MAGIC = b"RRF2"
 TOPICS = ("/robot_description", "/robot/state", "/ee/pose", "/objects/pose", "/obstacles/pose", "/objects/error",
           "/mpc/stats")
 
-_ROBOT_COLOUR = (170, 175, 185, 255)
-_BASE_COLOUR = (90, 95, 105, 255)
-_TRAY_COLOUR = (60, 60, 70, 255)
-_CYLINDER_COLOUR = (217, 89, 140, 255)  # the simulator's colours (sim.World._shapes)
-_OBJECT_COLOUR = (191, 153, 89, 255)
-_PATH_COLOUR = (40, 120, 230, 255)
-_GOAL_COLOUR = (30, 200, 60, 255)
-_OBSTACLE_COLOUR = (230, 60, 50, 110)
+_ROBOT_COLOUR = rgba8(ARM_RGBA)  # the palette every view of a run shares
+_BASE_COLOUR = rgba8(BASE_RGBA)
+_TRAY_COLOUR = rgba8(TRAY_RGBA)
+_CYLINDER_COLOUR = rgba8(CYLINDER_RGBA)
+_OBJECT_COLOUR = rgba8(OBJECT_RGBA)
+_PATH_COLOUR = rgba8(PATH_RGBA)
+_GOAL_COLOUR = rgba8(GOAL_RGBA)
+_OBSTACLE_COLOUR = rgba8(OBSTACLE_RGBA)
 
 
 def has_display() -> bool:
