@@ -76,7 +76,7 @@ LAYERS = [
     ("foundation", {"", "_quiet", "errors", "vocabulary", "provenance", "geometry", "disturbances", "log", "mpc.model",
                     "mpc.pattern"}),
     ("inputs", {"shapes", "arrangement", "robot_file", "obstacles", "scenario", "estimation", "mpc.config", "mpc.qp"}),
-    ("models", {"contacts", "friction", "balancing", "urdf", "robot"}),
+    ("models", {"contacts", "feasibility", "friction", "balancing", "urdf", "robot"}),
     ("controller", {"mpc"}),
     ("runs", {"planning", "bench", "scene", "sim"}),
     ("studies", {"campaign", "ray_engine", "report", "replay"}),

@@ -272,3 +272,21 @@ def test_scaled_split_measures_the_scaled_residual(arrangements):
     for k in range(6):
         xi = np.linalg.lstsq(WF, w * gi[k], rcond=None)[0]
         np.testing.assert_allclose(np.linalg.norm(T @ gi[k]), np.linalg.norm(w * gi[k] - WF @ xi), rtol=1e-9)
+
+
+def test_force_fit_of_a_frictionless_box_misses_exactly_the_tangential_weight():
+    """The one force-feasibility QP (upright_cli.feasibility): on a frictionless tray tilted by θ
+    a centred box's normal forces can carry only m g cos θ; the closest fit misses the
+    tangential m g sin θ exactly, and the exact problem has no solution. Level, both agree."""
+    from upright_cli.feasibility import fit_forces
+
+    bc = balancing_constraints(tall_box(mu=0.0), "full")  # mu = 0: scalar normal forces, f_n ≥ 0
+    theta = 5.0
+    b = bc.gravito_inertial(KinematicState.at_rest(np.stack([Ry(theta), np.eye(3)])))
+    lsq, exact = fit_forces(bc.F, bc.D, b, exact=False), fit_forces(bc.F, bc.D, b, exact=True)
+    assert lsq.residual[0] == pytest.approx(0.5 * G * np.sin(np.radians(theta)), rel=1e-6)
+    assert lsq.residual[1] < 1e-6 and exact.residual[1] < 1e-6
+    assert exact.xi[1].sum() == pytest.approx(0.5 * G, rel=1e-8)
+    assert list(exact.found) == [False, True]
+    assert bc.static_forces(KinematicState.at_rest(Ry(theta))) is None
+    np.testing.assert_allclose(bc.balance_residual(KinematicState.at_rest(Ry(theta))), lsq.residual[:1], rtol=1e-9)

@@ -22,7 +22,6 @@ Rotation Jacobians are with respect to a right (body-frame) perturbation
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 from functools import cached_property
 from typing import ClassVar, NamedTuple
@@ -32,6 +31,7 @@ import numpy as np
 from .arrangement import Arrangement
 from .contacts import ContactForceLayout, contact_wrench_matrix, force_layout, pyramid_matrix
 from .errors import UprightError
+from .feasibility import fit_forces
 from .vocabulary import GRAVITY_W, MODES, Mode, skew
 
 class KinematicState(NamedTuple):
@@ -154,52 +154,22 @@ class BalancingConstraints:
 
     def static_forces(self, kin: KinematicState) -> np.ndarray | None:
         """Smallest-norm forces satisfying every equality and inequality at each node, shape
-        (N, n_xi), or None when some node admits none (the objects cannot stay balanced)."""
-        import qpsolvers
-        from scipy import sparse
-
-        if self.n_xi == 0:
+        (N, n_xi), or None when some node admits none (the objects cannot stay balanced);
+        :func:`~upright_cli.feasibility.fit_forces`, exact."""
+        if self.n_xi == 0:  # a mode without force variables: none to find
             return np.zeros((len(kin.C_we), 0))
-        b = self.gravito_inertial(kin)
-        out = []
-        P = sparse.identity(self.n_xi, format="csc")
-        G = sparse.csc_matrix(-self.D)
-        A = sparse.csc_matrix(self.F)
-        for k in range(len(b)):
-            with warnings.catch_warnings():  # infeasibility is an answer here, not a warning
-                warnings.simplefilter("ignore")
-                xi = qpsolvers.solve_qp(P, np.zeros(self.n_xi), G, np.zeros(len(self.D)), A, b[k], solver="clarabel")
-            if xi is None:
-                return None
-            out.append(xi)
-        return np.array(out)
-
+        fit = fit_forces(self.F, self.D, self.gravito_inertial(kin), exact=True)
+        return fit.xi if fit.found.all() else None
 
     def balance_residual(self, kin: KinematicState) -> np.ndarray:
         """How far each node is from balanced: ``min over admissible xi of ‖GI(kin) - F xi‖``
         (xi in the friction pyramids), shape (N,) [N and N m mixed, as the rows of GI].
         Zero exactly when forces exist that balance every object; independent of how a
-        controller represents the constraints."""
-        import qpsolvers
-        from scipy import sparse
-
-        b = self.gravito_inertial(kin)
-        if self.n_xi == 0:
-            return np.linalg.norm(b, axis=1)
-        # variables (xi, e): min ½‖e‖² + tiny ½‖xi‖²  s.t.  F xi + e = b,  D xi ≥ 0 — the
-        # explicit residual e keeps the QP well conditioned where F has dependent columns
-        n, m = self.n_xi, self.F.shape[0]
-        P = sparse.diags(np.r_[np.full(n, 1e-9), np.ones(m)]).tocsc()
-        A = sparse.hstack([sparse.csc_matrix(self.F), sparse.identity(m)], format="csc")
-        G = sparse.hstack([sparse.csc_matrix(-self.D), sparse.csc_matrix((len(self.D), m))], format="csc")
-        out = np.zeros(len(b))
-        for k in range(len(b)):
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                sol = qpsolvers.solve_qp(P, np.zeros(n + m), G, np.zeros(len(self.D)), A, b[k], solver="clarabel",
-                                         tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
-            out[k] = np.linalg.norm(b[k] - self.F @ sol[:n]) if sol is not None else np.inf
-        return out
+        controller represents the constraints (:func:`~upright_cli.feasibility.fit_forces`,
+        least squares)."""
+        if self.n_xi == 0:  # no force variables (a mode without them): nothing offsets GI
+            return np.linalg.norm(self.gravito_inertial(kin), axis=1)
+        return fit_forces(self.F, self.D, self.gravito_inertial(kin), exact=False).residual
 
 
 class NoBalancing(BalancingConstraints):

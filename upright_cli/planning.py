@@ -103,12 +103,11 @@ def plot_plan(mpc: MPC, plan, path) -> dict:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import qpsolvers
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
-    from scipy import sparse
 
     from .balancing import KinematicState, balancing_constraints
+    from .feasibility import fit_forces
     from .vocabulary import GRAVITY_W
 
     robot = mpc.robot
@@ -117,19 +116,12 @@ def plot_plan(mpc: MPC, plan, path) -> dict:
     kin = KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)
     real = balancing_constraints(mpc.arr, "full")
     b = real.gravito_inertial(kin)
-    n, m = real.n_xi, real.F.shape[0]
-    # variables (xi, e): min 1/2 |e|^2 + tiny 1/2 |xi|^2  s.t.  F xi + e = b, D xi >= 0 — an exact
-    # feasibility test would fail on a solver-tolerance residual and leave the node blank
-    P = sparse.diags(np.r_[np.full(n, 1e-9), np.ones(m)]).tocsc()
-    A = sparse.hstack([sparse.csc_matrix(real.F), sparse.identity(m)], format="csc")
-    G = sparse.hstack([sparse.csc_matrix(-real.D), sparse.csc_matrix((len(real.D), m))], format="csc")
-    XI, residual = np.full((len(t), n), np.nan), np.full(len(t), np.nan)
-    for k in range(len(t)):
-        z = qpsolvers.solve_qp(P, np.zeros(n + m), G, np.zeros(len(real.D)), A, b[k], solver="clarabel")
-        if z is not None:
-            XI[k], residual[k] = z[:n], np.linalg.norm(z[n:])
+    # the least-squares fit: an exact feasibility test would fail on a solver-tolerance
+    # residual and leave the node blank
+    fit = fit_forces(real.F, real.D, b, exact=False)
+    XI, residual = fit.xi, fit.residual
     weight = float(real.mass.sum()) * abs(GRAVITY_W[2])
-    unbalanced = ~(residual <= 1e-4 * weight)  # NaN (the QP failed) counts as unbalanced
+    unbalanced = ~(residual <= 1e-4 * weight)  # inf (the QP failed) counts as unbalanced
     # the plan's own forces when it has them (robust's are frictionless, soft rows and all)
     bc, source = (mpc.bc, "planned") if mpc.nf else (real, "recovered")
     if mpc.nf:
