@@ -88,3 +88,87 @@ def test_shipped_wedge():
     r = minimum_friction(load_arrangement(ARR / "wedge.yaml"))
     assert r.mu_min == pytest.approx(math.tan(math.radians(7.5)), abs=1e-6)
     assert r.feasible_with_measured_mu
+
+
+# ---- normal forces ≥ 0 and the level-tray verdict ---------------------------------------------
+
+TRAY_HALF = 0.285 / 2  # the tray's half side [m] (arrangement.TRAY_SIDE_LENGTHS)
+
+
+def box_at(x: float, a: float = 0.06, h: float = 0.2, orientation=(0, 0, 0, 1)):
+    """A box of side a and height h at offset x along the tray's x axis (mu 0.5)."""
+    return parse_arrangement(f"""
+objects:
+  - {{name: box, shape: cuboid, side_lengths: [{a}, {a}, {h}], mass: 0.5, parent: tray, offset: [{x}, 0],
+     orientation: {list(orientation)}}}
+contacts:
+  - {{between: [tray, box], mu: 0.5}}
+""")
+
+
+@pytest.mark.parametrize("cone", ["pyramid", "exact"])
+def test_overhanging_com_cannot_rest_on_a_level_tray(cone):
+    """Box centred at x = 0.16, beyond the tray's edge at 0.1425: its support is the strip
+    [0.13, 0.1425] and its CoM lies outside it, so no pushing forces hold it on a level tray at
+    any mu. (It was reported balanced at mu = 0, by negative normal forces.) Only tilted by
+    φ, tan φ = (0.16 - 0.1425) / 0.1, is its CoM over the edge, which then needs mu ≥ tan φ."""
+    r = minimum_friction(box_at(0.16), cone)
+    assert not r.balanceable and r.level.tipping == ("box",)
+    assert "'box' would tip over" in r.level.reason
+    assert r.mu_min == pytest.approx((0.16 - TRAY_HALF) / 0.1, abs=1e-7)
+    assert math.tan(-r.pitch) == pytest.approx((0.16 - TRAY_HALF) / 0.1, abs=1e-6)
+
+
+def test_com_just_inside_the_support_needs_no_friction():
+    """Centred at x = 0.14, its CoM 2.5 mm inside the tray's edge (the support's outer side)."""
+    r = minimum_friction(box_at(0.14))
+    assert r.balanceable and r.level.reason == ""
+    assert r.mu_min == 0.0 and abs(r.pitch) < 1e-9
+
+
+def test_box_tilted_onto_one_edge_cannot_rest_on_a_level_tray():
+    """Rotated 15° about y, the box stands on one bottom edge at x_e = (a/2) cos 15° - (h/2) sin 15°
+    = 3.1 mm with its CoM at height z_c = (a/2) sin 15° + (h/2) cos 15° above x = 0: on a level
+    tray it tips. Only a tray tilted by atan(x_e / z_c) puts the CoM over the edge."""
+    th = math.radians(15)
+    r = minimum_friction(box_at(0.0, orientation=(0, math.sin(th / 2), 0, math.cos(th / 2))))
+    x_e, z_c = 0.03 * math.cos(th) - 0.1 * math.sin(th), 0.03 * math.sin(th) + 0.1 * math.cos(th)
+    assert not r.balanceable and r.level.tipping == ("box",)
+    assert r.mu_min == pytest.approx(x_e / z_c, abs=1e-7)
+
+
+#: minimum_friction's values for the shipped arrangements before normal forces were kept ≥ 0
+#: (their supports hold them, so the fix must leave them exactly as they were).
+SHIPPED_MU_MIN = {("wedge", "pyramid"): (0.13165255449712276, 0.13165255449712276),
+                  ("wedge", "exact"): (0.1316525461152196, 0.1316525461152196)}
+
+
+@pytest.mark.parametrize("cone", ["pyramid", "exact"])
+@pytest.mark.parametrize("name", ["bottle", "arch", "cups", "dice", "box", "wedge", "stack3"])
+def test_shipped_arrangements_are_balanceable_and_unchanged(name, cone):
+    from upright_cli.arrangement import resolve_arrangement
+
+    r = minimum_friction(load_arrangement(resolve_arrangement(name)), cone)
+    assert r.balanceable
+    expected = SHIPPED_MU_MIN.get((name, cone), (0.0,) * len(r.mu_per_contact))
+    assert r.mu_per_contact == tuple(expected)
+
+
+def test_cli_says_plainly_when_an_arrangement_cannot_be_balanced(tmp_path):
+    import json
+
+    from click.testing import CliRunner
+
+    from upright_cli.cli import main
+
+    path = tmp_path / "over.yaml"
+    path.write_text("objects:\n  - {name: box, shape: cuboid, side_lengths: [0.06, 0.06, 0.2], mass: 0.5, parent: tray, "
+                    "offset: [0.16, 0]}\ncontacts:\n  - {between: [tray, box], mu: 0.5}\n")
+    runner = CliRunner()
+    for cmd in ("inspect", "min-friction"):
+        out = json.loads(runner.invoke(main, [cmd, str(path), "--json"]).output)
+        assert out["balanceable"] is False and "'box' would tip over" in out["reason"]
+        text = runner.invoke(main, [cmd, str(path)]).output
+        assert ("balanceable at rest on a level tray: NO" if cmd == "inspect" else "NOT balanceable on a level tray") in text
+    shipped = json.loads(runner.invoke(main, ["inspect", str(ARR / "box.yaml"), "--json"]).output)
+    assert shipped["balanceable"] is True and shipped["reason"] is None

@@ -227,8 +227,10 @@ def inspect(file, as_json):
     the margin.
     """
     from .arrangement import load_arrangement
+    from .friction import level_balance
 
     arr = load_arrangement(file)
+    level = level_balance(arr)
     objects = [
         {"name": b.name, "shape": b.shape, "mass": b.mass, "parent": b.parent, "fixture": b.fixture,
          "com": b.com_e.tolist(), "inertia": b.inertia_e.tolist()}
@@ -241,7 +243,8 @@ def inspect(file, as_json):
     ]
     if as_json:
         click.echo(_dumps({"arrangement": arr.name, "description": arr.description,
-                               "objects": objects, "contacts": contacts}))
+                               "objects": objects, "contacts": contacts,
+                               "balanceable": level.balanceable, "reason": level.reason or None}))
         return
     click.echo(f"{arr.name}: {arr.description}".rstrip(": "))
     click.echo("\nObjects (tray frame)")
@@ -262,6 +265,8 @@ def inspect(file, as_json):
                          "mu": f"{c['mu']:.3g}" if first else "",
                          "mu - margin": f"{c['mu_after_margin']:.3g}" if first else ""})
     click.echo(_table(rows))
+    click.echo("\nbalanceable at rest on a level tray: " + ("yes (with enough friction; see `upright min-friction`)"
+                                                          if level.balanceable else f"NO - {level.reason}"))
 
 
 @main.command("min-friction")
@@ -295,16 +300,23 @@ def min_friction(file, cone, as_json):
             "contacts": [{"between": [c.first, c.second], "mu": c.mu, "mu_min": num(m)}
                          for c, m in zip(arr.contacts, res.mu_per_contact)],
             "feasible_with_measured_mu": res.feasible_with_measured_mu,
+            "balanceable": res.balanceable,
+            "reason": res.level.reason or None,
         }))
         return
     click.echo(f"{arr.name}: minimum statically-feasible friction ({cone} cones)")
+    if not res.balanceable:
+        click.echo(f"NOT balanceable on a level tray at any mu: {res.level.reason}. The values below hold only "
+                   "with the tray already tilted as shown (an object on one edge is then balanced, but unstably).")
     click.echo(_table([{"between": c.label, "measured mu": f"{c.mu:.4g}", "minimum mu": f"{m:.4f}"}
                        for c, m in zip(arr.contacts, res.mu_per_contact)]))
     if finite:
         click.echo(f"tray tilt: roll {math.degrees(res.roll) + 0.0:.3f} deg, pitch {math.degrees(res.pitch) + 0.0:.3f} deg")
     else:
         click.echo("no friction coefficient balances this arrangement at rest at any tilt below 90 deg")
-    if res.feasible_with_measured_mu:
+    if res.feasible_with_measured_mu and not res.balanceable:
+        click.echo("balanced at rest with the measured mu: only on the tilted tray, never placed on the level one")
+    elif res.feasible_with_measured_mu:
         click.echo("balanced at rest with the measured mu: yes")
     else:
         click.echo("balanced at rest with the measured mu: NO - the measured friction cannot hold this "

@@ -15,6 +15,17 @@ which is quasi-convex in mu and handled by bisection:
    the others capped at their current values. Each step keeps a feasible point, so the final
    per-pair values are *jointly* feasible — robust mode can use them together.
 
+The cones hold ``f_n ≥ 0`` at mu = 0 by rows of their own: the pyramid's rows and the circular
+cone ``‖f_t‖ ≤ mu f_n`` imply it only for mu > 0, and at mu = 0 nothing else would stop a
+"balance" from pulling the object down at one edge (negative normal forces).
+
+Separately, :func:`level_balance` asks whether the arrangement can rest on a *level* tray at
+all, with friction unbounded (only ``f_n ≥ 0``): no coefficient helps an object whose weight,
+with whatever rests on it, acts outside its support — it tips. Such an arrangement cannot be
+placed on the tray at home; the tilted problem above may still have a solution (the tray held
+at that tilt, the objects in a possibly unstable equilibrium), which is reported beside the
+verdict.
+
 The tilt reported is the least tilt that balances everything at the final coefficients, as
 roll and pitch with ``C_we = R_y(pitch) R_x(roll)`` (yaw is irrelevant), so
 ``u = (-sin pitch, sin roll cos pitch, cos roll cos pitch)``.
@@ -31,7 +42,8 @@ from typing import Literal
 import numpy as np
 
 from .arrangement import Arrangement
-from .contacts import contact_wrench_matrix, force_layout, pyramid_matrix
+from .contacts import ContactForceLayout, contact_wrench_matrix, force_layout, pyramid_matrix
+from .feasibility import fit_forces
 
 Cone = Literal["pyramid", "exact"]
 G = 9.81
@@ -49,6 +61,7 @@ class MinFriction:
     mu_per_contact: minimum per entry of ``arrangement.contacts`` (inf when impossible)
     roll, pitch: tray tilt found [rad] (nan when impossible)
     feasible_with_measured_mu: some tilt balances everything with the measured coefficients
+    level: whether the arrangement can rest on a level tray at any mu (:func:`level_balance`)
     """
 
     arrangement: str
@@ -58,6 +71,74 @@ class MinFriction:
     roll: float
     pitch: float
     feasible_with_measured_mu: bool
+    level: LevelBalance
+
+    @property
+    def balanceable(self) -> bool:
+        """The objects can be placed at rest on the level tray (with enough friction)."""
+        return self.level.balanceable
+
+
+@dataclass(frozen=True)
+class LevelBalance:
+    """Result of :func:`level_balance`.
+
+    balanceable: some contact forces with normal forces ≥ 0 (friction unbounded) hold every
+        object at rest on the level tray
+    tipping: the objects that no such forces hold, in file order (empty when balanceable)
+    unbalanced: the closest forces' residual on each of those objects, shape (len(tipping),)
+        [N and N m mixed, the rows of its Newton–Euler equations]
+    """
+
+    balanceable: bool
+    tipping: tuple[str, ...] = ()
+    unbalanced: tuple[float, ...] = ()
+
+    @property
+    def reason(self) -> str:
+        """Why not, in one sentence ("" when balanceable)."""
+        if self.balanceable:
+            return ""
+        names = ", ".join(f"'{n}'" for n in self.tipping) or "the objects"
+        return (f"{names} would tip over, the weight (with whatever rests on it) acting outside the support; "
+                "only contact forces that pull (normal force < 0) would hold it")
+
+
+def normal_rows(layout: ContactForceLayout) -> np.ndarray:
+    """N, shape (P, n_xi): ``N xi ≥ 0`` is ``f_n ≥ 0`` at every contact point."""
+    N = np.zeros((len(layout.index), layout.n_xi))
+    N[np.arange(len(layout.index)), layout.index] = 1.0
+    return N
+
+
+#: Share of the objects' weight [N] below which the level fit's residual on an object counts as
+#: solver round-off rather than tipping (only used to name the objects).
+LEVEL_RESIDUAL_TOL = 1e-6
+
+
+def level_balance(arr: Arrangement) -> LevelBalance:
+    """Whether some contact forces push (``f_n ≥ 0``, tangential forces unbounded: any mu) and
+    hold every balanced object at rest on a level tray: ``F xi = M (-g)`` exactly
+    (:func:`~upright_cli.feasibility.fit_forces`). For a single object on the tray this is the
+    CoM above the convex hull of its contact points. When they cannot, the objects named are
+    those the closest such forces leave unbalanced by more than :data:`LEVEL_RESIDUAL_TOL` of
+    the total weight."""
+    bodies = arr.balanced_bodies
+    if not bodies or not arr.contacts:
+        return LevelBalance(bool(not bodies))
+    layout = force_layout(arr, [1.0] * len(arr.contacts), inset=True)  # 3-D forces everywhere
+    F = contact_wrench_matrix(arr, layout)
+    b = np.zeros(F.shape[0])
+    for i, body in enumerate(bodies):
+        b[6 * i + 2] = G * body.mass  # at rest on a level tray: m (a - g) = (0, 0, m g), no torque
+    D = normal_rows(layout)
+    if fit_forces(F, D, b, exact=True).found[0]:
+        return LevelBalance(True)
+    fit = fit_forces(F, D, b, exact=False)
+    per_object = np.linalg.norm((b - F @ fit.xi[0]).reshape(-1, 6), axis=1)
+    weight = G * sum(body.mass for body in bodies)
+    bad = np.flatnonzero(per_object > LEVEL_RESIDUAL_TOL * weight)
+    return LevelBalance(False, tuple(bodies[i].name for i in bad), tuple(float(per_object[i]) for i in bad))
 
 
 class StaticFeasibility:
@@ -72,6 +153,7 @@ class StaticFeasibility:
         self.arr, self.cone = arr, cone
         self.layout = force_layout(arr, [1.0] * len(arr.contacts), inset=True)  # all 3-D forces
         n_xi = self.layout.n_xi
+        self._normal = normal_rows(self.layout)
         F = contact_wrench_matrix(arr, self.layout)
         M = np.zeros((F.shape[0], 3))
         for i, b in enumerate(arr.balanced_bodies):
@@ -87,16 +169,21 @@ class StaticFeasibility:
 
     def _cone_rows(self, mu_points: np.ndarray):
         lay = dataclasses.replace(self.layout, mu=mu_points)
+        # f_n ≥ 0 where mu = 0: where mu > 0 the cone implies it, and leaving those rows out keeps
+        # the problem (and the bisection's answers) exactly as without this rule
+        free = self._normal[mu_points == 0]
+        normal = -np.hstack([free, np.zeros((len(free), 2))])
         if self.cone == "pyramid":
             D = pyramid_matrix(lay)
             A = -np.hstack([D, np.zeros((len(D), 2))])
-            return A, [self._clarabel.NonnegativeConeT(len(D))]
-        rows = []
+            return np.vstack([A, normal]), [self._clarabel.NonnegativeConeT(len(D) + len(normal))]
+        rows = [normal]
         for i, mu in zip(lay.index, lay.mu):
             R = np.zeros((3, self.n_x))
             R[0, i], R[1, i + 1], R[2, i + 2] = -mu, -1.0, -1.0  # s = (mu f_n, f_t1, f_t2) ∈ SOC
             rows.append(R)
-        return np.vstack(rows), [self._clarabel.SecondOrderConeT(3) for _ in rows]
+        cones = [self._clarabel.NonnegativeConeT(len(normal))] if len(normal) else []
+        return np.vstack(rows), cones + [self._clarabel.SecondOrderConeT(3) for _ in rows[1:]]
 
     def solve(self, mu_per_contact) -> np.ndarray | None:
         """(d_x, d_y) of the least tilt balancing everything, or None if none does."""
@@ -131,7 +218,8 @@ def minimum_friction(arr: Arrangement, cone: Cone = "pyramid") -> MinFriction:
     """Minimum statically-feasible friction coefficient of every contact pair of ``arr``."""
     n = len(arr.contacts)
     if not arr.balanced_bodies:  # only fixtures: nothing rests on friction, at any tilt
-        return MinFriction(arr.name, cone, 0.0, (0.0,) * n, 0.0, 0.0, True)
+        return MinFriction(arr.name, cone, 0.0, (0.0,) * n, 0.0, 0.0, True, LevelBalance(True))
+    level = level_balance(arr)
     prob = StaticFeasibility(arr, cone)
     measured_ok = prob.solve([c.mu for c in arr.contacts]) is not None
     if n == 0 or prob.solve([0.0] * n) is not None:
@@ -142,7 +230,7 @@ def minimum_friction(arr: Arrangement, cone: Cone = "pyramid") -> MinFriction:
             hi *= 2
             if hi > MU_MAX:
                 inf = math.inf
-                return MinFriction(arr.name, cone, inf, (inf,) * n, math.nan, math.nan, measured_ok)
+                return MinFriction(arr.name, cone, inf, (inf,) * n, math.nan, math.nan, measured_ok, level)
         common = _bisect(lambda t: prob.solve([t] * n) is not None, 0.0, hi)
     mus = [common] * n
     if common > 0:
@@ -155,4 +243,4 @@ def minimum_friction(arr: Arrangement, cone: Cone = "pyramid") -> MinFriction:
             mus[k] = _bisect(ok, 0.0, mus[k])
     d = prob.solve(mus)
     roll, pitch = tilt_from_d(d)
-    return MinFriction(arr.name, cone, max(mus, default=0.0), tuple(mus), roll, pitch, measured_ok)
+    return MinFriction(arr.name, cone, max(mus, default=0.0), tuple(mus), roll, pitch, measured_ok, level)
