@@ -111,14 +111,13 @@ def _rolled(arrangement, mode, robot=None, solver=None, updates=3):
 def test_the_condensed_qp_is_the_sparse_qp_with_the_states_eliminated(arrangement, mode, robot):
     mpc, x = _rolled(arrangement, mode, robot)
     t = 0.03
-    mpc._t = t
     z = mpc.shifted(mpc.plan_, t)
     x = x + 1e-3  # a measurement off the plan: the initial-state rows matter
-    p = mpc._point(z)
-    qp = mpc._assemble(p, x)
-    brute = Condensation(mpc.layout, mpc.A, mpc.B)
+    p = mpc.problem.point(z, t)
+    qp = mpc.problem.assemble(p, x)
+    brute = Condensation(mpc.problem.layout, mpc.problem.A, mpc.problem.B)
     ref = brute.condense(qp)
-    cd = Condenser(mpc)
+    cd = Condenser(mpc.problem)
     cq, const = cd.assemble(p, x)
     perm = np.searchsorted(brute.free, cd.free)  # the two order w differently
     ref = dataclasses.replace(ref, H_blocks=(ref.H[np.ix_(perm, perm)],), f=ref.f[perm], C=ref.C[:, perm])
@@ -145,7 +144,7 @@ def test_the_condensed_qp_is_the_sparse_qp_with_the_states_eliminated(arrangemen
     assert len(cq.H_blocks[0]) == cd.nu and not np.any(ref.H[: cd.nu, cd.nu :])
     # the bound rows: every state of nodes 1…N, then the jerks and slacks, as lb ≤ z ≤ ub
     Cw = C[m:] @ w
-    L = mpc.layout
+    L = mpc.problem.layout
     bz = np.r_[zw[L.ix[1:]].ravel() - cq.d[L.ix[1:]].ravel(), zw[L.iu].ravel(), zw[L.is_].ravel()]
     np.testing.assert_allclose(Cw, bz, rtol=0, atol=1e-14)
     lb = np.r_[qp.lb[L.ix[1:]].ravel() - cq.d[L.ix[1:]].ravel(), qp.lb[L.iu].ravel(), qp.lb[L.is_].ravel()]
@@ -162,10 +161,9 @@ def test_daqp_gives_the_sparse_qps_optimum_over_a_rollout(arrangement, mode):
     for i in range(1, 31):
         t = 0.01 * i
         z = mpc.shifted(mpc.plan_, t)
-        mpc._t = t
-        p, problem, sol, _ = mpc._sqp_step(z, x)
+        p, problem, sol, _ = mpc._sqp_step(z, x, t)
         assert sol.success and not sol.fallback, sol.status
-        qp = mpc._assemble(p, x)
+        qp = mpc.problem.assemble(p, x)
         ref = ref_solver.solve(qp)
         assert ref.success
         X1, U1, _, S1 = mpc.unpack(sol.x)
@@ -175,7 +173,7 @@ def test_daqp_gives_the_sparse_qps_optimum_over_a_rollout(arrangement, mode):
         assert qp.violation(sol.x) <= 1e-8
         zn = z + sol.x
         X, U, XI, S = mpc.unpack(zn)
-        mpc.plan_, mpc._z = Plan(t, mpc.dt, X, U, XI, S), zn
+        mpc.adopt(Plan(t, mpc.dt, X, U, XI, S))
         x = mpc.plan_.state(t + 0.01)
     assert worst <= 1e-6, worst
 
@@ -218,7 +216,7 @@ def test_both_rows_of_a_band_are_screened_together():
     """Upward mode's band |g| ≤ s: a step that moves g across zero trades one row for the
     other; with the pair screened together no update needs the fallback."""
     mpc, x = _rolled("bottle", "upward", solver="daqp", updates=1)
-    cq, _ = mpc.condenser.assemble(mpc._point(mpc.shifted(mpc.plan_, 0.01)), x)
+    cq, _ = mpc.condenser.assemble(mpc.problem.point(mpc.shifted(mpc.plan_, 0.01), 0.01), x)
     pairs = np.flatnonzero(cq.partner >= 0)
     assert len(pairs) and np.array_equal(cq.partner[cq.partner[pairs]], pairs)
     # the halves' jerk columns are opposite (g and −g), their slack columns alike (+s)

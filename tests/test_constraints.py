@@ -53,14 +53,18 @@ def problem(request):
     return _mpc(*request.param)
 
 
+#: The update time of the perturbed points [s]: obstacles predicted from a time in flight.
+T_FLIGHT = 0.3
+
+
 def _perturbed(mpc, x0, seed):
     """A point away from rest: moving, accelerating, with forces and positive slacks."""
     rng = np.random.default_rng(seed)
-    z = mpc.initial_guess(x0) + 0.05 * rng.standard_normal(mpc.nz)
-    X, U, XI, S = mpc.unpack(z)
-    X[:, mpc.nq :] *= 10  # velocities and accelerations of ~0.5: every term of the chain rule matters
-    mpc._t = 0.3  # obstacles predicted from a time in flight
-    return mpc.pack(X, U, XI, np.abs(S))
+    tr = mpc.problem
+    z = mpc.initial_guess(x0) + 0.05 * rng.standard_normal(tr.nz)
+    X, U, XI, S = tr.unpack(z)
+    X[:, tr.nq :] *= 10  # velocities and accelerations of ~0.5: every term of the chain rule matters
+    return tr.pack(X, U, XI, np.abs(S))
 
 
 def test_every_block_jacobian_matches_central_differences(problem):
@@ -68,14 +72,15 @@ def test_every_block_jacobian_matches_central_differences(problem):
     at once (a node's rows depend on that node's variables alone)."""
     mpc, x0 = problem
     z = _perturbed(mpc, x0, seed=1)
-    p = mpc._point(z)
+    mpc = mpc.problem  # the transcription's blocks and points
+    p = mpc.point(z, T_FLIGHT)
     X, U, XI, S = mpc.unpack(z)
     h = 1e-6
     for b in mpc.blocks:
         nodes = mpc.layout.nodes(b)
 
         def value(X_, XI_):
-            return b.value(mpc._point(mpc.pack(X_, U, XI_, S), derivatives=False))[nodes]
+            return b.value(mpc.point(mpc.pack(X_, U, XI_, S), T_FLIGHT, derivatives=False))[nodes]
 
         if b.state:
             J = b.state_jacobian(p)[nodes]
@@ -94,7 +99,7 @@ def test_every_block_jacobian_matches_central_differences(problem):
 
 
 def test_problems_cover_every_block_class():
-    seen = {type(b) for p in PROBLEMS for b in _mpc(*p)[0].blocks}
+    seen = {type(b) for p in PROBLEMS for b in _mpc(*p)[0].problem.blocks}
     assert seen == {AlignedNormal, BalancingEquality, ForceFreeBand, FrictionPyramid, ObstacleClearance,
                     SelfCollision, TrayAboveGround, WrenchCone}
     assert all(issubclass(c, Block) for c in seen)
@@ -105,8 +110,9 @@ def test_qp_rows_are_the_blocks_values(problem):
     (inequalities, in h; a band's second half −(−g + s)); its state columns hold dg/dx."""
     mpc, x0 = problem
     z = _perturbed(mpc, x0, seed=2)
-    p = mpc._point(z)
-    qp = mpc._assemble(p, x0)
+    mpc = mpc.problem
+    p = mpc.point(z, T_FLIGHT)
+    qp = mpc.assemble(p, x0)
     L, S = mpc.layout, p.S
     A, G = qp.A.toarray(), qp.G.toarray()
     for i, b in enumerate(mpc.blocks):

@@ -170,7 +170,7 @@ def sample_qp(robot, arrangements):
         mpc.update(0.01 * i, x)
         x = mpc.plan_.state(0.01 * (i + 1))
     z = mpc.shifted(mpc.plan_, 0.3)
-    return mpc._assemble(mpc._point(z), x)
+    return mpc.problem.assemble(mpc.problem.point(z, 0.3), x)
 
 
 def assert_same_optimum(qp, solver):
@@ -187,7 +187,7 @@ def test_every_backend_finds_the_same_optimum(robot, arrangements, solver):
     """The first QP from home in `none` mode: dynamics, limits and EE tracking."""
     mpc = make_mpc(robot, arrangements["bottle"], "none", min_tray_height=None, self_collision=False)
     x = home_state(robot)
-    assert_same_optimum(mpc._assemble(mpc._point(mpc.initial_guess(x)), x), solver)
+    assert_same_optimum(mpc.problem.assemble(mpc.problem.point(mpc.initial_guess(x), 0.0), x), solver)
 
 
 @pytest.mark.parametrize("solver", ["piqp", "piqp-multistage", "clarabel", "proxqp"])
@@ -244,11 +244,11 @@ def test_problem_sizes(robot, arrangements):
     eliminated, the bottle's 4 support points give 4 wrench-cone facets per node."""
     mpc = make_mpc(robot, arrangements["bottle"], "robust", balancing="forces", min_tray_height=None,
                    self_collision=False)
-    assert mpc.nz == 21 * 27 + 20 * 9 + 21 * 4 + 21
-    assert make_mpc(robot, arrangements["bottle"], "robust", balancing="forces").nz == mpc.nz + 21
-    cone = make_mpc(robot, arrangements["bottle"], "robust", min_tray_height=None, self_collision=False)
+    assert mpc.problem.nz == 21 * 27 + 20 * 9 + 21 * 4 + 21
+    assert make_mpc(robot, arrangements["bottle"], "robust", balancing="forces").problem.nz == mpc.problem.nz + 21
+    cone = make_mpc(robot, arrangements["bottle"], "robust", min_tray_height=None, self_collision=False).problem
     assert cone.cone and cone.nz == 21 * 27 + 20 * 9 + 21 and cone.block(WrenchCone).rows == 4
-    full = make_mpc(robot, arrangements["cups"], "full", balancing="forces")
+    full = make_mpc(robot, arrangements["cups"], "full", balancing="forces").problem
     assert full.nf == 84 and full.block(FrictionPyramid).rows == 112
 
 
@@ -301,9 +301,10 @@ def test_self_collision_pairs_are_clear_at_home(robot, arrangements):
     """The objects' sphere against forearm, shoulder and base: four pairs, each more than 10 cm
     clear at home (their Jacobian: tests/test_constraints.py)."""
     mpc = make_mpc(robot, arrangements["bottle"], "robust")
-    block = mpc.block(SelfCollision)
+    block = mpc.problem.block(SelfCollision)
     assert block.rows == 4
-    assert (block.value(mpc._point(mpc.initial_guess(home_state(robot)), derivatives=False)) > 0.1).all()
+    point = mpc.problem.point(mpc.initial_guess(home_state(robot)), 0.0, derivatives=False)
+    assert (block.value(point) > 0.1).all()
 
 
 def test_slack_grouping_per_row(robot, arrangements):
@@ -313,11 +314,12 @@ def test_slack_grouping_per_row(robot, arrangements):
     cfg = load_config(mode="full", balancing="forces")
     node = MPC(robot, arrangements["cups"], cfg, goal_from_offset(robot, GOALS[0]))
     row = MPC(robot, arrangements["cups"], _with_slack(cfg, grouping="row", linear=0.0), goal_from_offset(robot, GOALS[0]))
+    z = row.initial_guess(home_state(robot))
+    node, row = node.problem, row.problem
     assert node.ns == 2 and row.ns == 112 + 1
     assert row.nz == node.nz + 21 * 111
     x = home_state(robot)
-    z = row.initial_guess(x)
-    qp = row._assemble(row._point(z), x)
+    qp = row.assemble(row.point(z, 0.0), x)
     sol = make_solver("piqp", 1e-9).solve(qp)
     assert sol.success and qp.violation(sol.x) < 1e-7
     _, _, XI, S = row.unpack(z + sol.x)  # the QP solves for the step
@@ -329,8 +331,8 @@ def test_slack_grouping_per_row(robot, arrangements):
 def test_soft_equalities_move_force_free_rows_into_least_squares(robot):
     arr = load_arrangement(ARR / "arch.yaml")
     r_d = goal_from_offset(robot, GOALS[0])
-    soft = MPC(robot, arr, load_config(mode="robust"), r_d)
-    exact = MPC(robot, arr, _with_slack(load_config(mode="robust"), equalities="exact"), r_d)
+    soft = MPC(robot, arr, load_config(mode="robust"), r_d).problem
+    exact = MPC(robot, arr, _with_slack(load_config(mode="robust"), equalities="exact"), r_d).problem
     assert soft.block(ForceFreeBand) is None
     assert len(soft.T_c) == exact.block(ForceFreeBand).rows + len(exact.T_c) > len(exact.T_c)
 
@@ -345,7 +347,7 @@ def test_balancing_and_collision_rows_never_share_a_slack(robot, name, mode, equ
     ground or self-collision row on the collision slack, never the other (one per node each)."""
     arr = load_arrangement(ARR / f"{name}.yaml")
     cfg = _with_slack(load_config(mode=mode, balancing=balancing), equalities=equalities)
-    mpc = MPC(robot, arr, cfg, goal_from_offset(robot, GOALS[0]))
+    mpc = MPC(robot, arr, cfg, goal_from_offset(robot, GOALS[0])).problem
     G = mpc.pat_G.matrix().tocsr()
     k, L = 3, mpc.layout
     slack_cols = {int(L.so[k]): "balancing", int(L.so[k] + L.n_sbal): "collision"}
@@ -405,7 +407,7 @@ def test_a_non_finite_obstacle_never_becomes_the_plan(robot, arrangements, solve
     assert mpc.update(0.0, x).success
     good = mpc.plan_
     broken = MPC(robot, arrangements["bottle"], cfg, goal_from_offset(robot, (2.0, 0.0, -0.25)), (_BrokenObstacle(value),))
-    broken.plan_, broken._z = good, broken.pack(good.X, good.U, good.XI, good.S)
+    broken.adopt(good)
     r = broken.update(0.01, good.state(0.01))
     assert not r.success and broken.plan_ is good and "not finite" in r.status, r.status
     assert np.all(np.isfinite(broken.plan_.U))

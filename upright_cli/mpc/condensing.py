@@ -223,7 +223,7 @@ class Condenser:
         self._eq_mask[: self.m_eq] = True
         self._node = np.zeros(m_b, int)  # each block row's node
         partner = np.full(m, -1)
-        for blk, (nodes, rows) in zip(tr.blocks, tr._placed):
+        for blk, (nodes, rows) in zip(tr.blocks, tr.placed):
             at = np.repeat(nodes, blk.rows)
             if blk.kind == "equality":
                 self._node[self.eq_index[rows]] = at
@@ -239,7 +239,7 @@ class Condenser:
         """A pattern's matrix (A's if ``equality``, else G's) with the blocks' state-column
         values zeroed, dense on w's columns."""
         vals = pattern.values.copy()
-        for blk, s in zip(self.tr.blocks, self.tr._state_slices):
+        for blk, s in zip(self.tr.blocks, self.tr.state_slices):
             if s is not None and (blk.kind == "equality") == equality:
                 vals[s] = 0.0
         M = _dense(pattern, vals)
@@ -256,10 +256,10 @@ class Condenser:
     def assemble(self, p, x_hat) -> tuple[CondensedQP, float]:
         """The condensed QP at a linearisation point, and the constant its objective omits
         (``½ zᵀPz + cᵀz = ½ wᵀHw + fᵀw + const``), from the same block rows and step bounds
-        as :meth:`~.problem.Transcription._assemble`."""
+        as :meth:`~.problem.Transcription.assemble`."""
         tr, L, nq = self.tr, self.L, self.nq
         c, F = tr.objective.factored(p)  # each node's state Hessian: diag(D) + F_kᵀ F_k
-        d = self.offset(x_hat - p.X[0], -tr._dynamics_defect(p.X, p.U))
+        d = self.offset(x_hat - p.X[0], -tr.dynamics_defect(p.X, p.U))
         # objective: f = c_w + Γᵀ (Px d + c_x), const = ½ dᵀ Px d + c_xᵀ d
         cx = c[L.ix]
         Fd = (F @ d[..., None])[..., 0]
@@ -271,7 +271,7 @@ class Condenser:
         # rows: each block row's state Jacobian at its node, and its constant side
         J_all = np.zeros((self.m_eq + self.m_in, self.nx))
         le, li = np.zeros(self.m_eq), np.zeros(self.m_in)
-        for _, blk, nodes, rows, g, J, s in tr._block_rows(p):
+        for _, blk, nodes, rows, g, J, s in tr.block_rows(p):
             Jr = None if J is None else J.reshape(-1, J.shape[2])
             if blk.kind == "equality":
                 r = self.eq_index[rows]
@@ -289,7 +289,7 @@ class Condenser:
                     J_all[r + blk.rows, : Jr.shape[1]] = -Jr
         Jd = np.einsum("rc,rc->r", J_all, d[self._node])  # the block rows at the states d
         # bounds: states of nodes 1…N (C w = dX there), then jerks and slacks
-        lb, ub = tr._step_bounds(p)
+        lb, ub = tr.step_bounds(p)
         d_x = d[1:].ravel()
         lo = np.concatenate([le - Jd[: self.m_eq], li - Jd[self.m_eq :], lb[L.ix[1:]].ravel() - d_x, lb[L.iu].ravel(),
                              lb[L.is_].ravel()])

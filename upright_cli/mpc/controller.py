@@ -157,14 +157,23 @@ class Plan:
         return u, a, v
 
 
-class MPC(Transcription):
-    """The balancing MPC: real-time SQP on the horizon's QP (:class:`~.problem.Transcription`,
-    which takes the same arguments), a plan in force between updates, and planning to
-    convergence. solver: the QP solver's name (default the configuration's)."""
+def _from_problem(name: str) -> property:
+    """A read-only attribute of the MPC that is its transcription's."""
+    return property(lambda self: getattr(self.problem, name), doc=f"The transcription's ``{name}``.")
+
+
+class MPC:
+    """The balancing MPC: real-time SQP on the horizon's QP, a plan in force between updates,
+    and planning to convergence. It holds the QP's transcription (``problem``, a
+    :class:`~.problem.Transcription` built from the same arguments) and hands it the time of
+    each update explicitly. solver: the QP solver's name (default the configuration's)."""
+
+    robot, arr, cfg, r_dw_w, obstacles = (_from_problem(n) for n in ("robot", "arr", "cfg", "r_dw_w", "obstacles"))
+    N, dt, nq, nf, bc, cone = (_from_problem(n) for n in ("N", "dt", "nq", "nf", "bc", "cone"))
 
     def __init__(self, robot, arrangement: Arrangement, config: ControllerConfig, r_dw_w, obstacles=(), mu_min=None,
                  solver: str | None = None):
-        super().__init__(robot, arrangement, config, r_dw_w, obstacles, mu_min)
+        self.problem = Transcription(robot, arrangement, config, r_dw_w, obstacles, mu_min)
         self.solver_name = solver or config.solver
         if self.solver_name == "auto":  # condensing pays where w is the jerks and slacks alone
             self.solver_name = "piqp" if self.nf else "daqp"
@@ -178,7 +187,7 @@ class MPC(Transcription):
             # the condenser's constants included, whose last bits would otherwise depend on how
             # many threads BLAS started with
             single_blas_thread()
-            self.condenser = Condenser(self)
+            self.condenser = Condenser(self.problem)
             self.active_set = DaqpBackend()
             self.solver = make_solver("piqp", config.qp_tolerance, stages=self.N + 1)
         else:
@@ -201,7 +210,7 @@ class MPC(Transcription):
             if xi is None:  # not balanceable here: least-squares forces are the best start
                 xi = np.linalg.lstsq(self.bc.F, self.bc.gravito_inertial(kin)[0], rcond=None)[0][None]
             XI[:] = xi[0]
-        return self.pack(X, U, XI, np.zeros((self.N + 1, self.ns)))
+        return self.problem.pack(X, U, XI, np.zeros((self.N + 1, self.problem.ns)))
 
     def shifted(self, plan: Plan, t: float) -> np.ndarray:
         """Warm start at time t: the plan sampled at t + k dt (jerk held; forces interpolated)."""
@@ -215,17 +224,31 @@ class MPC(Transcription):
         jn = np.minimum(j + 1, N)
         frac = np.clip(sigma / dt, 0, 1)[:, None]
         XI = plan.XI[j] + frac * (plan.XI[jn] - plan.XI[j])
-        return self.pack(X, U, XI, np.zeros((N + 1, self.ns)))
+        return self.problem.pack(X, U, XI, np.zeros((N + 1, self.problem.ns)))
+
+    def unpack(self, z: np.ndarray):
+        """(X, U, XI, S) of a flat z (:meth:`~.problem.Transcription.unpack`)."""
+        return self.problem.unpack(z)
+
+    def cost(self, z: np.ndarray) -> float:
+        """The objective at z (:meth:`~.problem.Transcription.cost`)."""
+        return self.problem.cost(z)
+
+    def evaluate(self, plan: Plan, x_hat=None):
+        """The plan's constraint residuals (:meth:`~.problem.Transcription.evaluate`)."""
+        return self.problem.evaluate(plan, x_hat)
 
     # ---- SQP -----------------------------------------------------------------------------------------
 
-    def _sqp_step(self, z: np.ndarray, x_hat: np.ndarray):
+    def _sqp_step(self, z: np.ndarray, x_hat: np.ndarray, t: float):
+        """The QP step from z for the update at time t [s]: (point, problem solved, solution,
+        (linearise, assemble, solve) wall times [s])."""
         if self.condenser is not None:
-            return self._condensed_step(z, x_hat)
+            return self._condensed_step(z, x_hat, t)
         t0 = time.perf_counter()
-        p = self._point(z)
+        p = self.problem.point(z, t)
         t1 = time.perf_counter()
-        qp = self._assemble(p, x_hat)
+        qp = self.problem.assemble(p, x_hat)
         t2 = time.perf_counter()
         bad = non_finite_data(qp)
         if bad:  # a non-finite measurement or obstacle prediction: nothing to solve
@@ -235,14 +258,14 @@ class MPC(Transcription):
         t3 = time.perf_counter()
         return p, qp, sol, (t1 - t0, t2 - t1, t3 - t2)
 
-    def _condensed_step(self, z: np.ndarray, x_hat: np.ndarray):
+    def _condensed_step(self, z: np.ndarray, x_hat: np.ndarray, t: float):
         """:meth:`_sqp_step` on the condensed QP with daqp; on its failure, the sparse QP with
         piqp (``sol.fallback``). Returns the problem as :class:`~.condensing.CondensedStep` or
         :class:`~.qp.QP`, whichever was solved."""
         from .condensing import CondensedStep
 
         t0 = time.perf_counter()
-        p = self._point(z)
+        p = self.problem.point(z, t)
         t1 = time.perf_counter()
         cq, const = self.condenser.assemble(p, x_hat)
         problem = CondensedStep(cq, const, self.condenser.free, self.condenser.m_eq + self.condenser.m_in)
@@ -256,18 +279,18 @@ class MPC(Transcription):
             problem = dataclasses.replace(problem, known=(r.w, r.Cw))
             sol = QPSolution(self.condenser.expand(r.w, cq.d), "solved", r.iterations, r.solve_time, r.resolves)
             return p, problem, sol, (t1 - t0, t2 - t1, time.perf_counter() - t2)
-        qp = self._assemble(p, x_hat)
+        qp = self.problem.assemble(p, x_hat)
         sol = self.solver.solve(qp)
         sol = QPSolution(sol.x, f"{sol.status} (fallback: {r.status})", sol.iterations, sol.solve_time, r.resolves, True)
         return p, qp, sol, (t1 - t0, t2 - t1, time.perf_counter() - t2)
 
-    def warm_up(self, x0: np.ndarray) -> None:
+    def warm_up(self, x0: np.ndarray, t: float = 0.0) -> None:
         """Pay the one-off costs — the solver's set-up and sparsity analysis, piqp's choice of KKT
-        solver — on the QP at x0, before the clock starts. The plan is left untouched."""
+        solver — on the QP at x0 and time t [s], before the clock starts. The plan is left untouched."""
         z = self.initial_guess(np.asarray(x0, float))
-        self.solver.solve(self._assemble(self._point(z), x0))
+        self.solver.solve(self.problem.assemble(self.problem.point(z, t), x0))
         if self.condenser is not None:  # the cold active-set solve, whose active set warm-starts update 0
-            self._condensed_step(z, np.asarray(x0, float))
+            self._condensed_step(z, np.asarray(x0, float), t)
 
     def update(self, t: float, x_hat: np.ndarray, line_search: bool = False) -> UpdateResult:
         """One real-time SQP iteration from the measured state x̂ = [q, v, a] (3 nq,) at time t [s].
@@ -277,11 +300,10 @@ class MPC(Transcription):
         failure: the result says what happened and the previous plan stays in force.
         """
         x_hat = np.asarray(x_hat, float)
-        self._t = t
         z = self.shifted(self.plan_, t) if self.plan_ is not None else self.initial_guess(x_hat)
         try:
-            p, qp, sol, (tl, ta, ts) = self._sqp_step(z, x_hat)
-            violation = self.violation(p, x_hat)
+            p, qp, sol, (tl, ta, ts) = self._sqp_step(z, x_hat, t)
+            violation = self.problem.violation(p, x_hat)
         except Exception as exc:  # numerical trouble anywhere must not kill a running robot
             return UpdateResult(False, f"error: {type(exc).__name__}: {exc}", 0, math.nan, math.nan, math.nan,
                                 0.0, 0.0, 0.0, 0.0)
@@ -296,19 +318,23 @@ class MPC(Transcription):
                                 sol.resolves, sol.fallback)
         step = sol.x
         if line_search:
-            m0 = self.merit(z, x_hat)
+            m0 = self.problem.merit(z, x_hat, t)
             for _ in range(10):
-                if self.merit(z + step, x_hat) <= m0 + 1e-12 * abs(m0):
+                if self.problem.merit(z + step, x_hat, t) <= m0 + 1e-12 * abs(m0):
                     break
                 step = 0.5 * step
         z_new = z + step
         self._z = z_new
-        dX, dU, _, _ = self.unpack(step)
+        dX, dU, _, _ = self.problem.unpack(step)
         step_max = max(np.abs(dX).max(), np.abs(dU).max())
-        X, U, XI, S = self.unpack(z_new)
+        X, U, XI, S = self.problem.unpack(z_new)
         self.plan_ = Plan(t, self.dt, X, U, XI, S)
-        return UpdateResult(True, sol.status, sol.iterations, qp.objective(step) + self.cost(z, p),
+        return UpdateResult(True, sol.status, sol.iterations, qp.objective(step) + self.problem.cost(z, p),
                             float(S.max(initial=0.0)), violation, float(step_max), tl, ta, ts, sol.resolves, sol.fallback)
+
+    def adopt(self, plan: Plan) -> None:
+        """Put ``plan`` in force as if an update had made it (the next update warm-starts from it)."""
+        self.plan_, self._z = plan, self.problem.pack(plan.X, plan.U, plan.XI, plan.S)
 
     def plan(self, x0: np.ndarray, max_iterations: int = 50, tol: float = 1e-4) -> tuple[Plan | None, list[UpdateResult]]:
         """SQP with a merit line search to convergence from x0 at t = 0.

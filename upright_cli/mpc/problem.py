@@ -1,7 +1,9 @@
 """The transcription of one horizon into a QP (docs/design.md §Model predictive controller):
 the constraint blocks of a mode, configuration and scene, their layout, the sparsity patterns,
 and the QP of the step at a linearisation point; also the nonlinear problem's cost, merit and
-constraint violation there. :class:`~.controller.MPC` runs SQP on it.
+constraint violation there. :class:`~.controller.MPC` holds one and runs SQP on it; the time of
+an update (obstacles are predicted from it) is an argument of :meth:`Transcription.point`, so
+the transcription itself never changes after it is built.
 
 Problem (times t_k = t + k dt, k = 0…N), objective in :mod:`.objective`:
 
@@ -54,10 +56,9 @@ class Transcription:
         self.layout = build_layout(self.N, self.nq, self.nf, self.blocks, config.slack.grouping)
         self.nz, self.ns = self.layout.nz, self.layout.ns
         L = self.layout  # each block's nodes and first rows, fixed by the layout
-        self._placed = [(L.nodes(b), (L.rows[i][L.nodes(b)][:, None] + np.arange(b.rows)).ravel())
+        self.placed = [(L.nodes(b), (L.rows[i][L.nodes(b)][:, None] + np.arange(b.rows)).ravel())
                         for i, b in enumerate(self.blocks)]
         self.objective = Objective(config, self.layout, self.residual, self.T_c, self.r_dw_w)
-        self._t = 0.0  # time of the current update [s]: obstacles are predicted from it
         self._tau = np.arange(self.N + 1) * self.dt
         self._build_patterns()
 
@@ -85,13 +86,13 @@ class Transcription:
         Ab.add(L.row_dyn, L.xo[1:], np.eye(NX, dtype=bool), np.eye(NX))
         # --- inequality matrix (rows ≥ h)
         Gb = PatternBuilder((L.m_in, L.nz))
-        self._state_slices = []
+        self.state_slices = []
         for i, b in enumerate(self.blocks):
             nodes = L.nodes(b)
             rows = L.rows[i][nodes]
             builder = Ab if b.kind == "equality" else Gb
             rr, nn = (np.r_[rows, rows + b.rows], np.r_[nodes, nodes]) if b.kind == "band" else (rows, nodes)
-            self._state_slices.append(
+            self.state_slices.append(
                 builder.add(rr, L.xo[nn], np.ones((b.rows, b.state_columns(self.nq)), bool)) if b.state else None)
             if b.force_jacobian is not None:
                 F = b.force_jacobian
@@ -121,35 +122,35 @@ class Transcription:
 
     # ---- linearise and assemble ------------------------------------------------------------------
 
-    def _point(self, z: np.ndarray, derivatives: bool = True) -> Point:
-        """The linearisation point at z (kinematics with derivatives for a QP, without for a
-        cost or a merit)."""
+    def point(self, z: np.ndarray, t: float, derivatives: bool = True) -> Point:
+        """The linearisation point at z for the update at time t [s] (kinematics with derivatives
+        for a QP, without for a cost or a merit)."""
         X, U, XI, S = self.unpack(z)
         spheres = derivatives and any(b.needs_spheres for b in self.blocks)
         ee = self.robot.ee_kinematics(*split_state(X), derivatives=derivatives,
                                       spheres=spheres)
-        return Point(X, U, XI, S, ee, self.robot, self._t, self._tau)
+        return Point(X, U, XI, S, ee, self.robot, t, self._tau)
 
     def _slack_of(self, i: int, S: np.ndarray) -> np.ndarray:
         """The slack values of block i at every node, (N+1, 1 or rows) (zeros if not softened)."""
         group = self.layout.slacks[i]
         return np.zeros((len(S), 1)) if group is None else S[:, group]
 
-    def _dynamics_defect(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+    def dynamics_defect(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
         """x_{k+1} − A x_k − B u_k, shape (N, 3 nq): zero on a trajectory of the model."""
         return X[1:] - X[:-1] @ self.A.T - U @ self.B.T
 
-    def _block_rows(self, p: Point):
+    def block_rows(self, p: Point):
         """Per block, at the nodes it applies to: (i, block, nodes, its first rows' indices
         (n rows,) in A or G, g (n, rows), the state Jacobian (n, rows, columns) or None, and the
         slacks (n, 1 or rows) — None for an equality)."""
         for i, blk in enumerate(self.blocks):
-            nodes, rows = self._placed[i]
+            nodes, rows = self.placed[i]
             J = blk.state_jacobian(p)[nodes] if blk.state else None
             s = None if blk.kind == "equality" else self._slack_of(i, p.S)[nodes]
             yield i, blk, nodes, rows, blk.value(p)[nodes], J, s
 
-    def _step_bounds(self, p: Point) -> tuple[np.ndarray, np.ndarray]:
+    def step_bounds(self, p: Point) -> tuple[np.ndarray, np.ndarray]:
         """lb, ub (nz,) of the step: the robot's limits on the states of nodes 1…N and on the
         jerks, slacks non-negative; ±inf elsewhere."""
         L, X, U = self.layout, p.X, p.U
@@ -161,16 +162,17 @@ class Transcription:
         lb[L.is_] = -p.S
         return lb, ub
 
-    def _assemble(self, p: Point, x_hat) -> QP:
+    def assemble(self, p: Point, x_hat) -> QP:
+        """The QP of the SQP step at p from the measured state x_hat (3 nq,)."""
         L = self.layout
         c = self.objective.model(p, self.pat_P.values)
         # constraint rows: b for equalities (A dz = b), h for inequalities (G dz ≥ h)
         b = np.zeros(L.m_eq)
         NX = 3 * self.nq
         b[:NX] = x_hat - p.X[0]
-        b[L.row_dyn[:, None] + np.arange(NX)] = -self._dynamics_defect(p.X, p.U)
+        b[L.row_dyn[:, None] + np.arange(NX)] = -self.dynamics_defect(p.X, p.U)
         h = np.zeros(L.m_in)
-        for i, blk, _, rows, g, J, s in self._block_rows(p):
+        for i, blk, _, rows, g, J, s in self.block_rows(p):
             pattern = self.pat_A if blk.kind == "equality" else self.pat_G
             if blk.kind == "equality":
                 b[rows] = -g.ravel()
@@ -181,22 +183,24 @@ class Transcription:
             else:
                 h[rows] = -(g + s).ravel()
             if J is not None:
-                pattern.values[self._state_slices[i]] = J.ravel()
-        lb, ub = self._step_bounds(p)
+                pattern.values[self.state_slices[i]] = J.ravel()
+        lb, ub = self.step_bounds(p)
         return QP(self.pat_P.matrix(), c, self.pat_A.matrix(), b, self.pat_G.matrix(), h, lb, ub)
 
     # ---- evaluation --------------------------------------------------------------------------------
 
     def cost(self, z: np.ndarray, p: Point | None = None) -> float:
-        """The objective at z [dimensionless units of the weights]."""
-        return self.objective.value(p or self._point(z, derivatives=False))
+        """The objective at z [dimensionless units of the weights] (p: its point, if at hand; the
+        objective does not depend on the time, so a point made at any t will do)."""
+        return self.objective.value(p or self.point(z, 0.0, derivatives=False))
 
-    def merit(self, z: np.ndarray, x_hat: np.ndarray, nu: float = 1.0) -> float:
+    def merit(self, z: np.ndarray, x_hat: np.ndarray, t: float, nu: float = 1.0) -> float:
         """L1 merit of the softened problem: cost + nu · (sum of |equality residuals| + sum of
-        inequality shortfalls), from kinematics without derivatives (for line searches)."""
-        p = self._point(z, derivatives=False)
+        inequality shortfalls) for the update at time t [s], from kinematics without derivatives
+        (for line searches)."""
+        p = self.point(z, t, derivatives=False)
         X, U = p.X, p.U
-        v = np.abs(self._dynamics_defect(X, U)).sum() + np.abs(X[0] - x_hat).sum()
+        v = np.abs(self.dynamics_defect(X, U)).sum() + np.abs(X[0] - x_hat).sum()
         for i, blk in enumerate(self.blocks):
             k0 = blk.first_node
             v += blk.shortfall(blk.value(p)[k0:], self._slack_of(i, p.S)[k0:]).sum()
@@ -206,7 +210,7 @@ class Transcription:
         """Largest violation of the nonlinear constraints at a linearisation point (slack counted
         as violation for the inequalities: what the plan really does)."""
         X, U = p.X, p.U
-        v = [np.abs(self._dynamics_defect(X, U)).max()]
+        v = [np.abs(self.dynamics_defect(X, U)).max()]
         if x_hat is not None:
             v.append(np.abs(X[0] - x_hat).max())
         for blk in self.blocks:
@@ -244,9 +248,10 @@ class PlanResiduals(NamedTuple):
 
 
 def plan_residuals(tr: Transcription, plan, x_hat=None) -> PlanResiduals:
-    """The constraint residuals of a plan (X, U, XI, S) of transcription ``tr``, from x̂ when given."""
+    """The constraint residuals of a plan (X, U, XI, S, made at time t0) of transcription ``tr``,
+    from x̂ when given."""
     z = tr.pack(plan.X, plan.U, plan.XI, plan.S)
-    p = tr._point(z)
+    p = tr.point(z, plan.t0)
 
     def extreme(kind, reduce, start=1, default=0.0):
         values = [reduce(np.abs(b.value(p)[start:]) if reduce is np.max else b.value(p)[start:])
