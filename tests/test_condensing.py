@@ -14,7 +14,8 @@ from upright_cli.arrangement import load_arrangement
 from upright_cli.mpc import MPC, load_config
 from upright_cli.mpc.condensing import CondensedQP, Condenser
 from upright_cli.mpc.controller import Plan
-from upright_cli.mpc.qp import QP, PiqpSolver
+from upright_cli.mpc.qp import QP
+from upright_cli.mpc.solvers import PiqpSolver
 from upright_cli.planning import goal_from_offset, home_state, shared_robot
 
 class Condensation:
@@ -180,8 +181,8 @@ def test_daqp_gives_the_sparse_qps_optimum_over_a_rollout(arrangement, mode):
 
 def test_a_daqp_failure_falls_back_to_piqp_and_is_counted():
     mpc, x = _rolled("cups", "full", solver="daqp", updates=1)
-    mpc.active_set.max_resolves = 0
-    mpc.active_set.reset()  # cold, and no re-solve allowed: the first screened solve breaks rows
+    mpc.backend.active_set.max_resolves = 0
+    mpc.backend.active_set.reset()  # cold, and no re-solve allowed: the first screened solve breaks rows
     r = mpc.update(0.01, x)
     assert r.success and r.fallback and "fallback" in r.status and mpc.fallbacks == 1
     assert r.resolves == 0

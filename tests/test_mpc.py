@@ -10,13 +10,14 @@ import scipy.linalg
 from upright_cli.arrangement import load_arrangement
 from upright_cli.balancing import KinematicState, balancing_constraints
 from upright_cli.mpc import MPC, load_config
+from upright_cli.errors import UprightError
 from upright_cli.mpc.config import ConfigError
 from upright_cli.mpc.constraints import ForceFreeBand, FrictionPyramid, SelfCollision, WrenchCone
 from upright_cli.mpc.model import discrete_dynamics, integrate
 
 NQ = 9  # the default robot's joints (the paper's: base x, y, yaw and the UR10's six)
 NX = 3 * NQ
-from upright_cli.mpc.qp import make_solver
+from upright_cli.mpc.solvers import make_solver
 from upright_cli.planning import goal_from_offset, home_state, shared_robot
 
 ARR = Path(__file__).resolve().parent.parent / "arrangements"
@@ -411,3 +412,29 @@ def test_a_non_finite_obstacle_never_becomes_the_plan(robot, arrangements, solve
     r = broken.update(0.01, good.state(0.01))
     assert not r.success and broken.plan_ is good and "not finite" in r.status, r.status
     assert np.all(np.isfinite(broken.plan_.U))
+
+
+def test_the_registry_names_every_solver_once(robot, arrangements):
+    """Every name the configuration accepts but auto is a backend of the registry; auto is
+    resolved by one rule (daqp without contact-force variables, piqp with them), and each
+    backend solves a QP of the transcription it was made for to the same optimum."""
+    from upright_cli.mpc.config import SOLVERS
+    from upright_cli.mpc.solvers import BACKENDS, Backend, make_backend, resolve
+
+    assert set(BACKENDS) == set(SOLVERS) - {"auto"}
+    assert resolve("auto", has_forces=False) == "daqp" and resolve("auto", has_forces=True) == "piqp"
+    assert all(resolve(n, True) == n for n in BACKENDS)
+    with pytest.raises(UprightError, match="unknown QP solver 'cvxopt'"):
+        resolve("cvxopt", True)
+    # the QP every backend solves (osqp only reaches it without balancing rows)
+    mpc = make_mpc(robot, arrangements["bottle"], "none", min_tray_height=None, self_collision=False)
+    x = home_state(robot)
+    p = mpc.problem.point(mpc.initial_guess(x), 0.0)
+    ref = make_solver("piqp-ldlt", 1e-9).solve(mpc.problem.assemble(p, x))
+    for name in BACKENDS:
+        backend = make_backend(name, mpc.problem, 1e-9)
+        assert isinstance(backend, Backend) and (backend.condenser is not None) == (name == "daqp")
+        step = backend.step(p, x)
+        assert step.solution.success and not step.solution.fallback, (name, step.solution.status)
+        assert np.abs(step.solution.x - ref.x).max() < 1e-4, name
+        assert step.t_assemble > 0 and step.t_solve > 0

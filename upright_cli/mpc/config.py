@@ -25,7 +25,7 @@ class ConfigError(UprightError):
 #: MAX_WEIGHT make the QP's conditioning, not the controller, decide the result.
 MAX_WEIGHT = 1e9
 MAX_NODES = 200
-#: The QP solvers upright knows (``mpc/qp.py``, ``mpc/daqp_backend.py``). The default, auto, is
+#: The QP solvers upright knows (the registry of ``mpc/solvers/``). The default, auto, is
 #: daqp on the condensed QP where there are no contact-force variables, piqp on the sparse QP
 #: where there are (docs/design.md §Condensed QP and the active-set solver).
 SOLVERS = ("piqp", "piqp-ldlt", "piqp-multistage", "daqp", "auto", "clarabel", "proxqp", "osqp")

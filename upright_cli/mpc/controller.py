@@ -41,31 +41,9 @@ from ..balancing import KinematicState
 from .config import ControllerConfig
 from .model import integrate, split_state
 from .problem import Transcription
-from .qp import QP, QPSolution, bound_violation, make_solver
-
-
-def single_blas_thread() -> None:
-    """Keep this process's BLAS (numpy's and scipy's) to one thread from here on."""
-    import scipy.linalg  # noqa: F401 (loaded first: threadpoolctl limits the libraries loaded)
-    import threadpoolctl
-
-    threadpoolctl.threadpool_limits(1, user_api="blas")
-
-
-def non_finite_data(qp: QP) -> str:
-    """Which part of ``qp`` holds NaN or ±inf where only finite numbers make sense ("" if none;
-    the bounds lb, ub may be infinite but not NaN). Solvers differ on such data — piqp drops a
-    row whose bound is NaN and reports success — so it is never handed to one."""
-    for name in ("c", "b", "h"):
-        if not np.all(np.isfinite(getattr(qp, name))):
-            return name
-    for name in ("P", "A", "G"):
-        if not np.all(np.isfinite(getattr(qp, name).data)):
-            return name
-    for name in ("lb", "ub"):
-        if np.isnan(getattr(qp, name)).any():
-            return name
-    return ""
+from .qp import QP, bound_violation
+from .solvers import make_backend, resolve
+from .solvers.base import single_blas_thread  # noqa: F401 (here for the run engines, which keep BLAS to one thread)
 
 
 def unsafe_solution(qp: QP, z: np.ndarray, tolerance: float) -> str:
@@ -166,7 +144,9 @@ class MPC:
     """The balancing MPC: real-time SQP on the horizon's QP, a plan in force between updates,
     and planning to convergence. It holds the QP's transcription (``problem``, a
     :class:`~.problem.Transcription` built from the same arguments) and hands it the time of
-    each update explicitly. solver: the QP solver's name (default the configuration's)."""
+    each update explicitly. solver: the QP solver's name (default the configuration's), whose
+    :class:`~.solvers.base.Backend` (``backend``, from the registry :mod:`.solvers`; ``auto``
+    resolved there) takes every SQP step."""
 
     robot, arr, cfg, r_dw_w, obstacles = (_from_problem(n) for n in ("robot", "arr", "cfg", "r_dw_w", "obstacles"))
     N, dt, nq, nf, bc, cone = (_from_problem(n) for n in ("N", "dt", "nq", "nf", "bc", "cone"))
@@ -174,24 +154,8 @@ class MPC:
     def __init__(self, robot, arrangement: Arrangement, config: ControllerConfig, r_dw_w, obstacles=(), mu_min=None,
                  solver: str | None = None):
         self.problem = Transcription(robot, arrangement, config, r_dw_w, obstacles, mu_min)
-        self.solver_name = solver or config.solver
-        if self.solver_name == "auto":  # condensing pays where w is the jerks and slacks alone
-            self.solver_name = "piqp" if self.nf else "daqp"
-        self.condenser = None
-        if self.solver_name == "daqp":  # condensed QP, active set; piqp on the sparse QP if it fails
-            from .condensing import Condenser
-            from .daqp_backend import DaqpBackend
-
-            # its dense algebra is on matrices of a few hundred: BLAS threads only contend (on 2
-            # cores: medians 3x, spikes to 100 ms), so the process keeps to one from here on —
-            # the condenser's constants included, whose last bits would otherwise depend on how
-            # many threads BLAS started with
-            single_blas_thread()
-            self.condenser = Condenser(self.problem)
-            self.active_set = DaqpBackend()
-            self.solver = make_solver("piqp", config.qp_tolerance, stages=self.N + 1)
-        else:
-            self.solver = make_solver(self.solver_name, config.qp_tolerance, stages=self.N + 1)
+        self.solver_name = resolve(solver or config.solver, self.nf > 0)
+        self.backend = make_backend(self.solver_name, self.problem, config.qp_tolerance)
         self.fallbacks = 0  # updates daqp could not solve (piqp solved them)
         self.plan_: Plan | None = None
         self._z: np.ndarray | None = None  # current iterate (the plan in force, flattened)
@@ -240,57 +204,25 @@ class MPC:
 
     # ---- SQP -----------------------------------------------------------------------------------------
 
+    @property
+    def condenser(self):
+        """The backend's :class:`~.condensing.Condenser` (None unless it solves the condensed QP)."""
+        return self.backend.condenser
+
     def _sqp_step(self, z: np.ndarray, x_hat: np.ndarray, t: float):
-        """The QP step from z for the update at time t [s]: (point, problem solved, solution,
-        (linearise, assemble, solve) wall times [s])."""
-        if self.condenser is not None:
-            return self._condensed_step(z, x_hat, t)
+        """The QP step from z for the update at time t [s] by the backend: (point, problem
+        solved, solution, (linearise, assemble, solve) wall times [s])."""
         t0 = time.perf_counter()
         p = self.problem.point(z, t)
         t1 = time.perf_counter()
-        qp = self.problem.assemble(p, x_hat)
-        t2 = time.perf_counter()
-        bad = non_finite_data(qp)
-        if bad:  # a non-finite measurement or obstacle prediction: nothing to solve
-            sol = QPSolution(None, f"rejected: QP data '{bad}' not finite", 0, 0.0)
-        else:
-            sol = self.solver.solve(qp)
-        t3 = time.perf_counter()
-        return p, qp, sol, (t1 - t0, t2 - t1, t3 - t2)
-
-    def _condensed_step(self, z: np.ndarray, x_hat: np.ndarray, t: float):
-        """:meth:`_sqp_step` on the condensed QP with daqp; on its failure, the sparse QP with
-        piqp (``sol.fallback``). Returns the problem as :class:`~.condensing.CondensedStep` or
-        :class:`~.qp.QP`, whichever was solved."""
-        from .condensing import CondensedStep
-
-        t0 = time.perf_counter()
-        p = self.problem.point(z, t)
-        t1 = time.perf_counter()
-        cq, const = self.condenser.assemble(p, x_hat)
-        problem = CondensedStep(cq, const, self.condenser.free, self.condenser.m_eq + self.condenser.m_in)
-        t2 = time.perf_counter()
-        bad = problem.non_finite()
-        if bad:
-            sol = QPSolution(None, f"rejected: QP data '{bad}' not finite", 0, 0.0)
-            return p, problem, sol, (t1 - t0, t2 - t1, 0.0)
-        r = self.active_set.solve(cq)
-        if r.w is not None:
-            problem = dataclasses.replace(problem, known=(r.w, r.Cw))
-            sol = QPSolution(self.condenser.expand(r.w, cq.d), "solved", r.iterations, r.solve_time, r.resolves)
-            return p, problem, sol, (t1 - t0, t2 - t1, time.perf_counter() - t2)
-        qp = self.problem.assemble(p, x_hat)
-        sol = self.solver.solve(qp)
-        sol = QPSolution(sol.x, f"{sol.status} (fallback: {r.status})", sol.iterations, sol.solve_time, r.resolves, True)
-        return p, qp, sol, (t1 - t0, t2 - t1, time.perf_counter() - t2)
+        step = self.backend.step(p, x_hat)
+        return p, step.problem, step.solution, (t1 - t0, step.t_assemble, step.t_solve)
 
     def warm_up(self, x0: np.ndarray, t: float = 0.0) -> None:
         """Pay the one-off costs — the solver's set-up and sparsity analysis, piqp's choice of KKT
         solver — on the QP at x0 and time t [s], before the clock starts. The plan is left untouched."""
-        z = self.initial_guess(np.asarray(x0, float))
-        self.solver.solve(self.problem.assemble(self.problem.point(z, t), x0))
-        if self.condenser is not None:  # the cold active-set solve, whose active set warm-starts update 0
-            self._condensed_step(z, np.asarray(x0, float), t)
+        x0 = np.asarray(x0, float)
+        self.backend.warm_up(self.problem.point(self.initial_guess(x0), t), x0)
 
     def update(self, t: float, x_hat: np.ndarray, line_search: bool = False) -> UpdateResult:
         """One real-time SQP iteration from the measured state x̂ = [q, v, a] (3 nq,) at time t [s].

@@ -1,5 +1,6 @@
 """The condensed QP solved by daqp, a dual active-set solver, warm-started from the previous
-update's active set (docs/design.md §Condensed QP and the active-set solver).
+update's active set (docs/design.md §Condensed QP and the active-set solver); the sparse QP
+solved by piqp where daqp fails. Name: ``daqp``.
 
 With H = RᵀR (Cholesky) and u = R⁻ᵀ f, the substitution v = R w + u turns the condensed QP
 into a least-distance problem,
@@ -22,13 +23,17 @@ its fallback).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import blas, lapack
 
-from .condensing import CondensedQP
+from ..condensing import CondensedQP, CondensedStep, Condenser
+from ..qp import QPSolution
+from . import piqp
+from .base import Backend, Step, rejected, single_blas_thread
 
 
 @dataclass(frozen=True)
@@ -45,7 +50,7 @@ class ActiveSetResult:
     Cw: np.ndarray | None = None  # C w (m,), as verified
 
 
-class DaqpBackend:
+class ActiveSetSolver:
     """daqp on condensed QPs, screened and verified (see the module docstring)."""
 
     name = "daqp"
@@ -165,3 +170,49 @@ class _BlockCholesky:
         for R, (a, b) in zip(self.R, self.cuts):
             out[:, a:b] = blas.dtrsm(1.0, R, np.asfortranarray(C[:, a:b].T), side=0, lower=0, trans_a=1, overwrite_b=1).T
         return out
+
+
+class DaqpBackend(Backend):
+    """The condensed QP (:class:`~..condensing.Condenser`) solved by :class:`ActiveSetSolver`;
+    where it fails, the sparse QP by piqp (the solution then says ``fallback``)."""
+
+    name = "daqp"
+
+    def __init__(self, problem, tolerance: float):
+        super().__init__(problem, tolerance)
+        # its dense algebra is on matrices of a few hundred: BLAS threads only contend (on 2
+        # cores: medians 3x, spikes to 100 ms), so the process keeps to one from here on —
+        # the condenser's constants included, whose last bits would otherwise depend on how
+        # many threads BLAS started with
+        single_blas_thread()
+        self.condenser = Condenser(problem)
+        self.active_set = ActiveSetSolver()
+        self.fallback = piqp.solver("piqp", tolerance, stages=problem.N + 1)
+
+    def step(self, p, x_hat):
+        """The condensed step; on daqp's failure the sparse QP with piqp. ``problem`` is the
+        :class:`~..condensing.CondensedStep` or the :class:`~..qp.QP`, whichever was solved."""
+        cd = self.condenser
+        t0 = time.perf_counter()
+        cq, const = cd.assemble(p, x_hat)
+        problem = CondensedStep(cq, const, cd.free, cd.m_eq + cd.m_in)
+        t1 = time.perf_counter()
+        bad = problem.non_finite()
+        if bad:
+            return Step(problem, rejected(bad), t1 - t0, 0.0)
+        r = self.active_set.solve(cq)
+        if r.w is not None:
+            problem = dataclasses.replace(problem, known=(r.w, r.Cw))
+            sol = QPSolution(cd.expand(r.w, cq.d), "solved", r.iterations, r.solve_time, r.resolves)
+            return Step(problem, sol, t1 - t0, time.perf_counter() - t1)
+        qp = self.problem.assemble(p, x_hat)
+        sol = self.fallback.solve(qp)
+        sol = QPSolution(sol.x, f"{sol.status} (fallback: {r.status})", sol.iterations, sol.solve_time, r.resolves, True)
+        return Step(qp, sol, t1 - t0, time.perf_counter() - t1)
+
+    def warm_up(self, p, x_hat):
+        self.fallback.solve(self.problem.assemble(p, x_hat))
+        self.step(p, x_hat)  # the cold active-set solve, whose active set warm-starts update 0
+
+
+BACKENDS = {"daqp": DaqpBackend}
