@@ -118,3 +118,10 @@ def test_the_circle_finder_finds_circles():
     assert _cycle({"a": {"b", "a.x"}, "b": set(), "a.x": {"b"}}) == []
     # through a package's re-exports: c imports the package p, whose module p.x imports c
     assert _cycle({"c": {"p"}, "p": {"p.x"}, "p.x": {"c"}}) == ["c", "p", "p.x", "c"]
+
+
+def test_only_the_interface_imports_the_planning_module():
+    """``upright plan``'s module is a run of its own: the robot service the other runs share
+    (shared_robot, goal_from_offset, home_state) lives in the robot layer, not in it."""
+    graph = _graph()
+    assert sorted(m for m, targets in graph.items() if "upright_cli.planning" in targets) == ["upright_cli.cli"]

@@ -12,7 +12,7 @@ from upright_cli.bench import _see_balls
 from upright_cli.cli import main
 from upright_cli.mpc import MPC, load_config
 from upright_cli.obstacles import FORGET_BELOW, Projectile
-from upright_cli.planning import goal_from_offset, shared_robot
+from upright_cli.robot import goal_from_offset, shared_robot
 from upright_cli.scenario import load_scenario
 from upright_cli.vocabulary import GRAVITY_W
 

@@ -16,7 +16,7 @@ from upright_cli.mpc.condensing import CondensedQP, Condenser
 from upright_cli.mpc.controller import Plan
 from upright_cli.mpc.qp import QP
 from upright_cli.mpc.solvers import PiqpSolver
-from upright_cli.planning import goal_from_offset, home_state, shared_robot
+from upright_cli.robot import goal_from_offset, home_state, shared_robot
 
 class Condensation:
     """The brute-force reference: the states of a sparse QP eliminated with an explicit

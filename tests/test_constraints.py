@@ -10,7 +10,7 @@ from upright_cli.arrangement import load_arrangement
 from upright_cli.mpc import MPC, load_config
 from upright_cli.mpc.constraints import (AlignedNormal, BalancingEquality, Block, ForceFreeBand, FrictionPyramid,
                                          ObstacleClearance, SelfCollision, TrayAboveGround, WrenchCone, build_layout)
-from upright_cli.planning import goal_from_offset, home_state, shared_robot
+from upright_cli.robot import goal_from_offset, home_state, shared_robot
 from upright_cli.scenario import load_scenario
 
 NQ = 9  # the default robot's joints (the paper's: base x, y, yaw and the UR10's six)

@@ -18,7 +18,7 @@ from upright_cli.mpc.model import discrete_dynamics, integrate
 NQ = 9  # the default robot's joints (the paper's: base x, y, yaw and the UR10's six)
 NX = 3 * NQ
 from upright_cli.mpc.solvers import make_solver
-from upright_cli.planning import goal_from_offset, home_state, shared_robot
+from upright_cli.robot import goal_from_offset, home_state, shared_robot
 
 ARR = Path(__file__).resolve().parent.parent / "arrangements"
 GOALS = [(-2.0, 1.0, 0.0), (2.0, 0.0, -0.25), (0.0, -2.0, 0.25)]  # the authors' goals

@@ -406,7 +406,7 @@ def _panda_with_bracket(q):
 
 @pytest.mark.parametrize("name, nq, by_hand", [("ur10", 6, _ur10_on_pedestal), ("panda", 7, _panda_with_bracket)])
 def test_fixed_base_arms_match_their_published_kinematics(name, nq, by_hand):
-    from upright_cli.planning import shared_robot
+    from upright_cli.robot import shared_robot
 
     robot = shared_robot(name)
     assert (robot.nq, robot.nv, robot.planar) == (nq, nq, False) and robot.home.shape == (nq,)

@@ -26,7 +26,7 @@ import numpy as np
 
 from .arrangement import load_arrangement, resolve_arrangement
 from .mpc import MPC, load_config
-from .planning import goal_from_offset, home_state, shared_robot
+from .robot import goal_from_offset, home_state, shared_robot
 
 STAGES = ("total", "linearise", "assemble", "solve")
 

@@ -334,7 +334,7 @@ def robot_cmd(robot, as_json):
     base's frame (the world, for a fixed base) and in the world; rpy is the tray's orientation
     in the base frame.
     """
-    from .planning import shared_robot
+    from .robot import shared_robot
     from .robot import describe
 
     d = describe(shared_robot(robot))
@@ -664,7 +664,7 @@ def bench(arrangements, modes, solver, updates, goal, config_path, robot, compar
     assemble, solve). The machine's load moves absolute numbers: compare rows of one run.
     """
     from .bench import bench_case
-    from .planning import shared_robot
+    from .robot import shared_robot
 
     shared_robot(robot)  # a bad robot or scenario file fails before the progress bar
     if scenario is not None:

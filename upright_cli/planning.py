@@ -9,34 +9,7 @@ import numpy as np
 from .arrangement import load_arrangement, resolve_arrangement
 from .mpc import MPC, load_config
 from .mpc.model import split_state
-
-
-def goal_from_offset(robot, offset, q_home=None) -> np.ndarray:
-    """r_dw_w: the initial EE position (at ``q_home``, default the robot's home) plus ``offset``
-    (3,) [m], world frame."""
-    r_ew_w, _ = robot.ee_pose(robot.home if q_home is None else q_home)
-    return r_ew_w + np.asarray(offset, float)
-
-
-def home_state(robot, q_home=None) -> np.ndarray:
-    """x = [q_home, 0, 0], shape (3 nq,) (``q_home`` default: the robot's home)."""
-    return np.r_[robot.home if q_home is None else q_home, np.zeros(2 * robot.nq)]
-
-
-_ROBOTS: dict = {}
-
-
-def shared_robot(robot=None):
-    """One robot model per robot file per process (building one parses its file and writes its
-    URDF). robot: a robot file's path or a shipped robot's name (None: the default robot), or a
-    :class:`~upright_cli.robot_file.RobotDescription`."""
-    from .robot import RobotModel
-    from .robot_file import RobotDescription, load_robot_file
-
-    desc = robot if isinstance(robot, RobotDescription) else load_robot_file(robot)
-    if desc not in _ROBOTS:
-        _ROBOTS[desc] = RobotModel(desc)
-    return _ROBOTS[desc]
+from .robot import goal_from_offset, home_state, shared_robot  # noqa: F401 (re-exported for older importers)
 
 
 def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solver=None, config_path=None,

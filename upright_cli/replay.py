@@ -284,7 +284,7 @@ def _shape_of(geom: ET.Element, colour):
 def run_robot(run):
     """The robot a run was made with: its logged robot file (``robot.yaml``, its URDF found on
     this machine), or the default robot for logs from before robot files."""
-    from .planning import shared_robot
+    from .robot import shared_robot
     from .robot_file import parse_robot
 
     text = run.attachments.get("robot.yaml")

@@ -325,3 +325,30 @@ def describe(robot: RobotModel) -> dict:
         "self_collision": [list(p) for p in robot.self_collision],
         "urdf": str(robot.urdf_path),
     }
+
+
+# ---- the robot service: one model per robot file, and the states and goals runs start from ----
+
+def goal_from_offset(robot, offset, q_home=None) -> np.ndarray:
+    """r_dw_w: the initial EE position (at ``q_home``, default the robot's home) plus ``offset``
+    (3,) [m], world frame."""
+    r_ew_w, _ = robot.ee_pose(robot.home if q_home is None else q_home)
+    return r_ew_w + np.asarray(offset, float)
+
+
+def home_state(robot, q_home=None) -> np.ndarray:
+    """x = [q_home, 0, 0], shape (3 nq,) (``q_home`` default: the robot's home)."""
+    return np.r_[robot.home if q_home is None else q_home, np.zeros(2 * robot.nq)]
+
+
+_ROBOTS: dict = {}
+
+
+def shared_robot(robot=None) -> RobotModel:
+    """One robot model per robot file per process (building one parses its file and writes its
+    URDF). robot: a robot file's path or a shipped robot's name (None: the default robot), or a
+    :class:`~upright_cli.robot_file.RobotDescription`."""
+    desc = robot if isinstance(robot, RobotDescription) else load_robot_file(robot)
+    if desc not in _ROBOTS:
+        _ROBOTS[desc] = RobotModel(desc)
+    return _ROBOTS[desc]

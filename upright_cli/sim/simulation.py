@@ -40,7 +40,7 @@ class Simulation:
         own options and path (a campaign worker on another machine: its driver writes the log
         where it belongs)."""
         from ..mpc import MPC, load_config
-        from ..planning import goal_from_offset, home_state, shared_robot
+        from ..robot import goal_from_offset, home_state, shared_robot
 
         check_options(opt)
         if opt.gui:
