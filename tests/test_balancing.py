@@ -229,12 +229,17 @@ def test_split_equalities_rows_are_independent_and_equivalent(arrangements):
     assert T.shape == (21 + 3 + 3, 42)
     assert np.linalg.matrix_rank(sp.forces @ bc.F) == len(sp.forces)  # forces can always meet them
     np.testing.assert_allclose(np.vstack([sp.kinematic, sp.centripetal]) @ bc.F, 0, atol=1e-12)
-    # h = 0 iff T h = 0: T restricted to the span of possible residuals is injective
+    # h = 0 iff T h = 0: T's rows are orthonormal and span every residual the rows can have
+    # (range F and the force-free part of GI), so ‖T h‖ = ‖h‖ for every h = GI(kin) - F xi —
+    # leaving out any group of rows (the centripetal ones, say) makes it smaller
+    np.testing.assert_allclose(T @ T.T, np.eye(len(T)), atol=1e-12)
     rng = np.random.default_rng(0)
     kin = KinematicState(Rotation.random(20, random_state=rng).as_matrix(), rng.normal(size=(20, 3)),
                          rng.normal(size=(20, 3)), rng.normal(size=(20, 3)))
     H = bc.equality(kin, rng.normal(size=(20, bc.n_xi)))
-    np.testing.assert_allclose(np.linalg.norm(H @ T.T, axis=1) > 0, True)
+    np.testing.assert_allclose(np.linalg.norm(H @ T.T, axis=1), np.linalg.norm(H, axis=1), rtol=1e-10)
+    partial = np.vstack([sp.forces, sp.kinematic])
+    assert np.all(np.linalg.norm(H @ partial.T, axis=1) < np.linalg.norm(H, axis=1) * (1 - 1e-6))
     # centripetal rows vanish without rotation
     still = kin._replace(omega_e=np.zeros((20, 3)))
     np.testing.assert_allclose(bc.gravito_inertial(still) @ sp.centripetal.T, 0, atol=1e-12)

@@ -13,7 +13,7 @@ from upright_cli.mpc import MPC, load_config
 from upright_cli.errors import UprightError
 from upright_cli.mpc.config import ConfigError
 from upright_cli.mpc.constraints import ForceFreeBand, FrictionPyramid, SelfCollision, WrenchCone
-from upright_cli.mpc.model import discrete_dynamics, integrate
+from upright_cli.mpc.model import discrete_dynamics, integrate, split_state
 
 NQ = 9  # the default robot's joints (the paper's: base x, y, yaw and the UR10's six)
 NX = 3 * NQ
@@ -438,3 +438,96 @@ def test_the_registry_names_every_solver_once(robot, arrangements):
         assert step.solution.success and not step.solution.fallback, (name, step.solution.status)
         assert np.abs(step.solution.x - ref.x).max() < 1e-4, name
         assert step.t_assemble > 0 and step.t_solve > 0
+
+
+# ---- the objective's gradient and Gauss–Newton Hessian against finite differences ----------------
+
+def _objective_point(robot, name, mode, balancing):
+    """A transcription and a point away from rest (moving, with forces and positive slacks)."""
+    cfg = load_config(mode=mode, balancing=balancing)
+    mpc = MPC(robot, load_arrangement(ARR / f"{name}.yaml"), cfg, goal_from_offset(robot, GOALS[0]))
+    tr = mpc.problem
+    x = home_state(robot)
+    rng = np.random.default_rng(4)
+    X, U, XI, S = tr.unpack(mpc.initial_guess(x) + 0.05 * rng.standard_normal(tr.nz))
+    X[:, tr.nq :] *= 10
+    return tr, x, tr.pack(X, U, XI, np.abs(S) + 0.01)
+
+
+def _node_residuals(tr, z) -> list[np.ndarray]:
+    """The objective as 0.5 ‖r‖² + rho_1 Σ s, r written out here node by node: EE error, joint
+    positions, velocities, accelerations, jerks, forces, slacks (weights dt w / rho_2), the
+    least-squares balancing rows (nodes 1…N) and node 0's balancing (its forces')."""
+    cfg = tr.cfg
+    w, sl, dt = cfg.weights, cfg.slack, cfg.dt
+    p = tr.point(z, 0.0, derivatives=False)
+    q, v, a = split_state(p.X)
+    e = p.ee.r_ew_w - tr.r_dw_w
+    hc = tr.residual.value(p) @ tr.T_c.T if len(tr.T_c) else np.zeros((tr.N + 1, 0))
+    out = []
+    for k in range(tr.N + 1):
+        parts = [np.sqrt(dt * w.ee_position) * e[k], np.sqrt(dt * w.joint_position) * q[k],
+                 np.sqrt(dt * w.joint_velocity) * v[k], np.sqrt(dt * w.joint_acceleration) * a[k],
+                 np.sqrt(dt * w.jerk) * p.U[k] if k < tr.N else np.zeros(0), np.sqrt(dt * w.force) * p.XI[k],
+                 np.sqrt(sl.quadratic) * p.S[k], np.sqrt(sl.quadratic) * hc[k] if k else np.zeros(0)]
+        if k == 0 and tr.nf:
+            kin0 = type(p.kin)(*(c[:1] for c in p.kin))
+            parts.append(np.sqrt(sl.initial_balance) * tr.bc.equality(kin0, p.XI[:1])[0])
+        out.append(np.concatenate(parts))
+    return out
+
+
+def _fd_residual_jacobian(tr, z, h=1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """r (m,) and dr/dz (m, nz) by central differences. Node k's residuals depend on node k's
+    variables alone, so one variable is moved at every node at once."""
+    L = tr.layout
+    r0 = _node_residuals(tr, z)
+    starts = np.cumsum([0] + [len(r) for r in r0])
+    J = np.zeros((starts[-1], tr.nz))
+    for cols in (L.ix, L.iu, L.if_, L.is_):  # (nodes, width) column indices of one kind
+        for j in range(cols.shape[1]):
+            dz = np.zeros(tr.nz)
+            dz[cols[:, j]] = h
+            rp, rm = _node_residuals(tr, z + dz), _node_residuals(tr, z - dz)
+            for k in range(len(cols)):
+                J[starts[k] : starts[k + 1], cols[k, j]] = (rp[k] - rm[k]) / (2 * h)
+    return np.concatenate(r0), J
+
+
+@pytest.mark.parametrize("name, mode, balancing", [("arch", "robust", "auto"), ("cups", "full", "forces")])
+def test_objective_gradient_and_gauss_newton_hessian_match_finite_differences(robot, name, mode, balancing):
+    """At a point away from rest: the QP's gradient c against central differences of the cost
+    along random directions, and entry by entry against Jᵀ r (+ rho_1 on the slacks) with J the
+    finite-difference Jacobian of the residuals r; the QP's Hessian P against Jᵀ J (what
+    Gauss–Newton means) and the condensed path's factors ``diag(D) + FᵀF`` against P. Node 0's
+    state is fixed by the initial-state rows (its step is x̂ − x_0 whatever the objective), so
+    its columns are left out — there the objective deliberately drops node 0's balancing."""
+    tr, x, z = _objective_point(robot, name, mode, balancing)
+    assert len(tr.T_c) or tr.nf  # least-squares rows (arch) or node 0's force penalty (cups)
+    p = tr.point(z, 0.0)
+    qp = tr.assemble(p, x)
+    r, J = _fd_residual_jacobian(tr, z)
+    L, sl = tr.layout, tr.cfg.slack
+    lin = sl.linear * float(p.S.sum())
+    assert 0.5 * r @ r + lin == pytest.approx(tr.cost(z), rel=1e-12)  # r is the objective's
+    free = np.setdiff1d(np.arange(tr.nz), L.ix[0])
+    slack_lin = np.zeros(tr.nz)
+    slack_lin[L.is_.ravel()] = sl.linear
+    g = J.T @ r + slack_lin
+    np.testing.assert_allclose(qp.c[free], g[free], rtol=0, atol=1e-6 * (1 + np.abs(g).max()))
+    rng = np.random.default_rng(5)
+    h = 1e-5
+    for _ in range(4):
+        d = np.zeros(tr.nz)
+        d[free] = rng.standard_normal(len(free))
+        fd = (tr.cost(z + h * d) - tr.cost(z - h * d)) / (2 * h)
+        assert qp.c @ d == pytest.approx(fd, rel=1e-6)
+    P = qp.P.toarray()[np.ix_(free, free)]
+    GN = (J.T @ J)[np.ix_(free, free)]
+    np.testing.assert_allclose(P, GN, rtol=0, atol=1e-6 * (1 + np.abs(GN).max()))
+    c_f, F = tr.objective.factored(p)
+    np.testing.assert_array_equal(c_f, qp.c)
+    full = qp.P.toarray()
+    for k in range(1, tr.N + 1):
+        block = np.diag(tr.objective.Px_diag) + F[k].T @ F[k]
+        np.testing.assert_allclose(full[np.ix_(L.ix[k], L.ix[k])], block, rtol=1e-12, atol=1e-12)
