@@ -111,8 +111,8 @@ def normal_rows(layout: ContactForceLayout) -> np.ndarray:
     return N
 
 
-#: Share of the objects' weight [N] below which the level fit's residual on an object counts as
-#: solver round-off rather than tipping (only used to name the objects).
+#: Fraction of the objects' total weight below which the level fit's residual on an object counts
+#: as solver round-off rather than tipping (only used to name the objects).
 LEVEL_RESIDUAL_TOL = 1e-6
 
 
