@@ -229,12 +229,17 @@ def test_split_equalities_rows_are_independent_and_equivalent(arrangements):
     assert T.shape == (21 + 3 + 3, 42)
     assert np.linalg.matrix_rank(sp.forces @ bc.F) == len(sp.forces)  # forces can always meet them
     np.testing.assert_allclose(np.vstack([sp.kinematic, sp.centripetal]) @ bc.F, 0, atol=1e-12)
-    # h = 0 iff T h = 0: T restricted to the span of possible residuals is injective
+    # h = 0 iff T h = 0: T's rows are orthonormal and span every residual the rows can have
+    # (range F and the force-free part of GI), so ‖T h‖ = ‖h‖ for every h = GI(kin) - F xi —
+    # leaving out any group of rows (the centripetal ones, say) makes it smaller
+    np.testing.assert_allclose(T @ T.T, np.eye(len(T)), atol=1e-12)
     rng = np.random.default_rng(0)
     kin = KinematicState(Rotation.random(20, random_state=rng).as_matrix(), rng.normal(size=(20, 3)),
                          rng.normal(size=(20, 3)), rng.normal(size=(20, 3)))
     H = bc.equality(kin, rng.normal(size=(20, bc.n_xi)))
-    np.testing.assert_allclose(np.linalg.norm(H @ T.T, axis=1) > 0, True)
+    np.testing.assert_allclose(np.linalg.norm(H @ T.T, axis=1), np.linalg.norm(H, axis=1), rtol=1e-10)
+    partial = np.vstack([sp.forces, sp.kinematic])
+    assert np.all(np.linalg.norm(H @ partial.T, axis=1) < np.linalg.norm(H, axis=1) * (1 - 1e-6))
     # centripetal rows vanish without rotation
     still = kin._replace(omega_e=np.zeros((20, 3)))
     np.testing.assert_allclose(bc.gravito_inertial(still) @ sp.centripetal.T, 0, atol=1e-12)
@@ -272,3 +277,21 @@ def test_scaled_split_measures_the_scaled_residual(arrangements):
     for k in range(6):
         xi = np.linalg.lstsq(WF, w * gi[k], rcond=None)[0]
         np.testing.assert_allclose(np.linalg.norm(T @ gi[k]), np.linalg.norm(w * gi[k] - WF @ xi), rtol=1e-9)
+
+
+def test_force_fit_of_a_frictionless_box_misses_exactly_the_tangential_weight():
+    """The one force-feasibility QP (upright_cli.feasibility): on a frictionless tray tilted by θ
+    a centred box's normal forces can carry only m g cos θ; the closest fit misses the
+    tangential m g sin θ exactly, and the exact problem has no solution. Level, both agree."""
+    from upright_cli.feasibility import fit_forces
+
+    bc = balancing_constraints(tall_box(mu=0.0), "full")  # mu = 0: scalar normal forces, f_n ≥ 0
+    theta = 5.0
+    b = bc.gravito_inertial(KinematicState.at_rest(np.stack([Ry(theta), np.eye(3)])))
+    lsq, exact = fit_forces(bc.F, bc.D, b, exact=False), fit_forces(bc.F, bc.D, b, exact=True)
+    assert lsq.residual[0] == pytest.approx(0.5 * G * np.sin(np.radians(theta)), rel=1e-6)
+    assert lsq.residual[1] < 1e-6 and exact.residual[1] < 1e-6
+    assert exact.xi[1].sum() == pytest.approx(0.5 * G, rel=1e-8)
+    assert list(exact.found) == [False, True]
+    assert bc.static_forces(KinematicState.at_rest(Ry(theta))) is None
+    np.testing.assert_allclose(bc.balance_residual(KinematicState.at_rest(Ry(theta))), lsq.residual[:1], rtol=1e-9)

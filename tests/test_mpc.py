@@ -10,14 +10,15 @@ import scipy.linalg
 from upright_cli.arrangement import load_arrangement
 from upright_cli.balancing import KinematicState, balancing_constraints
 from upright_cli.mpc import MPC, load_config
+from upright_cli.errors import UprightError
 from upright_cli.mpc.config import ConfigError
 from upright_cli.mpc.constraints import ForceFreeBand, FrictionPyramid, SelfCollision, WrenchCone
-from upright_cli.mpc.model import discrete_dynamics, integrate
+from upright_cli.mpc.model import discrete_dynamics, integrate, split_state
 
 NQ = 9  # the default robot's joints (the paper's: base x, y, yaw and the UR10's six)
 NX = 3 * NQ
-from upright_cli.mpc.qp import make_solver
-from upright_cli.planning import goal_from_offset, home_state, shared_robot
+from upright_cli.mpc.solvers import make_solver
+from upright_cli.robot import goal_from_offset, home_state, shared_robot
 
 ARR = Path(__file__).resolve().parent.parent / "arrangements"
 GOALS = [(-2.0, 1.0, 0.0), (2.0, 0.0, -0.25), (0.0, -2.0, 0.25)]  # the authors' goals
@@ -170,7 +171,7 @@ def sample_qp(robot, arrangements):
         mpc.update(0.01 * i, x)
         x = mpc.plan_.state(0.01 * (i + 1))
     z = mpc.shifted(mpc.plan_, 0.3)
-    return mpc._assemble(mpc._point(z), x)
+    return mpc.problem.assemble(mpc.problem.point(z, 0.3), x)
 
 
 def assert_same_optimum(qp, solver):
@@ -187,7 +188,7 @@ def test_every_backend_finds_the_same_optimum(robot, arrangements, solver):
     """The first QP from home in `none` mode: dynamics, limits and EE tracking."""
     mpc = make_mpc(robot, arrangements["bottle"], "none", min_tray_height=None, self_collision=False)
     x = home_state(robot)
-    assert_same_optimum(mpc._assemble(mpc._point(mpc.initial_guess(x)), x), solver)
+    assert_same_optimum(mpc.problem.assemble(mpc.problem.point(mpc.initial_guess(x), 0.0), x), solver)
 
 
 @pytest.mark.parametrize("solver", ["piqp", "piqp-multistage", "clarabel", "proxqp"])
@@ -244,11 +245,11 @@ def test_problem_sizes(robot, arrangements):
     eliminated, the bottle's 4 support points give 4 wrench-cone facets per node."""
     mpc = make_mpc(robot, arrangements["bottle"], "robust", balancing="forces", min_tray_height=None,
                    self_collision=False)
-    assert mpc.nz == 21 * 27 + 20 * 9 + 21 * 4 + 21
-    assert make_mpc(robot, arrangements["bottle"], "robust", balancing="forces").nz == mpc.nz + 21
-    cone = make_mpc(robot, arrangements["bottle"], "robust", min_tray_height=None, self_collision=False)
+    assert mpc.problem.nz == 21 * 27 + 20 * 9 + 21 * 4 + 21
+    assert make_mpc(robot, arrangements["bottle"], "robust", balancing="forces").problem.nz == mpc.problem.nz + 21
+    cone = make_mpc(robot, arrangements["bottle"], "robust", min_tray_height=None, self_collision=False).problem
     assert cone.cone and cone.nz == 21 * 27 + 20 * 9 + 21 and cone.block(WrenchCone).rows == 4
-    full = make_mpc(robot, arrangements["cups"], "full", balancing="forces")
+    full = make_mpc(robot, arrangements["cups"], "full", balancing="forces").problem
     assert full.nf == 84 and full.block(FrictionPyramid).rows == 112
 
 
@@ -301,9 +302,10 @@ def test_self_collision_pairs_are_clear_at_home(robot, arrangements):
     """The objects' sphere against forearm, shoulder and base: four pairs, each more than 10 cm
     clear at home (their Jacobian: tests/test_constraints.py)."""
     mpc = make_mpc(robot, arrangements["bottle"], "robust")
-    block = mpc.block(SelfCollision)
+    block = mpc.problem.block(SelfCollision)
     assert block.rows == 4
-    assert (block.value(mpc._point(mpc.initial_guess(home_state(robot)), derivatives=False)) > 0.1).all()
+    point = mpc.problem.point(mpc.initial_guess(home_state(robot)), 0.0, derivatives=False)
+    assert (block.value(point) > 0.1).all()
 
 
 def test_slack_grouping_per_row(robot, arrangements):
@@ -313,11 +315,12 @@ def test_slack_grouping_per_row(robot, arrangements):
     cfg = load_config(mode="full", balancing="forces")
     node = MPC(robot, arrangements["cups"], cfg, goal_from_offset(robot, GOALS[0]))
     row = MPC(robot, arrangements["cups"], _with_slack(cfg, grouping="row", linear=0.0), goal_from_offset(robot, GOALS[0]))
+    z = row.initial_guess(home_state(robot))
+    node, row = node.problem, row.problem
     assert node.ns == 2 and row.ns == 112 + 1
     assert row.nz == node.nz + 21 * 111
     x = home_state(robot)
-    z = row.initial_guess(x)
-    qp = row._assemble(row._point(z), x)
+    qp = row.assemble(row.point(z, 0.0), x)
     sol = make_solver("piqp", 1e-9).solve(qp)
     assert sol.success and qp.violation(sol.x) < 1e-7
     _, _, XI, S = row.unpack(z + sol.x)  # the QP solves for the step
@@ -329,8 +332,8 @@ def test_slack_grouping_per_row(robot, arrangements):
 def test_soft_equalities_move_force_free_rows_into_least_squares(robot):
     arr = load_arrangement(ARR / "arch.yaml")
     r_d = goal_from_offset(robot, GOALS[0])
-    soft = MPC(robot, arr, load_config(mode="robust"), r_d)
-    exact = MPC(robot, arr, _with_slack(load_config(mode="robust"), equalities="exact"), r_d)
+    soft = MPC(robot, arr, load_config(mode="robust"), r_d).problem
+    exact = MPC(robot, arr, _with_slack(load_config(mode="robust"), equalities="exact"), r_d).problem
     assert soft.block(ForceFreeBand) is None
     assert len(soft.T_c) == exact.block(ForceFreeBand).rows + len(exact.T_c) > len(exact.T_c)
 
@@ -345,7 +348,7 @@ def test_balancing_and_collision_rows_never_share_a_slack(robot, name, mode, equ
     ground or self-collision row on the collision slack, never the other (one per node each)."""
     arr = load_arrangement(ARR / f"{name}.yaml")
     cfg = _with_slack(load_config(mode=mode, balancing=balancing), equalities=equalities)
-    mpc = MPC(robot, arr, cfg, goal_from_offset(robot, GOALS[0]))
+    mpc = MPC(robot, arr, cfg, goal_from_offset(robot, GOALS[0])).problem
     G = mpc.pat_G.matrix().tocsr()
     k, L = 3, mpc.layout
     slack_cols = {int(L.so[k]): "balancing", int(L.so[k] + L.n_sbal): "collision"}
@@ -405,7 +408,126 @@ def test_a_non_finite_obstacle_never_becomes_the_plan(robot, arrangements, solve
     assert mpc.update(0.0, x).success
     good = mpc.plan_
     broken = MPC(robot, arrangements["bottle"], cfg, goal_from_offset(robot, (2.0, 0.0, -0.25)), (_BrokenObstacle(value),))
-    broken.plan_, broken._z = good, broken.pack(good.X, good.U, good.XI, good.S)
+    broken.adopt(good)
     r = broken.update(0.01, good.state(0.01))
     assert not r.success and broken.plan_ is good and "not finite" in r.status, r.status
     assert np.all(np.isfinite(broken.plan_.U))
+
+
+def test_the_registry_names_every_solver_once(robot, arrangements):
+    """Every name the configuration accepts but auto is a backend of the registry; auto is
+    resolved by one rule (daqp without contact-force variables, piqp with them), and each
+    backend solves a QP of the transcription it was made for to the same optimum."""
+    from upright_cli.mpc.config import SOLVERS
+    from upright_cli.mpc.solvers import BACKENDS, Backend, make_backend, resolve
+
+    assert set(BACKENDS) == set(SOLVERS) - {"auto"}
+    assert resolve("auto", has_forces=False) == "daqp" and resolve("auto", has_forces=True) == "piqp"
+    assert all(resolve(n, True) == n for n in BACKENDS)
+    with pytest.raises(UprightError, match="unknown QP solver 'cvxopt'"):
+        resolve("cvxopt", True)
+    # the QP every backend solves (osqp only reaches it without balancing rows)
+    mpc = make_mpc(robot, arrangements["bottle"], "none", min_tray_height=None, self_collision=False)
+    x = home_state(robot)
+    p = mpc.problem.point(mpc.initial_guess(x), 0.0)
+    ref = make_solver("piqp-ldlt", 1e-9).solve(mpc.problem.assemble(p, x))
+    for name in BACKENDS:
+        backend = make_backend(name, mpc.problem, 1e-9)
+        assert isinstance(backend, Backend) and (backend.condenser is not None) == (name == "daqp")
+        step = backend.step(p, x)
+        assert step.solution.success and not step.solution.fallback, (name, step.solution.status)
+        assert np.abs(step.solution.x - ref.x).max() < 1e-4, name
+        assert step.t_assemble > 0 and step.t_solve > 0
+
+
+# ---- the objective's gradient and Gauss–Newton Hessian against finite differences ----------------
+
+def _objective_point(robot, name, mode, balancing):
+    """A transcription and a point away from rest (moving, with forces and positive slacks)."""
+    cfg = load_config(mode=mode, balancing=balancing)
+    mpc = MPC(robot, load_arrangement(ARR / f"{name}.yaml"), cfg, goal_from_offset(robot, GOALS[0]))
+    tr = mpc.problem
+    x = home_state(robot)
+    rng = np.random.default_rng(4)
+    X, U, XI, S = tr.unpack(mpc.initial_guess(x) + 0.05 * rng.standard_normal(tr.nz))
+    X[:, tr.nq :] *= 10
+    return tr, x, tr.pack(X, U, XI, np.abs(S) + 0.01)
+
+
+def _node_residuals(tr, z) -> list[np.ndarray]:
+    """The objective as 0.5 ‖r‖² + rho_1 Σ s, r written out here node by node: EE error, joint
+    positions, velocities, accelerations, jerks, forces, slacks (weights dt w / rho_2), the
+    least-squares balancing rows (nodes 1…N) and node 0's balancing (its forces')."""
+    cfg = tr.cfg
+    w, sl, dt = cfg.weights, cfg.slack, cfg.dt
+    p = tr.point(z, 0.0, derivatives=False)
+    q, v, a = split_state(p.X)
+    e = p.ee.r_ew_w - tr.r_dw_w
+    hc = tr.residual.value(p) @ tr.T_c.T if len(tr.T_c) else np.zeros((tr.N + 1, 0))
+    out = []
+    for k in range(tr.N + 1):
+        parts = [np.sqrt(dt * w.ee_position) * e[k], np.sqrt(dt * w.joint_position) * q[k],
+                 np.sqrt(dt * w.joint_velocity) * v[k], np.sqrt(dt * w.joint_acceleration) * a[k],
+                 np.sqrt(dt * w.jerk) * p.U[k] if k < tr.N else np.zeros(0), np.sqrt(dt * w.force) * p.XI[k],
+                 np.sqrt(sl.quadratic) * p.S[k], np.sqrt(sl.quadratic) * hc[k] if k else np.zeros(0)]
+        if k == 0 and tr.nf:
+            kin0 = type(p.kin)(*(c[:1] for c in p.kin))
+            parts.append(np.sqrt(sl.initial_balance) * tr.bc.equality(kin0, p.XI[:1])[0])
+        out.append(np.concatenate(parts))
+    return out
+
+
+def _fd_residual_jacobian(tr, z, h=1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """r (m,) and dr/dz (m, nz) by central differences. Node k's residuals depend on node k's
+    variables alone, so one variable is moved at every node at once."""
+    L = tr.layout
+    r0 = _node_residuals(tr, z)
+    starts = np.cumsum([0] + [len(r) for r in r0])
+    J = np.zeros((starts[-1], tr.nz))
+    for cols in (L.ix, L.iu, L.if_, L.is_):  # (nodes, width) column indices of one kind
+        for j in range(cols.shape[1]):
+            dz = np.zeros(tr.nz)
+            dz[cols[:, j]] = h
+            rp, rm = _node_residuals(tr, z + dz), _node_residuals(tr, z - dz)
+            for k in range(len(cols)):
+                J[starts[k] : starts[k + 1], cols[k, j]] = (rp[k] - rm[k]) / (2 * h)
+    return np.concatenate(r0), J
+
+
+@pytest.mark.parametrize("name, mode, balancing", [("arch", "robust", "auto"), ("cups", "full", "forces")])
+def test_objective_gradient_and_gauss_newton_hessian_match_finite_differences(robot, name, mode, balancing):
+    """At a point away from rest: the QP's gradient c against central differences of the cost
+    along random directions, and entry by entry against Jᵀ r (+ rho_1 on the slacks) with J the
+    finite-difference Jacobian of the residuals r; the QP's Hessian P against Jᵀ J (what
+    Gauss–Newton means) and the condensed path's factors ``diag(D) + FᵀF`` against P. Node 0's
+    state is fixed by the initial-state rows (its step is x̂ − x_0 whatever the objective), so
+    its columns are left out — there the objective deliberately drops node 0's balancing."""
+    tr, x, z = _objective_point(robot, name, mode, balancing)
+    assert len(tr.T_c) or tr.nf  # least-squares rows (arch) or node 0's force penalty (cups)
+    p = tr.point(z, 0.0)
+    qp = tr.assemble(p, x)
+    r, J = _fd_residual_jacobian(tr, z)
+    L, sl = tr.layout, tr.cfg.slack
+    lin = sl.linear * float(p.S.sum())
+    assert 0.5 * r @ r + lin == pytest.approx(tr.cost(z), rel=1e-12)  # r is the objective's
+    free = np.setdiff1d(np.arange(tr.nz), L.ix[0])
+    slack_lin = np.zeros(tr.nz)
+    slack_lin[L.is_.ravel()] = sl.linear
+    g = J.T @ r + slack_lin
+    np.testing.assert_allclose(qp.c[free], g[free], rtol=0, atol=1e-6 * (1 + np.abs(g).max()))
+    rng = np.random.default_rng(5)
+    h = 1e-5
+    for _ in range(4):
+        d = np.zeros(tr.nz)
+        d[free] = rng.standard_normal(len(free))
+        fd = (tr.cost(z + h * d) - tr.cost(z - h * d)) / (2 * h)
+        assert qp.c @ d == pytest.approx(fd, rel=1e-6)
+    P = qp.P.toarray()[np.ix_(free, free)]
+    GN = (J.T @ J)[np.ix_(free, free)]
+    np.testing.assert_allclose(P, GN, rtol=0, atol=1e-6 * (1 + np.abs(GN).max()))
+    c_f, F = tr.objective.factored(p)
+    np.testing.assert_array_equal(c_f, qp.c)
+    full = qp.P.toarray()
+    for k in range(1, tr.N + 1):
+        block = np.diag(tr.objective.Px_diag) + F[k].T @ F[k]
+        np.testing.assert_allclose(full[np.ix_(L.ix[k], L.ix[k])], block, rtol=1e-12, atol=1e-12)

@@ -9,34 +9,7 @@ import numpy as np
 from .arrangement import load_arrangement, resolve_arrangement
 from .mpc import MPC, load_config
 from .mpc.model import split_state
-
-
-def goal_from_offset(robot, offset, q_home=None) -> np.ndarray:
-    """r_dw_w: the initial EE position (at ``q_home``, default the robot's home) plus ``offset``
-    (3,) [m], world frame."""
-    r_ew_w, _ = robot.ee_pose(robot.home if q_home is None else q_home)
-    return r_ew_w + np.asarray(offset, float)
-
-
-def home_state(robot, q_home=None) -> np.ndarray:
-    """x = [q_home, 0, 0], shape (3 nq,) (``q_home`` default: the robot's home)."""
-    return np.r_[robot.home if q_home is None else q_home, np.zeros(2 * robot.nq)]
-
-
-_ROBOTS: dict = {}
-
-
-def shared_robot(robot=None):
-    """One robot model per robot file per process (building one parses its file and writes its
-    URDF). robot: a robot file's path or a shipped robot's name (None: the default robot), or a
-    :class:`~upright_cli.robot_file.RobotDescription`."""
-    from .robot import RobotModel
-    from .robot_file import RobotDescription, load_robot_file
-
-    desc = robot if isinstance(robot, RobotDescription) else load_robot_file(robot)
-    if desc not in _ROBOTS:
-        _ROBOTS[desc] = RobotModel(desc)
-    return _ROBOTS[desc]
+from .robot import goal_from_offset, home_state, shared_robot  # noqa: F401 (re-exported for older importers)
 
 
 def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solver=None, config_path=None,
@@ -103,12 +76,11 @@ def plot_plan(mpc: MPC, plan, path) -> dict:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import qpsolvers
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
-    from scipy import sparse
 
     from .balancing import KinematicState, balancing_constraints
+    from .feasibility import fit_forces
     from .vocabulary import GRAVITY_W
 
     robot = mpc.robot
@@ -117,19 +89,12 @@ def plot_plan(mpc: MPC, plan, path) -> dict:
     kin = KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)
     real = balancing_constraints(mpc.arr, "full")
     b = real.gravito_inertial(kin)
-    n, m = real.n_xi, real.F.shape[0]
-    # variables (xi, e): min 1/2 |e|^2 + tiny 1/2 |xi|^2  s.t.  F xi + e = b, D xi >= 0 — an exact
-    # feasibility test would fail on a solver-tolerance residual and leave the node blank
-    P = sparse.diags(np.r_[np.full(n, 1e-9), np.ones(m)]).tocsc()
-    A = sparse.hstack([sparse.csc_matrix(real.F), sparse.identity(m)], format="csc")
-    G = sparse.hstack([sparse.csc_matrix(-real.D), sparse.csc_matrix((len(real.D), m))], format="csc")
-    XI, residual = np.full((len(t), n), np.nan), np.full(len(t), np.nan)
-    for k in range(len(t)):
-        z = qpsolvers.solve_qp(P, np.zeros(n + m), G, np.zeros(len(real.D)), A, b[k], solver="clarabel")
-        if z is not None:
-            XI[k], residual[k] = z[:n], np.linalg.norm(z[n:])
+    # the least-squares fit: an exact feasibility test would fail on a solver-tolerance
+    # residual and leave the node blank
+    fit = fit_forces(real.F, real.D, b, exact=False)
+    XI, residual = fit.xi, fit.residual
     weight = float(real.mass.sum()) * abs(GRAVITY_W[2])
-    unbalanced = ~(residual <= 1e-4 * weight)  # NaN (the QP failed) counts as unbalanced
+    unbalanced = ~(residual <= 1e-4 * weight)  # inf (the QP failed) counts as unbalanced
     # the plan's own forces when it has them (robust's are frictionless, soft rows and all)
     bc, source = (mpc.bc, "planned") if mpc.nf else (real, "recovered")
     if mpc.nf:
