@@ -183,7 +183,7 @@ def test_inspect_json_is_strict_json_for_shipped_names(name):
 
 def test_base_home_is_bounded_by_the_base_joints():
     from upright_cli import scenario
-    from upright_cli.planning import shared_robot
+    from upright_cli.robot import shared_robot
 
     lim = shared_robot().limits  # the schema's bound is the default robot's base limits
     assert [scenario.BASE_POSITION_LIMIT] * 3 == lim.q_max[:3].tolist() == (-lim.q_min[:3]).tolist()

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from upright_cli.mpc.model import integrate
-from upright_cli.planning import shared_robot
+from upright_cli.robot import shared_robot
 from upright_cli.sim.commands import Commands
 
 H = 1e-3  # physics step [s]

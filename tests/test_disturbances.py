@@ -15,7 +15,7 @@ from upright_cli.cli import main
 from upright_cli.disturbances import (COMMAND_RATE, TONE_SPACING, VIBRATION_BAND, BaseVibration, Disturbances, TrackingLag,
                                       draw_body_errors, multisine)
 from upright_cli.log import read_run
-from upright_cli.planning import shared_robot
+from upright_cli.robot import shared_robot
 from upright_cli.sim import SimOptions, Simulation, World, check_options, run_simulation
 
 ARR = Path(__file__).resolve().parent.parent / "arrangements"

@@ -70,7 +70,12 @@ def test_two_wedges_share_one_tilt():
     o2, c2 = wedge_with_box(20.0, y=0.07, name="w2", block="b2")
     r = minimum_friction(parse_arrangement(f"objects:{o1}{o2}contacts:{c1}{c2}"))
     t10 = math.tan(math.radians(10))
-    np.testing.assert_allclose(r.mu_per_contact, [t10, 0.0, t10, t10], atol=1e-7)
+    exact = np.array([t10, 0.0, t10, t10])
+    # the optimum is degenerate (at φ = 10° the 10° box needs exactly nothing, the rest exactly
+    # tan 10°), so the solver's tolerance moves the split by up to ~1e-6, but never below what
+    # is needed: a coefficient under the minimum would let robust mode plan with too little
+    assert np.all(np.asarray(r.mu_per_contact) >= exact - 1e-8), r.mu_per_contact
+    np.testing.assert_allclose(r.mu_per_contact, exact, atol=1e-6)
     assert math.degrees(r.pitch) == pytest.approx(-10.0, abs=1e-4)
 
 
@@ -151,7 +156,9 @@ def test_shipped_arrangements_are_balanceable_and_unchanged(name, cone):
     r = minimum_friction(load_arrangement(resolve_arrangement(name)), cone)
     assert r.balanceable
     expected = SHIPPED_MU_MIN.get((name, cone), (0.0,) * len(r.mu_per_contact))
-    assert r.mu_per_contact == tuple(expected)
+    # to the solver's feasibility tolerance, not its last bits (those move with clarabel's
+    # version and the BLAS); a change of formulation moves them by far more
+    np.testing.assert_allclose(r.mu_per_contact, expected, rtol=1e-6, atol=1e-9)
 
 
 def test_cli_says_plainly_when_an_arrangement_cannot_be_balanced(tmp_path):

@@ -138,7 +138,7 @@ def test_robot_description_is_the_simulated_urdf_with_its_meshes_inside(free_run
     joints, and each UR10 link shows its collision STL, embedded as glTF, corner for corner."""
     from mcap.reader import make_reader
 
-    from upright_cli.planning import shared_robot
+    from upright_cli.robot import shared_robot
 
     with open(free_run.log, "rb") as f:
         attachments = {a.name: a for a in make_reader(f).iter_attachments()}

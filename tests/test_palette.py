@@ -21,7 +21,7 @@ def _scene_rgba(entity: dict) -> tuple:
 
 @pytest.mark.parametrize("name", ["cups", "wedge"])
 def test_the_simulator_and_the_scene_draw_an_object_alike(name):
-    from upright_cli.planning import shared_robot
+    from upright_cli.robot import shared_robot
     from upright_cli.sim import World
 
     robot = shared_robot()

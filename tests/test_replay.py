@@ -74,7 +74,7 @@ def test_entity_paths(recording):
     assert {"base_link_mobile", "shoulder_link", "upper_arm_link", "forearm_link", "wrist_3_link"} <= links
     # the UR10 links carry their collision mesh, from the log itself, as a static asset: the
     # binary glTF of the collision STL the simulator loaded
-    from upright_cli.planning import shared_robot
+    from upright_cli.robot import shared_robot
     from upright_cli.replay import collision_geometry
     from upright_cli.scene import glb_from_triangles, stl_triangles
 
@@ -115,7 +115,7 @@ def test_values_match_log(recording):
     # sits on the logged (simulated) tray pose, and wrist_3_link matches pinocchio directly
     import pinocchio as pin
 
-    from upright_cli.planning import shared_robot
+    from upright_cli.robot import shared_robot
 
     robot = shared_robot()
     q = run.frame("/robot/state")[[f"q_{i}" for i in range(9)]].to_numpy(float)[k]
@@ -229,7 +229,7 @@ def test_a_log_replays_without_its_robot_file_or_urdf(tmp_path):
     import pinocchio as pin
     import yaml
 
-    from upright_cli.planning import shared_robot
+    from upright_cli.robot import shared_robot
     from upright_cli.replay import run_robot
     from upright_cli.robot_file import RobotFileError, example_robot_data_file
     from upright_cli.sim import SimOptions, run_simulation

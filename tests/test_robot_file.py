@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 from upright_cli.cli import main
 from upright_cli.errors import RobotFileError
-from upright_cli.planning import shared_robot
+from upright_cli.robot import shared_robot
 from upright_cli.robot_file import load_robot_file, parse_robot, shipped_robot_names
 
 ROOT = Path(__file__).resolve().parent.parent

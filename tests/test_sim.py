@@ -50,7 +50,7 @@ def test_none_mode_spills_the_bottle(robust_run, tmp_path):
 def test_error_is_settling_noise_when_the_robot_holds_still(name):
     """Zero velocity commands for 1 s: objects placed exactly touching stay put to within
     PyBullet's contact settling (well under a millimetre), stacked and sloped ones included."""
-    from upright_cli.planning import shared_robot
+    from upright_cli.robot import shared_robot
     from upright_cli.sim import World, object_errors
 
     robot = shared_robot()
@@ -467,7 +467,7 @@ def test_a_late_plan_never_drives_the_robot_past_its_limits(tmp_path):
     from; unguarded, the arm's commanded velocities passed twice their limits within 2 s (and
     89 rad/s by 10 s). Every command logged stays inside the robot's limits, the guard says it
     acted, and the measured velocities follow within 5 %."""
-    from upright_cli.planning import shared_robot
+    from upright_cli.robot import shared_robot
 
     s = run_simulation(SimOptions(arrangement="bottle", mode="robust", goal=(-2.0, 1.0, 0.0), duration=2.5,
                                   out=str(tmp_path), latency=0.1))

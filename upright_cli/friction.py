@@ -166,6 +166,9 @@ class StaticFeasibility:
         self.P = sparse.diags(np.r_[np.full(n_xi, 1e-8), 1.0, 1.0]).tocsc()
         self.settings = clarabel.DefaultSettings()
         self.settings.verbose = False
+        # the bisection asks feasibility right at the boundary: at Clarabel's default 1e-8 a
+        # coefficient up to ~1e-6 below the true minimum passed as feasible (clarabel 0.11)
+        self.settings.tol_feas = self.settings.tol_gap_abs = self.settings.tol_gap_rel = 1e-10
 
     def _cone_rows(self, mu_points: np.ndarray):
         lay = dataclasses.replace(self.layout, mu=mu_points)

@@ -9,7 +9,7 @@ import numpy as np
 from .arrangement import load_arrangement, resolve_arrangement
 from .mpc import MPC, load_config
 from .mpc.model import split_state
-from .robot import goal_from_offset, home_state, shared_robot  # noqa: F401 (re-exported for older importers)
+from .robot import goal_from_offset, home_state, shared_robot
 
 
 def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solver=None, config_path=None,
