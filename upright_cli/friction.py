@@ -44,9 +44,10 @@ import numpy as np
 from .arrangement import Arrangement
 from .contacts import ContactForceLayout, contact_wrench_matrix, force_layout, pyramid_matrix
 from .feasibility import fit_forces
+from .vocabulary import GRAVITY_W
 
 Cone = Literal["pyramid", "exact"]
-G = 9.81
+G = -float(GRAVITY_W[2])  # [m/s²], the one gravity of vocabulary
 #: Bisection stops when the bracket on a coefficient is narrower than this.
 MU_TOL = 1e-9
 #: Above this no friction coefficient makes the arrangement balance at rest.
