@@ -176,7 +176,7 @@ BAD = {
         "contacts:\n  - {between: [tray, a], mu: 0.5}\n  - {between: [tray, b], mu: 0.5}\n"
         "  - {between: [a, b], mu: 0.5}\n", "contact [a, b]", "between"),
     "negative mu": ("objects:\n  - {name: a, shape: cuboid, side_lengths: [0.1,0.1,0.1], mass: 1, parent: tray}\n"
-                    "contacts:\n  - {between: [tray, a], mu: -0.1}\n", "contact ['tray', 'a']", "mu"),
+                    "contacts:\n  - {between: [tray, a], mu: -0.1}\n", "contact [tray, a]", "mu"),
     "inset larger than the support": (
         "objects:\n  - {name: a, shape: cuboid, side_lengths: [0.02,0.02,0.1], mass: 1, parent: tray}\n"
         "contacts:\n  - {between: [tray, a], mu: 0.5, support_inset: 0.02}\n", "contact [tray, a]", "support_inset"),

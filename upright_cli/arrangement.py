@@ -26,11 +26,11 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import Field, ValidationError, field_validator
+from pydantic import Field, field_validator
 
 from . import geometry
-from .errors import ArrangementError, InputProblem, parse_yaml, validation_problem
-from .files import read_text
+from . import inputs
+from .errors import ArrangementError
 from .shapes import SHAPE_FIELDS, SHAPE_NAMES, SHAPES
 from .vocabulary import Strict
 
@@ -96,6 +96,12 @@ class ArrangementSpec(Strict):
     description: str = ""
     objects: Annotated[list[ObjectSpec], Field(min_length=1)]
     contacts: list[ContactSpec] = []
+
+
+#: An arrangement file as the input loader sees it (upright_cli/inputs.py).
+KIND = inputs.Kind(ArrangementSpec, ArrangementError,
+                   {"objects": inputs.Entries("object"), "contacts": inputs.Entries("contact", inputs.pair("between"))},
+                   "with 'objects' and 'contacts'")
 
 
 @dataclass(frozen=True)
@@ -183,51 +189,24 @@ def _quat_to_matrix(q: list[float]) -> np.ndarray:
     return Rotation.from_quat(q).as_matrix()  # scalar-last [x, y, z, w]
 
 
-def _pydantic_error(source: str, raw: Any, err: ValidationError) -> ArrangementError:
-    e = err.errors()[0]
-    loc = list(e["loc"])
-    item = None
-    if len(loc) >= 2 and loc[0] in ("objects", "contacts") and isinstance(loc[1], int):
-        entries = raw.get(loc[0]) if isinstance(raw, dict) else None
-        entry = entries[loc[1]] if isinstance(entries, list) and loc[1] < len(entries) else None
-        if loc[0] == "objects":
-            name = entry.get("name") if isinstance(entry, dict) else None
-            item = f"object '{name}'" if isinstance(name, str) else f"object #{loc[1] + 1}"
-        else:
-            between = entry.get("between") if isinstance(entry, dict) else None
-            item = f"contact {between}" if isinstance(between, list) else f"contact #{loc[1] + 1}"
-        loc = loc[2:]
-    field = ".".join(str(p) for p in loc if not isinstance(p, int)) or None
-    return ArrangementError(source, item, field, validation_problem(e))
-
-
 def load_arrangement(path: str | Path) -> Arrangement:
     """Read, validate and place an arrangement file (or shipped arrangement, by name)."""
     given = str(path)
     path = resolve_arrangement(path)
     source = str(path)
-    try:
-        text = read_text(path)
-    except InputProblem as p:
-        problem = p.problem
-        if not path.exists() and "/" not in given:
-            problem = f"no such file or shipped arrangement{_suggestion(given)}"
-        raise ArrangementError(source, None, None, problem) from None
-    return parse_arrangement(text, source=source, name=path.stem)
+    if not path.exists() and "/" not in given:
+        raise ArrangementError(source, None, None, f"no such file or shipped arrangement{_suggestion(given)}")
+    loaded = inputs.load(KIND, path, source)
+    return _arrangement(loaded, source, path.stem)
 
 
 def parse_arrangement(text: str, source: str = "<string>", name: str = "arrangement") -> Arrangement:
     """Validate and place an arrangement given as YAML text."""
-    try:
-        raw = parse_yaml(text)
-    except InputProblem as p:
-        raise ArrangementError(source, None, None, p.problem) from None
-    if not isinstance(raw, dict):
-        raise ArrangementError(source, None, None, "expected a mapping with 'objects' and 'contacts'")
-    try:
-        spec = ArrangementSpec.model_validate(raw)
-    except ValidationError as exc:
-        raise _pydantic_error(source, raw, exc) from None
+    return _arrangement(inputs.parse(KIND, text, source), source, name)
+
+
+def _arrangement(loaded: inputs.Loaded, source: str, name: str) -> Arrangement:
+    spec, text = loaded.spec, loaded.text
     bodies = _place_bodies(source, spec)
     contacts = _find_contacts(source, spec, bodies)
     return Arrangement(name, source, text, spec.description, tuple(bodies.values()), tuple(contacts))

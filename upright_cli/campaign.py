@@ -41,10 +41,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
 
-from pydantic import Field, ValidationError
+from pydantic import Field
 
-from .errors import UprightError, short_repr, validation_problem
-from .files import read_yaml
+from . import inputs
+from .errors import UprightError, short_repr
 from .disturbances import SWEPT
 from .sim import SimOptions, check_options, goal_text
 from .vocabulary import Mode, Strict
@@ -128,20 +128,38 @@ class RunOutcome:
     detail: str = ""
 
 
-def _check_overrides(source: str, where: str, overrides: dict) -> dict:
+def _run_label(entry) -> str | None:
+    """An extra run named by its run id, when its arrangement, mode, goal and repeat make one."""
+    if not isinstance(entry, dict):
+        return None
+    arr, mode, goal, repeat = (entry.get(k) for k in ("arrangement", "mode", "goal", "repeat"))
+    repeat = 0 if repeat is None else repeat
+    if not (isinstance(arr, str) and isinstance(mode, str) and isinstance(goal, list) and len(goal) == 3
+            and all(isinstance(g, (int, float)) and not isinstance(g, bool) for g in goal) and isinstance(repeat, int)):
+        return None
+    return f"'{Path(arr).stem}-{mode}-g{goal_text(goal)}-r{repeat}'"
+
+
+#: A campaign file as the input loader sees it (upright_cli/inputs.py).
+_KIND = inputs.Kind(CampaignSpec, CampaignError, {"runs": inputs.Entries("run", _run_label)},
+                    "with name, arrangements, modes, goals, ...", empty_ok=True)
+
+
+def _check_overrides(source: str, item: str | None, overrides: dict) -> dict:
     for k in overrides:
         if k not in OVERRIDABLE:
-            raise CampaignError(f"{source}: {where}field 'overrides.{k}': unknown run option "
-                                f"(allowed: {', '.join(sorted(OVERRIDABLE))})")
+            import difflib
+
+            close = difflib.get_close_matches(k, sorted(OVERRIDABLE), n=1)
+            hint = f"did you mean '{close[0]}'?" if close else f"allowed: {', '.join(sorted(OVERRIDABLE))}"
+            raise _KIND.fail(source, item, f"overrides.{k}", f"unknown run option ({hint})")
     return dict(overrides)
 
 
 def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignSpec, list[CampaignRun]]:
     """Parse a campaign file into its runs (grid first, then the extra runs)."""
     source = str(path)
-    raw = read_yaml(path, CampaignError)
-    if raw is not None and not isinstance(raw, dict):
-        raise CampaignError(f"{source}: expected a mapping with name, arrangements, modes, goals, ...")
+    _, raw = inputs.read_document(_KIND, path)
     if isinstance(raw, dict):
         grid = 1
         for key in ("arrangements", "modes", "goals", "scenarios"):
@@ -153,13 +171,8 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
         if isinstance(repeats, int) and not isinstance(repeats, bool) and 1 <= repeats <= MAX_REPEATS \
                 and grid * repeats + extra > MAX_RUNS:
             raise CampaignError(f"{source}: {grid * repeats + extra} runs; at most {MAX_RUNS} in one campaign (split it)")
-    try:
-        spec = CampaignSpec.model_validate(raw if raw is not None else {})
-    except ValidationError as exc:
-        e = exc.errors()[0]
-        field = ".".join(str(p) for p in e["loc"]) or "(top level)"
-        raise CampaignError(f"{source}: field '{field}': {validation_problem(e)}") from None
-    common = _check_overrides(source, "", spec.overrides)
+    spec = inputs.validate(_KIND, raw, source)
+    common = _check_overrides(source, None, spec.overrides)
     for i, ex in enumerate(spec.exclude):
         if ex.arrangement is ex.mode is ex.goal is ex.scenario is None:
             raise CampaignError(f"{source}: field 'exclude.{i}': give at least one of arrangement, mode, goal, scenario")
@@ -207,7 +220,8 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
                             add(arr, mode, goal, r, {**common, **values}, scenario, tag)
     for i, extra in enumerate(spec.runs):
         add(extra.arrangement, extra.mode, extra.goal, extra.repeat,
-            {**common, **_check_overrides(source, f"runs #{i + 1}: ", extra.overrides)})
+            {**common, **_check_overrides(source, _KIND.entries["runs"].item(raw["runs"][i], i),
+                                          extra.overrides)})
     if not runs:
         raise CampaignError(f"{source}: no runs (give arrangements, modes and goals, or runs)")
     return spec, _mark_unloadable(runs)

@@ -11,6 +11,9 @@ alias "bomb" of a few lines otherwise expands into gigabytes). Files are read th
 
 from __future__ import annotations
 
+import re
+import unicodedata
+
 #: Deepest nesting of YAML collections accepted.
 MAX_DEPTH = 32
 #: Most YAML nodes accepted once aliases are expanded (a 1 MiB file without aliases has fewer;
@@ -75,6 +78,13 @@ def validation_problem(error: dict) -> str:
         return "required but missing"
     if error["type"] == "finite_number":
         return f"must be a finite number (got {short_repr(error.get('input'))})"
+    if error["type"] == "value_error":  # our own validators say what is wrong, value included
+        return str(error.get("ctx", {}).get("error", error["msg"]))
+    if error["type"] in ("union_tag_invalid", "union_tag_not_found"):
+        ctx = error.get("ctx", {})
+        expected = ctx.get("expected_tags", "")
+        got = f" (got {ctx['tag']!r})" if "tag" in ctx else ""
+        return f"must be one of {expected}{got}" if expected else f"required but missing{got}"
     msg = error["msg"].replace("\n", " ")
     msg = msg[:1].lower() + msg[1:]
     return f"{msg} (got {short_repr(error.get('input'))})"
@@ -98,6 +108,7 @@ def parse_yaml(text: str):
             finally:
                 self.depth -= 1
 
+    _check_characters(text)
     loader = Loader(text)
     try:
         node = loader.get_single_node()
@@ -113,6 +124,23 @@ def parse_yaml(text: str):
         raise InputProblem(f"YAML nested more than {MAX_DEPTH} levels deep") from None
     finally:
         loader.dispose()
+
+
+#: The characters YAML 1.1 allows in a stream (pyyaml's reader refuses any other).
+_PRINTABLE = "\t\n\r\x20-\x7e\x85\xa0-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff"
+_NOT_PRINTABLE = re.compile(f"[^{_PRINTABLE}]")
+
+
+def _check_characters(text: str) -> None:
+    """Raise :class:`InputProblem` naming the line of the first character YAML does not allow
+    (a C0 control byte such as BEL, DEL, a C1 control, U+FFFE/U+FFFF), even in a comment."""
+    m = _NOT_PRINTABLE.search(text)
+    if m is None:
+        return
+    ch = m.group()
+    line = text.count("\n", 0, m.start()) + 1
+    what = "control character" if unicodedata.category(ch) == "Cc" else "character"
+    raise InputProblem(f"line {line}: contains {what} U+{ord(ch):04X}, which YAML does not allow")
 
 
 def _check_expanded_size(root) -> None:

@@ -21,10 +21,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BeforeValidator, Field, ValidationError, model_validator
+from pydantic import BeforeValidator, Field, model_validator
 
-from .errors import InputProblem, RobotFileError, parse_yaml, validation_problem
-from .files import read_text
+from . import inputs
+from .errors import RobotFileError
 from .vocabulary import Strict
 
 #: Bounds of a robot file's numbers: anything outside them is a typo or a unit mistake.
@@ -320,71 +320,30 @@ def load_robot_file(name_or_path: str | Path | None = None) -> RobotDescription:
     """Read and check a robot file (or shipped robot, by name; None: the default)."""
     given = str(DEFAULT_ROBOT if name_or_path is None else name_or_path)
     path = resolve_robot(name_or_path)
-    try:
-        text = read_text(path)
-    except InputProblem as p:
-        problem = p.problem
-        if not path.exists() and "/" not in given:
-            import difflib
+    if not path.exists() and "/" not in given:
+        import difflib
 
-            names = shipped_robot_names()
-            close = difflib.get_close_matches(Path(given).stem, names, n=1)
-            problem = (f"no such file or shipped robot (shipped: {', '.join(names)})"
-                       + (f"; did you mean '{close[0]}'?" if close else ""))
-        raise RobotFileError(str(path), None, None, problem) from None
-    return parse_robot(text, source=str(path), name=path.stem, directory=path.parent)
+        names = shipped_robot_names()
+        close = difflib.get_close_matches(Path(given).stem, names, n=1)
+        raise RobotFileError(str(path), None, None, f"no such file or shipped robot (shipped: {', '.join(names)})"
+                             + (f"; did you mean '{close[0]}'?" if close else ""))
+    loaded = inputs.load(KIND, path)
+    return _describe(loaded.spec, str(path), path.stem, loaded.text, path.parent)
+
+
+#: A robot file as the input loader sees it (upright_cli/inputs.py); a problem outside a named
+#: list entry is reported by its section (``arm: field 'root'``).
+KIND = inputs.Kind(_RobotSpec, RobotFileError,
+                   {"mount": inputs.Entries("mount link"), "tool": inputs.Entries("tool link"),
+                    "spheres": inputs.Entries("sphere"), "joints": inputs.Entries("joint"),
+                    "self_collision": inputs.Entries("pair", inputs.pair())},
+                   "with 'base', 'arm', 'tray' and 'spheres'", sections=True)
 
 
 def parse_robot(text: str, source: str = "<string>", name: str = "robot", directory: Path | None = None) -> RobotDescription:
     """Validate a robot file given as YAML text; relative URDF paths are taken from ``directory``."""
-    try:
-        raw = parse_yaml(text)
-    except InputProblem as p:
-        raise RobotFileError(source, None, None, p.problem) from None
-    if not isinstance(raw, dict):
-        raise RobotFileError(source, None, None, "expected a mapping with 'base', 'arm', 'tray' and 'spheres'")
-    try:
-        spec = _RobotSpec.model_validate(raw)
-    except ValidationError as exc:
-        raise _pydantic_error(source, raw, exc) from None
+    spec = inputs.parse(KIND, text, source).spec
     return _describe(spec, source, name, text, directory or Path("."))
-
-
-_ITEMS = {"mount": "mount link", "tool": "tool link", "spheres": "sphere", "joints": "joint", "self_collision": "pair"}
-
-
-def _pydantic_error(source: str, raw: Any, err: ValidationError) -> RobotFileError:
-    """The first validation error as ``FILE: ITEM: field 'FIELD': PROBLEM`` (ITEM a named list
-    entry such as ``joint 'elbow_joint'``, or the section)."""
-    e = err.errors()[0]
-    loc, node, item, rest = list(e["loc"]), raw, None, []
-    for k, part in enumerate(loc):
-        if isinstance(part, int) and k and str(loc[k - 1]) in _ITEMS:
-            entry = node[part] if isinstance(node, list) and part < len(node) else None
-            kind = _ITEMS.get(str(loc[k - 1]), str(loc[k - 1])) if k else "entry"
-            label = entry.get("name") if isinstance(entry, dict) else None
-            item = f"{kind} '{label}'" if isinstance(label, str) else f"{kind} #{part + 1}"
-            if kind == "pair" and isinstance(entry, list):
-                item = f"pair {entry}"
-            rest = []
-            node = entry
-            continue
-        if k == 1 and loc[0] == "base" and part in ("planar", "fixed"):
-            continue  # the discriminator pydantic adds to the path
-        rest.append(str(part))
-        node = node.get(part) if isinstance(node, dict) else node[part] if isinstance(node, list) and isinstance(
-            part, int) and part < len(node) else None
-    if item is None and rest:
-        item, rest = rest[0], rest[1:]
-    problem = validation_problem(e)
-    if e["type"] == "value_error":  # our own checks say what is wrong, value included
-        problem = str(e.get("ctx", {}).get("error", problem))
-    if e["type"] in ("union_tag_invalid", "union_tag_not_found"):  # the base's type
-        tag = e.get("ctx", {}).get("tag")
-        rest.append(e.get("ctx", {}).get("discriminator", "'type'").strip("'"))
-        problem = "must be 'planar' or 'fixed'" + (f" (got {tag!r})" if tag is not None else "")
-    field = ".".join(rest) or None
-    return RobotFileError(source, item, field, problem)
 
 
 def _vec(v) -> tuple[float, float, float]:

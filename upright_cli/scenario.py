@@ -32,10 +32,10 @@ from pathlib import Path
 from typing import Annotated
 
 import numpy as np
-from pydantic import Field, ValidationError
+from pydantic import Field
 
-from .errors import UprightError, validation_problem
-from .files import read_yaml
+from . import inputs
+from .errors import FileError
 from .obstacles import Obstacle, Projectile, SuddenObstacle
 from .vocabulary import Strict
 
@@ -54,8 +54,8 @@ Radius = Annotated[float, Field(gt=0, le=MAX_RADIUS)]
 Time = Annotated[float, Field(ge=0, le=MAX_TIME)]
 
 
-class ScenarioError(UprightError):
-    """A scenario file is malformed."""
+class ScenarioError(FileError):
+    """A scenario file is malformed, or does not fit the robot."""
 
 
 class _ObstacleSpec(Strict):
@@ -137,11 +137,11 @@ class Scenario:
         q = np.array(robot.home, float)
         if self.base_home is not None:
             if not robot.planar:
-                raise ScenarioError(f"{self.source}: base_home: robot '{robot.name}' has a fixed base; remove "
+                raise ScenarioError(self.source, None, "base_home", f"robot '{robot.name}' has a fixed base; remove "
                                     "base_home or use a robot with a planar base")
             lo, hi = robot.limits.q_min[:3], robot.limits.q_max[:3]
             if np.any(self.base_home < lo) or np.any(self.base_home > hi):
-                raise ScenarioError(f"{self.source}: base_home: {self.base_home.tolist()} is outside robot "
+                raise ScenarioError(self.source, None, "base_home", f"{self.base_home.tolist()} is outside robot "
                                     f"'{robot.name}''s base limits {lo.tolist()} to {hi.tolist()}")
             q[:3] = self.base_home
         return q
@@ -154,33 +154,21 @@ class Scenario:
                                                  for p in self.projectiles)
 
 
+#: A scenario file as the input loader sees it (upright_cli/inputs.py); an empty file has no obstacles.
+KIND = inputs.Kind(_ScenarioSpec, ScenarioError,
+                   {"obstacles": inputs.Entries("obstacle"), "sudden": inputs.Entries("sudden obstacle"),
+                    "projectiles": inputs.Entries("projectile")},
+                   "with obstacles, sudden or projectiles", empty_ok=True)
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file."""
     source = str(path)
-    raw = read_yaml(path, ScenarioError)
-    if raw is None:
-        raw = {}
-    if not isinstance(raw, dict):
-        raise ScenarioError(f"{source}: expected a mapping with obstacles, sudden or projectiles")
-    try:
-        spec = _ScenarioSpec.model_validate(raw)
-    except ValidationError as exc:
-        e = exc.errors()[0]
-        loc = list(e["loc"])
-        item = ""
-        if len(loc) >= 2 and loc[0] in ("obstacles", "sudden", "projectiles") and isinstance(loc[1], int):
-            entries = raw.get(loc[0]) if isinstance(raw, dict) else None
-            entry = entries[loc[1]] if isinstance(entries, list) and loc[1] < len(entries) else None
-            name = entry.get("name") if isinstance(entry, dict) else None
-            kind = {"obstacles": "obstacle", "sudden": "sudden obstacle", "projectiles": "projectile"}[loc[0]]
-            item = f"{kind} '{name}': " if name else f"{kind} #{loc[1] + 1}: "
-            loc = loc[2:]
-        field = ".".join(str(p) for p in loc) or "(top level)"
-        raise ScenarioError(f"{source}: {item}field '{field}': {validation_problem(e)}") from None
+    spec = inputs.load(KIND, path).spec
     names = [o.name for o in spec.obstacles] + [o.name for o in spec.sudden] + [p.name for p in spec.projectiles]
     for n in names:
         if names.count(n) > 1:
-            raise ScenarioError(f"{source}: obstacle '{n}': field 'name': used twice")
+            raise ScenarioError(source, f"obstacle '{n}'", "name", "used twice")
     static = tuple(Obstacle(o.name, np.array(o.position, float), o.radius) for o in spec.obstacles)
     sudden = tuple(SuddenObstacle(o.name, o.radius, None if o.position is None else np.array(o.position, float),
                                   np.array(o.moves_to, float), o.at) for o in spec.sudden)

@@ -10,15 +10,14 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal
 
-import yaml
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, model_validator
 
-from ..errors import UprightError, validation_problem
-from ..files import read_yaml
+from .. import inputs
+from ..errors import FileError, parse_yaml
 from ..vocabulary import DEFAULT_SOLVER, Mode, Strict
 
 
-class ConfigError(UprightError):
+class ConfigError(FileError):
     """A controller configuration file is malformed."""
 
 
@@ -139,7 +138,7 @@ class ControllerConfig(Strict):
 
 def _default_dict() -> dict:
     text = resources.files("upright_cli").joinpath("data/controller.yaml").read_text()
-    return yaml.safe_load(text)
+    return parse_yaml(text)
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -149,6 +148,11 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
+#: A controller configuration file as the input loader sees it (upright_cli/inputs.py): the
+#: user's file is a subset of the keys, merged over the defaults before it is validated.
+KIND = inputs.Kind(ControllerConfig, ConfigError, {}, "of configuration keys", empty_ok=True)
+
+
 def load_config(path: str | Path | None = None, **overrides) -> ControllerConfig:
     """The shipped defaults, overridden by the YAML file at ``path`` and then by ``overrides``
     (top-level keys whose value is not None, e.g. ``mode="full"`` from a CLI option)."""
@@ -156,16 +160,6 @@ def load_config(path: str | Path | None = None, **overrides) -> ControllerConfig
     source = "default controller configuration"
     if path is not None:
         source = str(path)
-        user = read_yaml(path, ConfigError)
-        if user is None:
-            user = {}
-        if not isinstance(user, dict):
-            raise ConfigError(f"{source}: expected a mapping of configuration keys")
-        data = _merge(data, user)
+        data = _merge(data, inputs.read_document(KIND, path)[1])
     data = _merge(data, {k: v for k, v in overrides.items() if v is not None})
-    try:
-        return ControllerConfig.model_validate(data)
-    except ValidationError as exc:
-        e = exc.errors()[0]
-        field = ".".join(str(p) for p in e["loc"]) or "(top level)"
-        raise ConfigError(f"{source}: field '{field}': {validation_problem(e)}") from None
+    return inputs.validate(KIND, data, source)
