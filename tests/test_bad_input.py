@@ -199,3 +199,38 @@ def test_an_output_directory_the_filesystem_refuses(tmp_path):
     # procfs takes no new directories: mkdir fails there as on a read-only filesystem
     line = _one_line_exit_2(["sim", "-d", "0.05", "--out", "/proc/upright-runs"], "cannot create output directory")
     assert "/proc/upright-runs" in line
+
+
+# ---- characters YAML does not allow -------------------------------------------------------------
+
+_REPO = Path(__file__).parent.parent
+_VALID = {  # a valid file of each kind, and the command that loads it
+    "arrangement": (_REPO / "upright_cli/data/arrangements/bottle.yaml", lambda f, out: ["inspect", f]),
+    "robot": (_REPO / "upright_cli/data/robots/ur10.yaml", lambda f, out: ["robot", "--robot", f]),
+    "scenario": (_REPO / "scenarios/static.yaml", lambda f, out: ["sim", "--scenario", f, "-d", "0.01", "--out", out]),
+    "config": (None, lambda f, out: ["sim", "--config", f, "-d", "0.01", "--out", out]),
+    "campaign": (None, lambda f, out: ["campaign", f, "--dry-run", "--out", out]),
+}
+_TEXT = {"config": "mode: full\nhorizon: 2.0\n", "campaign": "name: x\narrangements: [bottle]\nmodes: [full]\ngoals: [[0, 0, 0]]\n"}
+
+
+@pytest.mark.parametrize("where", ["value", "comment"])
+@pytest.mark.parametrize("kind", sorted(_VALID))
+def test_a_control_byte_names_the_file_and_line(tmp_path, kind, where):
+    """pyyaml's reader refuses C0 control bytes anywhere, comments included, with a ReaderError
+    that used to escape as "internal error" (exit 1, no file name)."""
+    source, command = _VALID[kind]
+    lines = (source.read_text() if source else _TEXT[kind]).splitlines()
+    byte, at = ("\x01", 1) if where == "value" else ("\x07", len(lines))
+    if where == "value":
+        key, _, value = lines[at].partition(":")
+        lines[at] = f"{key}: \x01{value.strip()}" if value.strip() else f"{key}:\x01"
+    else:
+        lines.append("# a comment with a bell \x07 in it")
+    f = tmp_path / f"bad_{kind}.yaml"
+    f.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    line = _one_line_exit_2(command(str(f), str(out)))
+    code = f"U+{ord(byte):04X}"
+    assert line == f"Error: {f}: line {at + 1}: contains control character {code}, which YAML does not allow"
+    assert not out.exists()

@@ -75,3 +75,15 @@ def test_deep_nesting_and_recursive_aliases_are_refused():
     with pytest.raises(InputProblem, match="contains it"):
         parse_yaml("a: &a [1, *a]\n")
     assert parse_yaml("[" * 10 + "]" * 10) == [[[[[[[[[[]]]]]]]]]]
+
+
+def test_characters_yaml_refuses_are_named_with_their_line():
+    for text, line, what in (("a: 1\nb: \x01\n", 2, "control character U+0001"),
+                             ("a: 1 # \x7f\n", 1, "control character U+007F"),
+                             ("a: [1,\n 2]\nb: x\x85y\x9b\n", 3, "control character U+009B"),
+                             ("a: \ufffe\n", 1, "character U+FFFE")):
+        with pytest.raises(InputProblem) as info:
+            parse_yaml(text)
+        assert info.value.problem == f"line {line}: contains {what}, which YAML does not allow"
+    # tabs, CR LF, NEL, a BOM and characters beyond the BMP are YAML's own
+    assert parse_yaml("\ufeffa: 'x\ty\U0001F600'\r\nb: c\x85\n") == {"a": "x\ty\U0001F600", "b": "c"}
