@@ -6,6 +6,8 @@ description: >
   Fixed-base Franka Panda, tray on a bracket from the flange (panda_link8); home holds the
   tray level 0.6 m in front of and 0.5 m above the arm's base.
 
+payload: 3    # [kg], the Panda's rated payload (Franka Emika): heavier arrangements get a warning
+
 base:
   type: fixed
 

@@ -5,6 +5,8 @@ description: >
   Ridgeback base + arch + UR10 (the paper's "Thing"); the tray's top centre is 1.508 m ahead of,
   0.174 m left of and 0.729 m above the base origin at home.
 
+payload: 10    # [kg], the UR10 arm's rated payload (Universal Robots): heavier arrangements get a warning
+
 base:
   type: planar           # world-aligned x, y (prismatic) and yaw (revolute), in that order
   x:   {home: -1.0, position: [-10, 10], velocity: 1.1, acceleration: 2.5, jerk: 20}

@@ -7,6 +7,8 @@ description: >
   UR10 on a 0.7 m pedestal, the paper's gripper and tray mounting; at home the tray is level
   0.99 m in front of the pedestal and 0.78 m above the ground.
 
+payload: 10    # [kg], the UR10's rated payload (Universal Robots): heavier arrangements get a warning
+
 base:
   type: fixed
 

@@ -97,3 +97,90 @@ def test_every_kind_is_validated_by_the_one_loader_only():
 
     kinds = [m.KIND.model.__name__ for m in (arrangement, robot_file, scenario, config)] + [campaign._KIND.model.__name__]
     assert kinds == ["ArrangementSpec", "_RobotSpec", "_ScenarioSpec", "ControllerConfig", "CampaignSpec"]
+
+
+# ---- messages a new user understands -----------------------------------------------------------
+
+def _one(fields: str, shape="cuboid", dims="side_lengths: [0.1, 0.1, 0.1]") -> str:
+    return (f"objects:\n  - {{name: x, shape: {shape}, {dims}, mass: 1, parent: tray{', ' + fields if fields else ''}}}\n"
+            "contacts:\n  - {between: [tray, x], mu: 0.5}\n")
+
+
+def _problem(text: str) -> str:
+    with pytest.raises(ArrangementError) as info:
+        parse_arrangement(text, source="a.yaml")
+    return str(info.value)
+
+
+def test_an_orientation_in_degrees_is_explained():
+    assert _problem(_one("orientation: [0, 0, 45]")) == (
+        "a.yaml: object 'x': field 'orientation': must be a unit quaternion [x, y, z, w], scalar last (got [0, 0, 45], "
+        "3 numbers); if these are roll, pitch, yaw in degrees, write [0, 0, 0.3827, 0.9239]")
+    assert _problem(_one("orientation: [0, 0, 90, 1]")).endswith(
+        "(got [0, 0, 90, 1], norm 90.01); 90 looks like an angle in degrees, and a quaternion's entries are at most 1")
+    assert _problem(_one("orientation: [0, 0, 0, 0.9]")).endswith("(got [0, 0, 0, 0.9], norm 0.9)")
+    # the suggestion is right: the quaternion it gives is the yaw of 45 degrees
+    arr = parse_arrangement(_one("orientation: [0, 0, 0.3827, 0.9239]"))
+    assert arr.bodies[0].C_eo[0, 0] == pytest.approx(2 ** -0.5, abs=1e-4)
+
+
+def test_lengths_in_millimetres_are_explained_and_large_objects_are_physical():
+    assert _problem(_one("", "cylinder", "radius: 350, height: 0.1")) == (
+        "a.yaml: object 'x': field 'radius': must be at most 100 m (got 350); lengths are in metres")
+    assert _problem(_one("offset: [0, 120]")) == (
+        "a.yaml: object 'x': field 'offset.1': must be within ±100 m (got 120); lengths are in metres")
+    plate = parse_arrangement(_one("", dims="side_lengths: [4, 4, 0.02]"), source="a.yaml")  # the authors' 4 m plate
+    assert plate.bodies[0].dims == (4.0, 4.0, 0.02)
+    assert plate.warnings == ("a.yaml: object 'x': field 'side_lengths': 4 m is more than 10 times the tray's 0.285 m "
+                              "side; lengths are in metres (if this is millimetres, write 0.004)",)
+    assert parse_arrangement(_one("", dims="side_lengths: [2.8, 0.1, 0.1]")).warnings == ()
+
+
+def test_a_wrong_sphere_link_lists_the_links(tmp_path):
+    from upright_cli.urdf import robot_tree
+
+    text = (shipped_robots_dir() / "ur10.yaml").read_text().replace("link: wrist_1_link", "link: wrist1_link")
+    f = tmp_path / "r.yaml"
+    f.write_text(text)
+    with pytest.raises(RobotFileError) as info:
+        robot_tree(load_robot_file(f))
+    e = info.value
+    assert (e.item, e.field) == ("sphere 'wrist1'", "link")
+    assert e.problem.startswith("no link 'wrist1_link' in the robot (did you mean 'wrist_1_link'? its links: ")
+    for link in ("base_link", "forearm_link", "pedestal", "tray", "tool0", "wrist_3_link"):
+        assert link in e.problem.split("its links: ")[1].rstrip(")").split(", ")
+
+
+def test_the_payload_is_the_manufacturers_and_a_heavier_arrangement_is_warned_about(tmp_path):
+    from upright_cli.robot_file import payload_warning
+
+    assert {n: load_robot_file(n).payload for n in ("thing", "ur10", "panda")} == {"thing": 10.0, "ur10": 10.0,
+                                                                                   "panda": 3.0}
+    heavy = parse_arrangement(_one("").replace("mass: 1", "mass: 500"), source="heavy.yaml", name="heavy")
+    ur10 = load_robot_file("ur10")
+    assert payload_warning(ur10, heavy) == (
+        f"arrangement 'heavy' weighs 500 kg, more than robot 'ur10''s rated payload of 10 kg ({ur10.source}: field "
+        "'payload'): a real arm would not carry it")
+    assert payload_warning(ur10, parse_arrangement(_one(""))) is None
+    f = tmp_path / "r.yaml"
+    f.write_text((shipped_robots_dir() / "ur10.yaml").read_text().replace("payload: 10", "payload: -1"))
+    with pytest.raises(RobotFileError, match="field 'payload': input should be greater than 0"):
+        load_robot_file(f)
+    f.write_text("\n".join(ln for ln in (shipped_robots_dir() / "ur10.yaml").read_text().splitlines()
+                           if not ln.startswith("payload:")))
+    assert payload_warning(load_robot_file(f), heavy) is None  # no rating given: nothing to compare
+
+
+def test_the_simulation_reports_the_payload_warning(tmp_path):
+    from upright_cli.sim import SimOptions
+    from upright_cli.sim.simulation import Simulation
+
+    f = tmp_path / "heavy.yaml"
+    f.write_text(_one("").replace("mass: 1", "mass: 20"))
+    sim = Simulation(SimOptions(arrangement=str(f), robot="ur10", duration=0.01, out=str(tmp_path / "o")))
+    try:
+        assert [w for w in sim.warnings if "payload" in w] == [
+            f"arrangement 'heavy' weighs 20 kg, more than robot 'ur10''s rated payload of 10 kg "
+            f"({sim.robot.description.source}: field 'payload'): a real arm would not carry it"]
+    finally:
+        sim.world.close()

@@ -58,7 +58,7 @@ def _drop(path):
 
 
 BAD = [  # (change to robots/ur10.yaml, expected message after 'FILE: ')
-    (_drop(["base"]), "base: required but missing"),
+    (_drop(["base"]), "field 'base': required but missing"),
     (_set(["base"], {"type": "wheeled"}), "base: field 'type'"),
     (_set(["base"], {"type": "planar"}), "base: field 'x': required but missing"),
     (_set(["arm", "joints", 1, "jerk"], float("nan")), "joint 'shoulder_lift_joint': field 'jerk': must be a finite number"),
@@ -74,13 +74,13 @@ BAD = [  # (change to robots/ur10.yaml, expected message after 'FILE: ')
     (_set(["arm", "urdf"], {"example_robot_data": "../../etc/passwd"}), "arm: field 'urdf.example_robot_data': must be a path inside"),
     (_set(["arm", "urdf"], {"example_robot_data": "nope/robot.urdf"}), "arm: field 'urdf.example_robot_data': no file 'robots/nope/robot.urdf'"),
     (_set(["arm", "urdf"], {}), "arm: field 'urdf': give exactly one of"),
-    (_set(["spheres", 2, "link"], "wrist_9_link"), "sphere 'wrist1': field 'link': no link 'wrist_9_link' in the assembled robot"),
-    (_set(["spheres", 2, "radius"], 0), "sphere 'wrist1': field 'radius': input should be greater than 0"),
+    (_set(["spheres", 2, "link"], "wrist_9_link"), "sphere 'wrist1': field 'link': no link 'wrist_9_link' in the robot (did you mean 'wrist_3_link'? its links: base, base_link"),
+    (_set(["spheres", 2, "radius"], 0), "sphere 'wrist1': field 'radius': must be positive (got 0 m)"),
     (lambda raw: raw["spheres"].pop(0), "spheres: a sphere named 'objects'"),
     (lambda raw: raw["self_collision"].append(["objects", "elbow"]), "pair ['objects', 'elbow']: no sphere named 'elbow'"),
     (_set(["mount", 0, "name"], "tray"), "mount link 'tray': field 'name': 'tray' is a link the tool adds itself"),
     (_set(["mount", 0, "name"], "shoulder_link"), "link 'shoulder_link': field 'name': the arm's URDF has a link 'shoulder_link' too"),
-    (_set(["mount", 0, "xyz"], [0, 0, 1e6]), "mount link 'pedestal': field 'xyz.2': input should be less than or equal to 10"),
+    (_set(["mount", 0, "xyz"], [0, 0, 1e6]), "mount link 'pedestal': field 'xyz.2': must be within ±10 m (got 1e+06); lengths are in metres"),
     (_set(["tool", 0, "rpy"], [0, "90 deg", 0]), "home: the tray is tilted 90.0 deg at home"),
     (_set(["arm", "placement", "xyz"], [0, 0, -2]), "m high at home, not above the ground"),
 ]

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
+import math
+
 import numpy as np
 from pydantic import Field, field_validator
 
@@ -38,17 +40,19 @@ TRAY = "tray"
 #: The tray: a cuboid whose top face is the plane z = 0 of frame e [m].
 TRAY_SIDE_LENGTHS = (0.285, 0.285, 0.02)
 
-#: Bounds of the numbers in an arrangement file (docs/design.md §Input files): anything
-#: outside is a typo or a unit mistake, and huge values overflow the geometry.
-MAX_LENGTH = 2.0  # side length, radius, height, |offset| and |com_offset| [m]
+#: Bounds of the numbers in an arrangement file (docs/design.md §Input files): they refuse
+#: nonsense (huge values overflow the geometry), not the unusual-but-physical such as a 4 m
+#: plate; an object over LARGE_FACTOR times the tray's side is loaded with a warning instead.
+MAX_LENGTH = 100.0  # side length, radius, height, |offset| and |com_offset| [m]
 MIN_LENGTH = 1e-4  # [m]
 MAX_MASS = 1000.0  # [kg]
 MIN_MASS = 1e-6  # [kg]
 MAX_INERTIA = 1e4  # |entry| [kg m²]
 MAX_MU = 100.0
+LARGE_FACTOR = 10.0  # an object larger than this many tray sides gets a "lengths are in metres" warning
 
-Length = Annotated[float, Field(ge=-MAX_LENGTH, le=MAX_LENGTH)]
-Size = Annotated[float, Field(ge=MIN_LENGTH, le=MAX_LENGTH)]
+Length = inputs.length(MAX_LENGTH)
+Size = inputs.length(MAX_LENGTH, MIN_LENGTH)
 Vec3 = Annotated[list[Length], Field(min_length=3, max_length=3)]
 Friction = Annotated[float, Field(ge=0, le=MAX_MU)]
 InertiaEntry = Annotated[float, Field(ge=-MAX_INERTIA, le=MAX_INERTIA)]
@@ -70,8 +74,25 @@ class ObjectSpec(Strict):
               | None) = None
     parent: str
     offset: Annotated[list[Length], Field(min_length=2, max_length=2)] = [0.0, 0.0]
-    orientation: Annotated[list[Annotated[float, Field(ge=-2, le=2)]], Field(min_length=4, max_length=4)] = [0.0, 0.0, 0.0, 1.0]
+    orientation: list[float] = [0.0, 0.0, 0.0, 1.0]
     fixture: bool = False
+
+    @field_validator("orientation")
+    @classmethod
+    def _unit_quaternion(cls, q: list[float]) -> list[float]:
+        """A unit quaternion [x, y, z, w] (scalar last), within QUATERNION_TOL of norm 1."""
+        norm = math.sqrt(sum(x * x for x in q))
+        if len(q) == 4 and abs(norm - 1) <= QUATERNION_TOL:
+            return q
+        given = "[" + ", ".join(f"{x:g}" for x in q[:8]) + (", ...]" if len(q) > 8 else "]")
+        problem = f"must be a unit quaternion [x, y, z, w], scalar last (got {given}, " + (
+            f"norm {norm:.4g})" if len(q) == 4 else f"{len(q)} numbers)")
+        if len(q) == 3:
+            problem += (f"; if these are roll, pitch, yaw in degrees, write {_quaternion_text(q)}")
+        elif any(abs(x) > DEGREES_HINT for x in q):
+            big = next(x for x in q if abs(x) > DEGREES_HINT)
+            problem += f"; {big:g} looks like an angle in degrees, and a quaternion's entries are at most 1"
+        raise ValueError(problem)
 
     @field_validator("name")
     @classmethod
@@ -83,13 +104,26 @@ class ObjectSpec(Strict):
         return v
 
 
+#: Largest |norm - 1| of an orientation quaternion accepted (it is normalised when placed).
+QUATERNION_TOL = 1e-3
+#: An orientation entry this large is said to look like degrees (a turn in radians is 6.28).
+DEGREES_HINT = 6.3
+
+
+def _quaternion_text(rpy_deg: list[float]) -> str:
+    """The quaternion [x, y, z, w] of fixed-axis roll, pitch, yaw [deg], as a suggestion."""
+    from scipy.spatial.transform import Rotation
+
+    return "[" + ", ".join(f"{x:.4g}" for x in Rotation.from_euler("xyz", rpy_deg, degrees=True).as_quat()) + "]"
+
+
 class ContactSpec(Strict):
     """One contact pair as written in the file."""
 
     between: Annotated[list[str], Field(min_length=2, max_length=2)]
     mu: Friction
     mu_margin: Friction = 0.0
-    support_inset: Annotated[float, Field(ge=0, le=MAX_LENGTH)] = 0.0
+    support_inset: inputs.length(MAX_LENGTH, 0.0) = 0.0
 
 
 class ArrangementSpec(Strict):
@@ -168,6 +202,13 @@ class Arrangement:
     description: str
     bodies: tuple[Body, ...]
     contacts: tuple[Contact, ...]
+    #: what is valid but unusual enough to say, one line each (an object many times the tray's size)
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def mass(self) -> float:
+        """Total mass of the objects on the tray, fixtures included [kg]."""
+        return float(sum(b.mass for b in self.bodies))
 
     def body(self, name: str) -> Body:
         return next(b for b in self.bodies if b.name == name)
@@ -209,7 +250,25 @@ def _arrangement(loaded: inputs.Loaded, source: str, name: str) -> Arrangement:
     spec, text = loaded.spec, loaded.text
     bodies = _place_bodies(source, spec)
     contacts = _find_contacts(source, spec, bodies)
-    return Arrangement(name, source, text, spec.description, tuple(bodies.values()), tuple(contacts))
+    return Arrangement(name, source, text, spec.description, tuple(bodies.values()), tuple(contacts),
+                       tuple(_size_warnings(source, spec)))
+
+
+def _size_warnings(source: str, spec: ArrangementSpec) -> list[str]:
+    """A warning for each object with a length over LARGE_FACTOR times the tray's side: valid
+    (a 4 m plate is physical), but the usual sign of millimetres written for metres."""
+    large = LARGE_FACTOR * max(TRAY_SIDE_LENGTHS)
+    out = []
+    for o in spec.objects:
+        for key in SHAPE_FIELDS:
+            value = getattr(o, key)
+            biggest = max(value) if isinstance(value, list) else value
+            if biggest is not None and biggest > large:
+                out.append(f"{source}: object '{o.name}': field '{key}': {biggest:g} m is more than {LARGE_FACTOR:g} "
+                           f"times the tray's {max(TRAY_SIDE_LENGTHS):g} m side; lengths are in metres "
+                           f"(if this is millimetres, write {biggest / 1000:g})")
+                break
+    return out
 
 
 def _shape_dims(source: str, o: ObjectSpec) -> tuple[float, ...]:
@@ -279,8 +338,6 @@ def _place_bodies(source: str, spec: ArrangementSpec) -> dict[str, Body]:
         item = f"object '{o.name}'"
         dims = _shape_dims(source, o)
         q = np.asarray(o.orientation)
-        if abs(np.linalg.norm(q) - 1) > 1e-3:
-            raise ArrangementError(source, item, "orientation", f"quaternion must have unit norm (norm {np.linalg.norm(q):.4g})")
         poly_o, mp = _local_geometry(o, dims)
         C_ep, r_pe_e, parent_poly = frames[o.parent]
         C_eo = C_ep @ _quat_to_matrix(list(q / np.linalg.norm(q)))

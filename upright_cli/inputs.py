@@ -26,9 +26,9 @@ import typing
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ValidationError
+from pydantic import AfterValidator, BaseModel, ValidationError
 
 from .errors import FileError, InputProblem, UprightError, parse_yaml, validation_problem
 from .files import read_text
@@ -188,7 +188,7 @@ def describe(kind: Kind, raw: Any, error: Mapping) -> tuple[str | None, str | No
             problem += f" (did you mean '{close[0]}'?)"
     if error["type"] in ("union_tag_invalid", "union_tag_not_found"):
         path.append(str(error.get("ctx", {}).get("discriminator", "'type'")).strip("'"))
-    if item is None and kind.sections and path:
+    if item is None and kind.sections and len(path) > 1:  # a key of a section: "arm: field 'root'"
         item, path = path[0], path[1:]
     return item, ".".join(path) or None, problem
 
@@ -210,3 +210,26 @@ def _tagged(models: list[type[BaseModel]], tag: str) -> list[type[BaseModel]]:
     """The models of a union whose Literal field takes the value ``tag``."""
     return [m for m in models if any(typing.get_origin(f.annotation) is Literal and tag in typing.get_args(f.annotation)
                                      for f in m.model_fields.values())]
+
+
+# ---- numbers with a unit ------------------------------------------------------------------------
+
+def length(limit: float, low: float | None = None, *, positive: bool = False) -> Any:
+    """A length [m] in ``[low, limit]`` (``low`` defaults to ``-limit``; ``positive``: above 0).
+
+    The bounds are for nonsense, not for the unusual: a value past them says that lengths are
+    in metres, the usual mistake behind one (a radius of 350 meaning millimetres)."""
+    lo = -limit if low is None else low
+
+    def check(v: float) -> float:
+        if positive and v <= 0:
+            raise ValueError(f"must be positive (got {v:g} m)")
+        if lo <= v <= limit:
+            return v
+        if lo == -limit:
+            raise ValueError(f"must be within ±{limit:g} m (got {v:g}); lengths are in metres")
+        if v > limit:
+            raise ValueError(f"must be at most {limit:g} m (got {v:g}); lengths are in metres")
+        raise ValueError(f"must be at least {lo:g} m (got {v:g})")
+
+    return Annotated[float, AfterValidator(check)]

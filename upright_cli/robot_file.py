@@ -19,7 +19,7 @@ import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
 from pydantic import BeforeValidator, Field, model_validator
 
@@ -27,11 +27,15 @@ from . import inputs
 from .errors import RobotFileError
 from .vocabulary import Strict
 
+if TYPE_CHECKING:
+    from .arrangement import Arrangement
+
 #: Bounds of a robot file's numbers: anything outside them is a typo or a unit mistake.
 MAX_LENGTH = 10.0  # |xyz component|, box side, sphere radius [m]
 MAX_ANGLE = 100.0  # |angle| [rad] (joint positions may wind several turns; 100 rad is 16)
 MAX_RATE = 1e4  # velocity, acceleration and jerk limits [m or rad per s, s², s³]
 MAX_JOINTS = 30
+MAX_PAYLOAD = 10_000.0  # [kg]
 #: Links the assembled URDF owns (docs/design.md §Robot files): a file cannot reuse them.
 WORLD_LINK, BASE_X_LINK, BASE_Y_LINK, BASE_LINK, EE_LINK = "world", "base_x_link", "base_y_link", "base_link_mobile", "tray"
 BASE_JOINT_NAMES = ("base_x", "base_y", "base_yaw")
@@ -50,7 +54,8 @@ def _angle(value: Any) -> Any:
 
 
 Name = Annotated[str, Field(pattern=r"^[A-Za-z_][A-Za-z0-9_.\-]*$", max_length=64)]
-Length = Annotated[float, Field(ge=-MAX_LENGTH, le=MAX_LENGTH)]
+Length = inputs.length(MAX_LENGTH)
+Positive = inputs.length(MAX_LENGTH, 0.0, positive=True)
 Vec3 = Annotated[list[Length], Field(min_length=3, max_length=3)]
 Angle = Annotated[float, BeforeValidator(_angle), Field(ge=-MAX_ANGLE, le=MAX_ANGLE)]
 Rpy = Annotated[list[Angle], Field(min_length=3, max_length=3)]
@@ -59,7 +64,7 @@ Coordinate = Annotated[float, BeforeValidator(_angle), Field(ge=-MAX_ANGLE, le=M
 
 
 class _Box(Strict):
-    size: Annotated[list[Annotated[float, Field(gt=0, le=MAX_LENGTH)]], Field(min_length=3, max_length=3)]
+    size: Annotated[list[Positive], Field(min_length=3, max_length=3)]
     centre: Vec3 = [0.0, 0.0, 0.0]
 
 
@@ -131,11 +136,12 @@ class _Sphere(Strict):
     name: Name
     link: Name
     offset: Vec3 = [0.0, 0.0, 0.0]
-    radius: Annotated[float, Field(gt=0, le=MAX_LENGTH)]
+    radius: Positive
 
 
 class _RobotSpec(Strict):
     description: str = Field("", max_length=2000)
+    payload: Annotated[float, Field(gt=0, le=MAX_PAYLOAD)] | None = None
     base: Annotated[Union[_PlanarBase, _FixedBase], Field(discriminator="type")]
     mount: Annotated[list[_Link], Field(max_length=20)] = []
     arm: _Arm
@@ -228,6 +234,7 @@ class RobotDescription:
     joints: tuple[JointLimits, ...]
     spheres: tuple[CollisionSphere, ...]
     self_collision: tuple[tuple[str, str], ...]
+    payload: float | None = None  # the arm's rated payload [kg]; None: not known
 
     @property
     def base_link(self) -> str:
@@ -439,4 +446,21 @@ def _describe(spec: _RobotSpec, source: str, name: str, text: str, directory: Pa
         arm_xyz=_vec(spec.arm.placement.xyz), arm_rpy=_vec(spec.arm.placement.rpy), planar=planar,
         base_box=_box(spec.base.box) if planar else None, mount=mount, tool=tool,
         tray_parent=tool[-1].name if tool else spec.arm.flange, tray_xyz=_vec(spec.tray.xyz), tray_rpy=_vec(spec.tray.rpy),
-        joints=tuple(joints), spheres=tuple(spheres), self_collision=tuple(pairs))
+        joints=tuple(joints), spheres=tuple(spheres), self_collision=tuple(pairs), payload=spec.payload)
+
+
+def payload_warning(desc: RobotDescription, arrangement: Arrangement) -> str | None:
+    """A warning when the arrangement's objects weigh more than the robot's rated payload [kg]
+    (None when they do not, or the robot file gives none): the simulated arm carries anything,
+    a real one would not."""
+    if desc.payload is None or arrangement.mass <= desc.payload:
+        return None
+    return (f"arrangement '{arrangement.name}' weighs {arrangement.mass:g} kg, more than robot '{desc.name}''s rated "
+            f"payload of {desc.payload:g} kg ({desc.source}: field 'payload'): a real arm would not carry it")
+
+
+def input_warnings(desc: RobotDescription, arrangement: Arrangement) -> list[str]:
+    """Everything valid but suspicious about a run's robot and arrangement, one line each:
+    the arrangement's own warnings (an object many times the tray's size) and the payload."""
+    payload = payload_warning(desc, arrangement)
+    return list(arrangement.warnings) + ([payload] if payload else [])

@@ -9,6 +9,7 @@ with a one-line :class:`~upright_cli.errors.RobotFileError` naming the robot fil
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import os
 import tempfile
@@ -215,10 +216,13 @@ def robot_tree(desc: RobotDescription) -> ET.Element:
         _joint(robot, f"{m.name}_joint", "fixed", m.parent, m.name, xyz=m.xyz, rpy=m.rpy)
     _link(robot, EE_LINK, Box(tuple(TRAY_SIDE_LENGTHS), (0.0, 0.0, -TRAY_SIDE_LENGTHS[2] / 2)))
     _joint(robot, "tray_joint", "fixed", desc.tray_parent, EE_LINK, xyz=desc.tray_xyz, rpy=desc.tray_rpy)
-    names = {el.get("name") for el in robot.findall("link")}
+    names = sorted(el.get("name") for el in robot.findall("link"))
     for s in desc.spheres:
         if s.frame not in names:
-            raise desc.error(f"sphere '{s.name}'", "link", f"no link '{s.frame}' in the assembled robot")
+            close = difflib.get_close_matches(s.frame, names, n=1)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            raise desc.error(f"sphere '{s.name}'", "link", f"no link '{s.frame}' in the robot ({hint}its links: "
+                             f"{', '.join(names)})")
     return robot
 
 

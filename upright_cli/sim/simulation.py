@@ -18,6 +18,7 @@ from ..arrangement import load_arrangement, resolve_arrangement
 from ..disturbances import draw_body_errors
 from ..errors import UprightError
 from ..files import check_output_dir
+from ..robot_file import input_warnings
 from .loop import simulate
 from .options import SimOptions, check_options
 from .summary import SimSummary
@@ -76,6 +77,7 @@ class Simulation:
         self.mpc.warm_up(home_state(robot, self.q_home))
         self.disturbances = opt.disturbances()
         mu, self.warnings = friction_assignment(arr, opt.mu_scale)
+        self.warnings += input_warnings(robot.description, arr)
         if self.mpc.solver_name == "osqp" and self.mpc.bc.mode not in ("none",):
             self.warnings.append("solver osqp (first-order) rarely reaches the accuracy the balancing QP needs: expect "
                                  "most updates to fail after its iteration limit; piqp or clarabel solve it")
