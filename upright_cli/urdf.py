@@ -12,6 +12,7 @@ from __future__ import annotations
 import difflib
 import hashlib
 import os
+import struct
 import tempfile
 import xml.etree.ElementTree as ET
 from functools import lru_cache
@@ -20,7 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from .arrangement import TRAY_SIDE_LENGTHS
-from .errors import UprightError
+from .errors import InputProblem, UprightError
+from .files import open_regular
 from .robot_file import BASE_JOINT_NAMES, BASE_LINK, BASE_X_LINK, BASE_Y_LINK, EE_LINK, WORLD_LINK, Box, RobotDescription
 
 #: Inertial given to massless links, so that every link has a valid one [kg], [kg m²].
@@ -88,6 +90,75 @@ def _mesh_path(filename: str, urdf: Path, share: Path | None) -> Path | None:
     return p if p.is_absolute() else urdf.parent / p
 
 
+def stl_triangles(data: bytes) -> np.ndarray:
+    """The triangles of a binary STL file, shape (T, 3, 3) (triangle, corner, xyz) in the
+    file's units (metres for robot meshes); :class:`UprightError` for anything else. ASCII STL
+    is refused: PyBullet loads it as an empty shape (the link would collide with nothing)."""
+    if len(data) < 84:
+        raise UprightError(f"not a binary STL file ({len(data)} bytes, shorter than the 84-byte header)")
+    (n,) = struct.unpack_from("<I", data, 80)
+    if len(data) != 84 + 50 * n:
+        if data.lstrip()[:5].lower() == b"solid" and b"facet" in data[:4096]:
+            raise UprightError("an ASCII STL file, which PyBullet does not read (it would be an empty shape); "
+                               "convert it to binary STL")
+        raise UprightError(f"not a binary STL file ({len(data)} bytes do not hold the {n} triangles its header "
+                           f"counts: {84 + 50 * n} expected; truncated?)")
+    if n == 0:
+        raise UprightError("an STL file without triangles")
+    record = np.dtype([("normal", "<f4", 3), ("corners", "<f4", (3, 3)), ("attribute", "<u2")])
+    corners = np.frombuffer(data, dtype=record, count=n, offset=84)["corners"].astype(np.float32)
+    if not np.isfinite(corners).all():
+        raise UprightError("an STL file with non-finite vertices")
+    return corners
+
+
+#: Mesh formats a robot's URDF may use: what PyBullet reads (binary STL, Wavefront OBJ, COLLADA).
+MESH_FORMATS = (".stl", ".obj", ".dae")
+#: Largest mesh file read [bytes].
+MAX_MESH_BYTES = 256 << 20
+
+
+def mesh_problem(path: Path) -> str | None:
+    """Why the mesh file at ``path`` cannot be loaded (None: it can): it must be a regular file
+    in one of MESH_FORMATS, and parse as one (an STL completely; an OBJ's vertex and face lines
+    are present; a COLLADA file's root element is in its first 4 KiB). Checked once per file
+    version (path, size, modification time)."""
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        return f"cannot read it ({exc.strerror})"
+    return _mesh_problem(str(path), st.st_size, st.st_mtime_ns)
+
+
+@lru_cache(maxsize=256)
+def _mesh_problem(path: str, size: int, mtime_ns: int) -> str | None:
+    suffix = Path(path).suffix.lower()
+    try:
+        with open_regular(path) as f:
+            if suffix not in MESH_FORMATS:
+                return (f"not a mesh format PyBullet reads ({', '.join(MESH_FORMATS)}; "
+                        + (f"'{suffix}')" if suffix else "the file has no extension)"))
+            if size > MAX_MESH_BYTES:
+                return f"too large ({size} bytes; at most {MAX_MESH_BYTES})"
+            data = f.read() if suffix != ".dae" else f.read(4096)
+    except InputProblem as p:
+        return p.problem
+    except OSError as exc:
+        return f"cannot read it ({exc.strerror})"
+    if suffix == ".stl":
+        try:
+            stl_triangles(data)
+        except UprightError as exc:
+            return str(exc)
+    elif suffix == ".obj":
+        lines = [ln.split(None, 1)[0] for ln in data.decode("utf-8", "replace").splitlines() if ln.strip()]
+        if lines.count("v") < 3 or "f" not in lines:
+            return "not a Wavefront OBJ file (it needs at least 3 'v' vertex lines and an 'f' face line)"
+    elif b"<COLLADA" not in data:
+        return "not a COLLADA file (no <COLLADA> element at its start)"
+    return None
+
+
 def _arm_elements(desc: RobotDescription) -> list[ET.Element]:
     """The arm's links and joints from its root to its flange (what hangs below the flange,
     such as a gripper, is left out), limits as the robot file sets them, meshes by absolute path."""
@@ -135,12 +206,18 @@ def _arm_elements(desc: RobotDescription) -> list[ET.Element]:
     for el in arm:
         if el.tag == "link" and el.get("name") in keep_set:
             el = _copy(el)
-            for mesh in el.iter("mesh"):
-                path = _mesh_path(mesh.get("filename", ""), desc.arm_urdf, desc.arm_share)
-                if path is None or not path.is_file():
-                    raise fail("arm", "urdf", f"mesh '{mesh.get('filename')}' of link '{el.get('name')}' not found"
-                               + (f" at '{path}'" if path else ""))
-                mesh.set("filename", str(path.resolve()))
+            for tag in ("collision", "visual"):
+                for mesh in el.findall(f"{tag}/geometry/mesh"):
+                    name = mesh.get("filename", "")
+                    path = _mesh_path(name, desc.arm_urdf, desc.arm_share)
+                    what = f"{tag} mesh '{name}' of link '{el.get('name')}'"
+                    if path is None:
+                        raise fail("arm", "urdf", f"{what}: no folder '{name[len('package://'):].partition('/')[0]}' "
+                                   f"above the URDF '{desc.arm_urdf}'")
+                    problem = mesh_problem(path)
+                    if problem:
+                        raise fail("arm", "urdf", f"{what} ({path}): {problem}")
+                    mesh.set("filename", str(path.resolve()))
             mass = el.find("inertial/mass")
             if mass is None or float(mass.get("value", "0")) <= 0.0:
                 for old in el.findall("inertial"):
