@@ -196,3 +196,67 @@ def test_bad_input_names_file_item_and_field(case):
     err = info.value
     assert err.source == "bad.yaml" and err.field == field and item in err.item
     assert "\n" not in str(err)
+
+
+# ---- loading is linear in the number of objects --------------------------------------------------
+
+def _columns(n: int, cols: int = 5) -> str:
+    """n boxes in a cols x cols grid of columns on the tray, each on the one below."""
+    objects, contacts = ["objects:"], ["contacts:"]
+    for i in range(n):
+        c, level = i % (cols * cols), i // (cols * cols)
+        parent = "tray" if level == 0 else f"b{i - cols * cols}"
+        offset = f"[{(c % cols - 2) * 0.05:.3f}, {(c // cols - 2) * 0.05:.3f}]" if level == 0 else "[0, 0]"
+        objects.append(f"  - {{name: b{i}, shape: cuboid, side_lengths: [0.04, 0.04, 0.01], mass: 0.01, "
+                       f"parent: {parent}, offset: {offset}}}")
+        contacts.append(f"  - {{between: [{parent}, b{i}], mu: 0.5}}")
+    return "\n".join(objects + contacts) + "\n"
+
+
+def _work(monkeypatch, text: str) -> tuple[int, int]:
+    """(bodies the penetration check's broad phase examined, exact separation tests) to load ``text``."""
+    import upright_cli.arrangement as arrangement
+    from upright_cli import geometry
+
+    made, exact = [], []
+
+    class Recorded(arrangement._Overlaps):
+        def __init__(self, cell):
+            super().__init__(cell)
+            made.append(self)
+
+    separation = geometry.separation
+
+    def counted(a, b):
+        exact.append(1)
+        return separation(a, b)
+
+    monkeypatch.setattr(arrangement, "_Overlaps", Recorded)
+    monkeypatch.setattr(geometry, "separation", counted)
+    parse_arrangement(text)
+    return made[0].examined, len(exact)
+
+
+def test_placing_objects_is_linear_in_their_number(monkeypatch):
+    """Each object was tested against every one placed before it (n(n+1)/2 separations: 20,100
+    for 200 objects, 320,400 for 800, 52 s of `upright inspect`); the broad phase examines only
+    bodies near it, so the work per object does not grow with n."""
+    small, large = _work(monkeypatch, _columns(200)), _work(monkeypatch, _columns(800))
+    assert large[0] / 800 <= 2 * small[0] / 200 and large[1] / 800 <= 2 * small[1] / 200
+    assert large[0] < 800 * 30 and large[1] < 800 * 5  # against 320,400 pairs before
+    # the result is unchanged: a penetration found by the broad phase is still reported
+    bad = _columns(30).replace("name: b29, shape: cuboid, side_lengths: [0.04, 0.04, 0.01]",
+                               "name: b29, shape: cuboid, side_lengths: [0.09, 0.04, 0.01]")
+    with pytest.raises(ArrangementError, match=r"object 'b29': field 'offset': penetrates 'b28' by 10 mm"):
+        parse_arrangement(bad)
+
+
+@pytest.mark.slow  # 12 s: a thousand LPs to rest the objects
+def test_a_tall_tower_listed_top_first_loads():
+    """Placement order was found recursively, parent by parent: 1050 objects one on another,
+    listed from the top, passed Python's recursion limit."""
+    text = _columns(1050, cols=1).replace("[-0.100, -0.100]", "[0, 0]")
+    head, contacts = text.split("contacts:\n")
+    lines = head.splitlines()
+    arr = parse_arrangement("\n".join([lines[0], *reversed(lines[1:])]) + "\ncontacts:\n" + contacts)
+    assert arr.bodies[0].name == "b0" and arr.body("b1049").r_oe_e[2] == pytest.approx(0.005 + 1049 * 0.01, abs=1e-9)

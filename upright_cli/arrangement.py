@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
+import functools
 import math
 
 import numpy as np
@@ -211,7 +212,12 @@ class Arrangement:
         return float(sum(b.mass for b in self.bodies))
 
     def body(self, name: str) -> Body:
-        return next(b for b in self.bodies if b.name == name)
+        return self._by_name[name]
+
+    @functools.cached_property
+    def _by_name(self) -> dict[str, Body]:
+        # one look-up table instead of a search per call (callers ask once per contact point)
+        return {b.name: b for b in self.bodies}
 
     @property
     def balanced_bodies(self) -> tuple[Body, ...]:
@@ -308,24 +314,32 @@ def _placement_order(source: str, spec: ArrangementSpec) -> list[ObjectSpec]:
     for o in spec.objects:
         if o.parent != TRAY and o.parent not in by_name:
             raise ArrangementError(source, f"object '{o.name}'", "parent", f"unknown object '{o.parent}'")
+    # parents first, walking up each object's chain of parents iteratively (a tower of
+    # thousands of objects would exceed Python's recursion limit), each object once
     order: list[ObjectSpec] = []
-    state: dict[str, int] = {}  # 1 visiting, 2 placed
-
-    def visit(o: ObjectSpec, chain: list[str]):
-        if state.get(o.name) == 2:
-            return
-        if state.get(o.name) == 1:
-            cycle = " -> ".join(chain[chain.index(o.name) :] + [o.name])
-            raise ArrangementError(source, f"object '{o.name}'", "parent", f"parent cycle {cycle}")
-        state[o.name] = 1
-        if o.parent != TRAY:
-            visit(by_name[o.parent], chain + [o.name])
-        state[o.name] = 2
-        order.append(o)
-
+    placed: set[str] = set()
     for o in spec.objects:
-        visit(o, [])
+        path: list[str] = []
+        on_path: set[str] = set()
+        name = o.name
+        while name != TRAY and name not in placed:
+            if name in on_path:
+                cycle = " -> ".join(path[path.index(name):] + [name])
+                raise ArrangementError(source, f"object '{name}'", "parent", f"parent cycle {cycle}")
+            path.append(name)
+            on_path.add(name)
+            name = by_name[name].parent
+        for name in reversed(path):
+            order.append(by_name[name])
+            placed.add(name)
     return order
+
+
+def _cell_size(spec: ArrangementSpec) -> float:
+    """The grid cell of the penetration check's broad phase [m]: the median of the objects'
+    largest dimensions (a cylinder's diameter), so a typical object covers a few cells."""
+    sizes = [max([2 * o.radius if o.radius else 0.0, o.height or 0.0, *(o.side_lengths or [])]) for o in spec.objects]
+    return max(float(np.median(sizes)), MIN_LENGTH)
 
 
 def _place_bodies(source: str, spec: ArrangementSpec) -> dict[str, Body]:
@@ -334,6 +348,8 @@ def _place_bodies(source: str, spec: ArrangementSpec) -> dict[str, Body]:
         TRAY: (np.eye(3), np.array([0.0, 0.0, -TRAY_SIDE_LENGTHS[2] / 2]), tray)
     }
     bodies: dict[str, Body] = {}
+    overlaps = _Overlaps(_cell_size(spec))
+    overlaps.add(TRAY, tray)
     for o in _placement_order(source, spec):
         item = f"object '{o.name}'"
         dims = _shape_dims(source, o)
@@ -351,13 +367,69 @@ def _place_bodies(source: str, spec: ArrangementSpec) -> dict[str, Body]:
         com_e = r_oe_e + C_eo @ (mp.centroid + np.asarray(o.com_offset))
         I_o = _inertia(source, o, mp.inertia_unit)
         body = Body(o.name, o.shape, dims, o.mass, o.parent, o.fixture, C_eo, r_oe_e, com_e, C_eo @ I_o @ C_eo.T, poly)
-        for other_name, (_, _, other_poly) in frames.items():
-            sep, _ = geometry.separation(other_poly, poly)
+        for other_name in overlaps.near(poly):
+            sep, _ = geometry.separation(frames[other_name][2], poly)
             if sep < -geometry.TOUCH_TOL:
                 raise ArrangementError(source, item, "offset", f"penetrates '{other_name}' by {-sep * 1e3:.3g} mm")
         frames[o.name] = (C_eo, r_oe_e, poly)
+        overlaps.add(o.name, poly)
         bodies[o.name] = body
     return bodies
+
+
+class _Overlaps:
+    """The broad phase of the penetration check: which placed bodies can penetrate a new one.
+
+    Two convex bodies are apart by at least the gap between their axis-aligned bounding boxes
+    along any axis (their separation is the largest gap over all directions), so only a body
+    whose box overlaps the new one's by more than TOUCH_TOL along x, y and z can penetrate it.
+    Boxes are hashed into a uniform grid of cubes of side ``cell`` [m]; a body covering more
+    than MAX_CELLS cells (the tray under small objects, a plate) is kept on a short list that
+    every query examines instead. A query costs the bodies in the cells it covers plus that
+    list, so placing n similar objects is linear in n instead of examining every placed pair.
+
+    examined: bodies whose boxes were compared, over all queries (the work done; tests count it).
+    """
+
+    MAX_CELLS = 64
+
+    def __init__(self, cell: float):
+        self.cell = cell
+        self.grid: dict[tuple[int, int, int], list[str]] = {}
+        self.large: list[str] = []
+        self.boxes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self.order: dict[str, int] = {}
+        self.examined = 0
+
+    def _cells(self, lo: np.ndarray, hi: np.ndarray) -> list[tuple[int, int, int]] | None:
+        a, b = np.floor(lo / self.cell).astype(int), np.floor(hi / self.cell).astype(int)
+        if np.prod(b - a + 1) > self.MAX_CELLS:
+            return None
+        return [(i, j, k) for i in range(a[0], b[0] + 1) for j in range(a[1], b[1] + 1) for k in range(a[2], b[2] + 1)]
+
+    def add(self, name: str, poly: geometry.Polyhedron) -> None:
+        lo, hi = poly.vertices.min(axis=0), poly.vertices.max(axis=0)
+        self.boxes[name], self.order[name] = (lo, hi), len(self.order)
+        cells = self._cells(lo, hi)
+        if cells is None:
+            self.large.append(name)
+        else:
+            for c in cells:
+                self.grid.setdefault(c, []).append(name)
+
+    def near(self, poly: geometry.Polyhedron) -> list[str]:
+        """The placed bodies whose boxes overlap ``poly``'s by more than TOUCH_TOL on every
+        axis, in the order they were placed (so the first penetration reported is the first)."""
+        lo, hi = poly.vertices.min(axis=0), poly.vertices.max(axis=0)
+        cells = self._cells(lo - geometry.TOUCH_TOL, hi + geometry.TOUCH_TOL)
+        if cells is None:  # a large body: every placed one
+            names = set(self.boxes)
+        else:
+            names = set(self.large).union(*(self.grid.get(c, ()) for c in cells))
+        self.examined += len(names)
+        out = [n for n in names if np.all(np.minimum(hi, self.boxes[n][1]) - np.maximum(lo, self.boxes[n][0])
+                                          > geometry.TOUCH_TOL)]
+        return sorted(out, key=self.order.__getitem__)
 
 
 def _find_contacts(source: str, spec: ArrangementSpec, bodies: dict[str, Body]) -> list[Contact]:
