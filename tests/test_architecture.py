@@ -75,7 +75,7 @@ def test_no_import_circles():
 LAYERS = [
     ("foundation", {"", "_quiet", "errors", "files", "vocabulary", "provenance", "geometry", "disturbances", "log", "mpc.model",
                     "mpc.pattern"}),
-    ("inputs", {"shapes", "arrangement", "robot_file", "obstacles", "scenario", "estimation", "mpc.config", "mpc.qp"}),
+    ("inputs", {"inputs", "shapes", "arrangement", "robot_file", "obstacles", "scenario", "estimation", "mpc.config", "mpc.qp"}),
     ("models", {"contacts", "friction", "balancing", "urdf", "robot"}),
     ("controller", {"mpc"}),
     ("runs", {"planning", "bench", "scene", "sim"}),
