@@ -184,3 +184,14 @@ def test_the_simulation_reports_the_payload_warning(tmp_path):
             f"({sim.robot.description.source}: field 'payload'): a real arm would not carry it"]
     finally:
         sim.world.close()
+
+
+def test_scenario_lengths_say_metres_too(tmp_path):
+    f = tmp_path / "s.yaml"
+    f.write_text("obstacles:\n  - {name: pillar, position: [500, 0, 1000], radius: 0.3}\n")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(f)
+    assert str(info.value) == f"{f}: obstacle 'pillar': field 'position.0': must be within ±100 m (got 500); lengths are in metres"
+    f.write_text("obstacles:\n  - {name: pillar, position: [1, 0, 1], radius: 0}\n")
+    with pytest.raises(ScenarioError, match=r"field 'radius': must be positive \(got 0 m\)"):
+        load_scenario(f)

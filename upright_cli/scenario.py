@@ -48,9 +48,9 @@ MAX_TIME = 3600.0  # [s]
 MAX_OBSTACLES = 50  # per list
 BASE_POSITION_LIMIT = 10.0  # |base_home| [m, rad]: the default robot's base limits (robots/thing.yaml)
 
-Coord = Annotated[float, Field(ge=-MAX_DISTANCE, le=MAX_DISTANCE)]
+Coord = inputs.length(MAX_DISTANCE)
 Vec3 = Annotated[list[Coord], Field(min_length=3, max_length=3)]
-Radius = Annotated[float, Field(gt=0, le=MAX_RADIUS)]
+Radius = inputs.length(MAX_RADIUS, 0.0, positive=True)
 Time = Annotated[float, Field(ge=0, le=MAX_TIME)]
 
 
