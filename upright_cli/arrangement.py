@@ -23,14 +23,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
+
+import functools
+import math
 
 import numpy as np
-from pydantic import Field, ValidationError, field_validator
+from pydantic import Field, field_validator
 
 from . import geometry
-from .errors import ArrangementError, InputProblem, parse_yaml, validation_problem
-from .files import read_text
+from . import inputs
+from .errors import ArrangementError
 from .shapes import SHAPE_FIELDS, SHAPE_NAMES, SHAPES
 from .vocabulary import Strict
 
@@ -38,17 +41,19 @@ TRAY = "tray"
 #: The tray: a cuboid whose top face is the plane z = 0 of frame e [m].
 TRAY_SIDE_LENGTHS = (0.285, 0.285, 0.02)
 
-#: Bounds of the numbers in an arrangement file (docs/design.md §Input files): anything
-#: outside is a typo or a unit mistake, and huge values overflow the geometry.
-MAX_LENGTH = 2.0  # side length, radius, height, |offset| and |com_offset| [m]
+#: Bounds of the numbers in an arrangement file (docs/design.md §Input files): they refuse
+#: nonsense (huge values overflow the geometry), not the unusual-but-physical such as a 4 m
+#: plate; an object over LARGE_FACTOR times the tray's side is loaded with a warning instead.
+MAX_LENGTH = 100.0  # side length, radius, height, |offset| and |com_offset| [m]
 MIN_LENGTH = 1e-4  # [m]
 MAX_MASS = 1000.0  # [kg]
 MIN_MASS = 1e-6  # [kg]
 MAX_INERTIA = 1e4  # |entry| [kg m²]
 MAX_MU = 100.0
+LARGE_FACTOR = 10.0  # an object larger than this many tray sides gets a "lengths are in metres" warning
 
-Length = Annotated[float, Field(ge=-MAX_LENGTH, le=MAX_LENGTH)]
-Size = Annotated[float, Field(ge=MIN_LENGTH, le=MAX_LENGTH)]
+Length = inputs.length(MAX_LENGTH)
+Size = inputs.length(MAX_LENGTH, MIN_LENGTH)
 Vec3 = Annotated[list[Length], Field(min_length=3, max_length=3)]
 Friction = Annotated[float, Field(ge=0, le=MAX_MU)]
 InertiaEntry = Annotated[float, Field(ge=-MAX_INERTIA, le=MAX_INERTIA)]
@@ -70,8 +75,25 @@ class ObjectSpec(Strict):
               | None) = None
     parent: str
     offset: Annotated[list[Length], Field(min_length=2, max_length=2)] = [0.0, 0.0]
-    orientation: Annotated[list[Annotated[float, Field(ge=-2, le=2)]], Field(min_length=4, max_length=4)] = [0.0, 0.0, 0.0, 1.0]
+    orientation: list[float] = [0.0, 0.0, 0.0, 1.0]
     fixture: bool = False
+
+    @field_validator("orientation")
+    @classmethod
+    def _unit_quaternion(cls, q: list[float]) -> list[float]:
+        """A unit quaternion [x, y, z, w] (scalar last), within QUATERNION_TOL of norm 1."""
+        norm = math.sqrt(sum(x * x for x in q))
+        if len(q) == 4 and abs(norm - 1) <= QUATERNION_TOL:
+            return q
+        given = "[" + ", ".join(f"{x:g}" for x in q[:8]) + (", ...]" if len(q) > 8 else "]")
+        problem = f"must be a unit quaternion [x, y, z, w], scalar last (got {given}, " + (
+            f"norm {norm:.4g})" if len(q) == 4 else f"{len(q)} numbers)")
+        if len(q) == 3:
+            problem += (f"; if these are roll, pitch, yaw in degrees, write {_quaternion_text(q)}")
+        elif any(abs(x) > DEGREES_HINT for x in q):
+            big = next(x for x in q if abs(x) > DEGREES_HINT)
+            problem += f"; {big:g} looks like an angle in degrees, and a quaternion's entries are at most 1"
+        raise ValueError(problem)
 
     @field_validator("name")
     @classmethod
@@ -83,19 +105,38 @@ class ObjectSpec(Strict):
         return v
 
 
+#: Largest |norm - 1| of an orientation quaternion accepted (it is normalised when placed).
+QUATERNION_TOL = 1e-3
+#: An orientation entry this large is said to look like degrees (a turn in radians is 6.28).
+DEGREES_HINT = 6.3
+
+
+def _quaternion_text(rpy_deg: list[float]) -> str:
+    """The quaternion [x, y, z, w] of fixed-axis roll, pitch, yaw [deg], as a suggestion."""
+    from scipy.spatial.transform import Rotation
+
+    return "[" + ", ".join(f"{x:.4g}" for x in Rotation.from_euler("xyz", rpy_deg, degrees=True).as_quat()) + "]"
+
+
 class ContactSpec(Strict):
     """One contact pair as written in the file."""
 
     between: Annotated[list[str], Field(min_length=2, max_length=2)]
     mu: Friction
     mu_margin: Friction = 0.0
-    support_inset: Annotated[float, Field(ge=0, le=MAX_LENGTH)] = 0.0
+    support_inset: inputs.length(MAX_LENGTH, 0.0) = 0.0
 
 
 class ArrangementSpec(Strict):
     description: str = ""
     objects: Annotated[list[ObjectSpec], Field(min_length=1)]
     contacts: list[ContactSpec] = []
+
+
+#: An arrangement file as the input loader sees it (upright_cli/inputs.py).
+KIND = inputs.Kind(ArrangementSpec, ArrangementError,
+                   {"objects": inputs.Entries("object"), "contacts": inputs.Entries("contact", inputs.pair("between"))},
+                   "with 'objects' and 'contacts'")
 
 
 @dataclass(frozen=True)
@@ -162,9 +203,21 @@ class Arrangement:
     description: str
     bodies: tuple[Body, ...]
     contacts: tuple[Contact, ...]
+    #: what is valid but unusual enough to say, one line each (an object many times the tray's size)
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def mass(self) -> float:
+        """Total mass of the objects on the tray, fixtures included [kg]."""
+        return float(sum(b.mass for b in self.bodies))
 
     def body(self, name: str) -> Body:
-        return next(b for b in self.bodies if b.name == name)
+        return self._by_name[name]
+
+    @functools.cached_property
+    def _by_name(self) -> dict[str, Body]:
+        # one look-up table instead of a search per call (callers ask once per contact point)
+        return {b.name: b for b in self.bodies}
 
     @property
     def balanced_bodies(self) -> tuple[Body, ...]:
@@ -183,54 +236,45 @@ def _quat_to_matrix(q: list[float]) -> np.ndarray:
     return Rotation.from_quat(q).as_matrix()  # scalar-last [x, y, z, w]
 
 
-def _pydantic_error(source: str, raw: Any, err: ValidationError) -> ArrangementError:
-    e = err.errors()[0]
-    loc = list(e["loc"])
-    item = None
-    if len(loc) >= 2 and loc[0] in ("objects", "contacts") and isinstance(loc[1], int):
-        entries = raw.get(loc[0]) if isinstance(raw, dict) else None
-        entry = entries[loc[1]] if isinstance(entries, list) and loc[1] < len(entries) else None
-        if loc[0] == "objects":
-            name = entry.get("name") if isinstance(entry, dict) else None
-            item = f"object '{name}'" if isinstance(name, str) else f"object #{loc[1] + 1}"
-        else:
-            between = entry.get("between") if isinstance(entry, dict) else None
-            item = f"contact {between}" if isinstance(between, list) else f"contact #{loc[1] + 1}"
-        loc = loc[2:]
-    field = ".".join(str(p) for p in loc if not isinstance(p, int)) or None
-    return ArrangementError(source, item, field, validation_problem(e))
-
-
 def load_arrangement(path: str | Path) -> Arrangement:
     """Read, validate and place an arrangement file (or shipped arrangement, by name)."""
     given = str(path)
     path = resolve_arrangement(path)
     source = str(path)
-    try:
-        text = read_text(path)
-    except InputProblem as p:
-        problem = p.problem
-        if not path.exists() and "/" not in given:
-            problem = f"no such file or shipped arrangement{_suggestion(given)}"
-        raise ArrangementError(source, None, None, problem) from None
-    return parse_arrangement(text, source=source, name=path.stem)
+    if not path.exists() and "/" not in given:
+        raise ArrangementError(source, None, None, f"no such file or shipped arrangement{_suggestion(given)}")
+    loaded = inputs.load(KIND, path, source)
+    return _arrangement(loaded, source, path.stem)
 
 
 def parse_arrangement(text: str, source: str = "<string>", name: str = "arrangement") -> Arrangement:
     """Validate and place an arrangement given as YAML text."""
-    try:
-        raw = parse_yaml(text)
-    except InputProblem as p:
-        raise ArrangementError(source, None, None, p.problem) from None
-    if not isinstance(raw, dict):
-        raise ArrangementError(source, None, None, "expected a mapping with 'objects' and 'contacts'")
-    try:
-        spec = ArrangementSpec.model_validate(raw)
-    except ValidationError as exc:
-        raise _pydantic_error(source, raw, exc) from None
+    return _arrangement(inputs.parse(KIND, text, source), source, name)
+
+
+def _arrangement(loaded: inputs.Loaded, source: str, name: str) -> Arrangement:
+    spec, text = loaded.spec, loaded.text
     bodies = _place_bodies(source, spec)
     contacts = _find_contacts(source, spec, bodies)
-    return Arrangement(name, source, text, spec.description, tuple(bodies.values()), tuple(contacts))
+    return Arrangement(name, source, text, spec.description, tuple(bodies.values()), tuple(contacts),
+                       tuple(_size_warnings(source, spec)))
+
+
+def _size_warnings(source: str, spec: ArrangementSpec) -> list[str]:
+    """A warning for each object with a length over LARGE_FACTOR times the tray's side: valid
+    (a 4 m plate is physical), but the usual sign of millimetres written for metres."""
+    large = LARGE_FACTOR * max(TRAY_SIDE_LENGTHS)
+    out = []
+    for o in spec.objects:
+        for key in SHAPE_FIELDS:
+            value = getattr(o, key)
+            biggest = max(value) if isinstance(value, list) else value
+            if biggest is not None and biggest > large:
+                out.append(f"{source}: object '{o.name}': field '{key}': {biggest:g} m is more than {LARGE_FACTOR:g} "
+                           f"times the tray's {max(TRAY_SIDE_LENGTHS):g} m side; lengths are in metres "
+                           f"(if this is millimetres, write {biggest / 1000:g})")
+                break
+    return out
 
 
 def _shape_dims(source: str, o: ObjectSpec) -> tuple[float, ...]:
@@ -270,24 +314,32 @@ def _placement_order(source: str, spec: ArrangementSpec) -> list[ObjectSpec]:
     for o in spec.objects:
         if o.parent != TRAY and o.parent not in by_name:
             raise ArrangementError(source, f"object '{o.name}'", "parent", f"unknown object '{o.parent}'")
+    # parents first, walking up each object's chain of parents iteratively (a tower of
+    # thousands of objects would exceed Python's recursion limit), each object once
     order: list[ObjectSpec] = []
-    state: dict[str, int] = {}  # 1 visiting, 2 placed
-
-    def visit(o: ObjectSpec, chain: list[str]):
-        if state.get(o.name) == 2:
-            return
-        if state.get(o.name) == 1:
-            cycle = " -> ".join(chain[chain.index(o.name) :] + [o.name])
-            raise ArrangementError(source, f"object '{o.name}'", "parent", f"parent cycle {cycle}")
-        state[o.name] = 1
-        if o.parent != TRAY:
-            visit(by_name[o.parent], chain + [o.name])
-        state[o.name] = 2
-        order.append(o)
-
+    placed: set[str] = set()
     for o in spec.objects:
-        visit(o, [])
+        path: list[str] = []
+        on_path: set[str] = set()
+        name = o.name
+        while name != TRAY and name not in placed:
+            if name in on_path:
+                cycle = " -> ".join(path[path.index(name):] + [name])
+                raise ArrangementError(source, f"object '{name}'", "parent", f"parent cycle {cycle}")
+            path.append(name)
+            on_path.add(name)
+            name = by_name[name].parent
+        for name in reversed(path):
+            order.append(by_name[name])
+            placed.add(name)
     return order
+
+
+def _cell_size(spec: ArrangementSpec) -> float:
+    """The grid cell of the penetration check's broad phase [m]: the median of the objects'
+    largest dimensions (a cylinder's diameter), so a typical object covers a few cells."""
+    sizes = [max([2 * o.radius if o.radius else 0.0, o.height or 0.0, *(o.side_lengths or [])]) for o in spec.objects]
+    return max(float(np.median(sizes)), MIN_LENGTH)
 
 
 def _place_bodies(source: str, spec: ArrangementSpec) -> dict[str, Body]:
@@ -296,12 +348,12 @@ def _place_bodies(source: str, spec: ArrangementSpec) -> dict[str, Body]:
         TRAY: (np.eye(3), np.array([0.0, 0.0, -TRAY_SIDE_LENGTHS[2] / 2]), tray)
     }
     bodies: dict[str, Body] = {}
+    overlaps = _Overlaps(_cell_size(spec))
+    overlaps.add(TRAY, tray)
     for o in _placement_order(source, spec):
         item = f"object '{o.name}'"
         dims = _shape_dims(source, o)
         q = np.asarray(o.orientation)
-        if abs(np.linalg.norm(q) - 1) > 1e-3:
-            raise ArrangementError(source, item, "orientation", f"quaternion must have unit norm (norm {np.linalg.norm(q):.4g})")
         poly_o, mp = _local_geometry(o, dims)
         C_ep, r_pe_e, parent_poly = frames[o.parent]
         C_eo = C_ep @ _quat_to_matrix(list(q / np.linalg.norm(q)))
@@ -315,13 +367,69 @@ def _place_bodies(source: str, spec: ArrangementSpec) -> dict[str, Body]:
         com_e = r_oe_e + C_eo @ (mp.centroid + np.asarray(o.com_offset))
         I_o = _inertia(source, o, mp.inertia_unit)
         body = Body(o.name, o.shape, dims, o.mass, o.parent, o.fixture, C_eo, r_oe_e, com_e, C_eo @ I_o @ C_eo.T, poly)
-        for other_name, (_, _, other_poly) in frames.items():
-            sep, _ = geometry.separation(other_poly, poly)
+        for other_name in overlaps.near(poly):
+            sep, _ = geometry.separation(frames[other_name][2], poly)
             if sep < -geometry.TOUCH_TOL:
                 raise ArrangementError(source, item, "offset", f"penetrates '{other_name}' by {-sep * 1e3:.3g} mm")
         frames[o.name] = (C_eo, r_oe_e, poly)
+        overlaps.add(o.name, poly)
         bodies[o.name] = body
     return bodies
+
+
+class _Overlaps:
+    """The broad phase of the penetration check: which placed bodies can penetrate a new one.
+
+    Two convex bodies are apart by at least the gap between their axis-aligned bounding boxes
+    along any axis (their separation is the largest gap over all directions), so only a body
+    whose box overlaps the new one's by more than TOUCH_TOL along x, y and z can penetrate it.
+    Boxes are hashed into a uniform grid of cubes of side ``cell`` [m]; a body covering more
+    than MAX_CELLS cells (the tray under small objects, a plate) is kept on a short list that
+    every query examines instead. A query costs the bodies in the cells it covers plus that
+    list, so placing n similar objects is linear in n instead of examining every placed pair.
+
+    examined: bodies whose boxes were compared, over all queries (the work done; tests count it).
+    """
+
+    MAX_CELLS = 64
+
+    def __init__(self, cell: float):
+        self.cell = cell
+        self.grid: dict[tuple[int, int, int], list[str]] = {}
+        self.large: list[str] = []
+        self.boxes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self.order: dict[str, int] = {}
+        self.examined = 0
+
+    def _cells(self, lo: np.ndarray, hi: np.ndarray) -> list[tuple[int, int, int]] | None:
+        a, b = np.floor(lo / self.cell).astype(int), np.floor(hi / self.cell).astype(int)
+        if np.prod(b - a + 1) > self.MAX_CELLS:
+            return None
+        return [(i, j, k) for i in range(a[0], b[0] + 1) for j in range(a[1], b[1] + 1) for k in range(a[2], b[2] + 1)]
+
+    def add(self, name: str, poly: geometry.Polyhedron) -> None:
+        lo, hi = poly.vertices.min(axis=0), poly.vertices.max(axis=0)
+        self.boxes[name], self.order[name] = (lo, hi), len(self.order)
+        cells = self._cells(lo, hi)
+        if cells is None:
+            self.large.append(name)
+        else:
+            for c in cells:
+                self.grid.setdefault(c, []).append(name)
+
+    def near(self, poly: geometry.Polyhedron) -> list[str]:
+        """The placed bodies whose boxes overlap ``poly``'s by more than TOUCH_TOL on every
+        axis, in the order they were placed (so the first penetration reported is the first)."""
+        lo, hi = poly.vertices.min(axis=0), poly.vertices.max(axis=0)
+        cells = self._cells(lo - geometry.TOUCH_TOL, hi + geometry.TOUCH_TOL)
+        if cells is None:  # a large body: every placed one
+            names = set(self.boxes)
+        else:
+            names = set(self.large).union(*(self.grid.get(c, ()) for c in cells))
+        self.examined += len(names)
+        out = [n for n in names if np.all(np.minimum(hi, self.boxes[n][1]) - np.maximum(lo, self.boxes[n][0])
+                                          > geometry.TOUCH_TOL)]
+        return sorted(out, key=self.order.__getitem__)
 
 
 def _find_contacts(source: str, spec: ArrangementSpec, bodies: dict[str, Body]) -> list[Contact]:

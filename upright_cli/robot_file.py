@@ -19,19 +19,23 @@ import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
-from pydantic import BeforeValidator, Field, ValidationError, model_validator
+from pydantic import BeforeValidator, Field, model_validator
 
-from .errors import InputProblem, RobotFileError, parse_yaml, validation_problem
-from .files import read_text
+from . import inputs
+from .errors import RobotFileError
 from .vocabulary import Strict
+
+if TYPE_CHECKING:
+    from .arrangement import Arrangement
 
 #: Bounds of a robot file's numbers: anything outside them is a typo or a unit mistake.
 MAX_LENGTH = 10.0  # |xyz component|, box side, sphere radius [m]
 MAX_ANGLE = 100.0  # |angle| [rad] (joint positions may wind several turns; 100 rad is 16)
 MAX_RATE = 1e4  # velocity, acceleration and jerk limits [m or rad per s, s², s³]
 MAX_JOINTS = 30
+MAX_PAYLOAD = 10_000.0  # [kg]
 #: Links the assembled URDF owns (docs/design.md §Robot files): a file cannot reuse them.
 WORLD_LINK, BASE_X_LINK, BASE_Y_LINK, BASE_LINK, EE_LINK = "world", "base_x_link", "base_y_link", "base_link_mobile", "tray"
 BASE_JOINT_NAMES = ("base_x", "base_y", "base_yaw")
@@ -50,7 +54,8 @@ def _angle(value: Any) -> Any:
 
 
 Name = Annotated[str, Field(pattern=r"^[A-Za-z_][A-Za-z0-9_.\-]*$", max_length=64)]
-Length = Annotated[float, Field(ge=-MAX_LENGTH, le=MAX_LENGTH)]
+Length = inputs.length(MAX_LENGTH)
+Positive = inputs.length(MAX_LENGTH, 0.0, positive=True)
 Vec3 = Annotated[list[Length], Field(min_length=3, max_length=3)]
 Angle = Annotated[float, BeforeValidator(_angle), Field(ge=-MAX_ANGLE, le=MAX_ANGLE)]
 Rpy = Annotated[list[Angle], Field(min_length=3, max_length=3)]
@@ -59,7 +64,7 @@ Coordinate = Annotated[float, BeforeValidator(_angle), Field(ge=-MAX_ANGLE, le=M
 
 
 class _Box(Strict):
-    size: Annotated[list[Annotated[float, Field(gt=0, le=MAX_LENGTH)]], Field(min_length=3, max_length=3)]
+    size: Annotated[list[Positive], Field(min_length=3, max_length=3)]
     centre: Vec3 = [0.0, 0.0, 0.0]
 
 
@@ -131,11 +136,12 @@ class _Sphere(Strict):
     name: Name
     link: Name
     offset: Vec3 = [0.0, 0.0, 0.0]
-    radius: Annotated[float, Field(gt=0, le=MAX_LENGTH)]
+    radius: Positive
 
 
 class _RobotSpec(Strict):
     description: str = Field("", max_length=2000)
+    payload: Annotated[float, Field(gt=0, le=MAX_PAYLOAD)] | None = None
     base: Annotated[Union[_PlanarBase, _FixedBase], Field(discriminator="type")]
     mount: Annotated[list[_Link], Field(max_length=20)] = []
     arm: _Arm
@@ -228,6 +234,7 @@ class RobotDescription:
     joints: tuple[JointLimits, ...]
     spheres: tuple[CollisionSphere, ...]
     self_collision: tuple[tuple[str, str], ...]
+    payload: float | None = None  # the arm's rated payload [kg]; None: not known
 
     @property
     def base_link(self) -> str:
@@ -320,71 +327,30 @@ def load_robot_file(name_or_path: str | Path | None = None) -> RobotDescription:
     """Read and check a robot file (or shipped robot, by name; None: the default)."""
     given = str(DEFAULT_ROBOT if name_or_path is None else name_or_path)
     path = resolve_robot(name_or_path)
-    try:
-        text = read_text(path)
-    except InputProblem as p:
-        problem = p.problem
-        if not path.exists() and "/" not in given:
-            import difflib
+    if not path.exists() and "/" not in given:
+        import difflib
 
-            names = shipped_robot_names()
-            close = difflib.get_close_matches(Path(given).stem, names, n=1)
-            problem = (f"no such file or shipped robot (shipped: {', '.join(names)})"
-                       + (f"; did you mean '{close[0]}'?" if close else ""))
-        raise RobotFileError(str(path), None, None, problem) from None
-    return parse_robot(text, source=str(path), name=path.stem, directory=path.parent)
+        names = shipped_robot_names()
+        close = difflib.get_close_matches(Path(given).stem, names, n=1)
+        raise RobotFileError(str(path), None, None, f"no such file or shipped robot (shipped: {', '.join(names)})"
+                             + (f"; did you mean '{close[0]}'?" if close else ""))
+    loaded = inputs.load(KIND, path)
+    return _describe(loaded.spec, str(path), path.stem, loaded.text, path.parent)
+
+
+#: A robot file as the input loader sees it (upright_cli/inputs.py); a problem outside a named
+#: list entry is reported by its section (``arm: field 'root'``).
+KIND = inputs.Kind(_RobotSpec, RobotFileError,
+                   {"mount": inputs.Entries("mount link"), "tool": inputs.Entries("tool link"),
+                    "spheres": inputs.Entries("sphere"), "joints": inputs.Entries("joint"),
+                    "self_collision": inputs.Entries("pair", inputs.pair())},
+                   "with 'base', 'arm', 'tray' and 'spheres'", sections=True)
 
 
 def parse_robot(text: str, source: str = "<string>", name: str = "robot", directory: Path | None = None) -> RobotDescription:
     """Validate a robot file given as YAML text; relative URDF paths are taken from ``directory``."""
-    try:
-        raw = parse_yaml(text)
-    except InputProblem as p:
-        raise RobotFileError(source, None, None, p.problem) from None
-    if not isinstance(raw, dict):
-        raise RobotFileError(source, None, None, "expected a mapping with 'base', 'arm', 'tray' and 'spheres'")
-    try:
-        spec = _RobotSpec.model_validate(raw)
-    except ValidationError as exc:
-        raise _pydantic_error(source, raw, exc) from None
+    spec = inputs.parse(KIND, text, source).spec
     return _describe(spec, source, name, text, directory or Path("."))
-
-
-_ITEMS = {"mount": "mount link", "tool": "tool link", "spheres": "sphere", "joints": "joint", "self_collision": "pair"}
-
-
-def _pydantic_error(source: str, raw: Any, err: ValidationError) -> RobotFileError:
-    """The first validation error as ``FILE: ITEM: field 'FIELD': PROBLEM`` (ITEM a named list
-    entry such as ``joint 'elbow_joint'``, or the section)."""
-    e = err.errors()[0]
-    loc, node, item, rest = list(e["loc"]), raw, None, []
-    for k, part in enumerate(loc):
-        if isinstance(part, int) and k and str(loc[k - 1]) in _ITEMS:
-            entry = node[part] if isinstance(node, list) and part < len(node) else None
-            kind = _ITEMS.get(str(loc[k - 1]), str(loc[k - 1])) if k else "entry"
-            label = entry.get("name") if isinstance(entry, dict) else None
-            item = f"{kind} '{label}'" if isinstance(label, str) else f"{kind} #{part + 1}"
-            if kind == "pair" and isinstance(entry, list):
-                item = f"pair {entry}"
-            rest = []
-            node = entry
-            continue
-        if k == 1 and loc[0] == "base" and part in ("planar", "fixed"):
-            continue  # the discriminator pydantic adds to the path
-        rest.append(str(part))
-        node = node.get(part) if isinstance(node, dict) else node[part] if isinstance(node, list) and isinstance(
-            part, int) and part < len(node) else None
-    if item is None and rest:
-        item, rest = rest[0], rest[1:]
-    problem = validation_problem(e)
-    if e["type"] == "value_error":  # our own checks say what is wrong, value included
-        problem = str(e.get("ctx", {}).get("error", problem))
-    if e["type"] in ("union_tag_invalid", "union_tag_not_found"):  # the base's type
-        tag = e.get("ctx", {}).get("tag")
-        rest.append(e.get("ctx", {}).get("discriminator", "'type'").strip("'"))
-        problem = "must be 'planar' or 'fixed'" + (f" (got {tag!r})" if tag is not None else "")
-    field = ".".join(rest) or None
-    return RobotFileError(source, item, field, problem)
 
 
 def _vec(v) -> tuple[float, float, float]:
@@ -480,4 +446,21 @@ def _describe(spec: _RobotSpec, source: str, name: str, text: str, directory: Pa
         arm_xyz=_vec(spec.arm.placement.xyz), arm_rpy=_vec(spec.arm.placement.rpy), planar=planar,
         base_box=_box(spec.base.box) if planar else None, mount=mount, tool=tool,
         tray_parent=tool[-1].name if tool else spec.arm.flange, tray_xyz=_vec(spec.tray.xyz), tray_rpy=_vec(spec.tray.rpy),
-        joints=tuple(joints), spheres=tuple(spheres), self_collision=tuple(pairs))
+        joints=tuple(joints), spheres=tuple(spheres), self_collision=tuple(pairs), payload=spec.payload)
+
+
+def payload_warning(desc: RobotDescription, arrangement: Arrangement) -> str | None:
+    """A warning when the arrangement's objects weigh more than the robot's rated payload [kg]
+    (None when they do not, or the robot file gives none): the simulated arm carries anything,
+    a real one would not."""
+    if desc.payload is None or arrangement.mass <= desc.payload:
+        return None
+    return (f"arrangement '{arrangement.name}' weighs {arrangement.mass:g} kg, more than robot '{desc.name}''s rated "
+            f"payload of {desc.payload:g} kg ({desc.source}: field 'payload'): a real arm would not carry it")
+
+
+def input_warnings(desc: RobotDescription, arrangement: Arrangement) -> list[str]:
+    """Everything valid but suspicious about a run's robot and arrangement, one line each:
+    the arrangement's own warnings (an object many times the tray's size) and the payload."""
+    payload = payload_warning(desc, arrangement)
+    return list(arrangement.warnings) + ([payload] if payload else [])
