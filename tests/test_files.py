@@ -2,13 +2,12 @@
 directory, atomic replacement, and never overwriting a file upright did not write."""
 
 import os
-import sys
 
 import pytest
 
 from test_bad_input import within
 from upright_cli.errors import InputProblem, UprightError
-from upright_cli.files import (MAX_FILE_BYTES, open_regular, read_text, read_yaml, starts_with, target_problem,
+from upright_cli.files import (MAX_FILE_BYTES, open_regular, read_text, starts_with, target_problem,
                                write_atomic, write_files)
 
 
@@ -46,14 +45,6 @@ def test_directory_missing_large_and_non_utf8_files(tmp_path):
     ok = tmp_path / "ok.yaml"
     ok.write_text("name: caf\u00e9\n", encoding="utf-8")
     assert read_text(ok) == "name: caf\u00e9\n"
-
-
-def test_read_yaml_names_the_file(tmp_path):
-    f = tmp_path / "c.yaml"
-    f.write_text("a: [1, 2\n")
-    with pytest.raises(UprightError, match=r"c.yaml: not valid YAML .* at line \d"):
-        read_yaml(f)
-    assert sys.getrecursionlimit() >= 1000  # parse_yaml did not lower it
 
 
 def test_a_named_link_is_followed_a_found_one_is_not(tmp_path):

@@ -76,7 +76,8 @@ def test_entity_paths(recording):
     # binary glTF of the collision STL the simulator loaded
     from upright_cli.robot import shared_robot
     from upright_cli.replay import collision_geometry
-    from upright_cli.scene import glb_from_triangles, stl_triangles
+    from upright_cli.scene import glb_from_triangles
+    from upright_cli.urdf import stl_triangles
 
     asset = _static(chunks, "/world/robot/forearm_link")
     stl = Path(collision_geometry(shared_robot().urdf_path)["forearm_link"][0][2].get("filename"))

@@ -28,7 +28,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO
 
-from .errors import InputProblem, UprightError, parse_yaml
+from .errors import InputProblem, UprightError
 
 #: Largest input file read [bytes].
 MAX_FILE_BYTES = 1 << 20
@@ -230,11 +230,3 @@ def check_output_dir(path, what: str = "output directory", create: bool = True) 
         raise UprightError(f"cannot write to {what} '{p}': permission denied")
     return p
 
-
-def read_yaml(path, error: type[UprightError] = UprightError):
-    """The YAML document in the file at ``path``; any problem with the file or its YAML
-    raises ``error`` with a one-line message naming the file (and the line, for a syntax error)."""
-    try:
-        return parse_yaml(read_text(path))
-    except InputProblem as p:
-        raise error(f"{path}: {p.problem}") from None

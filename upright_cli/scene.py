@@ -49,6 +49,7 @@ import numpy as np
 
 from .errors import UprightError
 from .palette import ARM_RGBA, BALL_RGBA, BASE_RGBA, CYLINDER_RGBA, GOAL_RGBA, OBJECT_RGBA, OBSTACLE_RGBA, TRAY_RGBA
+from .urdf import stl_triangles
 
 #: Media type of the embedded meshes (binary glTF 2.0).
 MESH_MEDIA_TYPE = "model/gltf-binary"
@@ -62,19 +63,6 @@ _GLB_MAGIC, _GLB_JSON, _GLB_BIN = 0x46546C67, 0x4E4F534A, 0x004E4942  # "glTF", 
 
 
 # ---- meshes ---------------------------------------------------------------------------------
-
-
-def stl_triangles(data: bytes) -> np.ndarray:
-    """The triangles of a binary STL file, shape (T, 3, 3) (triangle, corner, xyz) in the
-    file's units (metres for the robot's meshes). ASCII STL is refused: none is used."""
-    if len(data) < 84:
-        raise UprightError("STL: shorter than the 84-byte header")
-    (n,) = struct.unpack_from("<I", data, 80)
-    if len(data) != 84 + 50 * n:
-        raise UprightError(f"STL: {len(data)} bytes do not hold the {n} triangles its header counts "
-                           "(not a binary STL)")
-    record = np.dtype([("normal", "<f4", 3), ("corners", "<f4", (3, 3)), ("attribute", "<u2")])
-    return np.frombuffer(data, dtype=record, count=n, offset=84)["corners"].astype(np.float32)
 
 
 def glb_from_triangles(triangles) -> bytes:
