@@ -49,6 +49,23 @@ def test_report_rows_are_the_logs(campaign, tmp_path):
     assert len(pd.read_csv(rep.files["csv"])) == 4
 
 
+def test_the_summary_model_reads_back_what_the_sim_wrote(campaign):
+    """One model writes and reads the summary: a real run's /run/summary read by
+    SimSummary.from_dict gives back every field the simulator wrote (dropped_at, logged beside
+    it, is not a summary field)."""
+    from upright_cli.log import json_safe
+    from upright_cli.sim.summary import SimSummary
+
+    root, *_ = campaign
+    logs = sorted((root / "runs" / "mini").glob("*.mcap"))
+    assert len(logs) == 4
+    for p in logs:
+        written = read_run(p, topics=()).summary
+        back = SimSummary.from_dict(written)
+        assert json_safe(back.as_dict()) == {k: v for k, v in written.items() if k != "dropped_at"}
+        assert back.updates > 0 and back.compute_ms["max"] >= back.compute_ms["mean"] > 0
+
+
 def test_report_cli(campaign):
     root, *_ = campaign
     r = CliRunner().invoke(main, ["report", str(root / "runs" / "mini")])

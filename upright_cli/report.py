@@ -57,6 +57,7 @@ import numpy as np
 from .disturbances import SWEPT
 from .errors import UprightError, short_repr
 from .robot_file import DEFAULT_ROBOT
+from .sim.summary import Fields, MalformedRecord, SimSummary
 from .vocabulary import DEFAULT_SOLVER, MODES
 
 MODE_ORDER = list(MODES)
@@ -176,55 +177,6 @@ def _read_regular(path: Path, st):
         os.close(fd)
 
 
-class _Malformed(Exception):
-    """A log's configuration or summary does not have the shape the report needs."""
-
-
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
-def _get(d: dict, key: str, where: str, *, required: bool = True):
-    """d[key]; where: the mapping's place, ``config``, ``summary`` or dotted below them
-    (``summary.compute_ms``), for the message when a required key is missing."""
-    if key not in d:
-        if required:
-            kind, _, prefix = where.partition(".")
-            raise _Malformed(f"{kind} field '{prefix + '.' if prefix else ''}{key}': required but missing")
-        return None
-    return d[key]
-
-
-def _mapping(v, name: str) -> dict:
-    """v if it is a JSON object, else _Malformed naming the field and what it is instead."""
-    if not isinstance(v, dict):
-        raise _Malformed(f"{name}: expected a mapping (got {type(v).__name__} {_short(v)})")
-    return v
-
-
-def _short(v) -> str:
-    """repr(v), cut to 40 characters (a skip reason is one line)."""
-    return short_repr(v, 40)
-
-
-def _num(v, name: str, *, allow_null: bool = False, minimum: float | None = None) -> float:
-    """v as a float, or _Malformed naming the field; null gives NaN when ``allow_null``."""
-    if v is None and allow_null:
-        return math.nan
-    if not _is_number(v) or not math.isfinite(v):
-        raise _Malformed(f"{name}: expected a finite number (got {_short(v)})")
-    if minimum is not None and v < minimum:
-        raise _Malformed(f"{name}: expected a number >= {minimum:g} (got {_short(v)})")
-    return float(v)
-
-
-def _opt_scalar(v, name: str, types: tuple) -> object:
-    """v if it is null or one of ``types`` (a JSON true is not an int here), else _Malformed."""
-    if v is not None and (not isinstance(v, types) or isinstance(v, bool) and bool not in types):
-        raise _Malformed(f"{name}: expected {' or '.join(t.__name__ for t in types)} or null (got {_short(v)})")
-    return v
-
-
 def config_label(config_path) -> str:
     """The series label of a controller configuration file: its folder and stem
     (``analysis/slack/exact.yaml`` -> ``slack/exact``; two files of one stem stay apart),
@@ -235,114 +187,70 @@ def config_label(config_path) -> str:
     return f"{p.parent.name}/{p.stem}" if p.parent.name else p.stem
 
 
-def _run_row(rel: str, cfg, s) -> dict:
-    """One table row from a log's configuration and summary; raises _Malformed (with the field
-    at fault) on anything the report could not use, so one bad log cannot abort the report."""
-    if not cfg:
-        raise _Malformed("no configuration (the log has no 'config' metadata)")
-    _mapping(cfg, "configuration")
-    s = _mapping(s, "summary")
-    if not s:
-        raise _Malformed("summary is empty")
-    if _get(s, "interrupted", "summary", required=False):
-        sim_s = s.get("sim_s")
-        return {"_interrupted": sim_s if _is_number(sim_s) else math.nan}
-    arrangement, mode = _get(cfg, "arrangement", "config"), _get(cfg, "mode", "config")
-    for name, v in (("arrangement", arrangement), ("mode", mode)):
-        if not isinstance(v, str) or not v:
-            raise _Malformed(f"config field '{name}': expected a name (got {_short(v)})")
-    goal = _get(cfg, "goal_offset", "config")
-    if not isinstance(goal, list) or len(goal) != 3:
-        raise _Malformed(f"config field 'goal_offset': expected 3 numbers [m] (got {_short(goal)})")
-    goal = [_num(g, f"config field 'goal_offset.{i}'") for i, g in enumerate(goal)]
-    opts = _mapping(_get(cfg, "options", "config"), "config field 'options'")
-    duration = _num(_get(opts, "duration", "config.options"), "config field 'options.duration'", minimum=0)
-    config_path = _opt_scalar(opts.get("config_path"), "config field 'options.config_path'", (str,))
-    scenario = _opt_scalar(cfg.get("scenario"), "config field 'scenario'", (str,))
-    mu_noise = opts.get("mu_noise")
-    mu_noise = None if mu_noise is None else _num(mu_noise, "config field 'options.mu_noise'")
-    robot = _opt_scalar(cfg.get("robot"), "config field 'robot'", (str,)) or DEFAULT_ROBOT  # older logs: the paper's
-    label = config_label(config_path)
+def _run_row(rel: str, cfg, s: SimSummary) -> dict:
+    """One table row from a log's configuration and its summary (read by
+    :meth:`SimSummary.from_dict`); raises :class:`MalformedRecord` (with the field at fault) on
+    a configuration the report could not use, so one bad log cannot abort the report."""
+    c = Fields("config", cfg)
+    goal = c.vector("goal_offset", 3)
+    opts = c.sub("options")
+    robot = c.opt("robot", str) or DEFAULT_ROBOT  # older logs: the paper's
+    label = config_label(opts.opt("config_path", str))
     if robot != DEFAULT_ROBOT:  # another robot is another series, like another controller
         label = f"{label} on {robot}"
-    row = {"file": rel, "robot": robot, "arrangement": arrangement, "mode": mode, "goal": ",".join(f"{g:g}" for g in goal),
+    scenario = c.opt("scenario", str)
+    mu_noise = opts.num("mu_noise", default=None, null=True)
+    row = {"file": rel, "robot": robot, "arrangement": c.text("arrangement"), "mode": c.text("mode"),
+           "goal": ",".join(f"{g:g}" for g in goal),
            "scenario": Path(scenario).stem if scenario else "", "config": label,
-           "duration_s": duration,
-           "solver": _opt_scalar(cfg.get("solver"), "config field 'solver'", (str,)),
-           "solver_setting": _solver_setting(cfg),
-           "seed": _opt_scalar(cfg.get("seed"), "config field 'seed'", (int,)), "mu_noise": mu_noise,
-           "latency": _opt_scalar(opts.get("latency"), "config field 'options.latency'", (str, int, float)),
-           "compensate_latency": _opt_scalar(opts.get("compensate_latency", False),
-                                             "config field 'options.compensate_latency'", (bool,)),
+           "duration_s": opts.num("duration", minimum=0),
+           "solver": c.opt("solver", str),
+           "solver_setting": _solver_setting(c),
+           "seed": c.opt("seed", int), "mu_noise": None if math.isnan(mu_noise) else mu_noise,
+           "latency": opts.opt("latency", str, int, float),
+           "compensate_latency": opts.flag("compensate_latency", False),
            "controller_id": _controller_id(cfg.get("controller"))}
-    row.update(_disturbance_of(opts))
-
-    errors = _mapping(_get(s, "max_error_m", "summary"), "summary field 'max_error_m'")
-    if not errors:
-        raise _Malformed("summary field 'max_error_m': no objects")
-    errors = {str(n): _num(e, f"summary field 'max_error_m.{n}'", minimum=0) for n, e in errors.items()}
-    dropped = _get(s, "dropped", "summary")
-    if not isinstance(dropped, list) or not all(isinstance(d, str) for d in dropped):
-        raise _Malformed(f"summary field 'dropped': expected a list of object names (got {_short(dropped)})")
-    compute = _mapping(_get(s, "compute_ms", "summary"), "summary field 'compute_ms'")
-    # null: no update fell in the compute window (a run shorter than one control period)
-    cms = {k: _num(_get(compute, k, "summary.compute_ms", required=k != "min"),
-                   f"summary field 'compute_ms.{k}'", allow_null=True, minimum=0) for k in ("mean", "p95", "max", "min")}
-    failed = s.get("failed_updates", 0)
-    if not isinstance(failed, int) or isinstance(failed, bool) or failed < 0:
-        raise _Malformed(f"summary field 'failed_updates': expected a count (got {_short(failed)})")
+    row.update(_disturbance_of(opts.d))
+    cms = s.compute_ms
     row.update({
-        "sim_s": _num(_get(s, "sim_s", "summary"), "summary field 'sim_s'", minimum=0),
-        "error_max_mm": 1e3 * max(errors.values()), "dropped": bool(dropped), "dropped_objects": ";".join(dropped),
+        "sim_s": s.sim_s,
+        "error_max_mm": 1e3 * max(s.max_error_m.values()), "dropped": bool(s.dropped),
+        "dropped_objects": ";".join(s.dropped),
         "compute_mean_ms": cms["mean"], "compute_p95_ms": cms["p95"], "compute_max_ms": cms["max"],
-        "compute_min_ms": cms["min"],
-        "goal_distance_m": _num(_get(s, "goal_distance_m", "summary"), "summary field 'goal_distance_m'", minimum=0),
-        "failed_updates": failed,
-        "wall_s": _num(_get(s, "wall_s", "summary"), "summary field 'wall_s'", minimum=0)})
-    row.update({f"error_{n}_mm": 1e3 * e for n, e in errors.items()})
-    row.update(_scenario_columns(s.get("scenario")))
-    row["vibration_measured"] = _measured_level(s.get("disturbances"))
+        "compute_min_ms": cms["min"], "goal_distance_m": s.goal_distance_m, "failed_updates": s.failed_updates,
+        "wall_s": s.wall_s})
+    row.update({f"error_{n}_mm": 1e3 * e for n, e in s.max_error_m.items()})
+    row.update(_scenario_columns(s.scenario))
+    row["vibration_measured"] = _measured_level(s.disturbances)
     return row
 
 
-def _measured_level(d) -> float:
+def _measured_level(d: dict | None) -> float:
     """The vibration level a run realised [m/s² per m/s] (NaN if it had none or did not say)."""
-    measured = d.get("measured") if isinstance(d, dict) else None
-    v = measured.get("ee_hp_accel_rms_per_base_speed") if isinstance(measured, dict) else None
-    return float(v) if _is_number(v) and d.get("vibration_mps2") else math.nan
+    measured = (d or {}).get("measured") or {}
+    v = measured.get("ee_hp_accel_rms_per_base_speed")
+    return float(v) if v is not None and d.get("vibration_mps2") else math.nan
 
 
-def _scenario_columns(sc) -> dict:
+def _scenario_columns(sc: dict | None) -> dict:
     """Obstacle clearances and the first projectile's metrics (if the run had a scenario)."""
     if sc is None:
         return {}
-    sc = _mapping(sc, "summary field 'scenario'")
     out = {}
-    clear = _mapping(sc.get("obstacle_clearance_m", {}), "summary field 'scenario.obstacle_clearance_m'")
-    # null: the obstacle never appeared
-    clear = [_num(d, f"summary field 'scenario.obstacle_clearance_m.{n}'", allow_null=True) for n, d in clear.items()]
-    clear = [d for d in clear if not math.isnan(d)]
+    clear = [d for d in sc["obstacle_clearance_m"].values() if d is not None]
     if clear:
         out["obstacle_clearance_min_mm"] = 1e3 * min(clear)
-    projectiles = _mapping(sc.get("projectiles", {}), "summary field 'scenario.projectiles'")
-    for name, p in projectiles.items():
-        where = f"scenario.projectiles.{name}"
-        p = _mapping(p, f"summary field '{where}'")
-
-        def val(key, null_ok, minimum=None):
-            return _num(_get(p, key, f"summary.{where}"), f"summary field '{where}.{key}'", allow_null=null_ok,
-                        minimum=minimum)
-
-        hit = _get(p, "hit_tray_or_objects", f"summary.{where}")
-        if not isinstance(hit, bool):
-            raise _Malformed(f"summary field '{where}.hit_tray_or_objects': expected true or false (got {_short(hit)})")
-        # null collision / reaction times: the ball would never have hit the standing robot
-        out.update({"projectile": str(name), "collision_after_launch_s": val("collision_after_launch_s", True),
-                    "reaction_time_s": val("reaction_time_s", True),
-                    "penetration_initial_mm": 1e3 * val("penetration_initial_m", False, 0),
-                    "penetration_actual_mm": 1e3 * val("penetration_actual_m", False, 0), "ball_hit_tray": hit})
+    for name, p in sc["projectiles"].items():
+        out.update({"projectile": str(name), "collision_after_launch_s": _nan(p["collision_after_launch_s"]),
+                    "reaction_time_s": _nan(p["reaction_time_s"]),
+                    "penetration_initial_mm": 1e3 * p["penetration_initial_m"],
+                    "penetration_actual_mm": 1e3 * p["penetration_actual_m"], "ball_hit_tray": p["hit_tray_or_objects"]})
         break
     return out
+
+
+def _nan(v) -> float:
+    return math.nan if v is None else float(v)
 
 
 def collect_runs(root: str | Path):
@@ -367,12 +275,16 @@ def collect_runs(root: str | Path):
             skipped.append((rel, "incomplete log: no end-of-run summary (the run was killed or crashed)"))
             continue
         try:
-            row = _run_row(rel, run.config, run.summary)
-        except _Malformed as exc:
+            if not run.config:
+                raise MalformedRecord("no configuration (the log has no 'config' metadata)")
+            Fields("configuration", run.config)
+            summary = SimSummary.from_dict(run.summary)
+            if summary.interrupted:
+                skipped.append((rel, f"interrupted after {summary.sim_s:.2f} s of simulated time"))
+                continue
+            row = _run_row(rel, run.config, summary)
+        except MalformedRecord as exc:
             skipped.append((rel, f"malformed log: {exc}"))
-            continue
-        if "_interrupted" in row:
-            skipped.append((rel, f"interrupted after {row['_interrupted']:.2f} s of simulated time"))
             continue
         rows.append(row)
     return _distinguish(pd.DataFrame(rows)), skipped
@@ -380,6 +292,10 @@ def collect_runs(root: str | Path):
 
 #: The disturbances a sweep varies, with their nominal values (the run options of that name).
 DISTURBANCES = SWEPT
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def _disturbance_of(opts: dict) -> dict:
@@ -413,12 +329,12 @@ def _controller_id(controller) -> str:
     return hashlib.sha1(json.dumps(rest, sort_keys=True, default=str).encode()).hexdigest()[:6]
 
 
-def _solver_setting(cfg: dict) -> str | None:
+def _solver_setting(c: Fields) -> str | None:
     """The solver a run's configuration asked for (``auto`` picks one per problem; the log's
     ``solver`` is the one that solved), or, in logs without it, the one that solved."""
-    controller = cfg.get("controller")
+    controller = c.d.get("controller")
     asked = controller.get("solver") if isinstance(controller, dict) else None
-    return asked if isinstance(asked, str) else _opt_scalar(cfg.get("solver"), "config field 'solver'", (str,))
+    return asked if isinstance(asked, str) else c.opt("solver", str)
 
 
 def _distinguish(df):
