@@ -79,7 +79,9 @@ LAYERS = [
     ("models", {"contacts", "friction", "balancing", "urdf", "robot"}),
     ("controller", {"mpc"}),
     ("runs", {"planning", "bench", "scene", "sim"}),
-    ("studies", {"campaign", "ray_engine", "report", "replay"}),
+    ("studies", {"campaign", "ray_engine", "report", "report.logs", "report.rows", "report.tables", "report.fig5",
+                 "report.fig7", "report.robustness", "report.campaigns", "report.table_text", "report.output",
+                 "replay"}),
     ("interface", {"cli"}),
 ]
 

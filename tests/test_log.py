@@ -328,7 +328,7 @@ def test_a_summary_read_of_a_complete_log_uses_its_index_and_equals_the_full_rea
     full = read_run(path, topics=None)
     calls = []
     indexed = log._read_indexed
-    monkeypatch.setattr(log, "_read_indexed", lambda p: calls.append(indexed(p)) or calls[-1])
+    monkeypatch.setattr(log, "_read_indexed", lambda *a: calls.append(indexed(*a)) or calls[-1])
     fast = read_run(path, topics=())
     assert len(calls) == 1 and calls[0] is fast  # the index answered
     assert fast.summary == full.summary and fast.config == full.config

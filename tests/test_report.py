@@ -313,7 +313,7 @@ def test_special_files_are_skipped_without_blocking(tmp_path):
     (root / "report" / "summary.csv").unlink()
     os.mkfifo(root / "report" / "summary.csv")
     done, err = _report_in_thread(root)
-    assert done and "summary.csv: exists and is a FIFO" in str(err)
+    assert done and "summary.csv: is a FIFO" in str(err)
 
 
 def test_scenario_runs_and_durations_are_separate_series(tmp_path):

@@ -47,7 +47,6 @@ from __future__ import annotations
 
 import json
 import os
-import stat
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -55,12 +54,16 @@ from typing import IO
 
 import numpy as np
 
-from .errors import UprightError
+from .errors import InputProblem, UprightError
+from .files import open_regular
 
 #: Version of the log's layout (topics, their fields, the metadata records), written in every
 #: log's ``upright`` metadata record (docs/design.md §Logs, reports, replay). Raise it when a
 #: change would make an older reader misread a log; logs from before it was recorded read as 0.
 LOG_SCHEMA = 2
+
+#: The first bytes of every MCAP file (how a log upright wrote is told from another file).
+MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 def _vec(n: int) -> dict:
@@ -332,26 +335,33 @@ def _rows(topic: str, msg: dict) -> list[dict]:
     return [row]
 
 
-def read_run(path: str | Path, topics=None) -> RunData:
+def read_run(path: str | Path | IO[bytes], topics=None, *, name: str | Path | None = None) -> RunData:
     """Read a run log, complete or cut off. Raises :class:`UprightError` if it is not MCAP.
 
+    path: the log's path (a regular file, a link to one is followed: the user named it), or a
+    binary file already opened by the caller (:func:`upright_cli.files.open_regular`), which is
+    read from its start; ``name`` then names it in messages and in :attr:`RunData.path`.
     topics: decode only these topics (all when None); the summary is always read. With
     ``topics=()`` a complete log is read through its index — the metadata (the summary's copy
     among them) and the attachments, not one message — which is what makes a report of a
     thousand logs fast; a log without that (cut off, or older) is read through."""
+    if isinstance(path, (str, os.PathLike)):
+        try:
+            with open_regular(path) as f:
+                return read_run(f, topics, name=name or path)
+        except InputProblem as p:
+            raise UprightError(f"{path}: {p.problem}") from None
+    return _read(path, Path(name if name is not None else getattr(path, "name", "log")), topics)
+
+
+def _read(f: IO[bytes], path: Path, topics) -> RunData:
+    """:func:`read_run` of the open file ``f`` (``path``: its name, for messages)."""
     import pandas as pd
     from mcap.records import Attachment, Channel, Footer, Message, Metadata
     from mcap.stream_reader import StreamReader
 
-    path = Path(path)
-    try:
-        mode = os.stat(path).st_mode
-    except OSError as exc:
-        raise UprightError(f"{path}: cannot read ({exc.strerror})") from None
-    if not stat.S_ISREG(mode):  # opening a FIFO would block; a device may never end
-        raise UprightError(f"{path}: not a regular file")
     if topics is not None and len(topics) == 0:
-        indexed = _read_indexed(path)
+        indexed = _read_indexed(f, path)
         if indexed is not None:
             return indexed
     channels: dict[int, str] = {}
@@ -362,28 +372,28 @@ def read_run(path: str | Path, topics=None) -> RunData:
     summary = None
     schema = 0
     try:
-        with open(path, "rb") as f:
-            try:
-                for rec in StreamReader(f, skip_magic=False).records:
-                    if isinstance(rec, Channel):
-                        channels[rec.id] = rec.topic
-                    elif isinstance(rec, Message):
-                        topic = channels.get(rec.channel_id)
-                        if topic == "/run/summary":
-                            summary = json.loads(rec.data)
-                        elif topic is not None and (topics is None or topic in topics):
-                            rows.setdefault(topic, []).extend(_rows(topic, json.loads(rec.data)))
-                    elif isinstance(rec, Metadata) and rec.name == "config":
-                        config = {k: json.loads(v) for k, v in rec.metadata.items()}
-                    elif isinstance(rec, Metadata) and rec.name == "upright":
-                        schema = rec.metadata.get("log_schema")  # checked below: errors here mean a cut-off file
-                    elif isinstance(rec, Attachment):
-                        attachments[rec.name] = rec.data
-                    elif isinstance(rec, Footer):
-                        complete = True
-            except Exception:  # a cut-off record ends the readable part of the file
-                if not channels:
-                    raise UprightError(f"{path}: not a readable MCAP log (no valid MCAP records)") from None
+        f.seek(0)
+        try:
+            for rec in StreamReader(f, skip_magic=False).records:
+                if isinstance(rec, Channel):
+                    channels[rec.id] = rec.topic
+                elif isinstance(rec, Message):
+                    topic = channels.get(rec.channel_id)
+                    if topic == "/run/summary":
+                        summary = json.loads(rec.data)
+                    elif topic is not None and (topics is None or topic in topics):
+                        rows.setdefault(topic, []).extend(_rows(topic, json.loads(rec.data)))
+                elif isinstance(rec, Metadata) and rec.name == "config":
+                    config = {k: json.loads(v) for k, v in rec.metadata.items()}
+                elif isinstance(rec, Metadata) and rec.name == "upright":
+                    schema = rec.metadata.get("log_schema")  # checked below: errors here mean a cut-off file
+                elif isinstance(rec, Attachment):
+                    attachments[rec.name] = rec.data
+                elif isinstance(rec, Footer):
+                    complete = True
+        except Exception:  # a cut-off record ends the readable part of the file
+            if not channels:
+                raise UprightError(f"{path}: not a readable MCAP log (no valid MCAP records)") from None
     except OSError as exc:
         raise UprightError(f"{path}: cannot read ({exc.strerror})") from None
     schema = _log_schema(path, schema) if schema != 0 else 0
@@ -391,21 +401,21 @@ def read_run(path: str | Path, topics=None) -> RunData:
     return RunData(path, config, attachments, frames, complete, summary, schema)
 
 
-def _read_indexed(path: Path) -> RunData | None:
+def _read_indexed(f: IO[bytes], path: Path) -> RunData | None:
     """A complete log's metadata, summary and attachments through its summary section's
     indexes, or None when the log has no such index or no ``summary`` metadata (the caller then
     reads it through)."""
     from mcap.reader import make_reader
 
     try:
-        with open(path, "rb") as f:
-            reader = make_reader(f)
-            if reader.get_summary() is None:
-                return None
-            meta = {m.name: m.metadata for m in reader.iter_metadata()}
-            if "summary" not in meta or "config" not in meta:
-                return None
-            attachments = {a.name: a.data for a in reader.iter_attachments()}
+        f.seek(0)
+        reader = make_reader(f)
+        if reader.get_summary() is None:
+            return None
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        if "summary" not in meta or "config" not in meta:
+            return None
+        attachments = {a.name: a.data for a in reader.iter_attachments()}
     except Exception:  # anything unexpected: the full read decides
         return None
     try:

@@ -62,14 +62,13 @@ def simulate_remote(options: SimOptions, driver: dict[str, str] | None = None) -
 
 
 def _write_atomically(path: Path, data: bytes) -> None:
-    """The complete log at ``path``, or nothing there (a temporary name, then one rename)."""
+    """The complete log at ``path``, or nothing there (:func:`upright_cli.files.write_atomic`:
+    a temporary file, then one rename; only an older MCAP file there is replaced)."""
+    from .files import starts_with, write_atomic
+    from .log import MCAP_MAGIC
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.part")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    write_atomic(path, data, ours=starts_with(MCAP_MAGIC))
 
 
 def _excludes(out_dirs: set[Path]) -> list[str]:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
 import xml.etree.ElementTree as ET
 from functools import lru_cache
 from pathlib import Path
@@ -250,10 +249,9 @@ def urdf_path(desc: RobotDescription) -> Path:
         return path
     try:
         d.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{desc.name}_", suffix=".tmp")
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
     except OSError as e:
         raise UprightError(f"cannot write the robot URDF to '{path}': {e}") from e
-    return path
+    from .files import write_atomic
+
+    # the name holds the content's digest: a file there is an older copy of ours
+    return write_atomic(path, text, ours=True)

@@ -1,0 +1,100 @@
+"""Grouping runs: series, the figures' run selections and the grouped summary table."""
+
+from __future__ import annotations
+
+import hashlib
+import re
+
+from ..vocabulary import MODES
+from .rows import DEFAULT_CONFIG
+
+MODE_ORDER = list(MODES)
+#: The paper's order of arrangements and goals (others follow in order of appearance).
+ARRANGEMENT_ORDER = ["bottle", "arch", "cups"]
+GOAL_ORDER = ["-2,1,0", "2,0,-0.25", "0,-2,0.25"]
+#: The columns that identify a series (see the package docstring).
+SERIES_KEYS = ["scenario", "config", "duration_s"]
+
+
+def _ordered(values, order=None):
+    """Distinct values in order of appearance, those listed in ``order`` first, in that order."""
+    seen = list(dict.fromkeys(values))
+    if order:
+        return [v for v in order if v in seen] + [v for v in seen if v not in order]
+    return seen
+
+
+def series_label(config: str, duration_s: float) -> str:
+    """How a figure names its series, e.g. ``default controller, 10 s runs``."""
+    ctrl = "default controller" if config == DEFAULT_CONFIG else f"controller {config}"
+    return f"{ctrl}, {duration_s:g} s runs"
+
+
+def _slug(config: str, duration_s: float) -> str:
+    """A file-name part for a series: ``slack/exact``, 10 s -> ``slack-exact_10s``."""
+    return re.sub(r"[^A-Za-z0-9.]+", "-", config).strip("-") + f"_{duration_s:g}s"
+
+
+def figure_series(df, prefix: str):
+    """[(file name, label, runs)] of the series one figure kind draws, the main one first and
+    named ``<prefix>.png``: the default controller's if any, else the one with the most runs
+    (then the longest duration); each other series ``<prefix>_<config>_<duration>s.png``."""
+    if df.empty:
+        return []
+    groups = [(cfg, dur, d) for (cfg, dur), d in df.groupby(["config", "duration_s"], sort=False)]
+    groups.sort(key=lambda g: (g[0] != DEFAULT_CONFIG, -len(g[2]), -g[1], g[0]))
+    import hashlib
+
+    out, names = [], set()
+    for i, (cfg, dur, d) in enumerate(groups):
+        name = f"{prefix}.png" if i == 0 else f"{prefix}_{_slug(cfg, dur)}.png"
+        if name in names:  # two labels, one slug (``a/b`` and ``a-b``): never one file for both
+            name = name[:-4] + "-" + hashlib.sha1(f"{cfg}|{dur}".encode()).hexdigest()[:6] + ".png"
+        names.add(name)
+        out.append((name, series_label(cfg, dur), d))
+    return out
+
+
+def fig5_runs(df):
+    """The runs Fig. 5 may show: free space only (no scenario; a throw or an obstacle run is
+    another experiment, whatever its goal) and no disturbance."""
+    return df[(df["scenario"] == "") & (df["disturbance"] == "")] if len(df) else df
+
+
+def fig7_runs(df):
+    """The runs with a thrown ball."""
+    if df.empty or "projectile" not in df:
+        return df.iloc[0:0]
+    return df[df["projectile"].notna()]
+
+
+def summarise(df):
+    """Grouped by scenario × configuration × duration × arrangement × goal × mode (no two
+    series share a row): runs; error mean/min/max [mm] over the runs that kept every object
+    (NaN when every run dropped one); dropping runs; compute: mean over the runs of each run's
+    mean update and the slowest single update [ms]; final EE distance to the goal (mean) [m];
+    wall time mean [s]. Free-space runs are listed with scenario ``-``."""
+    import pandas as pd
+
+    if df.empty:
+        return pd.DataFrame()
+    d = df.copy()
+    d["kept_error_mm"] = d["error_max_mm"].where(~d["dropped"].astype(bool))
+    keys = SERIES_KEYS + ["disturbance", "level", "arrangement", "goal", "mode"]
+    g = d.groupby(keys, sort=False, dropna=False)  # no disturbance: level NaN, a key like any other
+    out = g.agg(runs=("file", "count"), error_mean_mm=("kept_error_mm", "mean"), error_min_mm=("kept_error_mm", "min"),
+                error_max_mm=("kept_error_mm", "max"), dropped_runs=("dropped", "sum"),
+                compute_mean_ms=("compute_mean_ms", "mean"), compute_max_ms=("compute_max_ms", "max"),
+                goal_distance_m=("goal_distance_m", "mean"), wall_mean_s=("wall_s", "mean")).reset_index()
+    out["dropped_runs"] = out["dropped_runs"].astype(int)
+    out["scenario"] = out["scenario"].replace("", "-")
+    cat = {"scenario": _ordered(sorted(out["scenario"]), ["-"]),
+           "config": _ordered(sorted(out["config"]), [DEFAULT_CONFIG]),
+           "arrangement": _ordered(d["arrangement"], ARRANGEMENT_ORDER), "goal": _ordered(d["goal"], GOAL_ORDER),
+           "mode": _ordered(out["mode"], MODE_ORDER)}
+    for col, order in cat.items():
+        out[col] = pd.Categorical(out[col], order, ordered=True)
+    out = out.sort_values(["scenario", "config", "duration_s", "disturbance", "level", "arrangement", "goal", "mode"]).reset_index(drop=True)
+    for col in cat:  # plain strings again for printing and CSV
+        out[col] = out[col].astype(str)
+    return out
