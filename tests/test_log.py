@@ -381,3 +381,113 @@ def test_a_seven_joint_robots_messages_fit_their_channels_schemas(tmp_path):
                     assert spec.get("minItems", 0) <= 7 <= spec.get("maxItems", 7), (channel.topic, key, spec)
                     checked += 1
     assert checked == 20 * 3 + 20 * 3  # q, v, a and v, a, u of 20 control steps
+
+
+# ------------------------------------------------------------------------------------------------
+# CRCs: the log's chunks, data section and summary section are checked when it is read
+# ------------------------------------------------------------------------------------------------
+
+
+def _chunks(path):
+    """The chunk indexes of a finished log (offset and length of each chunk record)."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return make_reader(f).get_summary().chunk_indexes
+
+
+def _flipped(src, dst, offset, mask=0xFF):
+    data = bytearray(Path(src).read_bytes())
+    data[offset] ^= mask
+    Path(dst).write_bytes(bytes(data))
+    return dst
+
+
+def test_a_run_log_is_chunked_with_crcs(free_run):
+    """One chunk per control step (the writer flushes each), every one with its CRC, and the
+    data and summary CRCs in the file."""
+    from mcap.stream_reader import StreamReader
+    from mcap.records import Chunk, DataEnd, Footer
+
+    with open(free_run.log, "rb") as f:
+        recs = list(StreamReader(f, emit_chunks=True).records)
+    chunks = [r for r in recs if isinstance(r, Chunk)]
+    assert len(chunks) >= 30 and all(c.uncompressed_crc != 0 for c in chunks)
+    assert next(r for r in recs if isinstance(r, DataEnd)).data_section_crc != 0
+    assert next(r for r in recs if isinstance(r, Footer)).summary_crc != 0
+
+
+@pytest.mark.parametrize("topics", [None, ()], ids=["read through", "through the index"])
+def test_a_flipped_byte_in_a_chunk_is_corrupt_both_ways(free_run, tmp_path, topics):
+    """A byte flipped in the middle of a step's messages: both ways of reading the log say
+    where (the fast metadata path used to call it complete: it read no chunk)."""
+    from upright_cli.log import CorruptLog
+
+    chunk = _chunks(free_run.log)[len(_chunks(free_run.log)) // 2]
+    bad = _flipped(free_run.log, tmp_path / "flip.mcap", chunk.chunk_start_offset + chunk.chunk_length // 2)
+    with pytest.raises(CorruptLog, match=f"corrupt: CRC mismatch in chunk at offset {chunk.chunk_start_offset}$"):
+        read_run(bad, topics=topics)
+
+
+def test_damage_outside_the_chunks_is_found_by_the_data_and_summary_crcs(free_run, tmp_path):
+    from upright_cli.log import CorruptLog, _tail
+
+    with open(free_run.log, "rb") as f:
+        tail = _tail(f)
+    first = _chunks(free_run.log)[0].chunk_start_offset
+    meta = Path(free_run.log).read_bytes().index(b"log_schema")  # the 'upright' metadata, before any chunk
+    assert meta < first
+    bad = _flipped(free_run.log, tmp_path / "meta.mcap", meta, 0x20)  # still a readable record: "Log_schema"
+    for topics in (None, ()):
+        with pytest.raises(CorruptLog, match="CRC mismatch in the data section"):
+            read_run(bad, topics=topics)
+    bad = _flipped(free_run.log, tmp_path / "meta2.mcap", meta + 1)  # not UTF-8 any more: no record
+    for topics in (None, ()):
+        with pytest.raises(CorruptLog, match="corrupt: unreadable record at offset [1-9]"):
+            read_run(bad, topics=topics)
+    bad = _flipped(free_run.log, tmp_path / "summary.mcap", (tail.summary_start + tail.footer) // 2)
+    for topics in (None, ()):
+        with pytest.raises(CorruptLog, match="CRC mismatch in the summary section"):
+            read_run(bad, topics=topics)
+
+
+def test_a_log_cut_inside_its_last_chunk_is_cut_off_not_corrupt(free_run, tmp_path):
+    """What a killed run leaves: the chunk it was writing is partly on disk; every step before
+    it is read, and the log is incomplete, not damaged."""
+    chunks = _chunks(free_run.log)
+    last = chunks[20]
+    data = Path(free_run.log).read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: last.chunk_start_offset + last.chunk_length // 2])
+    run = read_run(cut)
+    assert not run.complete and run.summary is None
+    full = read_run(free_run.log)
+    n = len(run.frame("/robot/state"))
+    assert 15 <= n < len(full.frame("/robot/state"))
+    assert run.frame("/robot/state")["t"].tolist() == full.frame("/robot/state")["t"].tolist()[:n]
+
+
+def test_logs_without_crcs_stay_readable(free_run, tmp_path):
+    """Chunked logs written without CRCs (chunk CRC 0, no data or summary CRC) read as before."""
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer
+
+    old = tmp_path / "nocrc.mcap"
+    with open(free_run.log, "rb") as f, open(old, "wb") as g:
+        reader = make_reader(f)
+        w = Writer(g, enable_crcs=False, compression=CompressionType.NONE)
+        w.start(profile="", library="upright")
+        for m in reader.iter_metadata():
+            w.add_metadata(m.name, m.metadata)
+        channels = {}
+        for schema, channel, message in reader.iter_messages():
+            if channel.id not in channels:
+                sid = w.register_schema(schema.name, schema.encoding, schema.data)
+                channels[channel.id] = w.register_channel(channel.topic, channel.message_encoding, sid)
+            w.add_message(channels[channel.id], message.log_time, message.data, message.publish_time)
+        w.finish()
+    full = read_run(free_run.log, topics=None)
+    for topics in (None, ()):
+        run = read_run(old, topics=topics)
+        assert run.complete and run.summary == full.summary and run.config == full.config
+    assert len(read_run(old).frame("/robot/state")) == len(full.frame("/robot/state"))

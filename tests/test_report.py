@@ -66,6 +66,26 @@ def test_the_summary_model_reads_back_what_the_sim_wrote(campaign):
         assert back.updates > 0 and back.compute_ms["max"] >= back.compute_ms["mean"] > 0
 
 
+def test_a_byte_flipped_log_is_skipped_as_corrupt(campaign, tmp_path):
+    """A byte flipped in the middle of a real log's messages: the report skips it, saying which
+    chunk is damaged, instead of counting it as a valid run (its index alone looked whole)."""
+    from mcap.reader import make_reader
+
+    root, *_ = campaign
+    d = tmp_path / "runs"
+    shutil.copytree(root / "runs" / "mini", d)
+    victim = sorted(d.glob("*.mcap"))[0]
+    with open(victim, "rb") as f:
+        chunks = make_reader(f).get_summary().chunk_indexes
+    chunk = chunks[len(chunks) // 2]
+    data = bytearray(victim.read_bytes())
+    data[chunk.chunk_start_offset + chunk.chunk_length // 2] ^= 0x01
+    victim.write_bytes(bytes(data))
+    rep = write_report(d)
+    assert victim.name not in set(rep.runs["file"]) and len(rep.runs) == 3
+    assert dict(rep.skipped)[victim.name] == f"corrupt: CRC mismatch in chunk at offset {chunk.chunk_start_offset}"
+
+
 def test_report_cli(campaign):
     root, *_ = campaign
     r = CliRunner().invoke(main, ["report", str(root / "runs" / "mini")])

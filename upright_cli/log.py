@@ -47,10 +47,12 @@ from __future__ import annotations
 
 import json
 import os
+import struct
 import time
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO
+from typing import IO, NamedTuple
 
 import numpy as np
 
@@ -61,6 +63,10 @@ from .files import open_regular
 #: log's ``upright`` metadata record (docs/design.md §Logs, reports, replay). Raise it when a
 #: change would make an older reader misread a log; logs from before it was recorded read as 0.
 LOG_SCHEMA = 2
+
+#: Largest chunk before the writer ends it without waiting for the step's flush [bytes]
+#: (the t = 0 records, the robot description with its meshes, are one such).
+_CHUNK_BYTES = 1 << 18
 
 #: The first bytes of every MCAP file (how a log upright wrote is told from another file).
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -210,14 +216,18 @@ class RunLogWriter:
     """Writes one run's MCAP file. Use as a context manager; messages are flushed per step."""
 
     def __init__(self, path: Path):
-        from mcap.writer import Writer
+        from mcap.writer import CompressionType, Writer
 
         self.path = Path(path)
         try:
             self._file: IO[bytes] = open(self.path, "xb")  # never overwrite another run
         except OSError as exc:
             raise UprightError(f"cannot create log '{self.path}': {exc.strerror}") from None
-        self._writer = Writer(self._file, use_chunking=False)
+        # Chunks with CRCs, flushed after every control step (flush below): a killed run loses at
+        # most the step in progress, and a reader can tell a damaged chunk from a good one.
+        # Uncompressed: a step's chunk is a few kB, which compresses poorly on its own.
+        self._writer = Writer(self._file, chunk_size=_CHUNK_BYTES, compression=CompressionType.NONE,
+                              use_chunking=True, enable_crcs=True, enable_data_crcs=True)
         self._writer.start(profile="", library="upright")
         from . import __version__
         from .provenance import software
@@ -254,6 +264,9 @@ class RunLogWriter:
         self._writer.add_message(self._channels[topic], ns, payload.encode(), ns)
 
     def flush(self) -> None:
+        """End the chunk in progress and hand it to the OS: every record so far is on disk
+        whole, with its CRC, if the process is killed next."""
+        self._writer.flush()
         self._file.flush()
 
     def close(self) -> None:
@@ -354,11 +367,35 @@ def read_run(path: str | Path | IO[bytes], topics=None, *, name: str | Path | No
     return _read(path, Path(name if name is not None else getattr(path, "name", "log")), topics)
 
 
+class CorruptLog(UprightError):
+    """A log whose bytes are damaged: a CRC the writer recorded does not match what is read
+    (a chunk's, the data section's or the summary section's), or a finished log (it ends with
+    the closing magic) has a record that cannot be read. Not a cut-off log: a killed run's
+    last, partly written chunk is where the readable part ends, not damage."""
+
+
+def _chunk_record_bytes(chunk) -> int:
+    """The bytes a Chunk record takes in the file: opcode (1), length (8), start and end time,
+    uncompressed size (8 each), CRC (4), compression (4 + its name), records length (8), data."""
+    return 1 + 8 + 8 + 8 + 8 + 4 + 4 + len(chunk.compression.encode()) + 8 + len(chunk.data)
+
+
+def _finished(f: IO[bytes]) -> bool:
+    """Whether the file ends with MCAP's closing magic (the writer's last bytes)."""
+    size = os.fstat(f.fileno()).st_size
+    if size < 2 * len(MCAP_MAGIC):
+        return False
+    f.seek(size - len(MCAP_MAGIC))
+    return f.read(len(MCAP_MAGIC)) == MCAP_MAGIC
+
+
 def _read(f: IO[bytes], path: Path, topics) -> RunData:
-    """:func:`read_run` of the open file ``f`` (``path``: its name, for messages)."""
+    """:func:`read_run` of the open file ``f`` (``path``: its name, for messages). Every CRC
+    the writer recorded is checked: a chunk's before its records are used, the data section's
+    at its end, the summary section's at the footer (older logs have none: 0, not checked)."""
     import pandas as pd
-    from mcap.records import Attachment, Channel, Footer, Message, Metadata
-    from mcap.stream_reader import StreamReader
+    from mcap.records import Attachment, Channel, Chunk, Footer, Message, Metadata
+    from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 
     if topics is not None and len(topics) == 0:
         indexed = _read_indexed(f, path)
@@ -371,29 +408,57 @@ def _read(f: IO[bytes], path: Path, topics) -> RunData:
     complete = False
     summary = None
     schema = 0
+
+    def use(rec) -> None:
+        nonlocal summary, schema, complete, config
+        if isinstance(rec, Channel):
+            channels[rec.id] = rec.topic
+        elif isinstance(rec, Message):
+            topic = channels.get(rec.channel_id)
+            if topic == "/run/summary":
+                summary = json.loads(rec.data)
+            elif topic is not None and (topics is None or topic in topics):
+                rows.setdefault(topic, []).extend(_rows(topic, json.loads(rec.data)))
+        elif isinstance(rec, Metadata) and rec.name == "config":
+            config = {k: json.loads(v) for k, v in rec.metadata.items()}
+        elif isinstance(rec, Metadata) and rec.name == "upright":
+            schema = rec.metadata.get("log_schema")  # checked below: errors here mean a cut-off file
+        elif isinstance(rec, Attachment):
+            attachments[rec.name] = rec.data
+        elif isinstance(rec, Footer):
+            complete = True
+
     try:
+        size = os.fstat(f.fileno()).st_size
         f.seek(0)
+        good = 0  # where the last whole record ends [bytes from the start]
         try:
-            for rec in StreamReader(f, skip_magic=False).records:
-                if isinstance(rec, Channel):
-                    channels[rec.id] = rec.topic
-                elif isinstance(rec, Message):
-                    topic = channels.get(rec.channel_id)
-                    if topic == "/run/summary":
-                        summary = json.loads(rec.data)
-                    elif topic is not None and (topics is None or topic in topics):
-                        rows.setdefault(topic, []).extend(_rows(topic, json.loads(rec.data)))
-                elif isinstance(rec, Metadata) and rec.name == "config":
-                    config = {k: json.loads(v) for k, v in rec.metadata.items()}
-                elif isinstance(rec, Metadata) and rec.name == "upright":
-                    schema = rec.metadata.get("log_schema")  # checked below: errors here mean a cut-off file
-                elif isinstance(rec, Attachment):
-                    attachments[rec.name] = rec.data
-                elif isinstance(rec, Footer):
-                    complete = True
+            for rec in StreamReader(f, skip_magic=False, emit_chunks=True, validate_crcs=True).records:
+                if isinstance(rec, Chunk):
+                    at = f.tell() - _chunk_record_bytes(rec)
+                    if f.tell() >= size and not rec.compression and len(rec.data) < rec.uncompressed_size:
+                        break  # the chunk a killed run was writing: the readable part ends here
+                    try:
+                        inner = breakup_chunk(rec, validate_crc=True)
+                    except CRCValidationError:
+                        raise CorruptLog(f"{path}: corrupt: CRC mismatch in chunk at offset {at}") from None
+                    for r in inner:
+                        use(r)
+                else:
+                    use(rec)
+                good = f.tell()
+        except CorruptLog:
+            raise
+        except CRCValidationError:  # DataEnd: something outside the chunks changed
+            raise CorruptLog(f"{path}: corrupt: CRC mismatch in the data section (a record outside the "
+                             "message chunks)") from None
         except Exception:  # a cut-off record ends the readable part of the file
+            if good and _finished(f):  # a finished log has no cut-off record: this one is damaged
+                raise CorruptLog(f"{path}: corrupt: unreadable record at offset {good}") from None
             if not channels:
                 raise UprightError(f"{path}: not a readable MCAP log (no valid MCAP records)") from None
+        if complete and not _summary_crc_ok(f):
+            raise CorruptLog(f"{path}: corrupt: CRC mismatch in the summary section")
     except OSError as exc:
         raise UprightError(f"{path}: cannot read ({exc.strerror})") from None
     schema = _log_schema(path, schema) if schema != 0 else 0
@@ -401,13 +466,80 @@ def _read(f: IO[bytes], path: Path, topics) -> RunData:
     return RunData(path, config, attachments, frames, complete, summary, schema)
 
 
+#: The Footer record's bytes: opcode, length, summary start, summary offset start, CRC.
+_FOOTER_BYTES = 1 + 8 + 8 + 8 + 4
+#: The DataEnd record's bytes: opcode, length, data section CRC.
+_DATA_END_BYTES = 1 + 8 + 4
+_OP_DATA_END, _OP_FOOTER = 0x0F, 0x02
+
+
+class _Tail(NamedTuple):
+    """Where a finished log's sections are [bytes from the start] and the CRCs it recorded."""
+
+    data_end: int  # the DataEnd record's offset
+    data_crc: int  # the data section's CRC (0: not recorded)
+    summary_start: int  # 0: no summary section
+    footer: int  # the Footer record's offset
+    summary_crc: int  # the summary section's CRC (0: not recorded)
+
+
+def _tail(f: IO[bytes]) -> _Tail | None:
+    """The footer and DataEnd of a finished log (None if the file does not end like one)."""
+    size = os.fstat(f.fileno()).st_size
+    footer = size - len(MCAP_MAGIC) - _FOOTER_BYTES
+    if footer < len(MCAP_MAGIC) + _DATA_END_BYTES:
+        return None
+    f.seek(footer)
+    op, length, summary_start, _, summary_crc = struct.unpack("<BQQQI", f.read(_FOOTER_BYTES))
+    if op != _OP_FOOTER or length != _FOOTER_BYTES - 9 or f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+        return None
+    data_end = (summary_start or footer) - _DATA_END_BYTES
+    if not len(MCAP_MAGIC) <= data_end < footer:
+        return None
+    f.seek(data_end)
+    op, length, data_crc = struct.unpack("<BQI", f.read(_DATA_END_BYTES))
+    if op != _OP_DATA_END or length != 4:
+        return None
+    return _Tail(data_end, data_crc, summary_start, footer, summary_crc)
+
+
+def _crc_of(f: IO[bytes], start: int, end: int) -> int:
+    """CRC-32 of the file's bytes [start, end), read in blocks."""
+    f.seek(start)
+    crc, left = 0, end - start
+    while left > 0:
+        block = f.read(min(left, 1 << 20))
+        if not block:
+            break
+        crc, left = zlib.crc32(block, crc), left - len(block)
+    return crc
+
+
+def _summary_crc_ok(f: IO[bytes]) -> bool:
+    """The summary section and the footer up to its CRC hash to the CRC the footer records
+    (true when none is recorded)."""
+    t = _tail(f)
+    if t is None or t.summary_crc == 0:
+        return True
+    start = t.summary_start or t.footer
+    return _crc_of(f, start, t.footer + _FOOTER_BYTES - 4) == t.summary_crc
+
+
 def _read_indexed(f: IO[bytes], path: Path) -> RunData | None:
     """A complete log's metadata, summary and attachments through its summary section's
-    indexes, or None when the log has no such index or no ``summary`` metadata (the caller then
-    reads it through)."""
+    indexes, or None when the caller must read it through instead: the log has no such index
+    or no ``summary`` metadata, or its bytes do not match the CRCs it recorded (the data
+    section's, which covers every chunk, and the summary section's), or it recorded no data
+    section CRC (older logs): then the read through, which checks each chunk and says where
+    the damage is, gives the answer, so both ways of reading a log agree."""
     from mcap.reader import make_reader
 
     try:
+        tail = _tail(f)
+        if tail is None or tail.data_crc == 0 or tail.data_crc != _crc_of(f, 0, tail.data_end):
+            return None
+        if not _summary_crc_ok(f):
+            return None
         f.seek(0)
         reader = make_reader(f)
         if reader.get_summary() is None:
