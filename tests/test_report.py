@@ -516,3 +516,51 @@ def test_a_latency_compensated_run_is_another_controller(tmp_path):
     assert runs.loc["a.mcap", "config"] == runs.loc["c.mcap", "config"] != runs.loc["b.mcap", "config"]
     assert list(runs.loc[["a.mcap", "b.mcap"], "compensate_latency"]) == [False, True]
     assert set(runs["disturbance"]) == {"latency"}  # the delay is the same disturbance in both
+
+
+def test_names_that_look_like_formulas_stay_text_in_the_csv(tmp_path):
+    """A run, configuration and scenario named like spreadsheet formulas: every such text cell
+    is written with a leading quote; numbers stay numbers and a goal offset stays as it is."""
+    import csv
+
+    write_log(tmp_path / "=2+5.mcap", config__options__config_path="=2+5.yaml",
+              config__scenario="@SUM(A1).yaml", config__goal_offset=[-2, 1, 0],
+              summary__max_error_m={"bottle": 3e-3})
+    write_log(tmp_path / "-1+1.mcap", config__arrangement="+cmd", summary__max_error_m={"bottle": 1e-3})
+    rep = write_report(tmp_path)
+    assert rep.skipped == []
+    with open(rep.files["csv"], newline="") as f:
+        rows = {r["error_max_mm"]: r for r in csv.DictReader(f)}
+    a, b = rows["3.0"], rows["1.0"]  # numbers written as numbers
+    assert (a["file"], a["config"], a["scenario"], a["goal"]) == ("'=2+5.mcap", "'=2+5", "'@SUM(A1)", "-2,1,0")
+    assert (b["file"], b["arrangement"], b["goal"]) == ("'-1+1.mcap", "'+cmd", "2,0,-0.25")
+    assert not any(v.startswith(("=", "+", "@")) for r in rows.values() for v in r.values())
+    assert set(rep.runs["file"]) == {"=2+5.mcap", "-1+1.mcap"}  # the table itself is not changed
+
+
+def test_an_interrupted_report_leaves_the_old_one_whole(tmp_path, monkeypatch):
+    """Ctrl-C while a figure is drawn (after summary.csv was written): the previous report's
+    files are all as they were, and no temporary file is left."""
+    import sys
+
+    write_log(tmp_path / "a.mcap")
+    write_log(tmp_path / "throw.mcap", config__scenario="throw_front.yaml", config__goal_offset=[0, 0, 0],
+              summary__scenario=THROW)
+    old = write_report(tmp_path)
+    before = {p.name: p.read_bytes() for p in (tmp_path / "report").iterdir()}
+    assert {"summary.csv", "fig5.png", "fig7.png", "index.html"} <= set(before)
+    write_log(tmp_path / "b.mcap", summary__max_error_m={"bottle": 0.5})  # the next report differs
+    writer = sys.modules[write_report.__module__]
+    drawn = []
+
+    def interrupted(*args, **kwargs):
+        drawn.append(args[1])
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(writer, "plot_fig7", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        write_report(tmp_path)
+    assert drawn  # the interruption came while the report was being written
+    after = {p.name: p.read_bytes() for p in (tmp_path / "report").iterdir()}
+    assert after == before
+    assert len(pd.read_csv(tmp_path / "report" / "summary.csv")) == len(old.runs) == 2

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import stat
 import tempfile
 from collections.abc import Callable, Iterator
@@ -142,12 +143,29 @@ def _umask() -> int:
     return mask
 
 
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM held back (delivered when the block ends) where the platform can,
+    so a set of renames is not cut in two by Ctrl-C."""
+    held = {signal.SIGINT, signal.SIGTERM}
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)
+
+
 def write_files(folder, names: list[str], write: Callable[..., None],
                 ours: Callable[[Path], bool] | bool = False) -> list[Path]:
     """Write several outputs in ``folder`` at once, atomically each: ``write(*tmp_paths)`` fills
     fresh temporary files (one per name, in ``folder``), then each is renamed over its name.
     Every target is checked (:func:`target_problem`) before anything is written; on any error
-    or interruption the temporary files are removed and the old outputs stay. Returns the paths.
+    or interruption the temporary files are removed and the old outputs stay; SIGINT and SIGTERM
+    are held back during the renames, so an interruption leaves the old set or the new one, not
+    a mix. Returns the paths.
     Raises :class:`UprightError` naming the file that may not be written."""
     folder = Path(folder)
     for name in names:
@@ -165,8 +183,9 @@ def write_files(folder, names: list[str], write: Callable[..., None],
             os.close(fd)
             tmps.append(Path(tmp))
         write(*tmps)
-        for tmp, name in zip(tmps, names):
-            os.replace(tmp, folder / name)
+        with _signals_held():  # Ctrl-C between two renames would leave half a new set
+            for tmp, name in zip(tmps, names):
+                os.replace(tmp, folder / name)
     except BaseException:
         for tmp in tmps:
             tmp.unlink(missing_ok=True)

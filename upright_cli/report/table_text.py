@@ -1,10 +1,41 @@
-"""Tables as text files: the report's CSV outputs."""
+"""Tables as text files: the report's CSV outputs, safe to open in a spreadsheet.
+
+A spreadsheet reads a cell that begins with ``=``, ``+``, ``-`` or ``@`` (and, in some, a tab
+or a carriage return) as a formula, so a run, configuration or scenario named ``=2+5`` (a file
+name the user chose) would become a live formula in summary.csv. Every text cell beginning
+with one of those characters is written with a single quote ``'`` in front, which spreadsheets
+take as "this is text" (and show without the quote); strip a leading ``'`` when reading such a
+cell back with another tool. Numbers are numbers and stay as they are, and so does text that is
+only a signed number or a comma-separated list of them (a goal offset ``-2,1,0``): no
+spreadsheet evaluates that into anything but itself.
+"""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
+
+#: What begins a formula in a spreadsheet cell.
+FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
+_NUMBER = r"-?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?"
+_NUMBERS = re.compile(rf"{_NUMBER}(?:,{_NUMBER})*")
+
+
+def spreadsheet_text(cell):
+    """``cell`` as a spreadsheet reads it as text: a string beginning with a formula character
+    gets a leading ``'`` (unless it is only numbers, see the module docstring); anything else
+    is returned as it is."""
+    if isinstance(cell, str) and cell.startswith(FORMULA_STARTS) and not _NUMBERS.fullmatch(cell):
+        return "'" + cell
+    return cell
 
 
 def write_csv(df, path: Path) -> None:
-    """``df`` as CSV at ``path`` (no index)."""
-    df.to_csv(path, index=False)
+    """``df`` as CSV at ``path`` (no index), its text cells made safe (:func:`spreadsheet_text`)."""
+    from pandas.api.types import is_numeric_dtype
+
+    safe = df.copy()
+    for col in safe.columns:
+        if not is_numeric_dtype(safe[col]):  # text, or mixed (a latency: "none" or 0.05 s)
+            safe[col] = safe[col].map(spreadsheet_text)
+    safe.to_csv(path, index=False)
