@@ -119,11 +119,16 @@ def test_an_interrupted_write_leaves_the_old_files_and_no_temporaries(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "b.html"]
 
 
-@pytest.mark.skipif(not hasattr(__import__("signal"), "pthread_sigmask"), reason="no signal masks here")
 def test_ctrl_c_during_the_renames_leaves_the_whole_new_set(tmp_path, monkeypatch):
     """SIGINT arriving after the first of three renames: it takes effect once all three are
-    done, so the folder holds the new set, not the first new file beside two old ones."""
+    done, so the folder holds the new set, not the first new file beside two old ones (with
+    another thread running, which the kernel may hand the signal to)."""
     import signal
+    import threading
+
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait, daemon=True)
+    other.start()
 
     for n in "abc":
         (tmp_path / f"{n}.txt").write_text(f"old {n}")
@@ -142,8 +147,11 @@ def test_ctrl_c_during_the_renames_leaves_the_whole_new_set(tmp_path, monkeypatc
         for t, n in zip(tmps, "abc"):
             t.write_text(f"new {n}")
 
-    with pytest.raises(KeyboardInterrupt):
-        write_files(tmp_path, ["a.txt", "b.txt", "c.txt"], write, ours=True)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            write_files(tmp_path, ["a.txt", "b.txt", "c.txt"], write, ours=True)
+    finally:
+        stop.set()
     assert renamed == ["a.txt", "b.txt", "c.txt"]
     assert [(tmp_path / f"{n}.txt").read_text() for n in "abc"] == ["new a", "new b", "new c"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.txt", "c.txt"]

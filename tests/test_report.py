@@ -564,3 +564,53 @@ def test_an_interrupted_report_leaves_the_old_one_whole(tmp_path, monkeypatch):
     after = {p.name: p.read_bytes() for p in (tmp_path / "report").iterdir()}
     assert after == before
     assert len(pd.read_csv(tmp_path / "report" / "summary.csv")) == len(old.runs) == 2
+
+
+def test_logs_from_another_version_of_a_campaign_file_are_warned_about(tmp_path):
+    """Three runs of campaign fig5 from one version of fig5.yaml and one from another: the
+    report warns (in index.html too) and still reads all four; another campaign with one
+    version and unstamped runs are not warned about."""
+    d = tmp_path / "runs" / "fig5"
+    d.mkdir(parents=True)
+
+    def stamped(path, campaign, digest, **changes):
+        cfg = copy.deepcopy(CONFIG)
+        with RunLogWriter(path) as w:
+            w.metadata("config", cfg)
+            w.metadata("upright", {"campaign": {"name": campaign, "file": f"campaigns/{campaign}.yaml",
+                                                "digest": digest},
+                                   "options_digest": "0123456789abcdef"})
+            w.write("/run/summary", 10.0, SUMMARY)
+
+    for i in range(3):
+        stamped(d / f"r{i}.mcap", "fig5", "a" * 64)
+    stamped(d / "old.mcap", "fig5", "b" * 64)
+    stamped(d / "other.mcap", "fig7", "c" * 64)
+    write_log(d / "single.mcap")
+    rep = write_report(tmp_path / "runs")
+    assert len(rep.runs) == 6 and rep.skipped == []
+    where = tmp_path / "runs" / "fig5"
+    assert rep.warnings == [f"{where}: 3 runs from one version of fig5.yaml (digest {'a' * 12}), 1 from another "
+                            f"(digest {'b' * 12}): rerun the campaign to replace them"]
+    assert "1 from another (digest bbbbbbbbbbbb)" in rep.files["html"].read_text()
+    runs = rep.runs.set_index("file")
+    assert runs.loc["fig5/old.mcap", "options_digest"] == "0123456789abcdef"
+    assert runs.loc["fig5/single.mcap", "campaign"] == ""
+    stamped(d / "bad.mcap", "fig5", 42)
+    assert dict(write_report(tmp_path / "runs").skipped)["fig5/bad.mcap"] == \
+        "malformed log: metadata 'upright' field 'campaign.digest': expected a digest (got 42)"
+
+
+def test_a_file_the_report_did_not_write_is_not_overwritten(tmp_path):
+    """A user's own index.html in DIR/report: refused, nothing written; a report's own
+    outputs are replaced by the next report."""
+    write_log(tmp_path / "a.mcap")
+    (tmp_path / "report").mkdir()
+    (tmp_path / "report" / "index.html").write_text("my notes")
+    r = cli("report", tmp_path)
+    assert r.exit_code == 2 and "index.html: exists and was not written by upright" in r.stderr
+    assert [p.name for p in (tmp_path / "report").iterdir()] == ["index.html"]
+    assert (tmp_path / "report" / "index.html").read_text() == "my notes"
+    (tmp_path / "report" / "index.html").unlink()
+    first = write_report(tmp_path).files
+    assert write_report(tmp_path).files == first  # replaced: its own files

@@ -4,9 +4,10 @@ Messages are JSON with JSON Schemas; poses use Foxglove's well-known ``foxglove.
 schema so Foxglove shows them as frames, and the 3-D content (robot description, link
 transforms, scene entities; :mod:`upright_cli.scene`) uses Foxglove's schemas too, so a log
 opened in Foxglove with ``docs/foxglove/upright-layout.json`` shows the robot, tray, objects
-and obstacles moving. The writer does not chunk and flushes after every control step: a run
-that is killed leaves every complete record on disk, and :func:`read_run` streams records up
-to the first incomplete one. A run that ends normally (or by Ctrl-C / SIGTERM, which the
+and obstacles moving. The writer ends a chunk (with its CRC) after every control step: a run
+that is killed leaves every complete step on disk, and :func:`read_run` streams records up
+to the first incomplete one, checking every CRC the file recorded (:class:`CorruptLog` when
+one does not match; docs/design.md §Chunks and CRCs). A run that ends normally (or by Ctrl-C / SIGTERM, which the
 simulator turns into a normal finish) also gets the MCAP summary and footer, so any MCAP tool
 can seek in it.
 
@@ -304,7 +305,9 @@ def json_safe(m):
 class RunData:
     """A run read back: configuration, attachments, one DataFrame per topic, whether the file
     ended cleanly (``complete``) or was cut off (an interrupted or killed run), and the
-    :data:`LOG_SCHEMA` it was written with (0: before versions were recorded)."""
+    :data:`LOG_SCHEMA` it was written with (0: before versions were recorded), and the
+    ``upright`` metadata, JSON-decoded (several records of that name merge, the later winning:
+    a campaign adds ``campaign`` and ``options_digest`` to the writer's own)."""
 
     path: Path
     config: dict
@@ -313,6 +316,7 @@ class RunData:
     complete: bool = True
     summary: dict | None = None
     log_schema: int = 0
+    upright: dict = field(default_factory=dict)
 
     def frame(self, topic: str):
         """The DataFrame of ``topic`` (empty if it has no messages)."""
@@ -407,10 +411,10 @@ def _read(f: IO[bytes], path: Path, topics) -> RunData:
     attachments: dict[str, bytes] = {}
     complete = False
     summary = None
-    schema = 0
+    upright: dict[str, str] = {}
 
     def use(rec) -> None:
-        nonlocal summary, schema, complete, config
+        nonlocal summary, complete, config
         if isinstance(rec, Channel):
             channels[rec.id] = rec.topic
         elif isinstance(rec, Message):
@@ -422,7 +426,7 @@ def _read(f: IO[bytes], path: Path, topics) -> RunData:
         elif isinstance(rec, Metadata) and rec.name == "config":
             config = {k: json.loads(v) for k, v in rec.metadata.items()}
         elif isinstance(rec, Metadata) and rec.name == "upright":
-            schema = rec.metadata.get("log_schema")  # checked below: errors here mean a cut-off file
+            upright.update(rec.metadata)  # checked below: errors here mean a cut-off file
         elif isinstance(rec, Attachment):
             attachments[rec.name] = rec.data
         elif isinstance(rec, Footer):
@@ -461,9 +465,8 @@ def _read(f: IO[bytes], path: Path, topics) -> RunData:
             raise CorruptLog(f"{path}: corrupt: CRC mismatch in the summary section")
     except OSError as exc:
         raise UprightError(f"{path}: cannot read ({exc.strerror})") from None
-    schema = _log_schema(path, schema) if schema != 0 else 0
     frames = {topic: pd.DataFrame(r) for topic, r in rows.items()}
-    return RunData(path, config, attachments, frames, complete, summary, schema)
+    return RunData(path, config, attachments, frames, complete, summary, *_upright(path, upright))
 
 
 #: The Footer record's bytes: opcode, length, summary start, summary offset start, CRC.
@@ -544,7 +547,9 @@ def _read_indexed(f: IO[bytes], path: Path) -> RunData | None:
         reader = make_reader(f)
         if reader.get_summary() is None:
             return None
-        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        meta: dict[str, dict[str, str]] = {}
+        for m in reader.iter_metadata():  # in file order: a later record of one name wins, key by key
+            meta.setdefault(m.name, {}).update(m.metadata)
         if "summary" not in meta or "config" not in meta:
             return None
         attachments = {a.name: a.data for a in reader.iter_attachments()}
@@ -555,9 +560,20 @@ def _read_indexed(f: IO[bytes], path: Path) -> RunData | None:
         config = {k: json.loads(v) for k, v in meta["config"].items()}
     except (KeyError, TypeError, ValueError):
         return None
-    schema = meta.get("upright", {}).get("log_schema")
-    schema = _log_schema(path, schema) if schema is not None else 0
-    return RunData(path, config, attachments, {}, True, summary, schema)
+    return RunData(path, config, attachments, {}, True, summary, *_upright(path, meta.get("upright", {})))
+
+
+def _upright(path: Path, record: dict[str, str]) -> tuple[int, dict]:
+    """(log schema, the values decoded) of a log's ``upright`` metadata; a value that is not
+    JSON is kept as its text (the reader of that key says what it expected)."""
+    schema = _log_schema(path, record["log_schema"]) if "log_schema" in record else 0
+    values = {}
+    for k, v in record.items():
+        try:
+            values[k] = json.loads(v)
+        except ValueError:
+            values[k] = v
+    return schema, values
 
 
 def _log_schema(path: Path, text) -> int:

@@ -27,7 +27,15 @@ Outputs in DIR/report/ (each written to a new temporary file and renamed into pl
   disturbance of :data:`DISTURBANCES` away from nominal, and the undisturbed runs of the same
   cells as every sweep's nominal point): drop rate and object error against each level;
   disturbed runs are kept out of Fig. 5;
-- ``index.html``: self-contained, the grouped table, the figures, the skipped logs and the runs.
+- ``index.html``: self-contained, the warnings, the grouped table, the figures, the skipped
+  logs and the runs.
+
+Every output is drawn into a temporary file and all are renamed into place together once all
+are written, so an interrupted report leaves the previous one whole. CSV text cells that a
+spreadsheet would read as a formula (beginning with ``= + - @``, a tab or CR) get a leading
+``'`` (:mod:`.table_text`). A damaged log (a CRC mismatch) is skipped as ``corrupt: ...``.
+When the logs of one campaign carry more than one digest of its file, :attr:`Report.warnings`
+says so (:mod:`.campaigns`).
 
 Fig. 5 bars. Object error: mean over the runs of each run's largest object error [mm], whiskers
 the smallest and largest run; a cell where any run dropped an object is a hatched bar to the
@@ -36,8 +44,9 @@ over the runs of each run's mean policy-update wall time over the first 6 s (or 
 if shorter) [ms], the dot the slowest single update among those runs [ms].
 
 Output safety: DIR/report and the files in it must be, if they exist, a real directory and
-regular files. A symbolic link there (or a FIFO, or a directory where a file goes) is refused
-with a one-line error before anything is written, so a report never writes through a link.
+regular files a report wrote. A symbolic link there (or a FIFO, a directory where a file goes,
+or a file without the signature of the output it would be) is refused with a one-line error
+before anything is written, so a report never writes through a link.
 """
 
 from .fig5 import MODE_COLOURS, fig5_cells, plot_fig5

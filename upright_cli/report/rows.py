@@ -64,6 +64,20 @@ def _run_row(rel: str, cfg, s: SimSummary) -> dict:
     return row
 
 
+def _campaign_columns(u: Fields) -> dict:
+    """Which campaign a run was made by, as its log's ``upright`` metadata records it (absent
+    in logs of single runs and of older versions: empty): the campaign's name and file, the
+    digest of the file's bytes when the run was made, and the digest of the run's resolved
+    options."""
+    out = {"campaign": "", "campaign_file": "", "campaign_digest": "",
+           "options_digest": u.opt("options_digest", str) or ""}
+    if u.d.get("campaign") is not None:
+        c = u.sub("campaign")
+        out.update(campaign=c.text("name"), campaign_file=c.text("file", what="a file name"),
+                   campaign_digest=c.text("digest", what="a digest"))
+    return out
+
+
 def _measured_level(d: dict | None) -> float:
     """The vibration level a run realised [m/s² per m/s] (NaN if it had none or did not say)."""
     measured = (d or {}).get("measured") or {}
@@ -122,7 +136,7 @@ def collect_runs(root: str | Path):
             if summary.interrupted:
                 skipped.append((rel, f"interrupted after {summary.sim_s:.2f} s of simulated time"))
                 continue
-            row = _run_row(rel, run.config, summary)
+            row = _run_row(rel, run.config, summary) | _campaign_columns(Fields("metadata 'upright'", run.upright))
         except MalformedRecord as exc:
             skipped.append((rel, f"malformed log: {exc}"))
             continue

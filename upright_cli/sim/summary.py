@@ -91,11 +91,11 @@ class Fields:
             raise self.bad(key, "true or false", v)
         return v
 
-    def text(self, key: str, default=_REQUIRED) -> str:
-        """A non-empty string (a name)."""
+    def text(self, key: str, default=_REQUIRED, what: str = "a name") -> str:
+        """A non-empty string (``what`` it is, for the message)."""
         v = self.get(key, default)
         if not isinstance(v, str) or not v:
-            raise self.bad(key, "a name", v)
+            raise self.bad(key, what, v)
         return v
 
     def opt(self, key: str, *types: type):
