@@ -123,7 +123,7 @@ def collect_runs(root: str | Path):
         try:
             run = read_log(log)
         except UprightError as exc:
-            skipped.append((rel, str(exc).split(": ", 1)[-1]))
+            skipped.append((rel, str(exc).removeprefix(f"{log.path}: ")))
             continue
         if run.summary is None:
             skipped.append((rel, "incomplete log: no end-of-run summary (the run was killed or crashed)"))
@@ -131,7 +131,6 @@ def collect_runs(root: str | Path):
         try:
             if not run.config:
                 raise MalformedRecord("no configuration (the log has no 'config' metadata)")
-            Fields("configuration", run.config)
             summary = SimSummary.from_dict(run.summary)
             if summary.interrupted:
                 skipped.append((rel, f"interrupted after {summary.sim_s:.2f} s of simulated time"))
