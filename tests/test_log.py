@@ -491,3 +491,21 @@ def test_logs_without_crcs_stay_readable(free_run, tmp_path):
         run = read_run(old, topics=topics)
         assert run.complete and run.summary == full.summary and run.config == full.config
     assert len(read_run(old).frame("/robot/state")) == len(full.frame("/robot/state"))
+
+
+def test_the_index_read_does_not_parse_the_chunk_index(free_run, monkeypatch):
+    """The fast read finds the metadata through the summary offsets: the chunk index, a record
+    per control step (1000 in a 10 s run, ~90 % of that read's time when mcap's summary read
+    parsed it), is never parsed."""
+    import mcap.records
+    import upright_cli.log as log
+
+    full = read_run(free_run.log)
+    parsed = []
+    real = mcap.records.ChunkIndex.read
+    monkeypatch.setattr(mcap.records.ChunkIndex, "read", staticmethod(lambda *a: parsed.append(1) or real(*a)))
+    with open(free_run.log, "rb") as f:
+        fast = log._read_indexed(f, Path(free_run.log))
+    assert fast is not None and fast.complete and fast.summary == full.summary
+    assert parsed == []
+    assert len(_chunks(free_run.log)) >= 30 and parsed  # the chunk index is there: the mcap reader parses it

@@ -485,6 +485,7 @@ class _Tail(NamedTuple):
     data_end: int  # the DataEnd record's offset
     data_crc: int  # the data section's CRC (0: not recorded)
     summary_start: int  # 0: no summary section
+    summary_offsets: int  # where the summary offset records start (0: none)
     footer: int  # the Footer record's offset
     summary_crc: int  # the summary section's CRC (0: not recorded)
 
@@ -496,7 +497,7 @@ def _tail(f: IO[bytes]) -> _Tail | None:
     if footer < len(MCAP_MAGIC) + _DATA_END_BYTES:
         return None
     f.seek(footer)
-    op, length, summary_start, _, summary_crc = struct.unpack("<BQQQI", f.read(_FOOTER_BYTES))
+    op, length, summary_start, summary_offsets, summary_crc = struct.unpack("<BQQQI", f.read(_FOOTER_BYTES))
     if op != _OP_FOOTER or length != _FOOTER_BYTES - 9 or f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
         return None
     data_end = (summary_start or footer) - _DATA_END_BYTES
@@ -506,7 +507,7 @@ def _tail(f: IO[bytes]) -> _Tail | None:
     op, length, data_crc = struct.unpack("<BQI", f.read(_DATA_END_BYTES))
     if op != _OP_DATA_END or length != 4:
         return None
-    return _Tail(data_end, data_crc, summary_start, footer, summary_crc)
+    return _Tail(data_end, data_crc, summary_start, summary_offsets, footer, summary_crc)
 
 
 def _crc_of(f: IO[bytes], start: int, end: int) -> int:
@@ -531,6 +532,48 @@ def _summary_crc_ok(f: IO[bytes]) -> bool:
     return _crc_of(f, start, t.footer + _FOOTER_BYTES - 4) == t.summary_crc
 
 
+def _records_between(f: IO[bytes], start: int, end: int) -> list:
+    """The MCAP records in the file's bytes [start, end)."""
+    from mcap.stream_reader import StreamReader
+
+    f.seek(start)
+    out = []
+    if start >= end:
+        return out
+    for rec in StreamReader(f, skip_magic=True).records:
+        out.append(rec)
+        if f.tell() >= end:
+            break
+    return out
+
+
+def _indexed_metadata(f: IO[bytes], tail: _Tail) -> tuple[dict[str, dict[str, str]], dict[str, bytes]] | None:
+    """(metadata by name, attachments by name) of a finished log, read through the summary
+    section's metadata and attachment indexes, found by its summary offsets: only those two
+    groups and the records they point at are read, not the chunk index (a record per control
+    step, which mcap's own summary read parses whole). None without summary offsets."""
+    from mcap.opcode import Opcode
+    from mcap.records import Attachment, AttachmentIndex, Metadata, MetadataIndex, SummaryOffset
+
+    if tail.summary_offsets == 0:
+        return None
+    groups = {r.group_opcode: r for r in _records_between(f, tail.summary_offsets, tail.footer)
+              if isinstance(r, SummaryOffset)}
+    meta: dict[str, dict[str, str]] = {}
+    attachments: dict[str, bytes] = {}
+    for opcode, kind in ((Opcode.METADATA_INDEX, MetadataIndex), (Opcode.ATTACHMENT_INDEX, AttachmentIndex)):
+        g = groups.get(opcode)
+        indexes = [] if g is None else [r for r in _records_between(f, g.group_start, g.group_start + g.group_length)
+                                        if isinstance(r, kind)]
+        for index in sorted(indexes, key=lambda r: r.offset):  # file order: a later record wins
+            rec = _records_between(f, index.offset, index.offset + index.length)[0]
+            if isinstance(rec, Metadata):
+                meta.setdefault(rec.name, {}).update(rec.metadata)
+            elif isinstance(rec, Attachment):
+                attachments[rec.name] = rec.data
+    return meta, attachments
+
+
 def _read_indexed(f: IO[bytes], path: Path) -> RunData | None:
     """A complete log's metadata, summary and attachments through its summary section's
     indexes, or None when the caller must read it through instead: the log has no such index
@@ -538,24 +581,18 @@ def _read_indexed(f: IO[bytes], path: Path) -> RunData | None:
     section's, which covers every chunk, and the summary section's), or it recorded no data
     section CRC (older logs): then the read through, which checks each chunk and says where
     the damage is, gives the answer, so both ways of reading a log agree."""
-    from mcap.reader import make_reader
-
     try:
         tail = _tail(f)
         if tail is None or tail.data_crc == 0 or tail.data_crc != _crc_of(f, 0, tail.data_end):
             return None
         if not _summary_crc_ok(f):
             return None
-        f.seek(0)
-        reader = make_reader(f)
-        if reader.get_summary() is None:
+        found = _indexed_metadata(f, tail)
+        if found is None:
             return None
-        meta: dict[str, dict[str, str]] = {}
-        for m in reader.iter_metadata():  # in file order: a later record of one name wins, key by key
-            meta.setdefault(m.name, {}).update(m.metadata)
+        meta, attachments = found
         if "summary" not in meta or "config" not in meta:
             return None
-        attachments = {a.name: a.data for a in reader.iter_attachments()}
     except Exception:  # anything unexpected: the full read decides
         return None
     try:
