@@ -79,7 +79,9 @@ LAYERS = [
     ("models", {"contacts", "feasibility", "friction", "balancing", "urdf", "robot"}),
     ("controller", {"mpc"}),
     ("runs", {"planning", "bench", "scene", "sim"}),
-    ("studies", {"campaign", "ray_engine", "report", "replay", "replay_stream"}),
+    ("studies", {"campaign", "ray_engine", "report", "report.logs", "report.rows", "report.tables", "report.fig5",
+                 "report.fig7", "report.robustness", "report.campaigns", "report.table_text", "report.output",
+                 "replay", "replay_stream"}),
     ("interface", {"cli"}),
 ]
 

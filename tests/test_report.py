@@ -49,6 +49,43 @@ def test_report_rows_are_the_logs(campaign, tmp_path):
     assert len(pd.read_csv(rep.files["csv"])) == 4
 
 
+def test_the_summary_model_reads_back_what_the_sim_wrote(campaign):
+    """One model writes and reads the summary: a real run's /run/summary read by
+    SimSummary.from_dict gives back every field the simulator wrote (dropped_at, logged beside
+    it, is not a summary field)."""
+    from upright_cli.log import json_safe
+    from upright_cli.sim.summary import SimSummary
+
+    root, *_ = campaign
+    logs = sorted((root / "runs" / "mini").glob("*.mcap"))
+    assert len(logs) == 4
+    for p in logs:
+        written = read_run(p, topics=()).summary
+        back = SimSummary.from_dict(written)
+        assert json_safe(back.as_dict()) == {k: v for k, v in written.items() if k != "dropped_at"}
+        assert back.updates > 0 and back.compute_ms["max"] >= back.compute_ms["mean"] > 0
+
+
+def test_a_byte_flipped_log_is_skipped_as_corrupt(campaign, tmp_path):
+    """A byte flipped in the middle of a real log's messages: the report skips it, saying which
+    chunk is damaged, instead of counting it as a valid run (its index alone looked whole)."""
+    from mcap.reader import make_reader
+
+    root, *_ = campaign
+    d = tmp_path / "runs"
+    shutil.copytree(root / "runs" / "mini", d)
+    victim = sorted(d.glob("*.mcap"))[0]
+    with open(victim, "rb") as f:
+        chunks = make_reader(f).get_summary().chunk_indexes
+    chunk = chunks[len(chunks) // 2]
+    data = bytearray(victim.read_bytes())
+    data[chunk.chunk_start_offset + chunk.chunk_length // 2] ^= 0x01
+    victim.write_bytes(bytes(data))
+    rep = write_report(d)
+    assert victim.name not in set(rep.runs["file"]) and len(rep.runs) == 3
+    assert dict(rep.skipped)[victim.name] == f"corrupt: CRC mismatch in chunk at offset {chunk.chunk_start_offset}"
+
+
 def test_report_cli(campaign):
     root, *_ = campaign
     r = CliRunner().invoke(main, ["report", str(root / "runs" / "mini")])
@@ -296,7 +333,7 @@ def test_special_files_are_skipped_without_blocking(tmp_path):
     (root / "report" / "summary.csv").unlink()
     os.mkfifo(root / "report" / "summary.csv")
     done, err = _report_in_thread(root)
-    assert done and "summary.csv: exists and is a FIFO" in str(err)
+    assert done and "summary.csv: is a FIFO" in str(err)
 
 
 def test_scenario_runs_and_durations_are_separate_series(tmp_path):
@@ -479,3 +516,101 @@ def test_a_latency_compensated_run_is_another_controller(tmp_path):
     assert runs.loc["a.mcap", "config"] == runs.loc["c.mcap", "config"] != runs.loc["b.mcap", "config"]
     assert list(runs.loc[["a.mcap", "b.mcap"], "compensate_latency"]) == [False, True]
     assert set(runs["disturbance"]) == {"latency"}  # the delay is the same disturbance in both
+
+
+def test_names_that_look_like_formulas_stay_text_in_the_csv(tmp_path):
+    """A run, configuration and scenario named like spreadsheet formulas: every such text cell
+    is written with a leading quote; numbers stay numbers and a goal offset stays as it is."""
+    import csv
+
+    write_log(tmp_path / "=2+5.mcap", config__options__config_path="=2+5.yaml",
+              config__scenario="@SUM(A1).yaml", config__goal_offset=[-2, 1, 0],
+              summary__max_error_m={"bottle": 3e-3})
+    write_log(tmp_path / "-1+1.mcap", config__arrangement="+cmd", summary__max_error_m={"bottle": 1e-3})
+    rep = write_report(tmp_path)
+    assert rep.skipped == []
+    with open(rep.files["csv"], newline="") as f:
+        rows = {r["error_max_mm"]: r for r in csv.DictReader(f)}
+    a, b = rows["3.0"], rows["1.0"]  # numbers written as numbers
+    assert (a["file"], a["config"], a["scenario"], a["goal"]) == ("'=2+5.mcap", "'=2+5", "'@SUM(A1)", "-2,1,0")
+    assert (b["file"], b["arrangement"], b["goal"]) == ("'-1+1.mcap", "'+cmd", "2,0,-0.25")
+    assert not any(v.startswith(("=", "+", "@")) for r in rows.values() for v in r.values())
+    assert set(rep.runs["file"]) == {"=2+5.mcap", "-1+1.mcap"}  # the table itself is not changed
+
+
+def test_an_interrupted_report_leaves_the_old_one_whole(tmp_path, monkeypatch):
+    """Ctrl-C while a figure is drawn (after summary.csv was written): the previous report's
+    files are all as they were, and no temporary file is left."""
+    import sys
+
+    write_log(tmp_path / "a.mcap")
+    write_log(tmp_path / "throw.mcap", config__scenario="throw_front.yaml", config__goal_offset=[0, 0, 0],
+              summary__scenario=THROW)
+    old = write_report(tmp_path)
+    before = {p.name: p.read_bytes() for p in (tmp_path / "report").iterdir()}
+    assert {"summary.csv", "fig5.png", "fig7.png", "index.html"} <= set(before)
+    write_log(tmp_path / "b.mcap", summary__max_error_m={"bottle": 0.5})  # the next report differs
+    writer = sys.modules[write_report.__module__]
+    drawn = []
+
+    def interrupted(*args, **kwargs):
+        drawn.append(args[1])
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(writer, "plot_fig7", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        write_report(tmp_path)
+    assert drawn  # the interruption came while the report was being written
+    after = {p.name: p.read_bytes() for p in (tmp_path / "report").iterdir()}
+    assert after == before
+    assert len(pd.read_csv(tmp_path / "report" / "summary.csv")) == len(old.runs) == 2
+
+
+def test_logs_from_another_version_of_a_campaign_file_are_warned_about(tmp_path):
+    """Three runs of campaign fig5 from one version of fig5.yaml and one from another: the
+    report warns (in index.html too) and still reads all four; another campaign with one
+    version and unstamped runs are not warned about."""
+    d = tmp_path / "runs" / "fig5"
+    d.mkdir(parents=True)
+
+    def stamped(path, campaign, digest, **changes):
+        cfg = copy.deepcopy(CONFIG)
+        with RunLogWriter(path) as w:
+            w.metadata("config", cfg)
+            w.metadata("upright", {"campaign": {"name": campaign, "file": f"campaigns/{campaign}.yaml",
+                                                "digest": digest},
+                                   "options_digest": "0123456789abcdef"})
+            w.write("/run/summary", 10.0, SUMMARY)
+
+    for i in range(3):
+        stamped(d / f"r{i}.mcap", "fig5", "a" * 64)
+    stamped(d / "old.mcap", "fig5", "b" * 64)
+    stamped(d / "other.mcap", "fig7", "c" * 64)
+    write_log(d / "single.mcap")
+    rep = write_report(tmp_path / "runs")
+    assert len(rep.runs) == 6 and rep.skipped == []
+    where = tmp_path / "runs" / "fig5"
+    assert rep.warnings == [f"{where}: 3 runs from one version of fig5.yaml (digest {'a' * 12}), 1 from another "
+                            f"(digest {'b' * 12}): rerun the campaign to replace them"]
+    assert "1 from another (digest bbbbbbbbbbbb)" in rep.files["html"].read_text()
+    runs = rep.runs.set_index("file")
+    assert runs.loc["fig5/old.mcap", "options_digest"] == "0123456789abcdef"
+    assert runs.loc["fig5/single.mcap", "campaign"] == ""
+    stamped(d / "bad.mcap", "fig5", 42)
+    assert dict(write_report(tmp_path / "runs").skipped)["fig5/bad.mcap"] == \
+        "malformed log: metadata 'upright' field 'campaign.digest': expected a digest (got 42)"
+
+
+def test_a_file_the_report_did_not_write_is_not_overwritten(tmp_path):
+    """A user's own index.html in DIR/report: refused, nothing written; a report's own
+    outputs are replaced by the next report."""
+    write_log(tmp_path / "a.mcap")
+    (tmp_path / "report").mkdir()
+    (tmp_path / "report" / "index.html").write_text("my notes")
+    r = cli("report", tmp_path)
+    assert r.exit_code == 2 and "index.html: exists and was not written by upright" in r.stderr
+    assert [p.name for p in (tmp_path / "report").iterdir()] == ["index.html"]
+    assert (tmp_path / "report" / "index.html").read_text() == "my notes"
+    (tmp_path / "report" / "index.html").unlink()
+    first = write_report(tmp_path).files
+    assert write_report(tmp_path).files == first  # replaced: its own files

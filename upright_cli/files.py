@@ -22,8 +22,10 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import stat
 import tempfile
+import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO
@@ -142,12 +144,39 @@ def _umask() -> int:
     return mask
 
 
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM held back until the block ends, then handled as they would have been,
+    so a set of renames is not cut in two by Ctrl-C. Python runs signal handlers in the main
+    thread only: elsewhere the block cannot be interrupted by them and nothing is needed."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[tuple[int, object]] = []
+    previous = {s: signal.signal(s, lambda signum, frame: caught.append((signum, frame)))
+                for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)
+        if caught:
+            signum, frame = caught[0]
+            handler = previous[signum]
+            if callable(handler):
+                handler(signum, frame)  # Python's default for SIGINT raises KeyboardInterrupt here
+            elif handler in (signal.SIG_DFL, None):
+                os.kill(os.getpid(), signum)
+
+
 def write_files(folder, names: list[str], write: Callable[..., None],
                 ours: Callable[[Path], bool] | bool = False) -> list[Path]:
     """Write several outputs in ``folder`` at once, atomically each: ``write(*tmp_paths)`` fills
     fresh temporary files (one per name, in ``folder``), then each is renamed over its name.
     Every target is checked (:func:`target_problem`) before anything is written; on any error
-    or interruption the temporary files are removed and the old outputs stay. Returns the paths.
+    or interruption the temporary files are removed and the old outputs stay; SIGINT and SIGTERM
+    are held back during the renames, so an interruption leaves the old set or the new one, not
+    a mix. Returns the paths.
     Raises :class:`UprightError` naming the file that may not be written."""
     folder = Path(folder)
     for name in names:
@@ -165,8 +194,9 @@ def write_files(folder, names: list[str], write: Callable[..., None],
             os.close(fd)
             tmps.append(Path(tmp))
         write(*tmps)
-        for tmp, name in zip(tmps, names):
-            os.replace(tmp, folder / name)
+        with _signals_held():  # Ctrl-C between two renames would leave half a new set
+            for tmp, name in zip(tmps, names):
+                os.replace(tmp, folder / name)
     except BaseException:
         for tmp in tmps:
             tmp.unlink(missing_ok=True)

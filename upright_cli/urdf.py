@@ -13,7 +13,6 @@ import difflib
 import hashlib
 import os
 import struct
-import tempfile
 import xml.etree.ElementTree as ET
 from functools import lru_cache
 from pathlib import Path
@@ -331,10 +330,9 @@ def urdf_path(desc: RobotDescription) -> Path:
         return path
     try:
         d.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{desc.name}_", suffix=".tmp")
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
     except OSError as e:
         raise UprightError(f"cannot write the robot URDF to '{path}': {e}") from e
-    return path
+    from .files import write_atomic
+
+    # the name holds the content's digest: a file there is an older copy of ours
+    return write_atomic(path, text, ours=True)
