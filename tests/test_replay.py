@@ -371,7 +371,9 @@ def test_cli_refuses_an_existing_file_in_one_line(run_log, tmp_path):
 def test_a_recording_is_replaced_whole_or_not_at_all(run_log, tmp_path):
     """A recording replay wrote is replaced; a replay that fails half-way (a corrupt message at
     t = 0.5 s) leaves the old one as it was, and no temporary file."""
-    from upright_cli.errors import FileError
+    import re
+
+    from upright_cli.log import CorruptLog
     from upright_cli.replay import RRD_MAGIC
 
     out = tmp_path / "r.rrd"
@@ -384,10 +386,28 @@ def test_a_recording_is_replaced_whole_or_not_at_all(run_log, tmp_path):
     data[i + len(b'{"t":0.5,"q":')] = ord("{")
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(bytes(data))
-    with pytest.raises(FileError) as e:
+    with pytest.raises(CorruptLog) as e:  # the chunk's CRC no longer matches its bytes
         replay(bad, save=out)
-    assert str(e.value) == f"{bad}: message on '/robot/state' at t = 0.500 s: not valid JSON"
+    assert re.fullmatch(rf"{re.escape(str(bad))}: corrupt: CRC mismatch in chunk at offset \d+", str(e.value))
     assert out.read_bytes() == before and _files(tmp_path) == ["bad.mcap", "r.rrd"]
+
+
+def _without_crcs(data: bytes) -> bytes:
+    """The log with its chunk and data-section CRCs zeroed (MCAP's "none recorded", as in older
+    logs), so that a test can change a message's content and still have a well-formed log."""
+    import struct
+
+    out = bytearray(data)
+    i = 8  # after the magic
+    while i < len(out):
+        op, length = out[i], struct.unpack_from("<Q", out, i + 1)[0]
+        if op == 0x06:  # Chunk: start, end, uncompressed size (8 each), then the CRC
+            out[i + 9 + 24:i + 9 + 28] = bytes(4)
+        elif op == 0x0F:  # DataEnd: the data section's CRC
+            out[i + 9:i + 13] = bytes(4)
+            break
+        i += 9 + length
+    return bytes(out)
 
 
 def test_non_finite_joint_positions_are_bad_input(run_log, tmp_path):
@@ -400,7 +420,7 @@ def test_non_finite_joint_positions_are_bad_input(run_log, tmp_path):
     m = re.search(rb'\{"t":0\.3,"q":\[(-?[0-9.e+-]+),', data)
     number = m.group(1)
     bad = tmp_path / "null.mcap"
-    bad.write_bytes(data[:m.start(1)] + b"null".ljust(len(number)) + data[m.end(1):])
+    bad.write_bytes(_without_crcs(data[:m.start(1)] + b"null".ljust(len(number)) + data[m.end(1):]))
     with pytest.raises(FileError, match=r"null\.mcap: message on '/robot/state' at t = 0\.300 s: field 'q': expected "
                                         r"the 9 finite joint positions of robot 'thing' \(got entry 0 is null\)$"):
         replay(bad, save=tmp_path / "x.rrd")

@@ -53,6 +53,7 @@ import time
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
+from collections.abc import Iterator
 from typing import IO, NamedTuple
 
 import numpy as np
@@ -401,8 +402,7 @@ def _read(f: IO[bytes], path: Path, topics) -> RunData:
     the writer recorded is checked: a chunk's before its records are used, the data section's
     at its end, the summary section's at the footer (older logs have none: 0, not checked)."""
     import pandas as pd
-    from mcap.records import Attachment, Channel, Chunk, Footer, Message, Metadata
-    from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
+    from mcap.records import Attachment, Channel, Footer, Message, Metadata
 
     if topics is not None and len(topics) == 0:
         indexed = _read_indexed(f, path)
@@ -436,40 +436,64 @@ def _read(f: IO[bytes], path: Path, topics) -> RunData:
             complete = True
 
     try:
-        size = os.fstat(f.fileno()).st_size
-        f.seek(0)
-        good = 0  # where the last whole record ends [bytes from the start]
-        try:
-            for rec in StreamReader(f, skip_magic=False, emit_chunks=True, validate_crcs=True).records:
-                if isinstance(rec, Chunk):
-                    at = f.tell() - _chunk_record_bytes(rec)
-                    if f.tell() >= size and not rec.compression and len(rec.data) < rec.uncompressed_size:
-                        break  # the chunk a killed run was writing: the readable part ends here
-                    try:
-                        inner = breakup_chunk(rec, validate_crc=True)
-                    except CRCValidationError:
-                        raise CorruptLog(f"{path}: corrupt: CRC mismatch in chunk at offset {at}") from None
-                    for r in inner:
-                        use(r)
-                else:
-                    use(rec)
-                good = f.tell()
-        except CorruptLog:
-            raise
-        except CRCValidationError:  # DataEnd: something outside the chunks changed
-            raise CorruptLog(f"{path}: corrupt: CRC mismatch in the data section (a record outside the "
-                             "message chunks)") from None
-        except Exception:  # a cut-off record ends the readable part of the file
-            if good and _finished(f):  # a finished log has no cut-off record: this one is damaged
-                raise CorruptLog(f"{path}: corrupt: unreadable record at offset {good}") from None
-            if not channels:
-                raise UprightError(f"{path}: not a readable MCAP log (no valid MCAP records)") from None
+        for rec in records(f, path):
+            try:
+                use(rec)
+            except (ValueError, UnicodeDecodeError, KeyError, TypeError, IndexError):
+                # a whole record (its CRC held) whose content is not what upright writes
+                raise CorruptLog(f"{path}: corrupt: a {type(rec).__name__} record upright cannot read "
+                                 "(not the JSON it writes)") from None
         if complete and not _summary_crc_ok(f):
             raise CorruptLog(f"{path}: corrupt: CRC mismatch in the summary section")
     except OSError as exc:
         raise UprightError(f"{path}: cannot read ({exc.strerror})") from None
     frames = {topic: pd.DataFrame(r) for topic, r in rows.items()}
     return RunData(path, config, attachments, frames, complete, summary, *_upright(path, upright))
+
+
+def records(f: IO[bytes], path: Path) -> Iterator:
+    """Every MCAP record of the open log ``f`` in file order (the order the run wrote them),
+    chunks opened: the one walk of a log that :func:`read_run` and the replay's stream share.
+
+    Each chunk's CRC is checked before any of its records is yielded, the data section's at
+    its end. The chunk a killed run was writing, or any record cut off by the end of the file,
+    ends the walk quietly: that is where the readable part ends. Raises :class:`CorruptLog`
+    when a CRC does not match or a finished log (closing magic present) has an unreadable
+    record, :class:`UprightError` when not one record is readable."""
+    from mcap.records import Channel, Chunk
+    from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
+
+    size = os.fstat(f.fileno()).st_size
+    f.seek(0)
+    good = 0  # where the last whole record ends [bytes from the start]
+    channels = False
+    try:
+        for rec in StreamReader(f, skip_magic=False, emit_chunks=True, validate_crcs=True).records:
+            if isinstance(rec, Chunk):
+                at = f.tell() - _chunk_record_bytes(rec)
+                if f.tell() >= size and not rec.compression and len(rec.data) < rec.uncompressed_size:
+                    return  # the chunk a killed run was writing: the readable part ends here
+                try:
+                    inner = breakup_chunk(rec, validate_crc=True)
+                except CRCValidationError:
+                    raise CorruptLog(f"{path}: corrupt: CRC mismatch in chunk at offset {at}") from None
+            else:
+                inner = [rec]
+            good = f.tell()
+            for r in inner:
+                channels = channels or isinstance(r, Channel)
+                yield r
+            f.seek(good)  # the consumer may have read elsewhere in the file
+    except CorruptLog:
+        raise
+    except CRCValidationError:  # DataEnd: something outside the chunks changed
+        raise CorruptLog(f"{path}: corrupt: CRC mismatch in the data section (a record outside the "
+                         "message chunks)") from None
+    except Exception:  # a cut-off record ends the readable part of the file
+        if good and _finished(f):  # a finished log has no cut-off record: this one is damaged
+            raise CorruptLog(f"{path}: corrupt: unreadable record at offset {good}") from None
+        if not channels:
+            raise UprightError(f"{path}: not a readable MCAP log (no valid MCAP records)") from None
 
 
 #: The Footer record's bytes: opcode, length, summary start, summary offset start, CRC.

@@ -7,15 +7,15 @@ order, which is the order the simulator wrote them: the metadata and attachments
 the robot description at t = 0, then every control step's messages, in time order. Only the
 topics asked for are decoded, one message at a time, and nothing is kept once it is yielded.
 
-A record cut off by the end of the file ends the readable part without an error (a killed
-run replays up to its last complete record, as :func:`~upright_cli.log.read_run` reads it). A
+The records come from :func:`upright_cli.log.records`, the walk :func:`~upright_cli.log.read_run`
+uses too: every CRC checked, and a record cut off by the end of the file ending the readable
+part without an error (a killed run replays up to its last complete record). A
 complete record whose content is not a JSON object, or whose time is not a finite number, is
 bad input: :class:`~upright_cli.errors.FileError` naming the file, the topic and the time.
 """
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 from collections.abc import Iterable, Iterator
@@ -48,49 +48,38 @@ def iter_messages(path: str | Path, topics: Iterable[str]) -> Iterator[LogMessag
     valid MCAP record, :class:`FileError` for a complete message that is not a JSON object
     with a finite time."""
     from mcap.records import Channel, Message
-    from mcap.stream_reader import StreamReader
+
+    from .log import records
 
     wanted = frozenset(topics)
     source = str(path)
-    with contextlib.ExitStack() as stack:
-        try:
-            f = stack.enter_context(open_regular(path))  # named by the user: a link to a log is followed
-        except InputProblem as p:
-            raise UprightError(f"{source}: {p.problem}") from None
-        channels: dict[int, str] = {}
-        records = StreamReader(f, skip_magic=False).records
-        while True:
-            try:
-                rec = next(records)
-            except StopIteration:
-                return
-            except Exception:  # a cut-off record ends the readable part of the file
-                if not channels:
-                    raise UprightError(f"{source}: not a readable MCAP log (no valid MCAP records)") from None
-                return
-            if isinstance(rec, Channel):
-                channels[rec.id] = rec.topic
-            elif isinstance(rec, Message) and channels.get(rec.channel_id) in wanted:
-                yield _decoded(source, channels[rec.channel_id], rec)
+    try:
+        with open_regular(path) as f:  # named by the user: a link to a log is followed
+            channels: dict[int, str] = {}
+            for rec in records(f, Path(source)):
+                if isinstance(rec, Channel):
+                    channels[rec.id] = rec.topic
+                elif isinstance(rec, Message) and channels.get(rec.channel_id) in wanted:
+                    yield _decoded(source, channels[rec.channel_id], rec)
+    except InputProblem as p:
+        raise UprightError(f"{source}: {p.problem}") from None
 
 
 def has_messages(path: str | Path, topic: str) -> bool:
     """Whether the log at ``path`` has a message on ``topic`` (reading stops at the first one:
     for a run log, a few records in)."""
     from mcap.records import Channel, Message
-    from mcap.stream_reader import StreamReader
+
+    from .log import records
 
     try:
         with open_regular(path) as f:
             ids: set[int] = set()
-            try:
-                for rec in StreamReader(f, skip_magic=False).records:
-                    if isinstance(rec, Channel) and rec.topic == topic:
-                        ids.add(rec.id)
-                    elif isinstance(rec, Message) and rec.channel_id in ids:
-                        return True
-            except Exception:  # the end of the readable part
-                pass
+            for rec in records(f, Path(str(path))):
+                if isinstance(rec, Channel) and rec.topic == topic:
+                    ids.add(rec.id)
+                elif isinstance(rec, Message) and rec.channel_id in ids:
+                    return True
     except InputProblem as p:
         raise UprightError(f"{path}: {p.problem}") from None
     return False
