@@ -228,10 +228,9 @@ class RunLogWriter:
         # Chunks with CRCs, flushed after every control step (flush below): a killed run loses at
         # most the step in progress, and a reader can tell a damaged chunk from a good one.
         # Uncompressed: a step's chunk is a few kB, which compresses poorly on its own.
-        # (An mcap without Writer.flush, before 1.6, cannot end a chunk on demand: it writes
-        # unchunked, as before, with the data and summary CRCs.)
+        # (Writer.flush, which ends a chunk on demand, is why pyproject asks for mcap 1.6.)
         self._writer = Writer(self._file, chunk_size=_CHUNK_BYTES, compression=CompressionType.NONE,
-                              use_chunking=hasattr(Writer, "flush"), enable_crcs=True, enable_data_crcs=True)
+                              use_chunking=True, enable_crcs=True, enable_data_crcs=True)
         self._writer.start(profile="", library="upright")
         from . import __version__
         from .provenance import software
@@ -270,8 +269,7 @@ class RunLogWriter:
     def flush(self) -> None:
         """End the chunk in progress and hand it to the OS: every record so far is on disk
         whole, with its CRC, if the process is killed next."""
-        if hasattr(self._writer, "flush"):
-            self._writer.flush()
+        self._writer.flush()
         self._file.flush()
 
     def close(self) -> None:
