@@ -103,6 +103,10 @@ class ControllerConfig(Strict):
     (a soft constraint like the collision distances; None: no ground).
     self_collision: keep the balanced objects' collision sphere clear of the arm and base
     (the robot file's ``self_collision`` pairs; soft, like the obstacle distances).
+    line_search: each policy update halves its SQP step until the L1 merit does not increase
+    (false: the full step, the plain real-time iteration). The balancing rows are quadratic in
+    the joint velocities, so a large step leaves their linearisation: with a far goal full steps
+    break balancing (docs/design.md §Far goals and the step of an update).
     balancing: how full/robust balancing enters the QP — ``forces`` (contact-force variables,
     as in the paper), ``cone`` (forces eliminated through each object's contact wrench cone;
     only for objects that share no contact with another object) or ``auto`` (cone where
@@ -115,6 +119,7 @@ class ControllerConfig(Strict):
     solver: Literal[SOLVERS] = DEFAULT_SOLVER
     balancing: Literal["auto", "forces", "cone"] = "auto"
     weights: Weights = Weights()
+    line_search: bool = True
     slack: Slack = Slack()
     qp_tolerance: float = Field(1e-7, ge=1e-12, le=1e-2)
     min_tray_height: float | None = Field(0.05, ge=-1.0, le=3.0)

@@ -23,7 +23,8 @@ Choices worth knowing:
   the inequalities can be met; the quadratic term alone (the authors' choice) would let every
   active constraint be violated a little.
 - Each policy update linearises at the previous solution shifted by the elapsed time and takes
-  one full SQP step (a real-time iteration); :meth:`MPC.plan` iterates to convergence.
+  one SQP step (a real-time iteration), halved until the L1 merit does not increase unless the
+  configuration's ``line_search`` is false; :meth:`MPC.plan` iterates to convergence.
 - EE tracking uses the Gauss–Newton Hessian ``dt J_rᵀ J_r``.
 """
 
@@ -269,13 +270,15 @@ class MPC(Transcription):
         if self.condenser is not None:  # the cold active-set solve, whose active set warm-starts update 0
             self._condensed_step(z, np.asarray(x0, float))
 
-    def update(self, t: float, x_hat: np.ndarray, line_search: bool = False) -> UpdateResult:
+    def update(self, t: float, x_hat: np.ndarray, line_search: bool | None = None) -> UpdateResult:
         """One real-time SQP iteration from the measured state x̂ = [q, v, a] (3 nq,) at time t [s].
 
-        Takes the full step (the real-time iteration) unless ``line_search``, which halves the
-        step until the L1 merit (:meth:`merit`) does not increase. Never raises on a solver
+        With ``line_search`` (None: the configuration's) the step is halved until the L1 merit
+        (:meth:`merit`) does not increase, else the full step is taken. Never raises on a solver
         failure: the result says what happened and the previous plan stays in force.
         """
+        if line_search is None:
+            line_search = self.cfg.line_search
         x_hat = np.asarray(x_hat, float)
         self._t = t
         z = self.shifted(self.plan_, t) if self.plan_ is not None else self.initial_guess(x_hat)
