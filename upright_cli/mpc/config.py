@@ -25,6 +25,7 @@ class ConfigError(UprightError):
 #: MAX_WEIGHT make the QP's conditioning, not the controller, decide the result.
 MAX_WEIGHT = 1e9
 MAX_NODES = 200
+MAX_TRACKING_SATURATION = 100.0  # [m]: past any goal a run accepts, so no knee beyond it means anything
 #: The QP solvers upright knows (``mpc/qp.py``, ``mpc/daqp_backend.py``). The default, auto, is
 #: daqp on the condensed QP where there are no contact-force variables, piqp on the sparse QP
 #: where there are (docs/design.md §Condensed QP and the active-set solver).
@@ -103,6 +104,9 @@ class ControllerConfig(Strict):
     (a soft constraint like the collision distances; None: no ground).
     self_collision: keep the balanced objects' collision sphere clear of the arm and base
     (the robot file's ``self_collision`` pairs; soft, like the obstacle distances).
+    tracking_saturation: knee L [m] of the EE tracking cost's Huber function: beyond L from the
+    goal the cost grows linearly and pulls as it does at L (None: quadratic everywhere, the
+    paper's cost; docs/design.md §Far goals and the step of an update).
     line_search: each policy update halves its SQP step until the L1 merit does not increase
     (false: the full step, the plain real-time iteration). The balancing rows are quadratic in
     the joint velocities, so a large step leaves their linearisation: with a far goal full steps
@@ -119,6 +123,7 @@ class ControllerConfig(Strict):
     solver: Literal[SOLVERS] = DEFAULT_SOLVER
     balancing: Literal["auto", "forces", "cone"] = "auto"
     weights: Weights = Weights()
+    tracking_saturation: float | None = Field(1.0, gt=0, le=MAX_TRACKING_SATURATION)
     line_search: bool = True
     slack: Slack = Slack()
     qp_tolerance: float = Field(1e-7, ge=1e-12, le=1e-2)

@@ -1,12 +1,21 @@
-"""The MPC's objective (docs/design.md §Model predictive controller, §Slack model):
+"""The MPC's objective (docs/design.md §Model predictive controller, §Slack model, §Far goals):
 
-    Σ_k dt/2 (‖r_d − r_e(q_k)‖²_Wr + ‖x_k‖²_Wx + ‖u_k‖²_Wu + ‖xi_k‖²_Wf)
+    Σ_k dt/2 (w_r 2 ρ_L(r_e(q_k) − r_d) + ‖x_k‖²_Wx + ‖u_k‖²_Wu + ‖xi_k‖²_Wf)
     + Σ_k (rho_1 s_k + rho_2 s_k²/2)                      slack penalty (exact, then quadratic)
     + rho_2/2 Σ_{k≥1} ‖T_c h(x_k)‖²                        least-squares balancing rows
     + w_0/2 ‖h_0(x̂, xi_0)‖²                               node 0's balancing, on the forces alone
 
 and its Gauss–Newton model for the QP: Hessian blocks per stage (EE tracking ``dt Wr J_rᵀ J_r``,
 the least-squares rows ``rho_2 J_cᵀ J_c``) and the gradient.
+
+EE tracking is the Huber function of the error e = r_e − r_d [m] with knee L
+(``tracking_saturation``): ``2ρ_L(e) = ‖e‖²`` for ‖e‖ ≤ L, ``2L ‖e‖ − L²`` beyond, so its
+gradient ``J_rᵀ sat_L(e)``, ``sat_L(e) = e min(1, L/‖e‖)``, pulls no harder than at distance L.
+Why: the balancing rows that are a penalty (robust mode's frictionless rows among them) are
+traded against that pull, so with a quadratic cost a goal twice as far buys twice the balancing
+residual (docs/design.md §Far goals and the step of an update). The Hessian stays
+``dt w_r J_rᵀ J_r`` beyond the knee: more curvature than Huber's own (which vanishes along e),
+so a damped step, while the fixed points are Huber's (the gradient is exact).
 """
 
 from __future__ import annotations
@@ -16,6 +25,25 @@ import numpy as np
 from .constraints import BalancingResidual, Point
 from .constraints.layout import Layout
 from .model import split_state
+
+
+def saturated(e: np.ndarray, L: float | None) -> np.ndarray:
+    """sat_L(e) = e min(1, L/‖e‖) of errors e (..., 3) [m], row by row (e itself for L None):
+    the gradient of the Huber function ρ_L."""
+    if L is None:
+        return e
+    n = np.linalg.norm(e, axis=-1, keepdims=True)
+    return e * np.minimum(1.0, L / np.maximum(n, L))
+
+
+def huber(e: np.ndarray, L: float | None) -> np.ndarray:
+    """2 ρ_L(e) (...,) of errors e (..., 3) [m²]: ‖e‖² inside the knee L, 2 L ‖e‖ − L² beyond
+    (‖e‖² everywhere for L None; twice ρ so that it is ‖e‖² where nothing saturates)."""
+    n2 = np.sum(e**2, axis=-1)
+    if L is None:
+        return n2
+    n = np.sqrt(n2)
+    return np.where(n <= L, n2, 2 * L * n - L * L)
 
 
 class Objective:
@@ -97,7 +125,7 @@ class Objective:
         q, v, a = split_state(X)
         Jr = ee.derivatives.dr_dq
         Jc = None
-        e = ee.r_ew_w - self.r_dw_w
+        e = saturated(ee.r_ew_w - self.r_dw_w, self.cfg.tracking_saturation)
         gx = np.concatenate([dt * (w.ee_position * np.einsum("nik,ni->nk", Jr, e) + w.joint_position * q),
                              dt * w.joint_velocity * v, dt * w.joint_acceleration * a], axis=1)
         if self.least_squares:
@@ -117,7 +145,7 @@ class Objective:
         w, dt, sl = self.cfg.weights, self.dt, self.cfg.slack
         e = ee.r_ew_w - self.r_dw_w
         q, v, a = split_state(X)
-        J = 0.5 * dt * (w.ee_position * np.sum(e**2) + w.joint_position * np.sum(q**2)
+        J = 0.5 * dt * (w.ee_position * np.sum(huber(e, self.cfg.tracking_saturation)) + w.joint_position * np.sum(q**2)
                         + w.joint_velocity * np.sum(v**2) + w.joint_acceleration * np.sum(a**2)
                         + w.jerk * np.sum(U**2) + w.force * np.sum(XI**2))
         J += np.sum(sl.linear * S + 0.5 * sl.quadratic * S**2)

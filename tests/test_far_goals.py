@@ -1,0 +1,79 @@
+"""Goals far away, up to the edge of the range a run accepts (docs/design.md §Far goals and the
+step of an update): robust mode keeps the bottle however far the goal is.
+
+The failure these catch: with a far goal every policy update took the full SQP step. The
+balancing rows are quadratic in the joint velocities, so a step that changes them a lot leaves
+the linearisation that predicted it balanced; the iterates chattered at the jerk limit and the
+bottle slid off (``upright sim --goal 5,0,0`` dropped it at 1.36 s). Each update's step is now
+halved until the L1 merit does not increase (``line_search`` in the controller configuration).
+"""
+
+import numpy as np
+import pytest
+
+from upright_cli.arrangement import load_arrangement, resolve_arrangement
+from upright_cli.balancing import KinematicState
+from upright_cli.mpc import MPC, load_config
+from upright_cli.planning import goal_from_offset, home_state, shared_robot
+from upright_cli.sim import SimOptions, run_simulation
+from upright_cli.sim.options import MAX_GOAL
+
+#: the bottle's friction with the tray less its margin, what the objects really have (the
+#: robust plan assumes none)
+BOTTLE = load_arrangement(resolve_arrangement("bottle"))
+MU_TRUE = BOTTLE.contacts[0].mu - BOTTLE.contacts[0].mu_margin
+
+
+def _ideal_rollout(goal, duration: float, period: float = 0.01):
+    """The robust bottle MPC updated every ``period`` [s] for ``duration`` [s] from the state its
+    own plan reaches (perfect tracking: no physics, no guard); returns the friction coefficient
+    the executed motion needs at each 1 ms (|tangential| / normal of the bottle's
+    gravito-inertial force in the tray frame) and the wrench-cone rows' smallest value (tipping)."""
+    robot = shared_robot()
+    mpc = MPC(robot, BOTTLE, load_config(None), goal_from_offset(robot, goal, robot.home))
+    x = home_state(robot, robot.home)
+    mpc.warm_up(x)
+    nq = robot.nq
+    needed, cone = [], []
+    for step in range(int(round(duration / period))):
+        t = step * period
+        assert mpc.update(t, x).success
+        plan = mpc.plan_
+        X = np.array([plan.state(t + s) for s in np.arange(0.0, period, 1e-3)])
+        ee = robot.ee_kinematics(X[:, :nq], X[:, nq:2 * nq], X[:, 2 * nq:], derivatives=False)
+        GI = mpc.bc.gravito_inertial(KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e))
+        needed.append(np.linalg.norm(GI[:, :2], axis=1) / GI[:, 2])
+        cone.append((-GI @ mpc.H_cone.T).min())
+        x = plan.state(t + period)
+    return np.concatenate(needed), np.array(cone), mpc
+
+
+@pytest.mark.parametrize("goal", [(5.0, 0.0, 0.0), (MAX_GOAL, 0.0, 0.0)])
+def test_far_goal_motion_needs_no_more_friction_than_a_near_one(goal):
+    """Planned motion alone, 1.5 s: toward the nominal goal it needs friction 0.028; the full
+    steps toward 5 m needed 0.27 by 0.8 s and 0.5 at 0.9 s (the bottle has 0.234). Now both
+    far goals stay at the nominal level and never tip."""
+    needed, cone, mpc = _ideal_rollout(goal, 1.5)
+    assert needed.max() < 0.1, f"needs friction {needed.max():.3f} at {np.argmax(needed) * 1e-3:.3f} s"
+    assert cone.min() > -1e-3  # the tipping rows the plan assumes hold along the executed motion
+    assert mpc.fallbacks == 0  # consecutive plans agree: daqp's warm-started rows stay right
+
+
+@pytest.mark.parametrize("goal", [(5.0, 0.0, 0.0), (MAX_GOAL, 0.0, 0.0), (-MAX_GOAL, MAX_GOAL, 0.0)])
+def test_robust_mode_keeps_the_bottle_for_a_goal_at_the_range_edge(tmp_path, goal):
+    """Closed loop, 2 s (where the full steps had dropped the bottle from 5 m by 1.4 s)."""
+    s = run_simulation(SimOptions(arrangement="bottle", mode="robust", goal=goal, duration=2.0, out=str(tmp_path)))
+    assert s.dropped == [] and s.failed_updates == 0
+    assert s.max_error_m["bottle"] < 1e-3  # the nominal run's is 0.01 mm
+    assert s.fallback_updates == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("goal", [(5.0, 0.0, 0.0), (MAX_GOAL, 0.0, 0.0), (MAX_GOAL, MAX_GOAL, 0.0),
+                                  (-MAX_GOAL, -MAX_GOAL, -MAX_GOAL)])
+def test_robust_mode_keeps_the_bottle_for_ten_seconds_toward_a_far_goal(tmp_path, goal):
+    s = run_simulation(SimOptions(arrangement="bottle", mode="robust", goal=goal, duration=10.0, out=str(tmp_path)))
+    assert s.dropped == [] and s.failed_updates == 0
+    assert s.max_error_m["bottle"] < 1e-3
+    if goal == (5.0, 0.0, 0.0):  # reachable: it gets there
+        assert s.goal_distance_m < 1e-3
