@@ -123,7 +123,7 @@ class ControllerConfig(Strict):
     solver: Literal[SOLVERS] = DEFAULT_SOLVER
     balancing: Literal["auto", "forces", "cone"] = "auto"
     weights: Weights = Weights()
-    tracking_saturation: float | None = Field(1.0, gt=0, le=MAX_TRACKING_SATURATION)
+    tracking_saturation: float | None = Field(2.25, gt=0, le=MAX_TRACKING_SATURATION)
     line_search: bool = True
     slack: Slack = Slack()
     qp_tolerance: float = Field(1e-7, ge=1e-12, le=1e-2)
