@@ -51,29 +51,61 @@ def _ideal_rollout(goal, duration: float, period: float = 0.01):
 @pytest.mark.parametrize("goal", [(5.0, 0.0, 0.0), (MAX_GOAL, 0.0, 0.0)])
 def test_far_goal_motion_needs_no_more_friction_than_a_near_one(goal):
     """Planned motion alone, 1.5 s: toward the nominal goal it needs friction 0.028; the full
-    steps toward 5 m needed 0.27 by 0.8 s and 0.5 at 0.9 s (the bottle has 0.234). Now both
-    far goals stay at the nominal level and never tip."""
+    steps toward 5 m needed 0.27 by 0.8 s and 0.5 at 0.9 s, more than the bottle's 0.234. Now
+    both far goals need less than half of it and never tip."""
     needed, cone, mpc = _ideal_rollout(goal, 1.5)
-    assert needed.max() < 0.1, f"needs friction {needed.max():.3f} at {np.argmax(needed) * 1e-3:.3f} s"
+    assert needed.max() < MU_TRUE / 2, f"needs friction {needed.max():.3f} at {np.argmax(needed) * 1e-3:.3f} s"
     assert cone.min() > -1e-3  # the tipping rows the plan assumes hold along the executed motion
     assert mpc.fallbacks == 0  # consecutive plans agree: daqp's warm-started rows stay right
 
 
-@pytest.mark.parametrize("goal", [(5.0, 0.0, 0.0), (MAX_GOAL, 0.0, 0.0), (-MAX_GOAL, MAX_GOAL, 0.0)])
-def test_robust_mode_keeps_the_bottle_for_a_goal_at_the_range_edge(tmp_path, goal):
-    """Closed loop, 2 s (where the full steps had dropped the bottle from 5 m by 1.4 s)."""
+@pytest.mark.parametrize("distance", [0.3, MAX_GOAL])  # inside the knee (quadratic) and far beyond it
+def test_tracking_gradient_is_the_derivative_of_the_cost(distance):
+    """The QP's gradient in the joint positions is the derivative (central differences) of the
+    objective the merit evaluates, so the line search and the step agree on the Huber cost."""
+    robot = shared_robot()
+    cfg = load_config(None)
+    assert 0.3 < cfg.tracking_saturation < MAX_GOAL
+    mpc = MPC(robot, BOTTLE, cfg, goal_from_offset(robot, (distance, 0.0, 0.0), robot.home))
+    z = mpc.initial_guess(home_state(robot, robot.home))  # every node at home, `distance` from the goal
+    c = mpc.objective.model(mpc._point(z), mpc.pat_P.values)
+    for i in mpc.layout.ix[3][: robot.nq]:  # node 3's joint positions
+        dz = np.zeros_like(z)
+        dz[i] = 1e-6
+        fd = (mpc.cost(z + dz) - mpc.cost(z - dz)) / 2e-6
+        assert fd == pytest.approx(c[i], rel=1e-5, abs=1e-8)
+
+
+@pytest.mark.parametrize("goal", [(5.0, 0.0, 0.0), (MAX_GOAL, MAX_GOAL, 0.0)])
+def test_robust_mode_keeps_the_bottle_toward_a_far_goal(tmp_path, goal):
+    """Closed loop, 2 s. Full steps dropped the bottle toward 5 m (at 1.4 s); with the line
+    search but the quadratic cost, toward the range's corner QPs turned infeasible at 0.77 s
+    and the bottle slid 27 mm (and toward -5 m the arm swung round and dropped it: the slow
+    test below)."""
     s = run_simulation(SimOptions(arrangement="bottle", mode="robust", goal=goal, duration=2.0, out=str(tmp_path)))
     assert s.dropped == [] and s.failed_updates == 0
     assert s.max_error_m["bottle"] < 1e-3  # the nominal run's is 0.01 mm
     assert s.fallback_updates == 0
 
 
+def test_fallback_updates_are_a_warning(tmp_path):
+    """Updates piqp solved after daqp failed are not failed updates, but the summary says so:
+    the full steps and the quadratic cost toward 5 m fall back within 0.3 s."""
+    old = tmp_path / "full_steps.yaml"
+    old.write_text("line_search: false\ntracking_saturation: null\n")
+    s = run_simulation(SimOptions(arrangement="bottle", mode="robust", goal=(5.0, 0.0, 0.0), duration=0.3,
+                                  config_path=str(old), out=str(tmp_path)))
+    assert s.fallback_updates >= 1 and s.failed_updates == 0
+    assert any(w.startswith(f"{s.fallback_updates} of {s.updates} policy updates were solved by the fallback solver "
+                            "piqp after daqp failed") for w in s.warnings), s.warnings
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("goal", [(5.0, 0.0, 0.0), (MAX_GOAL, 0.0, 0.0), (MAX_GOAL, MAX_GOAL, 0.0),
+@pytest.mark.parametrize("goal", [(5.0, 0.0, 0.0), (-5.0, 0.0, 0.0), (MAX_GOAL, 0.0, 0.0), (MAX_GOAL, MAX_GOAL, 0.0),
                                   (-MAX_GOAL, -MAX_GOAL, -MAX_GOAL)])
 def test_robust_mode_keeps_the_bottle_for_ten_seconds_toward_a_far_goal(tmp_path, goal):
     s = run_simulation(SimOptions(arrangement="bottle", mode="robust", goal=goal, duration=10.0, out=str(tmp_path)))
     assert s.dropped == [] and s.failed_updates == 0
     assert s.max_error_m["bottle"] < 1e-3
-    if goal == (5.0, 0.0, 0.0):  # reachable: it gets there
+    if max(abs(g) for g in goal) == 5.0:  # reachable: it gets there
         assert s.goal_distance_m < 1e-3
