@@ -4,8 +4,10 @@ step of an update): robust mode keeps the bottle however far the goal is.
 The failure these catch: with a far goal every policy update took the full SQP step. The
 balancing rows are quadratic in the joint velocities, so a step that changes them a lot leaves
 the linearisation that predicted it balanced; the iterates chattered at the jerk limit and the
-bottle slid off (``upright sim --goal 5,0,0`` dropped it at 1.36 s). Each update's step is now
-halved until the L1 merit does not increase (``line_search`` in the controller configuration).
+bottle slid off (``upright sim --goal 5,0,0`` dropped it at 1.39 s). And the goal's pull, which
+the penalised balancing rows are traded against, grew with the distance. Each update's step is
+now halved until the L1 merit does not increase (``line_search``), and EE tracking is Huber
+beyond ``tracking_saturation`` (both in the controller configuration).
 """
 
 import numpy as np
