@@ -368,8 +368,8 @@ class _ControlLoop:
                                     "the statuses are in /mpc/stats)")
         if summary.fallback_updates:  # solved, so not failed; but a run full of them had plans that disagreed
             summary.warnings.append(f"{summary.fallback_updates} of {len(self.compute)} policy updates were solved by the "
-                                    f"fallback solver piqp after daqp failed on the condensed QP (slower; consecutive "
-                                    f"plans that differ a lot do this; the statuses are in /mpc/stats)")
+                                    "fallback solver piqp after daqp failed on the condensed QP (slower; consecutive "
+                                    "plans that differ a lot do this; the statuses are in /mpc/stats)")
         if self.ran_out_at is not None:
             summary.warnings.append(f"the plan in force ran out at {self.ran_out_at:.2f} s (no update succeeded for a "
                                     f"horizon): the commands braked to rest for {summary.braking_s:.2f} s")
