@@ -5,6 +5,7 @@ Library errors (:class:`UprightError`) become one-line messages with exit status
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
@@ -17,7 +18,6 @@ import click
 
 from . import __version__
 from .errors import UprightError
-from .vocabulary import MODES
 
 
 class UserError(click.ClickException):
@@ -119,89 +119,78 @@ def _exit_interrupted():
     sys.exit(130)
 
 
-class GoalType(click.ParamType):
-    """A goal offset ``dx,dy,dz`` [m] relative to the initial EE position."""
+class OptionType(click.ParamType):
+    """A run option's command-line type: the word is read by :meth:`Option.parse` and checked
+    by the option's own bounds (:data:`upright_cli.sim.options.OPTIONS`), so the command line
+    refuses exactly what the Python API and campaigns refuse."""
 
-    name = "dx,dy,dz"
-
-    def convert(self, value, param, ctx):
-        if isinstance(value, tuple):
-            return value
-        try:
-            parts = tuple(float(p) for p in str(value).split(","))
-        except ValueError:
-            parts = ()
-        if len(parts) != 3 or not all(math.isfinite(p) for p in parts):
-            self.fail(f"expected three numbers dx,dy,dz in metres, got {value!r}", param, ctx)
-        if any(abs(p) > 20.0 for p in parts):  # sim.MAX_GOAL
-            self.fail(f"each component must be within ±20 m, got {value!r}", param, ctx)
-        return parts
-
-
-class FiniteRange(click.FloatRange):
-    """A float range that also refuses NaN and ±inf (NaN passes every comparison)."""
+    def __init__(self, option):
+        self.option = option
+        self.name = {"goal": "dx,dy,dz", "latency": "none|measured|SECONDS", "integer": "INTEGER"}.get(option.kind, "FLOAT")
 
     def convert(self, value, param, ctx):
-        rv = super().convert(value, param, ctx) if not isinstance(value, float) or math.isfinite(value) else value
-        if not math.isfinite(rv):
-            self.fail(f"{value!r} is not a finite number", param, ctx)
-        return rv
+        v = self.option.parse(value)
+        problem = self.option.problem(v)
+        if problem:
+            self.fail(problem, param, ctx)
+        return v
 
 
-def _solvers() -> tuple[str, ...]:
-    from .mpc.config import SOLVERS
+def _option_table():
+    from .sim.options import OPTIONS, SimOptions
 
-    return SOLVERS
-
-
-class LatencyType(click.ParamType):
-    """``none``, ``measured`` or a fixed delay in seconds."""
-
-    name = "none|measured|SECONDS"
-
-    def convert(self, value, param, ctx):
-        if not isinstance(value, str) or value in ("none", "measured"):
-            return value
-        try:
-            delay = float(value)
-        except ValueError:
-            delay = math.nan
-        if not (math.isfinite(delay) and 0 <= delay <= 1):
-            self.fail(f"expected none, measured or a delay in [0, 1] s, got {value!r}", param, ctx)
-        return delay
+    defaults = {f.name: f.default for f in dataclasses.fields(SimOptions)}
+    return OPTIONS, defaults
 
 
-LATENCY = LatencyType()
-GOAL = GoalType()
-SOLVER_CHOICE = click.Choice(_solvers())
-SEED = click.IntRange(0, 2**32 - 1)
-MODE_CHOICE = click.Choice(list(MODES))
+OPTIONS, _DEFAULTS = _option_table()
+#: Command-line flags of the run options whose flag is not ``--`` + the name with dashes.
+_FLAGS = {"arrangement": ("--arrangement", "-a"), "robot": ("--robot", "-r"), "mode": ("--constraints", "-c"),
+          "goal": ("--goal", "-g"), "config_path": ("--config",), "duration": ("--duration", "-d"), "out": ("--out", "-o")}
 
 
-ROBOT_OPTION = click.option(
-    "--robot", "-r", "robot", default=None, metavar="FILE|NAME",
-    help="Robot file, or the name of a shipped one (thing, ur10, panda) [default: thing, the paper's Ridgeback + UR10].")
+def run_option(name: str, *, help: str | None = None, **extra):
+    """The click option of the run option ``name``: flags, type, default and help all from its
+    one declaration (:data:`OPTIONS`); the bounds are appended to the help text."""
+    o, default = OPTIONS[name], _DEFAULTS[name]
+    flags = _FLAGS.get(name, ("--" + name.replace("_", "-"),))
+    text = help or o.help
+    kw: dict = {"default": default, "help": text}
+    if o.kind == "flag":
+        kw["is_flag"] = True
+    elif o.kind == "choice":
+        kw["type"] = click.Choice(list(o.options()))
+    elif o.kind in ("number", "integer", "latency", "goal"):
+        kw["type"] = OptionType(o)
+        if o.kind != "goal":
+            kw["help"] = f"{text} Range: {o.range_text() if o.kind != 'integer' else f'[{o.lo:g}, {o.hi:.0f}]'}."
+    elif o.kind == "path" and name in ("config_path", "scenario"):
+        kw["type"] = click.Path(dir_okay=False)
+    elif name == "out":
+        kw["type"] = click.Path(file_okay=False)
+    if name == "robot":
+        kw["metavar"] = "FILE|NAME"
+    if o.kind == "goal":  # shown and typed as on the command line
+        kw["default"] = ",".join(f"{g:g}" for g in default)
+    if default is not None and o.kind != "flag":
+        kw["show_default"] = True
+    kw.update(extra)
+    return click.option(*flags, name, **kw)
+
+
+GOAL = OptionType(OPTIONS["goal"])
+SOLVER_CHOICE = click.Choice(list(OPTIONS["solver"].options()))
+MODE_CHOICE = click.Choice(list(OPTIONS["mode"].options()))
+ROBOT_OPTION = run_option("robot")
+#: The options of ``upright sim`` beyond :func:`run_options`, in the order --help lists them.
+SIM_OPTIONS = ("duration", "out", "name", "seed", "mu_noise", "latency", "compensate_latency", "mu_scale", "mass_error",
+               "com_error", "pose_error", "vibration", "tracking_lag", "gui")
 
 
 def run_options(f):
     """The options that define a controller run, shared by ``plan`` and ``sim``."""
-    for opt in reversed([
-        ROBOT_OPTION,
-        click.option("--arrangement", "-a", default="bottle", show_default=True,
-                     help="Arrangement file, or the name of a shipped one (bottle, arch, cups, dice, box, wedge)."),
-        click.option("--constraints", "-c", "mode", type=MODE_CHOICE, default=None,
-                     help="Balancing constraints [default: the config's mode, robust]."),
-        click.option("--goal", "-g", type=GOAL, default="2,0,-0.25", show_default=True,
-                     help="Goal offset of the EE from its initial position, world frame [m]."),
-        click.option("--solver", type=SOLVER_CHOICE, default=None,
-                     help="QP solver [default: the config's, auto: daqp on the condensed QP without contact-force variables, "
-                          "else piqp]; piqp-ldlt and piqp-multistage fix piqp's KKT solver."),
-        click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
-                     help="Controller configuration YAML overriding the shipped defaults."),
-        click.option("--scenario", type=click.Path(dir_okay=False), default=None,
-                     help="Scenario file with static obstacles."),
-    ]):
-        f = opt(f)
+    for name in reversed(("robot", "arrangement", "mode", "goal", "solver", "config_path", "scenario")):
+        f = run_option(name)(f)
     return f
 
 
@@ -389,42 +378,19 @@ def plan(robot, arrangement, mode, goal, solver, config_path, scenario, iteratio
         click.echo(f"  plot: {plot_path}")
 
 
+def sim_options(f):
+    """The options of ``upright sim`` beyond :func:`run_options` (:data:`SIM_OPTIONS`)."""
+    for name in reversed(SIM_OPTIONS):
+        f = run_option(name)(f)
+    return f
+
+
 @main.command()
 @run_options
-@click.option("--duration", "-d", type=FiniteRange(min=0, max=3600, min_open=True), default=10.0, show_default=True,
-              help="Simulated time [s], at most 3600.")
-@click.option("--out", "-o", default="runs", show_default=True, type=click.Path(file_okay=False),
-              help="Directory for the run's MCAP log.")
-@click.option("--name", default=None,
-              help="Log file name prefix, a plain file name [default: arrangement-mode-goal].")
-@click.option("--seed", default=0, show_default=True, type=SEED, help="Seed of the run's random perturbations.")
-@click.option("--mu-noise", default=0.0, show_default=True, type=FiniteRange(0, 1),
-              help="Relative std. dev. of seeded perturbations of the simulated friction coefficients.")
-@click.option("--latency", type=LATENCY, default="none", show_default=True,
-              help="none: plans apply at once (as in the paper's simulations); measured: after their compute "
-                   "time; a number: after that fixed delay [s].")
-@click.option("--compensate-latency", is_flag=True,
-              help="Plan each update from the state predicted for when its plan takes effect (the fixed "
-                   "--latency, or the previous update's compute time with measured).")
-@click.option("--mu-scale", type=FiniteRange(0.01, 10), default=1.0, show_default=True,
-              help="Disturbance: every simulated friction coefficient is this times the file's mu.")
-@click.option("--mass-error", type=FiniteRange(0, 0.9), default=0.0, show_default=True,
-              help="Disturbance: each object's true mass is nominal x U[1-R, 1+R] (seeded).")
-@click.option("--com-error", type=FiniteRange(0, 0.1), default=0.0, show_default=True,
-              help="Disturbance: each object's true CoM is moved by U[-D, D] per axis [m] (seeded).")
-@click.option("--pose-error", type=FiniteRange(0, 0.1), default=0.0, show_default=True,
-              help="Disturbance: each object starts off its placement by U[-D, D] in x and y [m] (seeded).")
-@click.option("--vibration", type=FiniteRange(0, 50), default=0.0, show_default=True,
-              help="Disturbance: 5-30 Hz base vibration growing with base speed; the RMS EE acceleration "
-                   "at 1 m/s [m/s^2] (seeded).")
-@click.option("--tracking-lag", type=FiniteRange(0, 1), default=None,
-              help="Disturbance: joints follow the velocity command (sent at 125 Hz) through a first-order "
-                   "lag of this time constant [s] [default: ideal tracking].")
-@click.option("--gui", is_flag=True, help="Watch in the PyBullet window (needs a display).")
+@sim_options
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @translate_errors
-def sim(robot, arrangement, mode, goal, solver, config_path, scenario, duration, out, name, seed, mu_noise, latency,
-        compensate_latency, mu_scale, mass_error, com_error, pose_error, vibration, tracking_lag, gui, as_json):
+def sim(as_json, **options):
     """Closed-loop PyBullet simulation of the balancing MPC, logged to an MCAP file.
 
     The robot starts at home with the objects at rest on the tray and moves the tray toward
@@ -433,15 +399,12 @@ def sim(robot, arrangement, mode, goal, solver, config_path, scenario, duration,
     """
     from .sim import SimOptions, Simulation
 
-    opt = SimOptions(arrangement=arrangement, robot=robot, mode=mode, goal=goal, duration=duration, solver=solver,
-                     config_path=config_path, scenario=scenario, out=out, name=name, seed=seed, mu_noise=mu_noise,
-                     gui=gui, latency=latency, compensate_latency=compensate_latency, mu_scale=mu_scale, mass_error=mass_error, com_error=com_error,
-                     pose_error=pose_error, vibration=vibration, tracking_lag=tracking_lag)
+    opt = SimOptions(**options)
     simulation = Simulation(opt)  # bad input fails here, before any progress output
     early = list(simulation.warnings)
     for w in early:  # before a long run, not after it
         click.echo(f"warning: {w}", err=True)
-    steps = int(round(duration / opt.control_period))
+    steps = int(round(opt.duration / opt.control_period))
     with click.progressbar(length=steps, label="simulating", file=sys.stderr, show_eta=False) as bar:
         last = [0]
 

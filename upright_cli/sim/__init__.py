@@ -4,7 +4,8 @@ One concept per module, depending one way (options, summary, metrics, naming, wo
 tracker know nothing of the others; the loop uses summary, metrics, naming and tracker;
 the set-up uses options, world and the loop):
 
-- :mod:`.options`: :class:`SimOptions`, everything that defines a run, and its checks.
+- :mod:`.options`: :class:`SimOptions`, everything that defines a run, and :data:`OPTIONS`, each
+  option's type, bounds and help declared once (the API, the CLI and campaigns check through it).
 - :mod:`.world`: the PyBullet scene at 1 kHz (robot, objects, markers, balls) and the
   per-body friction that makes PyBullet's products match every contact's mu.
 - :mod:`.metrics`: the object error ‖r(t) - r(0)‖ [m] of the CoM in the tray frame, and the
@@ -21,14 +22,14 @@ the set-up uses options, world and the loop):
 
 from .metrics import HALF_TRAY, is_dropped, object_errors
 from .naming import goal_text, log_path
-from .options import (LATENCIES, MAX_DURATION, MAX_GOAL, MAX_LATENCY, MAX_SEED, NAME_PATTERN, SimOptions, check_options,
-                      option_problems)
+from .options import (LATENCIES, MAX_DURATION, MAX_GOAL, MAX_LATENCY, MAX_SEED, NAME_PATTERN, OPTIONS, CampaignTag, Option,
+                      SimOptions, check_options, log_identity, option_problems, options_digest, pydantic_type)
 from .simulation import Simulation, run_simulation
 from .summary import COMPUTE_WINDOW_S, SimSummary
 from .tracker import ScenarioTracker
 from .world import FAR_MARKER, World, friction_assignment
 
-__all__ = ["COMPUTE_WINDOW_S", "FAR_MARKER", "HALF_TRAY", "LATENCIES", "MAX_DURATION", "MAX_GOAL", "MAX_LATENCY", "MAX_SEED",
+__all__ = ["COMPUTE_WINDOW_S", "OPTIONS", "CampaignTag", "Option", "log_identity", "options_digest", "pydantic_type", "FAR_MARKER", "HALF_TRAY", "LATENCIES", "MAX_DURATION", "MAX_GOAL", "MAX_LATENCY", "MAX_SEED",
            "NAME_PATTERN", "ScenarioTracker", "SimOptions", "SimSummary", "Simulation", "World", "check_options",
            "friction_assignment", "goal_text", "is_dropped", "log_path", "object_errors", "option_problems",
            "run_simulation"]

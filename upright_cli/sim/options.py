@@ -1,19 +1,45 @@
-"""A run's options and their checks (docs/design.md §Simulation, §Input files).
+"""A run's options: each declared once, with its type, bounds, unit and help text
+(docs/design.md §Simulation, §Input files).
 
-:class:`SimOptions` is everything that defines a run and is recorded in its log;
-:func:`option_problems` checks each value against its type and bounds (lengths in [m], times
-in [s], accelerations in [m/s²]) before anything is read or built.
+:class:`SimOptions` is everything that defines a run and is recorded in its log (the Python
+API). :data:`OPTIONS` declares every one of its fields once (:class:`Option`: kind, bounds
+[lo, hi] in the option's unit, help text), and everything that checks a run option derives
+from that table:
+
+- :func:`option_problems` / :func:`check_options` check a :class:`SimOptions` (the API);
+- ``upright_cli.cli`` builds the ``plan`` and ``sim`` options' click types, defaults and help
+  from it (:meth:`Option.parse` turns the command line's text into the value checked here);
+- ``upright_cli.campaign`` types its grid keys (``goals``, ``duration``, ``seed``, ``mu_noise``)
+  with :func:`pydantic_type` and checks every run, overrides included, with
+  :func:`option_problems`.
+
+Lengths in [m], times in [s], accelerations in [m/s²].
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from ..disturbances import NOMINAL, Disturbances
 from ..errors import UprightError, short_repr
 from ..vocabulary import MODES
+
+
+@dataclass(frozen=True)
+class CampaignTag:
+    """The campaign a run belongs to, recorded in its log: the campaign's name, its file, and
+    the first 16 hex digits of the SHA-256 of that file's bytes."""
+
+    name: str
+    file: str
+    digest: str
 
 
 @dataclass(frozen=True)
@@ -26,7 +52,9 @@ class SimOptions:
     fixed delay [s] between an update's state and its plan taking effect; compensate_latency:
     each update plans from the state predicted for the time its plan will take effect.
     mu_scale, mass_error, com_error [m], pose_error [m], vibration [m/s²], tracking_lag [s]:
-    the simulator-only disturbances of :mod:`upright_cli.disturbances`.
+    the simulator-only disturbances of :mod:`upright_cli.disturbances`. campaign: the
+    campaign the run is part of (None for a single run); it is provenance, not an option of
+    the run's physics (:func:`options_digest` leaves it out). Bounds: :data:`OPTIONS`.
     """
 
     arrangement: str = "bottle"
@@ -53,78 +81,250 @@ class SimOptions:
     pose_error: float = 0.0
     vibration: float = 0.0
     tracking_lag: float | None = None
+    campaign: CampaignTag | None = None
 
     def disturbances(self):
         """The run's :class:`~upright_cli.disturbances.Disturbances`."""
         return Disturbances(**{name: getattr(self, name) for name in NOMINAL})
 
 
-#: Bounds of a run's options (docs/design.md §Input files).
-MAX_DURATION = 3600.0  # [s]
-MAX_GOAL = 20.0  # |goal offset component| [m]
-MAX_SEED = 2**32 - 1
 #: A run name is one file-name component: it can never point outside the output directory.
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.,+=-]{0,99}$")
 LATENCIES = ("none", "measured")
-MAX_LATENCY = 1.0  # a fixed delay [s]
 
 
 def _number(x) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
+def _solvers() -> tuple[str, ...]:
+    from ..mpc.config import SOLVERS  # the controller's list, read when first needed
+
+    return SOLVERS
+
+
+@dataclass(frozen=True)
+class Option:
+    """One run option: what values it takes, its help text, and its unit.
+
+    kind: "number" (a finite float in [lo, hi], (lo, hi] when ``lo_open``), "integer" (a whole
+    number in [lo, hi]), "goal" (3 finite numbers each within ±hi), "latency" ("none",
+    "measured" or a delay in [lo, hi]), "choice" (one of ``choices``), "flag" (true/false),
+    "text" (a non-empty string: a file or a shipped name), "path" (a non-empty path), "name"
+    (one plain file-name component, :data:`NAME_PATTERN`). nullable: None is allowed (the
+    option's "not set"). ``want`` overrides the generated "must be ..." phrase."""
+
+    name: str
+    kind: str
+    help: str
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    unit: str = ""
+    nullable: bool = False
+    choices: tuple[str, ...] | Callable[[], tuple[str, ...]] = ()
+    want: str = ""
+
+    def options(self) -> tuple[str, ...]:
+        """The values of a "choice" (or the words of a "latency")."""
+        if self.kind == "latency":
+            return LATENCIES
+        return self.choices() if callable(self.choices) else self.choices
+
+    def range_text(self) -> str:
+        """``[lo, hi] unit`` (or ``(lo, hi]``)."""
+        unit = f" {self.unit}" if self.unit else ""
+        return f"{'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}]{unit}"
+
+    def requirement(self) -> str:
+        """What a valid value is, as the rest of "must be ..."."""
+        if self.want:
+            return self.want
+        null = "null or " if self.nullable else ""
+        if self.kind == "number":
+            return f"{null}a finite number in {self.range_text()}"
+        if self.kind == "integer":
+            return f"{null}a whole number in [{self.lo:g}, {self.hi:.0f}]"
+        if self.kind == "goal":
+            return f"3 finite numbers within ±{self.hi:g} {self.unit}"
+        if self.kind == "latency":
+            return f"one of {', '.join(LATENCIES)} or a delay in {self.range_text()}"
+        if self.kind == "choice":
+            return f"{null}one of {', '.join(self.options())}"
+        if self.kind == "flag":
+            return "true or false"
+        if self.kind == "name":
+            return "a plain file name: letters, digits and _ . , + = - (at most 100), no path separators"
+        return f"{null}a path" if self.kind == "path" else f"{null}a non-empty text"
+
+    def _in_range(self, x) -> bool:
+        return (x > self.lo if self.lo_open else x >= self.lo) and x <= self.hi
+
+    def accepts(self, value) -> bool:
+        """Whether ``value`` is valid for this option (its type and bounds)."""
+        if value is None:
+            return self.nullable
+        k = self.kind
+        if k == "number":
+            return _number(value) and self._in_range(value)
+        if k == "integer":
+            return isinstance(value, int) and not isinstance(value, bool) and self.lo <= value <= self.hi
+        if k == "goal":
+            return (isinstance(value, (tuple, list)) and len(value) == 3
+                    and all(_number(g) and abs(g) <= self.hi for g in value))
+        if k == "latency":
+            return (isinstance(value, str) and value in LATENCIES) or (_number(value) and self._in_range(value))
+        if k == "choice":
+            return isinstance(value, str) and value in self.options()
+        if k == "flag":
+            return isinstance(value, bool)
+        if k == "name":
+            return isinstance(value, str) and NAME_PATTERN.match(value) is not None
+        return isinstance(value, str) and value.strip() != ""
+
+    def problem(self, value) -> str | None:
+        """Why ``value`` is not valid ("must be ... (got ...)"), or None if it is."""
+        if self.accepts(value):
+            return None
+        return f"must be {self.requirement()} (got {short_repr(value)})"
+
+    def parse(self, text: str):
+        """The value a command-line word stands for (a number for numeric kinds, a tuple for
+        a goal ``dx,dy,dz``); what cannot be read is returned as is, for :meth:`problem` to
+        refuse. Only the parsing lives here: the bounds are :meth:`accepts`'."""
+        if not isinstance(text, str):
+            return text
+        try:
+            if self.kind == "number" or (self.kind == "latency" and text not in LATENCIES):
+                return float(text)
+            if self.kind == "integer":
+                return int(text)
+            if self.kind == "goal":
+                parts = tuple(float(p) for p in text.split(","))
+                return parts if len(parts) == 3 else text
+        except ValueError:
+            return text
+        return text
+
+
+_DISTURBANCE = "Disturbance: "
+#: Every run option, declared once (the order of SimOptions' fields).
+OPTIONS: dict[str, Option] = {o.name: o for o in (
+    Option("arrangement", "text", "Arrangement file, or the name of a shipped one (bottle, arch, cups, dice, box, wedge).",
+           want="a file or a shipped name"),
+    Option("robot", "text", "Robot file, or the name of a shipped one (thing, ur10, panda) [default: thing, the paper's "
+           "Ridgeback + UR10].", nullable=True, want="a robot file or a shipped robot's name"),
+    Option("mode", "choice", "Balancing constraints [default: the config's mode, robust].", nullable=True,
+           choices=MODES),
+    Option("goal", "goal", "Goal offset of the EE from its initial position, world frame [m].", hi=20.0, unit="m"),
+    Option("duration", "number", "Simulated time [s].", lo=0.0, hi=3600.0, lo_open=True, unit="s"),
+    Option("solver", "choice", "QP solver [default: the config's, auto: daqp on the condensed QP without "
+           "contact-force variables, else piqp]; piqp-ldlt and piqp-multistage fix piqp's KKT solver.",
+           nullable=True, choices=_solvers),
+    Option("config_path", "path", "Controller configuration YAML overriding the shipped defaults.", nullable=True),
+    Option("scenario", "path", "Scenario file: the base's start (base_home), static obstacle spheres, sudden spheres "
+           "that appear or jump mid-run (the controller learns of them then), and thrown balls it must dodge.",
+           nullable=True),
+    Option("out", "path", "Directory for the run's MCAP log.", want="a directory path"),
+    Option("name", "name", "Log file name prefix, a plain file name [default: arrangement-mode-goal].", nullable=True),
+    Option("seed", "integer", "Seed of the run's random perturbations.", lo=0, hi=2**32 - 1),
+    Option("mu_noise", "number", "Relative std. dev. of seeded perturbations of the simulated friction coefficients.",
+           lo=0.0, hi=1.0),
+    Option("gui", "flag", "Watch in the PyBullet window (needs a display)."),
+    Option("latency", "latency", "none: plans apply at once (as in the paper's simulations); measured: after their "
+           "compute time; a number: after that fixed delay [s].", lo=0.0, hi=1.0, unit="s"),
+    Option("compensate_latency", "flag", "Plan each update from the state predicted for when its plan takes effect "
+           "(the fixed --latency, or the previous update's compute time with measured)."),
+    Option("physics_dt", "number", "Physics time step [s].", lo=1e-4, hi=0.01, unit="s"),
+    Option("control_period", "number", "Time between MPC updates [s], a whole number of physics_dt.", lo=0.001, hi=0.1,
+           unit="s"),
+    Option("log_file", "path", "Exact log path (campaigns).", nullable=True),
+    Option("mu_scale", "number", _DISTURBANCE + "every simulated friction coefficient is this times the file's mu.",
+           lo=0.01, hi=10.0),
+    Option("mass_error", "number", _DISTURBANCE + "each object's true mass is nominal x U[1-R, 1+R] (seeded).",
+           lo=0.0, hi=0.9),
+    Option("com_error", "number", _DISTURBANCE + "each object's true CoM is moved by U[-D, D] per axis [m] (seeded).",
+           lo=0.0, hi=0.1, unit="m"),
+    Option("pose_error", "number", _DISTURBANCE + "each object starts off its placement by U[-D, D] in x and y [m] "
+           "(seeded).", lo=0.0, hi=0.1, unit="m"),
+    Option("vibration", "number", _DISTURBANCE + "5-30 Hz base vibration growing with base speed; the RMS EE "
+           "acceleration at 1 m/s [m/s^2] (seeded).", lo=0.0, hi=50.0, unit="m/s²"),
+    Option("tracking_lag", "number", _DISTURBANCE + "joints follow the velocity command (sent at 125 Hz) through a "
+           "first-order lag of this time constant [s] [default: ideal tracking].", lo=0.0, hi=1.0, unit="s",
+           nullable=True),
+)}
+
+#: Bounds of a run's options, for callers that name one (read from :data:`OPTIONS`).
+MAX_DURATION = OPTIONS["duration"].hi  # [s]
+MAX_GOAL = OPTIONS["goal"].hi  # |goal offset component| [m]
+MAX_SEED = int(OPTIONS["seed"].hi)
+MAX_LATENCY = OPTIONS["latency"].hi  # a fixed delay [s]
+
+
 def option_problems(opt: SimOptions) -> list[tuple[str, str]]:
     """(option, problem) for every option of ``opt`` that is out of its type or bounds (empty if
-    none). Checks values only; the files they name are read when the run is set up."""
-    from ..mpc.config import SOLVERS
-
-    bad: list[tuple[str, str]] = []
-
-    def need(ok: bool, name: str, problem: str):
-        if not ok:
-            bad.append((name, f"{problem} (got {short_repr(getattr(opt, name))})"))
-
-    need(isinstance(opt.arrangement, str) and opt.arrangement.strip() != "", "arrangement", "must be a file or a shipped name")
-    need(opt.robot is None or (isinstance(opt.robot, str) and opt.robot.strip() != ""), "robot",
-         "must be a robot file or a shipped robot's name")
-    need(opt.mode is None or opt.mode in MODES, "mode", f"must be one of {', '.join(MODES)}")
-    goal_ok = isinstance(opt.goal, (tuple, list)) and len(opt.goal) == 3 and all(_number(g) for g in opt.goal)
-    need(goal_ok and all(abs(g) <= MAX_GOAL for g in opt.goal), "goal", f"must be 3 finite numbers within ±{MAX_GOAL:g} m")
-    need(_number(opt.duration) and 0 < opt.duration <= MAX_DURATION, "duration", f"must be in (0, {MAX_DURATION:g}] s")
-    need(opt.solver is None or opt.solver in SOLVERS, "solver", f"must be one of {', '.join(SOLVERS)}")
-    for name in ("config_path", "scenario", "log_file"):
-        need(getattr(opt, name) is None or (isinstance(getattr(opt, name), str) and getattr(opt, name) != ""), name,
-             "must be a path")
-    need(isinstance(opt.out, str) and opt.out != "", "out", "must be a directory path")
-    need(opt.name is None or (isinstance(opt.name, str) and NAME_PATTERN.match(opt.name) is not None), "name",
-         "must be a plain file name: letters, digits and _ . , + = - (at most 100), no path separators")
-    need(isinstance(opt.seed, int) and not isinstance(opt.seed, bool) and 0 <= opt.seed <= MAX_SEED, "seed",
-         f"must be a whole number in [0, {MAX_SEED}]")
-    need(_number(opt.mu_noise) and 0 <= opt.mu_noise <= 1, "mu_noise", "must be a number in [0, 1]")
-    need(isinstance(opt.gui, bool), "gui", "must be true or false")
-    need(opt.latency in LATENCIES or (_number(opt.latency) and 0 <= opt.latency <= MAX_LATENCY), "latency",
-         f"must be one of {', '.join(LATENCIES)} or a delay in [0, {MAX_LATENCY:g}] s")
-    need(isinstance(opt.compensate_latency, bool), "compensate_latency", "must be true or false")
-    need(_number(opt.mu_scale) and 0.01 <= opt.mu_scale <= 10, "mu_scale", "must be a number in [0.01, 10]")
-    need(_number(opt.mass_error) and 0 <= opt.mass_error <= 0.9, "mass_error", "must be a number in [0, 0.9]")
-    need(_number(opt.com_error) and 0 <= opt.com_error <= 0.1, "com_error", "must be in [0, 0.1] m")
-    need(_number(opt.pose_error) and 0 <= opt.pose_error <= 0.1, "pose_error", "must be in [0, 0.1] m")
-    need(_number(opt.vibration) and 0 <= opt.vibration <= 50, "vibration", "must be in [0, 50] m/s²")
-    need(opt.tracking_lag is None or (_number(opt.tracking_lag) and 0 <= opt.tracking_lag <= 1), "tracking_lag",
-         "must be null or in [0, 1] s")
-    need(_number(opt.physics_dt) and 1e-4 <= opt.physics_dt <= 0.01, "physics_dt", "must be in [0.0001, 0.01] s")
-    period_ok = _number(opt.control_period) and 0.001 <= opt.control_period <= 0.1
-    if period_ok and _number(opt.physics_dt) and opt.physics_dt > 0:
-        ratio = opt.control_period / opt.physics_dt
-        period_ok = round(ratio) >= 1 and abs(ratio - round(ratio)) < 1e-6
-    need(period_ok, "control_period", "must be in [0.001, 0.1] s and a whole number of physics_dt")
+    none), each checked by its :data:`OPTIONS` entry, and the one rule between two options:
+    control_period is a whole number of physics_dt. Checks values only; the files they name
+    are read when the run is set up."""
+    bad = [(name, p) for name, o in OPTIONS.items() if (p := o.problem(getattr(opt, name))) is not None]
+    c, h = opt.control_period, opt.physics_dt
+    if not any(name in ("control_period", "physics_dt") for name, _ in bad):
+        ratio = c / h
+        if round(ratio) < 1 or abs(ratio - round(ratio)) >= 1e-6:
+            bad.append(("control_period", f"must be a whole number of physics_dt ({h:g} s) (got {short_repr(c)})"))
+    if opt.campaign is not None and not isinstance(opt.campaign, CampaignTag):
+        bad.append(("campaign", f"must be a CampaignTag or None (got {short_repr(opt.campaign)})"))
     return bad
 
 
 def check_options(opt: SimOptions, source: str = "") -> None:
     """Raise :class:`UprightError` naming the first bad option of ``opt`` (prefixed with
-    ``source``, e.g. a campaign file and run)."""
+    ``source``)."""
     bad = option_problems(opt)
     if bad:
         name, problem = bad[0]
         raise UprightError(f"{source}option '{name}': {problem}")
+
+
+def pydantic_type(name: str) -> Any:
+    """A pydantic field type for the option ``name`` in another schema (a campaign's grid
+    keys): any value, checked by the option's own :meth:`Option.problem`, so the schema's
+    bounds are the option's."""
+    from typing import Annotated
+
+    from pydantic import BeforeValidator
+    from pydantic_core import PydanticCustomError
+
+    option = OPTIONS[name]
+
+    def check(value):
+        if not option.accepts(value):
+            raise PydanticCustomError("run_option", "must be {want}", {"want": option.requirement()})
+        return tuple(value) if option.kind == "goal" else value
+
+    return Annotated[Any, BeforeValidator(check)]
+
+
+#: Options that say where a run is written or how it is watched, not what it computes: the
+#: digest of a run leaves them out (and leaves out the campaign tag, which changes with any
+#: byte of the campaign file).
+_NOT_DIGESTED = ("out", "log_file", "name", "gui", "campaign")
+
+
+def options_digest(opt: SimOptions) -> str:
+    """First 16 hex digits of the SHA-256 of the canonical JSON (sorted keys, no spaces) of the
+    options that decide a run's result (all but :data:`_NOT_DIGESTED`); the goal as a list of
+    floats and every number as JSON writes it, so equal options give equal digests."""
+    d = {f.name: getattr(opt, f.name) for f in dataclasses.fields(opt) if f.name not in _NOT_DIGESTED}
+    d["goal"] = [float(g) for g in d["goal"]]
+    text = json.dumps(d, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def log_identity(opt: SimOptions) -> dict:
+    """The keys a run adds to its log's ``upright`` metadata record: ``options_digest``
+    (:func:`options_digest`) and, for a campaign's run, ``campaign`` = {name, file, digest}."""
+    keys: dict = {"options_digest": options_digest(opt)}
+    if opt.campaign is not None:
+        keys["campaign"] = dataclasses.asdict(opt.campaign)
+    return keys
