@@ -56,15 +56,15 @@ def test_an_error_raised_in_a_worker_reaches_the_parent_intact(tmp_path):
 
 
 @pytest.mark.parametrize("override,needle", [
-    ("mu_noise: abc", "option 'mu_noise'"),
-    ("mu_noise: .nan", "option 'mu_noise'"),
-    ("physics_dt: 0", "option 'physics_dt'"),
-    ("physics_dt: -0.001", "option 'physics_dt'"),
-    ("control_period: 0.0155", "option 'control_period'"),
-    ("latency: bogus", "option 'latency'"),
-    ("compensate_latency: 1", "option 'compensate_latency'"),
-    ("solver: no-such-solver", "option 'solver'"),
-    ("scenario: 5", "option 'scenario'"),
+    ("mu_noise: abc", "run 'bottle-robust-g0_0_0-r0': field 'mu_noise'"),
+    ("mu_noise: .nan", "run 'bottle-robust-g0_0_0-r0': field 'mu_noise'"),
+    ("physics_dt: 0", "run 'bottle-robust-g0_0_0-r0': field 'physics_dt'"),
+    ("physics_dt: -0.001", "run 'bottle-robust-g0_0_0-r0': field 'physics_dt'"),
+    ("control_period: 0.0155", "run 'bottle-robust-g0_0_0-r0': field 'control_period'"),
+    ("latency: bogus", "run 'bottle-robust-g0_0_0-r0': field 'latency'"),
+    ("compensate_latency: 1", "run 'bottle-robust-g0_0_0-r0': field 'compensate_latency'"),
+    ("solver: no-such-solver", "run 'bottle-robust-g0_0_0-r0': field 'solver'"),
+    ("scenario: 5", "run 'bottle-robust-g0_0_0-r0': field 'scenario'"),
     ("warp: 9", "overrides.warp"),
 ])
 def test_overrides_are_validated_at_load(tmp_path, override, needle):
@@ -85,7 +85,7 @@ def test_overrides_are_validated_at_load(tmp_path, override, needle):
     ("name: x\narrangements: [bottle, arch, cups]\nmodes: [none, upward, full, robust, aligned]\ngoals: [[0, 0, 0]]\n"
      "repeats: 1000\n", "15000 runs"),
     (GRID.format(name="x") + "duration: .inf\n", "field 'duration'"),
-    ("name: x\narrangements: [bottle]\nmodes: [robust]\ngoals: [[.nan, 0, 0]]\n", "field 'goals.0.0'"),
+    ("name: x\narrangements: [bottle]\nmodes: [robust]\ngoals: [[.nan, 0, 0]]\n", "field 'goals.0': must be 3 finite"),
     ("- a\n- b\n", "expected a mapping"),
 ])
 def test_bad_campaign_files_are_one_line_errors(tmp_path, text, needle):
@@ -266,7 +266,7 @@ def test_sweeps_vary_one_option_at_a_time(tmp_path):
     with pytest.raises(CampaignError, match="field 'sweeps.seed': cannot be swept"):
         load_campaign(bad, tmp_path)
     worse = _write(tmp_path, GRID.format(name="s") + "sweeps:\n  mu_scale: [0.0]\n", "worse.yaml")
-    with pytest.raises(UprightError, match="option 'mu_scale'"):
+    with pytest.raises(UprightError, match="run 'bottle-robust-g0_0_0-mu_scale0-r0': field 'mu_scale'"):
         load_campaign(worse, tmp_path)
 
 

@@ -43,18 +43,19 @@ from typing import Annotated
 
 from pydantic import Field, ValidationError
 
-from .errors import UprightError, short_repr, validation_problem
-from .files import read_yaml
+from .errors import InputProblem, UprightError, short_repr, validation_problem
+from .files import read_bytes, read_yaml
 from .disturbances import SWEPT
-from .sim import SimOptions, check_options, goal_text
+from .sim import OPTIONS, CampaignTag, SimOptions, goal_text, option_problems, options_digest, pydantic_type
 from .vocabulary import Mode, Strict
 
-Goal = Annotated[list[Annotated[float, Field(ge=-20, le=20)]], Field(min_length=3, max_length=3)]
+#: The grid's typed keys: each is the run option's own declaration (upright_cli.sim.options).
+Goal = pydantic_type("goal")
 #: Options a campaign may sweep, one at a time (``sweeps:``), and their nominal values.
 SWEEPABLE = {**SWEPT, "mu_noise": None}
-#: Run options a campaign may override (everything of SimOptions but what the grid sets).
-OVERRIDABLE = {f.name for f in dataclasses.fields(SimOptions)} - {"arrangement", "mode", "goal", "duration", "seed",
-                                                                   "out", "name", "gui", "log_file"}
+#: Run options a campaign may override: every run option but what the grid sets and what
+#: says where a run goes or how it is watched.
+OVERRIDABLE = set(OPTIONS) - {"arrangement", "mode", "goal", "duration", "seed", "out", "name", "gui", "log_file"}
 
 
 class CampaignError(UprightError):
@@ -96,9 +97,9 @@ class CampaignSpec(Strict):
     goals: list[Goal] = []
     scenarios: list[str | None] = [None]
     repeats: int = Field(1, ge=1, le=MAX_REPEATS)
-    duration: float = Field(10.0, gt=0, le=3600)
-    seed: int = Field(0, ge=0, le=2**32 - 1 - MAX_REPEATS)
-    mu_noise: float = Field(0.0, ge=0, le=1)
+    duration: pydantic_type("duration") = 10.0
+    seed: pydantic_type("seed") = 0  # repeat r runs with seed + r, checked as the run's own seed
+    mu_noise: pydantic_type("mu_noise") = 0.0
     overrides: dict = {}
     runs: Annotated[list[ExtraRun], Field(max_length=MAX_RUNS)] = []
     sweeps: dict[str, Annotated[list[float | str | None], Field(min_length=1, max_length=50)]] = {}
@@ -143,9 +144,10 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
     if raw is not None and not isinstance(raw, dict):
         raise CampaignError(f"{source}: expected a mapping with name, arrangements, modes, goals, ...")
     if isinstance(raw, dict):
-        grid = 1
+        grid = 1  # arrangements x modes x goals (any absent or empty: no grid runs) x scenarios
         for key in ("arrangements", "modes", "goals", "scenarios"):
-            grid *= len(raw[key]) if isinstance(raw.get(key), list) and raw[key] else 1
+            given = isinstance(raw.get(key), list)
+            grid *= len(raw[key]) if given else int(key == "scenarios")
         if isinstance(raw.get("sweeps"), dict):
             grid *= 1 + sum(len(v) for v in raw["sweeps"].values() if isinstance(v, list))
         repeats = raw.get("repeats", 1)
@@ -170,14 +172,15 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
             raise CampaignError(f"{source}: field 'exclude.{i}.mode': {ex.mode!r} is not one of the campaign's modes")
     folder = Path(out) / spec.name
     runs: list[CampaignRun] = []
+    tag_of_file = CampaignTag(spec.name, source, _file_digest(path))
 
     def add(arr, mode, goal, repeat, extra, scenario=None, sweep_tag=""):
         scenario = extra.pop("scenario", scenario)
-        for key, value in (("scenario", scenario), ("config_path", extra.get("config_path"))):
-            if value is not None and not (isinstance(value, str) and value):
-                raise CampaignError(f"{source}: option '{key}': must be a path (got {short_repr(value)})")
-        tag = f"-{Path(scenario).stem}" if scenario else ""
+        tag = f"-{Path(scenario).stem}" if isinstance(scenario, str) and scenario else ""
         run_id = f"{Path(arr).stem}-{mode}-g{goal_text(goal)}{tag}{sweep_tag}-r{repeat}"
+        for key, value in (("scenario", scenario), ("config_path", extra.get("config_path"))):
+            if (why := OPTIONS[key].problem(value)) is not None:  # before it is used as a path
+                raise CampaignError(f"{source}: run '{run_id}': field '{key}': {why}")
         if scenario:
             extra["scenario"] = str(_relative_to(path, scenario))
         if extra.get("config_path"):
@@ -186,8 +189,11 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
             extra["robot"] = str(_relative_to(path, extra["robot"]))
         fields = {"mu_noise": spec.mu_noise, **extra}
         opt = SimOptions(arrangement=arr, mode=mode, goal=tuple(float(g) for g in goal), duration=spec.duration,
-                         seed=spec.seed + repeat, out=str(folder), log_file=str(folder / f"{run_id}.mcap"), **fields)
-        check_options(opt, f"{source}: run '{run_id}': ")
+                         seed=spec.seed + repeat, out=str(folder), log_file=str(folder / f"{run_id}.mcap"),
+                         campaign=tag_of_file, **fields)
+        bad = option_problems(opt)
+        if bad:
+            raise CampaignError(f"{source}: run '{run_id}': field '{bad[0][0]}': {bad[0][1]}")
         if run_id in seen:
             raise CampaignError(f"{source}: run '{run_id}' appears twice")
         seen.add(run_id)
@@ -211,6 +217,16 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
     if not runs:
         raise CampaignError(f"{source}: no runs (give arrangements, modes and goals, or runs)")
     return spec, _mark_unloadable(runs)
+
+
+def _file_digest(path) -> str:
+    """First 16 hex digits of the SHA-256 of the campaign file's bytes."""
+    import hashlib
+
+    try:
+        return hashlib.sha256(read_bytes(path)).hexdigest()[:16]
+    except InputProblem:  # read once already, by read_yaml; a file gone since has no digest
+        return ""
 
 
 def _sweep_points(source: str, sweeps: dict, common: dict) -> list[tuple[str, dict]]:
