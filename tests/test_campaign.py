@@ -288,3 +288,159 @@ def test_exclude_leaves_grid_cells_out(tmp_path):
     everything = _write(tmp_path, GRID.format(name="s") + "exclude:\n  - {mode: robust}\n", "all.yaml")
     with pytest.raises(CampaignError, match="no runs"):
         load_campaign(everything, tmp_path)
+
+
+# ---- runs that must not be lost or kept wrongly ------------------------------------------------
+
+
+def test_exactly_max_runs_listed_runs_are_accepted(tmp_path):
+    from upright_cli.campaign import MAX_RUNS
+
+    extra = "".join(f"  - {{arrangement: bottle, mode: robust, goal: [{i // 1000}, 0, 0], repeat: {i % 1000}}}\n"
+                    for i in range(MAX_RUNS))
+    f = _write(tmp_path, "name: many\nduration: 0.1\nruns:\n" + extra)
+    raw = f.read_text()
+    _, runs = within(120, lambda: load_campaign(f, tmp_path))
+    assert len(runs) == MAX_RUNS
+    # one more is refused, counted right
+    g = _write(tmp_path, raw + "  - {arrangement: bottle, mode: none, goal: [0, 0, 0]}\n", "more.yaml")
+    with pytest.raises(CampaignError, match=f"{MAX_RUNS + 1} runs; at most {MAX_RUNS}"):
+        load_campaign(g, tmp_path)
+
+
+def test_a_control_byte_in_one_arrangement_fails_only_its_run(tmp_path):
+    text = (Path(__file__).resolve().parent.parent / "arrangements" / "bottle.yaml").read_text()
+    bad = tmp_path / "ctl.yaml"
+    bad.write_text(text.replace("description:", "# \x01\ndescription:", 1))
+    f = _write(tmp_path, f"name: c0\narrangements: [{bad}, bottle]\nmodes: [robust]\ngoals: [[0, 0, 0]]\nduration: 0.1\n")
+    _, runs = load_campaign(f, tmp_path / "runs")
+    invalid = {r.run_id: r.invalid for r in runs}
+    assert "ctl.yaml" in invalid["ctl-robust-g0_0_0-r0"] and invalid["bottle-robust-g0_0_0-r0"] == ""
+    outcomes = {o.run_id: o.status for o in run_campaign(runs, jobs=1)}
+    assert outcomes == {"ctl-robust-g0_0_0-r0": "failed", "bottle-robust-g0_0_0-r0": "done"}
+
+
+def _meta(path: Path, name: str) -> dict:
+    import json
+
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return {k: json.loads(v) for m in make_reader(f).iter_metadata() if m.name == name for k, v in m.metadata.items()}
+
+
+def test_an_edited_campaign_reruns_the_runs_it_changed(tmp_path):
+    import hashlib
+
+    from upright_cli.sim import options_digest
+
+    text = "name: e\narrangements: [bottle]\nmodes: [robust, none]\ngoals: [[0, 0, 0]]\nduration: 0.1\n"
+    f = _write(tmp_path, text)
+    _, runs = load_campaign(f, tmp_path / "runs")
+    assert {o.status for o in run_campaign(runs, jobs=2)} == {"done"}
+    log = runs[0].log
+    meta = _meta(log, "upright")
+    assert meta["options_digest"] == options_digest(runs[0].options) and len(meta["options_digest"]) == 16
+    assert meta["campaign"] == {"name": "e", "file": str(f), "digest": hashlib.sha256(f.read_bytes()).hexdigest()[:16]}
+    # a comment changes the file's digest, not any run's options: nothing to do
+    f.write_text("# a note\n" + text)
+    _, runs = load_campaign(f, tmp_path / "runs")
+    assert {o.status for o in run_campaign(runs, jobs=2)} == {"skipped"}
+    # the duration, then the seed change: both runs are done again, each old log kept until then
+    for edit, changed in (("duration: 0.1\n", "duration: 0.12\n"), ("modes: [robust, none]\n", "modes: [robust, none]\nseed: 3\n")):
+        text = text.replace(edit, changed)
+        f.write_text(text)
+        _, runs = load_campaign(f, tmp_path / "runs")
+        before = log.stat().st_ino
+        outcomes = run_campaign(runs, jobs=2)
+        assert [o.status for o in outcomes] == ["done", "done"], outcomes
+        assert all("options changed: log replaced" in o.detail for o in outcomes)
+        assert log.stat().st_ino != before and not list((tmp_path / "runs" / "e").glob("*.new"))
+        assert _meta(log, "upright")["options_digest"] == options_digest(runs[0].options)
+    assert read_run(log, topics=()).config["options"]["seed"] == 3
+    # a run added, and one run's overrides changed: those two alone are done
+    f.write_text(text.replace("modes: [robust, none]", "modes: [robust]")
+                 + "runs:\n  - {arrangement: bottle, mode: none, goal: [0, 0, 0], overrides: {mu_scale: 0.5}}\n"
+                 + "  - {arrangement: bottle, mode: none, goal: [1, 0, 0]}\n")
+    _, runs = load_campaign(f, tmp_path / "runs")
+    status = {o.run_id: o.status for o in run_campaign(runs, jobs=2)}
+    assert status == {"bottle-robust-g0_0_0-r0": "skipped", "bottle-none-g0_0_0-r0": "done",
+                      "bottle-none-g1_0_0-r0": "done"}, status
+
+
+def test_a_stale_log_stays_when_its_rerun_fails(tmp_path):
+    text = GRID.format(name="k")
+    f = _write(tmp_path, text)
+    _, runs = load_campaign(f, tmp_path / "runs")
+    run_campaign(runs, jobs=1)
+    old = runs[0].log.read_bytes()
+    # the arch's shared contacts refuse the cone formulation when the MPC is built: the rerun fails
+    cfg = _write(tmp_path, "balancing: cone\n", "cone.yaml")
+    f.write_text(text.replace("[bottle]", "[arch]") + f"overrides: {{config_path: {cfg}}}\n")
+    log = runs[0].log.with_name("arch-robust-g0_0_0-r0.mcap")
+    log.write_bytes(old)  # a complete log of other options in the rerun's place
+    _, runs = load_campaign(f, tmp_path / "runs")
+    (o,) = run_campaign(runs, jobs=1)
+    assert o.status == "failed" and log.read_bytes() == old and not list(log.parent.glob("*.new"))
+
+
+def test_a_second_campaign_on_the_same_folder_is_refused(tmp_path):
+    f = _write(tmp_path, LONG)
+    proc, folder = _start(tmp_path, logs=2)
+    try:
+        logs = {p: p.stat().st_size for p in folder.glob("*.mcap")}
+        r = CliRunner().invoke(main, ["campaign", str(f), "--out", str(tmp_path / "runs"), "-j", "2"])
+        lines = r.output.strip().splitlines()
+        assert r.exit_code == 2 and len(lines) == 1, r.output
+        assert lines[0] == (f"Error: {folder} is in use by another upright campaign (pid {proc.pid}); "
+                            "wait for it or use another --out")
+        # the first campaign's logs are still there and still growing
+        assert all(p.exists() for p in logs)
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)
+        proc.communicate(timeout=60)
+    assert proc.returncode == 130
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process checks read /proc")
+def test_sigterm_to_one_worker_fails_no_other_run(tmp_path):
+    text = "name: q\narrangements: [bottle]\nmodes: [none, upward, full, robust]\ngoals: [[0, 0, 0]]\nduration: 1.5\n"
+    proc, folder = _start(tmp_path, text, logs=2)
+    worker = next(p for p in _children(proc.pid) if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text())
+    os.kill(worker, signal.SIGTERM)
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0 and "failed" not in err.decode(), err.decode()[-2000:]
+    assert "4 run, 0 already complete, 0 failed" in out.decode()
+    assert sorted(p.name for p in folder.glob("*.mcap*")) == sorted(
+        f"bottle-{m}-g0_0_0-r0.mcap" for m in ("none", "upward", "full", "robust"))
+    assert all(log_is_complete(p) for p in folder.glob("*.mcap"))
+
+
+def _interrupted_outside_the_loop(opt):
+    """In a worker: the run as a SIGTERM leaves it when it comes between the run's set-up and its
+    loop, or while its summary is written (the loop's handler raises there; nothing catches it)."""
+    import upright_cli.sim as sim
+    from upright_cli.campaign import _run_one
+    from upright_cli.sim.loop import _Interrupt
+
+    def interrupted(*args, **kwargs):
+        raise _Interrupt
+
+    sim.run_simulation = interrupted
+    return _run_one(opt)
+
+
+def test_a_worker_interrupted_outside_its_loop_takes_no_further_run():
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    from upright_cli.campaign import _worker_init
+    from upright_cli.sim import SimOptions
+
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(1, mp_context=ctx, initializer=_worker_init, initargs=(ctx.Event(), os.getpid())) as pool:
+        first = pool.submit(_interrupted_outside_the_loop, SimOptions())
+        second = pool.submit(os.getpid)  # a queued run: the stopped worker must not take it
+        assert isinstance(first.exception(timeout=120), BrokenProcessPool), first.exception()
+        assert isinstance(second.exception(timeout=120), BrokenProcessPool)

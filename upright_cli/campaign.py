@@ -34,8 +34,10 @@ Runs execute in parallel worker processes; one that fails is reported and the ot
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
+import stat
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -109,15 +111,24 @@ class CampaignSpec(Strict):
 @dataclass(frozen=True)
 class CampaignRun:
     """One run of a campaign: its id (the log's file stem) and its options; ``invalid`` says why
-    it cannot run (a file it names does not load), "" if it can."""
+    it cannot run (a file it names does not load), "" if it can. ``replaces``: the run has a
+    complete log of other options (the campaign file was edited), which stays until the new
+    log is complete: the run is written to :attr:`target` and renamed over :attr:`log`."""
 
     run_id: str
     options: SimOptions
     invalid: str = ""
+    replaces: bool = False
 
     @property
     def log(self) -> Path:
         return Path(self.options.log_file)
+
+    @property
+    def target(self) -> Path:
+        """Where the run writes its log: :attr:`log`, or beside it while it replaces a stale one
+        (a name a report's ``*.mcap`` walk does not pick up)."""
+        return self.log.with_name(self.log.name + ".new") if self.replaces else self.log
 
 
 @dataclass(frozen=True)
@@ -267,6 +278,9 @@ def _mark_unloadable(runs: list[CampaignRun]) -> list[CampaignRun]:
                 problems[kind, name] = ""
             except UprightError as exc:
                 problems[kind, name] = str(exc)
+            except Exception as exc:  # a loader's own failure on one file is still that file's runs' alone
+                first = (str(exc).splitlines() or [""])[0]
+                problems[kind, name] = f"{name}: cannot be loaded ({type(exc).__name__}: {first})"
         return problems[kind, name]
 
     out = []
@@ -291,15 +305,62 @@ def _relative_to(campaign_file, p: str) -> Path:
 
 def log_is_complete(path: Path) -> bool:
     """The run ran to its end: the log has its footer and a summary of an uninterrupted run."""
+    return _read_complete(path) is not None
+
+
+def _read_complete(path: Path):
+    """The log at ``path`` (RunData) if it is complete, else None."""
     from .log import read_run
 
     if not path.exists():
-        return False
+        return None
     try:
         run = read_run(path, topics=())
     except UprightError:
-        return False
-    return run.complete and run.summary is not None and not run.summary.get("interrupted", False)
+        return None
+    complete = run.complete and run.summary is not None and not run.summary.get("interrupted", False)
+    return run if complete else None
+
+
+def recorded_digest(path: Path) -> str | None:
+    """The ``options_digest`` a log's ``upright`` metadata records; for a log written before
+    digests were recorded, the digest of the options its ``config`` metadata holds. None if
+    the log has neither."""
+    import json
+
+    from mcap.reader import make_reader
+
+    from .files import open_regular
+
+    options = None
+    try:
+        with open_regular(path, follow=False) as f:
+            for m in make_reader(f).iter_metadata():
+                if m.name == "upright" and "options_digest" in m.metadata:
+                    return json.loads(m.metadata["options_digest"])
+                if m.name == "config" and "options" in m.metadata:
+                    options = json.loads(m.metadata["options"])
+    except Exception:  # unreadable metadata: no digest, so the run is done again
+        return None
+    return options_digest(options) if isinstance(options, dict) else None
+
+
+def log_state(run: CampaignRun) -> str:
+    """"complete" (a complete log of the run's options), "stale" (a complete log of other
+    options: the campaign file changed since), "not a file" (a link or special file there:
+    never read, nor replaced) or "missing" (no log, or one cut off)."""
+    log = run.log
+    if log.is_symlink() or (log.exists() and not log.is_file()):
+        return "not a file"
+    if _read_complete(log) is None:
+        return "missing"
+    return "complete" if recorded_digest(log) == options_digest(run.options) else "stale"
+
+
+def _remove_own(path: Path) -> None:
+    """Remove a regular file the campaign wrote (a cut-off log); a link there is left alone."""
+    if path.is_file() and not path.is_symlink():
+        path.unlink()
 
 
 #: In a worker process: set once the campaign is stopping (queued runs then do not start).
@@ -342,14 +403,23 @@ def _die_with_parent(parent_pid: int) -> None:
         os._exit(1)
 
 
-def _run_one(opt: SimOptions) -> dict | None:
-    """Worker: one simulation; its summary as a dict (raises on failure); None if the campaign
-    is stopping and the run did not start."""
+def _run_one(opt: SimOptions, write_to: Path | None = None) -> dict | None:
+    """Worker: one simulation (its log at ``write_to`` if given); its summary as a dict
+    (raises on failure); None if the campaign is stopping and the run did not start."""
     from .sim import run_simulation
 
     if _STOP is not None and _STOP.is_set():
         return None
-    summary = run_simulation(opt).as_dict()
+    try:
+        summary = run_simulation(opt, write_to=write_to).as_dict()
+    except Exception:
+        raise  # the run's own failure: reported, and the worker takes the next run
+    except BaseException:
+        # SIGTERM that came while the run was being set up for its loop or summed up after it
+        # (outside the loop's handler) escapes as an exception; returned, it would leave this
+        # worker alive to take a queued run after its pool was stopped, and that run's log would
+        # then be in the way of the run's retry ("File exists")
+        os._exit(1)
     if summary["interrupted"]:
         # SIGTERM (workers ignore SIGINT): from the parent stopping the campaign or, via the
         # parent-death signal, because the parent is gone. The log is closed; this worker must
@@ -370,32 +440,90 @@ class CampaignInterrupted(UprightError):
 
 
 def _prepare(runs: list[CampaignRun], report) -> list[CampaignRun]:
-    """The runs still to do; every other run is reported (invalid, complete, or in the way)."""
+    """The runs still to do; every other run is reported (invalid, complete, or in the way).
+    A complete log of other options than the run's (the file was edited since) is kept until
+    its run's new log is complete (:attr:`CampaignRun.replaces`)."""
     todo = []
     for run in runs:
+        state = "" if run.invalid else log_state(run)
         if run.invalid:
             report(RunOutcome(run.run_id, "failed", run.invalid))
-        elif run.log.is_symlink() or (run.log.exists() and not run.log.is_file()):
-            # checked before anything reads it: a link is never followed, nor deleted
+        elif state == "not a file":  # checked before anything reads it: a link is never followed, nor deleted
             report(RunOutcome(run.run_id, "failed", f"{run.log}: not a regular file; not overwritten"))
-        elif log_is_complete(run.log):
+        elif state == "complete":
             report(RunOutcome(run.run_id, "skipped", "already complete"))
         else:
-            if run.log.exists():  # cut off by an interruption: start that run again
-                run.log.unlink()
+            run = dataclasses.replace(run, replaces=state == "stale")
+            _remove_own(run.target)  # cut off by an interruption: start that run again
             todo.append(run)
     return todo
 
 
+def _finish(run: CampaignRun) -> None:
+    """A run's new log is complete: it replaces the stale one it was written beside."""
+    if run.replaces:
+        os.replace(run.target, run.log)
+
+
 def outcome_of(run: CampaignRun, summary: dict) -> RunOutcome:
     """A finished run's outcome from its summary (as a dict)."""
-    detail = f"max error {max(summary['max_error_m'].values(), default=0.0) * 1e3:.1f} mm" + (
+    detail = ("options changed: log replaced; " if run.replaces else "") + \
+        f"max error {max(summary['max_error_m'].values(), default=0.0) * 1e3:.1f} mm" + (
         f", dropped {', '.join(summary['dropped'])}" if summary["dropped"] else "")
     return RunOutcome(run.run_id, "done", detail)
 
 
 #: The engines a campaign runs on: worker processes on this machine, or Ray tasks.
 ENGINES = ("local", "ray")
+#: The lock file in a campaign's output folder (docs/design.md §Campaigns).
+LOCK_NAME = ".upright-campaign.lock"
+
+
+@contextlib.contextmanager
+def campaign_lock(folders):
+    """Hold an exclusive ``flock`` on ``LOCK_NAME`` in each output folder (created if need be)
+    while the block runs: a second campaign on the same folder would delete the first's
+    in-progress logs as cut off. The holder's pid is written in the file for the message.
+    The lock goes with the process (closed descriptor, or death): nothing to clean up."""
+    import fcntl
+
+    from .files import check_output_dir
+
+    fds, mine = [], []
+    try:
+        for shown in sorted(Path(f) for f in folders):
+            folder = shown.absolute()
+            if folder in _HELD:  # this process holds it already (the CLI, then run_campaign)
+                continue
+            check_output_dir(folder, "campaign output directory")
+            path = Path(folder) / LOCK_NAME
+            try:
+                fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0),
+                             0o644)
+            except OSError as exc:
+                raise UprightError(f"{path}: cannot open the campaign's lock file ({exc.strerror})") from None
+            fds.append(fd)
+            if not stat.S_ISREG(os.fstat(fd).st_mode):
+                raise UprightError(f"{path}: not a regular file; remove it")
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.pread(fd, 20, 0).decode(errors="replace").strip() or "unknown"
+                raise UprightError(f"{shown} is in use by another upright campaign (pid {holder}); "
+                                   "wait for it or use another --out") from None
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+            _HELD.add(folder)
+            mine.append(folder)
+        yield
+    finally:
+        _HELD.difference_update(mine)
+        for fd in fds:
+            os.close(fd)
+
+
+#: Output folders whose lock this process holds.
+_HELD: set[Path] = set()
 
 
 def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=None, engine: str = "local",
@@ -412,10 +540,6 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
     engine "ray": Ray tasks (:mod:`upright_cli.ray_engine`), on a local instance of ``jobs``
     CPUs or the cluster at ``address``; ``on_started(seconds, cpus)`` once Ray is up. Ctrl-C cancels
     the outstanding tasks (their runs leave no log) and raises :class:`CampaignInterrupted`."""
-    import multiprocessing
-    import signal
-    from concurrent.futures.process import BrokenProcessPool
-
     if engine not in ENGINES:
         raise UprightError(f"engine '{engine}': one of {', '.join(ENGINES)}")
     outcomes: list[RunOutcome] = []
@@ -425,9 +549,18 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
         if on_outcome:
             on_outcome(o)
 
-    todo = _prepare(runs, report)
-    if not todo:
-        return outcomes
+    with campaign_lock({r.log.parent for r in runs}):
+        todo = _prepare(runs, report)
+        if todo:
+            _execute(todo, report, outcomes, jobs, engine, address, on_started)
+    return outcomes
+
+
+def _execute(todo: list[CampaignRun], report, outcomes: list[RunOutcome], jobs, engine, address, on_started) -> None:
+    """Run ``todo`` on ``engine`` (see :func:`run_campaign`), reporting each outcome."""
+    import multiprocessing
+    import signal
+    from concurrent.futures.process import BrokenProcessPool
 
     def on_term(signum, frame):  # SIGTERM stops a campaign as Ctrl-C does, on either engine
         raise KeyboardInterrupt
@@ -448,7 +581,7 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
         finally:
             if previous_term is not None:
                 signal.signal(signal.SIGTERM, previous_term)
-        return outcomes
+        return
     ctx = multiprocessing.get_context("spawn")
     stop = ctx.Event()
     jobs = max(1, jobs or os.cpu_count() or 1)
@@ -458,7 +591,7 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
         while todo:
             pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx, initializer=_worker_init,
                                        initargs=(stop, os.getpid()))
-            futures = {pool.submit(_run_one, run.options): run for run in todo}
+            futures = {pool.submit(_run_one, run.options, run.target if run.replaces else None): run for run in todo}
             todo = []
             for fut in as_completed(futures):
                 run = futures[fut]
@@ -466,18 +599,25 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
                     summary = fut.result()
                     if summary is None:
                         continue  # the campaign is stopping
+                    _finish(run)
                     report(outcome_of(run, summary))
                 except BrokenProcessPool:
                     attempts[run.run_id] += 1
                     if attempts[run.run_id] < ATTEMPTS:
-                        if run.log.exists():
-                            run.log.unlink()
                         todo.append(run)
                     else:
                         report(RunOutcome(run.run_id, "failed", f"its worker process crashed {ATTEMPTS} times"))
                 except Exception as exc:  # one bad run must not stop the campaign
+                    if run.replaces:
+                        _remove_own(run.target)  # the stale log stays
                     report(RunOutcome(run.run_id, "failed", f"{type(exc).__name__}: {exc}".splitlines()[0]))
             pool.shutdown(wait=True)
+            # a broken pool's futures fail before its other workers are stopped, and a worker
+            # that was starting a run may still create that run's log after its future failed:
+            # a retried run's leftover log is removed only now, with every worker of the old
+            # pool gone (removed earlier, the retry found it recreated: "File exists")
+            for run in todo:
+                _remove_own(run.target)
     except KeyboardInterrupt:
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not leave orphans
         try:
@@ -493,4 +633,3 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
     finally:
         if previous_term is not None:
             signal.signal(signal.SIGTERM, previous_term)
-    return outcomes

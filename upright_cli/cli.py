@@ -533,16 +533,15 @@ def campaign(file, out, jobs, dry_run, engine, address):
     Runs whose logs are complete are skipped, so an interrupted campaign resumes where it
     stopped. A failed run is reported and the others go on (exit status 1 if any failed).
     """
-    from .campaign import CampaignInterrupted, load_campaign, log_is_complete, run_campaign
+    from .campaign import CampaignInterrupted, campaign_lock, load_campaign, log_state, run_campaign
 
     spec, runs = load_campaign(file, out)
     if dry_run:
         def status(r) -> str:
             if r.invalid:
                 return "invalid"
-            if r.log.is_symlink() or (r.log.exists() and not r.log.is_file()):
-                return "not a file"  # never read through, never overwritten
-            return "yes" if log_is_complete(r.log) else "no"
+            state = log_state(r)  # a link or special file is never read through, never overwritten
+            return {"complete": "yes", "missing": "no", "stale": "no (options changed)"}.get(state, state)
 
         click.echo(_table([{"run": r.run_id, "complete": status(r)} for r in runs]))
         bad = [r for r in runs if r.invalid]
@@ -558,7 +557,8 @@ def campaign(file, out, jobs, dry_run, engine, address):
 
         import_ray()  # without Ray: how to install it, before anything starts
     try:
-        with click.progressbar(length=len(runs), label=f"campaign {spec.name}", file=sys.stderr) as bar:
+        with campaign_lock({r.log.parent for r in runs}), \
+                click.progressbar(length=len(runs), label=f"campaign {spec.name}", file=sys.stderr) as bar:
             counts = {"done": 0, "failed": 0, "skipped": 0}
             slots = {"n": jobs or os.cpu_count() or 1}  # runs at once: the pool's, or Ray's CPUs
 

@@ -206,7 +206,9 @@ def _nan_to_none(x):
 class RunLogWriter:
     """Writes one run's MCAP file. Use as a context manager; messages are flushed per step."""
 
-    def __init__(self, path: Path):
+    def __init__(self, path: Path, upright: dict | None = None):
+        """upright: more keys for the ``upright`` metadata record (the run's options_digest and
+        campaign, :func:`upright_cli.sim.options.log_identity`)."""
         from mcap.writer import Writer
 
         self.path = Path(path)
@@ -220,7 +222,7 @@ class RunLogWriter:
         from .provenance import software
 
         self._channels: dict[str, int] = {}
-        self.metadata("upright", {"log_schema": LOG_SCHEMA, "version": __version__, "software": software()})
+        self.metadata("upright", {"log_schema": LOG_SCHEMA, "version": __version__, "software": software(), **(upright or {})})
         for topic, (name, schema) in SCHEMAS.items():
             sid = self._writer.register_schema(name, "jsonschema", json.dumps(schema).encode())
             self._channels[topic] = self._writer.register_channel(topic, "json", sid)

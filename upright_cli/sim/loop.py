@@ -154,7 +154,7 @@ def _run_logged(sim, on_progress, signals: _Signals) -> SimSummary:
     # the log comes into being with its config and attachments, signals held meanwhile: an
     # interruption finds either no log or one whose summary it can write
     signals.hold()  # (a run that fails here ends; simulate then restores the caller's handlers)
-    with RunLogWriter(sim.write_to or path) as log:  # elsewhere for a remote worker; the log records path
+    with RunLogWriter(sim.write_to or path, sim.log_keys) as log:  # elsewhere for a remote worker; the log records path
         loop = scene = None
         try:
             log.metadata("config", resolved)

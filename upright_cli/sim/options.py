@@ -311,12 +311,19 @@ def pydantic_type(name: str) -> Any:
 _NOT_DIGESTED = ("out", "log_file", "name", "gui", "campaign")
 
 
-def options_digest(opt: SimOptions) -> str:
+def options_digest(opt) -> str:
     """First 16 hex digits of the SHA-256 of the canonical JSON (sorted keys, no spaces) of the
-    options that decide a run's result (all but :data:`_NOT_DIGESTED`); the goal as a list of
-    floats and every number as JSON writes it, so equal options give equal digests."""
-    d = {f.name: getattr(opt, f.name) for f in dataclasses.fields(opt) if f.name not in _NOT_DIGESTED}
-    d["goal"] = [float(g) for g in d["goal"]]
+    options that decide a run's result (all but :data:`_NOT_DIGESTED`). ``opt``: a
+    :class:`SimOptions`, or the mapping of its fields a log records. Numeric options as
+    floats (a goal as a list of them), so 10 and 10.0 give one digest."""
+    items = opt.items() if isinstance(opt, dict) else ((f.name, getattr(opt, f.name)) for f in dataclasses.fields(opt))
+    d = {k: v for k, v in items if k not in _NOT_DIGESTED}
+    for k, v in d.items():
+        kind = OPTIONS[k].kind if k in OPTIONS else ""
+        if kind == "goal" and isinstance(v, (list, tuple)):
+            d[k] = [float(g) for g in v]
+        elif kind in ("number", "latency") and _number(v):
+            d[k] = float(v)
     text = json.dumps(d, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 

@@ -19,7 +19,7 @@ from ..disturbances import draw_body_errors
 from ..errors import UprightError
 from ..files import check_output_dir
 from .loop import simulate
-from .options import SimOptions, check_options
+from .options import SimOptions, check_options, log_identity
 from .summary import SimSummary
 from .world import World, friction_assignment
 
@@ -44,6 +44,8 @@ class Simulation:
         from ..planning import goal_from_offset, home_state, shared_robot
 
         check_options(opt)
+        #: the keys the run adds to its log's ``upright`` record (options digest, campaign)
+        self.log_keys = log_identity(opt)
         if opt.gui:
             _check_display()
         self.write_to = Path(write_to) if write_to is not None else None
