@@ -120,3 +120,47 @@ def test_a_run_whose_worker_dies_fails_alone_and_leaves_no_log(tmp_path, monkeyp
     assert outcomes[runs[1].run_id].status == "failed" and "Worker" in outcomes[runs[1].run_id].detail
     assert [outcomes[r.run_id].status for r in runs if r is not runs[1]] == ["done"] * 3
     assert not runs[1].log.exists() and all(log_is_complete(r.log) for r in runs if r is not runs[1])
+
+
+def _working_dir(tmp_path):
+    """A working directory as users have them: inputs beside a virtualenv, build output and a big file."""
+    root = tmp_path / "project"
+    for d in (".venv/lib/python3.11/site-packages", "tools/pyenv311/lib", "build/lib", "dist", "pkg.egg-info",
+              "scenarios", "robots/meshes", "out/fig5", "sub/.venv/bin"):
+        (root / d).mkdir(parents=True)
+    (root / ".venv/pyvenv.cfg").write_text("home = /usr/bin\n")
+    (root / "tools/pyenv311/pyvenv.cfg").write_text("home = /usr/bin\n")  # a venv by its marker, not its name
+    (root / ".venv/lib/python3.11/site-packages/big.so").write_bytes(b"\0" * 1000)
+    (root / "campaign.yaml").write_text("name: fig5\n")
+    (root / "scenarios/throw.yaml").write_text("projectiles: []\n")
+    (root / "robots/meshes/arm.stl").write_bytes(b"\0" * 2_000_000)  # a mesh: shipped
+    with open(root / "core.dump", "wb") as f:
+        f.truncate(30 << 20)  # sparse: large without filling the disk
+    (root / "out/fig5/run.mcap").write_bytes(b"\x89MCAP0\r\n")
+    return root
+
+
+def test_the_working_dir_ships_inputs_not_virtualenvs_builds_or_large_files(tmp_path):
+    from upright_cli.ray_engine import MAX_SHIPPED_BYTES, _excludes
+
+    root = _working_dir(tmp_path)
+    ex = _excludes({root / "out" / "fig5"}, root)
+    for entry in ("**/.venv", "tools/pyenv311", "build", "dist", "**/*.egg-info", "core.dump", "out/fig5", ".git"):
+        assert entry in ex, entry
+    assert (root / "core.dump").stat().st_size > MAX_SHIPPED_BYTES > (root / "robots/meshes/arm.stl").stat().st_size
+    assert not any(e.startswith(("scenarios", "robots", "campaign")) for e in ex), ex
+
+
+@needs_ray
+def test_ray_ships_exactly_the_inputs(tmp_path):
+    """Ray's own matcher (what it uploads as working_dir) with our exclusions."""
+    from ray._private.runtime_env.packaging import _dir_travel, _get_excludes
+
+    from upright_cli.ray_engine import _excludes
+
+    root = _working_dir(tmp_path)
+    shipped = []
+    _dir_travel(root, [_get_excludes(root, _excludes({root / "out" / "fig5"}, root))],
+                lambda p: shipped.append(p.relative_to(root).as_posix()) if p.is_file() else None,
+                include_gitignore=False)
+    assert sorted(shipped) == ["campaign.yaml", "robots/meshes/arm.stl", "scenarios/throw.yaml"]

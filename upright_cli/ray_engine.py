@@ -4,7 +4,8 @@ docs/design.md §Campaigns on a Ray cluster).
 Each run is one task (one CPU). Without an address Ray starts a local instance on this
 machine's cores (``jobs`` of them); ``auto`` or ``ray://host:port`` joins a running cluster.
 No filesystem is shared: the driver's working directory is shipped to the workers (Ray's
-``working_dir``, without the campaign's output and ``.git``) so that the input files a campaign
+``working_dir``, without the campaign's output, version control, virtual environments, build
+artefacts and large files: :func:`_excludes`) so that the input files a campaign
 names by relative path resolve there as here; a worker simulates into its own temporary file
 and returns the finished log's bytes and its summary, and the driver writes the log where a
 local run would have (atomically: a file appears only complete). A worker that dies loses only
@@ -72,15 +73,54 @@ def _write_atomically(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
-def _excludes(out_dirs: set[Path]) -> list[str]:
-    """working_dir exclusions: .git, the campaign's output, anything under runs/ (logs)."""
-    cwd = Path.cwd().resolve()
-    out = {".git", "runs", "**/__pycache__"}
+#: What is never shipped to Ray's workers, wherever it is in the working directory: version
+#: control, build and test artefacts, caches, and upright's own outputs (logs, recordings).
+NEVER_SHIPPED = (".git", ".hg", ".svn", "runs", "**/__pycache__", "**/*.pyc", "**/.pytest_cache", "**/.mypy_cache",
+                 "**/.ruff_cache", "**/.tox", "**/.nox", "**/node_modules", "**/*.egg-info", "build", "dist",
+                 "**/*.mcap", "**/*.rrd", "**/.ipynb_checkpoints")
+#: Names of virtual environments (also any directory holding a ``pyvenv.cfg``).
+VENV_NAMES = (".venv", "venv", ".env", ".conda")
+#: Largest file shipped [bytes]: a campaign's inputs are YAML files and robot meshes, far below
+#: it; anything larger (a data set, a recording, a core dump) would only slow Ray's upload.
+MAX_SHIPPED_BYTES = 20 << 20
+#: Directories walked at most, looking for virtual environments and large files (a working
+#: directory with more is shipped with the fixed exclusions only).
+MAX_WALKED = 20_000
+
+
+def _excludes(out_dirs: set[Path], root: Path | None = None) -> list[str]:
+    """working_dir exclusions (gitignore-style, relative to ``root``, the working directory by
+    default): :data:`NEVER_SHIPPED`; every virtual environment (a directory named as in
+    :data:`VENV_NAMES` or holding ``pyvenv.cfg``: it holds a Python installation, hundreds of
+    MB that made Ray's set-up fail with RuntimeEnvSetupError); every file over
+    :data:`MAX_SHIPPED_BYTES`; and the campaign's output folders. The walk follows no links."""
+    root = (root or Path.cwd()).resolve()
+    out = set(NEVER_SHIPPED) | {f"**/{name}" for name in VENV_NAMES}
     for d in out_dirs:
         try:
-            out.add(str(d.resolve().relative_to(cwd)))
+            out.add(str(d.resolve().relative_to(root)))
         except ValueError:  # outside the working directory: not shipped anyway
             pass
+    skip = {".git", ".hg", ".svn", "__pycache__", "node_modules", *VENV_NAMES}
+    walked = 0
+    for folder, dirs, files in os.walk(root):
+        walked += 1
+        if walked > MAX_WALKED:
+            break
+        here = Path(folder)
+        rel = here.relative_to(root)
+        if "pyvenv.cfg" in files and here != root:
+            out.add(rel.as_posix())
+            dirs.clear()
+            continue
+        dirs[:] = [d for d in dirs if d not in skip and not d.endswith(".egg-info")]
+        for name in files:
+            try:
+                st = os.lstat(here / name)
+            except OSError:
+                continue
+            if st.st_size > MAX_SHIPPED_BYTES:
+                out.add((rel / name).as_posix())
     return sorted(out)
 
 
