@@ -10,6 +10,7 @@ import functools
 import json
 import math
 import os
+import re
 import signal
 import sys
 from pathlib import Path
@@ -20,13 +21,39 @@ from . import __version__
 from .errors import UprightError
 
 
+#: What a terminal would act on instead of showing: C0 controls (ESC starts the sequences that
+#: clear the screen or set the window title), DEL, C1 controls (a one-byte CSI among them) and
+#: the Unicode controls that reorder the text shown (bidirectional overrides and isolates).
+_UNSAFE = re.compile("[\x00-\x1f\x7f-\x9f\u061c\u200e\u200f\u202a-\u202e\u2066-\u2069]")
+
+
+def terminal_safe(text, lines: bool = False) -> str:
+    """``text`` as it may reach a terminal: every control character written as its escape
+    (``\\x1b``, ``\\n``, ``\\u202e``), so a user's string (a description, an object's name, a
+    run id, an error naming a file) is shown, never obeyed. lines=True: newlines are kept
+    (a multi-line table or summary; the strings in it were made safe one by one)."""
+    def escape(m: re.Match) -> str:
+        c = m.group()
+        if c == "\n" and lines:
+            return c
+        return repr(c)[1:-1] if ord(c) < 0x100 else f"\\u{ord(c):04x}"
+
+    return _UNSAFE.sub(escape, str(text))
+
+
+def _echo(text="", err: bool = False, lines: bool = False) -> None:
+    """click.echo of :func:`terminal_safe` text; lines=True for a table or a block whose
+    newlines are the CLI's own."""
+    click.echo(terminal_safe(text, lines=lines), err=err)
+
+
 class UserError(click.ClickException):
     """A problem with the user's input: one line on stderr, exit status 2."""
 
     exit_code = 2
 
     def show(self, file=None):
-        click.echo(f"Error: {self.format_message()}", err=True, file=file)
+        click.echo(f"Error: {terminal_safe(self.format_message())}", err=True, file=file)
 
 
 def translate_errors(f):
@@ -47,7 +74,8 @@ def _table(rows: list[dict]) -> str:
 
     if not rows:
         return "  (none)"
-    return pd.DataFrame(rows).to_string(index=False)
+    safe = [{terminal_safe(k): terminal_safe(v) if isinstance(v, str) else v for k, v in r.items()} for r in rows]
+    return pd.DataFrame(safe).to_string(index=False)
 
 
 def _dumps(o) -> str:
@@ -84,7 +112,7 @@ class OneLineErrors(click.Group):
         except click.ClickException as exc:
             ctx = getattr(exc, "ctx", None)
             where = f"{ctx.command_path}: " if ctx is not None and isinstance(exc, click.UsageError) else ""
-            click.echo(f"Error: {where}{exc.format_message()}", err=True)
+            click.echo(f"Error: {where}{terminal_safe(exc.format_message())}", err=True)
             sys.exit(exc.exit_code)
         except click.Abort as exc:
             if isinstance(exc.__cause__, KeyboardInterrupt) or isinstance(exc.__context__, KeyboardInterrupt):
@@ -96,7 +124,7 @@ class OneLineErrors(click.Group):
         except Exception as exc:  # a bug, not bad input: one line unless debugging
             if os.environ.get("UPRIGHT_DEBUG"):
                 raise
-            first = (str(exc).splitlines() or [""])[0][:300]
+            first = terminal_safe((str(exc).splitlines() or [""])[0][:300])
             click.echo(f"Error: internal error: {type(exc).__name__}: {first} "
                        "(a bug in upright; rerun with UPRIGHT_DEBUG=1 for the traceback and report it)", err=True)
             sys.exit(1)
@@ -185,6 +213,10 @@ ROBOT_OPTION = run_option("robot")
 #: The options of ``upright sim`` beyond :func:`run_options`, in the order --help lists them.
 SIM_OPTIONS = ("duration", "out", "name", "seed", "mu_noise", "latency", "compensate_latency", "mu_scale", "mass_error",
                "com_error", "pose_error", "vibration", "tracking_lag", "gui")
+
+
+#: Most SQP iterations ``upright plan`` runs.
+MAX_ITERATIONS = 1000
 
 
 def run_options(f):
@@ -318,26 +350,27 @@ def robot_cmd(robot, as_json):
     if as_json:
         click.echo(_dumps(d))
         return
-    click.echo(f"robot: {d['name']} ({d['file']}), {d['base']} base, {d['nq']} joints")
+    _echo(f"robot: {d['name']} ({d['file']}), {d['base']} base, {d['nq']} joints")
     if d["description"]:
-        click.echo(f"  {d['description']}")
-    click.echo(f"arm: {d['arm']['urdf']}, root {d['arm']['root']}, flange {d['arm']['flange']}")
-    click.echo(f"URDF: {d['urdf']}")
-    click.echo(_table([{"joint": j["name"], "type": j["type"], "position": f"[{j['position'][0]:g}, {j['position'][1]:g}]",
+        _echo(f"  {d['description']}")
+    _echo(f"arm: {d['arm']['urdf']}, root {d['arm']['root']}, flange {d['arm']['flange']}")
+    _echo(f"URDF: {d['urdf']}")
+    _echo(_table([{"joint": j["name"], "type": j["type"], "position": f"[{j['position'][0]:g}, {j['position'][1]:g}]",
                         "velocity": f"{j['velocity']:g}", "acceleration": f"{j['acceleration']:g}",
-                        "jerk": f"{j['jerk']:g}", "home": f"{h:.4f}"} for j, h in zip(d["joints"], d["home"])]))
+                        "jerk": f"{j['jerk']:g}", "home": f"{h:.4f}"} for j, h in zip(d["joints"], d["home"])]), lines=True)
     t = d["tray_at_home"]
-    click.echo(f"tray at home: {_vec(t['position_base'])} m in the base frame, {_vec(t['position_world'])} m in the world, "
+    _echo(f"tray at home: {_vec(t['position_base'])} m in the base frame, {_vec(t['position_world'])} m in the world, "
                f"rpy {_vec(t['rpy_deg'], digits=3)} deg")
-    click.echo("collision spheres:")
-    click.echo(_table([{"sphere": s["name"], "link": s["link"], "offset [m]": _vec(s["offset"]),
+    _echo("collision spheres:")
+    _echo(_table([{"sphere": s["name"], "link": s["link"], "offset [m]": _vec(s["offset"]),
                         "radius [m]": f"{s['radius']:g}", "centre at home [m]": _vec(s["position_world_at_home"])}
-                       for s in d["spheres"]]))
+                       for s in d["spheres"]]), lines=True)
 
 
 @main.command()
 @run_options
-@click.option("--iterations", default=50, show_default=True, type=click.IntRange(1, 1000), help="Maximum SQP iterations.")
+@click.option("--iterations", default=50, show_default=True, type=click.IntRange(1, MAX_ITERATIONS),
+              help="Maximum SQP iterations.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
               help="Write EE position, tray tilt and contact forces over the horizon to this PNG.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
@@ -346,7 +379,10 @@ def plan(robot, arrangement, mode, goal, solver, config_path, scenario, iteratio
     """Plan from the home configuration to a goal by SQP run to convergence.
 
     Prints the planned EE path: final distance to the goal, peak EE speed and acceleration,
-    the largest balancing violation and the largest tray tilt over the horizon.
+    the largest balancing violation and the largest tray tilt over the horizon. Exit status 0
+    when a plan was computed, converged or not (--json's "converged" says which): a plan that
+    stopped at the --iterations limit is still the last iterate, and a warning on stderr says
+    what to try (more --iterations, a nearer goal). Bad input: exit status 2.
     """
     from .planning import plan_from_home
 
@@ -364,18 +400,29 @@ def plan(robot, arrangement, mode, goal, solver, config_path, scenario, iteratio
         summary["plot"] = plot_path
     if as_json:
         click.echo(_dumps(summary))
+        if not summary["converged"]:
+            _echo(_not_converged(summary, iterations), err=True)
         return
-    click.echo(f"{summary['robot']} / {summary['arrangement']} / {summary['constraints']} / goal {summary['goal']} / {summary['solver']}")
-    click.echo(f"  converged: {summary['converged']} after {summary['iterations']} SQP iterations")
-    click.echo(f"  final distance to goal: {summary['final_distance_m']:.4f} m (from {summary['initial_distance_m']:.4f} m)")
-    click.echo(f"  peak EE speed {summary['peak_speed_mps']:.3f} m/s, peak EE acceleration {summary['peak_accel_mps2']:.3f} m/s^2")
-    click.echo(f"  max tray tilt {summary['max_tilt_deg']:.2f} deg")
+    _echo(f"{summary['robot']} / {summary['arrangement']} / {summary['constraints']} / goal {summary['goal']} / {summary['solver']}")
+    _echo(f"  converged: {summary['converged']} after {summary['iterations']} SQP iterations")
+    _echo(f"  final distance to goal: {summary['final_distance_m']:.4f} m (from {summary['initial_distance_m']:.4f} m)")
+    _echo(f"  peak EE speed {summary['peak_speed_mps']:.3f} m/s, peak EE acceleration {summary['peak_accel_mps2']:.3f} m/s^2")
+    _echo(f"  max tray tilt {summary['max_tilt_deg']:.2f} deg")
     fmin = summary["friction_min"]
-    click.echo(f"  max balancing equality residual {summary['balance_eq_max']:.2e}, min friction-row value "
+    _echo(f"  max balancing equality residual {summary['balance_eq_max']:.2e}, min friction-row value "
                + (f"{fmin:.2e}" if fmin is not None else f"n/a ({summary['constraints']} mode has no friction rows)")
                + f", max constraint violation {summary['violation']:.2e}")
     if plot_path:
-        click.echo(f"  plot: {plot_path}")
+        _echo(f"  plot: {plot_path}")
+    if not summary["converged"]:
+        _echo(_not_converged(summary, iterations), err=True)
+
+
+def _not_converged(summary: dict, iterations: int) -> str:
+    """What to try when the SQP stopped at its iteration limit."""
+    more = f"more iterations (--iterations {min(4 * iterations, MAX_ITERATIONS)}) or " if iterations < MAX_ITERATIONS else ""
+    return (f"warning: the plan did not converge in {summary['iterations']} SQP iterations (the limit, --iterations "
+            f"{iterations}); the plan above is the last iterate. Try {more}a nearer goal (--goal)")
 
 
 def sim_options(f):
@@ -403,7 +450,7 @@ def sim(as_json, **options):
     simulation = Simulation(opt)  # bad input fails here, before any progress output
     early = list(simulation.warnings)
     for w in early:  # before a long run, not after it
-        click.echo(f"warning: {w}", err=True)
+        _echo(f"warning: {w}", err=True)
     steps = int(round(opt.duration / opt.control_period))
     with click.progressbar(length=steps, label="simulating", file=sys.stderr, show_eta=False) as bar:
         last = [0]
@@ -416,9 +463,9 @@ def sim(as_json, **options):
         summary = simulation.run(on_progress=progress)
     if summary.interrupted:  # the log is complete; let the summary reach the terminal whole
         _ignore_sigint()
-    for w in summary.warnings:
+    for w in summary.warnings + _fallback_warning(summary):
         if w not in early:
-            click.echo(f"warning: {w}", err=True)
+            _echo(f"warning: {w}", err=True)
     if as_json:
         d = summary.as_dict()
         click.echo(_dumps({k: d[k] for k in ("log", "max_error_m", "dropped", "goal_distance_m", "compute_ms",
@@ -426,38 +473,57 @@ def sim(as_json, **options):
                                                  "scenario", "disturbances", "fallback_updates", "commands_limited_s",
                                                  "braking_s")}))
     else:
-        click.echo(f"log: {summary.log}")
-        click.echo(_table([{"object": n, "max error [mm]": f"{e * 1e3:.2f}", "dropped": "yes" if n in summary.dropped else "no"}
-                           for n, e in summary.max_error_m.items()]))
-        c = summary.compute_ms
-        click.echo(f"distance to goal: {summary.goal_distance_m:.3f} m")
-        ca = summary.compute_ms_all
-        click.echo(f"compute per update, first 6 s: mean {c['mean']:.2f} ms, p95 {c['p95']:.2f} ms, max {c['max']:.2f} ms; "
-                   f"whole run: mean {ca['mean']:.2f} ms, max {ca['max']:.2f} ms "
-                   f"({summary.updates} updates, {summary.failed_updates} failed)")
+        _echo(f"log: {summary.log}")
+        _echo(_table([{"object": n, "max error [mm]": f"{e * 1e3:.2f}", "dropped": "yes" if n in summary.dropped else "no"}
+                           for n, e in summary.max_error_m.items()]), lines=True)
+        _echo(f"distance to goal: {summary.goal_distance_m:.3f} m")
+        _echo(_compute_line(summary))
         from .disturbances import Disturbances
 
         dist, nominal = summary.disturbances or {}, Disturbances().as_dict()
         on = {k: v for k, v in dist.items() if k in nominal and v != nominal[k]}
         if on:
             m = dist["measured"]
-            click.echo("disturbances: " + ", ".join(f"{k} {v:g}" for k, v in on.items())
+            _echo("disturbances: " + ", ".join(f"{k} {v:g}" for k, v in on.items())
                        + (f"; measured EE vibration {m['ee_hp_accel_rms_mps2']:.3g} m/s^2 RMS at base speed "
                           f"{m['base_speed_rms_mps']:.3g} m/s RMS ({m['ee_hp_accel_rms_per_base_speed']:.3g} per m/s)"
                           if "vibration_mps2" in on else ""))
-        click.echo(f"simulated {summary.sim_s:.2f} s in {summary.wall_s:.2f} s wall"
+        _echo(f"simulated {summary.sim_s:.2f} s in {summary.wall_s:.2f} s wall"
                    + (" (interrupted)" if summary.interrupted else ""))
         sc = summary.scenario or {}
         for n, d in sc.get("obstacle_clearance_m", {}).items():
             if d is not None:
-                click.echo(f"obstacle {n}: closest robot collision sphere {d * 1e3:.1f} mm away (negative: overlap)")
+                _echo(f"obstacle {n}: closest robot collision sphere {d * 1e3:.1f} mm away (negative: overlap)")
         for n, p in sc.get("projectiles", {}).items():
             react = "never" if p["reaction_time_s"] is None else f"{p['reaction_time_s']:.2f} s after first sighting"
-            click.echo(f"projectile {n}: would have hit a still robot {react}; penetration initial "
+            _echo(f"projectile {n}: would have hit a still robot {react}; penetration initial "
                        f"{p['penetration_initial_m'] * 1e3:.0f} mm, actual {p['penetration_actual_m'] * 1e3:.0f} mm; "
                        + ("HIT the tray or objects" if p["hit_tray_or_objects"] else "missed the tray and objects"))
     if summary.interrupted:
         raise click.exceptions.Exit(130)
+
+
+def _compute_line(summary) -> str:
+    """The summary's compute-time line: the first min(simulated time, COMPUTE_WINDOW_S) seconds
+    (the paper's window) and the whole run [ms], and what became of the updates."""
+    from .sim import COMPUTE_WINDOW_S
+
+    c, ca = summary.compute_ms, summary.compute_ms_all
+    window = min(summary.sim_s, COMPUTE_WINDOW_S)
+    fell_back = f", {summary.fallback_updates} fell back to another solver" if summary.fallback_updates else ""
+    return (f"compute per update, first {window:.3g} s: mean {c['mean']:.2f} ms, p95 {c['p95']:.2f} ms, "
+            f"max {c['max']:.2f} ms; whole run: mean {ca['mean']:.2f} ms, max {ca['max']:.2f} ms "
+            f"({summary.updates} updates, {summary.failed_updates} failed{fell_back})")
+
+
+def _fallback_warning(summary) -> list[str]:
+    """A warning when updates fell back: their QP was solved by another solver after the
+    chosen one failed, so they took two solves and the chosen solver is not what ran."""
+    n = summary.fallback_updates
+    if not n:
+        return []
+    return [f"{n} of {summary.updates} updates fell back to another QP solver after the chosen one failed "
+            "(their compute times include both solves; the log's /mpc/stats 'fallback' marks them)"]
 
 
 @main.command()
@@ -483,7 +549,7 @@ def report(directory, as_json):
         rep = write_report(directory)
     except NoRunsError as exc:
         for f, reason in exc.skipped:
-            click.echo(f"skipped {f}: {reason}", err=True)
+            _echo(f"skipped {f}: {reason}", err=True)
         raise
     if as_json:
         click.echo(rep.runs.to_json(orient="records", indent=2))
@@ -492,10 +558,13 @@ def report(directory, as_json):
         for c in t.columns:
             if t[c].dtype.kind == "f":
                 t[c] = t[c].map(lambda x: f"{x:.3g}")
-        click.echo(t.to_string(index=False))
-        click.echo(f"\n{len(rep.runs)} runs; written: " + ", ".join(str(p) for p in rep.files.values()))
+            else:  # names from the logs: shown, not obeyed
+                t[c] = t[c].map(lambda x: terminal_safe(x) if isinstance(x, str) else x)
+        t.columns = [terminal_safe(c) for c in t.columns]
+        _echo(t.to_string(index=False), lines=True)
+        _echo(f"\n{len(rep.runs)} runs; written: " + ", ".join(str(p) for p in rep.files.values()), lines=True)
     for f, reason in rep.skipped:
-        click.echo(f"skipped {f}: {reason}", err=True)
+        _echo(f"skipped {f}: {reason}", err=True)
 
 
 @main.command()
@@ -512,7 +581,7 @@ def replay(log, save, spawn):
 
     out = replay_run(log, save=save, spawn=spawn)
     if out:
-        click.echo(f"wrote {out}")
+        _echo(f"wrote {out}")
 
 
 @main.command()
@@ -543,10 +612,10 @@ def campaign(file, out, jobs, dry_run, engine, address):
             state = log_state(r)  # a link or special file is never read through, never overwritten
             return {"complete": "yes", "missing": "no", "stale": "no (options changed)"}.get(state, state)
 
-        click.echo(_table([{"run": r.run_id, "complete": status(r)} for r in runs]))
+        _echo(_table([{"run": r.run_id, "complete": status(r)} for r in runs]), lines=True)
         bad = [r for r in runs if r.invalid]
         for r in bad:
-            click.echo(f"invalid: {r.run_id}: {r.invalid}", err=True)
+            _echo(f"invalid: {r.run_id}: {r.invalid}", err=True)
         if bad:  # a dry run is a check: its findings are bad input
             raise UserError(f"{file}: {len(bad)} of {len(runs)} runs are invalid (listed above)")
         return
@@ -571,21 +640,21 @@ def campaign(file, out, jobs, dry_run, engine, address):
 
             def on_started(seconds, cpus):
                 slots["n"] = cpus or slots["n"]
-                click.echo(f"Ray up in {seconds:.1f} s ({cpus} CPUs)", err=True)
+                _echo(f"Ray up in {seconds:.1f} s ({cpus} CPUs)", err=True)
 
             outcomes = run_campaign(runs, jobs, on_outcome=on_outcome, engine=engine, address=address,
                                     on_started=on_started)
     except CampaignInterrupted as exc:
         _ignore_sigint()
         done = sum(o.status in ("done", "skipped") for o in exc.outcomes)
-        click.echo(f"\ncampaign {spec.name} interrupted: {done} of {len(runs)} runs complete; "
-                   "run the same command again to resume", err=True)
+        _echo(f"\ncampaign {spec.name} interrupted: {done} of {len(runs)} runs complete; "
+                   "run the same command again to resume", err=True, lines=True)
         raise click.exceptions.Exit(130) from None
     counts = {k: sum(o.status == k for o in outcomes) for k in ("done", "skipped", "failed")}
     for o in outcomes:
         if o.status == "failed":
-            click.echo(f"failed: {o.run_id}: {o.detail}", err=True)
-    click.echo(f"campaign {spec.name}: {counts['done']} run, {counts['skipped']} already complete, "
+            _echo(f"failed: {o.run_id}: {o.detail}", err=True)
+    _echo(f"campaign {spec.name}: {counts['done']} run, {counts['skipped']} already complete, "
                f"{counts['failed']} failed; logs in {Path(out) / spec.name}")
     if counts["failed"]:
         raise click.exceptions.Exit(1)
@@ -647,7 +716,7 @@ def bench(arrangements, modes, solver, updates, goal, config_path, robot, compar
                 f"{c['total_ms']['median']:.2f} / {c['total_ms']['p95']:.2f} / {c['total_ms']['max']:.2f}"
             entry["ratio"] = f"{c['ratio']:.2f}"
         table.append(entry)
-    click.echo(_table(table))
+    _echo(_table(table), lines=True)
 
 
 if __name__ == "__main__":  # pragma: no cover
