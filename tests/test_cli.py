@@ -197,3 +197,149 @@ def test_plan_in_modes_without_friction_rows(run, tmp_path, mode):
     assert r.exit_code == 0, r.output
     assert f"n/a ({mode} mode has no friction rows)" in r.output
     assert png.stat().st_size > 10_000
+
+
+# ---- one declaration per run option: the CLI, the API and campaigns refuse the same -------------
+
+import dataclasses  # noqa: E402
+
+from upright_cli.campaign import OVERRIDABLE, CampaignError, load_campaign  # noqa: E402
+from upright_cli.cli import SIM_OPTIONS  # noqa: E402
+from upright_cli.cli import sim as sim_command  # noqa: E402
+from upright_cli.sim import OPTIONS, SimOptions, option_problems  # noqa: E402
+
+NUMERIC = [o for o in OPTIONS.values() if o.kind in ("number", "integer", "goal", "latency")]
+GRID_KEYS = {"duration", "seed", "mu_noise"}
+
+
+def _edges(o):
+    """(largest accepted, smallest refused above it, lowest accepted, largest refused below it)."""
+    if o.kind == "goal":
+        return (o.hi, 0.0, 0.0), (o.hi * (1 + 1e-9), 0.0, 0.0), (-o.hi, 0.0, 0.0), (-o.hi * (1 + 1e-9), 0.0, 0.0)
+    if o.kind == "integer":
+        return int(o.hi), int(o.hi) + 1, int(o.lo), int(o.lo) - 1
+    eps = 1e-9 * max(1.0, abs(o.hi))
+    low = o.lo + eps if o.lo_open else o.lo
+    return o.hi, o.hi + eps, low, o.lo if o.lo_open else o.lo - eps
+
+
+def _cli_text(o, v) -> str:
+    return ",".join(repr(float(x)) for x in v) if o.kind == "goal" else repr(v)
+
+
+def _campaign(tmp_path, name, value):
+    if o_is_goal := OPTIONS[name].kind == "goal":
+        value = list(value)
+    text = (f"name: b\narrangements: [bottle]\nmodes: [robust]\n"
+            f"goals: [{value if o_is_goal else [0, 0, 0]}]\n")
+    text += f"{name}: {value!r}\n" if name in GRID_KEYS else f"overrides: {{{name}: {value!r}}}\n" if not o_is_goal else ""
+    f = tmp_path / f"{name}.yaml"
+    f.write_text(text)
+    return f
+
+
+@pytest.mark.parametrize("o", NUMERIC, ids=[o.name for o in NUMERIC])
+def test_every_bound_is_seen_alike_by_the_api_the_cli_and_campaigns(tmp_path, o):
+    hi, above, lo, below = _edges(o)
+    # the Python API
+    for ok in (hi, lo):
+        assert not [b for b in option_problems(SimOptions(**{o.name: ok})) if b[0] == o.name], (o.name, ok)
+    for bad in (above, below):
+        (name, problem), = option_problems(SimOptions(**{o.name: bad}))
+        assert name == o.name and problem.startswith(f"must be {o.requirement()}"), problem
+    # the command line, where it is an option of `upright sim`
+    if o.name in SIM_OPTIONS or o.name == "goal":
+        param = next(p for p in sim_command.params if p.name == o.name)
+        for ok in (hi, lo):
+            ctx = sim_command.make_context("sim", [param.opts[0], _cli_text(o, ok)])
+            assert ctx.params[o.name] == pytest.approx(ok), (o.name, ok)
+        for bad in (above, below):
+            r = CliRunner().invoke(main, ["sim", param.opts[0], _cli_text(o, bad)])
+            lines = r.output.strip().splitlines()
+            assert r.exit_code == 2 and len(lines) == 1, r.output
+            assert param.opts[0] in lines[0] and f"must be {o.requirement()}" in lines[0], lines[0]
+    # a campaign, as a grid key or an override
+    if o.name in GRID_KEYS | OVERRIDABLE | {"goal"}:
+        for ok in (hi, lo):
+            load_campaign(_campaign(tmp_path, o.name, ok), tmp_path / "runs")
+        for bad in (above, below):
+            f = _campaign(tmp_path, o.name, bad)
+            with pytest.raises(CampaignError) as e:
+                load_campaign(f, tmp_path / "runs")
+            field = "goals.0" if o.kind == "goal" else o.name
+            assert str(e.value).startswith(f"{f}: ") and f"field '{field}': must be {o.requirement()}" in str(e.value)
+
+
+def test_the_table_declares_every_option_and_one_change_reaches_all_three(tmp_path, monkeypatch):
+    assert list(OPTIONS) == [f.name for f in dataclasses.fields(SimOptions) if f.name != "campaign"]
+    monkeypatch.setitem(OPTIONS, "duration", dataclasses.replace(OPTIONS["duration"], hi=5.0))
+    r = CliRunner().invoke(main, ["sim", "-d", "6"])
+    assert r.exit_code == 2 and "must be a finite number in (0, 5] s (got 6.0)" in r.output, r.output
+    assert option_problems(SimOptions(duration=6.0)) == [("duration", "must be a finite number in (0, 5] s (got 6.0)")]
+    with pytest.raises(CampaignError, match=r"field 'duration': must be a finite number in \(0, 5\] s"):
+        load_campaign(_campaign(tmp_path, "duration", 6.0), tmp_path / "runs")
+    assert sim_command.make_context("sim", ["-d", "5"]).params["duration"] == 5.0
+
+
+# ---- what the CLI prints ---------------------------------------------------------------------------
+
+
+def test_escape_sequences_in_user_strings_are_shown_not_obeyed(tmp_path):
+    esc = "\x1b]0;owned\x07\x1b[2J"
+    r = CliRunner().invoke(main, ["sim", "-a", f"{esc}bottle", "-d", "0.01"])
+    assert r.exit_code == 2 and "\x1b" not in r.output and "\x07" not in r.output
+    assert "\\x1b]0;owned\\x07\\x1b[2Jbottle" in r.output and len(r.output.strip().splitlines()) == 1
+    # a campaign's run ids and the reason a run is invalid (YAML's \e is ESC)
+    f = tmp_path / "c.yaml"
+    f.write_text('name: e\narrangements: ["\\e[2Jgone", bottle]\nmodes: [robust]\ngoals: [[0, 0, 0]]\n')
+    r = CliRunner().invoke(main, ["campaign", str(f), "--out", str(tmp_path / "runs"), "--dry-run"])
+    assert r.exit_code == 2 and "\x1b" not in r.output, r.output
+    assert "invalid: \\x1b[2Jgone-robust-g0_0_0-r0: " in r.stderr and "\\x1b[2Jgone-robust-g0_0_0-r0" in r.stdout
+
+
+def test_terminal_safe_escapes_controls_and_keeps_text():
+    from upright_cli.cli import terminal_safe
+
+    assert terminal_safe("bottle µ 瓶") == "bottle µ 瓶"
+    assert terminal_safe("a\x1b[2Jb\x9bc\u202ed\ne\x7f") == "a\\x1b[2Jb\\x9bc\\u202ed\\ne\\x7f"
+    assert terminal_safe("row 1\nrow\x1b 2", lines=True) == "row 1\nrow\\x1b 2"
+
+
+def test_plan_that_does_not_converge_says_what_to_try(run):
+    r = run("plan", "--iterations", "1")
+    assert r.exit_code == 0, r.output  # a plan was computed: documented in `upright plan --help`
+    assert "converged: False after 1 SQP iterations" in r.stdout
+    assert ("did not converge in 1 SQP iterations (the limit, --iterations 1); the plan above is the last iterate. "
+            "Try more iterations (--iterations 4) or a nearer goal (--goal)") in r.stderr
+
+
+def _summary(**kw):
+    from upright_cli.sim import SimSummary
+
+    stats = {"mean": 1.0, "p95": 2.0, "max": 3.0}
+    return SimSummary(log="x.mcap", max_error_m={}, dropped=[], goal_distance_m=0.1, compute_ms=stats,
+                      compute_ms_all=stats, updates=300, **kw)
+
+
+def test_compute_line_names_its_true_window_and_fallbacks():
+    from upright_cli.cli import _compute_line, _fallback_warning
+
+    assert "compute per update, first 3 s: " in _compute_line(_summary(sim_s=3.0, wall_s=1.0))
+    assert "compute per update, first 6 s: " in _compute_line(_summary(sim_s=10.0, wall_s=1.0))
+    line = _compute_line(_summary(sim_s=3.0, wall_s=1.0, failed_updates=0, fallback_updates=7))
+    assert line.endswith("(300 updates, 0 failed, 7 fell back to another solver)")
+    assert _fallback_warning(_summary(sim_s=3.0, wall_s=1.0)) == []
+    (w,) = _fallback_warning(_summary(sim_s=3.0, wall_s=1.0, fallback_updates=7))
+    assert w.startswith("7 of 300 updates fell back to another QP solver")
+
+
+def test_a_short_sim_reports_its_true_compute_window(run, tmp_path):
+    r = run("sim", "-d", "0.3", "--out", tmp_path)
+    assert r.exit_code == 0, r.output
+    assert "compute per update, first 0.3 s: " in r.stdout and "first 6 s" not in r.stdout
+
+
+def test_scenario_help_says_what_scenarios_hold(run):
+    text = " ".join(run("sim", "--help").output.split())
+    for word in ("base's start", "static obstacle spheres", "sudden spheres", "thrown balls"):
+        assert word in text, word

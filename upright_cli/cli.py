@@ -153,12 +153,13 @@ class OptionType(click.ParamType):
     refuses exactly what the Python API and campaigns refuse."""
 
     def __init__(self, option):
-        self.option = option
+        self.option_name = option.name  # looked up when used: the table is the one place
         self.name = {"goal": "dx,dy,dz", "latency": "none|measured|SECONDS", "integer": "INTEGER"}.get(option.kind, "FLOAT")
 
     def convert(self, value, param, ctx):
-        v = self.option.parse(value)
-        problem = self.option.problem(v)
+        option = OPTIONS[self.option_name]
+        v = option.parse(value)
+        problem = option.problem(v)
         if problem:
             self.fail(problem, param, ctx)
         return v

@@ -295,9 +295,8 @@ def pydantic_type(name: str) -> Any:
     from pydantic import BeforeValidator
     from pydantic_core import PydanticCustomError
 
-    option = OPTIONS[name]
-
     def check(value):
+        option = OPTIONS[name]  # looked up when used: the table is the one place
         if not option.accepts(value):
             raise PydanticCustomError("run_option", "must be {want}", {"want": option.requirement()})
         return tuple(value) if option.kind == "goal" else value
