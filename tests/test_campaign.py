@@ -121,6 +121,28 @@ def _wait_gone(pids: list[int], seconds: float = 30) -> list[int]:
     return [p for p in pids if _alive(p)]
 
 
+def _cpu_ticks(pid: int) -> int:
+    """User + system CPU time of a process [clock ticks] (/proc/PID/stat fields 14 and 15)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().split(")")[-1].split()
+    return int(fields[11]) + int(fields[12])
+
+
+def _wait_idle(pids: list[int], seconds: float = 90, still: float = 2.0) -> int | None:
+    """The first of ``pids`` to use no CPU for ``still`` seconds (within ``seconds``), or None."""
+    deadline = time.time() + seconds
+    last = {p: (_cpu_ticks(p), time.time()) for p in pids}
+    while time.time() < deadline:
+        time.sleep(0.25)
+        for p in pids:
+            ticks = _cpu_ticks(p)
+            if ticks != last[p][0]:
+                last[p] = (ticks, time.time())
+            elif time.time() - last[p][1] >= still:
+                return p
+    return None
+
+
 def _start(tmp_path, text=LONG, logs=2):
     f = _write(tmp_path, text)
     proc = subprocess.Popen([sys.executable, "-m", "upright_cli.cli", "campaign", str(f), "--out", str(tmp_path / "runs"),
@@ -159,7 +181,11 @@ def test_ctrl_c_with_an_idle_worker_is_quiet(tmp_path):
     text = ("name: q\narrangements: [bottle]\nmodes: [robust]\ngoals: [[0, 0, 0]]\nduration: 60\n"
             f"runs:\n  - {{arrangement: arch, mode: full, goal: [0, 0, 0], overrides: {{config_path: {cfg}}}}}\n")
     proc, folder = _start(tmp_path, text, logs=1)
-    time.sleep(8)  # time for the arch run to fail (about a second here): not an assertion
+    workers = [p for p in _children(proc.pid) if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text()]
+    assert len(workers) == 2
+    idle = _wait_idle(workers)  # the arch run failed and its worker waits for work (none is queued)
+    assert idle is not None, "no worker went idle: the arch run did not fail"
+    assert len(list(folder.glob("*.mcap"))) == 1  # the failed run left no log; the bottle runs on
     workers = _children(proc.pid)
     os.killpg(proc.pid, signal.SIGINT)
     out, err = proc.communicate(timeout=60)

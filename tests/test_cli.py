@@ -2,6 +2,7 @@
 
 import json
 import math
+import os
 from pathlib import Path
 
 import pytest
@@ -167,8 +168,14 @@ def test_bench_json(run):
         assert x["updates"] == 10 and x["failures"] == 0
         for stage in ("total_ms", "linearise_ms", "assemble_ms", "solve_ms"):
             assert 0 < x[stage]["median"] <= x[stage]["p95"] <= x[stage]["max"]
-        parts = x["linearise_ms"]["median"] + x["assemble_ms"]["median"] + x["solve_ms"]["median"]
-        assert parts == pytest.approx(x["total_ms"]["median"], rel=0.5)
+        # an update's total is the sum of its three stages: so each stage's every order statistic is
+        # at most the total's, and the total's largest at most the sum of the stages' largest
+        # (identities of the recorded times, whatever the machine's load)
+        stages = [x[f"{s}_ms"] for s in ("linearise", "assemble", "solve")]
+        for stat in ("median", "p95", "max"):
+            assert all(s[stat] <= x["total_ms"][stat] * (1 + 1e-12) for s in stages), (stat, x)
+        assert x["total_ms"]["max"] <= sum(s["max"] for s in stages) * (1 + 1e-12)
+        assert x["total_ms"]["median"] >= max(s["median"] for s in stages)
 
 
 @pytest.mark.parametrize("text,needle", [
@@ -343,3 +350,18 @@ def test_scenario_help_says_what_scenarios_hold(run):
     text = " ".join(run("sim", "--help").output.split())
     for word in ("base's start", "static obstacle spheres", "sudden spheres", "thrown balls"):
         assert word in text, word
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/sys"), reason="needs procfs")
+def test_an_output_directory_no_one_may_write_is_one_line_even_as_root(tmp_path):
+    # /proc/sys refuses new entries to every user, root included (permission bits on a temporary
+    # folder do not stop root, which is who CI runs as): the same check a read-only folder meets
+    assert not os.access("/proc/sys", os.W_OK)
+    r = CliRunner().invoke(main, ["sim", "--out", "/proc/sys/upright-runs", "-d", "0.01"])
+    assert r.exit_code == 2 and r.output.strip() == (
+        "Error: cannot create output directory '/proc/sys/upright-runs': '/proc/sys' is not writable")
+    f = tmp_path / "c.yaml"
+    f.write_text("name: x\narrangements: [bottle]\nmodes: [robust]\ngoals: [[0, 0, 0]]\nduration: 0.1\n")
+    r = CliRunner().invoke(main, ["campaign", str(f), "--out", "/proc/sys/upright-runs"])
+    assert r.exit_code == 2 and r.output.strip().endswith(
+        "cannot create campaign output directory '/proc/sys/upright-runs/x': '/proc/sys' is not writable"), r.output

@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -15,6 +16,7 @@ from click.testing import CliRunner
 
 from upright_cli.arrangement import load_arrangement
 from upright_cli.cli import main
+from upright_cli.errors import UprightError
 from upright_cli.log import read_run
 from upright_cli.sim import SimOptions, friction_assignment, is_dropped, run_simulation
 
@@ -127,7 +129,7 @@ def test_log_writer_round_trip(tmp_path):
     assert run.frame("/objects/error")["error_m.a"].tolist() == pytest.approx([0, 1e-3, 2e-3, 3e-3, 4e-3])
     assert run.frame("/ee/pose")["r_x"].tolist() == [0, 1, 2, 3, 4]
     assert run.frame("/mpc/stats")["cost"].isna().all()  # NaN is written as null, read back as missing
-    with pytest.raises(Exception):
+    with pytest.raises(UprightError, match=f"cannot create log '{re.escape(str(path))}': File exists"):
         RunLogWriter(path)  # never overwrites
 
 

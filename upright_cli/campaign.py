@@ -495,6 +495,7 @@ def campaign_lock(folders):
             folder = shown.absolute()
             if folder in _HELD:  # this process holds it already (the CLI, then run_campaign)
                 continue
+            check_output_dir(folder, "campaign output directory", create=False)  # why not, if it cannot be
             check_output_dir(folder, "campaign output directory")
             path = Path(folder) / LOCK_NAME
             try:
