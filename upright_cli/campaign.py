@@ -20,15 +20,18 @@ runs:                            # optional extra runs, each with its own overri
 ```
 
 Bounds: ``repeats`` at most 1000 and at most 10,000 runs in all; ``name`` is one plain file
-name (letters, digits, ``_ . -``, not starting with a dot). Every run's options, overrides
-included, are checked when the file is loaded (a bad one is an error naming the run and the
-option); a run whose arrangement, scenario or controller file cannot be loaded is reported
-as failed with the reason and the others run.
+name (letters, digits, ``_ . -``, not starting with a dot); ``goals``, ``duration``, ``seed``,
+``mu_noise`` and every override are the run options of :data:`upright_cli.sim.OPTIONS`, with
+their bounds. Every run's options are checked when the file is loaded (a bad one is the error
+``FILE: run 'ID': field 'OPTION': PROBLEM``); a run whose arrangement, robot, scenario or
+controller file cannot be loaded is reported as failed with the reason and the others run.
 
 Every run has a fixed log path ``<out>/<name>/<arrangement>-<mode>-g<goal>[-<scenario>]-r<repeat>.mcap``.
-A run whose log is complete (footer and the summary of an uninterrupted run) is skipped, so
-an interrupted campaign resumes where it stopped; any other log (a killed or interrupted
-run) is deleted and the run starts again.
+A run whose log is complete (footer and the summary of an uninterrupted run) and records the
+run's own options (its ``options_digest``) is skipped, so an interrupted campaign resumes
+where it stopped; a complete log of other options (the file was edited) is replaced once the
+run's new log is complete; any other log (a killed or interrupted run) is deleted and the run
+starts again. A campaign holds an exclusive lock on its output folder while it runs.
 Runs execute in parallel worker processes; one that fails is reported and the others go on.
 """
 
@@ -529,8 +532,10 @@ _HELD: set[Path] = set()
 
 def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=None, engine: str = "local",
                  address: str | None = None, on_started=None) -> list[RunOutcome]:
-    """Run every run that has no complete log yet, ``jobs`` at a time (default: the core count).
-    ``on_outcome(RunOutcome)`` is called as each finishes (or is skipped, or is invalid).
+    """Run every run that has no complete log of its options yet, ``jobs`` at a time (default:
+    the core count), holding :func:`campaign_lock` on the output folders throughout (another
+    campaign there: :class:`UprightError`). ``on_outcome(RunOutcome)`` is called as each
+    finishes (or is skipped, or is invalid).
 
     engine "local": worker processes here. Ctrl-C (KeyboardInterrupt) or SIGTERM stops the
     running simulations — each leaves a readable log of an interrupted run, which the next
