@@ -191,7 +191,9 @@ def run_option(name: str, *, help: str | None = None, **extra):
         kw["type"] = click.Choice(list(o.options()))
     elif o.kind in ("number", "integer", "latency", "goal"):
         kw["type"] = OptionType(o)
-        if o.kind != "goal":
+        if o.kind == "goal":
+            kw["help"] = f"{text} Each component within ±{o.hi:g} {o.unit}."
+        else:
             kw["help"] = f"{text} Range: {o.range_text() if o.kind != 'integer' else f'[{o.lo:g}, {o.hi:.0f}]'}."
     elif o.kind == "path" and name in ("config_path", "scenario"):
         kw["type"] = click.Path(dir_okay=False)
