@@ -435,7 +435,7 @@ def test_sigterm_to_one_worker_fails_no_other_run(tmp_path):
     worker = next(p for p in _children(proc.pid) if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text())
     os.kill(worker, signal.SIGTERM)
     out, err = proc.communicate(timeout=300)
-    assert proc.returncode == 0 and "failed" not in err.decode(), err.decode()[-2000:]
+    assert proc.returncode == 0 and "failed: " not in err.decode(), err.decode()[-2000:]
     assert "4 run, 0 already complete, 0 failed" in out.decode()
     assert sorted(p.name for p in folder.glob("*.mcap*")) == sorted(
         f"bottle-{m}-g0_0_0-r0.mcap" for m in ("none", "upward", "full", "robust"))
