@@ -72,12 +72,15 @@ def test_an_interrupted_ray_campaign_resumes_with_only_its_incomplete_runs(tmp_p
     assert "Traceback" not in err.decode(), err.decode()
     assert sorted(folder.glob("*.mcap")) == first and log_is_complete(first[0])
     assert not list(folder.glob(".*.part"))
-    # resumed (shorter runs now, the same run ids): the complete log is kept, the others run
-    (tmp_path / "q.yaml").write_text(text.replace("duration: 8", "duration: 0.3"))
+    # resumed with the same options (two of the unfinished cells left out, to be quick): the
+    # complete log is kept, the other run runs (a changed option would rerun it: test_campaign)
+    done_mode = first[0].stem.split("-")[1]
+    left_out = [m for m in ("robust", "full", "none", "upward") if m != done_mode][:2]
+    (tmp_path / "q.yaml").write_text(text + "exclude:\n" + "".join(f"  - {{mode: {m}}}\n" for m in left_out))
     _, runs = load_campaign(tmp_path / "q.yaml", out=tmp_path / "runs")
     outcomes = run_campaign(runs, jobs=2, engine="ray")
     status = {o.run_id: o.status for o in outcomes}
-    assert status[first[0].stem] == "skipped" and sorted(status.values()).count("done") == 3, status
+    assert status[first[0].stem] == "skipped" and sorted(status.values()) == ["done", "skipped"], status
     assert first[0].stat().st_mtime_ns == stamp
 
 
