@@ -414,14 +414,15 @@ def test_a_second_campaign_on_the_same_folder_is_refused(tmp_path):
     f = _write(tmp_path, LONG)
     proc, folder = _start(tmp_path, logs=2)
     try:
-        logs = {p: p.stat().st_size for p in folder.glob("*.mcap")}
-        r = CliRunner().invoke(main, ["campaign", str(f), "--out", str(tmp_path / "runs"), "-j", "2"])
-        lines = r.output.strip().splitlines()
-        assert r.exit_code == 2 and len(lines) == 1, r.output
+        logs = {p: p.stat().st_ino for p in folder.glob("*.mcap")}
+        second = subprocess.run([sys.executable, "-m", "upright_cli.cli", "campaign", str(f), "--out",
+                                 str(tmp_path / "runs"), "-j", "2"], capture_output=True, text=True, timeout=90)
+        lines = second.stderr.strip().splitlines()
+        assert second.returncode == 2 and len(lines) == 1, second.stderr
         assert lines[0] == (f"Error: {folder} is in use by another upright campaign (pid {proc.pid}); "
                             "wait for it or use another --out")
-        # the first campaign's logs are still there and still growing
-        assert all(p.exists() for p in logs)
+        # the first campaign's logs in progress are still there, the same files
+        assert {p: p.stat().st_ino for p in logs} == logs
     finally:
         os.killpg(proc.pid, signal.SIGINT)
         proc.communicate(timeout=60)
