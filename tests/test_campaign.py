@@ -56,15 +56,15 @@ def test_an_error_raised_in_a_worker_reaches_the_parent_intact(tmp_path):
 
 
 @pytest.mark.parametrize("override,needle", [
-    ("mu_noise: abc", "option 'mu_noise'"),
-    ("mu_noise: .nan", "option 'mu_noise'"),
-    ("physics_dt: 0", "option 'physics_dt'"),
-    ("physics_dt: -0.001", "option 'physics_dt'"),
-    ("control_period: 0.0155", "option 'control_period'"),
-    ("latency: bogus", "option 'latency'"),
-    ("compensate_latency: 1", "option 'compensate_latency'"),
-    ("solver: no-such-solver", "option 'solver'"),
-    ("scenario: 5", "option 'scenario'"),
+    ("mu_noise: abc", "run 'bottle-robust-g0_0_0-r0': field 'mu_noise'"),
+    ("mu_noise: .nan", "run 'bottle-robust-g0_0_0-r0': field 'mu_noise'"),
+    ("physics_dt: 0", "run 'bottle-robust-g0_0_0-r0': field 'physics_dt'"),
+    ("physics_dt: -0.001", "run 'bottle-robust-g0_0_0-r0': field 'physics_dt'"),
+    ("control_period: 0.0155", "run 'bottle-robust-g0_0_0-r0': field 'control_period'"),
+    ("latency: bogus", "run 'bottle-robust-g0_0_0-r0': field 'latency'"),
+    ("compensate_latency: 1", "run 'bottle-robust-g0_0_0-r0': field 'compensate_latency'"),
+    ("solver: no-such-solver", "run 'bottle-robust-g0_0_0-r0': field 'solver'"),
+    ("scenario: 5", "run 'bottle-robust-g0_0_0-r0': field 'scenario'"),
     ("warp: 9", "overrides.warp"),
 ])
 def test_overrides_are_validated_at_load(tmp_path, override, needle):
@@ -85,7 +85,7 @@ def test_overrides_are_validated_at_load(tmp_path, override, needle):
     ("name: x\narrangements: [bottle, arch, cups]\nmodes: [none, upward, full, robust, aligned]\ngoals: [[0, 0, 0]]\n"
      "repeats: 1000\n", "15000 runs"),
     (GRID.format(name="x") + "duration: .inf\n", "field 'duration'"),
-    ("name: x\narrangements: [bottle]\nmodes: [robust]\ngoals: [[.nan, 0, 0]]\n", "field 'goals.0.0'"),
+    ("name: x\narrangements: [bottle]\nmodes: [robust]\ngoals: [[.nan, 0, 0]]\n", "field 'goals.0': must be 3 finite"),
     ("- a\n- b\n", "expected a mapping"),
 ])
 def test_bad_campaign_files_are_one_line_errors(tmp_path, text, needle):
@@ -119,6 +119,28 @@ def _wait_gone(pids: list[int], seconds: float = 30) -> list[int]:
     while time.time() < deadline and any(_alive(p) for p in pids):
         time.sleep(0.2)
     return [p for p in pids if _alive(p)]
+
+
+def _cpu_ticks(pid: int) -> int:
+    """User + system CPU time of a process [clock ticks] (/proc/PID/stat fields 14 and 15)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().split(")")[-1].split()
+    return int(fields[11]) + int(fields[12])
+
+
+def _wait_idle(pids: list[int], seconds: float = 90, still: float = 2.0) -> int | None:
+    """The first of ``pids`` to use no CPU for ``still`` seconds (within ``seconds``), or None."""
+    deadline = time.time() + seconds
+    last = {p: (_cpu_ticks(p), time.time()) for p in pids}
+    while time.time() < deadline:
+        time.sleep(0.25)
+        for p in pids:
+            ticks = _cpu_ticks(p)
+            if ticks != last[p][0]:
+                last[p] = (ticks, time.time())
+            elif time.time() - last[p][1] >= still:
+                return p
+    return None
 
 
 def _start(tmp_path, text=LONG, logs=2):
@@ -159,7 +181,11 @@ def test_ctrl_c_with_an_idle_worker_is_quiet(tmp_path):
     text = ("name: q\narrangements: [bottle]\nmodes: [robust]\ngoals: [[0, 0, 0]]\nduration: 60\n"
             f"runs:\n  - {{arrangement: arch, mode: full, goal: [0, 0, 0], overrides: {{config_path: {cfg}}}}}\n")
     proc, folder = _start(tmp_path, text, logs=1)
-    time.sleep(8)  # time for the arch run to fail (about a second here): not an assertion
+    workers = [p for p in _children(proc.pid) if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text()]
+    assert len(workers) == 2
+    idle = _wait_idle(workers)  # the arch run failed and its worker waits for work (none is queued)
+    assert idle is not None, "no worker went idle: the arch run did not fail"
+    assert len(list(folder.glob("*.mcap"))) == 1  # the failed run left no log; the bottle runs on
     workers = _children(proc.pid)
     os.killpg(proc.pid, signal.SIGINT)
     out, err = proc.communicate(timeout=60)
@@ -266,7 +292,7 @@ def test_sweeps_vary_one_option_at_a_time(tmp_path):
     with pytest.raises(CampaignError, match="field 'sweeps.seed': cannot be swept"):
         load_campaign(bad, tmp_path)
     worse = _write(tmp_path, GRID.format(name="s") + "sweeps:\n  mu_scale: [0.0]\n", "worse.yaml")
-    with pytest.raises(UprightError, match="option 'mu_scale'"):
+    with pytest.raises(UprightError, match="run 'bottle-robust-g0_0_0-mu_scale0-r0': field 'mu_scale'"):
         load_campaign(worse, tmp_path)
 
 
@@ -288,3 +314,160 @@ def test_exclude_leaves_grid_cells_out(tmp_path):
     everything = _write(tmp_path, GRID.format(name="s") + "exclude:\n  - {mode: robust}\n", "all.yaml")
     with pytest.raises(CampaignError, match="no runs"):
         load_campaign(everything, tmp_path)
+
+
+# ---- runs that must not be lost or kept wrongly ------------------------------------------------
+
+
+def test_exactly_max_runs_listed_runs_are_accepted(tmp_path):
+    from upright_cli.campaign import MAX_RUNS
+
+    extra = "".join(f"  - {{arrangement: bottle, mode: robust, goal: [{i // 1000}, 0, 0], repeat: {i % 1000}}}\n"
+                    for i in range(MAX_RUNS))
+    f = _write(tmp_path, "name: many\nduration: 0.1\nruns:\n" + extra)
+    raw = f.read_text()
+    _, runs = within(120, lambda: load_campaign(f, tmp_path))
+    assert len(runs) == MAX_RUNS
+    # one more is refused, counted right
+    g = _write(tmp_path, raw + "  - {arrangement: bottle, mode: none, goal: [0, 0, 0]}\n", "more.yaml")
+    with pytest.raises(CampaignError, match=f"{MAX_RUNS + 1} runs; at most {MAX_RUNS}"):
+        load_campaign(g, tmp_path)
+
+
+def test_a_control_byte_in_one_arrangement_fails_only_its_run(tmp_path):
+    text = (Path(__file__).resolve().parent.parent / "arrangements" / "bottle.yaml").read_text()
+    bad = tmp_path / "ctl.yaml"
+    bad.write_text(text.replace("description:", "# \x01\ndescription:", 1))
+    f = _write(tmp_path, f"name: c0\narrangements: [{bad}, bottle]\nmodes: [robust]\ngoals: [[0, 0, 0]]\nduration: 0.1\n")
+    _, runs = load_campaign(f, tmp_path / "runs")
+    invalid = {r.run_id: r.invalid for r in runs}
+    assert "ctl.yaml" in invalid["ctl-robust-g0_0_0-r0"] and invalid["bottle-robust-g0_0_0-r0"] == ""
+    outcomes = {o.run_id: o.status for o in run_campaign(runs, jobs=1)}
+    assert outcomes == {"ctl-robust-g0_0_0-r0": "failed", "bottle-robust-g0_0_0-r0": "done"}
+
+
+def _meta(path: Path, name: str) -> dict:
+    import json
+
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return {k: json.loads(v) for m in make_reader(f).iter_metadata() if m.name == name for k, v in m.metadata.items()}
+
+
+def test_an_edited_campaign_reruns_the_runs_it_changed(tmp_path):
+    import hashlib
+
+    from upright_cli.sim import options_digest
+
+    text = "name: e\narrangements: [bottle]\nmodes: [robust, none]\ngoals: [[0, 0, 0]]\nduration: 0.1\n"
+    f = _write(tmp_path, text)
+    _, runs = load_campaign(f, tmp_path / "runs")
+    assert {o.status for o in run_campaign(runs, jobs=2)} == {"done"}
+    log = runs[0].log
+    meta = _meta(log, "upright")
+    assert meta["options_digest"] == options_digest(runs[0].options) and len(meta["options_digest"]) == 16
+    assert meta["campaign"] == {"name": "e", "file": str(f), "digest": hashlib.sha256(f.read_bytes()).hexdigest()[:16]}
+    # a comment changes the file's digest, not any run's options: nothing to do
+    f.write_text("# a note\n" + text)
+    _, runs = load_campaign(f, tmp_path / "runs")
+    assert {o.status for o in run_campaign(runs, jobs=2)} == {"skipped"}
+    # the duration, then the seed change: both runs are done again, each old log kept until then
+    for edit, changed in (("duration: 0.1\n", "duration: 0.12\n"), ("modes: [robust, none]\n", "modes: [robust, none]\nseed: 3\n")):
+        text = text.replace(edit, changed)
+        f.write_text(text)
+        _, runs = load_campaign(f, tmp_path / "runs")
+        before = log.stat().st_ino
+        outcomes = run_campaign(runs, jobs=2)
+        assert [o.status for o in outcomes] == ["done", "done"], outcomes
+        assert all("options changed: log replaced" in o.detail for o in outcomes)
+        assert log.stat().st_ino != before and not list((tmp_path / "runs" / "e").glob("*.new"))
+        assert _meta(log, "upright")["options_digest"] == options_digest(runs[0].options)
+    assert read_run(log, topics=()).config["options"]["seed"] == 3
+    # a run added, and one run's overrides changed: those two alone are done
+    f.write_text(text.replace("modes: [robust, none]", "modes: [robust]")
+                 + "runs:\n  - {arrangement: bottle, mode: none, goal: [0, 0, 0], overrides: {mu_scale: 0.5}}\n"
+                 + "  - {arrangement: bottle, mode: none, goal: [1, 0, 0]}\n")
+    _, runs = load_campaign(f, tmp_path / "runs")
+    status = {o.run_id: o.status for o in run_campaign(runs, jobs=2)}
+    assert status == {"bottle-robust-g0_0_0-r0": "skipped", "bottle-none-g0_0_0-r0": "done",
+                      "bottle-none-g1_0_0-r0": "done"}, status
+
+
+def test_a_stale_log_stays_when_its_rerun_fails(tmp_path):
+    text = GRID.format(name="k")
+    f = _write(tmp_path, text)
+    _, runs = load_campaign(f, tmp_path / "runs")
+    run_campaign(runs, jobs=1)
+    old = runs[0].log.read_bytes()
+    # the arch's shared contacts refuse the cone formulation when the MPC is built: the rerun fails
+    cfg = _write(tmp_path, "balancing: cone\n", "cone.yaml")
+    f.write_text(text.replace("[bottle]", "[arch]") + f"overrides: {{config_path: {cfg}}}\n")
+    log = runs[0].log.with_name("arch-robust-g0_0_0-r0.mcap")
+    log.write_bytes(old)  # a complete log of other options in the rerun's place
+    _, runs = load_campaign(f, tmp_path / "runs")
+    (o,) = run_campaign(runs, jobs=1)
+    assert o.status == "failed" and log.read_bytes() == old and not list(log.parent.glob("*.new"))
+
+
+def test_a_second_campaign_on_the_same_folder_is_refused(tmp_path):
+    f = _write(tmp_path, LONG)
+    proc, folder = _start(tmp_path, logs=2)
+    try:
+        logs = {p: p.stat().st_ino for p in folder.glob("*.mcap")}
+        second = subprocess.run([sys.executable, "-m", "upright_cli.cli", "campaign", str(f), "--out",
+                                 str(tmp_path / "runs"), "-j", "2"], capture_output=True, text=True, timeout=90)
+        lines = second.stderr.strip().splitlines()
+        assert second.returncode == 2 and len(lines) == 1, second.stderr
+        assert lines[0] == (f"Error: {folder} is in use by another upright campaign (pid {proc.pid}); "
+                            "wait for it or use another --out")
+        # the first campaign's logs in progress are still there, the same files
+        assert {p: p.stat().st_ino for p in logs} == logs
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)
+        proc.communicate(timeout=60)
+    assert proc.returncode == 130
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process checks read /proc")
+def test_sigterm_to_one_worker_fails_no_other_run(tmp_path):
+    text = "name: q\narrangements: [bottle]\nmodes: [none, upward, full, robust]\ngoals: [[0, 0, 0]]\nduration: 1.5\n"
+    proc, folder = _start(tmp_path, text, logs=2)
+    worker = next(p for p in _children(proc.pid) if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text())
+    os.kill(worker, signal.SIGTERM)
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0 and "failed: " not in err.decode(), err.decode()[-2000:]
+    assert "4 run, 0 already complete, 0 failed" in out.decode()
+    assert sorted(p.name for p in folder.glob("*.mcap*")) == sorted(
+        f"bottle-{m}-g0_0_0-r0.mcap" for m in ("none", "upward", "full", "robust"))
+    assert all(log_is_complete(p) for p in folder.glob("*.mcap"))
+
+
+def _interrupted_outside_the_loop(opt):
+    """In a worker: the run as a SIGTERM leaves it when it comes between the run's set-up and its
+    loop, or while its summary is written (the loop's handler raises there; nothing catches it)."""
+    import upright_cli.sim as sim
+    from upright_cli.campaign import _run_one
+    from upright_cli.sim.loop import _Interrupt
+
+    def interrupted(*args, **kwargs):
+        raise _Interrupt
+
+    sim.run_simulation = interrupted
+    return _run_one(opt)
+
+
+def test_a_worker_interrupted_outside_its_loop_takes_no_further_run():
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    from upright_cli.campaign import _worker_init
+    from upright_cli.sim import SimOptions
+
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(1, mp_context=ctx, initializer=_worker_init, initargs=(ctx.Event(), os.getpid())) as pool:
+        first = pool.submit(_interrupted_outside_the_loop, SimOptions())
+        second = pool.submit(os.getpid)  # a queued run: the stopped worker must not take it
+        assert isinstance(first.exception(timeout=120), BrokenProcessPool), first.exception()
+        assert isinstance(second.exception(timeout=120), BrokenProcessPool)

@@ -20,22 +20,27 @@ runs:                            # optional extra runs, each with its own overri
 ```
 
 Bounds: ``repeats`` at most 1000 and at most 10,000 runs in all; ``name`` is one plain file
-name (letters, digits, ``_ . -``, not starting with a dot). Every run's options, overrides
-included, are checked when the file is loaded (a bad one is an error naming the run and the
-option); a run whose arrangement, scenario or controller file cannot be loaded is reported
-as failed with the reason and the others run.
+name (letters, digits, ``_ . -``, not starting with a dot); ``goals``, ``duration``, ``seed``,
+``mu_noise`` and every override are the run options of :data:`upright_cli.sim.OPTIONS`, with
+their bounds. Every run's options are checked when the file is loaded (a bad one is the error
+``FILE: run 'ID': field 'OPTION': PROBLEM``); a run whose arrangement, robot, scenario or
+controller file cannot be loaded is reported as failed with the reason and the others run.
 
 Every run has a fixed log path ``<out>/<name>/<arrangement>-<mode>-g<goal>[-<scenario>]-r<repeat>.mcap``.
-A run whose log is complete (footer and the summary of an uninterrupted run) is skipped, so
-an interrupted campaign resumes where it stopped; any other log (a killed or interrupted
-run) is deleted and the run starts again.
+A run whose log is complete (footer and the summary of an uninterrupted run) and records the
+run's own options (its ``options_digest``) is skipped, so an interrupted campaign resumes
+where it stopped; a complete log of other options (the file was edited) is replaced once the
+run's new log is complete; any other log (a killed or interrupted run) is deleted and the run
+starts again. A campaign holds an exclusive lock on its output folder while it runs.
 Runs execute in parallel worker processes; one that fails is reported and the others go on.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
+import stat
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,15 +51,16 @@ from pydantic import Field
 from . import inputs
 from .errors import UprightError, short_repr
 from .disturbances import SWEPT
-from .sim import SimOptions, check_options, goal_text
+from .sim import OPTIONS, CampaignTag, SimOptions, goal_text, option_problems, options_digest, pydantic_type
 from .vocabulary import Mode, Strict
 
-Goal = Annotated[list[Annotated[float, Field(ge=-20, le=20)]], Field(min_length=3, max_length=3)]
+#: The grid's typed keys: each is the run option's own declaration (upright_cli.sim.options).
+Goal = pydantic_type("goal")
 #: Options a campaign may sweep, one at a time (``sweeps:``), and their nominal values.
 SWEEPABLE = {**SWEPT, "mu_noise": None}
-#: Run options a campaign may override (everything of SimOptions but what the grid sets).
-OVERRIDABLE = {f.name for f in dataclasses.fields(SimOptions)} - {"arrangement", "mode", "goal", "duration", "seed",
-                                                                   "out", "name", "gui", "log_file"}
+#: Run options a campaign may override: every run option but what the grid sets and what
+#: says where a run goes or how it is watched.
+OVERRIDABLE = set(OPTIONS) - {"arrangement", "mode", "goal", "duration", "seed", "out", "name", "gui", "log_file"}
 
 
 class CampaignError(UprightError):
@@ -96,9 +102,9 @@ class CampaignSpec(Strict):
     goals: list[Goal] = []
     scenarios: list[str | None] = [None]
     repeats: int = Field(1, ge=1, le=MAX_REPEATS)
-    duration: float = Field(10.0, gt=0, le=3600)
-    seed: int = Field(0, ge=0, le=2**32 - 1 - MAX_REPEATS)
-    mu_noise: float = Field(0.0, ge=0, le=1)
+    duration: pydantic_type("duration") = 10.0
+    seed: pydantic_type("seed") = 0  # repeat r runs with seed + r, checked as the run's own seed
+    mu_noise: pydantic_type("mu_noise") = 0.0
     overrides: dict = {}
     runs: Annotated[list[ExtraRun], Field(max_length=MAX_RUNS)] = []
     sweeps: dict[str, Annotated[list[float | str | None], Field(min_length=1, max_length=50)]] = {}
@@ -108,15 +114,24 @@ class CampaignSpec(Strict):
 @dataclass(frozen=True)
 class CampaignRun:
     """One run of a campaign: its id (the log's file stem) and its options; ``invalid`` says why
-    it cannot run (a file it names does not load), "" if it can."""
+    it cannot run (a file it names does not load), "" if it can. ``replaces``: the run has a
+    complete log of other options (the campaign file was edited), which stays until the new
+    log is complete: the run is written to :attr:`target` and renamed over :attr:`log`."""
 
     run_id: str
     options: SimOptions
     invalid: str = ""
+    replaces: bool = False
 
     @property
     def log(self) -> Path:
         return Path(self.options.log_file)
+
+    @property
+    def target(self) -> Path:
+        """Where the run writes its log: :attr:`log`, or beside it while it replaces a stale one
+        (a name a report's ``*.mcap`` walk does not pick up)."""
+        return self.log.with_name(self.log.name + ".new") if self.replaces else self.log
 
 
 @dataclass(frozen=True)
@@ -159,11 +174,12 @@ def _check_overrides(source: str, item: str | None, overrides: dict) -> dict:
 def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignSpec, list[CampaignRun]]:
     """Parse a campaign file into its runs (grid first, then the extra runs)."""
     source = str(path)
-    _, raw = inputs.read_document(_KIND, path)
+    text, raw = inputs.read_document(_KIND, path)
     if isinstance(raw, dict):
-        grid = 1
+        grid = 1  # arrangements x modes x goals (any absent or empty: no grid runs) x scenarios
         for key in ("arrangements", "modes", "goals", "scenarios"):
-            grid *= len(raw[key]) if isinstance(raw.get(key), list) and raw[key] else 1
+            given = isinstance(raw.get(key), list)
+            grid *= len(raw[key]) if given else int(key == "scenarios")
         if isinstance(raw.get("sweeps"), dict):
             grid *= 1 + sum(len(v) for v in raw["sweeps"].values() if isinstance(v, list))
         repeats = raw.get("repeats", 1)
@@ -183,14 +199,15 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
             raise CampaignError(f"{source}: field 'exclude.{i}.mode': {ex.mode!r} is not one of the campaign's modes")
     folder = Path(out) / spec.name
     runs: list[CampaignRun] = []
+    tag_of_file = CampaignTag(spec.name, source, _text_digest(text))
 
     def add(arr, mode, goal, repeat, extra, scenario=None, sweep_tag=""):
         scenario = extra.pop("scenario", scenario)
-        for key, value in (("scenario", scenario), ("config_path", extra.get("config_path"))):
-            if value is not None and not (isinstance(value, str) and value):
-                raise CampaignError(f"{source}: option '{key}': must be a path (got {short_repr(value)})")
-        tag = f"-{Path(scenario).stem}" if scenario else ""
+        tag = f"-{Path(scenario).stem}" if isinstance(scenario, str) and scenario else ""
         run_id = f"{Path(arr).stem}-{mode}-g{goal_text(goal)}{tag}{sweep_tag}-r{repeat}"
+        for key, value in (("scenario", scenario), ("config_path", extra.get("config_path"))):
+            if (why := OPTIONS[key].problem(value)) is not None:  # before it is used as a path
+                raise CampaignError(f"{source}: run '{run_id}': field '{key}': {why}")
         if scenario:
             extra["scenario"] = str(_relative_to(path, scenario))
         if extra.get("config_path"):
@@ -199,8 +216,11 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
             extra["robot"] = str(_relative_to(path, extra["robot"]))
         fields = {"mu_noise": spec.mu_noise, **extra}
         opt = SimOptions(arrangement=arr, mode=mode, goal=tuple(float(g) for g in goal), duration=spec.duration,
-                         seed=spec.seed + repeat, out=str(folder), log_file=str(folder / f"{run_id}.mcap"), **fields)
-        check_options(opt, f"{source}: run '{run_id}': ")
+                         seed=spec.seed + repeat, out=str(folder), log_file=str(folder / f"{run_id}.mcap"),
+                         campaign=tag_of_file, **fields)
+        bad = option_problems(opt)
+        if bad:
+            raise CampaignError(f"{source}: run '{run_id}': field '{bad[0][0]}': {bad[0][1]}")
         if run_id in seen:
             raise CampaignError(f"{source}: run '{run_id}' appears twice")
         seen.add(run_id)
@@ -225,6 +245,13 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
     if not runs:
         raise CampaignError(f"{source}: no runs (give arrangements, modes and goals, or runs)")
     return spec, _mark_unloadable(runs)
+
+
+def _text_digest(text: str) -> str:
+    """First 16 hex digits of the SHA-256 of the campaign file's text (as read, once, by the loader)."""
+    import hashlib
+
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def _sweep_points(source: str, sweeps: dict, common: dict) -> list[tuple[str, dict]]:
@@ -265,6 +292,9 @@ def _mark_unloadable(runs: list[CampaignRun]) -> list[CampaignRun]:
                 problems[kind, name] = ""
             except UprightError as exc:
                 problems[kind, name] = str(exc)
+            except Exception as exc:  # a loader's own failure on one file is still that file's runs' alone
+                first = (str(exc).splitlines() or [""])[0]
+                problems[kind, name] = f"{name}: cannot be loaded ({type(exc).__name__}: {first})"
         return problems[kind, name]
 
     out = []
@@ -289,15 +319,62 @@ def _relative_to(campaign_file, p: str) -> Path:
 
 def log_is_complete(path: Path) -> bool:
     """The run ran to its end: the log has its footer and a summary of an uninterrupted run."""
+    return _read_complete(path) is not None
+
+
+def _read_complete(path: Path):
+    """The log at ``path`` (RunData) if it is complete, else None."""
     from .log import read_run
 
     if not path.exists():
-        return False
+        return None
     try:
         run = read_run(path, topics=())
     except UprightError:
-        return False
-    return run.complete and run.summary is not None and not run.summary.get("interrupted", False)
+        return None
+    complete = run.complete and run.summary is not None and not run.summary.get("interrupted", False)
+    return run if complete else None
+
+
+def recorded_digest(path: Path) -> str | None:
+    """The ``options_digest`` a log's ``upright`` metadata records; for a log written before
+    digests were recorded, the digest of the options its ``config`` metadata holds. None if
+    the log has neither."""
+    import json
+
+    from mcap.reader import make_reader
+
+    from .files import open_regular
+
+    options = None
+    try:
+        with open_regular(path, follow=False) as f:
+            for m in make_reader(f).iter_metadata():
+                if m.name == "upright" and "options_digest" in m.metadata:
+                    return json.loads(m.metadata["options_digest"])
+                if m.name == "config" and "options" in m.metadata:
+                    options = json.loads(m.metadata["options"])
+    except Exception:  # unreadable metadata: no digest, so the run is done again
+        return None
+    return options_digest(options) if isinstance(options, dict) else None
+
+
+def log_state(run: CampaignRun) -> str:
+    """"complete" (a complete log of the run's options), "stale" (a complete log of other
+    options: the campaign file changed since), "not a file" (a link or special file there:
+    never read, nor replaced) or "missing" (no log, or one cut off)."""
+    log = run.log
+    if log.is_symlink() or (log.exists() and not log.is_file()):
+        return "not a file"
+    if _read_complete(log) is None:
+        return "missing"
+    return "complete" if recorded_digest(log) == options_digest(run.options) else "stale"
+
+
+def _remove_own(path: Path) -> None:
+    """Remove a regular file the campaign wrote (a cut-off log); a link there is left alone."""
+    if path.is_file() and not path.is_symlink():
+        path.unlink()
 
 
 #: In a worker process: set once the campaign is stopping (queued runs then do not start).
@@ -340,14 +417,23 @@ def _die_with_parent(parent_pid: int) -> None:
         os._exit(1)
 
 
-def _run_one(opt: SimOptions) -> dict | None:
-    """Worker: one simulation; its summary as a dict (raises on failure); None if the campaign
-    is stopping and the run did not start."""
+def _run_one(opt: SimOptions, write_to: Path | None = None) -> dict | None:
+    """Worker: one simulation (its log at ``write_to`` if given); its summary as a dict
+    (raises on failure); None if the campaign is stopping and the run did not start."""
     from .sim import run_simulation
 
     if _STOP is not None and _STOP.is_set():
         return None
-    summary = run_simulation(opt).as_dict()
+    try:
+        summary = run_simulation(opt, write_to=write_to).as_dict()
+    except Exception:
+        raise  # the run's own failure: reported, and the worker takes the next run
+    except BaseException:
+        # SIGTERM that came while the run was being set up for its loop or summed up after it
+        # (outside the loop's handler) escapes as an exception; returned, it would leave this
+        # worker alive to take a queued run after its pool was stopped, and that run's log would
+        # then be in the way of the run's retry ("File exists")
+        os._exit(1)
     if summary["interrupted"]:
         # SIGTERM (workers ignore SIGINT): from the parent stopping the campaign or, via the
         # parent-death signal, because the parent is gone. The log is closed; this worker must
@@ -368,38 +454,99 @@ class CampaignInterrupted(UprightError):
 
 
 def _prepare(runs: list[CampaignRun], report) -> list[CampaignRun]:
-    """The runs still to do; every other run is reported (invalid, complete, or in the way)."""
+    """The runs still to do; every other run is reported (invalid, complete, or in the way).
+    A complete log of other options than the run's (the file was edited since) is kept until
+    its run's new log is complete (:attr:`CampaignRun.replaces`)."""
     todo = []
     for run in runs:
+        state = "" if run.invalid else log_state(run)
         if run.invalid:
             report(RunOutcome(run.run_id, "failed", run.invalid))
-        elif run.log.is_symlink() or (run.log.exists() and not run.log.is_file()):
-            # checked before anything reads it: a link is never followed, nor deleted
+        elif state == "not a file":  # checked before anything reads it: a link is never followed, nor deleted
             report(RunOutcome(run.run_id, "failed", f"{run.log}: not a regular file; not overwritten"))
-        elif log_is_complete(run.log):
+        elif state == "complete":
             report(RunOutcome(run.run_id, "skipped", "already complete"))
         else:
-            if run.log.exists():  # cut off by an interruption: start that run again
-                run.log.unlink()
+            run = dataclasses.replace(run, replaces=state == "stale")
+            _remove_own(run.target)  # cut off by an interruption: start that run again
             todo.append(run)
     return todo
 
 
+def _finish(run: CampaignRun) -> None:
+    """A run's new log is complete: it replaces the stale one it was written beside."""
+    if run.replaces:
+        os.replace(run.target, run.log)
+
+
 def outcome_of(run: CampaignRun, summary: dict) -> RunOutcome:
     """A finished run's outcome from its summary (as a dict)."""
-    detail = f"max error {max(summary['max_error_m'].values(), default=0.0) * 1e3:.1f} mm" + (
+    detail = ("options changed: log replaced; " if run.replaces else "") + \
+        f"max error {max(summary['max_error_m'].values(), default=0.0) * 1e3:.1f} mm" + (
         f", dropped {', '.join(summary['dropped'])}" if summary["dropped"] else "")
     return RunOutcome(run.run_id, "done", detail)
 
 
 #: The engines a campaign runs on: worker processes on this machine, or Ray tasks.
 ENGINES = ("local", "ray")
+#: The lock file in a campaign's output folder (docs/design.md §Campaigns).
+LOCK_NAME = ".upright-campaign.lock"
+
+
+@contextlib.contextmanager
+def campaign_lock(folders):
+    """Hold an exclusive ``flock`` on ``LOCK_NAME`` in each output folder (created if need be)
+    while the block runs: a second campaign on the same folder would delete the first's
+    in-progress logs as cut off. The holder's pid is written in the file for the message.
+    The lock goes with the process (closed descriptor, or death): nothing to clean up."""
+    import fcntl
+
+    from .files import check_output_dir
+
+    fds, mine = [], []
+    try:
+        for shown in sorted(Path(f) for f in folders):
+            folder = shown.absolute()
+            if folder in _HELD:  # this process holds it already (the CLI, then run_campaign)
+                continue
+            check_output_dir(folder, "campaign output directory", create=False)  # why not, if it cannot be
+            check_output_dir(folder, "campaign output directory")
+            path = Path(folder) / LOCK_NAME
+            try:
+                fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0),
+                             0o644)
+            except OSError as exc:
+                raise UprightError(f"{path}: cannot open the campaign's lock file ({exc.strerror})") from None
+            fds.append(fd)
+            if not stat.S_ISREG(os.fstat(fd).st_mode):
+                raise UprightError(f"{path}: not a regular file; remove it")
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.pread(fd, 20, 0).decode(errors="replace").strip() or "unknown"
+                raise UprightError(f"{shown} is in use by another upright campaign (pid {holder}); "
+                                   "wait for it or use another --out") from None
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+            _HELD.add(folder)
+            mine.append(folder)
+        yield
+    finally:
+        _HELD.difference_update(mine)
+        for fd in fds:
+            os.close(fd)
+
+
+#: Output folders whose lock this process holds.
+_HELD: set[Path] = set()
 
 
 def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=None, engine: str = "local",
                  address: str | None = None, on_started=None) -> list[RunOutcome]:
-    """Run every run that has no complete log yet, ``jobs`` at a time (default: the core count).
-    ``on_outcome(RunOutcome)`` is called as each finishes (or is skipped, or is invalid).
+    """Run every run that has no complete log of its options yet, ``jobs`` at a time (default:
+    the core count), holding :func:`campaign_lock` on the output folders throughout (another
+    campaign there: :class:`UprightError`). ``on_outcome(RunOutcome)`` is called as each
+    finishes (or is skipped, or is invalid).
 
     engine "local": worker processes here. Ctrl-C (KeyboardInterrupt) or SIGTERM stops the
     running simulations — each leaves a readable log of an interrupted run, which the next
@@ -410,10 +557,6 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
     engine "ray": Ray tasks (:mod:`upright_cli.ray_engine`), on a local instance of ``jobs``
     CPUs or the cluster at ``address``; ``on_started(seconds, cpus)`` once Ray is up. Ctrl-C cancels
     the outstanding tasks (their runs leave no log) and raises :class:`CampaignInterrupted`."""
-    import multiprocessing
-    import signal
-    from concurrent.futures.process import BrokenProcessPool
-
     if engine not in ENGINES:
         raise UprightError(f"engine '{engine}': one of {', '.join(ENGINES)}")
     outcomes: list[RunOutcome] = []
@@ -423,9 +566,18 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
         if on_outcome:
             on_outcome(o)
 
-    todo = _prepare(runs, report)
-    if not todo:
-        return outcomes
+    with campaign_lock({r.log.parent for r in runs}):
+        todo = _prepare(runs, report)
+        if todo:
+            _execute(todo, report, outcomes, jobs, engine, address, on_started)
+    return outcomes
+
+
+def _execute(todo: list[CampaignRun], report, outcomes: list[RunOutcome], jobs, engine, address, on_started) -> None:
+    """Run ``todo`` on ``engine`` (see :func:`run_campaign`), reporting each outcome."""
+    import multiprocessing
+    import signal
+    from concurrent.futures.process import BrokenProcessPool
 
     def on_term(signum, frame):  # SIGTERM stops a campaign as Ctrl-C does, on either engine
         raise KeyboardInterrupt
@@ -446,7 +598,7 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
         finally:
             if previous_term is not None:
                 signal.signal(signal.SIGTERM, previous_term)
-        return outcomes
+        return
     ctx = multiprocessing.get_context("spawn")
     stop = ctx.Event()
     jobs = max(1, jobs or os.cpu_count() or 1)
@@ -456,7 +608,7 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
         while todo:
             pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx, initializer=_worker_init,
                                        initargs=(stop, os.getpid()))
-            futures = {pool.submit(_run_one, run.options): run for run in todo}
+            futures = {pool.submit(_run_one, run.options, run.target if run.replaces else None): run for run in todo}
             todo = []
             for fut in as_completed(futures):
                 run = futures[fut]
@@ -464,18 +616,25 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
                     summary = fut.result()
                     if summary is None:
                         continue  # the campaign is stopping
+                    _finish(run)
                     report(outcome_of(run, summary))
                 except BrokenProcessPool:
                     attempts[run.run_id] += 1
                     if attempts[run.run_id] < ATTEMPTS:
-                        if run.log.exists():
-                            run.log.unlink()
                         todo.append(run)
                     else:
                         report(RunOutcome(run.run_id, "failed", f"its worker process crashed {ATTEMPTS} times"))
                 except Exception as exc:  # one bad run must not stop the campaign
+                    if run.replaces:
+                        _remove_own(run.target)  # the stale log stays
                     report(RunOutcome(run.run_id, "failed", f"{type(exc).__name__}: {exc}".splitlines()[0]))
             pool.shutdown(wait=True)
+            # a broken pool's futures fail before its other workers are stopped, and a worker
+            # that was starting a run may still create that run's log after its future failed:
+            # a retried run's leftover log is removed only now, with every worker of the old
+            # pool gone (removed earlier, the retry found it recreated: "File exists")
+            for run in todo:
+                _remove_own(run.target)
     except KeyboardInterrupt:
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not leave orphans
         try:
@@ -491,4 +650,3 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
     finally:
         if previous_term is not None:
             signal.signal(signal.SIGTERM, previous_term)
-    return outcomes

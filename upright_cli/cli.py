@@ -5,10 +5,12 @@ Library errors (:class:`UprightError`) become one-line messages with exit status
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
 import os
+import re
 import signal
 import sys
 from pathlib import Path
@@ -17,7 +19,32 @@ import click
 
 from . import __version__
 from .errors import UprightError
-from .vocabulary import MODES
+
+
+#: What a terminal would act on instead of showing: C0 controls (ESC starts the sequences that
+#: clear the screen or set the window title), DEL, C1 controls (a one-byte CSI among them) and
+#: the Unicode controls that reorder the text shown (bidirectional overrides and isolates).
+_UNSAFE = re.compile("[\x00-\x1f\x7f-\x9f\u061c\u200e\u200f\u202a-\u202e\u2066-\u2069]")
+
+
+def terminal_safe(text, lines: bool = False) -> str:
+    """``text`` as it may reach a terminal: every control character written as its escape
+    (``\\x1b``, ``\\n``, ``\\u202e``), so a user's string (a description, an object's name, a
+    run id, an error naming a file) is shown, never obeyed. lines=True: newlines are kept
+    (a multi-line table or summary; the strings in it were made safe one by one)."""
+    def escape(m: re.Match) -> str:
+        c = m.group()
+        if c == "\n" and lines:
+            return c
+        return repr(c)[1:-1] if ord(c) < 0x100 else f"\\u{ord(c):04x}"
+
+    return _UNSAFE.sub(escape, str(text))
+
+
+def _echo(text="", err: bool = False, lines: bool = False) -> None:
+    """click.echo of :func:`terminal_safe` text; lines=True for a table or a block whose
+    newlines are the CLI's own."""
+    click.echo(terminal_safe(text, lines=lines), err=err)
 
 
 class UserError(click.ClickException):
@@ -26,7 +53,7 @@ class UserError(click.ClickException):
     exit_code = 2
 
     def show(self, file=None):
-        click.echo(f"Error: {self.format_message()}", err=True, file=file)
+        click.echo(f"Error: {terminal_safe(self.format_message())}", err=True, file=file)
 
 
 def translate_errors(f):
@@ -47,7 +74,8 @@ def _table(rows: list[dict]) -> str:
 
     if not rows:
         return "  (none)"
-    return pd.DataFrame(rows).to_string(index=False)
+    safe = [{terminal_safe(k): terminal_safe(v) if isinstance(v, str) else v for k, v in r.items()} for r in rows]
+    return pd.DataFrame(safe).to_string(index=False)
 
 
 def _dumps(o) -> str:
@@ -84,7 +112,7 @@ class OneLineErrors(click.Group):
         except click.ClickException as exc:
             ctx = getattr(exc, "ctx", None)
             where = f"{ctx.command_path}: " if ctx is not None and isinstance(exc, click.UsageError) else ""
-            click.echo(f"Error: {where}{exc.format_message()}", err=True)
+            click.echo(f"Error: {where}{terminal_safe(exc.format_message())}", err=True)
             sys.exit(exc.exit_code)
         except click.Abort as exc:
             if isinstance(exc.__cause__, KeyboardInterrupt) or isinstance(exc.__context__, KeyboardInterrupt):
@@ -96,7 +124,7 @@ class OneLineErrors(click.Group):
         except Exception as exc:  # a bug, not bad input: one line unless debugging
             if os.environ.get("UPRIGHT_DEBUG"):
                 raise
-            first = (str(exc).splitlines() or [""])[0][:300]
+            first = terminal_safe((str(exc).splitlines() or [""])[0][:300])
             click.echo(f"Error: internal error: {type(exc).__name__}: {first} "
                        "(a bug in upright; rerun with UPRIGHT_DEBUG=1 for the traceback and report it)", err=True)
             sys.exit(1)
@@ -119,89 +147,85 @@ def _exit_interrupted():
     sys.exit(130)
 
 
-class GoalType(click.ParamType):
-    """A goal offset ``dx,dy,dz`` [m] relative to the initial EE position."""
+class OptionType(click.ParamType):
+    """A run option's command-line type: the word is read by :meth:`Option.parse` and checked
+    by the option's own bounds (:data:`upright_cli.sim.options.OPTIONS`), so the command line
+    refuses exactly what the Python API and campaigns refuse."""
 
-    name = "dx,dy,dz"
-
-    def convert(self, value, param, ctx):
-        if isinstance(value, tuple):
-            return value
-        try:
-            parts = tuple(float(p) for p in str(value).split(","))
-        except ValueError:
-            parts = ()
-        if len(parts) != 3 or not all(math.isfinite(p) for p in parts):
-            self.fail(f"expected three numbers dx,dy,dz in metres, got {value!r}", param, ctx)
-        if any(abs(p) > 20.0 for p in parts):  # sim.MAX_GOAL
-            self.fail(f"each component must be within ±20 m, got {value!r}", param, ctx)
-        return parts
-
-
-class FiniteRange(click.FloatRange):
-    """A float range that also refuses NaN and ±inf (NaN passes every comparison)."""
+    def __init__(self, option):
+        self.option_name = option.name  # looked up when used: the table is the one place
+        self.name = {"goal": "dx,dy,dz", "latency": "none|measured|SECONDS", "integer": "INTEGER"}.get(option.kind, "FLOAT")
 
     def convert(self, value, param, ctx):
-        rv = super().convert(value, param, ctx) if not isinstance(value, float) or math.isfinite(value) else value
-        if not math.isfinite(rv):
-            self.fail(f"{value!r} is not a finite number", param, ctx)
-        return rv
+        option = OPTIONS[self.option_name]
+        v = option.parse(value)
+        problem = option.problem(v)
+        if problem:
+            self.fail(problem, param, ctx)
+        return v
 
 
-def _solvers() -> tuple[str, ...]:
-    from .mpc.config import SOLVERS
+def _option_table():
+    from .sim.options import OPTIONS, SimOptions
 
-    return SOLVERS
-
-
-class LatencyType(click.ParamType):
-    """``none``, ``measured`` or a fixed delay in seconds."""
-
-    name = "none|measured|SECONDS"
-
-    def convert(self, value, param, ctx):
-        if not isinstance(value, str) or value in ("none", "measured"):
-            return value
-        try:
-            delay = float(value)
-        except ValueError:
-            delay = math.nan
-        if not (math.isfinite(delay) and 0 <= delay <= 1):
-            self.fail(f"expected none, measured or a delay in [0, 1] s, got {value!r}", param, ctx)
-        return delay
+    defaults = {f.name: f.default for f in dataclasses.fields(SimOptions)}
+    return OPTIONS, defaults
 
 
-LATENCY = LatencyType()
-GOAL = GoalType()
-SOLVER_CHOICE = click.Choice(_solvers())
-SEED = click.IntRange(0, 2**32 - 1)
-MODE_CHOICE = click.Choice(list(MODES))
+OPTIONS, _DEFAULTS = _option_table()
+#: Command-line flags of the run options whose flag is not ``--`` + the name with dashes.
+_FLAGS = {"arrangement": ("--arrangement", "-a"), "robot": ("--robot", "-r"), "mode": ("--constraints", "-c"),
+          "goal": ("--goal", "-g"), "config_path": ("--config",), "duration": ("--duration", "-d"), "out": ("--out", "-o")}
 
 
-ROBOT_OPTION = click.option(
-    "--robot", "-r", "robot", default=None, metavar="FILE|NAME",
-    help="Robot file, or the name of a shipped one (thing, ur10, panda) [default: thing, the paper's Ridgeback + UR10].")
+def run_option(name: str, *, help: str | None = None, **extra):
+    """The click option of the run option ``name``: flags, type, default and help all from its
+    one declaration (:data:`OPTIONS`); the bounds are appended to the help text."""
+    o, default = OPTIONS[name], _DEFAULTS[name]
+    flags = _FLAGS.get(name, ("--" + name.replace("_", "-"),))
+    text = help or o.help
+    kw: dict = {"default": default, "help": text}
+    if o.kind == "flag":
+        kw["is_flag"] = True
+    elif o.kind == "choice":
+        kw["type"] = click.Choice(list(o.options()))
+    elif o.kind in ("number", "integer", "latency", "goal"):
+        kw["type"] = OptionType(o)
+        if o.kind == "goal":
+            kw["help"] = f"{text} Each component within ±{o.hi:g} {o.unit}."
+        else:
+            kw["help"] = f"{text} Range: {o.range_text() if o.kind != 'integer' else f'[{o.lo:g}, {o.hi:.0f}]'}."
+    elif o.kind == "path" and name in ("config_path", "scenario"):
+        kw["type"] = click.Path(dir_okay=False)
+    elif name == "out":
+        kw["type"] = click.Path(file_okay=False)
+    if name == "robot":
+        kw["metavar"] = "FILE|NAME"
+    if o.kind == "goal":  # shown and typed as on the command line
+        kw["default"] = ",".join(f"{g:g}" for g in default)
+    if default is not None and o.kind != "flag":
+        kw["show_default"] = True
+    kw.update(extra)
+    return click.option(*flags, name, **kw)
+
+
+GOAL = OptionType(OPTIONS["goal"])
+SOLVER_CHOICE = click.Choice(list(OPTIONS["solver"].options()))
+MODE_CHOICE = click.Choice(list(OPTIONS["mode"].options()))
+ROBOT_OPTION = run_option("robot")
+#: The options of ``upright sim`` beyond :func:`run_options`, in the order --help lists them.
+SIM_OPTIONS = ("duration", "out", "name", "seed", "mu_noise", "latency", "compensate_latency", "mu_scale", "mass_error",
+               "com_error", "pose_error", "vibration", "tracking_lag", "gui")
+
+
+#: Most SQP iterations ``upright plan`` runs.
+MAX_ITERATIONS = 1000
 
 
 def run_options(f):
     """The options that define a controller run, shared by ``plan`` and ``sim``."""
-    for opt in reversed([
-        ROBOT_OPTION,
-        click.option("--arrangement", "-a", default="bottle", show_default=True,
-                     help="Arrangement file, or the name of a shipped one (bottle, arch, cups, dice, box, wedge)."),
-        click.option("--constraints", "-c", "mode", type=MODE_CHOICE, default=None,
-                     help="Balancing constraints [default: the config's mode, robust]."),
-        click.option("--goal", "-g", type=GOAL, default="2,0,-0.25", show_default=True,
-                     help="Goal offset of the EE from its initial position, world frame [m]."),
-        click.option("--solver", type=SOLVER_CHOICE, default=None,
-                     help="QP solver [default: the config's, auto: daqp on the condensed QP without contact-force variables, "
-                          "else piqp]; piqp-ldlt and piqp-multistage fix piqp's KKT solver."),
-        click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
-                     help="Controller configuration YAML overriding the shipped defaults."),
-        click.option("--scenario", type=click.Path(dir_okay=False), default=None,
-                     help="Scenario file with static obstacles."),
-    ]):
-        f = opt(f)
+    for name in reversed(("robot", "arrangement", "mode", "goal", "solver", "config_path", "scenario")):
+        f = run_option(name)(f)
     return f
 
 
@@ -341,26 +365,27 @@ def robot_cmd(robot, as_json):
     if as_json:
         click.echo(_dumps(d))
         return
-    click.echo(f"robot: {d['name']} ({d['file']}), {d['base']} base, {d['nq']} joints")
+    _echo(f"robot: {d['name']} ({d['file']}), {d['base']} base, {d['nq']} joints")
     if d["description"]:
-        click.echo(f"  {d['description']}")
-    click.echo(f"arm: {d['arm']['urdf']}, root {d['arm']['root']}, flange {d['arm']['flange']}")
-    click.echo(f"URDF: {d['urdf']}")
-    click.echo(_table([{"joint": j["name"], "type": j["type"], "position": f"[{j['position'][0]:g}, {j['position'][1]:g}]",
+        _echo(f"  {d['description']}")
+    _echo(f"arm: {d['arm']['urdf']}, root {d['arm']['root']}, flange {d['arm']['flange']}")
+    _echo(f"URDF: {d['urdf']}")
+    _echo(_table([{"joint": j["name"], "type": j["type"], "position": f"[{j['position'][0]:g}, {j['position'][1]:g}]",
                         "velocity": f"{j['velocity']:g}", "acceleration": f"{j['acceleration']:g}",
-                        "jerk": f"{j['jerk']:g}", "home": f"{h:.4f}"} for j, h in zip(d["joints"], d["home"])]))
+                        "jerk": f"{j['jerk']:g}", "home": f"{h:.4f}"} for j, h in zip(d["joints"], d["home"])]), lines=True)
     t = d["tray_at_home"]
-    click.echo(f"tray at home: {_vec(t['position_base'])} m in the base frame, {_vec(t['position_world'])} m in the world, "
+    _echo(f"tray at home: {_vec(t['position_base'])} m in the base frame, {_vec(t['position_world'])} m in the world, "
                f"rpy {_vec(t['rpy_deg'], digits=3)} deg")
-    click.echo("collision spheres:")
-    click.echo(_table([{"sphere": s["name"], "link": s["link"], "offset [m]": _vec(s["offset"]),
+    _echo("collision spheres:")
+    _echo(_table([{"sphere": s["name"], "link": s["link"], "offset [m]": _vec(s["offset"]),
                         "radius [m]": f"{s['radius']:g}", "centre at home [m]": _vec(s["position_world_at_home"])}
-                       for s in d["spheres"]]))
+                       for s in d["spheres"]]), lines=True)
 
 
 @main.command()
 @run_options
-@click.option("--iterations", default=50, show_default=True, type=click.IntRange(1, 1000), help="Maximum SQP iterations.")
+@click.option("--iterations", default=50, show_default=True, type=click.IntRange(1, MAX_ITERATIONS),
+              help="Maximum SQP iterations.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
               help="Write EE position, tray tilt and contact forces over the horizon to this PNG.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
@@ -369,7 +394,10 @@ def plan(robot, arrangement, mode, goal, solver, config_path, scenario, iteratio
     """Plan from the home configuration to a goal by SQP run to convergence.
 
     Prints the planned EE path: final distance to the goal, peak EE speed and acceleration,
-    the largest balancing violation and the largest tray tilt over the horizon.
+    the largest balancing violation and the largest tray tilt over the horizon. Exit status 0
+    when a plan was computed, converged or not (--json's "converged" says which): a plan that
+    stopped at the --iterations limit is still the last iterate, and a warning on stderr says
+    what to try (more --iterations, a nearer goal). Bad input: exit status 2.
     """
     from .planning import plan_from_home
 
@@ -387,56 +415,44 @@ def plan(robot, arrangement, mode, goal, solver, config_path, scenario, iteratio
         summary["plot"] = plot_path
     if as_json:
         click.echo(_dumps(summary))
+        if not summary["converged"]:
+            _echo(_not_converged(summary, iterations), err=True)
         return
-    click.echo(f"{summary['robot']} / {summary['arrangement']} / {summary['constraints']} / goal {summary['goal']} / {summary['solver']}")
-    click.echo(f"  converged: {summary['converged']} after {summary['iterations']} SQP iterations")
-    click.echo(f"  final distance to goal: {summary['final_distance_m']:.4f} m (from {summary['initial_distance_m']:.4f} m)")
-    click.echo(f"  peak EE speed {summary['peak_speed_mps']:.3f} m/s, peak EE acceleration {summary['peak_accel_mps2']:.3f} m/s^2")
-    click.echo(f"  max tray tilt {summary['max_tilt_deg']:.2f} deg")
+    _echo(f"{summary['robot']} / {summary['arrangement']} / {summary['constraints']} / goal {summary['goal']} / {summary['solver']}")
+    _echo(f"  converged: {summary['converged']} after {summary['iterations']} SQP iterations")
+    _echo(f"  final distance to goal: {summary['final_distance_m']:.4f} m (from {summary['initial_distance_m']:.4f} m)")
+    _echo(f"  peak EE speed {summary['peak_speed_mps']:.3f} m/s, peak EE acceleration {summary['peak_accel_mps2']:.3f} m/s^2")
+    _echo(f"  max tray tilt {summary['max_tilt_deg']:.2f} deg")
     fmin = summary["friction_min"]
-    click.echo(f"  max balancing equality residual {summary['balance_eq_max']:.2e}, min friction-row value "
+    _echo(f"  max balancing equality residual {summary['balance_eq_max']:.2e}, min friction-row value "
                + (f"{fmin:.2e}" if fmin is not None else f"n/a ({summary['constraints']} mode has no friction rows)")
                + f", max constraint violation {summary['violation']:.2e}")
     if plot_path:
-        click.echo(f"  plot: {plot_path}")
+        _echo(f"  plot: {plot_path}")
+    if not summary["converged"]:
+        _echo(_not_converged(summary, iterations), err=True)
+
+
+def _not_converged(summary: dict, iterations: int) -> str:
+    """What to try when the SQP stopped at its iteration limit."""
+    more = f"more iterations (--iterations {min(4 * iterations, MAX_ITERATIONS)}) or " if iterations < MAX_ITERATIONS else ""
+    return (f"warning: the plan did not converge in {summary['iterations']} SQP iterations (the limit, --iterations "
+            f"{iterations}); the plan above is the last iterate. Try {more}a nearer goal (--goal)")
+
+
+def sim_options(f):
+    """The options of ``upright sim`` beyond :func:`run_options` (:data:`SIM_OPTIONS`)."""
+    for name in reversed(SIM_OPTIONS):
+        f = run_option(name)(f)
+    return f
 
 
 @main.command()
 @run_options
-@click.option("--duration", "-d", type=FiniteRange(min=0, max=3600, min_open=True), default=10.0, show_default=True,
-              help="Simulated time [s], at most 3600.")
-@click.option("--out", "-o", default="runs", show_default=True, type=click.Path(file_okay=False),
-              help="Directory for the run's MCAP log.")
-@click.option("--name", default=None,
-              help="Log file name prefix, a plain file name [default: arrangement-mode-goal].")
-@click.option("--seed", default=0, show_default=True, type=SEED, help="Seed of the run's random perturbations.")
-@click.option("--mu-noise", default=0.0, show_default=True, type=FiniteRange(0, 1),
-              help="Relative std. dev. of seeded perturbations of the simulated friction coefficients.")
-@click.option("--latency", type=LATENCY, default="none", show_default=True,
-              help="none: plans apply at once (as in the paper's simulations); measured: after their compute "
-                   "time; a number: after that fixed delay [s].")
-@click.option("--compensate-latency", is_flag=True,
-              help="Plan each update from the state predicted for when its plan takes effect (the fixed "
-                   "--latency, or the previous update's compute time with measured).")
-@click.option("--mu-scale", type=FiniteRange(0.01, 10), default=1.0, show_default=True,
-              help="Disturbance: every simulated friction coefficient is this times the file's mu.")
-@click.option("--mass-error", type=FiniteRange(0, 0.9), default=0.0, show_default=True,
-              help="Disturbance: each object's true mass is nominal x U[1-R, 1+R] (seeded).")
-@click.option("--com-error", type=FiniteRange(0, 0.1), default=0.0, show_default=True,
-              help="Disturbance: each object's true CoM is moved by U[-D, D] per axis [m] (seeded).")
-@click.option("--pose-error", type=FiniteRange(0, 0.1), default=0.0, show_default=True,
-              help="Disturbance: each object starts off its placement by U[-D, D] in x and y [m] (seeded).")
-@click.option("--vibration", type=FiniteRange(0, 50), default=0.0, show_default=True,
-              help="Disturbance: 5-30 Hz base vibration growing with base speed; the RMS EE acceleration "
-                   "at 1 m/s [m/s^2] (seeded).")
-@click.option("--tracking-lag", type=FiniteRange(0, 1), default=None,
-              help="Disturbance: joints follow the velocity command (sent at 125 Hz) through a first-order "
-                   "lag of this time constant [s] [default: ideal tracking].")
-@click.option("--gui", is_flag=True, help="Watch in the PyBullet window (needs a display).")
+@sim_options
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @translate_errors
-def sim(robot, arrangement, mode, goal, solver, config_path, scenario, duration, out, name, seed, mu_noise, latency,
-        compensate_latency, mu_scale, mass_error, com_error, pose_error, vibration, tracking_lag, gui, as_json):
+def sim(as_json, **options):
     """Closed-loop PyBullet simulation of the balancing MPC, logged to an MCAP file.
 
     The robot starts at home with the objects at rest on the tray and moves the tray toward
@@ -445,15 +461,12 @@ def sim(robot, arrangement, mode, goal, solver, config_path, scenario, duration,
     """
     from .sim import SimOptions, Simulation
 
-    opt = SimOptions(arrangement=arrangement, robot=robot, mode=mode, goal=goal, duration=duration, solver=solver,
-                     config_path=config_path, scenario=scenario, out=out, name=name, seed=seed, mu_noise=mu_noise,
-                     gui=gui, latency=latency, compensate_latency=compensate_latency, mu_scale=mu_scale, mass_error=mass_error, com_error=com_error,
-                     pose_error=pose_error, vibration=vibration, tracking_lag=tracking_lag)
+    opt = SimOptions(**options)
     simulation = Simulation(opt)  # bad input fails here, before any progress output
     early = list(simulation.warnings)
     for w in early:  # before a long run, not after it
-        click.echo(f"warning: {w}", err=True)
-    steps = int(round(duration / opt.control_period))
+        _echo(f"warning: {w}", err=True)
+    steps = int(round(opt.duration / opt.control_period))
     with click.progressbar(length=steps, label="simulating", file=sys.stderr, show_eta=False) as bar:
         last = [0]
 
@@ -465,9 +478,9 @@ def sim(robot, arrangement, mode, goal, solver, config_path, scenario, duration,
         summary = simulation.run(on_progress=progress)
     if summary.interrupted:  # the log is complete; let the summary reach the terminal whole
         _ignore_sigint()
-    for w in summary.warnings:
+    for w in summary.warnings + _fallback_warning(summary):
         if w not in early:
-            click.echo(f"warning: {w}", err=True)
+            _echo(f"warning: {w}", err=True)
     if as_json:
         d = summary.as_dict()
         click.echo(_dumps({k: d[k] for k in ("log", "max_error_m", "dropped", "goal_distance_m", "compute_ms",
@@ -475,38 +488,57 @@ def sim(robot, arrangement, mode, goal, solver, config_path, scenario, duration,
                                                  "scenario", "disturbances", "fallback_updates", "commands_limited_s",
                                                  "braking_s")}))
     else:
-        click.echo(f"log: {summary.log}")
-        click.echo(_table([{"object": n, "max error [mm]": f"{e * 1e3:.2f}", "dropped": "yes" if n in summary.dropped else "no"}
-                           for n, e in summary.max_error_m.items()]))
-        c = summary.compute_ms
-        click.echo(f"distance to goal: {summary.goal_distance_m:.3f} m")
-        ca = summary.compute_ms_all
-        click.echo(f"compute per update, first 6 s: mean {c['mean']:.2f} ms, p95 {c['p95']:.2f} ms, max {c['max']:.2f} ms; "
-                   f"whole run: mean {ca['mean']:.2f} ms, max {ca['max']:.2f} ms "
-                   f"({summary.updates} updates, {summary.failed_updates} failed)")
+        _echo(f"log: {summary.log}")
+        _echo(_table([{"object": n, "max error [mm]": f"{e * 1e3:.2f}", "dropped": "yes" if n in summary.dropped else "no"}
+                           for n, e in summary.max_error_m.items()]), lines=True)
+        _echo(f"distance to goal: {summary.goal_distance_m:.3f} m")
+        _echo(_compute_line(summary))
         from .disturbances import Disturbances
 
         dist, nominal = summary.disturbances or {}, Disturbances().as_dict()
         on = {k: v for k, v in dist.items() if k in nominal and v != nominal[k]}
         if on:
             m = dist["measured"]
-            click.echo("disturbances: " + ", ".join(f"{k} {v:g}" for k, v in on.items())
+            _echo("disturbances: " + ", ".join(f"{k} {v:g}" for k, v in on.items())
                        + (f"; measured EE vibration {m['ee_hp_accel_rms_mps2']:.3g} m/s^2 RMS at base speed "
                           f"{m['base_speed_rms_mps']:.3g} m/s RMS ({m['ee_hp_accel_rms_per_base_speed']:.3g} per m/s)"
                           if "vibration_mps2" in on else ""))
-        click.echo(f"simulated {summary.sim_s:.2f} s in {summary.wall_s:.2f} s wall"
+        _echo(f"simulated {summary.sim_s:.2f} s in {summary.wall_s:.2f} s wall"
                    + (" (interrupted)" if summary.interrupted else ""))
         sc = summary.scenario or {}
         for n, d in sc.get("obstacle_clearance_m", {}).items():
             if d is not None:
-                click.echo(f"obstacle {n}: closest robot collision sphere {d * 1e3:.1f} mm away (negative: overlap)")
+                _echo(f"obstacle {n}: closest robot collision sphere {d * 1e3:.1f} mm away (negative: overlap)")
         for n, p in sc.get("projectiles", {}).items():
             react = "never" if p["reaction_time_s"] is None else f"{p['reaction_time_s']:.2f} s after first sighting"
-            click.echo(f"projectile {n}: would have hit a still robot {react}; penetration initial "
+            _echo(f"projectile {n}: would have hit a still robot {react}; penetration initial "
                        f"{p['penetration_initial_m'] * 1e3:.0f} mm, actual {p['penetration_actual_m'] * 1e3:.0f} mm; "
                        + ("HIT the tray or objects" if p["hit_tray_or_objects"] else "missed the tray and objects"))
     if summary.interrupted:
         raise click.exceptions.Exit(130)
+
+
+def _compute_line(summary) -> str:
+    """The summary's compute-time line: the first min(simulated time, COMPUTE_WINDOW_S) seconds
+    (the paper's window) and the whole run [ms], and what became of the updates."""
+    from .sim import COMPUTE_WINDOW_S
+
+    c, ca = summary.compute_ms, summary.compute_ms_all
+    window = min(summary.sim_s, COMPUTE_WINDOW_S)
+    fell_back = f", {summary.fallback_updates} fell back to another solver" if summary.fallback_updates else ""
+    return (f"compute per update, first {window:.3g} s: mean {c['mean']:.2f} ms, p95 {c['p95']:.2f} ms, "
+            f"max {c['max']:.2f} ms; whole run: mean {ca['mean']:.2f} ms, max {ca['max']:.2f} ms "
+            f"({summary.updates} updates, {summary.failed_updates} failed{fell_back})")
+
+
+def _fallback_warning(summary) -> list[str]:
+    """A warning when updates fell back: their QP was solved by another solver after the
+    chosen one failed, so they took two solves and the chosen solver is not what ran."""
+    n = summary.fallback_updates
+    if not n:
+        return []
+    return [f"{n} of {summary.updates} updates fell back to another QP solver after the chosen one failed "
+            "(their compute times include both solves; the log's /mpc/stats 'fallback' marks them)"]
 
 
 @main.command()
@@ -532,7 +564,7 @@ def report(directory, as_json):
         rep = write_report(directory)
     except NoRunsError as exc:
         for f, reason in exc.skipped:
-            click.echo(f"skipped {f}: {reason}", err=True)
+            _echo(f"skipped {f}: {reason}", err=True)
         raise
     if as_json:
         click.echo(rep.runs.to_json(orient="records", indent=2))
@@ -541,10 +573,13 @@ def report(directory, as_json):
         for c in t.columns:
             if t[c].dtype.kind == "f":
                 t[c] = t[c].map(lambda x: f"{x:.3g}")
-        click.echo(t.to_string(index=False))
-        click.echo(f"\n{len(rep.runs)} runs; written: " + ", ".join(str(p) for p in rep.files.values()))
+            else:  # names from the logs: shown, not obeyed
+                t[c] = t[c].map(lambda x: terminal_safe(x) if isinstance(x, str) else x)
+        t.columns = [terminal_safe(c) for c in t.columns]
+        _echo(t.to_string(index=False), lines=True)
+        _echo(f"\n{len(rep.runs)} runs; written: " + ", ".join(str(p) for p in rep.files.values()), lines=True)
     for f, reason in rep.skipped:
-        click.echo(f"skipped {f}: {reason}", err=True)
+        _echo(f"skipped {f}: {reason}", err=True)
 
 
 @main.command()
@@ -561,7 +596,7 @@ def replay(log, save, spawn):
 
     out = replay_run(log, save=save, spawn=spawn)
     if out:
-        click.echo(f"wrote {out}")
+        _echo(f"wrote {out}")
 
 
 @main.command()
@@ -582,21 +617,20 @@ def campaign(file, out, jobs, dry_run, engine, address):
     Runs whose logs are complete are skipped, so an interrupted campaign resumes where it
     stopped. A failed run is reported and the others go on (exit status 1 if any failed).
     """
-    from .campaign import CampaignInterrupted, load_campaign, log_is_complete, run_campaign
+    from .campaign import CampaignInterrupted, campaign_lock, load_campaign, log_state, run_campaign
 
     spec, runs = load_campaign(file, out)
     if dry_run:
         def status(r) -> str:
             if r.invalid:
                 return "invalid"
-            if r.log.is_symlink() or (r.log.exists() and not r.log.is_file()):
-                return "not a file"  # never read through, never overwritten
-            return "yes" if log_is_complete(r.log) else "no"
+            state = log_state(r)  # a link or special file is never read through, never overwritten
+            return {"complete": "yes", "missing": "no", "stale": "no (options changed)"}.get(state, state)
 
-        click.echo(_table([{"run": r.run_id, "complete": status(r)} for r in runs]))
+        _echo(_table([{"run": r.run_id, "complete": status(r)} for r in runs]), lines=True)
         bad = [r for r in runs if r.invalid]
         for r in bad:
-            click.echo(f"invalid: {r.run_id}: {r.invalid}", err=True)
+            _echo(f"invalid: {r.run_id}: {r.invalid}", err=True)
         if bad:  # a dry run is a check: its findings are bad input
             raise UserError(f"{file}: {len(bad)} of {len(runs)} runs are invalid (listed above)")
         return
@@ -607,7 +641,8 @@ def campaign(file, out, jobs, dry_run, engine, address):
 
         import_ray()  # without Ray: how to install it, before anything starts
     try:
-        with click.progressbar(length=len(runs), label=f"campaign {spec.name}", file=sys.stderr) as bar:
+        with campaign_lock({r.log.parent for r in runs}), \
+                click.progressbar(length=len(runs), label=f"campaign {spec.name}", file=sys.stderr) as bar:
             counts = {"done": 0, "failed": 0, "skipped": 0}
             slots = {"n": jobs or os.cpu_count() or 1}  # runs at once: the pool's, or Ray's CPUs
 
@@ -620,21 +655,21 @@ def campaign(file, out, jobs, dry_run, engine, address):
 
             def on_started(seconds, cpus):
                 slots["n"] = cpus or slots["n"]
-                click.echo(f"Ray up in {seconds:.1f} s ({cpus} CPUs)", err=True)
+                _echo(f"Ray up in {seconds:.1f} s ({cpus} CPUs)", err=True)
 
             outcomes = run_campaign(runs, jobs, on_outcome=on_outcome, engine=engine, address=address,
                                     on_started=on_started)
     except CampaignInterrupted as exc:
         _ignore_sigint()
         done = sum(o.status in ("done", "skipped") for o in exc.outcomes)
-        click.echo(f"\ncampaign {spec.name} interrupted: {done} of {len(runs)} runs complete; "
-                   "run the same command again to resume", err=True)
+        _echo(f"\ncampaign {spec.name} interrupted: {done} of {len(runs)} runs complete; "
+                   "run the same command again to resume", err=True, lines=True)
         raise click.exceptions.Exit(130) from None
     counts = {k: sum(o.status == k for o in outcomes) for k in ("done", "skipped", "failed")}
     for o in outcomes:
         if o.status == "failed":
-            click.echo(f"failed: {o.run_id}: {o.detail}", err=True)
-    click.echo(f"campaign {spec.name}: {counts['done']} run, {counts['skipped']} already complete, "
+            _echo(f"failed: {o.run_id}: {o.detail}", err=True)
+    _echo(f"campaign {spec.name}: {counts['done']} run, {counts['skipped']} already complete, "
                f"{counts['failed']} failed; logs in {Path(out) / spec.name}")
     if counts["failed"]:
         raise click.exceptions.Exit(1)
@@ -696,7 +731,7 @@ def bench(arrangements, modes, solver, updates, goal, config_path, robot, compar
                 f"{c['total_ms']['median']:.2f} / {c['total_ms']['p95']:.2f} / {c['total_ms']['max']:.2f}"
             entry["ratio"] = f"{c['ratio']:.2f}"
         table.append(entry)
-    click.echo(_table(table))
+    _echo(_table(table), lines=True)
 
 
 if __name__ == "__main__":  # pragma: no cover

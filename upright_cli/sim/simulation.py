@@ -20,7 +20,7 @@ from ..errors import UprightError
 from ..files import check_output_dir
 from ..robot_file import input_warnings
 from .loop import simulate
-from .options import SimOptions, check_options
+from .options import SimOptions, check_options, log_identity
 from .summary import SimSummary
 from .world import World, friction_assignment
 
@@ -45,6 +45,8 @@ class Simulation:
         from ..robot import goal_from_offset, home_state, shared_robot
 
         check_options(opt)
+        #: the keys the run adds to its log's ``upright`` record (options digest, campaign)
+        self.log_keys = log_identity(opt)
         if opt.gui:
             _check_display()
         self.write_to = Path(write_to) if write_to is not None else None
