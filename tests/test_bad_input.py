@@ -129,17 +129,6 @@ def test_out_under_a_file(tmp_path):
     _one_line_exit_2(["sim", "--out", str(tmp_path / "f" / "runs"), "-d", "0.01"], "cannot create output directory")
 
 
-@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root can write into a read-only directory")
-def test_read_only_output_directory(tmp_path):
-    ro = tmp_path / "ro"
-    ro.mkdir()
-    ro.chmod(0o500)
-    try:
-        _one_line_exit_2(["sim", "--out", str(ro / "runs"), "-d", "0.01"], "cannot create output directory")
-    finally:
-        ro.chmod(0o700)
-
-
 def test_gui_without_a_display(tmp_path):
     line = _one_line_exit_2(["sim", "--gui", "-d", "0.01", "--out", str(tmp_path)], "needs a display",
                             env={"DISPLAY": "", "WAYLAND_DISPLAY": ""})

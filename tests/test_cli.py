@@ -304,6 +304,22 @@ def test_escape_sequences_in_user_strings_are_shown_not_obeyed(tmp_path):
     assert "invalid: \\x1b[2Jgone-robust-g0_0_0-r0: " in r.stderr and "\\x1b[2Jgone-robust-g0_0_0-r0" in r.stdout
 
 
+
+def test_an_arrangement_s_name_and_description_are_shown_not_obeyed(tmp_path):
+    """inspect and min-friction print the arrangement's name (its file's stem) and description:
+    escaped."""
+    f = tmp_path / "t\x1b]0;owned\x07.yaml"
+    f.write_text('description: "\\e[2Jwiped"\nobjects:\n'
+                 "  - {name: box, shape: cuboid, side_lengths: [0.1, 0.1, 0.1], mass: 1, parent: tray}\n"
+                 "contacts:\n  - {between: [tray, box], mu: 0.5}\n")
+    for cmd in ("inspect", "min-friction"):
+        r = CliRunner().invoke(main, [cmd, str(f)])
+        assert r.exit_code == 0, r.output
+        assert "\x1b" not in r.output and "\x07" not in r.output
+        assert r.output.splitlines()[0].startswith("t\\x1b]0;owned\\x07")
+    assert "\\x1b[2Jwiped" in CliRunner().invoke(main, ["inspect", str(f)]).output
+
+
 def test_terminal_safe_escapes_controls_and_keeps_text():
     from upright_cli.cli import terminal_safe
 

@@ -368,7 +368,7 @@ def test_a_fixed_base_cannot_vibrate_or_start_elsewhere(tmp_path):
     assert r.exit_code == 2 and "robot 'ur10' has a fixed base" in r.output and "vibration" in r.output
     r = CliRunner().invoke(main, ["sim", "--robot", "panda", "--scenario", str(ROOT / "scenarios" / "throw_front.yaml"),
                                   "-d", "0.1", "--out", str(tmp_path)])
-    assert r.exit_code == 2 and "base_home: robot 'panda' has a fixed base" in r.output
+    assert r.exit_code == 2 and "field 'base_home': robot 'panda' has a fixed base" in r.output
     assert not list(tmp_path.iterdir())
 
 

@@ -254,6 +254,8 @@ def inspect(file, as_json):
     from .friction import level_balance
 
     arr = load_arrangement(file)
+    for w in arr.warnings:
+        _echo(f"warning: {w}", err=True)
     level = level_balance(arr)
     objects = [
         {"name": b.name, "shape": b.shape, "mass": b.mass, "parent": b.parent, "fixture": b.fixture,
@@ -270,7 +272,7 @@ def inspect(file, as_json):
                                "objects": objects, "contacts": contacts,
                                "balanceable": level.balanceable, "reason": level.reason or None}))
         return
-    click.echo(f"{arr.name}: {arr.description}".rstrip(": "))
+    _echo(f"{arr.name}: {arr.description}".rstrip(": "))
     click.echo("\nObjects (tray frame)")
     click.echo(_table([
         {"name": o["name"], "shape": o["shape"], "mass [kg]": f"{o['mass']:.4g}", "parent": o["parent"]
@@ -289,8 +291,8 @@ def inspect(file, as_json):
                          "mu": f"{c['mu']:.3g}" if first else "",
                          "mu - margin": f"{c['mu_after_margin']:.3g}" if first else ""})
     click.echo(_table(rows))
-    click.echo("\nbalanceable at rest on a level tray: " + ("yes (with enough friction; see `upright min-friction`)"
-                                                          if level.balanceable else f"NO - {level.reason}"))
+    _echo("\nbalanceable at rest on a level tray: " + ("yes (with enough friction; see `upright min-friction`)"
+                                                     if level.balanceable else f"NO - {level.reason}"), lines=True)
 
 
 @main.command("min-friction")
@@ -328,9 +330,9 @@ def min_friction(file, cone, as_json):
             "reason": res.level.reason or None,
         }))
         return
-    click.echo(f"{arr.name}: minimum statically-feasible friction ({cone} cones)")
+    _echo(f"{arr.name}: minimum statically-feasible friction ({cone} cones)")
     if not res.balanceable:
-        click.echo(f"NOT balanceable on a level tray at any mu: {res.level.reason}. The values below hold only "
+        _echo(f"NOT balanceable on a level tray at any mu: {res.level.reason}. The values below hold only "
                    "with the tray already tilted as shown (an object on one edge is then balanced, but unstably).")
     click.echo(_table([{"between": c.label, "measured mu": f"{c.mu:.4g}", "minimum mu": f"{m:.4f}"}
                        for c, m in zip(arr.contacts, res.mu_per_contact)]))
@@ -580,6 +582,8 @@ def report(directory, as_json):
         _echo(f"\n{len(rep.runs)} runs; written: " + ", ".join(str(p) for p in rep.files.values()), lines=True)
     for f, reason in rep.skipped:
         _echo(f"skipped {f}: {reason}", err=True)
+    for w in rep.warnings:
+        _echo(f"warning: {w}", err=True)
 
 
 @main.command()

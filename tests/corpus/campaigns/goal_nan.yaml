@@ -1,4 +1,4 @@
-# expect: field 'goals.0.0'
+# expect: field 'goals.0'
 name: x
 arrangements: [bottle]
 modes: [robust]

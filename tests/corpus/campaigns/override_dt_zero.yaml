@@ -1,4 +1,4 @@
-# expect: option 'physics_dt'
+# expect: field 'physics_dt'
 name: x
 overrides: {physics_dt: 0}
 arrangements: [bottle]

@@ -1,4 +1,4 @@
-# expect: option 'latency'
+# expect: field 'latency'
 name: x
 overrides: {latency: bogus}
 arrangements: [bottle]

@@ -1,4 +1,4 @@
-# expect: option 'solver'
+# expect: field 'solver'
 name: x
 overrides: {solver: osqpp}
 arrangements: [bottle]

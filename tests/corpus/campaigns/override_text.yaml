@@ -1,4 +1,4 @@
-# expect: option 'mu_noise'
+# expect: field 'mu_noise'
 name: x
 overrides: {mu_noise: abc}
 arrangements: [bottle]
