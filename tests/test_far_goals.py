@@ -16,7 +16,7 @@ import pytest
 from upright_cli.arrangement import load_arrangement, resolve_arrangement
 from upright_cli.balancing import KinematicState
 from upright_cli.mpc import MPC, load_config
-from upright_cli.planning import goal_from_offset, home_state, shared_robot
+from upright_cli.robot import goal_from_offset, home_state, shared_robot
 from upright_cli.sim import SimOptions, run_simulation
 from upright_cli.sim.options import MAX_GOAL
 
@@ -45,7 +45,7 @@ def _ideal_rollout(goal, duration: float, period: float = 0.01):
         ee = robot.ee_kinematics(X[:, :nq], X[:, nq:2 * nq], X[:, 2 * nq:], derivatives=False)
         GI = mpc.bc.gravito_inertial(KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e))
         needed.append(np.linalg.norm(GI[:, :2], axis=1) / GI[:, 2])
-        cone.append((-GI @ mpc.H_cone.T).min())
+        cone.append((-GI @ mpc.problem.H_cone.T).min())
         x = plan.state(t + period)
     return np.concatenate(needed), np.array(cone), mpc
 
@@ -70,8 +70,9 @@ def test_tracking_gradient_is_the_derivative_of_the_cost(distance):
     assert 0.3 < cfg.tracking_saturation < MAX_GOAL
     mpc = MPC(robot, BOTTLE, cfg, goal_from_offset(robot, (distance, 0.0, 0.0), robot.home))
     z = mpc.initial_guess(home_state(robot, robot.home))  # every node at home, `distance` from the goal
-    c = mpc.objective.model(mpc._point(z), mpc.pat_P.values)
-    for i in mpc.layout.ix[3][: robot.nq]:  # node 3's joint positions
+    tr = mpc.problem
+    c = tr.assemble(tr.point(z, 0.0), home_state(robot, robot.home)).c
+    for i in tr.layout.ix[3][: robot.nq]:  # node 3's joint positions
         dz = np.zeros_like(z)
         dz[i] = 1e-6
         fd = (mpc.cost(z + dz) - mpc.cost(z - dz)) / 2e-6

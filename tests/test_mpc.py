@@ -443,8 +443,10 @@ def test_the_registry_names_every_solver_once(robot, arrangements):
 # ---- the objective's gradient and Gauss–Newton Hessian against finite differences ----------------
 
 def _objective_point(robot, name, mode, balancing):
-    """A transcription and a point away from rest (moving, with forces and positive slacks)."""
-    cfg = load_config(mode=mode, balancing=balancing)
+    """A transcription and a point away from rest (moving, with forces and positive slacks),
+    with the quadratic tracking cost: the random point puts nodes past the Huber knee, which is
+    not a sum of squares (its gradient is checked in test_far_goals)."""
+    cfg = load_config(mode=mode, balancing=balancing).model_copy(update={"tracking_saturation": None})
     mpc = MPC(robot, load_arrangement(ARR / f"{name}.yaml"), cfg, goal_from_offset(robot, GOALS[0]))
     tr = mpc.problem
     x = home_state(robot)

@@ -1,5 +1,6 @@
 """Closed-loop simulations (short), the log they write, and the command line."""
 
+import dataclasses
 import json
 import os
 import re
@@ -208,7 +209,13 @@ def test_sim_cli_json(tmp_path):
     r = CliRunner().invoke(main, ["sim", "-d", "0.5", "--out", str(tmp_path), "--name", "t", "--json"])
     assert r.exit_code == 0, r.output
     out = json.loads(r.output[r.output.index("{"):])
-    assert set(out) >= {"log", "max_error_m", "dropped", "goal_distance_m", "compute_ms", "sim_s", "wall_s"}
+    # every field of the one summary model, warnings included, and what the log recorded
+    from upright_cli.log import read_run
+    from upright_cli.sim import SimSummary
+
+    assert list(out) == [f.name for f in dataclasses.fields(SimSummary)]
+    logged = json.loads(json.dumps(read_run(out["log"], topics=()).summary))
+    assert {k: logged[k] for k in out} == out and set(logged) - set(out) == {"dropped_at"}
     assert Path(out["log"]).name.startswith("t-") and out["sim_s"] == pytest.approx(0.5)
     assert out["compute_ms"]["mean"] <= out["compute_ms"]["max"]
 

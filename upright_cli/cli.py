@@ -484,11 +484,7 @@ def sim(as_json, **options):
         if w not in early:
             _echo(f"warning: {w}", err=True)
     if as_json:
-        d = summary.as_dict()
-        click.echo(_dumps({k: d[k] for k in ("log", "max_error_m", "dropped", "goal_distance_m", "compute_ms",
-                                                 "compute_ms_all", "sim_s", "wall_s", "updates", "failed_updates", "interrupted",
-                                                 "scenario", "disturbances", "fallback_updates", "commands_limited_s",
-                                                 "braking_s")}))
+        click.echo(_dumps(summary.as_dict()))  # the one summary model's layout, warnings included
     else:
         _echo(f"log: {summary.log}")
         _echo(_table([{"object": n, "max error [mm]": f"{e * 1e3:.2f}", "dropped": "yes" if n in summary.dropped else "no"}

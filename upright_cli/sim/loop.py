@@ -356,28 +356,28 @@ class _ControlLoop:
         r_ew_w, _ = world.tray_pose()
         world.close()
         compute_ms, compute_ms_all = compute_summaries(self.compute)
-        summary = SimSummary(
+        updates, fallbacks, braking_s = len(self.compute), sim.mpc.fallbacks, self.cmd.braking_steps * self.h
+        warnings = list(sim.warnings)
+        if self.failures:
+            warnings.append(f"{self.failures} of {updates} policy updates failed (previous plan kept; "
+                            "the statuses are in /mpc/stats)")
+        if fallbacks:  # solved, so not failed; but a run full of them had plans that disagreed
+            warnings.append(f"{fallbacks} of {updates} policy updates were solved by the fallback solver piqp after "
+                            "daqp failed on the condensed QP (slower; consecutive plans that differ a lot do this; "
+                            "the statuses are in /mpc/stats)")
+        if self.ran_out_at is not None:
+            warnings.append(f"the plan in force ran out at {self.ran_out_at:.2f} s (no update succeeded for a "
+                            f"horizon): the commands braked to rest for {braking_s:.2f} s")
+        # a run stopped between a step's command and its physics has one speed more than velocities
+        steps = min(len(self.v_tray), len(self.base_speed))
+        return SimSummary(
             log=str(path), max_error_m={n: float(e) for n, e in self.max_err.items()}, dropped=sorted(self.dropped),
             goal_distance_m=float(np.linalg.norm(r_ew_w - sim.r_d)), compute_ms=compute_ms, compute_ms_all=compute_ms_all,
-            sim_s=float(self.t), wall_s=float(time.perf_counter() - t_wall0), updates=len(self.compute),
-            failed_updates=self.failures, interrupted=self.interrupted, warnings=list(sim.warnings),
-            fallback_updates=sim.mpc.fallbacks, commands_limited_s=self.cmd.limited_steps * self.h,
-            braking_s=self.cmd.braking_steps * self.h)
-        if self.failures:
-            summary.warnings.append(f"{self.failures} of {len(self.compute)} policy updates failed (previous plan kept; "
-                                    "the statuses are in /mpc/stats)")
-        if summary.fallback_updates:  # solved, so not failed; but a run full of them had plans that disagreed
-            summary.warnings.append(f"{summary.fallback_updates} of {len(self.compute)} policy updates were solved by the "
-                                    "fallback solver piqp after daqp failed on the condensed QP (slower; consecutive "
-                                    "plans that differ a lot do this; the statuses are in /mpc/stats)")
-        if self.ran_out_at is not None:
-            summary.warnings.append(f"the plan in force ran out at {self.ran_out_at:.2f} s (no update succeeded for a "
-                                    f"horizon): the commands braked to rest for {summary.braking_s:.2f} s")
-        summary.scenario = self.tracker.summary() if sim.scenario is not None else None
-        # a run stopped between a step's command and its physics has one speed more than velocities
-        n = min(len(self.v_tray), len(self.base_speed))
-        summary.disturbances = disturbances | {"measured": measured_vibration(self.v_tray[:n], self.base_speed[:n], self.h)}
-        return summary
+            sim_s=float(self.t), wall_s=float(time.perf_counter() - t_wall0), updates=updates,
+            failed_updates=self.failures, interrupted=self.interrupted, warnings=warnings,
+            fallback_updates=fallbacks, commands_limited_s=self.cmd.limited_steps * self.h, braking_s=braking_s,
+            scenario=self.tracker.summary() if sim.scenario is not None else None,
+            disturbances=disturbances | {"measured": measured_vibration(self.v_tray[:steps], self.base_speed[:steps], self.h)})
 
 
 def _jerk(plan, t: float, nq: int) -> np.ndarray | None:

@@ -173,7 +173,7 @@ def _none(x: float):
     return None if math.isnan(x) else x
 
 
-@dataclass
+@dataclass(frozen=True)
 class SimSummary:
     """What a run measured; ``as_dict`` is the ``--json`` output and the log's ``/run/summary``,
     :meth:`from_dict` reads it back."""
