@@ -160,18 +160,22 @@ def test_bad_config_and_scenario_files(run, tmp_path):
 
 
 def test_bench_json(run):
+    from upright_cli.bench import STAGES
+
+    assert STAGES[0] == "total"
     r = run("bench", "-a", "bottle", "-c", "robust", "-c", "none", "--updates", "10", "--json")
     assert r.exit_code == 0, r.output
     rows = json.loads(r.output[r.output.index("["):])
     assert [(x["arrangement"], x["constraints"]) for x in rows] == [("bottle", "robust"), ("bottle", "none")]
     for x in rows:
         assert x["updates"] == 10 and x["failures"] == 0
-        for stage in ("total_ms", "linearise_ms", "assemble_ms", "solve_ms"):
-            assert 0 < x[stage]["median"] <= x[stage]["p95"] <= x[stage]["max"]
-        # an update's total is the sum of its three stages: so each stage's every order statistic is
+        for stage in STAGES:  # a line search may take no time: a full step's merit is not evaluated
+            assert (0 <= x[f"{stage}_ms"]["median"] if stage == "line_search" else 0 < x[f"{stage}_ms"]["median"])
+            assert x[f"{stage}_ms"]["median"] <= x[f"{stage}_ms"]["p95"] <= x[f"{stage}_ms"]["max"]
+        # an update's total is the sum of its stages: so each stage's every order statistic is
         # at most the total's, and the total's largest at most the sum of the stages' largest
         # (identities of the recorded times, whatever the machine's load)
-        stages = [x[f"{s}_ms"] for s in ("linearise", "assemble", "solve")]
+        stages = [x[f"{s}_ms"] for s in STAGES[1:]]
         for stat in ("median", "p95", "max"):
             assert all(s[stat] <= x["total_ms"][stat] * (1 + 1e-12) for s in stages), (stat, x)
         assert x["total_ms"]["max"] <= sum(s["max"] for s in stages) * (1 + 1e-12)

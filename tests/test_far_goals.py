@@ -112,3 +112,22 @@ def test_robust_mode_keeps_the_bottle_for_ten_seconds_toward_a_far_goal(tmp_path
     assert s.max_error_m["bottle"] < 1e-3
     if max(abs(g) for g in goal) == 5.0:  # reachable: it gets there
         assert s.goal_distance_m < 1e-3
+
+
+def test_the_line_search_begins_only_for_a_goal_beyond_the_knee(tmp_path):
+    """``line_search: far`` (the default): toward a goal of the paper's (2.24 m away, inside the
+    2.25 m knee) every update is the plain full step, bit for bit what ``line_search: false``
+    gives and with no merit evaluated; toward 5 m the search runs from the first update on."""
+    from upright_cli.log import read_run
+
+    full = tmp_path / "full_steps.yaml"
+    full.write_text("line_search: false\n")
+    runs = {}
+    for name, goal, cfg in (("far", (-2.0, 1.0, 0.0), None), ("off", (-2.0, 1.0, 0.0), str(full)),
+                            ("five", (5.0, 0.0, 0.0), None)):
+        s = run_simulation(SimOptions(goal=goal, duration=0.5, config_path=cfg, out=str(tmp_path), name=name))
+        runs[name] = s, read_run(s.log, topics=("/mpc/stats",)).frame("/mpc/stats")
+    assert runs["far"][0].max_error_m == runs["off"][0].max_error_m
+    assert runs["far"][0].goal_distance_m == runs["off"][0].goal_distance_m
+    assert (runs["far"][1]["line_search_ms"] == 0).all() and (runs["off"][1]["line_search_ms"] == 0).all()
+    assert (runs["five"][1]["line_search_ms"] > 0).all()

@@ -377,6 +377,15 @@ def test_sphere_jacobians(robot):
         fd = _central(lambda qp, qm: robot.sphere_positions(qp, False)[0][0] - robot.sphere_positions(qm, False)[0][0],
                       q[n], h)
         assert rel_err(J[n], fd) <= 1e-6
+    # the EE pass places the spheres from its own forward kinematics, with or without
+    # derivatives (a merit evaluation needs no second pass): the same centres and Jacobians
+    v, a = rng.standard_normal((2, 3, robot.nq))
+    with_d = robot.ee_kinematics(q, v, a, spheres=True).spheres
+    without = robot.ee_kinematics(q, v, a, derivatives=False, spheres=True).spheres
+    np.testing.assert_allclose(with_d[0], p, atol=1e-12)
+    np.testing.assert_allclose(with_d[1], J, atol=1e-12)
+    np.testing.assert_allclose(without[0], p, atol=1e-12)
+    assert without[1] is None
 
 
 # ---- the other shipped robots: their tray poses against independently composed chains ------------

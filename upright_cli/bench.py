@@ -28,12 +28,12 @@ from .arrangement import load_arrangement, resolve_arrangement
 from .mpc import MPC, load_config
 from .robot import goal_from_offset, home_state, shared_robot
 
-STAGES = ("total", "linearise", "assemble", "solve")
+STAGES = ("total", "linearise", "assemble", "solve", "line_search")
 
 
 @dataclass(frozen=True)
 class BenchResult:
-    """Times of every timed update of one case, shape (updates, 4) [ms] in :data:`STAGES` order."""
+    """Times of every timed update of one case, shape (updates, 5) [ms] in :data:`STAGES` order."""
 
     arrangement: str
     constraints: str
@@ -102,7 +102,7 @@ def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: 
             _see_balls(m, throws, t)
         for j, m in enumerate(mpcs):  # the same state and time for each
             r = m.update(t, x)
-            rows[j].append((r.t_total, r.t_linearise, r.t_assemble, r.t_solve))
+            rows[j].append((r.t_total, r.t_linearise, r.t_assemble, r.t_solve, r.t_line_search))
             failures[j] += not r.success
             iters[j].append(r.qp_iterations)
             resolves[j].append(r.resolves)

@@ -696,9 +696,9 @@ def bench(arrangements, modes, solver, updates, goal, config_path, robot, compar
     """Time the MPC policy update on a closed-loop rollout of the model (per arrangement x mode).
 
     Prints median, p95 and max [ms] of the whole update and of each stage (linearise,
-    assemble, solve). The machine's load moves absolute numbers: compare rows of one run.
+    assemble, solve, line search). The machine's load moves absolute numbers: compare rows of one run.
     """
-    from .bench import bench_case
+    from .bench import STAGES, bench_case
     from .robot import shared_robot
 
     shared_robot(robot)  # a bad robot or scenario file fails before the progress bar
@@ -719,7 +719,7 @@ def bench(arrangements, modes, solver, updates, goal, config_path, robot, compar
     table = []
     for r in rows:
         entry = {"arrangement": r["arrangement"], "constraints": r["constraints"], "solver": r["solver"]}
-        for stage in ("total", "linearise", "assemble", "solve"):
+        for stage in STAGES:
             s = r[f"{stage}_ms"]
             entry[f"{stage} med/p95/max [ms]"] = f"{s['median']:.2f} / {s['p95']:.2f} / {s['max']:.2f}"
         entry["fails"] = r["failures"]

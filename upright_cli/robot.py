@@ -178,7 +178,7 @@ class RobotModel:
         - the classical acceleration ``a_e = a_lin + omega × v_lin``, so
           ``d a_e = d a_lin + [omega]× d v_lin - [v_lin]× d omega`` (d v_lin / dv = J_lin,
           d omega / dv = J_ang);
-        - spheres (with derivatives): the collision spheres' centres and Jacobians, as
+        - spheres: the collision spheres' centres (and, with derivatives, their Jacobians), as
           :meth:`sphere_positions` gives them, from the same forward pass.
 
         Without derivatives, pinocchio's forward pass gives V and A directly.
@@ -189,6 +189,10 @@ class RobotModel:
             raise UprightError(f"ee_kinematics: q, v, a have {len(q)}, {len(v)}, {len(a)} nodes")
         model, data, fid = self.model, self.data, self.ee_frame_id
         He = np.empty((N, 4, 4))
+        if spheres:
+            joints = self._sphere_joints[0]
+            H = np.empty((N, len(joints), 4, 4))
+            oMi = data.oMi
         if not derivatives:
             vel = np.empty((N, 6))
             acc = np.empty((N, 6))
@@ -197,14 +201,16 @@ class RobotModel:
                 He[k] = pin.updateFramePlacement(model, data, fid).homogeneous
                 vel[k] = pin.getFrameVelocity(model, data, fid, pin.LOCAL).vector
                 acc[k] = pin.getFrameAcceleration(model, data, fid, pin.LOCAL).vector
+                if spheres:  # the same pass places the spheres' joints (a merit needs no second one)
+                    for i, j in enumerate(joints):
+                        H[k, i] = oMi[j].homogeneous
             r, C = He[:, :3, 3], He[:, :3, :3]
             v_lin, omega = vel[:, :3], vel[:, 3:]
-            return EEKinematics(r, C, v_lin, omega, acc[:, :3] + _cross(omega, v_lin), acc[:, 3:], None)
+            sph = self._spheres_from(H[..., :3, :3], H[..., :3, 3], None) if spheres else None
+            return EEKinematics(r, C, v_lin, omega, acc[:, :3] + _cross(omega, v_lin), acc[:, 3:], None, sph)
         D = np.empty((4, N, 6, self.nv))  # dV/dq, dA/dq, dA/dv, J
         if spheres:
-            joints = self._sphere_joints[0]
-            H, Jw = np.empty((N, len(joints), 4, 4)), np.empty((N, 6, self.nv))
-            oMi = data.oMi
+            Jw = np.empty((N, 6, self.nv))
         for k in range(N):
             pin.computeForwardKinematicsDerivatives(model, data, q[k], v[k], a[k])
             D[:, k] = pin.getFrameAccelerationDerivatives(model, data, fid, pin.LOCAL)

@@ -5,7 +5,7 @@ dt: 0.1                 # node spacing [s]  (N = horizon / dt = 20)
 mode: robust            # none | upward | full | robust | aligned
 solver: auto            # auto (daqp on the condensed QP without force variables, else piqp) | daqp | piqp | piqp-ldlt | piqp-multistage | clarabel | proxqp | osqp
 tracking_saturation: 2.25  # [m] EE tracking is Huber beyond this error (the paper's goals are 2.02-2.24 m away): a far goal pulls as one 2.25 m away (null: quadratic)
-line_search: true       # each update's SQP step halved until the L1 merit does not increase (false: the full step)
+line_search: far        # each update's SQP step halved until the L1 merit does not increase once the EE has been farther from its goal than tracking_saturation (true: always; false: never, the full step)
 balancing: auto         # forces | cone | auto: force variables, or forces eliminated by wrench cones
 weights:
   ee_position: 1.0      # Wr = 1.0 I3

@@ -108,7 +108,9 @@ class ControllerConfig(Strict):
     goal the cost grows linearly and pulls as it does at L (None: quadratic everywhere, the
     paper's cost; docs/design.md §Far goals and the step of an update).
     line_search: each policy update halves its SQP step until the L1 merit does not increase
-    (false: the full step, the plain real-time iteration). The balancing rows are quadratic in
+    (false: the full step, the plain real-time iteration; "far": from the first update at which the
+    EE is farther from its goal than ``tracking_saturation`` on, which for the paper's goals is
+    never, so their runs keep the plain iteration and its cost). The balancing rows are quadratic in
     the joint velocities, so a large step leaves their linearisation: with a far goal full steps
     break balancing (docs/design.md §Far goals and the step of an update).
     balancing: how full/robust balancing enters the QP — ``forces`` (contact-force variables,
@@ -124,7 +126,7 @@ class ControllerConfig(Strict):
     balancing: Literal["auto", "forces", "cone"] = "auto"
     weights: Weights = Weights()
     tracking_saturation: float | None = Field(2.25, gt=0, le=MAX_TRACKING_SATURATION)
-    line_search: bool = True
+    line_search: bool | Literal["far"] = "far"
     slack: Slack = Slack()
     qp_tolerance: float = Field(1e-7, ge=1e-12, le=1e-2)
     min_tray_height: float | None = Field(0.05, ge=-1.0, le=3.0)

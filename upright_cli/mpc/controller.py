@@ -23,8 +23,8 @@ Choices worth knowing:
   the inequalities can be met; the quadratic term alone (the authors' choice) would let every
   active constraint be violated a little.
 - Each policy update linearises at the previous solution shifted by the elapsed time and takes
-  one SQP step (a real-time iteration), halved until the L1 merit does not increase unless the
-  configuration's ``line_search`` is false; :meth:`MPC.plan` iterates to convergence.
+  one SQP step (a real-time iteration), halved until the L1 merit does not increase once the goal
+  has been farther than the tracking cost's knee (``line_search``); :meth:`MPC.plan` iterates to convergence.
 - EE tracking uses the Gauss–Newton Hessian ``dt J_rᵀ J_r``.
 """
 
@@ -79,7 +79,8 @@ class UpdateResult:
     cost: objective of the new plan as predicted by the QP model (the kept plan's on failure)
     slack_max: largest slack after the step; violation_max: largest constraint violation of
         the linearisation point (dynamics, balancing, pyramids, collisions, bounds)
-    t_linearise, t_assemble, t_solve: wall time of each stage [s]
+    t_linearise, t_assemble, t_solve, t_line_search: wall time of each stage [s] (the line
+    search: the merit evaluations that choose the step's length)
     """
 
     success: bool
@@ -94,10 +95,11 @@ class UpdateResult:
     t_solve: float
     resolves: int = 0  # daqp: solves after the first, rows added that the first broke
     fallback: bool = False  # daqp failed and the sparse QP was solved by piqp
+    t_line_search: float = 0.0
 
     @property
     def t_total(self) -> float:
-        return self.t_linearise + self.t_assemble + self.t_solve
+        return self.t_linearise + self.t_assemble + self.t_solve + self.t_line_search
 
 
 @dataclass(frozen=True)
@@ -158,6 +160,10 @@ class MPC:
         self.solver_name = resolve(solver or config.solver, self.nf > 0)
         self.backend = make_backend(self.solver_name, self.problem, config.qp_tolerance)
         self.fallbacks = 0  # updates daqp could not solve (piqp solved them)
+        # whether the EE has been farther from the goal than the tracking cost's knee this run: a
+        # motion begun that far keeps its line search to the end (switched off on the way in, at
+        # speed, the full steps toward 5 m dropped the bottle)
+        self.went_far = False
         self.plan_: Plan | None = None
         self._z: np.ndarray | None = None  # current iterate (the plan in force, flattened)
 
@@ -225,11 +231,12 @@ class MPC:
         x0 = np.asarray(x0, float)
         self.backend.warm_up(self.problem.point(self.initial_guess(x0), t), x0)
 
-    def update(self, t: float, x_hat: np.ndarray, line_search: bool | None = None) -> UpdateResult:
+    def update(self, t: float, x_hat: np.ndarray, line_search: bool | str | None = None) -> UpdateResult:
         """One real-time SQP iteration from the measured state x̂ = [q, v, a] (3 nq,) at time t [s].
 
         With ``line_search`` (None: the configuration's) the step is halved until the L1 merit
-        (:meth:`merit`) does not increase, else the full step is taken. Never raises on a solver
+        (:meth:`merit`) does not increase, else the full step is taken; "far": from the first
+        update whose EE (node 0's) is farther from the goal than the tracking cost's knee on. Never raises on a solver
         failure: the result says what happened and the previous plan stays in force.
         """
         if line_search is None:
@@ -252,12 +259,20 @@ class MPC:
             return UpdateResult(False, problem, sol.iterations, kept, math.nan, violation, 0.0, tl, ta, ts,
                                 sol.resolves, sol.fallback)
         step = sol.x
+        t_search = 0.0
+        if line_search == "far":  # the knee of the tracking cost marks a far goal; once met, for good
+            knee = self.cfg.tracking_saturation
+            self.went_far = self.went_far or (
+                knee is not None and float(np.linalg.norm(p.ee.r_ew_w[0] - self.problem.r_dw_w)) > knee)
+            line_search = self.went_far
         if line_search:
-            m0 = self.problem.merit(z, x_hat, t)
+            t_search = time.perf_counter()
+            m0 = self.problem.merit(z, x_hat, t, p=p)  # the linearisation's kinematics: no second FK at z
             for _ in range(10):
                 if self.problem.merit(z + step, x_hat, t) <= m0 + 1e-12 * abs(m0):
                     break
                 step = 0.5 * step
+            t_search = time.perf_counter() - t_search
         z_new = z + step
         self._z = z_new
         dX, dU, _, _ = self.problem.unpack(step)
@@ -265,7 +280,8 @@ class MPC:
         X, U, XI, S = self.problem.unpack(z_new)
         self.plan_ = Plan(t, self.dt, X, U, XI, S)
         return UpdateResult(True, sol.status, sol.iterations, qp.objective(step) + self.problem.cost(z, p),
-                            float(S.max(initial=0.0)), violation, float(step_max), tl, ta, ts, sol.resolves, sol.fallback)
+                            float(S.max(initial=0.0)), violation, float(step_max), tl, ta, ts, sol.resolves, sol.fallback,
+                            t_search)
 
     def adopt(self, plan: Plan) -> None:
         """Put ``plan`` in force as if an update had made it (the next update warm-starts from it)."""

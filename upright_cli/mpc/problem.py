@@ -126,7 +126,7 @@ class Transcription:
         """The linearisation point at z for the update at time t [s] (kinematics with derivatives
         for a QP, without for a cost or a merit)."""
         X, U, XI, S = self.unpack(z)
-        spheres = derivatives and any(b.needs_spheres for b in self.blocks)
+        spheres = any(b.needs_spheres for b in self.blocks)
         ee = self.robot.ee_kinematics(*split_state(X), derivatives=derivatives,
                                       spheres=spheres)
         return Point(X, U, XI, S, ee, self.robot, t, self._tau)
@@ -194,11 +194,11 @@ class Transcription:
         objective does not depend on the time, so a point made at any t will do)."""
         return self.objective.value(p or self.point(z, 0.0, derivatives=False))
 
-    def merit(self, z: np.ndarray, x_hat: np.ndarray, t: float, nu: float = 1.0) -> float:
+    def merit(self, z: np.ndarray, x_hat: np.ndarray, t: float, nu: float = 1.0, p: Point | None = None) -> float:
         """L1 merit of the softened problem: cost + nu · (sum of |equality residuals| + sum of
         inequality shortfalls) for the update at time t [s], from kinematics without derivatives
-        (for line searches)."""
-        p = self.point(z, t, derivatives=False)
+        (for line searches); p: z's point for time t, if at hand (the linearisation's)."""
+        p = p or self.point(z, t, derivatives=False)
         X, U = p.X, p.U
         v = np.abs(self.dynamics_defect(X, U)).sum() + np.abs(X[0] - x_hat).sum()
         for i, blk in enumerate(self.blocks):

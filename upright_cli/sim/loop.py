@@ -423,6 +423,7 @@ def _log_control_step(log, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall, apply
     log.write("/mpc/stats", t, {"t": t, "success": res.success, "status": res.status, "qp_iterations": res.qp_iterations,
                                 "cost": res.cost, "slack_max": res.slack_max, "violation_max": res.violation_max,
                                 "linearise_ms": res.t_linearise * 1e3, "assemble_ms": res.t_assemble * 1e3,
-                                "solve_ms": res.t_solve * 1e3, "total_ms": wall * 1e3, "applied_at": apply_at,
+                                "solve_ms": res.t_solve * 1e3, "line_search_ms": res.t_line_search * 1e3,
+                                "total_ms": wall * 1e3, "applied_at": apply_at,
                                 "planned_for": t_plan, "resolves": res.resolves, "fallback": res.fallback})
     log.flush()
