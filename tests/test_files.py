@@ -155,3 +155,26 @@ def test_outputs_get_ordinary_permissions(tmp_path):
     finally:
         os.umask(mask)
     assert (p.stat().st_mode & 0o777) == 0o644 and p.read_text() == "a,b\n"
+
+
+def test_a_lock_is_held_once_and_names_its_holder(tmp_path):
+    import pickle
+
+    from upright_cli.files import LockHeld, lock_file
+
+    path = tmp_path / ".lock"
+    fd = lock_file(path)
+    try:
+        with pytest.raises(LockHeld) as held:  # a second open file description: refused, not waiting
+            lock_file(path)
+        assert held.value.holder == str(os.getpid())
+        back = pickle.loads(pickle.dumps(held.value))
+        assert (back.path, back.holder) == (str(path), str(os.getpid()))
+    finally:
+        os.close(fd)
+    os.close(lock_file(path))  # released with its descriptor
+    link = tmp_path / "link.lock"
+    link.symlink_to(tmp_path / "elsewhere")
+    with pytest.raises(UprightError, match="cannot open the lock file"):
+        lock_file(link)
+    assert not (tmp_path / "elsewhere").exists()

@@ -40,7 +40,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
-import stat
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -499,9 +498,7 @@ def campaign_lock(folders):
     while the block runs: a second campaign on the same folder would delete the first's
     in-progress logs as cut off. The holder's pid is written in the file for the message.
     The lock goes with the process (closed descriptor, or death): nothing to clean up."""
-    import fcntl
-
-    from .files import check_output_dir
+    from .files import LockHeld, check_output_dir, lock_file
 
     fds, mine = [], []
     try:
@@ -511,23 +508,11 @@ def campaign_lock(folders):
                 continue
             check_output_dir(folder, "campaign output directory", create=False)  # why not, if it cannot be
             check_output_dir(folder, "campaign output directory")
-            path = Path(folder) / LOCK_NAME
             try:
-                fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0),
-                             0o644)
-            except OSError as exc:
-                raise UprightError(f"{path}: cannot open the campaign's lock file ({exc.strerror})") from None
-            fds.append(fd)
-            if not stat.S_ISREG(os.fstat(fd).st_mode):
-                raise UprightError(f"{path}: not a regular file; remove it")
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                holder = os.pread(fd, 20, 0).decode(errors="replace").strip() or "unknown"
-                raise UprightError(f"{shown} is in use by another upright campaign (pid {holder}); "
+                fds.append(lock_file(folder / LOCK_NAME))
+            except LockHeld as held:
+                raise UprightError(f"{shown} is in use by another upright campaign (pid {held.holder}); "
                                    "wait for it or use another --out") from None
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
             _HELD.add(folder)
             mine.append(folder)
         yield

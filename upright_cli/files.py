@@ -260,3 +260,41 @@ def check_output_dir(path, what: str = "output directory", create: bool = True) 
         raise UprightError(f"cannot write to {what} '{p}': permission denied")
     return p
 
+
+
+class LockHeld(UprightError):
+    """Another process holds the lock (:func:`lock_file`); ``holder`` is the pid it wrote."""
+
+    def __init__(self, path: str, holder: str):
+        self.path, self.holder = path, holder
+        super().__init__(f"{path}: locked by pid {holder}")
+
+    def __reduce__(self):
+        return (type(self), (self.path, self.holder))
+
+
+def lock_file(path) -> int:
+    """An exclusive ``flock`` on the lock file at ``path`` (created if need be, never through a
+    link, a regular file), with this process's pid written in it; returns the descriptor that
+    holds the lock (closing it, or the process's death, releases it: nothing to clean up).
+    Raises :class:`LockHeld` when another process holds it, :class:`UprightError` when the file
+    cannot be opened."""
+    import fcntl
+
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | _NOFOLLOW | _CLOEXEC, 0o644)
+    except OSError as exc:
+        raise UprightError(f"{path}: cannot open the lock file ({exc.strerror})") from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise UprightError(f"{path}: the lock file is not a regular file; remove it")
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise LockHeld(str(path), os.pread(fd, 20, 0).decode(errors="replace").strip() or "unknown") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd
