@@ -195,3 +195,25 @@ def test_scenario_lengths_say_metres_too(tmp_path):
     f.write_text("obstacles:\n  - {name: pillar, position: [1, 0, 1], radius: 0}\n")
     with pytest.raises(ScenarioError, match=r"field 'radius': must be positive \(got 0 m\)"):
         load_scenario(f)
+
+
+def test_the_simulation_warns_of_an_arrangement_that_cannot_rest_level(tmp_path):
+    """A box whose CoM hangs past the tray's edge (x = 0.16 m, edge at 0.1425 m) tips whatever
+    the friction: the run says so before it starts."""
+    from upright_cli.sim import SimOptions
+    from upright_cli.sim.simulation import Simulation
+
+    f = tmp_path / "over.yaml"
+    f.write_text("objects:\n  - {name: box, shape: cuboid, side_lengths: [0.06, 0.06, 0.2], mass: 0.5, parent: tray, "
+                 "offset: [0.16, 0]}\ncontacts:\n  - {between: [tray, box], mu: 0.5}\n")
+    sim = Simulation(SimOptions(arrangement=str(f), duration=0.01, out=str(tmp_path / "o")))
+    try:
+        (w,) = [w for w in sim.warnings if "level tray" in w]
+        assert w.startswith("arrangement 'over' cannot rest on a level tray at any mu: ") and "'box'" in w
+    finally:
+        sim.world.close()
+    ok = Simulation(SimOptions(arrangement="bottle", duration=0.01, out=str(tmp_path / "o")))
+    try:
+        assert not [w for w in ok.warnings if "level tray" in w]
+    finally:
+        ok.world.close()

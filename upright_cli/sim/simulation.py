@@ -18,6 +18,7 @@ from ..arrangement import load_arrangement, resolve_arrangement
 from ..disturbances import draw_body_errors
 from ..errors import UprightError
 from ..files import check_output_dir
+from ..friction import level_balance
 from ..robot_file import input_warnings
 from .loop import simulate
 from .options import SimOptions, check_options, log_identity
@@ -80,6 +81,10 @@ class Simulation:
         self.disturbances = opt.disturbances()
         mu, self.warnings = friction_assignment(arr, opt.mu_scale)
         self.warnings += input_warnings(robot.description, arr)
+        level = level_balance(arr)
+        if not level.balanceable:  # no controller can help: say so before the run, not after the drop
+            self.warnings.append(f"arrangement '{arr.name}' cannot rest on a level tray at any mu: {level.reason}; "
+                                 "it will fall as soon as the run starts (see `upright inspect`)")
         if self.mpc.solver_name == "osqp" and self.mpc.bc.mode not in ("none",):
             self.warnings.append("solver osqp (first-order) rarely reaches the accuracy the balancing QP needs: expect "
                                  "most updates to fail after its iteration limit; piqp or clarabel solve it")
