@@ -37,14 +37,14 @@ from pydantic import Field
 from . import inputs
 from .errors import FileError
 from .obstacles import Obstacle, Projectile, SuddenObstacle
-from .vocabulary import Strict
+from .vocabulary import LONGEST_RUN_S, Strict
 
 #: Bounds of a scenario's numbers (docs/design.md §Input files): the robot works within metres
 #: of its start, so anything larger is a typo or a unit mistake.
 MAX_DISTANCE = 100.0  # |position component| [m]
 MAX_RADIUS = 10.0  # [m]
 MAX_SPEED = 100.0  # |velocity component| [m/s]
-MAX_TIME = 3600.0  # [s]
+MAX_TIME = LONGEST_RUN_S  # [s]: no event after the longest run
 MAX_OBSTACLES = 50  # per list
 BASE_POSITION_LIMIT = 10.0  # |base_home| [m, rad]: the default robot's base limits (robots/thing.yaml)
 

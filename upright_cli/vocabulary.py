@@ -17,6 +17,9 @@ MODES: tuple[str, ...] = get_args(Mode)
 #: §Condensed QP and the active-set solver).
 DEFAULT_SOLVER = "auto"
 
+#: The longest run [s]: a run's duration, and any time a scenario names, is at most this.
+LONGEST_RUN_S = 3600.0
+
 #: Gravity in the world frame [m/s²].
 GRAVITY_W = np.array([0.0, 0.0, -9.81])
 

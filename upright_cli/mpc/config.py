@@ -25,6 +25,7 @@ class ConfigError(FileError):
 #: MAX_WEIGHT make the QP's conditioning, not the controller, decide the result.
 MAX_WEIGHT = 1e9
 MAX_NODES = 200
+MAX_HORIZON = 20.0  # [s]
 MAX_TRACKING_SATURATION = 100.0  # [m]: past any goal a run accepts, so no knee beyond it means anything
 #: The QP solvers upright knows (the registry of ``mpc/solvers/``). The default, auto, is
 #: daqp on the condensed QP where there are no contact-force variables, piqp on the sparse QP
@@ -119,7 +120,7 @@ class ControllerConfig(Strict):
     possible).
     """
 
-    horizon: float = Field(2.0, gt=0, le=20.0)
+    horizon: float = Field(2.0, gt=0, le=MAX_HORIZON)
     dt: float = Field(0.1, ge=0.001, le=1.0)
     mode: Mode = "robust"
     solver: Literal[SOLVERS] = DEFAULT_SOLVER

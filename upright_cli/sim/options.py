@@ -29,7 +29,7 @@ from typing import Any
 
 from ..disturbances import NOMINAL, Disturbances
 from ..errors import UprightError, short_repr
-from ..vocabulary import MODES
+from ..vocabulary import LONGEST_RUN_S, MODES
 
 
 @dataclass(frozen=True)
@@ -217,7 +217,7 @@ OPTIONS: dict[str, Option] = {o.name: o for o in (
     Option("mode", "choice", "Balancing constraints [default: the config's mode, robust].", nullable=True,
            choices=MODES),
     Option("goal", "goal", "Goal offset of the EE from its initial position, world frame [m].", hi=20.0, unit="m"),
-    Option("duration", "number", "Simulated time [s].", lo=0.0, hi=3600.0, lo_open=True, unit="s"),
+    Option("duration", "number", "Simulated time [s].", lo=0.0, hi=LONGEST_RUN_S, lo_open=True, unit="s"),
     Option("solver", "choice", "QP solver [default: the config's, auto: daqp on the condensed QP without "
            "contact-force variables, else piqp]; piqp-ldlt and piqp-multistage fix piqp's KKT solver.",
            nullable=True, choices=_solvers),
