@@ -33,7 +33,7 @@ from pydantic import Field, field_validator
 
 from . import geometry
 from . import inputs
-from .errors import ArrangementError
+from .errors import ArrangementError, shipped_hint
 from .shapes import SHAPE_FIELDS, SHAPE_NAMES, SHAPES
 from .vocabulary import Strict
 
@@ -242,7 +242,8 @@ def load_arrangement(path: str | Path) -> Arrangement:
     path = resolve_arrangement(path)
     source = str(path)
     if not path.exists() and "/" not in given:
-        raise ArrangementError(source, None, None, f"no such file or shipped arrangement{_suggestion(given)}")
+        raise ArrangementError(source, None, None,
+                               f"no such file or shipped arrangement{shipped_hint(given, shipped_arrangement_names())}")
     loaded = inputs.load(KIND, path, source)
     return _arrangement(loaded, source, path.stem)
 
@@ -487,15 +488,6 @@ def resolve_arrangement(name_or_path: str | Path) -> Path:
 def shipped_arrangement_names() -> list[str]:
     """Names of the arrangements shipped with the package (``bottle``, ``cups``, …)."""
     return sorted(p.stem for p in shipped_arrangements_dir().glob("*.yaml"))
-
-
-def _suggestion(given: str) -> str:
-    import difflib
-
-    names = shipped_arrangement_names()
-    close = difflib.get_close_matches(Path(given).stem, names, n=1)
-    hint = f"; did you mean '{close[0]}'?" if close else ""
-    return f" (shipped: {', '.join(names)}){hint}"
 
 
 def shipped_arrangements_dir() -> Path:

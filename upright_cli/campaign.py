@@ -48,7 +48,7 @@ from typing import Annotated
 from pydantic import Field
 
 from . import inputs
-from .errors import UprightError, short_repr
+from .errors import UprightError, did_you_mean, short_repr
 from .disturbances import SWEPT
 from .sim import OPTIONS, CampaignTag, SimOptions, goal_text, option_problems, options_digest, pydantic_type
 from .vocabulary import Mode, Strict
@@ -162,10 +162,7 @@ _KIND = inputs.Kind(CampaignSpec, CampaignError, {"runs": inputs.Entries("run", 
 def _check_overrides(source: str, item: str | None, overrides: dict) -> dict:
     for k in overrides:
         if k not in OVERRIDABLE:
-            import difflib
-
-            close = difflib.get_close_matches(k, sorted(OVERRIDABLE), n=1)
-            hint = f"did you mean '{close[0]}'?" if close else f"allowed: {', '.join(sorted(OVERRIDABLE))}"
+            hint = did_you_mean(k, sorted(OVERRIDABLE)) or f"allowed: {', '.join(sorted(OVERRIDABLE))}"
             raise _KIND.fail(source, item, f"overrides.{k}", f"unknown run option ({hint})")
     return dict(overrides)
 
@@ -391,7 +388,7 @@ def _worker_init(stop, parent_pid: int) -> None:
     global _STOP
     import signal
 
-    from .mpc.controller import single_blas_thread
+    from .mpc.solvers import single_blas_thread
 
     _STOP = stop
     single_blas_thread()  # one run per core; and a run's numbers must not depend on the engine's threads

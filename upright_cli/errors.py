@@ -64,6 +64,24 @@ class InputProblem(Exception):
         super().__init__(problem)
 
 
+def did_you_mean(given: str, known) -> str:
+    """``did you mean 'x'?`` with x the name in ``known`` closest to ``given`` (difflib's ratio
+    at least 0.6), or "" when none is that close: the one suggestion every message makes."""
+    import difflib
+
+    close = difflib.get_close_matches(given, list(known), n=1, cutoff=0.6)
+    return f"did you mean '{close[0]}'?" if close else ""
+
+
+def shipped_hint(given: str, names) -> str:
+    """`` (shipped: a, b); did you mean 'a'?`` for a file name that is neither a file nor a
+    shipped one's name (the stem of ``given`` is compared)."""
+    from pathlib import Path
+
+    hint = did_you_mean(Path(given).stem, names)
+    return f" (shipped: {', '.join(names)})" + (f"; {hint}" if hint else "")
+
+
 def short_repr(value, limit: int = 60) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."

@@ -20,7 +20,6 @@ raises; nothing else about the pipeline differs between kinds.
 
 from __future__ import annotations
 
-import difflib
 import types
 import typing
 from collections.abc import Callable, Mapping
@@ -30,7 +29,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ValidationError
 
-from .errors import FileError, InputProblem, UprightError, parse_yaml, validation_problem
+from .errors import FileError, InputProblem, UprightError, did_you_mean, parse_yaml, validation_problem
 from .files import read_text
 
 
@@ -183,9 +182,9 @@ def describe(kind: Kind, raw: Any, error: Mapping) -> tuple[str | None, str | No
     problem = validation_problem(error)
     if error["type"] == "extra_forbidden" and path:
         known = [f for m in (owner or []) for f in m.model_fields]
-        close = difflib.get_close_matches(path[-1], known, n=1, cutoff=0.6)
-        if close:
-            problem += f" (did you mean '{close[0]}'?)"
+        hint = did_you_mean(path[-1], known)
+        if hint:
+            problem += f" ({hint})"
     if error["type"] in ("union_tag_invalid", "union_tag_not_found"):
         path.append(str(error.get("ctx", {}).get("discriminator", "'type'")).strip("'"))
     if item is None and kind.sections and len(path) > 1:  # a key of a section: "arm: field 'root'"

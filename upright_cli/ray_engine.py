@@ -46,7 +46,7 @@ def simulate_remote(options: SimOptions, driver: dict[str, str] | None = None) -
     driver: the driver's :func:`~upright_cli.provenance.software`; a worker whose software
     differs refuses the run (its numbers would not be the driver's).
     """
-    from .mpc.controller import single_blas_thread
+    from .mpc.solvers import single_blas_thread
     from .provenance import differences, software
     from .sim import run_simulation
 

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 from pydantic import BeforeValidator, Field, model_validator
 
 from . import inputs
-from .errors import RobotFileError
+from .errors import RobotFileError, shipped_hint
 from .vocabulary import Strict
 
 if TYPE_CHECKING:
@@ -328,12 +328,8 @@ def load_robot_file(name_or_path: str | Path | None = None) -> RobotDescription:
     given = str(DEFAULT_ROBOT if name_or_path is None else name_or_path)
     path = resolve_robot(name_or_path)
     if not path.exists() and "/" not in given:
-        import difflib
-
-        names = shipped_robot_names()
-        close = difflib.get_close_matches(Path(given).stem, names, n=1)
-        raise RobotFileError(str(path), None, None, f"no such file or shipped robot (shipped: {', '.join(names)})"
-                             + (f"; did you mean '{close[0]}'?" if close else ""))
+        raise RobotFileError(str(path), None, None,
+                             f"no such file or shipped robot{shipped_hint(given, shipped_robot_names())}")
     loaded = inputs.load(KIND, path)
     return _describe(loaded.spec, str(path), path.stem, loaded.text, path.parent)
 

@@ -9,7 +9,6 @@ with a one-line :class:`~upright_cli.errors.RobotFileError` naming the robot fil
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import os
 import struct
@@ -20,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .arrangement import TRAY_SIDE_LENGTHS
-from .errors import InputProblem, UprightError
+from .errors import InputProblem, UprightError, did_you_mean
 from .files import open_regular
 from .robot_file import BASE_JOINT_NAMES, BASE_LINK, BASE_X_LINK, BASE_Y_LINK, EE_LINK, WORLD_LINK, Box, RobotDescription
 
@@ -295,8 +294,8 @@ def robot_tree(desc: RobotDescription) -> ET.Element:
     names = sorted(el.get("name") for el in robot.findall("link"))
     for s in desc.spheres:
         if s.frame not in names:
-            close = difflib.get_close_matches(s.frame, names, n=1)
-            hint = f"did you mean '{close[0]}'? " if close else ""
+            hint = did_you_mean(s.frame, names)
+            hint = f"{hint} " if hint else ""
             raise desc.error(f"sphere '{s.name}'", "link", f"no link '{s.frame}' in the robot ({hint}its links: "
                              f"{', '.join(names)})")
     return robot

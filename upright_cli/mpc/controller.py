@@ -44,7 +44,6 @@ from .model import integrate, split_state
 from .problem import Transcription
 from .qp import QP, bound_violation
 from .solvers import make_backend, resolve
-from .solvers.base import single_blas_thread  # noqa: F401 (here for the run engines, which keep BLAS to one thread)
 
 
 def unsafe_solution(qp: QP, z: np.ndarray, tolerance: float) -> str:

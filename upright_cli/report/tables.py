@@ -43,7 +43,6 @@ def figure_series(df, prefix: str):
         return []
     groups = [(cfg, dur, d) for (cfg, dur), d in df.groupby(["config", "duration_s"], sort=False)]
     groups.sort(key=lambda g: (g[0] != DEFAULT_CONFIG, -len(g[2]), -g[1], g[0]))
-    import hashlib
 
     out, names = [], set()
     for i, (cfg, dur, d) in enumerate(groups):
