@@ -332,26 +332,14 @@ def _read_complete(path: Path):
     return run if complete else None
 
 
-def recorded_digest(path: Path) -> str | None:
-    """The ``options_digest`` a log's ``upright`` metadata records; for a log written before
-    digests were recorded, the digest of the options its ``config`` metadata holds. None if
-    the log has neither."""
-    import json
-
-    from mcap.reader import make_reader
-
-    from .files import open_regular
-
-    options = None
-    try:
-        with open_regular(path, follow=False) as f:
-            for m in make_reader(f).iter_metadata():
-                if m.name == "upright" and "options_digest" in m.metadata:
-                    return json.loads(m.metadata["options_digest"])
-                if m.name == "config" and "options" in m.metadata:
-                    options = json.loads(m.metadata["options"])
-    except Exception:  # unreadable metadata: no digest, so the run is done again
-        return None
+def recorded_digest(data) -> str | None:
+    """The ``options_digest`` a log read back (:class:`~upright_cli.log.RunData`) records in its
+    ``upright`` metadata; for a log written before digests were recorded, the digest of the
+    options its ``config`` metadata holds. None if the log has neither."""
+    digest = data.upright.get("options_digest")
+    if isinstance(digest, str):
+        return digest
+    options = data.config.get("options")
     return options_digest(options) if isinstance(options, dict) else None
 
 
@@ -359,17 +347,21 @@ def log_state(run: CampaignRun) -> str:
     """"complete" (a complete log of the run's options), "stale" (a complete log of other
     options: the campaign file changed since), "not a file" (a link or special file there:
     never read, nor replaced) or "missing" (no log, or one cut off)."""
-    log = run.log
-    if log.is_symlink() or (log.exists() and not log.is_file()):
+    from .files import target_problem
+
+    if target_problem(run.log, ours=True):  # a link, a directory, a FIFO, ...
         return "not a file"
-    if _read_complete(log) is None:
+    data = _read_complete(run.log)  # one read: completeness and the recorded digest
+    if data is None:
         return "missing"
-    return "complete" if recorded_digest(log) == options_digest(run.options) else "stale"
+    return "complete" if recorded_digest(data) == options_digest(run.options) else "stale"
 
 
 def _remove_own(path: Path) -> None:
     """Remove a regular file the campaign wrote (a cut-off log); a link there is left alone."""
-    if path.is_file() and not path.is_symlink():
+    from .files import target_problem
+
+    if path.exists() and not target_problem(path, ours=True):
         path.unlink()
 
 
