@@ -215,7 +215,7 @@ MODE_CHOICE = click.Choice(list(OPTIONS["mode"].options()))
 ROBOT_OPTION = run_option("robot")
 #: The options of ``upright sim`` beyond :func:`run_options`, in the order --help lists them.
 SIM_OPTIONS = ("duration", "out", "name", "seed", "mu_noise", "latency", "compensate_latency", "mu_scale", "mass_error",
-               "com_error", "pose_error", "vibration", "tracking_lag", "gui")
+               "com_error", "pose_error", "vibration", "tracking_lag", "gui", "realtime")
 
 
 #: Most SQP iterations ``upright plan`` runs.
@@ -464,20 +464,27 @@ def sim(as_json, **options):
     from .sim import SimOptions, Simulation
 
     opt = SimOptions(**options)
-    simulation = Simulation(opt)  # bad input fails here, before any progress output
-    early = list(simulation.warnings)
-    for w in early:  # before a long run, not after it
-        _echo(f"warning: {w}", err=True)
-    steps = int(round(opt.duration / opt.control_period))
-    with click.progressbar(length=steps, label="simulating", file=sys.stderr, show_eta=False) as bar:
-        last = [0]
+    if opt.realtime:
+        from .runtime.realtime import run_realtime
 
-        def progress(t):
-            n = int(round(t / opt.control_period))
-            bar.update(n - last[0])
-            last[0] = n
+        early = []
+        _echo(f"running in real time: {opt.duration:g} s of robot server and controller...", err=True)
+        summary = run_realtime(opt)
+    else:
+        simulation = Simulation(opt)  # bad input fails here, before any progress output
+        early = list(simulation.warnings)
+        for w in early:  # before a long run, not after it
+            _echo(f"warning: {w}", err=True)
+        steps = int(round(opt.duration / opt.control_period))
+        with click.progressbar(length=steps, label="simulating", file=sys.stderr, show_eta=False) as bar:
+            last = [0]
 
-        summary = simulation.run(on_progress=progress)
+            def progress(t):
+                n = int(round(t / opt.control_period))
+                bar.update(n - last[0])
+                last[0] = n
+
+            summary = simulation.run(on_progress=progress)
     if summary.interrupted:  # the log is complete; let the summary reach the terminal whole
         _ignore_sigint()
     for w in summary.warnings + _fallback_warning(summary):
@@ -503,6 +510,12 @@ def sim(as_json, **options):
                           if "vibration_mps2" in on else ""))
         _echo(f"simulated {summary.sim_s:.2f} s in {summary.wall_s:.2f} s wall"
                    + (" (interrupted)" if summary.interrupted else ""))
+        if summary.realtime:
+            rt = summary.realtime
+            _echo(f"real time: update period median {rt['period_ms']['median']:.2f} ms (p99 "
+                  f"{rt['period_ms']['p99']:.2f}), {rt['deadline_misses']} of {rt['updates']} deadlines missed; state "
+                  f"age p99 {rt['state_age_ms']['p99']:.2f} ms; command gaps p99 {rt['command_gaps_ms']['p99']:.2f} ms; "
+                  f"watchdog stops {rt['watchdog_stops']}")
         sc = summary.scenario or {}
         for n, d in sc.get("obstacle_clearance_m", {}).items():
             if d is not None:
@@ -732,6 +745,149 @@ def bench(arrangements, modes, solver, updates, goal, config_path, robot, compar
             entry["ratio"] = f"{c['ratio']:.2f}"
         table.append(entry)
     _echo(_table(table), lines=True)
+
+
+# ------------------------------------------------------------------------------------------------
+# The real-time runtime (docs/design.md §Runtime)
+# ------------------------------------------------------------------------------------------------
+
+ADDRESS_OPTION = click.option("--address", default=None, metavar="HOST:PORT",
+                              help="Where the robot server listens and the controller connects "
+                                   "[default: 127.0.0.1:5599; another host than loopback needs --keys].")
+KEYS_OPTION = click.option("--keys", "keys", type=click.Path(file_okay=False), default=None,
+                           help="Folder of CURVE keys made by `upright keys DIR` (authenticated connection).")
+LOG_FILE_OPTION = click.option("--log-file", type=click.Path(dir_okay=False), default=None, hidden=True)
+#: The robot server's run options (the disturbances of `upright sim` among them).
+SERVER_OPTIONS = ("robot", "arrangement", "goal", "duration", "out", "name", "seed", "mu_noise", "mu_scale",
+                  "mass_error", "com_error", "pose_error", "vibration", "tracking_lag", "gui")
+CONTROL_OPTIONS = ("robot", "arrangement", "mode", "goal", "solver", "config_path", "out", "name")
+
+
+def _named_options(names):
+    def wrap(f):
+        for name in reversed(names):
+            f = run_option(name)(f)
+        return f
+    return wrap
+
+
+def _address(address) -> str:
+    from .runtime.transport import DEFAULT_ADDRESS
+
+    return address or DEFAULT_ADDRESS
+
+
+@main.command("robot-server")
+@click.option("--driver", default="pybullet", show_default=True, metavar="kinematic|pybullet|MODULE:CLASS",
+              help="The robot: the PyBullet stand-in, the exact kinematic one, or your own driver class.")
+@ADDRESS_OPTION
+@KEYS_OPTION
+@_named_options(SERVER_OPTIONS)
+@click.option("--watchdog", default=0.05, show_default=True, type=click.FloatRange(0.005, 5.0),
+              help="Brake every joint to rest when no fresh command came for this long [s].")
+@click.option("--state-rate", default=500.0, show_default=True, type=click.FloatRange(10.0, 1000.0),
+              help="How often the state is sent to the controller [Hz].")
+@click.option("--wait", default=60.0, show_default=True, type=click.FloatRange(0.1, 3600.0),
+              help="Longest wait for a controller to take over [s] (exit 2 after it).")
+@click.option("--echo-stale", default=0.0, type=click.FloatRange(0.0, 1.0),
+              help="Testing: the probability that a state is followed by a duplicate and a 20 ms old one.")
+@LOG_FILE_OPTION
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+@translate_errors
+def robot_server(driver, address, keys, watchdog, state_rate, wait, echo_stale, log_file, as_json, **options):
+    """The robot side of the robot interface: state out, velocity commands in, on the wall clock.
+
+    Waits for a controller (`upright control`) to take over, then runs for --duration seconds
+    of wall time with a 1 kHz loop: fresh commands are clipped to the robot's limits and held;
+    when none came for --watchdog seconds every joint brakes to rest. Logs to an MCAP file
+    under --out and exits 0 (130 after Ctrl-C, which brakes the robot first).
+    """
+    from .runtime.processes import serve
+    from .runtime.server import ServerSettings
+    from .sim import SimOptions
+
+    settings = ServerSettings(duration=options["duration"], watchdog=watchdog, state_period=1.0 / state_rate, wait=wait)
+    _echo(f"robot server ({driver}) on {_address(address)}: waiting for a controller", err=True)
+    summary = serve(SimOptions(**options), driver, _address(address), settings, keys, log_file, echo_stale)
+    if as_json:
+        click.echo(_dumps(summary))
+    else:
+        _echo(f"log: {summary['log']}")
+        _echo(f"ran {summary['duration_s']:.2f} s ({summary['ticks']} ticks, {summary['late_ticks']} late); "
+              f"{summary['commands']} commands, {summary['clipped_commands']} clipped; watchdog stops "
+              f"{summary['watchdog_stops']}; dropped messages {summary['dropped'] or 'none'}")
+        d = summary["driver"]
+        if "max_error_m" in d:
+            _echo(_table([{"object": n, "max error [mm]": f"{e * 1e3:.2f}",
+                           "dropped": "yes" if n in d["dropped"] else "no"} for n, e in d["max_error_m"].items()]),
+                  lines=True)
+    if summary.get("interrupted"):
+        raise click.exceptions.Exit(130)
+
+
+@main.command()
+@ADDRESS_OPTION
+@KEYS_OPTION
+@_named_options(CONTROL_OPTIONS)
+@click.option("--period", default=0.01, show_default=True, type=click.FloatRange(0.002, 0.1),
+              help="Time between policy updates [s].")
+@click.option("--command-rate", default=125.0, show_default=True, type=click.FloatRange(10.0, 1000.0),
+              help="How often velocity commands are sent [Hz].")
+@LOG_FILE_OPTION
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+@translate_errors
+def control(address, keys, period, command_rate, log_file, as_json, **options):
+    """The MPC as its own process on the wall clock, commanding a robot server.
+
+    Connects to `upright robot-server` at --address, updates its policy every --period seconds
+    from the newest state and streams velocity commands at --command-rate. A line `dx,dy,dz` on
+    stdin changes the goal while it runs. Exits 0 when the server ends its run, 130 after
+    Ctrl-C (the robot braked to rest first), 2 if the server stops answering.
+    """
+    from .runtime.control import ControlSettings
+    from .runtime.processes import control as run_control
+    from .sim import SimOptions
+
+    goal = OPTIONS["goal"]
+
+    def goals():
+        for line in sys.stdin:
+            text = line.strip()
+            if not text:
+                continue
+            try:
+                g = goal.parse(text)
+                problem = goal.problem(g)
+            except (ValueError, TypeError) as exc:
+                problem = str(exc)
+            if problem:
+                _echo(f"control: goal {text!r} ignored: {problem}", err=True)
+                continue
+            yield g
+
+    settings = ControlSettings(period=period, command_rate=command_rate)
+    summary = run_control(SimOptions(**options), _address(address), settings, keys, log_file,
+                          goals() if not sys.stdin.isatty() or True else None)
+    if as_json:
+        click.echo(_dumps(summary))
+    else:
+        rt = summary["realtime"]
+        _echo(f"log: {summary['log']}")
+        _echo(f"{summary['updates']} updates ({summary['failed_updates']} failed, {rt['deadline_misses']} late); state "
+              f"age p99 {rt['state_age_ms']['p99']:.2f} ms; command gaps p99 {rt['command_gaps_ms']['p99']:.2f} ms")
+    if summary["end"] == "interrupted":
+        raise click.exceptions.Exit(130)
+
+
+@main.command()
+@click.argument("folder", type=click.Path(file_okay=False))
+@translate_errors
+def keys(folder):
+    """Make CURVE keys for a robot server on the network and one controller in FOLDER."""
+    from .runtime.keys import make_keys
+
+    for p in make_keys(folder):
+        _echo(str(p))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -24,7 +24,12 @@ Topics (one message per control step, 100 Hz, unless said otherwise):
 - ``/objects/error``: t, per-object error [m], dropped objects
 - ``/mpc/stats``: t, success, status, iterations, cost, slack, violation, stage times [ms],
   when the plan took effect (``applied_at``) and the time it planned for (``planned_for``),
-  daqp's re-solves and whether piqp solved the update instead (``fallback``)
+  daqp's re-solves and whether piqp solved the update instead (``fallback``); in a real-time run
+  also the age of the state it planned from (``state_age_ms``) and ``deadline_missed``
+- ``/controller/command`` (real-time runs, 125 Hz): t, v, a (nq): the velocity the controller
+  sent and its commanded acceleration; ``braking``: no plan covered the time
+- ``/runtime/events`` (real-time runs): t, source (``server`` / ``controller``), event, detail:
+  the watchdog's braking, controllers taking over and leaving
 - ``/obstacles/pose``: FrameTransform world -> obstacle (true positions of balls and markers)
 - ``/ball/estimate``: t, name, tracking, measured position, estimated r and v (null until seen)
 - ``/robot_description``: std_msgs/String ``{"data": URDF}``, once at t = 0: the robot for
@@ -169,7 +174,13 @@ SCHEMAS = {
         "solve_ms": {"type": "number"}, "line_search_ms": {"type": "number"}, "total_ms": {"type": "number"},
         "applied_at": {"type": "number"},
         "planned_for": {"type": "number"},
-        "resolves": {"type": "integer"}, "fallback": {"type": "boolean"}}}),
+        "resolves": {"type": "integer"}, "fallback": {"type": "boolean"},
+        "state_age_ms": {"type": "number"}, "deadline_missed": {"type": "boolean"}}}),
+    "/controller/command": ("upright.ControllerCommand", {"type": "object", "properties": {
+        "t": {"type": "number"}, "v": _JOINTS, "a": _JOINTS, "braking": {"type": "boolean"}}}),
+    "/runtime/events": ("upright.RuntimeEvent", {"type": "object", "properties": {
+        "t": {"type": "number"}, "source": {"type": "string"}, "event": {"type": "string"},
+        "detail": {"type": "string"}}}),
     "/obstacles/pose": ("foxglove.FrameTransform", FRAME_TRANSFORM),
     "/ball/estimate": ("upright.BallEstimate", {"type": "object", "properties": {
         "t": {"type": "number"}, "name": {"type": "string"}, "tracking": {"type": "boolean"},

@@ -282,6 +282,14 @@ class MPC:
                             float(S.max(initial=0.0)), violation, float(step_max), tl, ta, ts, sol.resolves, sol.fallback,
                             t_search)
 
+    def set_goal(self, r_dw_w) -> None:
+        """A new EE goal (3,) [m, world] for the updates from now on (the objective shares the
+        array, so it is changed in place)."""
+        r = np.asarray(r_dw_w, float)
+        if r.shape != (3,) or not np.all(np.isfinite(r)):
+            raise ValueError(f"goal: expected 3 finite numbers (got {r!r})")
+        self.problem.r_dw_w[:] = r
+
     def adopt(self, plan: Plan) -> None:
         """Put ``plan`` in force as if an update had made it (the next update warm-starts from it)."""
         self.plan_, self._z = plan, self.problem.pack(plan.X, plan.U, plan.XI, plan.S)

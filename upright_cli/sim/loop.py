@@ -33,10 +33,11 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..disturbances import BaseVibration, TrackingLag, measured_vibration
+from ..disturbances import measured_vibration
 from .commands import Commands
-from .metrics import is_dropped, object_errors
+from .metrics import ObjectMetrics
 from .naming import goal_text, log_path
+from .servo import ServoReferences
 from .summary import SimSummary, compute_summaries
 from .tracker import ScenarioTracker, obstacle_meta
 
@@ -193,14 +194,15 @@ class _ControlLoop:
         self.n_steps = int(round(opt.duration / opt.physics_dt))
         self.compute: list[tuple[float, float]] = []  # every update: (its time, its wall time) [s]
         self.failures = 0
-        self.max_err = {b.name: 0.0 for b in sim.arr.bodies}
-        self.dropped: dict[str, float] = {}  # object: when it dropped [s]
+        self.metrics = ObjectMetrics([b.name for b in sim.arr.bodies])
+        self.max_err, self.dropped = self.metrics.max_err, self.metrics.dropped  # object: largest error [m], drop time [s]
         self.interrupted = False
         self.t = 0.0
-        self.v_tray, self.base_speed = [], []  # every physics step: the tray's velocity, the base's commanded speed
+        self.v_tray = []  # every physics step: the tray's velocity
         # the commands, at rest where the robot stands (made here: a run stopped before its
         # first step still has a summary, with nothing limited or braked)
         self.cmd = Commands(self.world.joint_state()[0], sim.robot.limits, self.h)
+        self.servo = ServoReferences(opt.tracking_lag, opt.vibration, opt.seed, self.h, self.cmd.q, sim.robot.planar)
         self.ran_out_at: float | None = None  # when the plan in force first ran out [s]
         self._last_wall = 0.0  # the previous update's compute time [s] (measured latency's prediction)
 
@@ -225,11 +227,8 @@ class _ControlLoop:
         """The state at t = 0: the objects' r(0), no plan, the disturbances' state."""
         world, opt, h = self.world, self.opt, self.h
         self.r_ew_w, self.C_we = world.tray_pose()
-        self.r0_e = {n: self.C_we.T @ (r - self.r_ew_w) for n, r in world.com_positions().items()}
+        self.metrics.start(self.r_ew_w, self.C_we, world.com_positions())
         self.plan, self.pending, self.next_update = None, [], 0  # pending: (plan, time it takes effect), in order
-        self.lag = TrackingLag(opt.tracking_lag, h, self.cmd.q) if opt.tracking_lag is not None else None
-        self.vib = BaseVibration(opt.vibration, opt.seed, h) if opt.vibration > 0 else None
-        self.err = {n: 0.0 for n in self.r0_e}  # object errors of the latest physics step
         self.tracker.physics_step(0.0, self.r_ew_w, self.C_we)  # launches at t = 0
 
     def control_step(self, step: int, t: float) -> None:
@@ -252,7 +251,7 @@ class _ControlLoop:
         self.next_update = step + self._wait(wall)
         self.scene.control_step(self.log, t, q)
         _log_control_step(self.log, t, q, v, self.cmd.a, self.world, self.r_ew_w, self.C_we, res, wall, apply_at,
-                          self.err, self.dropped, t_plan)
+                          self.metrics.err, self.dropped, t_plan)
 
     def _lead(self) -> float:
         """How far ahead [s] an update plans with latency compensation: the fixed latency, or
@@ -309,8 +308,7 @@ class _ControlLoop:
         world.step()
         self.r_ew_w, self.C_we, v_tray = world.tray_state()
         self.v_tray.append(v_tray)
-        if self.vib is not None:
-            self.vib.observe(v_tray, self.base_speed[-1])
+        self.servo.observe(v_tray)
         self.tracker.physics_step(t + self.h, self.r_ew_w, self.C_we)
         self._measure(t + self.h)
 
@@ -325,29 +323,13 @@ class _ControlLoop:
         return (*self.cmd.step(u), braking)
 
     def _servo_references(self, step: int, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(v_ref, q_ref) (nq,) for the joint servos: the commands, through the tracking lag and
-        shaken by the base vibration when the run has them."""
-        h = self.h
-        cmd = self.cmd
-        v_ref, q_ref = self.lag.step(step, cmd.v) if self.lag is not None else (cmd.v, cmd.q)
-        self.base_speed.append(float(np.hypot(cmd.v[0], cmd.v[1])) if self.sim.robot.planar else 0.0)
-        if self.vib is not None:  # a physical disturbance of the base, not a command
-            dv = self.vib.velocity(t, self.base_speed[-1])
-            v_ref, q_ref = v_ref.copy(), q_ref.copy()
-            v_ref[:2] += dv
-            # the base's x, y servo tracks velocity alone while it shakes: its stiff position
-            # term would turn the disturbance into a resonance (3x the level at the EE)
-            q_ref[:2] = self.world.joint_state()[0][:2] + h * v_ref[:2]
-        return v_ref, q_ref
+        """(v_ref, q_ref) (nq,) for the joint servos (:class:`~upright_cli.sim.servo.ServoReferences`)."""
+        return self.servo.references(step, t, self.cmd.v, self.cmd.q, lambda: self.world.joint_state()[0])
 
     def _measure(self, t: float) -> None:
         """Every object's error after the physics step that ends at t; an object off the tray is
         dropped at t."""
-        self.err, rel = object_errors(self.r_ew_w, self.C_we, self.world.com_positions(), self.r0_e)
-        for n, e in self.err.items():
-            self.max_err[n] = max(self.max_err[n], e)
-            if n not in self.dropped and is_dropped(rel[n]):
-                self.dropped[n] = t
+        self.metrics.measure(t, self.r_ew_w, self.C_we, self.world.com_positions())
 
     def summary(self, path: Path, disturbances: dict, t_wall0: float) -> SimSummary:
         """The run's summary, once it has ended (the world is closed here); ``disturbances``
@@ -369,7 +351,8 @@ class _ControlLoop:
             warnings.append(f"the plan in force ran out at {self.ran_out_at:.2f} s (no update succeeded for a "
                             f"horizon): the commands braked to rest for {braking_s:.2f} s")
         # a run stopped between a step's command and its physics has one speed more than velocities
-        steps = min(len(self.v_tray), len(self.base_speed))
+        base_speed = self.servo.base_speed
+        steps = min(len(self.v_tray), len(base_speed))
         return SimSummary(
             log=str(path), max_error_m={n: float(e) for n, e in self.max_err.items()}, dropped=sorted(self.dropped),
             goal_distance_m=float(np.linalg.norm(r_ew_w - sim.r_d)), compute_ms=compute_ms, compute_ms_all=compute_ms_all,
@@ -377,7 +360,7 @@ class _ControlLoop:
             failed_updates=self.failures, interrupted=self.interrupted, warnings=warnings,
             fallback_updates=fallbacks, commands_limited_s=self.cmd.limited_steps * self.h, braking_s=braking_s,
             scenario=self.tracker.summary() if sim.scenario is not None else None,
-            disturbances=disturbances | {"measured": measured_vibration(self.v_tray[:steps], self.base_speed[:steps], self.h)})
+            disturbances=disturbances | {"measured": measured_vibration(self.v_tray[:steps], base_speed[:steps], self.h)})
 
 
 def _jerk(plan, t: float, nq: int) -> np.ndarray | None:

@@ -28,3 +28,27 @@ def object_errors(r_ew_w, C_we, coms: dict, r0_e: dict) -> tuple[dict[str, float
 def is_dropped(r_oe_e: np.ndarray) -> bool:
     """Off the tray: CoM below the tray surface or outside its footprint (tray frame)."""
     return bool(r_oe_e[2] < 0.0 or abs(r_oe_e[0]) > HALF_TRAY or abs(r_oe_e[1]) > HALF_TRAY)
+
+
+class ObjectMetrics:
+    """The metrics of a run's objects as it goes: the errors of the latest physics step
+    (``err``, [m]), each object's largest (``max_err``) and when each dropped (``dropped``, [s])."""
+
+    def __init__(self, names):
+        self.max_err = {n: 0.0 for n in names}
+        self.err = {n: 0.0 for n in names}
+        self.dropped: dict[str, float] = {}
+        self.r0_e: dict[str, np.ndarray] = {}
+
+    def start(self, r_ew_w, C_we, coms: dict) -> None:
+        """r(0) of every object, from the tray pose and CoM positions (3,) [m] at the start."""
+        self.r0_e = {n: C_we.T @ (r - r_ew_w) for n, r in coms.items()}
+        self.err = {n: 0.0 for n in self.r0_e}
+
+    def measure(self, t: float, r_ew_w, C_we, coms: dict) -> None:
+        """The errors at t [s]; an object off the tray is dropped at t."""
+        self.err, rel = object_errors(r_ew_w, C_we, coms, self.r0_e)
+        for n, e in self.err.items():
+            self.max_err[n] = max(self.max_err[n], e)
+            if n not in self.dropped and is_dropped(rel[n]):
+                self.dropped[n] = t

@@ -82,6 +82,7 @@ class SimOptions:
     vibration: float = 0.0
     tracking_lag: float | None = None
     campaign: CampaignTag | None = None
+    realtime: bool = False  # robot server and controller as two processes on the wall clock (upright_cli.runtime)
 
     def disturbances(self):
         """The run's :class:`~upright_cli.disturbances.Disturbances`."""
@@ -231,6 +232,8 @@ OPTIONS: dict[str, Option] = {o.name: o for o in (
     Option("mu_noise", "number", "Relative std. dev. of seeded perturbations of the simulated friction coefficients.",
            lo=0.0, hi=1.0),
     Option("gui", "flag", "Watch in the PyBullet window (needs a display)."),
+    Option("realtime", "flag", "Run the robot server (PyBullet on the wall clock) and the controller as two processes "
+           "on loopback, as on a robot; the summary adds a realtime block (docs/design.md §Runtime)."),
     Option("latency", "latency", "none: plans apply at once (as in the paper's simulations); measured: after their "
            "compute time; a number: after that fixed delay [s].", lo=0.0, hi=1.0, unit="s"),
     Option("compensate_latency", "flag", "Plan each update from the state predicted for when its plan takes effect "
@@ -317,6 +320,8 @@ def options_digest(opt) -> str:
     floats (a goal as a list of them), so 10 and 10.0 give one digest."""
     items = opt.items() if isinstance(opt, dict) else ((f.name, getattr(opt, f.name)) for f in dataclasses.fields(opt))
     d = {k: v for k, v in items if k not in _NOT_DIGESTED}
+    if not d.get("realtime"):  # logs from before the option existed keep their digest
+        d.pop("realtime", None)
     for k, v in d.items():
         kind = OPTIONS[k].kind if k in OPTIONS else ""
         if kind == "goal" and isinstance(v, (list, tuple)):

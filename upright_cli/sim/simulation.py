@@ -23,7 +23,7 @@ from ..robot_file import input_warnings
 from .loop import simulate
 from .options import SimOptions, check_options, log_identity
 from .summary import SimSummary
-from .world import World, friction_assignment
+from .world import World, simulated_friction
 
 
 def _check_display() -> None:
@@ -79,7 +79,7 @@ class Simulation:
         self.mpc = MPC(robot, arr, cfg, self.r_d, self.obstacles)
         self.mpc.warm_up(home_state(robot, self.q_home))
         self.disturbances = opt.disturbances()
-        mu, self.warnings = friction_assignment(arr, opt.mu_scale)
+        mu, self.warnings = simulated_friction(arr, opt.mu_scale, opt.mu_noise, self.rng)
         self.warnings += input_warnings(robot.description, arr)
         level = level_balance(arr)
         if not level.balanceable:  # no controller can help: say so before the run, not after the drop
@@ -88,8 +88,6 @@ class Simulation:
         if self.mpc.solver_name == "osqp" and self.mpc.bc.mode not in ("none",):
             self.warnings.append("solver osqp (first-order) rarely reaches the accuracy the balancing QP needs: expect "
                                  "most updates to fail after its iteration limit; piqp or clarabel solve it")
-        if opt.mu_noise > 0:
-            mu = {n: float(m * max(0.05, 1 + opt.mu_noise * self.rng.standard_normal())) for n, m in mu.items()}
         self.mu = mu
         # every input is valid now: make the output directory, so a failure to is reported before the run
         check_output_dir(out_dir)
@@ -117,5 +115,10 @@ class Simulation:
 
 
 def run_simulation(opt: SimOptions, on_progress=None, write_to: str | Path | None = None) -> SimSummary:
-    """Set up and run one closed-loop simulation (see :class:`Simulation`)."""
+    """Set up and run one closed-loop simulation (see :class:`Simulation`), or with
+    ``opt.realtime`` the real-time run (:func:`upright_cli.runtime.realtime.run_realtime`)."""
+    if opt.realtime:
+        from ..runtime.realtime import run_realtime
+
+        return run_realtime(opt, on_progress, write_to)
     return Simulation(opt, write_to).run(on_progress)

@@ -169,6 +169,17 @@ def _disturbances(f: Fields) -> dict:
     return dict(f.d)
 
 
+def _realtime(f: Fields) -> dict:
+    """A real-time run's timing block: its spreads [ms] and counts checked, the rest as written."""
+    out = dict(f.d)
+    for key in ("period_ms", "state_age_ms", "command_gaps_ms"):
+        g = f.sub(key)
+        out[key] = {s: g.num(s, minimum=0, null=True) for s in ("median", "p99", "max")}
+    for key in ("deadline_misses", "updates", "watchdog_stops"):
+        out[key] = f.count(key)
+    return out
+
+
 def _none(x: float):
     return None if math.isnan(x) else x
 
@@ -195,6 +206,7 @@ class SimSummary:
     fallback_updates: int = 0  # solver daqp: updates piqp solved instead (see /mpc/stats)
     commands_limited_s: float = 0.0  # time a command guard held a command at the robot's limits [s]
     braking_s: float = 0.0  # time the commands braked because the plan in force had run out [s]
+    realtime: dict | None = None  # a real-time run's timing (upright_cli.runtime.realtime)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -212,7 +224,7 @@ class SimSummary:
         errors = f.sub("max_error_m")
         if not errors.d:
             raise MalformedRecord(f"{errors.name()}: no objects")
-        opt = {k: f.d[k] for k in ("scenario", "compute_ms_all", "disturbances") if f.d.get(k) is not None}
+        opt = {k: f.d[k] for k in ("scenario", "compute_ms_all", "disturbances", "realtime") if f.d.get(k) is not None}
         log = f.get("log", "")
         if not isinstance(log, str):
             raise f.bad("log", "a file name", log)
@@ -230,4 +242,5 @@ class SimSummary:
             disturbances=_disturbances(f.sub("disturbances")) if "disturbances" in opt else None,
             fallback_updates=f.count("fallback_updates", 0),
             commands_limited_s=f.num("commands_limited_s", minimum=0, default=0.0),
-            braking_s=f.num("braking_s", minimum=0, default=0.0))
+            braking_s=f.num("braking_s", minimum=0, default=0.0),
+            realtime=_realtime(f.sub("realtime")) if "realtime" in opt else None)

@@ -60,6 +60,17 @@ def friction_assignment(arr: Arrangement, scale: float = 1.0) -> tuple[dict[str,
     return mu, warnings
 
 
+def simulated_friction(arr: Arrangement, scale: float, noise: float, rng: np.random.Generator
+                       ) -> tuple[dict[str, float], list[str]]:
+    """The per-body PyBullet friction of a run (:func:`friction_assignment` of ``scale`` × the
+    file's mu), each coefficient then multiplied by max(0.05, 1 + noise · N(0, 1)) drawn from
+    ``rng`` when ``noise`` > 0; and the assignment's warnings."""
+    mu, warnings = friction_assignment(arr, scale)
+    if noise > 0:
+        mu = {n: float(m * max(0.05, 1 + noise * rng.standard_normal())) for n, m in mu.items()}
+    return mu, warnings
+
+
 class World:
     """The PyBullet scene: ground, robot, objects. Poses are read back in world coordinates."""
 

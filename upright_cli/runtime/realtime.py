@@ -1,0 +1,180 @@
+"""``upright sim --realtime``: the robot server and the controller as two processes on loopback,
+one log (docs/design.md §Runtime).
+
+The server (PyBullet driver) and the controller are started with the run's options on a free
+loopback port; each writes its own log beside the final one; when both have ended, the two are
+merged into the run's log — the server's truth (``/robot/*``, ``/ee/pose``, ``/objects/*``,
+the 3-D scene) and the controller's view (``/mpc/stats``, ``/controller/command``), with both
+sides' ``/runtime/events`` — and its summary is the synchronous run's plus a ``realtime`` block.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+from ..errors import UprightError
+from ..files import check_output_dir
+
+#: The controller's topics in the merged log; every other topic comes from the server.
+CONTROLLER_TOPICS = ("/mpc/stats", "/controller/command", "/runtime/events")
+
+
+def _args(opt, names) -> list[str]:
+    out = []
+    for n in names:
+        v = getattr(opt, n)
+        if v is None or v is False:
+            continue
+        flag = "--" + n.replace("_", "-")
+        if n == "mode":
+            flag = "--constraints"
+        elif n == "config_path":
+            flag = "--config"
+        if v is True:
+            out.append(flag)
+        else:
+            out += [flag, ",".join(f"{x:g}" for x in v) if isinstance(v, tuple) else str(v)]
+    return out
+
+
+_SERVER = ("robot", "arrangement", "goal", "seed", "mu_noise", "mu_scale", "mass_error", "com_error", "pose_error",
+           "vibration", "tracking_lag", "gui")
+_CONTROL = ("robot", "arrangement", "mode", "goal", "solver", "config_path")
+
+
+def run_realtime(opt, on_progress=None, write_to=None):
+    """The real-time run of ``opt`` (a :class:`~upright_cli.sim.options.SimOptions` with
+    ``realtime``); returns its :class:`~upright_cli.sim.summary.SimSummary`."""
+    from ..sim.loop import _log_file
+    from ..sim.options import check_options
+    from ..sim.summary import SimSummary
+    from .transport import free_port
+
+    check_options(opt)
+    for name, off in (("latency", "none"), ("compensate_latency", False), ("scenario", None)):
+        if getattr(opt, name) != off:
+            raise UprightError(f"option '{name}': not with --realtime (a real-time run's latency is real; scenarios "
+                               "run in the synchronous sim only)")
+    final = Path(write_to) if write_to is not None else _final_path(opt)
+    check_output_dir(final.parent)
+    port = free_port()
+    address = f"127.0.0.1:{port}"
+    part = {k: final.with_name(f".{final.stem}.{k}.mcap") for k in ("server", "controller")}
+    for p in part.values():
+        p.unlink(missing_ok=True)
+    py = [sys.executable, "-m", "upright_cli.cli"]
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    server_cmd = py + ["robot-server", "--driver", "pybullet", "--address", address, "--duration", f"{opt.duration:g}",
+                       "--log-file", str(part["server"]), "--json", "--wait", "120"] + _args(opt, _SERVER)
+    control_cmd = py + ["control", "--address", address, "--log-file", str(part["controller"]), "--json",
+                        "--period", f"{opt.control_period:g}"] + _args(opt, _CONTROL)
+    t_wall = time.perf_counter()
+    server = subprocess.Popen(server_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+    controller = subprocess.Popen(control_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True,
+                                  stdin=subprocess.DEVNULL)
+    try:
+        s_out, s_err = server.communicate(timeout=opt.duration + 180)
+        c_out, c_err = controller.communicate(timeout=30)
+    except (KeyboardInterrupt, subprocess.TimeoutExpired):
+        for p in (controller, server):
+            p.terminate()
+        for p in (controller, server):
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        raise
+    for name, proc, err in (("robot server", server, s_err), ("controller", controller, c_err)):
+        if proc.returncode != 0:
+            last = [ln for ln in err.strip().splitlines() if ln.strip()][-1:] or ["(no message)"]
+            raise UprightError(f"the {name} of the real-time run failed (exit {proc.returncode}): {last[0]}")
+    s_sum, c_sum = json.loads(s_out), json.loads(c_out)
+    wall = time.perf_counter() - t_wall
+    summary = _summary(opt, final, s_sum, c_sum, wall)
+    merge_logs(part["server"], part["controller"], final, summary.as_dict(), opt)
+    for p in part.values():
+        p.unlink(missing_ok=True)
+    return summary
+
+
+def _final_path(opt) -> Path:
+    from types import SimpleNamespace
+
+    from ..robot import shared_robot
+    from ..sim.loop import _log_file
+    from ..arrangement import load_arrangement, resolve_arrangement
+    from ..mpc import load_config
+
+    arr = load_arrangement(resolve_arrangement(opt.arrangement))
+    cfg = load_config(opt.config_path, mode=opt.mode, solver=opt.solver)
+    fake = SimpleNamespace(opt=opt, robot=shared_robot(opt.robot), arr=arr, cfg=cfg)
+    return _log_file(fake)
+
+
+def _summary(opt, path, s, c, wall):
+    from ..sim.summary import SimSummary
+
+    d = s["driver"]
+    warnings = []
+    rt = dict(c["realtime"])
+    rt["watchdog_stops"] = s["watchdog_stops"]
+    rt["server"] = {k: s[k] for k in ("ticks", "late_ticks", "states_sent", "commands", "clipped_commands", "dropped",
+                                      "resume_refused", "stale_injected", "events")}
+    if c["failed_updates"]:
+        warnings.append(f"{c['failed_updates']} of {c['updates']} policy updates failed (previous plan kept)")
+    if rt["deadline_misses"]:
+        warnings.append(f"{rt['deadline_misses']} of {rt['updates']} policy updates missed their deadline")
+    if s["watchdog_stops"]:
+        warnings.append(f"the server's watchdog stopped the robot {s['watchdog_stops']} times")
+    return SimSummary(
+        log=str(path), max_error_m=d["max_error_m"], dropped=d["dropped"], goal_distance_m=s["goal_distance_m"],
+        compute_ms=c["compute_ms"], compute_ms_all=c["compute_ms_all"], sim_s=s["duration_s"], wall_s=s["wall_s"],
+        updates=c["updates"], failed_updates=c["failed_updates"], warnings=warnings,
+        fallback_updates=c["fallback_updates"], disturbances=d["disturbances"], realtime=rt)
+
+
+def merge_logs(server_log: Path, controller_log: Path, final: Path, summary: dict, opt) -> None:
+    """One log of the run from the two processes' logs (see the module docstring)."""
+    from mcap.records import Attachment, Channel, Message, Metadata
+
+    from ..log import RunLogWriter, records
+    from ..sim.options import log_identity
+
+    messages, attachments, configs = [], [], {}
+    for path, source in ((server_log, "server"), (controller_log, "controller")):
+        channels = {}
+        with open(path, "rb") as f:
+            for rec in records(f, path):
+                if isinstance(rec, Channel):
+                    channels[rec.id] = rec.topic
+                elif isinstance(rec, Message):
+                    topic = channels[rec.channel_id]
+                    mine = topic in CONTROLLER_TOPICS if source == "controller" else (
+                        topic not in CONTROLLER_TOPICS or topic == "/runtime/events")
+                    if mine and topic != "/run/summary":
+                        messages.append((rec.log_time, topic, rec.data))
+                elif isinstance(rec, Attachment) and source == "server":
+                    attachments.append(rec)
+                elif isinstance(rec, Metadata) and rec.name == "config":
+                    configs[source] = {k: json.loads(v) for k, v in rec.metadata.items()}
+    messages.sort(key=lambda m: m[0])
+    with RunLogWriter(final, log_identity(opt) | {"realtime": "merged"}) as log:
+        c = configs.get("controller", {})
+        log.metadata("config", {"options": asdict(opt), "arrangement_file": c.get("arrangement_file"),
+                                "arrangement": c.get("arrangement"), "mode": c.get("mode"), "robot": c.get("robot"),
+                                "joint_names": c.get("joint_names"), "goal_offset": list(opt.goal),
+                                "goal_w": c.get("goal_w"), "solver": c.get("solver"), "controller": c.get("controller"),
+                                "seed": opt.seed, "realtime": {"server": configs.get("server"), "controller": c},
+                                "obstacles": [], "scenario": None})
+        for a in attachments:
+            log._writer.add_attachment(a.log_time, a.create_time, a.name, a.media_type, a.data)
+        for ns, topic, data in messages:
+            log.write(topic, ns / 1e9, json.loads(data))
+        log.write("/run/summary", summary["sim_s"], summary)
+        log.metadata("summary", {"summary": summary})
