@@ -78,7 +78,7 @@ LAYERS = [
     ("inputs", {"inputs", "shapes", "arrangement", "robot_file", "obstacles", "scenario", "estimation", "mpc.config", "mpc.qp"}),
     ("models", {"contacts", "feasibility", "friction", "balancing", "urdf", "robot"}),
     ("controller", {"mpc"}),
-    ("runs", {"planning", "bench", "scene", "sim"}),
+    ("runs", {"planning", "bench", "scene", "sim", "runtime"}),
     ("studies", {"campaign", "ray_engine", "report", "report.logs", "report.rows", "report.tables", "report.fig5",
                  "report.fig7", "report.robustness", "report.campaigns", "report.table_text", "report.output",
                  "replay", "replay_stream"}),

@@ -61,6 +61,95 @@ def spread(values) -> dict[str, float]:
     return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
 
 
+def pin_to_cores(role: str) -> None:
+    """Keep the policy process on a core of its own, the rest of a real-time run (the robot
+    server, the controller's command loop) on the others, where the machine has two cores or
+    more and lets us (Linux): the others' thousands of wake-ups a second must not interrupt an
+    update. (On this project's 2-core virtual machine updates take 3.4 ms alone and 9-19 ms in a
+    real-time run, pinned or not: the hypervisor's time, docs/design.md §Runtime.)"""
+    import os
+
+    if not hasattr(os, "sched_setaffinity") or os.environ.get("UPRIGHT_NO_PINNING"):
+        return
+    try:
+        cores = sorted(os.sched_getaffinity(0))
+        if len(cores) < 2:
+            return
+        os.sched_setaffinity(0, {cores[-1]} if role == "policy" else set(cores[:-1]))
+    except OSError:
+        pass
+
+
+class PolicyProcess:
+    """The MPC in a process of its own, so that its updates and the command thread never wait
+    for each other's Python lock (in one process a thread waking at 500 Hz beside the MPC
+    slowed its updates from 3.2 to 5.5 ms median, 15 ms p95). Forked once the MPC is built and
+    warmed up (where fork exists; elsewhere spawned with the MPC pickled). :meth:`update` sends
+    (t [s], x̂ (3 nq,)) and waits for (UpdateResult, its Plan or None)."""
+
+    def __init__(self, mpc):
+        import multiprocessing as mp
+
+        ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+        self._conn, child = ctx.Pipe()
+        self.goal = mpc.problem.r_dw_w.copy()
+        self.fallbacks = 0
+        self._proc = ctx.Process(target=_serve_policy, args=(mpc, child), name="upright-mpc", daemon=True)
+        self._proc.start()
+        child.close()
+
+    def send(self, t: float, x_hat: np.ndarray) -> None:
+        """Start an update from x̂ (3 nq,) at robot time t [s]."""
+        self._conn.send(("update", t, x_hat))
+
+    def ready(self, timeout: float) -> bool:
+        """Whether the update's result has come, waiting up to ``timeout`` [s] for it."""
+        return self._conn.poll(max(0.0, timeout))
+
+    def receive(self):
+        """(UpdateResult, Plan or None) of the update started; raises UprightError if it raised."""
+        kind, *got = self._conn.recv()
+        if kind == "error":
+            raise UprightError(got[0])
+        res, plan, self.fallbacks = got
+        return res, plan
+
+    def set_goal(self, r_dw_w: np.ndarray) -> None:
+        self._conn.send(("goal", np.asarray(r_dw_w, float)))
+        self.goal = np.asarray(r_dw_w, float).copy()
+
+    def close(self) -> None:
+        try:
+            self._conn.send(("stop",))
+        except (OSError, BrokenPipeError):
+            pass
+        self._proc.join(2.0)
+        if self._proc.is_alive():
+            self._proc.kill()
+
+
+def _serve_policy(mpc, conn) -> None:
+    import signal as _signal
+
+    _signal.signal(_signal.SIGINT, _signal.SIG_IGN)  # the controller's own process handles Ctrl-C
+    pin_to_cores("policy")
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            return
+        if msg[0] == "stop":
+            return
+        if msg[0] == "goal":
+            mpc.set_goal(msg[1])
+            continue
+        try:
+            res = mpc.update(msg[1], msg[2])
+            conn.send(("ok", res, mpc.plan_ if res.success else None, mpc.fallbacks))
+        except Exception as exc:  # never lose the run to one update
+            conn.send(("error", f"{type(exc).__name__}: {exc}"))
+
+
 class ServerGone(UprightError):
     """The server stopped answering."""
 
@@ -68,7 +157,7 @@ class ServerGone(UprightError):
 class Controller:
     """One controller run (see the module docstring).
 
-    mpc: a warmed-up :class:`~upright_cli.mpc.MPC`; robot: its RobotModel; sock: a
+    mpc: a :class:`PolicyProcess` (or anything with its update, set_goal, goal, fallbacks); robot: its RobotModel; sock: a
     :class:`~upright_cli.runtime.transport.ControllerSocket`; log: a RunLogWriter or None.
     """
 
@@ -104,34 +193,6 @@ class Controller:
         self.seq += 1
         self.sock.send(P.encode(kind, self.seq, stamp, *arrays, flags=self.digest if kind == P.Kind.HELLO else 0,
                                 nq=self.nq))
-
-    def connect(self) -> np.ndarray:
-        """HELLO until the server welcomes (its q (nq,) returned) or refuses (UprightError)."""
-        t_end = time.monotonic() + self.s.connect_timeout
-        while time.monotonic() < t_end:
-            self._send(P.Kind.HELLO)
-            t_retry = time.monotonic() + 0.2
-            while time.monotonic() < t_retry:
-                if not self.sock.poll(20):
-                    continue
-                frame = self.sock.receive()
-                try:
-                    msg = P.decode(frame, self.nq)
-                except P.BadMessage as exc:
-                    raise UprightError(f"the robot server at {self.sock.address} answered with a bad message ({exc})") \
-                        from None
-                if msg.kind == P.Kind.WELCOME:
-                    if msg.flags != self.digest:
-                        raise UprightError(f"the robot server at {self.sock.address} serves another robot "
-                                           "(its joint names differ): start both with the same --robot")
-                    return msg.arrays[0]
-                if msg.kind == P.Kind.REFUSED:
-                    why = {P.Refusal.BUSY: "another controller is active there",
-                           P.Refusal.ROBOT: "it serves another robot (start both with the same --robot)"}.get(
-                        msg.flags, f"refusal {msg.flags}")
-                    raise UprightError(f"the robot server at {self.sock.address} refused this controller: {why}")
-        raise UprightError(f"no robot server answered at {self.sock.address} within {self.s.connect_timeout:g} s "
-                           "(start `upright robot-server` first, with the same --address)")
 
     # -- states -----------------------------------------------------------------------------
 
@@ -171,51 +232,7 @@ class Controller:
             self.resets += 1
         self.cmd, self.plan = c, None
 
-    # -- the policy thread ------------------------------------------------------------------
-
-    def _policy(self) -> None:
-        P_ = self.s.period
-        T0 = time.monotonic()
-        k = 0
-        while not self.stop.is_set():
-            due = T0 + k * P_
-            wait = due - time.monotonic()
-            if wait > 0 and self.stop.wait(wait):
-                return
-            with self.lock:
-                if self.pending_goal is not None:
-                    self.mpc.set_goal(self.pending_goal)
-                    self.pending_goal = None
-                st, a = self.state, (self.cmd.a.copy() if self.cmd is not None else None)
-                stopping = self.stopping
-            if st is None or a is None or stopping:
-                k += 1
-                continue
-            stamp, q, v, _ = st
-            start = time.monotonic()
-            age = (start - self.offset) - stamp
-            w0 = time.perf_counter()
-            try:
-                res = self.mpc.update(stamp, np.r_[q, v, a])
-            except Exception as exc:  # never lose the run to one update
-                self.say(f"policy update failed: {type(exc).__name__}: {exc}")
-                res = None
-            wall = time.perf_counter() - w0
-            done = time.monotonic()
-            late = done > due + P_
-            with self.lock:
-                if res is not None and res.success and self.state is not None and self.state[3] == 0:
-                    self.plan = self.mpc.plan_
-                self.updates.append((stamp, wall))
-                self.starts.append(start)
-                self.ages.append(age)
-                self.failures += res is None or not res.success
-                self.misses += late
-                if res is not None:
-                    self.records.append(("/mpc/stats", stamp, _stats(stamp, res, wall, age, late, done - self.offset)))
-            k = max(k + 1, math.ceil((done - T0) / P_ - 1e-9))
-
-    # -- the command thread -----------------------------------------------------------------
+    # -- the loop ---------------------------------------------------------------------------
 
     def _integrate(self, tau: float) -> None:
         """The commands integrated from ``self.tau`` to robot time tau [s] at :data:`H` steps."""
@@ -231,7 +248,6 @@ class Controller:
     def run(self, q0: np.ndarray) -> str:
         """Command the robot until the server stops (``"stopped"``), a signal brakes it to rest
         (``"interrupted"``); raises :class:`ServerGone` when the server goes silent."""
-        period = 1.0 / self.s.command_rate
         t_start = time.monotonic()
         self.cmd = Commands(q0, self.robot.limits, H)
         while self.state is None:  # the first state fixes the clock
@@ -241,52 +257,92 @@ class Controller:
             if self.sock.poll(5) and not self._take():
                 return "stopped"
         self.tau = self.state[0]
-        thread = threading.Thread(target=self._policy, name="upright-policy", daemon=True)
-        thread.start()
-        try:
-            return self._command_loop(period)
-        finally:
-            self.stop.set()
-            thread.join(2.0)
+        return self._loop()
 
-    def _command_loop(self, period: float) -> str:
-        next_cmd = time.monotonic()
+    def _loop(self) -> str:
+        """One thread, three timers: a command every 1/command_rate, an update every period
+        (sent to the policy process; its result is picked up when it comes), the server's
+        silence. The socket is read when a command or an update is due, so the thread wakes
+        at about 325 Hz, not at the state rate."""
+        period, P_ = 1.0 / self.s.command_rate, self.s.period
+        T0 = next_cmd = time.monotonic()
+        k = 0  # the update due next is due at T0 + k P_
+        busy = None  # (due, start, stamp, age) of the update in progress
         last_sent = None
         while True:
-            wait = next_cmd - time.monotonic()
-            if wait > 0 and self.sock.poll(wait * 1e3 if wait > 1e-3 else 0):
-                pass
-            elif wait > 0:
-                time.sleep(wait)
+            now = time.monotonic()
+            due = T0 + k * P_
+            wake = min(next_cmd, due) if busy is None else next_cmd
+            if busy is not None and self.mpc.ready(max(0.0, wake - now)):
+                busy = self._result(busy)
+                k = max(k + 1, math.ceil((time.monotonic() - T0) / P_ - 1e-9))
+                continue
+            if busy is None and wake > now:
+                time.sleep(wake - now)
+            now = time.monotonic()
             if not self._take():
                 return "stopped"
-            now = time.monotonic()
             if now - self.last_state_local > self.s.server_timeout:
                 raise ServerGone(f"the robot server at {self.sock.address} stopped sending state (none for "
                                  f"{now - self.last_state_local:.2f} s)")
             self._write_records()
-            if now < next_cmd:
-                continue
-            tau = now - self.offset
-            with self.lock:
-                self._integrate(tau)
-                v = self.cmd.v.copy()
-                a = self.cmd.a.copy()
-                braking = self.plan is None or not self.plan.covers(tau)
-            self._send(P.Kind.COMMAND, v, stamp=tau)
-            self.commands_sent += 1
-            if last_sent is not None:
-                self.gaps.append(now - last_sent)
-            last_sent = now
-            if self.log is not None:
-                self.log.write("/controller/command", tau, {"t": tau, "v": v, "a": a, "braking": bool(braking)})
-            if self.stopping and np.all(np.abs(v) <= AT_REST):
-                self._send(P.Kind.COMMAND, np.zeros(self.nq), stamp=tau)
-                self._send(P.Kind.BYE)
-                return "interrupted"
-            next_cmd += period
-            if next_cmd < now:  # behind by more than a period: the next one now
-                next_cmd = now
+            if busy is None and now >= due and not self.stopping:
+                busy = self._start_update(due, now)
+                if busy is None:
+                    k += 1
+            if now >= next_cmd:
+                v = self._command(now)
+                if last_sent is not None:
+                    self.gaps.append(now - last_sent)
+                last_sent = now
+                if self.stopping and np.all(np.abs(v) <= AT_REST):
+                    self._send(P.Kind.COMMAND, np.zeros(self.nq), stamp=now - self.offset)
+                    self._send(P.Kind.BYE)
+                    return "interrupted"
+                next_cmd = max(next_cmd + period, now)  # behind by more than a period: the next one now
+
+    def _start_update(self, due: float, now: float):
+        with self.lock:
+            goal, self.pending_goal = self.pending_goal, None
+        if goal is not None:
+            self.mpc.set_goal(goal)
+        stamp, q, v, _ = self.state
+        self.mpc.send(stamp, np.r_[q, v, self.cmd.a])
+        return (due, now, stamp, (now - self.offset) - stamp)
+
+    def _result(self, busy):
+        """The update in progress has its result: the plan takes effect (unless the watchdog has
+        the robot), the update is accounted; returns None (no update in progress)."""
+        due, start, stamp, age = busy
+        try:
+            res, plan = self.mpc.receive()
+        except UprightError as exc:  # never lose the run to one update
+            self.say(f"policy update failed: {exc}")
+            res = plan = None
+        done = time.monotonic()
+        late = done > due + self.s.period
+        wall = done - start
+        if plan is not None and self.state[3] == 0:
+            self.plan = plan
+        self.updates.append((stamp, wall))
+        self.starts.append(start)
+        self.ages.append(age)
+        self.failures += res is None or not res.success
+        self.misses += late
+        if res is not None:
+            self.records.append(("/mpc/stats", stamp, _stats(stamp, res, wall, age, late, done - self.offset)))
+        return None
+
+    def _command(self, now: float) -> np.ndarray:
+        tau = now - self.offset
+        self._integrate(tau)
+        v, a = self.cmd.v.copy(), self.cmd.a.copy()
+        braking = self.plan is None or not self.plan.covers(tau)
+        self._send(P.Kind.COMMAND, v, stamp=tau)
+        self.commands_sent += 1
+        if self.log is not None:
+            self.log.write("/controller/command", tau, {"t": tau, "v": v, "a": a, "braking": bool(braking)})
+        return v
 
     def _write_records(self) -> None:
         if self.log is None:
@@ -308,22 +364,6 @@ class Controller:
             self.stopping = signal.Signals(signum).name
             self.say(f"{self.stopping}: braking the robot to rest, then leaving")
 
-    def summary(self) -> dict:
-        """The controller's side of the run: the ``realtime`` block and the compute times."""
-        from ..sim.summary import compute_summaries
-
-        with self.lock:
-            self._write_records()
-            compute_ms, compute_ms_all = compute_summaries(self.updates)
-            return {
-                "end": self.end, "updates": len(self.updates), "failed_updates": self.failures,
-                "fallback_updates": self.mpc.fallbacks, "compute_ms": compute_ms, "compute_ms_all": compute_ms_all,
-                "goal_w": self.mpc.problem.r_dw_w.tolist(),
-                "realtime": {
-                    "period_ms": spread(np.diff(self.starts) * 1e3), "deadline_misses": self.misses,
-                    "updates": len(self.updates), "state_age_ms": spread(np.array(self.ages) * 1e3),
-                    "command_gaps_ms": spread(np.array(self.gaps) * 1e3), "stale_states": self.stale_states,
-                    "commands_sent": self.commands_sent, "resets": self.resets}}
 
 
 def _stats(t: float, res, wall: float, age: float, late: bool, applied_at: float) -> dict:
@@ -333,3 +373,49 @@ def _stats(t: float, res, wall: float, age: float, late: bool, applied_at: float
             "line_search_ms": res.t_line_search * 1e3, "total_ms": wall * 1e3, "applied_at": applied_at,
             "planned_for": t, "resolves": res.resolves, "fallback": res.fallback, "state_age_ms": age * 1e3,
             "deadline_missed": late}
+
+
+def connect(self) -> np.ndarray:
+    """HELLO until the server welcomes (its q (nq,) returned) or refuses (UprightError)."""
+    t_end = time.monotonic() + self.s.connect_timeout
+    while time.monotonic() < t_end:
+        self._send(P.Kind.HELLO)
+        t_retry = time.monotonic() + 0.2
+        while time.monotonic() < t_retry:
+            if not self.sock.poll(20):
+                continue
+            frame = self.sock.receive()
+            try:
+                msg = P.decode(frame, self.nq)
+            except P.BadMessage as exc:
+                raise UprightError(f"the robot server at {self.sock.address} answered with a bad message ({exc})") \
+                    from None
+            if msg.kind == P.Kind.WELCOME:
+                if msg.flags != self.digest:
+                    raise UprightError(f"the robot server at {self.sock.address} serves another robot "
+                                       "(its joint names differ): start both with the same --robot")
+                return msg.arrays[0]
+            if msg.kind == P.Kind.REFUSED:
+                why = {P.Refusal.BUSY: "another controller is active there",
+                       P.Refusal.ROBOT: "it serves another robot (start both with the same --robot)"}.get(
+                    msg.flags, f"refusal {msg.flags}")
+                raise UprightError(f"the robot server at {self.sock.address} refused this controller: {why}")
+    raise UprightError(f"no robot server answered at {self.sock.address} within {self.s.connect_timeout:g} s "
+                       "(start `upright robot-server` first, with the same --address)")
+
+def controller_summary(self) -> dict:
+    """The controller's side of the run: the ``realtime`` block and the compute times."""
+    from ..sim.summary import compute_summaries
+
+    with self.lock:
+        self._write_records()
+        compute_ms, compute_ms_all = compute_summaries(self.updates)
+        return {
+            "end": self.end, "updates": len(self.updates), "failed_updates": self.failures,
+            "fallback_updates": self.mpc.fallbacks, "compute_ms": compute_ms, "compute_ms_all": compute_ms_all,
+            "goal_w": self.mpc.goal.tolist(),
+            "realtime": {
+                "period_ms": spread(np.diff(self.starts) * 1e3), "deadline_misses": self.misses,
+                "updates": len(self.updates), "state_age_ms": spread(np.array(self.ages) * 1e3),
+                "command_gaps_ms": spread(np.array(self.gaps) * 1e3), "stale_states": self.stale_states,
+                "commands_sent": self.commands_sent, "resets": self.resets}}

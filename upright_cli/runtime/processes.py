@@ -5,7 +5,6 @@ its input before anything is written, logs its own MCAP file, and returns its su
 from __future__ import annotations
 
 import signal
-import sys
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -15,7 +14,6 @@ import numpy as np
 from ..errors import UprightError
 from ..files import check_output_dir
 from ..mpc.solvers import single_blas_thread
-from . import protocol as P
 
 
 def _log_target(out: str, name: str, log_file: str | None) -> Path:
@@ -52,13 +50,15 @@ def serve(opt, driver: str, address: str, settings, keys: str | None = None, log
     from ..robot import goal_from_offset, shared_robot
     from ..scene import FoxgloveScene
     from ..sim.options import check_options
+    from .control import pin_to_cores
     from .drivers import DriverSetup, driver_class
     from .keys import server_keys
-    from .server import RobotServer
+    from .server import RobotServer, echo_stale_states, server_summary, stop_on_signal
     from .transport import ServerSocket, parse_address
 
     check_options(opt)
     single_blas_thread()  # the loop's core is the one it runs on: no BLAS threads beside it
+    pin_to_cores("server")
     if opt.scenario:
         raise UprightError("option 'scenario': the robot server does not run scenarios yet (use the synchronous "
                            "`upright sim --scenario`)")
@@ -88,14 +88,14 @@ def serve(opt, driver: str, address: str, settings, keys: str | None = None, log
             scene = FoxgloveScene(robot, arr.bodies if arr is not None else (), [], r_d)
             server = RobotServer(drv, robot, sock, settings, log, scene)
             if echo_stale > 0:
-                server.echo_stale(echo_stale, opt.seed)
-            saved = _signals(server.on_signal)
+                echo_stale_states(server, echo_stale, opt.seed)
+            saved = _signals(lambda signum, frame: stop_on_signal(server, signum, frame))
             t_wall = time.perf_counter()
             try:
                 server.run()
             finally:
                 _restore(saved)
-            summary = server.summary() | {"log": str(path), "wall_s": time.perf_counter() - t_wall,
+            summary = server_summary(server) | {"log": str(path), "wall_s": time.perf_counter() - t_wall,
                                           "driver": drv.summary()}
             if hasattr(drv, "tray_position"):
                 summary["goal_distance_m"] = float(np.linalg.norm(drv.tray_position() - r_d))
@@ -125,13 +125,12 @@ def control(opt, address: str, settings, keys: str | None = None, log_file: str 
     from ..mpc import MPC, load_config
     from ..robot import goal_from_offset, home_state, shared_robot
     from ..sim.options import check_options
-    from .control import Controller, ServerGone
+    from .control import Controller, PolicyProcess, ServerGone, connect, controller_summary, pin_to_cores
     from .keys import controller_keys
     from .transport import ControllerSocket, parse_address
 
     check_options(opt)
     single_blas_thread()  # two threads of our own on two cores, the server beside them: no BLAS threads
-    sys.setswitchinterval(5e-4)  # the command thread must not wait 5 ms (the default) behind an update
     if opt.scenario:
         raise UprightError("option 'scenario': the real-time controller does not run scenarios yet (use the "
                            "synchronous `upright sim --scenario`)")
@@ -145,15 +144,17 @@ def control(opt, address: str, settings, keys: str | None = None, log_file: str 
     mpc = MPC(robot, arr, cfg, goal_from_offset(robot, opt.goal, robot.home))
     mpc.warm_up(home_state(robot, robot.home))
     sock = ControllerSocket(addr, ckeys)
-    controller = Controller(mpc, robot, sock, settings)
+    controller = Controller(None, robot, sock, settings)
     try:
-        q0 = controller.connect()
+        q0 = connect(controller)
     except BaseException:
         sock.close()
         raise
     if not np.allclose(q0, robot.home, atol=1e-6):  # the robot is elsewhere: the goal is relative to where it is
         mpc.set_goal(goal_from_offset(robot, opt.goal, q0))
         mpc.warm_up(home_state(robot, q0))
+    controller.mpc = policy = PolicyProcess(mpc)
+    pin_to_cores("controller")  # after the fork: the policy process pins itself
     failure = None
     with RunLogWriter(path, {"realtime": "controller"}) as log:
         controller.log = log
@@ -161,7 +162,7 @@ def control(opt, address: str, settings, keys: str | None = None, log_file: str 
                                 "arrangement_file": str(arr_path), "arrangement": arr.name, "mode": cfg.mode,
                                 "robot": robot.name, "joint_names": list(robot.joint_names),
                                 "controller": cfg.model_dump(), "solver": mpc.solver_name,
-                                "goal_w": mpc.problem.r_dw_w.tolist(), "authenticated": ckeys is not None})
+                                "goal_w": policy.goal.tolist(), "authenticated": ckeys is not None})
         log.attach("arrangement.yaml", "application/yaml", arr.text.encode())
         if goals is not None:
             def read_goals():
@@ -177,7 +178,8 @@ def control(opt, address: str, settings, keys: str | None = None, log_file: str 
         finally:
             _restore(saved)
             sock.close()
-        summary = controller.summary() | {"log": str(path)}
+            policy.close()
+        summary = controller_summary(controller) | {"log": str(path)}
         log.write("/run/summary", controller.robot_now() if np.isfinite(controller.offset) else 0.0, summary)
         log.metadata("summary", {"summary": summary})
     if failure is not None:

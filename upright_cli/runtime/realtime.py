@@ -51,9 +51,7 @@ _CONTROL = ("robot", "arrangement", "mode", "goal", "solver", "config_path")
 def run_realtime(opt, on_progress=None, write_to=None):
     """The real-time run of ``opt`` (a :class:`~upright_cli.sim.options.SimOptions` with
     ``realtime``); returns its :class:`~upright_cli.sim.summary.SimSummary`."""
-    from ..sim.loop import _log_file
     from ..sim.options import check_options
-    from ..sim.summary import SimSummary
     from .transport import free_port
 
     check_options(opt)

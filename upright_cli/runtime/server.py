@@ -17,10 +17,13 @@ takes over (robot time 0) for ``duration`` [s]:
    over again only if they are within ``a_max · RESUME_S`` of the velocity held (a controller
    that comes back resets its commands to the measured state first);
 3. the driver is commanded and advanced one tick; every ``state_period`` [s] the measured
-   q, v are sent to the active controller, stamped with the robot time;
+   q, v are sent to the active controller, stamped with the robot time. The ticks of one state
+   period run as a burst at its end (a robot's state is read when it is sent; the loop wakes at
+   the state rate, not at 1 kHz: on this project's 2-core virtual machines every wake-up costs
+   the hypervisor's time too);
 4. every 10 ms the state, the command held and the driver's own records are logged.
 
-A tick that starts late is caught up at once (counted as ``late_ticks``). At the end the active
+A tick that runs more than a state period late is counted (``late_ticks``); the loop catches up. At the end the active
 controller gets STOP and the summary is logged (and printed with ``--json``).
 """
 
@@ -107,8 +110,6 @@ class RobotServer:
         self.t = 0.0
         self.stopping: str | None = None  # why the loop ends early (a signal)
 
-    # -- messages ---------------------------------------------------------------------------
-
     def _drop(self, reason: str) -> None:
         self.stats.dropped[reason] = self.stats.dropped.get(reason, 0) + 1
 
@@ -126,7 +127,7 @@ class RobotServer:
                 self._drop(exc.reason)
                 continue
             if msg.kind == P.Kind.HELLO:
-                self._hello(peer, msg, now)
+                _hello(self, peer, msg, now)
             elif peer != self.active:
                 self._drop("not_active")
             elif msg.kind == P.Kind.COMMAND:
@@ -141,23 +142,6 @@ class RobotServer:
                 self._start_braking("left")
             else:
                 self._drop("kind")
-
-    def _hello(self, peer: bytes, msg: P.Message, now: float) -> None:
-        if msg.flags != self.digest:
-            self._drop("robot")
-            self.sock.send(peer, P.encode(P.Kind.REFUSED, 0, self.t, flags=P.Refusal.ROBOT, nq=self.nq))
-            return
-        if peer == self.active:  # its WELCOME was lost: again
-            self._send(peer, P.Kind.WELCOME, self.driver.read()[0], flags=self.digest)
-            return
-        if self.active is not None and now - self.last_heard < self.s.release:
-            self._drop("busy")
-            self.sock.send(peer, P.encode(P.Kind.REFUSED, 0, self.t, flags=P.Refusal.BUSY, nq=self.nq))
-            return
-        self.active, self.last_seq, self.last_heard, self.last_fresh = peer, 0, now, -np.inf
-        self.stats.controllers += 1
-        self.say(f"t={self.t:.3f} s: controller {self.stats.controllers} took over")
-        self._send(peer, P.Kind.WELCOME, self.driver.read()[0], flags=self.digest)
 
     def _command(self, v: np.ndarray, now: float) -> None:
         """A fresh command: clipped to the limits; after a watchdog stop it takes over only near
@@ -181,8 +165,6 @@ class RobotServer:
             self._end_braking("commands returned")
         self.v_cmd, self.last_fresh = clipped, now
         self.stats.commands += 1
-
-    # -- the watchdog -----------------------------------------------------------------------
 
     def _start_braking(self, why: str) -> None:
         if self.brake is not None:
@@ -248,22 +230,10 @@ class RobotServer:
             return 0
         return P.STOPPED if np.all(self.brake.v == 0) else P.BRAKING
 
-    # -- the loop ---------------------------------------------------------------------------
-
-    def _wait_for_controller(self) -> bool:
-        """Until a controller takes over (True) or ``wait`` [s] pass (False)."""
-        t_end = time.monotonic() + self.s.wait
-        while self.active is None:
-            if self.stopping is not None or time.monotonic() > t_end:
-                return False
-            if self.sock.poll(20):
-                self._take(0.0)
-        return True
-
     def run(self) -> ServerStats:
         """Wait for a controller, then run ``duration`` of robot time on the wall clock."""
         s, stats = self.s, self.stats
-        if not self._wait_for_controller():
+        if not _wait_for_controller(self):
             return stats
         self.driver.start(self.log, 0.0)
         if self.scene is not None and self.log is not None:
@@ -275,15 +245,16 @@ class RobotServer:
         for k in range(n_ticks + 1):
             self.t = k * s.tick
             if k % log_every == 0:
-                self._record()
+                _record(self)
             if k == n_ticks or (self.stopping is not None and self.brake is not None
                                 and np.all(self.brake.v == 0)):
                 break
-            due = t0 + k * s.tick
-            if due - time.monotonic() < -s.tick:
+            if k % state_every == 0:  # ticks run in bursts of one state period: half the wake-ups of 1 kHz
+                due = t0 + (k + state_every - 1) * s.tick
+                while (wait := due - time.monotonic()) > 0:
+                    time.sleep(wait)
+            if t0 + k * s.tick - time.monotonic() < -s.tick * state_every:
                 stats.late_ticks += 1
-            while (wait := due - time.monotonic()) > 0:
-                time.sleep(wait)
             now = time.monotonic() - t0
             self._take(now)
             v = self._velocity(now)
@@ -302,26 +273,6 @@ class RobotServer:
                 self._send(self.active, P.Kind.STOP)
         return stats
 
-    def _record(self) -> None:
-        if self.log is None:
-            return
-        q, v = self.driver.read()
-        t = self.t
-        self.log.write("/robot/state", t, {"t": t, "q": q, "v": v, "a": self.a_held})
-        self.log.write("/robot/command", t, {"t": t, "v": self.v_held, "a": self.a_held, "u": np.zeros(self.nq),
-                                             "limited": self.clipping, "braking": self.brake is not None})
-        if self.scene is not None:
-            self.scene.control_step(self.log, t, q)
-        self.driver.record(self.log, t)
-        self.log.flush()
-
-    def echo_stale(self, probability: float, seed: int) -> None:
-        """Fault injection: after a state, with ``probability``, the same message again and the
-        one sent 20 ms before (a duplicated and a delayed state; the controller must ignore both)."""
-        self._stale_rng = np.random.default_rng([seed, 7])
-        self._stale_p = probability
-        self._sent: list[bytes] = []
-
     def _send_state(self) -> None:
         q, qd = self.driver.read()
         self.seq += 1
@@ -336,16 +287,66 @@ class RobotServer:
                 self.sock.send(self.active, self._sent[0])
                 self.stats.stale_injected += 2
 
-    def on_signal(self, signum, frame) -> None:
-        """SIGINT / SIGTERM: brake the robot to rest, then end the run."""
-        if self.stopping is None:
-            self.stopping = signal.Signals(signum).name
-            self.say(f"{self.stopping}: braking to rest, then stopping")
 
-    def summary(self) -> dict:
-        d = asdict(self.stats)
-        if self.sock.zap is not None:
-            d["dropped"]["unauthenticated"] = self.sock.zap.refused
-        d["duration_s"] = self.t
-        d["interrupted"] = self.stopping
-        return d
+
+def _hello(self, peer: bytes, msg: P.Message, now: float) -> None:
+    if msg.flags != self.digest:
+        self._drop("robot")
+        self.sock.send(peer, P.encode(P.Kind.REFUSED, 0, self.t, flags=P.Refusal.ROBOT, nq=self.nq))
+        return
+    if peer == self.active:  # its WELCOME was lost: again
+        self._send(peer, P.Kind.WELCOME, self.driver.read()[0], flags=self.digest)
+        return
+    if self.active is not None and now - self.last_heard < self.s.release:
+        self._drop("busy")
+        self.sock.send(peer, P.encode(P.Kind.REFUSED, 0, self.t, flags=P.Refusal.BUSY, nq=self.nq))
+        return
+    self.active, self.last_seq, self.last_heard, self.last_fresh = peer, 0, now, -np.inf
+    self.stats.controllers += 1
+    self.say(f"t={self.t:.3f} s: controller {self.stats.controllers} took over")
+    self._send(peer, P.Kind.WELCOME, self.driver.read()[0], flags=self.digest)
+
+def _record(self) -> None:
+    if self.log is None:
+        return
+    q, v = self.driver.read()
+    t = self.t
+    self.log.write("/robot/state", t, {"t": t, "q": q, "v": v, "a": self.a_held})
+    self.log.write("/robot/command", t, {"t": t, "v": self.v_held, "a": self.a_held, "u": np.zeros(self.nq),
+                                         "limited": self.clipping, "braking": self.brake is not None})
+    if self.scene is not None:
+        self.scene.control_step(self.log, t, q)
+    self.driver.record(self.log, t)
+    self.log.flush()
+
+def server_summary(self) -> dict:
+    d = asdict(self.stats)
+    if self.sock.zap is not None:
+        d["dropped"]["unauthenticated"] = self.sock.zap.refused
+    d["duration_s"] = self.t
+    d["interrupted"] = self.stopping
+    return d
+
+def echo_stale_states(self, probability: float, seed: int) -> None:
+    """Fault injection: after a state, with ``probability``, the same message again and the
+    one sent 20 ms before (a duplicated and a delayed state; the controller must ignore both)."""
+    self._stale_rng = np.random.default_rng([seed, 7])
+    self._stale_p = probability
+    self._sent: list[bytes] = []
+
+def _wait_for_controller(self) -> bool:
+    """Until a controller takes over (True) or ``wait`` [s] pass (False)."""
+    t_end = time.monotonic() + self.s.wait
+    while self.active is None:
+        if self.stopping is not None or time.monotonic() > t_end:
+            return False
+        if self.sock.poll(20):
+            self._take(0.0)
+    return True
+
+
+def stop_on_signal(self, signum, frame) -> None:
+    """SIGINT / SIGTERM: brake the robot to rest, then end the run."""
+    if self.stopping is None:
+        self.stopping = signal.Signals(signum).name
+        self.say(f"{self.stopping}: braking to rest, then stopping")

@@ -1,0 +1,54 @@
+"""The robot interface's message format (upright_cli.runtime.protocol)."""
+
+import math
+import struct
+
+import numpy as np
+import pytest
+
+from upright_cli.runtime import protocol as P
+
+
+def test_a_state_round_trips_bit_for_bit():
+    q, v = np.linspace(-1, 1, 9), np.arange(9) * 0.1
+    msg = P.decode(P.encode(P.Kind.STATE, 7, 1.25, q, v, flags=P.BRAKING), 9)
+    assert (msg.kind, msg.seq, msg.flags, msg.stamp) == (P.Kind.STATE, 7, P.BRAKING, 1.25)
+    assert np.array_equal(msg.arrays[0], q) and np.array_equal(msg.arrays[1], v)
+    assert len(P.encode(P.Kind.STATE, 7, 1.25, q, v)) == P.HEADER.size + 2 * 9 * 8
+
+
+def _bad(frame, nq=9):
+    with pytest.raises(P.BadMessage) as e:
+        P.decode(frame, nq)
+    return e.value.reason
+
+
+def test_every_bad_message_is_refused_with_its_reason():
+    good = P.encode(P.Kind.COMMAND, 1, 0.5, np.zeros(9))
+    assert _bad(good[:10]) == "size"
+    assert _bad(good + b"\0" * 8) == "size"
+    assert _bad(P.encode(P.Kind.COMMAND, 1, 0.5, np.zeros(6))) == "size"  # another robot's joint count
+    other_version = bytearray(good)
+    other_version[4] = P.VERSION + 1
+    assert _bad(bytes(other_version)) == "version"
+    assert _bad(b"XXXX" + good[4:]) == "version"
+    unknown = bytearray(good)
+    unknown[5] = 99
+    assert _bad(bytes(unknown)) == "kind"
+    for x in (math.nan, math.inf):
+        assert _bad(P.encode(P.Kind.COMMAND, 1, 0.5, np.full(9, x))) == "non_finite"
+    stamp = bytearray(good)
+    struct.pack_into("<d", stamp, P.HEADER.size - 8, math.nan)
+    assert _bad(bytes(stamp)) == "non_finite"
+
+
+def test_a_bad_message_survives_pickling():
+    import pickle
+
+    e = pickle.loads(pickle.dumps(P.BadMessage("size", "3 bytes")))
+    assert e.reason == "size" and "3 bytes" in str(e)
+
+
+def test_robot_digest_tells_robots_apart():
+    assert P.robot_digest(["a", "b"]) != P.robot_digest(["b", "a"])
+    assert P.robot_digest(["a", "b"]) == P.robot_digest(("a", "b"))
