@@ -165,24 +165,24 @@ class OptionType(click.ParamType):
         return v
 
 
+from .vocabulary import LONGEST_RUN_S  # noqa: E402 (beside the table it bounds)
+
+
 def _option_table():
-    from .sim.options import OPTIONS, SimOptions
+    from .sim.options import OPTIONS, SimOptions, cli_flags
 
     defaults = {f.name: f.default for f in dataclasses.fields(SimOptions)}
-    return OPTIONS, defaults
+    return OPTIONS, defaults, cli_flags
 
 
-OPTIONS, _DEFAULTS = _option_table()
-#: Command-line flags of the run options whose flag is not ``--`` + the name with dashes.
-_FLAGS = {"arrangement": ("--arrangement", "-a"), "robot": ("--robot", "-r"), "mode": ("--constraints", "-c"),
-          "goal": ("--goal", "-g"), "config_path": ("--config",), "duration": ("--duration", "-d"), "out": ("--out", "-o")}
+OPTIONS, _DEFAULTS, cli_flags = _option_table()
 
 
 def run_option(name: str, *, help: str | None = None, **extra):
     """The click option of the run option ``name``: flags, type, default and help all from its
     one declaration (:data:`OPTIONS`); the bounds are appended to the help text."""
     o, default = OPTIONS[name], _DEFAULTS[name]
-    flags = _FLAGS.get(name, ("--" + name.replace("_", "-"),))
+    flags = cli_flags(name)
     text = help or o.help
     kw: dict = {"default": default, "help": text}
     if o.kind == "flag":
@@ -222,11 +222,17 @@ SIM_OPTIONS = ("duration", "out", "name", "seed", "mu_noise", "latency", "compen
 MAX_ITERATIONS = 1000
 
 
-def run_options(f):
-    """The options that define a controller run, shared by ``plan`` and ``sim``."""
-    for name in reversed(("robot", "arrangement", "mode", "goal", "solver", "config_path", "scenario")):
-        f = run_option(name)(f)
-    return f
+def named_options(names):
+    """A decorator adding the run options ``names`` (:func:`run_option`), in that order in --help."""
+    def wrap(f):
+        for name in reversed(names):
+            f = run_option(name)(f)
+        return f
+    return wrap
+
+
+#: The options that define a controller run, shared by ``plan`` and ``sim``.
+run_options = named_options(("robot", "arrangement", "mode", "goal", "solver", "config_path", "scenario"))
 
 
 @click.group(cls=OneLineErrors, context_settings={"help_option_names": ["-h", "--help"]})
@@ -442,11 +448,8 @@ def _not_converged(summary: dict, iterations: int) -> str:
             f"{iterations}); the plan above is the last iterate. Try {more}a nearer goal (--goal)")
 
 
-def sim_options(f):
-    """The options of ``upright sim`` beyond :func:`run_options` (:data:`SIM_OPTIONS`)."""
-    for name in reversed(SIM_OPTIONS):
-        f = run_option(name)(f)
-    return f
+#: The options of ``upright sim`` beyond :func:`run_options` (:data:`SIM_OPTIONS`).
+sim_options = named_options(SIM_OPTIONS)
 
 
 @main.command()
@@ -760,15 +763,7 @@ LOG_FILE_OPTION = click.option("--log-file", type=click.Path(dir_okay=False), de
 #: The robot server's run options (the disturbances of `upright sim` among them).
 SERVER_OPTIONS = ("robot", "arrangement", "goal", "duration", "out", "name", "seed", "mu_noise", "mu_scale",
                   "mass_error", "com_error", "pose_error", "vibration", "tracking_lag", "gui")
-CONTROL_OPTIONS = ("robot", "arrangement", "mode", "goal", "solver", "config_path", "out", "name")
-
-
-def _named_options(names):
-    def wrap(f):
-        for name in reversed(names):
-            f = run_option(name)(f)
-        return f
-    return wrap
+CONTROL_OPTIONS = ("robot", "arrangement", "mode", "goal", "solver", "config_path", "control_period", "out", "name")
 
 
 def _address(address) -> str:
@@ -782,12 +777,12 @@ def _address(address) -> str:
               help="The robot: the PyBullet stand-in, the exact kinematic one, or your own driver class.")
 @ADDRESS_OPTION
 @KEYS_OPTION
-@_named_options(SERVER_OPTIONS)
+@named_options(SERVER_OPTIONS)
 @click.option("--watchdog", default=0.05, show_default=True, type=click.FloatRange(0.005, 5.0),
               help="Brake every joint to rest when no fresh command came for this long [s].")
 @click.option("--state-rate", default=500.0, show_default=True, type=click.FloatRange(10.0, 1000.0),
               help="How often the state is sent to the controller [Hz].")
-@click.option("--wait", default=60.0, show_default=True, type=click.FloatRange(0.1, 3600.0),
+@click.option("--wait", default=60.0, show_default=True, type=click.FloatRange(0.1, LONGEST_RUN_S),
               help="Longest wait for a controller to take over [s] (exit 2 after it).")
 @click.option("--echo-stale", default=0.0, type=click.FloatRange(0.0, 1.0),
               help="Testing: the probability that a state is followed by a duplicate and a 20 ms old one.")
@@ -828,18 +823,16 @@ def robot_server(driver, address, keys, watchdog, state_rate, wait, echo_stale, 
 @main.command()
 @ADDRESS_OPTION
 @KEYS_OPTION
-@_named_options(CONTROL_OPTIONS)
-@click.option("--period", default=0.01, show_default=True, type=click.FloatRange(0.002, 0.1),
-              help="Time between policy updates [s].")
+@named_options(CONTROL_OPTIONS)
 @click.option("--command-rate", default=125.0, show_default=True, type=click.FloatRange(10.0, 1000.0),
               help="How often velocity commands are sent [Hz].")
 @LOG_FILE_OPTION
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @translate_errors
-def control(address, keys, period, command_rate, log_file, as_json, **options):
+def control(address, keys, command_rate, log_file, as_json, **options):
     """The MPC as its own process on the wall clock, commanding a robot server.
 
-    Connects to `upright robot-server` at --address, updates its policy every --period seconds
+    Connects to `upright robot-server` at --address, updates its policy every --control-period seconds
     from the newest state and streams velocity commands at --command-rate. A line `dx,dy,dz` on
     stdin changes the goal while it runs. Exits 0 when the server ends its run, 130 after
     Ctrl-C (the robot braked to rest first), 2 if the server stops answering.
@@ -865,9 +858,9 @@ def control(address, keys, period, command_rate, log_file, as_json, **options):
                 continue
             yield g
 
-    settings = ControlSettings(period=period, command_rate=command_rate)
+    settings = ControlSettings(period=options["control_period"], command_rate=command_rate)
     summary = run_control(SimOptions(**options), _address(address), settings, keys, log_file,
-                          goals() if not sys.stdin.isatty() or True else None)
+                          goals())
     if as_json:
         click.echo(_dumps(summary))
     else:

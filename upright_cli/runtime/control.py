@@ -1,17 +1,17 @@
 """The controller process: the MPC on its own clock against a robot server (docs/design.md §Runtime).
 
-Two threads:
+One event loop and the MPC in a process of its own (:class:`PolicyProcess`):
 
-- the **command thread** (the main one) takes in the server's states — the newest by stamp;
-  an older or repeated one is ignored and counted (``stale_states``) — and every
-  1/``command_rate`` [s] integrates the plan in force into the commands at 1 ms steps through the
-  command guard (:class:`~upright_cli.sim.commands.Commands`: limits, and braking once the plan
-  has run out) and sends the velocity;
-- the **policy thread** updates the MPC every ``period`` [s] of wall time from
-  x̂ = [q, v of the newest state, commanded a], planned from that state's stamp. A plan takes
-  effect as soon as it is solved. An update that ends after the next one was due is a
-  **deadline miss**: the plan in force stays until it ends, and the next update starts at the
-  next period boundary (missed ones are skipped).
+- every 1/``command_rate`` [s] the plan in force is integrated into the commands at 1 ms steps
+  through the command guard (:class:`~upright_cli.sim.commands.Commands`: limits, and braking
+  once the plan has run out) and the velocity sent;
+- every ``period`` [s] of wall time an update starts from x̂ = [q, v of the newest state,
+  commanded a], planned from that state's stamp; its plan takes effect as soon as it comes. An
+  update that ends after the next one was due is a **deadline miss**: the plan in force stays
+  until it ends, and the next update starts at the next period boundary (missed ones are
+  skipped);
+- the server's states are read when a command or an update is due — the newest by stamp; an
+  older or repeated one is ignored and counted (``stale_states``).
 
 Robot time is the server's: the offset of the local clock is the smallest (receipt time − stamp)
 seen, so a state's age is measured from its fastest possible delivery. When a state says the
@@ -35,7 +35,7 @@ import numpy as np
 
 from ..errors import UprightError
 from ..sim.commands import Commands
-from ..sim.loop import _jerk
+from ..sim.loop import jerk_from_plan
 from . import protocol as P
 from .server import AT_REST
 
@@ -175,10 +175,8 @@ class Controller:
         self.plan = None
         self.cmd: Commands | None = None
         self.tau = 0.0  # robot time the commands have been integrated to [s]
-        self.stop = threading.Event()
         self.stopping: str | None = None  # a signal's name: brake, then leave
         self.pending_goal: np.ndarray | None = None
-        self.records: list[tuple[str, float, dict]] = []  # the policy thread's log messages, written by the main thread
         # what the run measures
         self.updates: list[tuple[float, float]] = []  # (robot time, wall time [s]) of every update
         self.failures = self.misses = self.stale_states = self.commands_sent = self.resets = 0
@@ -241,7 +239,7 @@ class Controller:
             self.tau += (n - 200) * H
             n = 200
         for _ in range(max(0, n)):
-            u = None if self.stopping else _jerk(self.plan, self.tau, self.nq)
+            u = None if self.stopping else jerk_from_plan(self.plan, self.tau, self.nq)
             self.cmd.step(u)
             self.tau += H
 
@@ -285,7 +283,6 @@ class Controller:
             if now - self.last_state_local > self.s.server_timeout:
                 raise ServerGone(f"the robot server at {self.sock.address} stopped sending state (none for "
                                  f"{now - self.last_state_local:.2f} s)")
-            self._write_records()
             if busy is None and now >= due and not self.stopping:
                 busy = self._start_update(due, now)
                 if busy is None:
@@ -329,8 +326,9 @@ class Controller:
         self.ages.append(age)
         self.failures += res is None or not res.success
         self.misses += late
-        if res is not None:
-            self.records.append(("/mpc/stats", stamp, _stats(stamp, res, wall, age, late, done - self.offset)))
+        if res is not None and self.log is not None:
+            self.log.write("/mpc/stats", stamp, _stats(stamp, res, wall, age, late, done - self.offset))
+            self.log.flush()
         return None
 
     def _command(self, now: float) -> np.ndarray:
@@ -343,16 +341,6 @@ class Controller:
         if self.log is not None:
             self.log.write("/controller/command", tau, {"t": tau, "v": v, "a": a, "braking": bool(braking)})
         return v
-
-    def _write_records(self) -> None:
-        if self.log is None:
-            return
-        with self.lock:
-            records, self.records = self.records, []
-        for topic, t, msg in records:
-            self.log.write(topic, t, msg)
-        if records:
-            self.log.flush()
 
     def set_goal(self, r_dw_w: np.ndarray) -> None:
         """A new goal (3,) [m, world], taken by the next update."""
@@ -403,19 +391,18 @@ def connect(self) -> np.ndarray:
     raise UprightError(f"no robot server answered at {self.sock.address} within {self.s.connect_timeout:g} s "
                        "(start `upright robot-server` first, with the same --address)")
 
+
 def controller_summary(self) -> dict:
     """The controller's side of the run: the ``realtime`` block and the compute times."""
     from ..sim.summary import compute_summaries
 
-    with self.lock:
-        self._write_records()
-        compute_ms, compute_ms_all = compute_summaries(self.updates)
-        return {
-            "end": self.end, "updates": len(self.updates), "failed_updates": self.failures,
-            "fallback_updates": self.mpc.fallbacks, "compute_ms": compute_ms, "compute_ms_all": compute_ms_all,
-            "goal_w": self.mpc.goal.tolist(),
-            "realtime": {
-                "period_ms": spread(np.diff(self.starts) * 1e3), "deadline_misses": self.misses,
-                "updates": len(self.updates), "state_age_ms": spread(np.array(self.ages) * 1e3),
-                "command_gaps_ms": spread(np.array(self.gaps) * 1e3), "stale_states": self.stale_states,
-                "commands_sent": self.commands_sent, "resets": self.resets}}
+    compute_ms, compute_ms_all = compute_summaries(self.updates)
+    return {
+        "end": self.end, "updates": len(self.updates), "failed_updates": self.failures,
+        "fallback_updates": self.mpc.fallbacks, "compute_ms": compute_ms, "compute_ms_all": compute_ms_all,
+        "goal_w": self.mpc.goal.tolist(),
+        "realtime": {
+            "period_ms": spread(np.diff(self.starts) * 1e3), "deadline_misses": self.misses,
+            "updates": len(self.updates), "state_age_ms": spread(np.array(self.ages) * 1e3),
+            "command_gaps_ms": spread(np.array(self.gaps) * 1e3), "stale_states": self.stale_states,
+            "commands_sent": self.commands_sent, "resets": self.resets}}

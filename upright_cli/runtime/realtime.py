@@ -26,16 +26,15 @@ CONTROLLER_TOPICS = ("/mpc/stats", "/controller/command", "/runtime/events")
 
 
 def _args(opt, names) -> list[str]:
+    """The command line that gives a child command the options ``names`` of ``opt``."""
+    from ..sim.options import cli_flags
+
     out = []
     for n in names:
         v = getattr(opt, n)
         if v is None or v is False:
             continue
-        flag = "--" + n.replace("_", "-")
-        if n == "mode":
-            flag = "--constraints"
-        elif n == "config_path":
-            flag = "--config"
+        flag = cli_flags(n)[0]
         if v is True:
             out.append(flag)
         else:
@@ -45,7 +44,7 @@ def _args(opt, names) -> list[str]:
 
 _SERVER = ("robot", "arrangement", "goal", "seed", "mu_noise", "mu_scale", "mass_error", "com_error", "pose_error",
            "vibration", "tracking_lag", "gui")
-_CONTROL = ("robot", "arrangement", "mode", "goal", "solver", "config_path")
+_CONTROL = ("robot", "arrangement", "mode", "goal", "solver", "config_path", "control_period")
 
 
 def run_realtime(opt, on_progress=None, write_to=None):
@@ -70,8 +69,8 @@ def run_realtime(opt, on_progress=None, write_to=None):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     server_cmd = py + ["robot-server", "--driver", "pybullet", "--address", address, "--duration", f"{opt.duration:g}",
                        "--log-file", str(part["server"]), "--json", "--wait", "120"] + _args(opt, _SERVER)
-    control_cmd = py + ["control", "--address", address, "--log-file", str(part["controller"]), "--json",
-                        "--period", f"{opt.control_period:g}"] + _args(opt, _CONTROL)
+    control_cmd = py + ["control", "--address", address, "--log-file", str(part["controller"]),
+                        "--json"] + _args(opt, _CONTROL)
     t_wall = time.perf_counter()
     server = subprocess.Popen(server_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
     controller = subprocess.Popen(control_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True,
@@ -102,17 +101,15 @@ def run_realtime(opt, on_progress=None, write_to=None):
 
 
 def _final_path(opt) -> Path:
-    from types import SimpleNamespace
-
-    from ..robot import shared_robot
-    from ..sim.loop import _log_file
+    """The run's log, named as the synchronous run's would be."""
     from ..arrangement import load_arrangement, resolve_arrangement
     from ..mpc import load_config
+    from ..robot import shared_robot
+    from ..sim.naming import run_log_file
 
     arr = load_arrangement(resolve_arrangement(opt.arrangement))
     cfg = load_config(opt.config_path, mode=opt.mode, solver=opt.solver)
-    fake = SimpleNamespace(opt=opt, robot=shared_robot(opt.robot), arr=arr, cfg=cfg)
-    return _log_file(fake)
+    return run_log_file(opt, shared_robot(opt.robot).name, arr.name, cfg.mode)
 
 
 def _summary(opt, path, s, c, wall):
@@ -171,7 +168,7 @@ def merge_logs(server_log: Path, controller_log: Path, final: Path, summary: dic
                                 "seed": opt.seed, "realtime": {"server": configs.get("server"), "controller": c},
                                 "obstacles": [], "scenario": None})
         for a in attachments:
-            log._writer.add_attachment(a.log_time, a.create_time, a.name, a.media_type, a.data)
+            log.attach(a.name, a.media_type, a.data)
         for ns, topic, data in messages:
             log.write(topic, ns / 1e9, json.loads(data))
         log.write("/run/summary", summary["sim_s"], summary)

@@ -36,7 +36,7 @@ from .. import __version__
 from ..disturbances import measured_vibration
 from .commands import Commands
 from .metrics import ObjectMetrics
-from .naming import goal_text, log_path
+from .naming import run_log_file
 from .servo import ServoReferences
 from .summary import SimSummary, compute_summaries
 from .tracker import ScenarioTracker, obstacle_meta
@@ -118,14 +118,8 @@ def simulate(sim, on_progress) -> SimSummary:
 
 
 def _log_file(sim) -> Path:
-    """The run's log: the option's exact path, or a new name in ``out``."""
-    opt = sim.opt
-    if opt.log_file:  # its folder was made when the run was set up
-        return Path(opt.log_file)
-    from ..robot_file import DEFAULT_ROBOT
-
-    robot = "" if sim.robot.name == DEFAULT_ROBOT else f"{sim.robot.name}-"  # the default's names as before
-    return log_path(opt.out, opt.name or f"{robot}{sim.arr.name}-{sim.cfg.mode}-g{goal_text(opt.goal)}")
+    """The run's log (:func:`~upright_cli.sim.naming.run_log_file`)."""
+    return run_log_file(sim.opt, sim.robot.name, sim.arr.name, sim.cfg.mode)
 
 
 def _resolved_config(sim) -> dict:
@@ -225,7 +219,7 @@ class _ControlLoop:
 
     def _start(self) -> None:
         """The state at t = 0: the objects' r(0), no plan, the disturbances' state."""
-        world, opt, h = self.world, self.opt, self.h
+        world = self.world
         self.r_ew_w, self.C_we = world.tray_pose()
         self.metrics.start(self.r_ew_w, self.C_we, world.com_positions())
         self.plan, self.pending, self.next_update = None, [], 0  # pending: (plan, time it takes effect), in order
@@ -316,7 +310,7 @@ class _ControlLoop:
         """One physics step of the commands: the plan's jerk at t (zero before the first plan),
         or braking once the plan in force has run out; (the jerk used (nq,), whether a limit
         held a command, whether it braked)."""
-        u = _jerk(self.plan, t, self.sim.robot.nq)
+        u = jerk_from_plan(self.plan, t, self.sim.robot.nq)
         braking = u is None
         if braking and self.ran_out_at is None:
             self.ran_out_at = t
@@ -363,7 +357,7 @@ class _ControlLoop:
             disturbances=disturbances | {"measured": measured_vibration(self.v_tray[:steps], base_speed[:steps], self.h)})
 
 
-def _jerk(plan, t: float, nq: int) -> np.ndarray | None:
+def jerk_from_plan(plan, t: float, nq: int) -> np.ndarray | None:
     """The jerk (nq,) the commands get at t from the plan in force: zero before the first plan,
     None (brake) once the plan has run out."""
     if plan is None:
@@ -374,7 +368,7 @@ def _jerk(plan, t: float, nq: int) -> np.ndarray | None:
 def _jerks(plans, taus: np.ndarray, nq: int) -> tuple[np.ndarray, np.ndarray]:
     """The jerks (K, nq) the commands get at the times ``taus`` (K,) from the plans that will be
     in force then (``plans``: (plan or None, the time it takes effect), in that order), as
-    :func:`_jerk` gives them one by one, and where they brake instead (bool (K,): the plan in
+    :func:`jerk_from_plan` gives them one by one, and where they brake instead (bool (K,): the plan in
     force has run out; its jerk row is left zero)."""
     U = np.zeros((len(taus), nq))
     brake = np.zeros(len(taus), bool)

@@ -232,8 +232,6 @@ OPTIONS: dict[str, Option] = {o.name: o for o in (
     Option("mu_noise", "number", "Relative std. dev. of seeded perturbations of the simulated friction coefficients.",
            lo=0.0, hi=1.0),
     Option("gui", "flag", "Watch in the PyBullet window (needs a display)."),
-    Option("realtime", "flag", "Run the robot server (PyBullet on the wall clock) and the controller as two processes "
-           "on loopback, as on a robot; the summary adds a realtime block (docs/design.md §Runtime)."),
     Option("latency", "latency", "none: plans apply at once (as in the paper's simulations); measured: after their "
            "compute time; a number: after that fixed delay [s].", lo=0.0, hi=1.0, unit="s"),
     Option("compensate_latency", "flag", "Plan each update from the state predicted for when its plan takes effect "
@@ -255,7 +253,19 @@ OPTIONS: dict[str, Option] = {o.name: o for o in (
     Option("tracking_lag", "number", _DISTURBANCE + "joints follow the velocity command (sent at 125 Hz) through a "
            "first-order lag of this time constant [s] [default: ideal tracking].", lo=0.0, hi=1.0, unit="s",
            nullable=True),
+    Option("realtime", "flag", "Run the robot server (PyBullet on the wall clock) and the controller as two processes "
+           "on loopback, as on a robot; the summary adds a realtime block (docs/design.md §Runtime)."),
 )}
+
+#: Command-line flags of the run options whose flag is not ``--`` + the name with dashes.
+_FLAGS = {"arrangement": ("--arrangement", "-a"), "robot": ("--robot", "-r"), "mode": ("--constraints", "-c"),
+          "goal": ("--goal", "-g"), "config_path": ("--config",), "duration": ("--duration", "-d"), "out": ("--out", "-o")}
+
+
+def cli_flags(name: str) -> tuple[str, ...]:
+    """The command-line flags of the run option ``name`` (the long one first)."""
+    return _FLAGS.get(name, ("--" + name.replace("_", "-"),))
+
 
 #: Bounds of a run's options, for callers that name one (read from :data:`OPTIONS`).
 MAX_DURATION = OPTIONS["duration"].hi  # [s]
