@@ -73,7 +73,7 @@ def test_no_import_circles():
 #: and robot models turn into the MPC's rows; a simulation runs the MPC and writes a log that
 #: reports and replays read (docs/design.md §Conventions). A module prefix covers a subpackage.
 LAYERS = [
-    ("foundation", {"", "_quiet", "errors", "files", "palette", "vocabulary", "provenance", "geometry", "disturbances", "log", "mpc.model",
+    ("foundation", {"", "_quiet", "errors", "files", "lifetime", "palette", "vocabulary", "provenance", "geometry", "disturbances", "log", "mpc.model",
                     "mpc.pattern"}),
     ("inputs", {"inputs", "shapes", "arrangement", "robot_file", "obstacles", "scenario", "estimation", "mpc.config", "mpc.qp"}),
     ("models", {"contacts", "feasibility", "friction", "balancing", "urdf", "robot"}),

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from upright_cli.campaign import CampaignError, load_campaign, log_is_complete, run_campaign
+from upright_cli.campaign import CampaignError, batches, load_campaign, log_is_complete, run_campaign
 from upright_cli.cli import main
 from upright_cli.errors import UprightError
 from upright_cli.log import read_run
@@ -294,6 +294,20 @@ def test_sweeps_vary_one_option_at_a_time(tmp_path):
     worse = _write(tmp_path, GRID.format(name="s") + "sweeps:\n  mu_scale: [0.0]\n", "worse.yaml")
     with pytest.raises(UprightError, match="run 'bottle-robust-g0_0_0-mu_scale0-r0': field 'mu_scale'"):
         load_campaign(worse, tmp_path)
+
+
+def test_real_time_runs_are_swept_and_run_last_one_at_a_time(tmp_path):
+    f = _write(tmp_path, GRID.format(name="rt") + "sweeps:\n  realtime: [true]\n")
+    _, runs = load_campaign(f, tmp_path)
+    ids = {r.run_id: r.options.realtime for r in runs}
+    assert ids == {"bottle-robust-g0_0_0-nominal-r0": False, "bottle-robust-g0_0_0-realtime-r0": True}
+    (sync, n_sync), (rt, n_rt) = batches(runs + runs, 4)
+    assert [r.options.realtime for r in sync] == [False, False] and n_sync == 4
+    assert [r.options.realtime for r in rt] == [True, True] and n_rt == 1
+    with pytest.raises(UprightError, match="option 'engine': real-time runs need the machine to themselves"):
+        run_campaign(runs, engine="ray")
+    with pytest.raises(UprightError, match="field 'realtime': must be true or false"):
+        load_campaign(_write(tmp_path, GRID.format(name="rt") + "sweeps:\n  realtime: [1]\n", "n.yaml"), tmp_path)
 
 
 def test_exclude_leaves_grid_cells_out(tmp_path):

@@ -233,6 +233,8 @@ def test_policy_command_integrates_the_planned_jerk(robot, arrangements):
     k = 1
     x = integrate(plan.X[k], plan.U[k], t - k * plan.dt)
     np.testing.assert_allclose(u, plan.U[k])
+    np.testing.assert_array_equal(plan.jerk(t), plan.U[k])
+    assert not plan.jerk(plan.t0 + len(plan.U) * plan.dt).any()  # past the horizon: no jerk
     np.testing.assert_allclose(a, x[2 * NQ :], atol=1e-12)
     np.testing.assert_allclose(v, x[NQ : 2 * NQ], atol=1e-12)
     # and the state at the next node is the node itself (exact integration)

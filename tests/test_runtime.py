@@ -215,3 +215,36 @@ def test_a_server_on_the_network_needs_keys_and_refuses_unknown_ones(tmp_path):
     rc_c, c, err_c = _summary(control, 30)
     assert rc == 0 and rc_c == 0, (err, err_c)
     assert summary["controllers"] == 1 and summary["dropped"]["unauthenticated"] >= 1 and summary["commands"] > 10
+
+
+def test_the_machine_s_load_is_the_share_of_all_cores_time():
+    from upright_cli.runtime.realtime import cpu_times, machine_load
+
+    # (busy, steal, total) clock ticks: 300 of 1000 busy, 150 stolen
+    assert machine_load((100, 10, 1000), (400, 160, 2000)) == {"busy_pct": 30.0, "steal_pct": 15.0}
+    assert machine_load(None, (1, 2, 3)) is None and machine_load((1, 1, 5), (1, 1, 5)) is None
+    now = cpu_times()
+    assert now is None or (0 <= now[0] <= now[2] and 0 <= now[1] <= now[2])
+
+
+def test_sim_realtime_writes_one_log_of_both_sides_and_the_report_keeps_it_apart(tmp_path):
+    from click.testing import CliRunner
+
+    from upright_cli.cli import main
+    from upright_cli.report import write_report
+
+    r = CliRunner().invoke(main, ["sim", "--realtime", "--duration", "1.5", "--out", str(tmp_path / "runs"), "--json"])
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.stdout)
+    rt = s["realtime"]
+    assert rt["updates"] > 20 and rt["server"]["ticks"] == 1500 and s["sim_s"] == pytest.approx(1.5)
+    assert rt["command_s"] > s["wall_s"] >= 1.5
+    log = read_run(s["log"])
+    assert log.complete and not list(tmp_path.glob("runs/.*"))  # the two processes' own logs merged, then gone
+    stats = log.frame("/mpc/stats")
+    assert len(stats) == rt["updates"] and int(stats["deadline_missed"].sum()) == rt["deadline_misses"]
+    assert len(log.frame("/robot/state")) > 100 and len(log.frame("/objects/error")) > 100  # the server's truth
+    rep = write_report(tmp_path / "runs")
+    row = rep.runs.iloc[0]
+    assert row["config"] == "default real time"
+    assert row["deadline_miss_pct"] == pytest.approx(100 * rt["deadline_misses"] / rt["updates"])

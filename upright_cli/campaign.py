@@ -13,7 +13,7 @@ mu_noise: 0.05                   # seeded perturbation of the simulated friction
 scenarios: [scenarios/throw_front.yaml]   # optional grid dimension (default: no scenario)
 # scenario, config_path and robot files: as given, or relative to this file's folder
 overrides: {latency: none}       # any other run option, for every run (robot: ur10 runs them on another robot)
-sweeps:                          # optional: each option swept alone (disturbances, latency, mu_noise)
+sweeps:                          # optional: each option swept alone (disturbances, latency, mu_noise, realtime)
   mu_scale: [1.0, 0.5, 0.2]      # run ids get -mu_scale0.5 ...; the nominal run once, as -nominal
 runs:                            # optional extra runs, each with its own overrides
   - {arrangement: box, mode: full, goal: [2, 0, -0.25], repeat: 0, overrides: {mu_noise: 0.2}}
@@ -49,14 +49,16 @@ from pydantic import Field
 
 from . import inputs
 from .errors import UprightError, did_you_mean, short_repr
+from .lifetime import die_with_parent
 from .disturbances import SWEPT
 from .sim import OPTIONS, CampaignTag, SimOptions, goal_text, option_problems, options_digest, pydantic_type
 from .vocabulary import Mode, Strict
 
 #: The grid's typed keys: each is the run option's own declaration (upright_cli.sim.options).
 Goal = pydantic_type("goal")
-#: Options a campaign may sweep, one at a time (``sweeps:``), and their nominal values.
-SWEEPABLE = {**SWEPT, "mu_noise": None}
+#: Options a campaign may sweep, one at a time (``sweeps:``), and their nominal values
+#: (``realtime: [true]``: every cell both in the synchronous loop and in real time).
+SWEEPABLE = {**SWEPT, "mu_noise": None, "realtime": False}
 #: Run options a campaign may override: every run option but what the grid sets and what
 #: says where a run goes or how it is watched.
 OVERRIDABLE = set(OPTIONS) - {"arrangement", "mode", "goal", "duration", "seed", "out", "name", "gui", "log_file"}
@@ -106,7 +108,7 @@ class CampaignSpec(Strict):
     mu_noise: pydantic_type("mu_noise") = 0.0
     overrides: dict = {}
     runs: Annotated[list[ExtraRun], Field(max_length=MAX_RUNS)] = []
-    sweeps: dict[str, Annotated[list[float | str | None], Field(min_length=1, max_length=50)]] = {}
+    sweeps: dict[str, Annotated[list[bool | float | str | None], Field(min_length=1, max_length=50)]] = {}
     exclude: list[Exclusion] = []
 
 
@@ -264,7 +266,10 @@ def _sweep_points(source: str, sweeps: dict, common: dict) -> list[tuple[str, di
         for v in values:
             if v == nominal:
                 continue  # the nominal run stands for it
-            text = "none" if v is None else (f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v))
+            if isinstance(v, bool):
+                text = "" if v else "-off"
+            else:
+                text = "none" if v is None else (f"{v:g}" if isinstance(v, (int, float)) else str(v))
             points.append((f"-{key}{text}", {key: v}))
     return points
 
@@ -386,23 +391,7 @@ def _worker_init(stop, parent_pid: int) -> None:
     single_blas_thread()  # one run per core; and a run's numbers must not depend on the engine's threads
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, lambda signum, frame: os._exit(1))  # idle or setting up: nothing to save
-    _die_with_parent(parent_pid)
-
-
-def _die_with_parent(parent_pid: int) -> None:
-    import ctypes
-    import signal
-    import sys
-
-    if not sys.platform.startswith("linux"):
-        return
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        return
-    if os.getppid() != parent_pid:  # the parent died before prctl took effect
-        os._exit(1)
+    die_with_parent(parent_pid)
 
 
 def _run_one(opt: SimOptions, write_to: Path | None = None) -> dict | None:
@@ -428,6 +417,13 @@ def _run_one(opt: SimOptions, write_to: Path | None = None) -> dict | None:
         # not take the next queued run.
         os._exit(1)
     return summary
+
+
+def batches(todo: list[CampaignRun], jobs: int) -> list[tuple[list[CampaignRun], int]]:
+    """The runs in the order they are run, as (runs, how many at a time): the synchronous ones
+    ``jobs`` at a time, then the real-time ones one at a time — their timing is what they
+    measure, so no other run may share the machine with them."""
+    return [([r for r in todo if not r.options.realtime], jobs), ([r for r in todo if r.options.realtime], 1)]
 
 
 class CampaignInterrupted(UprightError):
@@ -522,7 +518,8 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
     campaign there: :class:`UprightError`). ``on_outcome(RunOutcome)`` is called as each
     finishes (or is skipped, or is invalid).
 
-    engine "local": worker processes here. Ctrl-C (KeyboardInterrupt) or SIGTERM stops the
+    engine "local": worker processes here; real-time runs (``realtime``) after the others, one at a
+    time, as their timing is what they measure. Ctrl-C (KeyboardInterrupt) or SIGTERM stops the
     running simulations — each leaves a readable log of an interrupted run, which the next
     invocation starts again — starts no queued run, and raises :class:`CampaignInterrupted`. A
     worker that crashes (a segfault) fails only its own run: the others are tried again, up to
@@ -533,6 +530,9 @@ def run_campaign(runs: list[CampaignRun], jobs: int | None = None, on_outcome=No
     the outstanding tasks (their runs leave no log) and raises :class:`CampaignInterrupted`."""
     if engine not in ENGINES:
         raise UprightError(f"engine '{engine}': one of {', '.join(ENGINES)}")
+    if engine == "ray" and any(r.options.realtime for r in runs):
+        raise UprightError("option 'engine': real-time runs need the machine to themselves, one at a time; run this "
+                           "campaign with --engine local")
     outcomes: list[RunOutcome] = []
 
     def report(o: RunOutcome):
@@ -579,36 +579,37 @@ def _execute(todo: list[CampaignRun], report, outcomes: list[RunOutcome], jobs, 
     attempts = {run.run_id: 0 for run in todo}
     pool = None
     try:
-        while todo:
-            pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx, initializer=_worker_init,
-                                       initargs=(stop, os.getpid()))
-            futures = {pool.submit(_run_one, run.options, run.target if run.replaces else None): run for run in todo}
-            todo = []
-            for fut in as_completed(futures):
-                run = futures[fut]
-                try:
-                    summary = fut.result()
-                    if summary is None:
-                        continue  # the campaign is stopping
-                    _finish(run)
-                    report(outcome_of(run, summary))
-                except BrokenProcessPool:
-                    attempts[run.run_id] += 1
-                    if attempts[run.run_id] < ATTEMPTS:
-                        todo.append(run)
-                    else:
-                        report(RunOutcome(run.run_id, "failed", f"its worker process crashed {ATTEMPTS} times"))
-                except Exception as exc:  # one bad run must not stop the campaign
-                    if run.replaces:
-                        _remove_own(run.target)  # the stale log stays
-                    report(RunOutcome(run.run_id, "failed", f"{type(exc).__name__}: {exc}".splitlines()[0]))
-            pool.shutdown(wait=True)
-            # a broken pool's futures fail before its other workers are stopped, and a worker
-            # that was starting a run may still create that run's log after its future failed:
-            # a retried run's leftover log is removed only now, with every worker of the old
-            # pool gone (removed earlier, the retry found it recreated: "File exists")
-            for run in todo:
-                _remove_own(run.target)
+        for todo, jobs in batches(todo, jobs):
+            while todo:
+                pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx, initializer=_worker_init,
+                                           initargs=(stop, os.getpid()))
+                futures = {pool.submit(_run_one, run.options, run.target if run.replaces else None): run for run in todo}
+                todo = []
+                for fut in as_completed(futures):
+                    run = futures[fut]
+                    try:
+                        summary = fut.result()
+                        if summary is None:
+                            continue  # the campaign is stopping
+                        _finish(run)
+                        report(outcome_of(run, summary))
+                    except BrokenProcessPool:
+                        attempts[run.run_id] += 1
+                        if attempts[run.run_id] < ATTEMPTS:
+                            todo.append(run)
+                        else:
+                            report(RunOutcome(run.run_id, "failed", f"its worker process crashed {ATTEMPTS} times"))
+                    except Exception as exc:  # one bad run must not stop the campaign
+                        if run.replaces:
+                            _remove_own(run.target)  # the stale log stays
+                        report(RunOutcome(run.run_id, "failed", f"{type(exc).__name__}: {exc}".splitlines()[0]))
+                pool.shutdown(wait=True)
+                # a broken pool's futures fail before its other workers are stopped, and a worker
+                # that was starting a run may still create that run's log after its future failed:
+                # a retried run's leftover log is removed only now, with every worker of the old
+                # pool gone (removed earlier, the retry found it recreated: "File exists")
+                for run in todo:
+                    _remove_own(run.target)
     except KeyboardInterrupt:
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not leave orphans
         try:

@@ -127,14 +127,19 @@ class Plan:
         plan's horizon (past it the plan has no jerk to give)."""
         return t - self.t0 < len(self.U) * self.dt
 
+    def jerk(self, t: float) -> np.ndarray:
+        """The jerk (nq,) planned at time t [s] (held per interval; zero past the end), without
+        the state :meth:`command` integrates as well."""
+        N = len(self.U)
+        tau = t - self.t0
+        if tau >= N * self.dt:
+            return np.zeros_like(self.U[0])
+        return self.U[min(max(math.floor(tau / self.dt), 0), N - 1)]
+
     def command(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(jerk, acceleration, velocity) commands at time t, each shape (nq,)."""
-        N = len(self.U)
-        k = int(np.clip(math.floor((t - self.t0) / self.dt), 0, N - 1))
-        x = self.state(t)
-        u = self.U[k] if t - self.t0 < N * self.dt else np.zeros_like(self.U[0])
-        _, v, a = split_state(x)
-        return u, a, v
+        _, v, a = split_state(self.state(t))
+        return self.jerk(t), a, v
 
 
 def _from_problem(name: str) -> property:

@@ -37,6 +37,8 @@ def _run_row(rel: str, cfg, s: SimSummary) -> dict:
     label = config_label(opts.opt("config_path", str))
     if robot != DEFAULT_ROBOT:  # another robot is another series, like another controller
         label = f"{label} on {robot}"
+    if opts.flag("realtime", False):  # real timing is another experiment than the synchronous loop's
+        label = f"{label} real time"
     scenario = c.opt("scenario", str)
     mu_noise = opts.num("mu_noise", default=None, null=True)
     row = {"file": rel, "robot": robot, "arrangement": c.text("arrangement"), "mode": c.text("mode"),
@@ -60,8 +62,18 @@ def _run_row(rel: str, cfg, s: SimSummary) -> dict:
         "wall_s": s.wall_s})
     row.update({f"error_{n}_mm": 1e3 * e for n, e in s.max_error_m.items()})
     row.update(_scenario_columns(s.scenario))
+    row.update(_realtime_columns(s.realtime))
     row["vibration_measured"] = _measured_level(s.disturbances)
     return row
+
+
+def _realtime_columns(rt: dict | None) -> dict:
+    """A real-time run's timing (none for a synchronous run): deadline misses as a share of the
+    updates, the state age's p99 [ms], the server watchdog's stops."""
+    if rt is None:
+        return {}
+    return {"deadline_miss_pct": 100.0 * rt["deadline_misses"] / max(1, rt["updates"]),
+            "state_age_p99_ms": _nan(rt["state_age_ms"]["p99"]), "watchdog_stops": rt["watchdog_stops"]}
 
 
 def _campaign_columns(u: Fields) -> dict:

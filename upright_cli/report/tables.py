@@ -72,7 +72,9 @@ def summarise(df):
     series share a row): runs; error mean/min/max [mm] over the runs that kept every object
     (NaN when every run dropped one); dropping runs; compute: mean over the runs of each run's
     mean update and the slowest single update [ms]; final EE distance to the goal (mean) [m];
-    wall time mean [s]. Free-space runs are listed with scenario ``-``."""
+    wall time mean [s]; with real-time runs, their deadline misses (mean share [%]), the largest
+    p99 state age [ms] and the watchdog's stops (sum; NaN for synchronous rows). Free-space runs
+    are listed with scenario ``-``."""
     import pandas as pd
 
     if df.empty:
@@ -81,10 +83,14 @@ def summarise(df):
     d["kept_error_mm"] = d["error_max_mm"].where(~d["dropped"].astype(bool))
     keys = SERIES_KEYS + ["disturbance", "level", "arrangement", "goal", "mode"]
     g = d.groupby(keys, sort=False, dropna=False)  # no disturbance: level NaN, a key like any other
+    timing = {}
+    if "deadline_miss_pct" in d:  # real-time runs among them
+        timing = {"deadline_miss_pct": ("deadline_miss_pct", "mean"), "state_age_p99_ms": ("state_age_p99_ms", "max"),
+                  "watchdog_stops": ("watchdog_stops", lambda x: x.sum(min_count=1))}
     out = g.agg(runs=("file", "count"), error_mean_mm=("kept_error_mm", "mean"), error_min_mm=("kept_error_mm", "min"),
                 error_max_mm=("kept_error_mm", "max"), dropped_runs=("dropped", "sum"),
                 compute_mean_ms=("compute_mean_ms", "mean"), compute_max_ms=("compute_max_ms", "max"),
-                goal_distance_m=("goal_distance_m", "mean"), wall_mean_s=("wall_s", "mean")).reset_index()
+                goal_distance_m=("goal_distance_m", "mean"), wall_mean_s=("wall_s", "mean"), **timing).reset_index()
     out["dropped_runs"] = out["dropped_runs"].astype(int)
     out["scenario"] = out["scenario"].replace("", "-")
     cat = {"scenario": _ordered(sorted(out["scenario"]), ["-"]),

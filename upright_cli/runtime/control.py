@@ -14,7 +14,11 @@ One event loop and the MPC in a process of its own (:class:`PolicyProcess`):
   older or repeated one is ignored and counted (``stale_states``).
 
 Robot time is the server's: the offset of the local clock is the smallest (receipt time − stamp)
-seen, so a state's age is measured from its fastest possible delivery. When a state says the
+seen, so a state's age is measured from its fastest possible delivery — a *leaky* minimum, which
+rises by :data:`CLOCK_SLEW` of the time passed, so that it follows a robot clock that runs slow
+(a simulated robot behind the wall clock on a loaded machine: the server counts how far,
+``max_lag_ms``) instead of counting that lag as the age of every state. A robot on the wall
+clock renews the minimum with every state and the leak costs nothing. When a state says the
 server's watchdog is braking the robot, the commands restart from the measured q, v (a = 0), so
 commands that come back take over smoothly. Ctrl-C / SIGTERM brake the commands to rest
 (:data:`~upright_cli.runtime.server.AT_REST`), say BYE and exit 130; a server that sends no state
@@ -35,12 +39,14 @@ import numpy as np
 
 from ..errors import UprightError
 from ..sim.commands import Commands
-from ..sim.loop import jerk_from_plan
+from ..sim.loop import jerk_from_plan, mpc_stats
 from . import protocol as P
 from .server import AT_REST
 
 #: Step at which the commands are integrated [s].
 H = 0.001
+#: How fast the clock offset may rise [s per s]: a robot clock up to 5 % slow is followed.
+CLOCK_SLEW = 0.05
 
 
 @dataclass(frozen=True)
@@ -59,25 +65,6 @@ def spread(values) -> dict[str, float]:
     """median, p99, max of ``values`` (NaN when there are none)."""
     a = np.asarray(values, float) if len(values) else np.array([math.nan])
     return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
-
-
-def pin_to_cores(role: str) -> None:
-    """Keep the policy process on a core of its own, the rest of a real-time run (the robot
-    server, the controller's command loop) on the others, where the machine has two cores or
-    more and lets us (Linux): the others' thousands of wake-ups a second must not interrupt an
-    update. (On this project's 2-core virtual machine updates take 3.4 ms alone and 9-19 ms in a
-    real-time run, pinned or not: the hypervisor's time, docs/design.md §Runtime.)"""
-    import os
-
-    if not hasattr(os, "sched_setaffinity") or os.environ.get("UPRIGHT_NO_PINNING"):
-        return
-    try:
-        cores = sorted(os.sched_getaffinity(0))
-        if len(cores) < 2:
-            return
-        os.sched_setaffinity(0, {cores[-1]} if role == "policy" else set(cores[:-1]))
-    except OSError:
-        pass
 
 
 class PolicyProcess:
@@ -132,7 +119,6 @@ def _serve_policy(mpc, conn) -> None:
     import signal as _signal
 
     _signal.signal(_signal.SIGINT, _signal.SIG_IGN)  # the controller's own process handles Ctrl-C
-    pin_to_cores("policy")
     while True:
         try:
             msg = conn.recv()
@@ -214,6 +200,8 @@ class Controller:
                 if msg.stamp <= newest or msg.seq <= self.last_state_seq:
                     self.stale_states += 1
                     continue
+                if self.last_state_local is not None:
+                    self.offset += CLOCK_SLEW * (now - self.last_state_local)
                 self.offset = min(self.offset, now - msg.stamp)
                 self.state = (msg.stamp, msg.arrays[0], msg.arrays[1], msg.flags)
                 self.last_state_seq, self.last_state_local = msg.seq, now
@@ -305,7 +293,7 @@ class Controller:
             self.mpc.set_goal(goal)
         stamp, q, v, _ = self.state
         self.mpc.send(stamp, np.r_[q, v, self.cmd.a])
-        return (due, now, stamp, (now - self.offset) - stamp)
+        return (due, now, stamp, max(0.0, (now - self.offset) - stamp))  # < 0: the leaky offset a little high
 
     def _result(self, busy):
         """The update in progress has its result: the plan takes effect (unless the watchdog has
@@ -327,7 +315,8 @@ class Controller:
         self.failures += res is None or not res.success
         self.misses += late
         if res is not None and self.log is not None:
-            self.log.write("/mpc/stats", stamp, _stats(stamp, res, wall, age, late, done - self.offset))
+            self.log.write("/mpc/stats", stamp, mpc_stats(stamp, res, wall, done - self.offset, stamp,
+                                                          state_age_ms=age * 1e3, deadline_missed=late))
             self.log.flush()
         return None
 
@@ -352,15 +341,6 @@ class Controller:
             self.stopping = signal.Signals(signum).name
             self.say(f"{self.stopping}: braking the robot to rest, then leaving")
 
-
-
-def _stats(t: float, res, wall: float, age: float, late: bool, applied_at: float) -> dict:
-    return {"t": t, "success": res.success, "status": res.status, "qp_iterations": res.qp_iterations, "cost": res.cost,
-            "slack_max": res.slack_max, "violation_max": res.violation_max, "linearise_ms": res.t_linearise * 1e3,
-            "assemble_ms": res.t_assemble * 1e3, "solve_ms": res.t_solve * 1e3,
-            "line_search_ms": res.t_line_search * 1e3, "total_ms": wall * 1e3, "applied_at": applied_at,
-            "planned_for": t, "resolves": res.resolves, "fallback": res.fallback, "state_age_ms": age * 1e3,
-            "deadline_missed": late}
 
 
 def connect(self) -> np.ndarray:

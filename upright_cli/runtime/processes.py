@@ -50,7 +50,6 @@ def serve(opt, driver: str, address: str, settings, keys: str | None = None, log
     from ..robot import goal_from_offset, shared_robot
     from ..scene import FoxgloveScene
     from ..sim.options import check_options
-    from .control import pin_to_cores
     from .drivers import DriverSetup, driver_class
     from .keys import server_keys
     from .server import RobotServer, echo_stale_states, server_summary, stop_on_signal
@@ -58,7 +57,6 @@ def serve(opt, driver: str, address: str, settings, keys: str | None = None, log
 
     check_options(opt)
     single_blas_thread()  # the loop's core is the one it runs on: no BLAS threads beside it
-    pin_to_cores("server")
     if opt.scenario:
         raise UprightError("option 'scenario': the robot server does not run scenarios yet (use the synchronous "
                            "`upright sim --scenario`)")
@@ -125,7 +123,7 @@ def control(opt, address: str, settings, keys: str | None = None, log_file: str 
     from ..mpc import MPC, load_config
     from ..robot import goal_from_offset, home_state, shared_robot
     from ..sim.options import check_options
-    from .control import Controller, PolicyProcess, ServerGone, connect, controller_summary, pin_to_cores
+    from .control import Controller, PolicyProcess, ServerGone, connect, controller_summary
     from .keys import controller_keys
     from .transport import ControllerSocket, parse_address
 
@@ -154,7 +152,6 @@ def control(opt, address: str, settings, keys: str | None = None, log_file: str 
         mpc.set_goal(goal_from_offset(robot, opt.goal, q0))
         mpc.warm_up(home_state(robot, q0))
     controller.mpc = policy = PolicyProcess(mpc)
-    pin_to_cores("controller")  # after the fork: the policy process pins itself
     failure = None
     with RunLogWriter(path, {"realtime": "controller"}) as log:
         controller.log = log

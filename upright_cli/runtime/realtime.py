@@ -10,6 +10,7 @@ sides' ``/runtime/events`` — and its summary is the synchronous run's plus a `
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import subprocess
@@ -20,6 +21,7 @@ from pathlib import Path
 
 from ..errors import UprightError
 from ..files import check_output_dir
+from ..lifetime import die_with_parent
 
 #: The controller's topics in the merged log; every other topic comes from the server.
 CONTROLLER_TOPICS = ("/mpc/stats", "/controller/command", "/runtime/events")
@@ -71,10 +73,11 @@ def run_realtime(opt, on_progress=None, write_to=None):
                        "--log-file", str(part["server"]), "--json", "--wait", "120"] + _args(opt, _SERVER)
     control_cmd = py + ["control", "--address", address, "--log-file", str(part["controller"]),
                         "--json"] + _args(opt, _CONTROL)
-    t_wall = time.perf_counter()
-    server = subprocess.Popen(server_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
-    controller = subprocess.Popen(control_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True,
-                                  stdin=subprocess.DEVNULL)
+    t_wall, cpu0 = time.perf_counter(), cpu_times()
+    own = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "env": env, "text": True,
+           "preexec_fn": functools.partial(die_with_parent, os.getpid()) if os.name == "posix" else None}
+    server = subprocess.Popen(server_cmd, **own)
+    controller = subprocess.Popen(control_cmd, stdin=subprocess.DEVNULL, **own)
     try:
         s_out, s_err = server.communicate(timeout=opt.duration + 180)
         c_out, c_err = controller.communicate(timeout=30)
@@ -93,7 +96,7 @@ def run_realtime(opt, on_progress=None, write_to=None):
             raise UprightError(f"the {name} of the real-time run failed (exit {proc.returncode}): {last[0]}")
     s_sum, c_sum = json.loads(s_out), json.loads(c_out)
     wall = time.perf_counter() - t_wall
-    summary = _summary(opt, final, s_sum, c_sum, wall)
+    summary = _summary(opt, final, s_sum, c_sum, machine_load(cpu0, cpu_times()), wall)
     merge_logs(part["server"], part["controller"], final, summary.as_dict(), opt)
     for p in part.values():
         p.unlink(missing_ok=True)
@@ -112,14 +115,38 @@ def _final_path(opt) -> Path:
     return run_log_file(opt, shared_robot(opt.robot).name, arr.name, cfg.mode)
 
 
-def _summary(opt, path, s, c, wall):
+def cpu_times() -> tuple[int, int, int] | None:
+    """(busy, steal, total) time of all the machine's cores so far [clock ticks], from
+    /proc/stat (Linux); None elsewhere."""
+    try:
+        with open("/proc/stat") as f:
+            fields = [int(x) for x in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    user, nice, system, idle, iowait, irq, softirq, steal = (fields + [0] * 8)[:8]
+    return user + nice + system + irq + softirq, steal, user + nice + system + idle + iowait + irq + softirq + steal
+
+
+def machine_load(before, after) -> dict | None:
+    """What the machine did while the run ran [% of all cores' time]: ``busy`` (any process of
+    ours or not) and ``steal`` (a virtual machine's time the hypervisor gave to others: on this
+    project's 2-core machines, what real timing suffers most from, docs/design.md §Runtime)."""
+    if before is None or after is None or after[2] <= before[2]:
+        return None
+    total = after[2] - before[2]
+    return {"busy_pct": 100.0 * (after[0] - before[0]) / total, "steal_pct": 100.0 * (after[1] - before[1]) / total}
+
+
+def _summary(opt, path, s, c, machine, command_s):
     from ..sim.summary import SimSummary
 
     d = s["driver"]
     warnings = []
     rt = dict(c["realtime"])
     rt["watchdog_stops"] = s["watchdog_stops"]
-    rt["server"] = {k: s[k] for k in ("ticks", "late_ticks", "states_sent", "commands", "clipped_commands", "dropped",
+    rt["machine"] = machine
+    rt["command_s"] = command_s  # wall time of the whole command, both processes' set-up included [s]
+    rt["server"] = {k: s[k] for k in ("ticks", "late_ticks", "max_lag_ms", "states_sent", "commands", "clipped_commands", "dropped",
                                       "resume_refused", "stale_injected", "events")}
     if c["failed_updates"]:
         warnings.append(f"{c['failed_updates']} of {c['updates']} policy updates failed (previous plan kept)")

@@ -3,7 +3,7 @@
 One thread, one tick every ``tick`` [s] (1 ms) of wall time, from the moment a controller
 takes over (robot time 0) for ``duration`` [s]:
 
-1. every message waiting is taken in (:meth:`RobotServer._take`): a HELLO from a new controller
+1. every message waiting is taken in (:meth:`RobotServer._take`, once a state period): a HELLO from a new controller
    is welcomed if none is active and refused if one is; a COMMAND from the active controller
    whose seq is newer than the last is *fresh*; anything else — another version or size,
    numbers that are not finite, an old seq, a peer that is not the active controller — is
@@ -23,7 +23,9 @@ takes over (robot time 0) for ``duration`` [s]:
    the hypervisor's time too);
 4. every 10 ms the state, the command held and the driver's own records are logged.
 
-A tick that runs more than a state period late is counted (``late_ticks``); the loop catches up. At the end the active
+A tick that runs more than a state period late is counted (``late_ticks``); the loop catches up,
+never skipping a tick, so a simulated robot on a loaded machine runs behind the wall clock for a
+while (the largest lag is ``max_lag_ms``). At the end the active
 controller gets STOP and the summary is logged (and printed with ``--json``).
 """
 
@@ -69,6 +71,7 @@ class ServerStats:
 
     ticks: int = 0
     late_ticks: int = 0
+    max_lag_ms: float = 0.0  # the robot clock's largest lag behind the wall clock [ms]
     states_sent: int = 0
     commands: int = 0  # fresh commands taken
     clipped_commands: int = 0
@@ -253,10 +256,12 @@ class RobotServer:
                 due = t0 + (k + state_every - 1) * s.tick
                 while (wait := due - time.monotonic()) > 0:
                     time.sleep(wait)
-            if t0 + k * s.tick - time.monotonic() < -s.tick * state_every:
-                stats.late_ticks += 1
             now = time.monotonic() - t0
-            self._take(now)
+            if k * s.tick - now < -s.tick * state_every:
+                stats.late_ticks += 1
+            if k % state_every == 0:  # messages once a burst: a command waits at most a state period
+                stats.max_lag_ms = max(stats.max_lag_ms, (now - (k + state_every - 1) * s.tick) * 1e3)
+                self._take(now)
             v = self._velocity(now)
             self.a_held = (v - self.v_held) / s.tick
             self.v_held = np.array(v, dtype=float)

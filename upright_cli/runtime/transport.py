@@ -169,6 +169,8 @@ class ServerSocket:
         more or fewer than one frame yields its first frame joined (and fails to decode)."""
         import zmq
 
+        if not self.sock.getsockopt(zmq.EVENTS) & zmq.POLLIN:  # cheaper than a raised zmq.Again
+            return None
         try:
             parts = self.sock.recv_multipart(zmq.NOBLOCK)
         except zmq.Again:
@@ -212,6 +214,8 @@ class ControllerSocket:
     def receive(self) -> bytes | None:
         import zmq
 
+        if not self.sock.getsockopt(zmq.EVENTS) & zmq.POLLIN:
+            return None
         try:
             return b"".join(self.sock.recv_multipart(zmq.NOBLOCK))
         except zmq.Again:

@@ -362,7 +362,7 @@ def jerk_from_plan(plan, t: float, nq: int) -> np.ndarray | None:
     None (brake) once the plan has run out."""
     if plan is None:
         return np.zeros(nq)
-    return plan.command(t)[0] if plan.covers(t) else None
+    return plan.jerk(t) if plan.covers(t) else None
 
 
 def _jerks(plans, taus: np.ndarray, nq: int) -> tuple[np.ndarray, np.ndarray]:
@@ -388,19 +388,20 @@ def _log_control_step(log, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall, apply
     """Log the state at a control step; ``err`` are the object errors the loop has just
     computed for this very state, ``t_plan`` the time the update planned from [s] (t, or
     later with latency compensation)."""
-    from scipy.spatial.transform import Rotation
-
-    from ..log import frame_transform
+    from .world import log_truth
 
     log.write("/robot/state", t, {"t": t, "q": q, "v": v, "a": a_cmd})
-    log.write("/ee/pose", t, frame_transform(t, "world", "tray_measured", r_ew_w, Rotation.from_matrix(C_we).as_quat()))
-    for n, (r, quat) in world.object_poses().items():
-        log.write("/objects/pose", t, frame_transform(t, "world", n, r, quat))
-    log.write("/objects/error", t, {"t": t, "error_m": err, "dropped": sorted(dropped)})
-    log.write("/mpc/stats", t, {"t": t, "success": res.success, "status": res.status, "qp_iterations": res.qp_iterations,
-                                "cost": res.cost, "slack_max": res.slack_max, "violation_max": res.violation_max,
-                                "linearise_ms": res.t_linearise * 1e3, "assemble_ms": res.t_assemble * 1e3,
-                                "solve_ms": res.t_solve * 1e3, "line_search_ms": res.t_line_search * 1e3,
-                                "total_ms": wall * 1e3, "applied_at": apply_at,
-                                "planned_for": t_plan, "resolves": res.resolves, "fallback": res.fallback})
+    log_truth(log, t, world, r_ew_w, C_we, err, dropped)
+    log.write("/mpc/stats", t, mpc_stats(t, res, wall, apply_at, t_plan))
     log.flush()
+
+
+def mpc_stats(t: float, res, wall: float, applied_at: float, planned_for: float, **extra) -> dict:
+    """The ``/mpc/stats`` message of the update at time t [s] (its UpdateResult ``res``, its
+    compute time ``wall`` [s], when its plan took effect and the time it planned from [s]);
+    ``extra``: fields of a real-time run's controller (state_age_ms, deadline_missed)."""
+    return {"t": t, "success": res.success, "status": res.status, "qp_iterations": res.qp_iterations, "cost": res.cost,
+            "slack_max": res.slack_max, "violation_max": res.violation_max, "linearise_ms": res.t_linearise * 1e3,
+            "assemble_ms": res.t_assemble * 1e3, "solve_ms": res.t_solve * 1e3,
+            "line_search_ms": res.t_line_search * 1e3, "total_ms": wall * 1e3, "applied_at": applied_at,
+            "planned_for": planned_for, "resolves": res.resolves, "fallback": res.fallback} | extra

@@ -16,7 +16,7 @@ import numpy as np
 from ...disturbances import draw_body_errors, measured_vibration
 from ...sim.metrics import ObjectMetrics
 from ...sim.servo import ServoReferences
-from ...sim.world import World, simulated_friction
+from ...sim.world import World, log_truth, simulated_friction
 from .base import Driver, DriverSetup
 
 
@@ -67,15 +67,7 @@ class PyBulletDriver(Driver):
         self.metrics.measure(t + h, self.r_ew_w, self.C_we, world.com_positions())
 
     def record(self, log, t: float) -> None:
-        from scipy.spatial.transform import Rotation
-
-        from ...log import frame_transform
-
-        log.write("/ee/pose", t, frame_transform(t, "world", "tray_measured", self.r_ew_w,
-                                                 Rotation.from_matrix(self.C_we).as_quat()))
-        for n, (r, quat) in self.world.object_poses().items():
-            log.write("/objects/pose", t, frame_transform(t, "world", n, r, quat))
-        log.write("/objects/error", t, {"t": t, "error_m": self.metrics.err, "dropped": sorted(self.metrics.dropped)})
+        log_truth(log, t, self.world, self.r_ew_w, self.C_we, self.metrics.err, self.metrics.dropped)
 
     def tray_position(self) -> np.ndarray:
         """r_ew_w (3,) [m] of the tray now."""
