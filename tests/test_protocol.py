@@ -42,6 +42,15 @@ def test_every_bad_message_is_refused_with_its_reason():
     assert _bad(bytes(stamp)) == "non_finite"
 
 
+def test_a_goal_has_three_numbers_whatever_the_robot():
+    g = np.array([1.0, -0.5, 0.25])
+    for nq in (6, 9, None):
+        msg = P.decode(P.encode(P.Kind.GOAL, 3, 0.0, g), nq)
+        assert msg.kind == P.Kind.GOAL and np.array_equal(msg.arrays[0], g)
+    assert _bad(P.encode(P.Kind.GOAL, 3, 0.0, np.zeros(9))) == "size"  # a joint vector is not a goal
+    assert _bad(P.encode(P.Kind.GOAL, 3, 0.0, np.array([1.0, math.nan, 0.0]))) == "non_finite"
+
+
 def test_a_bad_message_survives_pickling():
     import pickle
 

@@ -248,3 +248,29 @@ def test_sim_realtime_writes_one_log_of_both_sides_and_the_report_keeps_it_apart
     row = rep.runs.iloc[0]
     assert row["config"] == "default real time"
     assert row["deadline_miss_pct"] == pytest.approx(100 * rt["deadline_misses"] / rt["updates"])
+
+
+def test_a_goal_message_moves_the_running_controller_s_goal(tmp_path, address):
+    robot = shared_robot()
+    r = subprocess.run(UPRIGHT + ["goal", "1,0,0", "--address", address, "--timeout", "0.3"], capture_output=True,
+                       text=True)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "no robot server answered" in r.stderr
+    r = subprocess.run(UPRIGHT + ["goal", "1,0,nan", "--address", address], capture_output=True, text=True)
+    assert r.returncode == 2 and "DX,DY,DZ" in r.stderr and "Traceback" not in r.stderr
+    server = _server(tmp_path, address, 8)
+    control = _control(tmp_path, address, "--goal", "0,0,0")  # told to stay where it is
+    for _ in range(300):  # refused until the controller is active
+        r = subprocess.run(UPRIGHT + ["goal", "1,0,0", "--address", address], capture_output=True, text=True)
+        if r.returncode == 0:
+            break
+        assert "no active controller" in r.stderr or "no robot server answered" in r.stderr, r.stderr
+        time.sleep(0.1)
+    assert r.returncode == 0, r.stderr
+    rc_s, s, err_s = _summary(server)
+    rc_c, c, err_c = _summary(control, 30)
+    assert rc_s == 0 and rc_c == 0 and s["goals"] == 1, (err_s, err_c)
+    ev = read_run(c["log"]).frame("/runtime/events")
+    assert list(ev.loc[ev["event"] == "goal", "detail"]) == ["1,0,0 from message"]
+    q = _joints(read_run(s["log"]).frame("/robot/state"), "q")
+    start, end = robot.ee_pose(q[0])[0], robot.ee_pose(q[-1])[0]
+    assert end[0] - start[0] > 0.5 and abs(end[1] - start[1]) < 0.1  # on its way to 1 m along x

@@ -662,11 +662,15 @@ def campaign(file, out, jobs, dry_run, engine, address):
             counts = {"done": 0, "failed": 0, "skipped": 0}
             slots = {"n": jobs or os.cpu_count() or 1}  # runs at once: the pool's, or Ray's CPUs
 
+            waiting = {r.run_id: r.options.realtime for r in runs}  # real-time runs go one at a time, last
+
             def on_outcome(o):
                 counts[o.status] += 1
-                left = len(runs) - sum(counts.values())
+                waiting.pop(o.run_id, None)
+                n_rt = sum(waiting.values())
+                running = min(slots["n"], len(waiting) - n_rt) or min(1, n_rt)
                 bar.label = (f"campaign {spec.name} ({counts['done']} done, {counts['failed']} failed, "
-                             f"{min(slots['n'], left)} running)")
+                             f"{running} running)")
                 bar.update(1)
 
             def on_started(seconds, cpus):
@@ -834,7 +838,8 @@ def control(address, keys, command_rate, log_file, as_json, **options):
 
     Connects to `upright robot-server` at --address, updates its policy every --control-period seconds
     from the newest state and streams velocity commands at --command-rate. A line `dx,dy,dz` on
-    stdin changes the goal while it runs. Exits 0 when the server ends its run, 130 after
+    stdin (or `upright goal DX,DY,DZ` from anywhere that may reach the server) changes the
+    goal while it runs. Exits 0 when the server ends its run, 130 after
     Ctrl-C (the robot braked to rest first), 2 if the server stops answering.
     """
     from .runtime.control import ControlSettings
@@ -843,20 +848,15 @@ def control(address, keys, command_rate, log_file, as_json, **options):
 
     goal = OPTIONS["goal"]
 
-    def goals():
+    def goals():  # parsed here, checked against --goal's bounds by the controller (as a GOAL message's)
         for line in sys.stdin:
             text = line.strip()
             if not text:
                 continue
             try:
-                g = goal.parse(text)
-                problem = goal.problem(g)
+                yield goal.parse(text)
             except (ValueError, TypeError) as exc:
-                problem = str(exc)
-            if problem:
-                _echo(f"control: goal {text!r} ignored: {problem}", err=True)
-                continue
-            yield g
+                _echo(f"control: goal {text!r} ignored: {exc}", err=True)
 
     settings = ControlSettings(period=options["control_period"], command_rate=command_rate)
     summary = run_control(SimOptions(**options), _address(address), settings, keys, log_file,
@@ -870,6 +870,33 @@ def control(address, keys, command_rate, log_file, as_json, **options):
               f"age p99 {rt['state_age_ms']['p99']:.2f} ms; command gaps p99 {rt['command_gaps_ms']['p99']:.2f} ms")
     if summary["end"] == "interrupted":
         raise click.exceptions.Exit(130)
+
+
+@main.command("goal")
+@click.argument("offset", metavar="DX,DY,DZ")
+@ADDRESS_OPTION
+@KEYS_OPTION
+@click.option("--timeout", default=2.0, show_default=True, type=click.FloatRange(0.1, 60.0),
+              help="How long to wait for the robot server's answer [s].")
+@translate_errors
+def goal(offset, address, keys, timeout):
+    """Give the running controller a new goal: the end effector's offset DX,DY,DZ [m, world
+    frame] from where it was when the controller took over (as `upright control --goal`).
+
+    Sent to the robot server at --address, which passes it to its active controller. Exits 0
+    once the server has passed it on, 2 if no controller is active or no server answers.
+    """
+    from .runtime.client import send_goal
+
+    option = OPTIONS["goal"]
+    try:
+        g = option.parse(offset)
+    except (ValueError, TypeError) as exc:
+        raise click.BadParameter(str(exc), param_hint="'DX,DY,DZ'") from None
+    if (problem := option.problem(g)) is not None:
+        raise click.BadParameter(problem, param_hint="'DX,DY,DZ'")
+    send_goal(_address(address), g, keys, timeout)
+    _echo(f"goal offset {','.join(f'{x:g}' for x in g)} passed to the controller at {_address(address)}")
 
 
 @main.command()

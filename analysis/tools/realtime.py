@@ -59,14 +59,17 @@ def kill_trial(cell: str, at: float, out: str, seed: int) -> dict:
     arrangement, mode = cell.split(":")
     address = f"127.0.0.1:{free_port()}"
     py = [sys.executable, "-m", "upright_cli.cli"]
-    common = ["--address", address, "--arrangement", arrangement, "--out", out, "--seed", str(seed)]
+    common = ["--address", address, "--arrangement", arrangement, "--out", out]
     server = subprocess.Popen(py + ["robot-server", "--driver", "pybullet", "--duration", f"{at + 4:g}", "--json",
-                                    *common], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                    "--seed", str(seed), *common], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True)
     control = subprocess.Popen(py + ["control", "--constraints", mode, *common], stdin=subprocess.DEVNULL,
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     for line in server.stderr:  # the run begins when the controller takes over
         if "took over" in line:
             break
+    else:
+        raise SystemExit(f"the robot server ended before a controller took over (exit {server.wait()})")
     time.sleep(at)
     control.send_signal(signal.SIGKILL)
     control.wait(10)

@@ -163,6 +163,7 @@ class Controller:
         self.tau = 0.0  # robot time the commands have been integrated to [s]
         self.stopping: str | None = None  # a signal's name: brake, then leave
         self.pending_goal: np.ndarray | None = None
+        self.q0 = robot.home  # where the robot was when this controller took over (goals are offsets from it)
         # what the run measures
         self.updates: list[tuple[float, float]] = []  # (robot time, wall time [s]) of every update
         self.failures = self.misses = self.stale_states = self.commands_sent = self.resets = 0
@@ -193,6 +194,9 @@ class Controller:
                 continue
             if msg.kind == P.Kind.STOP:
                 return False
+            if msg.kind == P.Kind.GOAL:
+                self.set_goal_offset(tuple(float(x) for x in msg.arrays[0]), "message")
+                continue
             if msg.kind != P.Kind.STATE:
                 continue
             with self.lock:
@@ -235,6 +239,7 @@ class Controller:
         """Command the robot until the server stops (``"stopped"``), a signal brakes it to rest
         (``"interrupted"``); raises :class:`ServerGone` when the server goes silent."""
         t_start = time.monotonic()
+        self.q0 = np.asarray(q0, float)
         self.cmd = Commands(q0, self.robot.limits, H)
         while self.state is None:  # the first state fixes the clock
             if time.monotonic() - t_start > self.s.server_timeout:
@@ -331,10 +336,27 @@ class Controller:
             self.log.write("/controller/command", tau, {"t": tau, "v": v, "a": a, "braking": bool(braking)})
         return v
 
-    def set_goal(self, r_dw_w: np.ndarray) -> None:
-        """A new goal (3,) [m, world], taken by the next update."""
+    def set_goal_offset(self, offset: tuple[float, float, float], source: str) -> bool:
+        """A new goal for the EE, as an offset (3,) [m, world] from where it was when this
+        controller took over (``--goal``'s meaning), taken by the next update; ``source``
+        (``stdin``, ``message``) is logged with it. False (and a line saying why) when the
+        offset is outside ``--goal``'s bounds."""
+        from ..robot import goal_from_offset
+        from ..sim.options import OPTIONS
+
+        text = ",".join(f"{x:g}" for x in offset)
+        problem = OPTIONS["goal"].problem(offset)
+        if problem:
+            self.say(f"goal {text} from {source} ignored: {problem}")
+            return False
         with self.lock:
-            self.pending_goal = np.asarray(r_dw_w, float)
+            self.pending_goal = goal_from_offset(self.robot, offset, self.q0)
+        self.say(f"new goal offset {text} (from {source})")
+        if self.log is not None:
+            t = self.robot_now() if math.isfinite(self.offset) else 0.0
+            self.log.write("/runtime/events", t, {"t": t, "source": "controller", "event": "goal",
+                                                  "detail": f"{text} from {source}"})
+        return True
 
     def on_signal(self, signum, frame) -> None:
         if self.stopping is None:

@@ -164,8 +164,7 @@ def control(opt, address: str, settings, keys: str | None = None, log_file: str 
         if goals is not None:
             def read_goals():
                 for g in goals:
-                    controller.set_goal(goal_from_offset(robot, g, q0))
-                    controller.say(f"new goal offset {','.join(f'{x:g}' for x in g)}")
+                    controller.set_goal_offset(g, "stdin")
             threading.Thread(target=read_goals, name="upright-goals", daemon=True).start()
         saved = _signals(controller.on_signal)
         try:

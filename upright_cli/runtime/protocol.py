@@ -23,6 +23,11 @@ Kinds and their payloads (nq: the robot's joint count, in the header):
   the next command; stamp: the robot time the controller sent it for.
 - ``BYE`` (controller → server): the controller leaves (after braking to rest).
 - ``STOP`` (server → controller): the server ends its run; the controller exits 0.
+- ``GOAL`` (any peer → server → the active controller): g (3): the end effector's new goal, as
+  an offset [m, world frame] from where it was when the controller took over (``--goal``'s
+  meaning). The server forwards it to the active controller and answers the sender with the
+  same GOAL, or REFUSED (:attr:`Refusal.NO_CONTROLLER`) when no controller is active. Its
+  header's nq is 3, whatever the robot's.
 
 A message whose magic, version, kind or size is wrong, or whose numbers are not finite, is
 refused by :func:`decode` (:class:`BadMessage`, with the reason a receiver counts it under).
@@ -58,6 +63,7 @@ class Kind(enum.IntEnum):
     COMMAND = 5
     BYE = 6
     STOP = 7
+    GOAL = 8
 
 
 class Refusal(enum.IntEnum):
@@ -65,10 +71,14 @@ class Refusal(enum.IntEnum):
 
     BUSY = 1  # another controller is active
     ROBOT = 2  # the controller's robot is not the server's (joint count or names)
+    NO_CONTROLLER = 3  # a GOAL came and no controller is active to take it
 
 
 #: How many arrays of nq numbers each kind carries.
-ARRAYS = {Kind.HELLO: 0, Kind.WELCOME: 1, Kind.REFUSED: 0, Kind.STATE: 2, Kind.COMMAND: 1, Kind.BYE: 0, Kind.STOP: 0}
+ARRAYS = {Kind.HELLO: 0, Kind.WELCOME: 1, Kind.REFUSED: 0, Kind.STATE: 2, Kind.COMMAND: 1, Kind.BYE: 0, Kind.STOP: 0,
+          Kind.GOAL: 1}
+#: Kinds whose arrays have a fixed length instead of the robot's nq.
+WIDTH = {Kind.GOAL: 3}
 
 
 class BadMessage(UprightError):
@@ -126,7 +136,10 @@ def decode(buf: bytes, nq: int | None = None) -> Message:
         kind = Kind(kind)
     except ValueError:
         raise BadMessage("kind", f"unknown message kind {kind}") from None
-    if nq is not None and ARRAYS[kind] and n != nq:
+    if kind in WIDTH:
+        if n != WIDTH[kind]:
+            raise BadMessage("size", f"{kind.name} of {n} numbers, expected {WIDTH[kind]}")
+    elif nq is not None and ARRAYS[kind] and n != nq:
         raise BadMessage("size", f"{kind.name} for {n} joints, the robot has {nq}")
     want = HEADER.size + 8 * n * ARRAYS[kind]
     if len(buf) != want:

@@ -5,7 +5,8 @@ takes over (robot time 0) for ``duration`` [s]:
 
 1. every message waiting is taken in (:meth:`RobotServer._take`, once a state period): a HELLO from a new controller
    is welcomed if none is active and refused if one is; a COMMAND from the active controller
-   whose seq is newer than the last is *fresh*; anything else — another version or size,
+   whose seq is newer than the last is *fresh*; a GOAL from any peer is forwarded to the active
+   controller (:func:`_goal`); anything else — another version or size,
    numbers that are not finite, an old seq, a peer that is not the active controller — is
    dropped and counted under its reason, and never moves the robot;
 2. the velocity to hold (:meth:`RobotServer._velocity`): the latest fresh command clipped to
@@ -34,6 +35,7 @@ from __future__ import annotations
 import signal
 import sys
 import time
+from collections import deque
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -80,6 +82,7 @@ class ServerStats:
     resume_refused: int = 0
     stale_injected: int = 0  # stale states sent on purpose (--echo-stale)
     controllers: int = 0  # controllers welcomed
+    goals: int = 0  # new goals forwarded to the controller
     dropped: dict[str, int] = field(default_factory=dict)  # messages dropped, by reason
     events: list[dict] = field(default_factory=list)  # watchdog stops: when they fired, how long and far they braked
 
@@ -103,7 +106,8 @@ class RobotServer:
         self.last_seq = 0
         self.last_fresh = -np.inf  # wall time [s, since t0] of the last fresh command (-inf: none yet)
         self.last_heard = -np.inf
-        self.v_cmd = np.zeros(self.nq)  # the latest fresh command, clipped
+        self.v_cmd = np.zeros(self.nq)  # the fresh command in force, clipped
+        self.pending: deque[tuple[float, np.ndarray]] = deque()  # fresh commands not yet due: (robot time, v)
         self.v_held = np.zeros(self.nq)  # what the driver holds now
         self.a_held = np.zeros(self.nq)  # its rate of change over the last tick [per s]
         self.brake: Commands | None = None  # the watchdog's braking, while it brakes
@@ -131,6 +135,8 @@ class RobotServer:
                 continue
             if msg.kind == P.Kind.HELLO:
                 _hello(self, peer, msg, now)
+            elif msg.kind == P.Kind.GOAL:
+                _goal(self, peer, msg)
             elif peer != self.active:
                 self._drop("not_active")
             elif msg.kind == P.Kind.COMMAND:
@@ -138,17 +144,22 @@ class RobotServer:
                     self._drop("stale")
                     continue
                 self.last_seq, self.last_heard = msg.seq, now
-                self._command(msg.arrays[0], now)
+                self._command(msg.arrays[0], now, msg.stamp)
             elif msg.kind == P.Kind.BYE:
                 self.say(f"t={self.t:.3f} s: the controller left")
                 self.active, self.last_fresh = None, -np.inf
+                self.pending.clear()
                 self._start_braking("left")
             else:
                 self._drop("kind")
 
-    def _command(self, v: np.ndarray, now: float) -> None:
-        """A fresh command: clipped to the limits; after a watchdog stop it takes over only near
-        the velocity held."""
+    def _command(self, v: np.ndarray, now: float, stamp: float) -> None:
+        """A fresh command, sent for robot time ``stamp`` [s] and received at ``now`` [s of wall
+        time since the start]: clipped to the limits; after a watchdog stop it takes over only
+        near the velocity held. It is held from robot time min(stamp, now): at once on a robot
+        that keeps up with the wall clock; on a simulated one that fell behind it, when the
+        simulation reaches the time it was sent for, so that catching up replays the commands
+        as the controller timed them instead of holding the newest over the past."""
         q, _ = self.driver.read()
         clipped = np.clip(v, -self.lim.v_max, self.lim.v_max)
         clipped = np.where(((q >= self.lim.q_max) & (clipped > 0)) | ((q <= self.lim.q_min) & (clipped < 0)), 0.0, clipped)
@@ -166,7 +177,8 @@ class RobotServer:
                 self.stats.resume_refused += 1
                 return
             self._end_braking("commands returned")
-        self.v_cmd, self.last_fresh = clipped, now
+        self.pending.append((min(stamp, now), clipped))
+        self.last_fresh = now
         self.stats.commands += 1
 
     def _start_braking(self, why: str) -> None:
@@ -209,6 +221,8 @@ class RobotServer:
 
     def _velocity(self, now: float) -> np.ndarray:
         """The velocity (nq,) to hold for the next tick."""
+        while self.pending and self.pending[0][0] <= self.t + 1e-9:
+            self.v_cmd = self.pending.popleft()[1]
         if self.brake is None and np.isfinite(self.last_fresh) and now - self.last_fresh > self.s.watchdog:
             self._start_braking("watchdog")
         if self.brake is None and self.stopping is not None:
@@ -310,6 +324,22 @@ def _hello(self, peer: bytes, msg: P.Message, now: float) -> None:
     self.stats.controllers += 1
     self.say(f"t={self.t:.3f} s: controller {self.stats.controllers} took over")
     self._send(peer, P.Kind.WELCOME, self.driver.read()[0], flags=self.digest)
+
+def _goal(self, peer: bytes, msg: P.Message) -> None:
+    """A new goal from any peer (a goal client, or the controller's own user): forwarded to the
+    active controller and echoed to the sender, or refused when no controller is active."""
+    if self.active is None:
+        self._drop("no_controller")
+        self.sock.send(peer, P.encode(P.Kind.REFUSED, 0, self.t, flags=P.Refusal.NO_CONTROLLER, nq=self.nq))
+        return
+    self.stats.goals += 1
+    g = ",".join(f"{x:g}" for x in msg.arrays[0])
+    self.say(f"t={self.t:.3f} s: new goal offset {g} for the controller")
+    self._event("goal", g)
+    self._send(self.active, P.Kind.GOAL, msg.arrays[0])
+    if peer != self.active:
+        self._send(peer, P.Kind.GOAL, msg.arrays[0])
+
 
 def _record(self) -> None:
     if self.log is None:
