@@ -8,7 +8,8 @@ arch:robust``), at goal (2, 0, -0.25). Each is run once synchronously and ``--tr
 real time (`upright sim --realtime`), one run at a time, nothing else of ours running; every
 real-time trial records the machine's busy and steal time over the run (``realtime.machine`` of
 its summary), because on a shared virtual machine that, not the controller, moves the numbers.
-Prints a Markdown table (one row per run) and writes it as CSV.
+Prints a Markdown table (one row per run) and writes it as CSV (``--append``: after the rows
+already there), each row labelled with its set's start time.
 
     python analysis/tools/realtime.py --kill 3.0 [--trials 3] [CELL ...]
 
@@ -102,14 +103,16 @@ def main() -> None:
     ap.add_argument("--out", default="runs/realtime_bench")
     ap.add_argument("--csv", default=None, help="default: analysis/realtime/trials.csv (kills.csv with --kill)")
     ap.add_argument("--kill", type=float, default=None, help="SIGKILL the controller this many seconds in")
+    ap.add_argument("--append", action="store_true", help="add the rows to the CSV's instead of replacing them")
     a = ap.parse_args()
+    started = time.strftime("%H:%M UTC", time.gmtime())
     rows = []
     if a.kill is not None:
         for cell in a.cells:
             for trial in range(a.trials):
                 rows.append(kill_trial(cell, a.kill, a.out, trial))
                 print(rows[-1], file=sys.stderr, flush=True)
-        return _write(pd.DataFrame(rows), a.csv or "analysis/realtime/kills.csv")
+        return _write(pd.DataFrame(rows), a.csv or "analysis/realtime/kills.csv", started, a.append)
     for cell in a.cells:
         arrangement, mode = cell.split(":")
         for kind, trials in (("sync", 1), ("realtime", a.trials)):
@@ -122,11 +125,16 @@ def main() -> None:
                 print(f"{cell} {kind} {trial}: {r['error_mm']:.2f} mm, {r['goal_distance_m']:.3f} m, "
                       f"misses {r['misses_pct']:.1f} %, age p99 {r['state_age_p99_ms']:.1f} ms, "
                       f"steal {r['steal_pct']:.0f} %", file=sys.stderr, flush=True)
-    _write(pd.DataFrame(rows), a.csv or "analysis/realtime/trials.csv")
+    _write(pd.DataFrame(rows), a.csv or "analysis/realtime/trials.csv", started, a.append)
 
 
-def _write(df: pd.DataFrame, path: str) -> None:
+def _write(df: pd.DataFrame, path: str, started: str, append: bool) -> None:
+    """The rows, labelled with the set's start time (UTC), to ``path`` (after its rows with
+    ``append``) and as Markdown to stdout."""
+    df.insert(0, "set", started)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
+    if append and Path(path).exists():
+        df = pd.concat([pd.read_csv(path), df])
     df.to_csv(path, index=False, float_format="%.4g")
     print(markdown(df))
 

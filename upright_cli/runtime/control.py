@@ -162,7 +162,7 @@ class Controller:
         self.cmd: Commands | None = None
         self.tau = 0.0  # robot time the commands have been integrated to [s]
         self.stopping: str | None = None  # a signal's name: brake, then leave
-        self.pending_goal: np.ndarray | None = None
+        self.pending_goal: tuple[np.ndarray, str] | None = None  # r_dw_w (3,) [m] and what it was given as
         self.q0 = robot.home  # where the robot was when this controller took over (goals are offsets from it)
         # what the run measures
         self.updates: list[tuple[float, float]] = []  # (robot time, wall time [s]) of every update
@@ -195,7 +195,7 @@ class Controller:
             if msg.kind == P.Kind.STOP:
                 return False
             if msg.kind == P.Kind.GOAL:
-                self.set_goal_offset(tuple(float(x) for x in msg.arrays[0]), "message")
+                set_goal_offset(self, tuple(float(x) for x in msg.arrays[0]), "message")
                 continue
             if msg.kind != P.Kind.STATE:
                 continue
@@ -295,7 +295,10 @@ class Controller:
         with self.lock:
             goal, self.pending_goal = self.pending_goal, None
         if goal is not None:
-            self.mpc.set_goal(goal)
+            self.mpc.set_goal(goal[0])
+            if self.log is not None:
+                t = now - self.offset
+                self.log.write("/runtime/events", t, {"t": t, "source": "controller", "event": "goal", "detail": goal[1]})
         stamp, q, v, _ = self.state
         self.mpc.send(stamp, np.r_[q, v, self.cmd.a])
         return (due, now, stamp, max(0.0, (now - self.offset) - stamp))  # < 0: the leaky offset a little high
@@ -336,33 +339,30 @@ class Controller:
             self.log.write("/controller/command", tau, {"t": tau, "v": v, "a": a, "braking": bool(braking)})
         return v
 
-    def set_goal_offset(self, offset: tuple[float, float, float], source: str) -> bool:
-        """A new goal for the EE, as an offset (3,) [m, world] from where it was when this
-        controller took over (``--goal``'s meaning), taken by the next update; ``source``
-        (``stdin``, ``message``) is logged with it. False (and a line saying why) when the
-        offset is outside ``--goal``'s bounds."""
-        from ..robot import goal_from_offset
-        from ..sim.options import OPTIONS
-
-        text = ",".join(f"{x:g}" for x in offset)
-        problem = OPTIONS["goal"].problem(offset)
-        if problem:
-            self.say(f"goal {text} from {source} ignored: {problem}")
-            return False
-        with self.lock:
-            self.pending_goal = goal_from_offset(self.robot, offset, self.q0)
-        self.say(f"new goal offset {text} (from {source})")
-        if self.log is not None:
-            t = self.robot_now() if math.isfinite(self.offset) else 0.0
-            self.log.write("/runtime/events", t, {"t": t, "source": "controller", "event": "goal",
-                                                  "detail": f"{text} from {source}"})
-        return True
-
     def on_signal(self, signum, frame) -> None:
         if self.stopping is None:
             self.stopping = signal.Signals(signum).name
             self.say(f"{self.stopping}: braking the robot to rest, then leaving")
 
+
+
+def set_goal_offset(self, offset: tuple[float, float, float], source: str) -> bool:
+    """A new goal for the EE, as an offset (3,) [m, world] from where it was when this
+    controller took over (``--goal``'s meaning), taken by the next update; ``source``
+    (``stdin``, ``message``) is logged with it. False (and a line saying why) when the
+    offset is outside ``--goal``'s bounds."""
+    from ..robot import goal_from_offset
+    from ..sim.options import OPTIONS
+
+    text = ",".join(f"{x:g}" for x in offset)
+    problem = OPTIONS["goal"].problem(offset)
+    if problem:
+        self.say(f"goal {text} from {source} ignored: {problem}")
+        return False
+    with self.lock:  # (stdin's goals come from a thread of their own; the loop logs the goal when it takes it)
+        self.pending_goal = (goal_from_offset(self.robot, offset, self.q0), f"{text} from {source}")
+    self.say(f"new goal offset {text} (from {source})")
+    return True
 
 
 def connect(self) -> np.ndarray:

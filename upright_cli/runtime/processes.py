@@ -123,7 +123,7 @@ def control(opt, address: str, settings, keys: str | None = None, log_file: str 
     from ..mpc import MPC, load_config
     from ..robot import goal_from_offset, home_state, shared_robot
     from ..sim.options import check_options
-    from .control import Controller, PolicyProcess, ServerGone, connect, controller_summary
+    from .control import Controller, PolicyProcess, ServerGone, connect, controller_summary, set_goal_offset
     from .keys import controller_keys
     from .transport import ControllerSocket, parse_address
 
@@ -164,7 +164,7 @@ def control(opt, address: str, settings, keys: str | None = None, log_file: str 
         if goals is not None:
             def read_goals():
                 for g in goals:
-                    controller.set_goal_offset(g, "stdin")
+                    set_goal_offset(controller, g, "stdin")
             threading.Thread(target=read_goals, name="upright-goals", daemon=True).start()
         saved = _signals(controller.on_signal)
         try:

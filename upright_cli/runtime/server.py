@@ -196,21 +196,9 @@ class RobotServer:
                      "joint to rest")
         self._event("braking", why)
 
-    def _braked(self, ended: str) -> None:
-        """Record a braking that ended (``ended``: at rest, or why not): when it began, why, how long
-        it took [s], how far each joint and (a simulated robot's) the tray travelled meanwhile."""
-        b = self.brake_from
-        q, _ = self.driver.read()
-        tray = getattr(self.driver, "tray_position", None)
-        self.stats.events.append({
-            "t": b["t"], "why": b["why"], "ended": ended, "braking_s": self.t - b["t"],
-            "joint_travel": np.abs(q - b["q"]).tolist(),
-            "tray_travel_m": float(np.linalg.norm(tray() - b["tray"])) if tray else None})
-        b["recorded"] = True
-
     def _end_braking(self, why: str) -> None:
         if not self.brake_from.get("recorded"):
-            self._braked(why)
+            _braked(self, why)
         self.say(f"t={self.t:.3f} s: braking ended ({why}) after {self.t - self.brake_from['t']:.3f} s")
         self._event("braking_ended", why)
         self.brake = self.brake_from = None
@@ -235,7 +223,7 @@ class RobotServer:
                 self.brake.v[:] = 0.0
                 self.brake.a[:] = 0.0
                 self.say(f"t={self.t:.3f} s: robot at rest after braking {self.t - self.brake_from['t']:.3f} s")
-                self._braked("at rest")
+                _braked(self, "at rest")
                 self._event("at_rest", self.brake_from["why"])
             self.v_cmd = np.zeros(self.nq)
             return self.brake.v
@@ -324,6 +312,19 @@ def _hello(self, peer: bytes, msg: P.Message, now: float) -> None:
     self.stats.controllers += 1
     self.say(f"t={self.t:.3f} s: controller {self.stats.controllers} took over")
     self._send(peer, P.Kind.WELCOME, self.driver.read()[0], flags=self.digest)
+
+def _braked(self, ended: str) -> None:
+    """Record a braking that ended (``ended``: at rest, or why not): when it began, why, how long
+    it took [s], how far each joint and (a simulated robot's) the tray travelled meanwhile."""
+    b = self.brake_from
+    q, _ = self.driver.read()
+    tray = getattr(self.driver, "tray_position", None)
+    self.stats.events.append({
+        "t": b["t"], "why": b["why"], "ended": ended, "braking_s": self.t - b["t"],
+        "joint_travel": np.abs(q - b["q"]).tolist(),
+        "tray_travel_m": float(np.linalg.norm(tray() - b["tray"])) if tray else None})
+    b["recorded"] = True
+
 
 def _goal(self, peer: bytes, msg: P.Message) -> None:
     """A new goal from any peer (a goal client, or the controller's own user): forwarded to the
