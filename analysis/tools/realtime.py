@@ -81,7 +81,7 @@ def kill_trial(cell: str, at: float, out: str, seed: int) -> dict:
     return {"cell": cell, "trial": seed, "killed_at_s": at, "watchdog_stops": s["watchdog_stops"],
             "fired_at_s": e.get("t", float("nan")), "braking_s": e.get("braking_s", float("nan")),
             "ended": e.get("ended", "-"), "joint_travel_max": max(e.get("joint_travel", [float("nan")])),
-            "tray_travel_mm": 1e3 * (e.get("tray_travel_m") or float("nan")),
+            "tray_travel_mm": 1e3 * e["tray_travel_m"] if e.get("tray_travel_m") is not None else float("nan"),
             "error_mm": 1e3 * max(s["driver"]["max_error_m"].values()),
             "dropped": ";".join(s["driver"]["dropped"]) or "-", "server_lag_max_ms": s.get("max_lag_ms", float("nan"))}
 

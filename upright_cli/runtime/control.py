@@ -45,8 +45,11 @@ from .server import AT_REST
 
 #: Step at which the commands are integrated [s].
 H = 0.001
-#: How fast the clock offset may rise [s per s]: a robot clock up to 5 % slow is followed.
-CLOCK_SLEW = 0.05
+#: How fast the clock offset may rise [s per s]: a robot clock running at half the wall clock's
+#: rate or faster is followed (a stand-in robot that stalls for 100 ms shows the controller a
+#: state 50 ms old, not 100); a delivery late by j [s] slows the estimate by j/2 until the next
+#: state, never backwards.
+CLOCK_SLEW = 0.5
 
 
 @dataclass(frozen=True)
