@@ -55,26 +55,28 @@ def test_error_is_settling_noise_when_the_robot_holds_still(name):
     """Zero velocity commands for 1 s: objects placed exactly touching stay put to within
     PyBullet's contact settling (well under a millimetre), stacked and sloped ones included."""
     from upright_cli.robot import shared_robot
-    from upright_cli.sim import World, object_errors
+    from upright_cli.sim import ObjectMetrics, World
 
     robot = shared_robot()
     arr = load_arrangement(ARR / f"{name}.yaml")
     mu, _ = friction_assignment(arr)
     world = World(arr, robot.urdf_path, robot.home, robot.joint_names, mu=mu)
     try:
+        m = ObjectMetrics([b.name for b in arr.bodies])
         r_ew_w, C_we = world.tray_pose()
+        m.start(r_ew_w, C_we, world.com_positions())
         r0 = {n: C_we.T @ (r - r_ew_w) for n, r in world.com_positions().items()}
-        worst = 0.0
         q0, _ = world.joint_state()
-        for _ in range(1000):
+        for k in range(1000):
             world.command(np.zeros(9), q0)
             world.step()
-            r_ew_w, C_we = world.tray_pose()
-            err, _ = object_errors(r_ew_w, C_we, world.com_positions(), r0)
-            worst = max(worst, max(err.values()))
+            m.measure(k * 1e-3, *world.tray_pose(), world.com_positions())
+        r_ew_w, C_we = world.tray_pose()  # the last step's errors, composed here from the metric's definition
+        last = {n: np.linalg.norm(C_we.T @ (r - r_ew_w) - r0[n]) for n, r in world.com_positions().items()}
     finally:
         world.close()
-    assert worst < 1e-4
+    assert max(m.max_err.values()) < 1e-4 and not m.dropped
+    assert m.err == pytest.approx(last, abs=1e-12)
 
 
 def test_official_mcap_reader_opens_the_log(robust_run):

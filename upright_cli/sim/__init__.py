@@ -20,7 +20,7 @@ the set-up uses options, world and the loop):
   :func:`run_simulation`.
 """
 
-from .metrics import HALF_TRAY, is_dropped, object_errors
+from .metrics import HALF_TRAY, ObjectMetrics, is_dropped
 from .naming import goal_text, log_path
 from .options import (LATENCIES, MAX_DURATION, MAX_GOAL, MAX_LATENCY, MAX_SEED, NAME_PATTERN, OPTIONS, CampaignTag, Option,
                       SimOptions, check_options, log_identity, option_problems, options_digest, pydantic_type)
@@ -31,5 +31,5 @@ from .world import FAR_MARKER, World, friction_assignment
 
 __all__ = ["COMPUTE_WINDOW_S", "OPTIONS", "CampaignTag", "Option", "log_identity", "options_digest", "pydantic_type", "FAR_MARKER", "HALF_TRAY", "LATENCIES", "MAX_DURATION", "MAX_GOAL", "MAX_LATENCY", "MAX_SEED",
            "NAME_PATTERN", "ScenarioTracker", "SimOptions", "SimSummary", "Simulation", "World", "check_options",
-           "friction_assignment", "goal_text", "is_dropped", "log_path", "object_errors", "option_problems",
+           "friction_assignment", "goal_text", "is_dropped", "log_path", "ObjectMetrics", "option_problems",
            "run_simulation"]

@@ -189,7 +189,7 @@ class _ControlLoop:
         self.compute: list[tuple[float, float]] = []  # every update: (its time, its wall time) [s]
         self.failures = 0
         self.metrics = ObjectMetrics([b.name for b in sim.arr.bodies])
-        self.max_err, self.dropped = self.metrics.max_err, self.metrics.dropped  # object: largest error [m], drop time [s]
+        self.dropped = self.metrics.dropped  # object: drop time [s]
         self.interrupted = False
         self.t = 0.0
         self.v_tray = []  # every physics step: the tray's velocity
@@ -348,7 +348,7 @@ class _ControlLoop:
         base_speed = self.servo.base_speed
         steps = min(len(self.v_tray), len(base_speed))
         return SimSummary(
-            log=str(path), max_error_m={n: float(e) for n, e in self.max_err.items()}, dropped=sorted(self.dropped),
+            log=str(path), max_error_m={n: float(e) for n, e in self.metrics.max_err.items()}, dropped=sorted(self.dropped),
             goal_distance_m=float(np.linalg.norm(r_ew_w - sim.r_d)), compute_ms=compute_ms, compute_ms_all=compute_ms_all,
             sim_s=float(self.t), wall_s=float(time.perf_counter() - t_wall0), updates=updates,
             failed_updates=self.failures, interrupted=self.interrupted, warnings=warnings,
