@@ -48,6 +48,7 @@ def row(cell: str, kind: str, trial: int, s) -> dict:
             "state_age_p99_ms": rt["state_age_ms"]["p99"] if rt else float("nan"),
             "watchdog_stops": rt.get("watchdog_stops", float("nan")),
             "server_lag_max_ms": rt.get("server", {}).get("max_lag_ms", float("nan")),
+            "server_niceness": rt.get("server", {}).get("niceness", float("nan")),
             "steal_pct": machine.get("steal_pct", float("nan")), "busy_pct": machine.get("busy_pct", float("nan")),
             "run_s": s.wall_s, "command_s": rt.get("command_s", float("nan"))}
 

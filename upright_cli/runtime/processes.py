@@ -4,6 +4,7 @@ its input before anything is written, logs its own MCAP file, and returns its su
 
 from __future__ import annotations
 
+import os
 import signal
 import time
 from dataclasses import asdict
@@ -51,6 +52,7 @@ def serve(opt, driver: str, address: str, settings, keys: str | None = None, log
     from ..scene import FoxgloveScene
     from ..sim.options import check_options
     from .drivers import DriverSetup, driver_class
+    from .drivers.base import SIMULATED_NICENESS
     from .keys import server_keys
     from .server import RobotServer, echo_stale_states, server_summary, stop_on_signal
     from .transport import ServerSocket, parse_address
@@ -67,6 +69,8 @@ def serve(opt, driver: str, address: str, settings, keys: str | None = None, log
     path = _log_target(opt.out, opt.name or f"server-{driver.replace(':', '_')}", log_file)
     setup = DriverSetup(robot, opt, settings.tick, robot.home.copy())
     drv = cls(setup)
+    if drv.simulated and hasattr(os, "nice") and not os.environ.get("UPRIGHT_SERVER_SAME_PRIORITY"):
+        os.nice(SIMULATED_NICENESS)  # a simulation may lag; the controller must not (Driver.simulated)
     try:
         sock = ServerSocket(addr, server_key)
     except BaseException:
@@ -94,7 +98,9 @@ def serve(opt, driver: str, address: str, settings, keys: str | None = None, log
             finally:
                 _restore(saved)
             summary = server_summary(server) | {"log": str(path), "wall_s": time.perf_counter() - t_wall,
-                                          "driver": drv.summary()}
+                                          "driver": drv.summary(),
+                                          "niceness": os.getpriority(os.PRIO_PROCESS, 0) if hasattr(os, "getpriority")
+                                          else None}
             if hasattr(drv, "tray_position"):
                 summary["goal_distance_m"] = float(np.linalg.norm(drv.tray_position() - r_d))
             if server.stats.controllers == 0:

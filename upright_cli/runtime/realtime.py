@@ -146,7 +146,7 @@ def _summary(opt, path, s, c, machine, command_s):
     rt["watchdog_stops"] = s["watchdog_stops"]
     rt["machine"] = machine
     rt["command_s"] = command_s  # wall time of the whole command, both processes' set-up included [s]
-    rt["server"] = {k: s[k] for k in ("ticks", "late_ticks", "max_lag_ms", "states_sent", "commands", "clipped_commands", "dropped",
+    rt["server"] = {k: s.get(k) for k in ("ticks", "late_ticks", "max_lag_ms", "niceness", "states_sent", "commands", "clipped_commands", "dropped",
                                       "resume_refused", "stale_injected", "events")}
     if c["failed_updates"]:
         warnings.append(f"{c['failed_updates']} of {c['updates']} policy updates failed (previous plan kept)")

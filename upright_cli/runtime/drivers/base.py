@@ -24,6 +24,10 @@ from dataclasses import dataclass
 import numpy as np
 
 
+#: How far a simulated robot's server lowers its priority (``nice``; any process may lower its own).
+SIMULATED_NICENESS = 5
+
+
 @dataclass(frozen=True)
 class DriverSetup:
     """What a driver is built from.
@@ -42,7 +46,15 @@ class DriverSetup:
 
 
 class Driver(ABC):
-    """One robot, as the server sees it."""
+    """One robot, as the server sees it.
+
+    ``simulated``: a simulator rather than hardware. A simulated robot may fall behind the wall
+    clock without harm — the controller follows the robot's clock, and the server holds each
+    command from the robot time it was sent for — so its server gives up CPU to the controller
+    (it lowers its own scheduling priority, :data:`SIMULATED_NICENESS`) instead of competing
+    with the MPC for the machine's cores. Hardware keeps its priority."""
+
+    simulated: bool = False
 
     def __init__(self, setup: DriverSetup):
         self.setup = setup

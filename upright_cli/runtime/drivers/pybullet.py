@@ -21,6 +21,8 @@ from .base import Driver, DriverSetup
 
 
 class PyBulletDriver(Driver):
+    simulated = True
+
     def __init__(self, setup: DriverSetup):
         from ...arrangement import load_arrangement, resolve_arrangement
 
