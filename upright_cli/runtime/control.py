@@ -39,7 +39,7 @@ import numpy as np
 
 from ..errors import UprightError
 from ..sim.commands import Commands
-from ..sim.loop import jerk_from_plan, mpc_stats
+from ..sim.loop import jerk_from_plan, jerks_of_plans, mpc_stats
 from . import protocol as P
 from .server import AT_REST
 
@@ -233,7 +233,15 @@ class Controller:
         if n > 200:  # a stall: what was due long ago is not worth replaying
             self.tau += (n - 200) * H
             n = 200
-        for _ in range(max(0, n)):
+        if n <= 0:
+            return
+        if not self.stopping:  # the plan's jerks for all n steps at once, where it covers them all
+            U, brake = jerks_of_plans([(self.plan, -math.inf)], self.tau + H * np.arange(n), self.nq)
+            if not brake.any():
+                self.cmd = self.cmd.ahead(U)  # (its closed form, or step by step where a limit is met)
+                self.tau += n * H
+                return
+        for _ in range(n):
             u = None if self.stopping else jerk_from_plan(self.plan, self.tau, self.nq)
             self.cmd.step(u)
             self.tau += H

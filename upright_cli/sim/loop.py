@@ -267,7 +267,7 @@ class _ControlLoop:
         # the times of the steps ahead exactly as the loop computes them (step · h): a plan's node
         # boundary then falls on the same step here as there
         taus = (step + np.arange(int(round(lead / self.h)))) * self.h
-        U, brake = _jerks(plans, taus, len(q))
+        U, brake = jerks_of_plans(plans, taus, len(q))
         if not brake.any():
             cmd = self.cmd.ahead(U)
         else:  # a plan runs out on the way: braking, step by step
@@ -365,7 +365,7 @@ def jerk_from_plan(plan, t: float, nq: int) -> np.ndarray | None:
     return plan.jerk(t) if plan.covers(t) else None
 
 
-def _jerks(plans, taus: np.ndarray, nq: int) -> tuple[np.ndarray, np.ndarray]:
+def jerks_of_plans(plans, taus: np.ndarray, nq: int) -> tuple[np.ndarray, np.ndarray]:
     """The jerks (K, nq) the commands get at the times ``taus`` (K,) from the plans that will be
     in force then (``plans``: (plan or None, the time it takes effect), in that order), as
     :func:`jerk_from_plan` gives them one by one, and where they brake instead (bool (K,): the plan in
