@@ -46,6 +46,18 @@ def _joints(frame, name):
     return frame[cols].to_numpy()
 
 
+def _moving(server, seconds=1.5):
+    """Until the server says a controller took over (its robot time 0), then ``seconds`` more:
+    the robot is moving. (A fixed wait from the start is not enough on a loaded machine, where
+    the controller's set-up alone can take it.)"""
+    for line in server.stderr:
+        if "took over" in line:
+            break
+    else:
+        pytest.fail(f"the server ended before a controller took over (exit {server.wait()})")
+    time.sleep(seconds)
+
+
 def _summary(proc, timeout=90):
     out, err = proc.communicate(timeout=timeout)
     return proc.returncode, (json.loads(out) if out.strip() else None), err
@@ -72,14 +84,14 @@ def test_a_killed_controller_makes_the_watchdog_brake_the_robot_to_rest(tmp_path
     lim = shared_robot().limits
     server = _server(tmp_path, address, 8)
     control = _control(tmp_path, address)
-    time.sleep(5.0)  # set-up, then moving
+    _moving(server)
     control.send_signal(signal.SIGKILL)
     control.wait(10)
     rc, s, err = _summary(server)
     assert rc == 0, err
     assert s["watchdog_stops"] >= 1 and "watchdog" in err  # (hiccups of this machine may add one before)
     event = [e for e in s["events"] if e["why"] == "watchdog"][-1]
-    assert event["ended"] == "at rest" and event["t"] > 3.0
+    assert event["ended"] == "at rest" and event["t"] > 1.5
     log = read_run(s["log"])
     cmd = log.frame("/robot/command")
     t = cmd["t"].to_numpy()
@@ -94,7 +106,7 @@ def test_a_killed_controller_makes_the_watchdog_brake_the_robot_to_rest(tmp_path
 def test_a_killed_server_ends_the_controller_with_one_line_and_a_complete_log(tmp_path, address):
     server = _server(tmp_path, address, 30)
     control = _control(tmp_path, address)
-    time.sleep(5.0)
+    _moving(server)
     server.send_signal(signal.SIGKILL)
     server.wait(10)
     rc, c, err = _summary(control, 30)
@@ -108,7 +120,7 @@ def test_a_killed_server_ends_the_controller_with_one_line_and_a_complete_log(tm
 def test_a_stalled_controller_is_stopped_by_the_watchdog_and_takes_over_again(tmp_path, address):
     server = _server(tmp_path, address, 9)
     control = _control(tmp_path, address)
-    time.sleep(5.0)
+    _moving(server)
     control.send_signal(signal.SIGSTOP)
     time.sleep(0.2)
     control.send_signal(signal.SIGCONT)

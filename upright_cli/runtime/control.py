@@ -233,15 +233,11 @@ class Controller:
         if n > 200:  # a stall: what was due long ago is not worth replaying
             self.tau += (n - 200) * H
             n = 200
-        if n <= 0:
-            return
-        if not self.stopping:  # the plan's jerks for all n steps at once, where it covers them all
+        if n > 0 and not self.stopping:  # the plan's jerks for all n steps at once, where it covers them all
             U, brake = jerks_of_plans([(self.plan, -math.inf)], self.tau + H * np.arange(n), self.nq)
             if not brake.any():
-                self.cmd = self.cmd.ahead(U)  # (its closed form, or step by step where a limit is met)
-                self.tau += n * H
-                return
-        for _ in range(n):
+                self.cmd, self.tau, n = self.cmd.ahead(U), self.tau + n * H, 0  # (closed form where no limit is met)
+        for _ in range(max(0, n)):
             u = None if self.stopping else jerk_from_plan(self.plan, self.tau, self.nq)
             self.cmd.step(u)
             self.tau += H
