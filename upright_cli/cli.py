@@ -202,7 +202,7 @@ def run_option(name: str, *, help: str | None = None, **extra):
     if name == "robot":
         kw["metavar"] = "FILE|NAME"
     if o.kind == "goal":  # shown and typed as on the command line
-        kw["default"] = ",".join(f"{g:g}" for g in default)
+        kw["default"] = o.text(default)
     if default is not None and o.kind != "flag":
         kw["show_default"] = True
     kw.update(extra)
@@ -896,7 +896,7 @@ def goal(offset, address, keys, timeout):
     if (problem := option.problem(g)) is not None:
         raise click.BadParameter(problem, param_hint="'DX,DY,DZ'")
     send_goal(_address(address), g, keys, timeout)
-    _echo(f"goal offset {','.join(f'{x:g}' for x in g)} passed to the controller at {_address(address)}")
+    _echo(f"goal offset {option.text(g)} passed to the controller at {_address(address)}")
 
 
 @main.command()

@@ -8,6 +8,7 @@ from pathlib import Path
 from ..disturbances import SWEPT
 from ..errors import UprightError
 from ..robot_file import DEFAULT_ROBOT
+from ..sim.options import OPTIONS
 from ..sim.summary import Fields, MalformedRecord, SimSummary
 from ..vocabulary import DEFAULT_SOLVER
 from .logs import find_logs, read_log
@@ -42,7 +43,7 @@ def _run_row(rel: str, cfg, s: SimSummary) -> dict:
     scenario = c.opt("scenario", str)
     mu_noise = opts.num("mu_noise", default=None, null=True)
     row = {"file": rel, "robot": robot, "arrangement": c.text("arrangement"), "mode": c.text("mode"),
-           "goal": ",".join(f"{g:g}" for g in goal),
+           "goal": OPTIONS["goal"].text(goal),
            "scenario": Path(scenario).stem if scenario else "", "config": label,
            "duration_s": opts.num("duration", minimum=0),
            "solver": c.opt("solver", str),

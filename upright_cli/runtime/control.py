@@ -361,7 +361,7 @@ def set_goal_offset(self, offset: tuple[float, float, float], source: str) -> bo
     from ..robot import goal_from_offset
     from ..sim.options import OPTIONS
 
-    text = ",".join(f"{x:g}" for x in offset)
+    text = OPTIONS["goal"].text(offset)
     problem = OPTIONS["goal"].problem(offset)
     if problem:
         self.say(f"goal {text} from {source} ignored: {problem}")

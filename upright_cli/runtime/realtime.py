@@ -29,7 +29,7 @@ CONTROLLER_TOPICS = ("/mpc/stats", "/controller/command", "/runtime/events")
 
 def _args(opt, names) -> list[str]:
     """The command line that gives a child command the options ``names`` of ``opt``."""
-    from ..sim.options import cli_flags
+    from ..sim.options import OPTIONS, cli_flags
 
     out = []
     for n in names:
@@ -40,7 +40,7 @@ def _args(opt, names) -> list[str]:
         if v is True:
             out.append(flag)
         else:
-            out += [flag, ",".join(f"{x:g}" for x in v) if isinstance(v, tuple) else str(v)]
+            out += [flag, OPTIONS[n].text(v)]
     return out
 
 

@@ -334,7 +334,9 @@ def _goal(self, peer: bytes, msg: P.Message) -> None:
         self.sock.send(peer, P.encode(P.Kind.REFUSED, 0, self.t, flags=P.Refusal.NO_CONTROLLER, nq=self.nq))
         return
     self.stats.goals += 1
-    g = ",".join(f"{x:g}" for x in msg.arrays[0])
+    from ..sim.options import OPTIONS
+
+    g = OPTIONS["goal"].text(msg.arrays[0])
     self.say(f"t={self.t:.3f} s: new goal offset {g} for the controller")
     self._event("goal", g)
     self._send(self.active, P.Kind.GOAL, msg.arrays[0])

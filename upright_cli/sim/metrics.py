@@ -36,7 +36,6 @@ class ObjectMetrics:
 
     def __init__(self, names):
         self.names = list(names)
-        self.max_err = {n: 0.0 for n in self.names}
         self.dropped: dict[str, float] = {}
         self._r0 = np.zeros((len(self.names), 3))  # r(0) of every object, tray frame [m]
         self._err = np.zeros(len(self.names))
@@ -45,6 +44,10 @@ class ObjectMetrics:
     @property
     def err(self) -> dict[str, float]:
         return dict(zip(self.names, self._err.tolist()))
+
+    @property
+    def max_err(self) -> dict[str, float]:
+        return dict(zip(self.names, self._max.tolist()))
 
     def _relative(self, r_ew_w, C_we, coms: dict) -> np.ndarray:
         """r(t) (n, 3) of every object: C_weᵀ (r_ow_w − r_ew_w), one row each."""
@@ -59,8 +62,6 @@ class ObjectMetrics:
         """The errors at t [s]; an object off the tray is dropped at t."""
         rel = self._relative(r_ew_w, C_we, coms)
         self._err = np.linalg.norm(rel - self._r0, axis=1)
-        if np.any(self._err > self._max):
-            np.maximum(self._max, self._err, out=self._max)
-            self.max_err.update(zip(self.names, self._max.tolist()))
+        np.maximum(self._max, self._err, out=self._max)
         for i in np.flatnonzero(off_tray(rel)):
             self.dropped.setdefault(self.names[i], t)

@@ -189,6 +189,13 @@ class Option:
             return None
         return f"must be {self.requirement()} (got {short_repr(value)})"
 
+    def text(self, value) -> str:
+        """The command-line word for ``value``, :meth:`parse`'s inverse: a goal as ``dx,dy,dz``
+        (each number with ``g``), anything else as ``str`` gives it."""
+        if self.kind == "goal":
+            return ",".join(f"{g:g}" for g in value)
+        return str(value)
+
     def parse(self, text: str):
         """The value a command-line word stands for (a number for numeric kinds, a tuple for
         a goal ``dx,dy,dz``); what cannot be read is returned as is, for :meth:`problem` to
