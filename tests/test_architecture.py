@@ -76,7 +76,7 @@ LAYERS = [
     ("foundation", {"", "_quiet", "errors", "files", "lifetime", "palette", "vocabulary", "provenance", "geometry", "disturbances", "log", "mpc.model",
                     "mpc.pattern"}),
     ("inputs", {"inputs", "shapes", "arrangement", "robot_file", "obstacles", "scenario", "estimation", "mpc.config", "mpc.qp"}),
-    ("models", {"contacts", "feasibility", "friction", "balancing", "urdf", "robot"}),
+    ("models", {"contacts", "feasibility", "friction", "balancing", "urdf", "robot", "tasks"}),
     ("controller", {"mpc"}),
     ("runs", {"planning", "bench", "scene", "sim", "runtime"}),
     ("studies", {"campaign", "ray_engine", "report", "report.logs", "report.rows", "report.tables", "report.fig5",

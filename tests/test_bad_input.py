@@ -44,10 +44,11 @@ def _commands(kind: str, f: str, out: str) -> list[list[str]]:
         "configs": [["sim", "--config", f, "-d", "0.01", "--out", out]],
         "campaigns": [["campaign", f, "--dry-run", "--out", out]],
         "robots": [["robot", "--robot", f], ["sim", "--robot", f, "-d", "0.01", "--out", out]],
+        "tasks": [["sim", "--task", f, "-d", "0.01", "--out", out], ["sim", "--task", f, "--out", out]],
     }[kind]
 
 
-CASES = [(kind, p) for kind in ("arrangements", "robots", "scenarios", "configs", "campaigns")
+CASES = [(kind, p) for kind in ("arrangements", "robots", "scenarios", "configs", "campaigns", "tasks")
          for p in sorted((CORPUS / kind).glob("*.yaml"))]
 
 
@@ -69,7 +70,8 @@ def _one_line_exit_2(args, needle=None, env=None):
 
 
 def test_the_corpus_is_there():
-    counts = {k: sum(c[0] == k for c in CASES) for k in ("arrangements", "robots", "scenarios", "configs", "campaigns")}
+    counts = {k: sum(c[0] == k for c in CASES) for k in ("arrangements", "robots", "scenarios", "configs", "campaigns",
+                                                         "tasks")}
     assert all(n >= 10 for n in counts.values()), counts
 
 

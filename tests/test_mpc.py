@@ -444,15 +444,22 @@ def test_the_registry_names_every_solver_once(robot, arrangements):
 
 # ---- the objective's gradient and Gauss–Newton Hessian against finite differences ----------------
 
-def _objective_point(robot, name, mode, balancing):
+def _objective_point(robot, name, mode, balancing, reference=False):
     """A transcription and a point away from rest (moving, with forces and positive slacks),
     with the quadratic tracking cost: the random point puts nodes past the Huber knee, which is
-    not a sum of squares (its gradient is checked in test_far_goals)."""
+    not a sum of squares (its gradient is checked in test_far_goals). ``reference``: a random
+    per-node reference (r_d, q_d, v_d, a_d, u_d) and a joint-position weight, as a task sets."""
     cfg = load_config(mode=mode, balancing=balancing).model_copy(update={"tracking_saturation": None})
+    if reference:
+        cfg = cfg.model_copy(update={"weights": cfg.weights.model_copy(update={"joint_position": 3.0})})
     mpc = MPC(robot, load_arrangement(ARR / f"{name}.yaml"), cfg, goal_from_offset(robot, GOALS[0]))
     tr = mpc.problem
     x = home_state(robot)
     rng = np.random.default_rng(4)
+    if reference:
+        n = (tr.N + 1, tr.nq)
+        mpc.set_reference(goal_from_offset(robot, GOALS[0]) + 0.3 * rng.standard_normal((tr.N + 1, 3)),
+                          *(rng.standard_normal(n) for _ in range(4)))
     X, U, XI, S = tr.unpack(mpc.initial_guess(x) + 0.05 * rng.standard_normal(tr.nz))
     X[:, tr.nq :] *= 10
     return tr, x, tr.pack(X, U, XI, np.abs(S) + 0.01)
@@ -466,13 +473,16 @@ def _node_residuals(tr, z) -> list[np.ndarray]:
     w, sl, dt = cfg.weights, cfg.slack, cfg.dt
     p = tr.point(z, 0.0, derivatives=False)
     q, v, a = split_state(p.X)
-    e = p.ee.r_ew_w - tr.r_dw_w
+    ref = tr.reference  # a goal point's: every node's r_d the goal, the rest zero
+    e = p.ee.r_ew_w - ref.r_dw_w
     hc = tr.residual.value(p) @ tr.T_c.T if len(tr.T_c) else np.zeros((tr.N + 1, 0))
     out = []
     for k in range(tr.N + 1):
-        parts = [np.sqrt(dt * w.ee_position) * e[k], np.sqrt(dt * w.joint_position) * q[k],
-                 np.sqrt(dt * w.joint_velocity) * v[k], np.sqrt(dt * w.joint_acceleration) * a[k],
-                 np.sqrt(dt * w.jerk) * p.U[k] if k < tr.N else np.zeros(0), np.sqrt(dt * w.force) * p.XI[k],
+        parts = [np.sqrt(dt * w.ee_position) * e[k], np.sqrt(dt * w.joint_position) * (q[k] - ref.q_d[k]),
+                 np.sqrt(dt * w.joint_velocity) * (v[k] - ref.v_d[k]),
+                 np.sqrt(dt * w.joint_acceleration) * (a[k] - ref.a_d[k]),
+                 np.sqrt(dt * w.jerk) * (p.U[k] - ref.u_d[k]) if k < tr.N else np.zeros(0),
+                 np.sqrt(dt * w.force) * p.XI[k],
                  np.sqrt(sl.quadratic) * p.S[k], np.sqrt(sl.quadratic) * hc[k] if k else np.zeros(0)]
         if k == 0 and tr.nf:
             kin0 = type(p.kin)(*(c[:1] for c in p.kin))
@@ -498,16 +508,19 @@ def _fd_residual_jacobian(tr, z, h=1e-6) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(r0), J
 
 
-@pytest.mark.parametrize("name, mode, balancing", [("arch", "robust", "auto"), ("cups", "full", "forces")])
-def test_objective_gradient_and_gauss_newton_hessian_match_finite_differences(robot, name, mode, balancing):
+@pytest.mark.parametrize("name, mode, balancing, reference", [("arch", "robust", "auto", False),
+                                                              ("cups", "full", "forces", False),
+                                                              ("bottle", "robust", "auto", True)])
+def test_objective_gradient_and_gauss_newton_hessian_match_finite_differences(robot, name, mode, balancing, reference):
     """At a point away from rest: the QP's gradient c against central differences of the cost
     along random directions, and entry by entry against Jᵀ r (+ rho_1 on the slacks) with J the
     finite-difference Jacobian of the residuals r; the QP's Hessian P against Jᵀ J (what
     Gauss–Newton means) and the condensed path's factors ``diag(D) + FᵀF`` against P. Node 0's
     state is fixed by the initial-state rows (its step is x̂ − x_0 whatever the objective), so
-    its columns are left out — there the objective deliberately drops node 0's balancing."""
-    tr, x, z = _objective_point(robot, name, mode, balancing)
-    assert len(tr.T_c) or tr.nf  # least-squares rows (arch) or node 0's force penalty (cups)
+    its columns are left out — there the objective deliberately drops node 0's balancing. With
+    ``reference``: a task's per-node reference and a joint-position weight."""
+    tr, x, z = _objective_point(robot, name, mode, balancing, reference)
+    assert len(tr.T_c) or tr.nf  # least-squares rows (arch, bottle) or node 0's force penalty (cups)
     p = tr.point(z, 0.0)
     qp = tr.assemble(p, x)
     r, J = _fd_residual_jacobian(tr, z)

@@ -26,9 +26,11 @@ ARR = ROOT / "arrangements"
 TOPICS = {"/robot/state", "/robot/command", "/ee/pose", "/objects/pose", "/objects/error", "/mpc/stats", "/run/summary",
           "/obstacles/pose", "/ball/estimate",
           "/robot_description", "/robot/tf_static", "/robot/tf", "/scene",  # the 3-D content, see test_log.py
-          "/controller/command", "/runtime/events"}  # a real-time run's (declared in every log)
+          "/controller/command", "/runtime/events",  # a real-time run's (declared in every log)
+          "/task/reference"}  # a task's (declared in every log)
 #: topics that carry messages in a synchronous run without a scenario
-FREE_SPACE_TOPICS = TOPICS - {"/obstacles/pose", "/ball/estimate", "/controller/command", "/runtime/events"}
+FREE_SPACE_TOPICS = TOPICS - {"/obstacles/pose", "/ball/estimate", "/controller/command", "/runtime/events",
+                              "/task/reference"}
 
 
 @pytest.fixture(scope="module")

@@ -11,6 +11,8 @@ duration: 10.0
 seed: 0                          # repeat r of every cell uses seed + r
 mu_noise: 0.05                   # seeded perturbation of the simulated friction (repeats differ)
 scenarios: [scenarios/throw_front.yaml]   # optional grid dimension (default: no scenario)
+tasks: [null, tasks/square.yaml] # optional: task files instead of the goals (null: the goals); a task's
+                                 # runs last its own duration unless `duration` is given
 # scenario, config_path and robot files: as given, or relative to this file's folder
 overrides: {latency: none}       # any other run option, for every run (robot: ur10 runs them on another robot)
 sweeps:                          # optional: each option swept alone (disturbances, latency, mu_noise, realtime)
@@ -26,7 +28,8 @@ their bounds. Every run's options are checked when the file is loaded (a bad one
 ``FILE: run 'ID': field 'OPTION': PROBLEM``); a run whose arrangement, robot, scenario or
 controller file cannot be loaded is reported as failed with the reason and the others run.
 
-Every run has a fixed log path ``<out>/<name>/<arrangement>-<mode>-g<goal>[-<scenario>]-r<repeat>.mcap``.
+Every run has a fixed log path ``<out>/<name>/<arrangement>-<mode>-g<goal>[-<scenario>]-r<repeat>.mcap``
+(``-t<task>`` in place of ``-g<goal>`` for a task's run).
 A run whose log is complete (footer and the summary of an uninterrupted run) and records the
 run's own options (its ``options_digest``) is skipped, so an interrupted campaign resumes
 where it stopped; a complete log of other options (the file was edited) is replaced once the
@@ -61,7 +64,8 @@ Goal = pydantic_type("goal")
 SWEEPABLE = {**SWEPT, "mu_noise": None, "realtime": False}
 #: Run options a campaign may override: every run option but what the grid sets and what
 #: says where a run goes or how it is watched.
-OVERRIDABLE = set(OPTIONS) - {"arrangement", "mode", "goal", "duration", "seed", "out", "name", "gui", "log_file"}
+OVERRIDABLE = set(OPTIONS) - {"arrangement", "mode", "goal", "duration", "seed", "out", "name", "gui", "log_file",
+                              "task"}
 
 
 class CampaignError(UprightError):
@@ -102,6 +106,7 @@ class CampaignSpec(Strict):
     modes: list[Mode] = []
     goals: list[Goal] = []
     scenarios: list[str | None] = [None]
+    tasks: list[str | None] = [None]  # task files (upright_cli.tasks), each replacing the goal of its runs
     repeats: int = Field(1, ge=1, le=MAX_REPEATS)
     duration: pydantic_type("duration") = 10.0
     seed: pydantic_type("seed") = 0  # repeat r runs with seed + r, checked as the run's own seed
@@ -175,9 +180,9 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
     text, raw = inputs.read_document(_KIND, path)
     if isinstance(raw, dict):
         grid = 1  # arrangements x modes x goals (any absent or empty: no grid runs) x scenarios
-        for key in ("arrangements", "modes", "goals", "scenarios"):
+        for key in ("arrangements", "modes", "goals", "scenarios", "tasks"):
             given = isinstance(raw.get(key), list)
-            grid *= len(raw[key]) if given else int(key == "scenarios")
+            grid *= len(raw[key]) if given else int(key in ("scenarios", "tasks"))
         if isinstance(raw.get("sweeps"), dict):
             grid *= 1 + sum(len(v) for v in raw["sweeps"].values() if isinstance(v, list))
         repeats = raw.get("repeats", 1)
@@ -199,21 +204,25 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
     runs: list[CampaignRun] = []
     tag_of_file = CampaignTag(spec.name, source, _text_digest(text))
 
-    def add(arr, mode, goal, repeat, extra, scenario=None, sweep_tag=""):
+    def add(arr, mode, goal, repeat, extra, scenario=None, sweep_tag="", task=None):
         scenario = extra.pop("scenario", scenario)
         tag = f"-{Path(scenario).stem}" if isinstance(scenario, str) and scenario else ""
-        run_id = f"{Path(arr).stem}-{mode}-g{goal_text(goal)}{tag}{sweep_tag}-r{repeat}"
-        for key, value in (("scenario", scenario), ("config_path", extra.get("config_path"))):
+        target = f"t{Path(task).stem}" if isinstance(task, str) and task else f"g{goal_text(goal)}"
+        run_id = f"{Path(arr).stem}-{mode}-{target}{tag}{sweep_tag}-r{repeat}"
+        for key, value in (("scenario", scenario), ("config_path", extra.get("config_path")), ("task", task)):
             if (why := OPTIONS[key].problem(value)) is not None:  # before it is used as a path
                 raise CampaignError(f"{source}: run '{run_id}': field '{key}': {why}")
         if scenario:
             extra["scenario"] = str(_relative_to(path, scenario))
+        if task:
+            extra["task"] = str(_relative_to(path, task))
         if extra.get("config_path"):
             extra["config_path"] = str(_relative_to(path, extra["config_path"]))
         if extra.get("robot") and Path(extra["robot"]).suffix in (".yaml", ".yml"):  # a file, not a shipped name
             extra["robot"] = str(_relative_to(path, extra["robot"]))
         fields = {"mu_noise": spec.mu_noise, **extra}
-        opt = SimOptions(arrangement=arr, mode=mode, goal=tuple(float(g) for g in goal), duration=spec.duration,
+        duration = spec.duration if "duration" in raw or not task else _task_duration(extra["task"], spec.duration)
+        opt = SimOptions(arrangement=arr, mode=mode, goal=tuple(float(g) for g in goal), duration=duration,
                          seed=spec.seed + repeat, out=str(folder), log_file=str(folder / f"{run_id}.mcap"),
                          campaign=tag_of_file, **fields)
         bad = option_problems(opt)
@@ -227,15 +236,19 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
     seen: set[str] = set()
 
     points = _sweep_points(source, spec.sweeps, common)
+    # a task replaces the goal: its runs are not repeated once per goal (a campaign of tasks alone
+    # needs no goals)
+    targets = [(goal, None) for goal in spec.goals if None in spec.tasks]
+    targets += [(spec.goals[0] if spec.goals else (0.0, 0.0, 0.0), task) for task in spec.tasks if task]
     for scenario in spec.scenarios:
         for arr in spec.arrangements:
-            for goal in spec.goals:
+            for goal, task in targets:
                 for mode in spec.modes:
                     if any(ex.matches(arr, mode, goal, scenario) for ex in spec.exclude):
                         continue
                     for tag, values in points:
                         for r in range(spec.repeats):
-                            add(arr, mode, goal, r, {**common, **values}, scenario, tag)
+                            add(arr, mode, goal, r, {**common, **values}, scenario, tag, task)
     for i, extra in enumerate(spec.runs):
         add(extra.arrangement, extra.mode, extra.goal, extra.repeat,
             {**common, **_check_overrides(source, _KIND.entries["runs"].item(raw["runs"][i], i),
@@ -243,6 +256,17 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
     if not runs:
         raise CampaignError(f"{source}: no runs (give arrangements, modes and goals, or runs)")
     return spec, _mark_unloadable(runs)
+
+
+def _task_duration(task: str, otherwise: float) -> float:
+    """A task's own duration (:func:`upright_cli.tasks.files.default_duration`); ``otherwise``
+    when it does not load (its runs are then marked invalid with the loader's message)."""
+    from .tasks.files import default_duration, load_task
+
+    try:
+        return default_duration(load_task(task))
+    except UprightError:
+        return otherwise
 
 
 def _text_digest(text: str) -> str:
@@ -281,6 +305,7 @@ def _mark_unloadable(runs: list[CampaignRun]) -> list[CampaignRun]:
     from .mpc.config import load_config
     from .robot_file import load_robot_file
     from .scenario import load_scenario
+    from .tasks import load_task
 
     problems: dict[tuple[str, str], str] = {}
 
@@ -302,7 +327,7 @@ def _mark_unloadable(runs: list[CampaignRun]) -> list[CampaignRun]:
     for r in runs:
         o = r.options
         why = (problem("arrangement", o.arrangement, load_arrangement) or problem("robot", o.robot, load_robot_file)
-               or problem("scenario", o.scenario, load_scenario)
+               or problem("scenario", o.scenario, load_scenario) or problem("task", o.task, load_task)
                or problem("config", o.config_path, load_config))
         out.append(dataclasses.replace(r, invalid=why) if why else r)
     return out

@@ -214,7 +214,7 @@ SOLVER_CHOICE = click.Choice(list(OPTIONS["solver"].options()))
 MODE_CHOICE = click.Choice(list(OPTIONS["mode"].options()))
 ROBOT_OPTION = run_option("robot")
 #: The options of ``upright sim`` beyond :func:`run_options`, in the order --help lists them.
-SIM_OPTIONS = ("duration", "out", "name", "seed", "mu_noise", "latency", "compensate_latency", "mu_scale", "mass_error",
+SIM_OPTIONS = ("task", "duration", "out", "name", "seed", "mu_noise", "latency", "compensate_latency", "mu_scale", "mass_error",
                "com_error", "pose_error", "vibration", "tracking_lag", "gui", "realtime")
 
 
@@ -396,9 +396,12 @@ def robot_cmd(robot, as_json):
               help="Maximum SQP iterations.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
               help="Write EE position, tray tilt and contact forces over the horizon to this PNG.")
+@click.option("--export", "export_path", type=click.Path(dir_okay=False), default=None,
+              help="Write the planned joint path (t, q and v of every joint every 10 ms) to this CSV, a task for "
+                   "`upright sim --task`.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @translate_errors
-def plan(robot, arrangement, mode, goal, solver, config_path, scenario, iterations, plot_path, as_json):
+def plan(robot, arrangement, mode, goal, solver, config_path, scenario, iterations, plot_path, export_path, as_json):
     """Plan from the home configuration to a goal by SQP run to convergence.
 
     Prints the planned EE path: final distance to the goal, peak EE speed and acceleration,
@@ -409,18 +412,24 @@ def plan(robot, arrangement, mode, goal, solver, config_path, scenario, iteratio
     """
     from .planning import plan_from_home
 
-    if plot_path:
-        folder = Path(plot_path).resolve().parent
-        if not folder.is_dir():
-            raise UserError(f"--plot {plot_path}: directory '{folder}' does not exist")
-        if Path(plot_path).is_dir():
-            raise UserError(f"--plot {plot_path}: is a directory")
+    for flag, path in (("--plot", plot_path), ("--export", export_path)):
+        if path:
+            folder = Path(path).resolve().parent
+            if not folder.is_dir():
+                raise UserError(f"{flag} {path}: directory '{folder}' does not exist")
+            if Path(path).is_dir():
+                raise UserError(f"{flag} {path}: is a directory")
     summary, plan_, mpc = plan_from_home(arrangement, mode, goal, solver, config_path, scenario, iterations, robot=robot)
     if plot_path:
         from .planning import plot_plan
 
         plot_plan(mpc, plan_, plot_path)
         summary["plot"] = plot_path
+    if export_path:
+        from .planning import export_plan
+
+        export_plan(mpc, plan_, export_path)
+        summary["export"] = export_path
     if as_json:
         click.echo(_dumps(summary))
         if not summary["converged"]:
@@ -437,6 +446,8 @@ def plan(robot, arrangement, mode, goal, solver, config_path, scenario, iteratio
                + f", max constraint violation {summary['violation']:.2e}")
     if plot_path:
         _echo(f"  plot: {plot_path}")
+    if export_path:
+        _echo(f"  joint path: {export_path} (replay it with `upright sim --task {export_path}`)")
     if not summary["converged"]:
         _echo(_not_converged(summary, iterations), err=True)
 
@@ -466,6 +477,10 @@ def sim(as_json, **options):
     """
     from .sim import SimOptions, Simulation
 
+    if options.get("task") and click.get_current_context().get_parameter_source("duration").name == "DEFAULT":
+        from .tasks.files import default_duration, load_task
+
+        options["duration"] = default_duration(load_task(options["task"]))
     opt = SimOptions(**options)
     if opt.realtime:
         from .runtime.realtime import run_realtime

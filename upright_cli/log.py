@@ -182,6 +182,10 @@ SCHEMAS = {
         "t": {"type": "number"}, "source": {"type": "string"}, "event": {"type": "string"},
         "detail": {"type": "string"}}}),
     "/obstacles/pose": ("foxglove.FrameTransform", FRAME_TRANSFORM),
+    "/task/reference": ("upright.TaskReference", {"type": "object", "properties": {
+        "t": {"type": "number"}, "kind": {"type": "string"}, "active": {"type": "integer"},
+        "r_d": {"type": "array", "items": _vec(3), "description": "the tray reference at each node [m, world]"},
+        "q_d": {"type": "array", "items": _JOINTS, "description": "a joint path's reference at each node"}}}),
     "/ball/estimate": ("upright.BallEstimate", {"type": "object", "properties": {
         "t": {"type": "number"}, "name": {"type": "string"}, "tracking": {"type": "boolean"},
         "measured": _vec(3), "r": {"type": ["array", "null"]}, "v": {"type": ["array", "null"]}}}),

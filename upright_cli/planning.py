@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -53,6 +54,25 @@ def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solv
         "slack_max": float(plan.S.max(initial=0.0)),
     }
     return summary, plan, mpc
+
+
+#: Spacing of an exported plan's samples [s]: the plan's q is cubic per node interval, so the
+#: joint path's cubic Hermite interpolation between these samples, with their exact v, is exact.
+EXPORT_DT = 0.01
+
+
+def export_plan(mpc: MPC, plan, path) -> Path:
+    """Write ``plan``'s joint path to the CSV ``path`` (:func:`upright_cli.tasks.files.joint_path_csv`):
+    q and v every :data:`EXPORT_DT` over the horizon, times from the plan's start; an existing
+    file is replaced only if it is such a CSV (it starts with ``t,q:``)."""
+    from .files import starts_with, write_atomic
+    from .tasks.files import joint_path_csv
+
+    n = int(round(len(plan.U) * plan.dt / EXPORT_DT))
+    t = np.arange(n + 1) * EXPORT_DT
+    X = np.array([plan.state(plan.t0 + tk) for tk in t])
+    q, v, _ = split_state(X)
+    return write_atomic(path, joint_path_csv(t, q, v, mpc.robot.joint_names), ours=starts_with(b"t,q:"))
 
 
 def plot_plan(mpc: MPC, plan, path) -> dict:

@@ -267,7 +267,7 @@ class MPC:
         if line_search == "far":  # the knee of the tracking cost marks a far goal; once met, for good
             knee = self.cfg.tracking_saturation
             self.went_far = self.went_far or (
-                knee is not None and float(np.linalg.norm(p.ee.r_ew_w[0] - self.problem.r_dw_w)) > knee)
+                knee is not None and float(np.linalg.norm(p.ee.r_ew_w[0] - self.problem.reference.r_dw_w[0])) > knee)
             line_search = self.went_far
         if line_search:
             t_search = time.perf_counter()
@@ -288,12 +288,18 @@ class MPC:
                             t_search)
 
     def set_goal(self, r_dw_w) -> None:
-        """A new EE goal (3,) [m, world] for the updates from now on (the objective shares the
-        array, so it is changed in place)."""
+        """A new EE goal (3,) [m, world] for the updates from now on: the constant reference
+        (the objective shares its arrays, so they are changed in place)."""
         r = np.asarray(r_dw_w, float)
         if r.shape != (3,) or not np.all(np.isfinite(r)):
             raise ValueError(f"goal: expected 3 finite numbers (got {r!r})")
-        self.problem.r_dw_w[:] = r
+        self.problem.reference.set(r)
+
+    def set_reference(self, r_dw_w, q_d=None, v_d=None, a_d=None, u_d=None) -> None:
+        """The per-node reference for the next update (:meth:`~.reference.Reference.set`):
+        r_dw_w (N+1, 3) [m], q_d, v_d, a_d and u_d (N+1, nq) or None (zero), node k at the
+        update's time plus k dt. Raises ValueError on a wrong shape or a non-finite entry."""
+        self.problem.reference.set(r_dw_w, q_d, v_d, a_d, u_d)
 
     def adopt(self, plan: Plan) -> None:
         """Put ``plan`` in force as if an update had made it (the next update warm-starts from it)."""

@@ -1,12 +1,13 @@
 """The MPC's objective (docs/design.md §Model predictive controller, §Slack model, §Far goals):
 
-    Σ_k dt/2 (w_r 2 ρ_L(r_e(q_k) − r_d) + ‖x_k‖²_Wx + ‖u_k‖²_Wu + ‖xi_k‖²_Wf)
+    Σ_k dt/2 (w_r 2 ρ_L(r_e(q_k) − r_d,k) + ‖x_k − x_d,k‖²_Wx + ‖u_k − u_d,k‖²_Wu + ‖xi_k‖²_Wf)
     + Σ_k (rho_1 s_k + rho_2 s_k²/2)                      slack penalty (exact, then quadratic)
     + rho_2/2 Σ_{k≥1} ‖T_c h(x_k)‖²                        least-squares balancing rows
     + w_0/2 ‖h_0(x̂, xi_0)‖²                               node 0's balancing, on the forces alone
 
-and its Gauss–Newton model for the QP: Hessian blocks per stage (EE tracking ``dt Wr J_rᵀ J_r``,
-the least-squares rows ``rho_2 J_cᵀ J_c``) and the gradient.
+with the per-node reference r_d,k, x_d,k = [q_d,k, v_d,k, a_d,k] and u_d,k of
+:class:`~.reference.Reference` (a goal point: r_d,k = r_d, x_d = u_d = 0), and its Gauss–Newton model for the QP: Hessian blocks per
+stage (EE tracking ``dt Wr J_rᵀ J_r``, the least-squares rows ``rho_2 J_cᵀ J_c``) and the gradient.
 
 EE tracking is the Huber function of the error e = r_e − r_d [m] with knee L
 (``tracking_saturation``): ``2ρ_L(e) = ‖e‖²`` for ‖e‖ ≤ L, ``2L ‖e‖ − L²`` beyond, so its
@@ -25,6 +26,7 @@ import numpy as np
 from .constraints import BalancingResidual, Point
 from .constraints.layout import Layout
 from .model import split_state
+from .reference import Reference
 
 
 def saturated(e: np.ndarray, L: float | None) -> np.ndarray:
@@ -48,12 +50,13 @@ def huber(e: np.ndarray, L: float | None) -> np.ndarray:
 
 class Objective:
     """The objective of one horizon. T_c: the least-squares balancing rows (r, n_eq) applied to
-    ``residual``; r_dw_w: goal EE position (3,) [m]; bc: the balancing constraints (F for node 0)."""
+    ``residual``; ref: the per-node reference it tracks (shared: changed in place between updates);
+    bc: the balancing constraints (F for node 0)."""
 
-    def __init__(self, cfg, layout: Layout, residual: BalancingResidual, T_c: np.ndarray, r_dw_w: np.ndarray):
+    def __init__(self, cfg, layout: Layout, residual: BalancingResidual, T_c: np.ndarray, ref: Reference):
         self.cfg, self.L, self.residual, self.T_c = cfg, layout, residual, T_c
         self.bc = residual.bc
-        self.r_dw_w = r_dw_w
+        self.ref = ref
         self.dt = cfg.dt
         w = cfg.weights
         nq = layout.nq
@@ -125,16 +128,17 @@ class Objective:
         q, v, a = split_state(X)
         Jr = ee.derivatives.dr_dq
         Jc = None
-        e = saturated(ee.r_ew_w - self.r_dw_w, self.cfg.tracking_saturation)
-        gx = np.concatenate([dt * (w.ee_position * np.einsum("nik,ni->nk", Jr, e) + w.joint_position * q),
-                             dt * w.joint_velocity * v, dt * w.joint_acceleration * a], axis=1)
+        ref = self.ref
+        e = saturated(ee.r_ew_w - ref.r_dw_w, self.cfg.tracking_saturation)
+        gx = np.concatenate([dt * (w.ee_position * np.einsum("nik,ni->nk", Jr, e) + w.joint_position * (q - ref.q_d)),
+                             dt * w.joint_velocity * (v - ref.v_d), dt * w.joint_acceleration * (a - ref.a_d)], axis=1)
         if self.least_squares:
             Jc = self.T_c @ self.residual.jacobian(p)  # (N+1, r, 3 nq); node 0 is fixed, its block is harmless
             Jc[0] = 0.0
             hc = self.residual.value(p) @ self.T_c.T
             hc[0] = 0.0
             gx = gx + sl.quadratic * np.einsum("nri,nr->ni", Jc, hc)
-        c = L.pack(gx, dt * w.jerk * U, dt * w.force * XI, sl.linear + sl.quadratic * S)
+        c = L.pack(gx, dt * w.jerk * (U - ref.u_d[:-1]), dt * w.force * XI, sl.linear + sl.quadratic * S)
         if L.nf:
             c[L.fo[0] : L.fo[0] + L.nf] += -sl.initial_balance * self.bc.F.T @ self._h0(p)
         return c, Jr, Jc
@@ -143,11 +147,13 @@ class Objective:
         """The objective at a point [dimensionless units of the weights]."""
         X, U, XI, S, ee = p.X, p.U, p.XI, p.S, p.ee
         w, dt, sl = self.cfg.weights, self.dt, self.cfg.slack
-        e = ee.r_ew_w - self.r_dw_w
+        ref = self.ref
+        e = ee.r_ew_w - ref.r_dw_w
         q, v, a = split_state(X)
-        J = 0.5 * dt * (w.ee_position * np.sum(huber(e, self.cfg.tracking_saturation)) + w.joint_position * np.sum(q**2)
-                        + w.joint_velocity * np.sum(v**2) + w.joint_acceleration * np.sum(a**2)
-                        + w.jerk * np.sum(U**2) + w.force * np.sum(XI**2))
+        J = 0.5 * dt * (w.ee_position * np.sum(huber(e, self.cfg.tracking_saturation))
+                        + w.joint_position * np.sum((q - ref.q_d) ** 2) + w.joint_velocity * np.sum((v - ref.v_d) ** 2)
+                        + w.joint_acceleration * np.sum((a - ref.a_d) ** 2)
+                        + w.jerk * np.sum((U - ref.u_d[:-1]) ** 2) + w.force * np.sum(XI**2))
         J += np.sum(sl.linear * S + 0.5 * sl.quadratic * S**2)
         if self.least_squares:
             hc = self.residual.value(p)[1:] @ self.T_c.T

@@ -30,13 +30,15 @@ from .model import discrete_dynamics, split_state
 from .objective import Objective
 from .pattern import PatternBuilder
 from .qp import QP
+from .reference import Reference
 
 
 class Transcription:
     """The QP pieces of the balancing MPC for one robot, arrangement, goal and configuration.
 
     robot: :class:`upright_cli.robot.RobotModel`
-    r_dw_w: goal EE position in the world, shape (3,) [m]
+    r_dw_w: goal EE position in the world, shape (3,) [m]: the constant :class:`~.reference.Reference`
+        the objective starts with (``reference``, replaced in place by a task before each update)
     obstacles: spheres the robot's collision spheres must stay clear of (anything with name,
         radius and ``nearest(t, tau, r_s, names)``, see :mod:`upright_cli.obstacles`)
     mu_min: robust-mode friction per contact (computed from the arrangement when None)
@@ -44,7 +46,6 @@ class Transcription:
 
     def __init__(self, robot, arrangement: Arrangement, config: ControllerConfig, r_dw_w, obstacles=(), mu_min=None):
         self.robot, self.arr, self.cfg = robot, arrangement, config
-        self.r_dw_w = np.asarray(r_dw_w, float)
         self.obstacles = tuple(obstacles)
         self.N, self.dt = config.n_nodes, config.dt
         self.nq = robot.nq
@@ -58,9 +59,16 @@ class Transcription:
         L = self.layout  # each block's nodes and first rows, fixed by the layout
         self.placed = [(L.nodes(b), (L.rows[i][L.nodes(b)][:, None] + np.arange(b.rows)).ravel())
                         for i, b in enumerate(self.blocks)]
-        self.objective = Objective(config, self.layout, self.residual, self.T_c, self.r_dw_w)
+        self.reference = Reference.constant(r_dw_w, self.N + 1, self.nq)
+        self.objective = Objective(config, self.layout, self.residual, self.T_c, self.reference)
         self._tau = np.arange(self.N + 1) * self.dt
         self._build_patterns()
+
+    @property
+    def r_dw_w(self) -> np.ndarray:
+        """The EE position the horizon heads for: the reference's last node, shape (3,) [m]
+        (a goal point's r_d; a view)."""
+        return self.reference.r_dw_w[-1]
 
     # ---- blocks and layout ---------------------------------------------------------------------
 
@@ -190,8 +198,9 @@ class Transcription:
     # ---- evaluation --------------------------------------------------------------------------------
 
     def cost(self, z: np.ndarray, p: Point | None = None) -> float:
-        """The objective at z [dimensionless units of the weights] (p: its point, if at hand; the
-        objective does not depend on the time, so a point made at any t will do)."""
+        """The objective at z [dimensionless units of the weights] under the reference in force
+        (p: its point, if at hand; the objective does not depend on the time, so a point made at
+        any t will do)."""
         return self.objective.value(p or self.point(z, 0.0, derivatives=False))
 
     def merit(self, z: np.ndarray, x_hat: np.ndarray, t: float, nu: float = 1.0, p: Point | None = None) -> float:

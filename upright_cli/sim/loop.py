@@ -131,6 +131,7 @@ def _resolved_config(sim) -> dict:
             "controller": cfg.model_dump(), "seed": opt.seed, "friction_sim": sim.mu, "version": __version__,
             "balancing_formulation": "cone" if mpc.cone else "forces",
             "scenario": sim.scenario.source if sim.scenario else None,
+            "task": sim.task.task.source if sim.task else None,
             "obstacles": obstacle_meta(sim),
             "disturbances": sim.disturbances.as_dict() | {"drawn": sim.body_errors.as_dict()}}
 
@@ -234,6 +235,11 @@ class _ControlLoop:
         w0 = time.perf_counter()
         lead = self._lead()
         t_plan, x_hat = (t, np.r_[q, v, self.cmd.a]) if lead == 0 else (t + lead, self._predicted(step, lead, q, v))
+        task = self.sim.task
+        if task is not None:  # the reference is the controller's work: timed with the update
+            task.observe(t, self.r_ew_w, q)
+            reference = task.reference(t_plan)
+            self.mpc.set_reference(*reference)
         res = self.mpc.update(t_plan, x_hat)
         wall = time.perf_counter() - w0
         self._last_wall = wall
@@ -244,6 +250,8 @@ class _ControlLoop:
             self.pending.append((self.mpc.plan_, apply_at))
         self.next_update = step + self._wait(wall)
         self.scene.control_step(self.log, t, q)
+        if task is not None:
+            self.log.write("/task/reference", t, task.log_message(t, reference[0], reference[1]))
         _log_control_step(self.log, t, q, v, self.cmd.a, self.world, self.r_ew_w, self.C_we, res, wall, apply_at,
                           self.metrics.err, self.dropped, t_plan)
 
@@ -354,6 +362,7 @@ class _ControlLoop:
             failed_updates=self.failures, interrupted=self.interrupted, warnings=warnings,
             fallback_updates=fallbacks, commands_limited_s=self.cmd.limited_steps * self.h, braking_s=braking_s,
             scenario=self.tracker.summary() if sim.scenario is not None else None,
+            task=sim.task.summary() if sim.task is not None else None,
             disturbances=disturbances | {"measured": measured_vibration(self.v_tray[:steps], base_speed[:steps], self.h)})
 
 

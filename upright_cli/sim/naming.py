@@ -26,10 +26,12 @@ def log_path(out: str | Path, name: str) -> Path:
 
 def run_log_file(opt, robot_name: str, arrangement: str, mode: str) -> Path:
     """A run's log: the option ``log_file``'s exact path, or a new name in ``out`` from the
-    option ``name`` or [robot-]arrangement-mode-gGOAL (the default robot's runs unprefixed)."""
+    option ``name`` or [robot-]arrangement-mode-gGOAL, or -tTASK with a task (the default robot's
+    runs unprefixed)."""
     if opt.log_file:  # its folder was made when the run was set up
         return Path(opt.log_file)
     from ..robot_file import DEFAULT_ROBOT
 
     robot = "" if robot_name == DEFAULT_ROBOT else f"{robot_name}-"  # the default's names as before
-    return log_path(opt.out, opt.name or f"{robot}{arrangement}-{mode}-g{goal_text(opt.goal)}")
+    target = f"t{Path(opt.task).stem}" if opt.task else f"g{goal_text(opt.goal)}"
+    return log_path(opt.out, opt.name or f"{robot}{arrangement}-{mode}-{target}")

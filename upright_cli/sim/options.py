@@ -83,6 +83,7 @@ class SimOptions:
     tracking_lag: float | None = None
     campaign: CampaignTag | None = None
     realtime: bool = False  # robot server and controller as two processes on the wall clock (upright_cli.runtime)
+    task: str | None = None  # a task file (upright_cli.tasks): waypoints or a path instead of the goal
 
     def disturbances(self):
         """The run's :class:`~upright_cli.disturbances.Disturbances`."""
@@ -225,7 +226,7 @@ OPTIONS: dict[str, Option] = {o.name: o for o in (
     Option("mode", "choice", "Balancing constraints [default: the config's mode, robust].", nullable=True,
            choices=MODES),
     Option("goal", "goal", "Goal offset of the EE from its initial position, world frame [m].", hi=20.0, unit="m"),
-    Option("duration", "number", "Simulated time [s].", lo=0.0, hi=LONGEST_RUN_S, lo_open=True, unit="s"),
+    Option("duration", "number", "Simulated time [s] (with --task and no --duration: the task's own).", lo=0.0, hi=LONGEST_RUN_S, lo_open=True, unit="s"),
     Option("solver", "choice", "QP solver [default: the config's, auto: daqp on the condensed QP without "
            "contact-force variables, else piqp]; piqp-ldlt and piqp-multistage fix piqp's KKT solver.",
            nullable=True, choices=_solvers),
@@ -262,6 +263,9 @@ OPTIONS: dict[str, Option] = {o.name: o for o in (
            nullable=True),
     Option("realtime", "flag", "Run the robot server (PyBullet on the wall clock) and the controller as two processes "
            "on loopback, as on a robot; the summary adds a realtime block (docs/design.md §Runtime)."),
+    Option("task", "path", "Task file instead of --goal: waypoints, a tray path or a joint-space path (tasks/*.yaml, "
+           "or the CSV of `upright plan --export`); the summary adds a task block (docs/design.md §Tasks).",
+           nullable=True, want="a task file"),
 )}
 
 #: Command-line flags of the run options whose flag is not ``--`` + the name with dashes.
@@ -292,6 +296,9 @@ def option_problems(opt: SimOptions) -> list[tuple[str, str]]:
         ratio = c / h
         if round(ratio) < 1 or abs(ratio - round(ratio)) >= 1e-6:
             bad.append(("control_period", f"must be a whole number of physics_dt ({h:g} s) (got {short_repr(c)})"))
+    if opt.task and opt.realtime is True:
+        bad.append(("task", "a task runs in the synchronous simulation only, not with realtime (yet): the real-time "
+                    "controller follows goals (`upright goal`)"))
     if opt.campaign is not None and not isinstance(opt.campaign, CampaignTag):
         bad.append(("campaign", f"must be a CampaignTag or None (got {short_repr(opt.campaign)})"))
     return bad
@@ -337,8 +344,9 @@ def options_digest(opt) -> str:
     floats (a goal as a list of them), so 10 and 10.0 give one digest."""
     items = opt.items() if isinstance(opt, dict) else ((f.name, getattr(opt, f.name)) for f in dataclasses.fields(opt))
     d = {k: v for k, v in items if k not in _NOT_DIGESTED}
-    if not d.get("realtime"):  # logs from before the option existed keep their digest
-        d.pop("realtime", None)
+    for later in ("realtime", "task"):  # logs from before an option existed keep their digest
+        if not d.get(later):
+            d.pop(later, None)
     for k, v in d.items():
         kind = OPTIONS[k].kind if k in OPTIONS else ""
         if kind == "goal" and isinstance(v, (list, tuple)):

@@ -4,7 +4,8 @@
 :class:`Simulation` separates set-up, where bad input fails with one-line errors before
 anything is written, from :meth:`Simulation.run` (:mod:`upright_cli.sim.loop`). The robot
 starts at home (or the scenario's start) with the objects at rest on the tray; the goal r_d
-(3,) [m] is the EE's initial position plus the option's world-frame offset.
+(3,) [m] is the EE's initial position plus the option's world-frame offset, or with a task
+(:mod:`upright_cli.tasks`) where the task ends, the task giving the reference of every update.
 """
 
 from __future__ import annotations
@@ -76,11 +77,20 @@ class Simulation:
             self.obstacles = self.scenario.controller_obstacles(cfg.projectile.constraint)
             self.throws = self.scenario.throws(goal_from_offset(robot, (0.0, 0.0, 0.0), self.q_home), self.rng)
         self.r_d = goal_from_offset(robot, opt.goal, self.q_home)
+        self.task = None
+        if opt.task:
+            self.task, cfg = _task_run(opt.task, robot, cfg, self.q_home)
+            self.cfg = cfg
+            self.r_d = self.task.final_point
         self.mpc = MPC(robot, arr, cfg, self.r_d, self.obstacles)
+        if self.task is not None:
+            self.mpc.set_reference(*self.task.reference(0.0))
         self.mpc.warm_up(home_state(robot, self.q_home))
         self.disturbances = opt.disturbances()
         mu, self.warnings = simulated_friction(arr, opt.mu_scale, opt.mu_noise, self.rng)
         self.warnings += input_warnings(robot.description, arr)
+        if self.task is not None:
+            self.warnings += self.task.warnings
         level = level_balance(arr)
         if not level.balanceable:  # no controller can help: say so before the run, not after the drop
             self.warnings.append(f"arrangement '{arr.name}' cannot rest on a level tray at any mu: {level.reason}; "
@@ -112,6 +122,22 @@ class Simulation:
             raise UprightError(f"cannot write the run's log '{log or self.opt.out}': {exc.strerror or exc}") from None
         finally:
             self.world.close()  # idempotent; the run closes it too
+
+
+def _task_run(path: str, robot, cfg, q0: np.ndarray):
+    """The run's :class:`~upright_cli.tasks.TaskRun` and the configuration it runs with: a joint
+    path's ``joint_weight`` as the joint-position weight (which otherwise regularises to zero), a
+    tray path's ``tray_weight`` as the EE-position weight (docs/design.md §Tasks)."""
+    from ..robot import goal_from_offset
+    from ..tasks import TaskRun, load_task
+
+    task = load_task(path)
+    weights = {"joint_path": {"joint_position": getattr(task.spec, "joint_weight", None)},
+               "ee_path": {"ee_position": getattr(task.spec, "tray_weight", None)}}.get(task.kind)
+    if weights:
+        cfg = cfg.model_copy(update={"weights": cfg.weights.model_copy(update=weights)})
+    taus = np.arange(cfg.n_nodes + 1) * cfg.dt
+    return TaskRun(task, robot, q0, goal_from_offset(robot, (0.0, 0.0, 0.0), q0), taus), cfg
 
 
 def run_simulation(opt: SimOptions, on_progress=None, write_to: str | Path | None = None) -> SimSummary:

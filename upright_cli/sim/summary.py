@@ -180,6 +180,22 @@ def _realtime(f: Fields) -> dict:
     return out
 
 
+def _task(f: Fields) -> dict:
+    """A task's block (:meth:`upright_cli.tasks.TaskRun.summary`): its kind, the tracking-error
+    spreads [m, rad] (null: nothing measured) and counts checked, the rest as written."""
+    out = dict(f.d) | {"kind": f.text("kind")}
+    for key in ("tracking_error_m", "tracking_error_rad"):
+        if f.d.get(key) is not None:
+            g = f.sub(key)
+            out[key] = {s: g.num(s, minimum=0) for s in ("mean", "p95", "max")}
+    for key in ("waypoints_reached", "waypoints"):
+        if key in f.d:
+            out[key] = f.count(key)
+    done = f.num("time_to_complete_s", minimum=0, null=True, default=None)
+    out["time_to_complete_s"] = _none(done)
+    return out
+
+
 def _none(x: float):
     return None if math.isnan(x) else x
 
@@ -207,6 +223,7 @@ class SimSummary:
     commands_limited_s: float = 0.0  # time a command guard held a command at the robot's limits [s]
     braking_s: float = 0.0  # time the commands braked because the plan in force had run out [s]
     realtime: dict | None = None  # a real-time run's timing (upright_cli.runtime.realtime)
+    task: dict | None = None  # a task's progress and tracking errors (upright_cli.tasks.run)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -224,7 +241,7 @@ class SimSummary:
         errors = f.sub("max_error_m")
         if not errors.d:
             raise MalformedRecord(f"{errors.name()}: no objects")
-        opt = {k: f.d[k] for k in ("scenario", "compute_ms_all", "disturbances", "realtime") if f.d.get(k) is not None}
+        opt = {k: f.d[k] for k in ("scenario", "compute_ms_all", "disturbances", "realtime", "task") if f.d.get(k) is not None}
         log = f.get("log", "")
         if not isinstance(log, str):
             raise f.bad("log", "a file name", log)
@@ -243,4 +260,5 @@ class SimSummary:
             fallback_updates=f.count("fallback_updates", 0),
             commands_limited_s=f.num("commands_limited_s", minimum=0, default=0.0),
             braking_s=f.num("braking_s", minimum=0, default=0.0),
-            realtime=_realtime(f.sub("realtime")) if "realtime" in opt else None)
+            realtime=_realtime(f.sub("realtime")) if "realtime" in opt else None,
+            task=_task(f.sub("task")) if "task" in opt else None)

@@ -1,0 +1,3 @@
+# expect: expected a mapping with a kind
+- 1
+- 2

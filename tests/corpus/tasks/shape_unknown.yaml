@@ -1,0 +1,3 @@
+# expect: field 'path.shape'
+kind: ee_path
+path: {shape: spiral, radius: 0.75, period: 8}

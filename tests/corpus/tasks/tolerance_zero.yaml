@@ -1,0 +1,3 @@
+# expect: waypoint #1: field 'tolerance'
+kind: waypoints
+waypoints: [{position: [1, 0, 0], tolerance: 0}]

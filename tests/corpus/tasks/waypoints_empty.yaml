@@ -1,0 +1,3 @@
+# expect: field 'waypoints'
+kind: waypoints
+waypoints: []
