@@ -262,3 +262,31 @@ def test_square_of_waypoints(tmp_path):
     assert r.exit_code == 0, r.output
     s = json.loads(r.output[r.output.index("{"):])
     assert s["task"]["waypoints_reached"] == 4 and not s["dropped"]
+
+
+def test_report_draws_path_runs_against_their_speed(tmp_path):
+    from upright_cli.report import write_report
+
+    out = tmp_path / "runs"
+    out.mkdir()
+    for period in (4.0, 2.0):
+        task = _write(tmp_path, f"line{period:g}.yaml", f"kind: ee_path\npath: {{shape: line, to: [0.3, 0, 0], period: {period}}}\n")
+        run_simulation(SimOptions(task=str(task), duration=2.0, out=str(out)))
+    rep = write_report(out)
+    rows = rep.runs.set_index("task")
+    assert set(rows.index) == {"line4", "line2"} and set(rows["goal"]) == {"task:line4", "task:line2"}
+    np.testing.assert_allclose(rows.loc["line2", "path_speed_mps"], math.pi * 0.3 / 2.0)
+    assert (rows["tracking_p95_mm"] > 0).all()
+    assert "fig5" not in rep.files  # task runs are not goal runs
+    (line,) = rep.figures["paths.png"]["lines"].values()
+    assert [p["speed_mps"] for p in line] == pytest.approx([math.pi * 0.3 / 4.0, math.pi * 0.3 / 2.0])
+    assert rep.files["paths"].read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("path", sorted(TASKS.glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_shipped_task_loads_and_binds(path, robot):
+    task = load_task(path)
+    run = TaskRun(task, robot, robot.home, goal_from_offset(robot, (0, 0, 0)), np.arange(21) * 0.1)
+    r_d = run.reference(0.0)[0]
+    assert r_d.shape == (21, 3) and np.all(np.isfinite(r_d))
+    np.testing.assert_allclose(r_d[0], run.r0 if task.kind != "waypoints" else run.targets[0], atol=1e-12)

@@ -69,11 +69,13 @@ class BenchResult:
 
 def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: int = 200,
                goal=(2.0, 0.0, -0.25), control_period: float = 0.01, config_path=None, on_update=None,
-               robot=None, compare: str | None = None, scenario=None, seed: int = 0) -> BenchResult:
+               robot=None, compare: str | None = None, scenario=None, seed: int = 0, task=None) -> BenchResult:
     """Time ``updates`` policy updates of one case (see the module docstring); robot: a robot
     file or shipped robot's name (None: the default); compare: a second QP solver timed on the
     same updates; scenario: a scenario file whose obstacles and balls are avoided (seed: of
-    the balls' launch perturbations)."""
+    the balls' launch perturbations); task: a task file the rollout follows instead of the goal
+    (its reference set before each update, outside the timed update; a simulation's compute time
+    includes it)."""
     robot = shared_robot(robot)
     arr = load_arrangement(resolve_arrangement(arrangement))
     cfg = load_config(config_path, mode=mode, solver=solver)
@@ -84,6 +86,11 @@ def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: 
         sc = load_scenario(scenario)
         q0 = sc.start(robot)
         throws = sc.throws(goal_from_offset(robot, (0.0, 0.0, 0.0), q0), np.random.default_rng(seed))
+    run = None
+    if task is not None:
+        from .tasks import start_task
+
+        run, cfg = start_task(task, robot, cfg, q0)
 
     def controller(name=None):
         obstacles = sc.controller_obstacles(cfg.projectile.constraint) if sc is not None else ()
@@ -100,6 +107,8 @@ def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: 
         t = i * control_period
         for m in mpcs:
             _see_balls(m, throws, t)
+            if run is not None:
+                m.set_reference(*run.reference(t))
         for j, m in enumerate(mpcs):  # the same state and time for each
             r = m.update(t, x)
             rows[j].append((r.t_total, r.t_linearise, r.t_assemble, r.t_solve, r.t_line_search))
@@ -108,6 +117,9 @@ def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: 
             resolves[j].append(r.resolves)
         # the model follows the first controller's plan in force; with none yet, it holds still
         x = mpc.plan_.state(t + control_period) if mpc.plan_ is not None else x
+        if run is not None:
+            q = x[: robot.nq]
+            run.observe(t + control_period, robot.ee_pose(q)[0], q)
         if on_update:
             on_update()
     results = [BenchResult(arr.name, cfg.mode, m.solver_name, np.array(rows[j]) * 1e3, failures[j],

@@ -396,12 +396,14 @@ def robot_cmd(robot, as_json):
               help="Maximum SQP iterations.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
               help="Write EE position, tray tilt and contact forces over the horizon to this PNG.")
+@run_option("task", help="Task file to plan for instead of --goal: its reference over the horizon from t = 0 "
+           "(docs/design.md §Tasks).")
 @click.option("--export", "export_path", type=click.Path(dir_okay=False), default=None,
               help="Write the planned joint path (t, q and v of every joint every 10 ms) to this CSV, a task for "
                    "`upright sim --task`.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @translate_errors
-def plan(robot, arrangement, mode, goal, solver, config_path, scenario, iterations, plot_path, export_path, as_json):
+def plan(robot, arrangement, mode, goal, solver, config_path, scenario, iterations, task, plot_path, export_path, as_json):
     """Plan from the home configuration to a goal by SQP run to convergence.
 
     Prints the planned EE path: final distance to the goal, peak EE speed and acceleration,
@@ -419,7 +421,8 @@ def plan(robot, arrangement, mode, goal, solver, config_path, scenario, iteratio
                 raise UserError(f"{flag} {path}: directory '{folder}' does not exist")
             if Path(path).is_dir():
                 raise UserError(f"{flag} {path}: is a directory")
-    summary, plan_, mpc = plan_from_home(arrangement, mode, goal, solver, config_path, scenario, iterations, robot=robot)
+    summary, plan_, mpc = plan_from_home(arrangement, mode, goal, solver, config_path, scenario, iterations, robot=robot,
+                                         task=task)
     if plot_path:
         from .planning import plot_plan
 
@@ -725,9 +728,10 @@ def campaign(file, out, jobs, dry_run, engine, address):
 @click.option("--scenario", type=click.Path(dir_okay=False), default=None,
               help="Scenario file: start where it starts and avoid its obstacles and thrown balls (each ball "
                    "known exactly once visible), so sudden events are timed.")
+@run_option("task", help="Task file the rollout follows instead of --goal (docs/design.md §Tasks).")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON list, one entry per case.")
 @translate_errors
-def bench(arrangements, modes, solver, updates, goal, config_path, robot, compare, scenario, as_json):
+def bench(arrangements, modes, solver, updates, goal, config_path, robot, compare, scenario, task, as_json):
     """Time the MPC policy update on a closed-loop rollout of the model (per arrangement x mode).
 
     Prints median, p95 and max [ms] of the whole update and of each stage (linearise,
@@ -741,12 +745,17 @@ def bench(arrangements, modes, solver, updates, goal, config_path, robot, compar
         from .scenario import load_scenario
 
         load_scenario(scenario)
+    if task is not None:
+        from .tasks import load_task
+
+        load_task(task)
     cases = [(a, m) for a in arrangements for m in modes]
     results = []
     with click.progressbar(length=len(cases) * updates, label="benchmarking", file=sys.stderr) as bar:
         for a, m in cases:
             results.append(bench_case(a, m, solver, updates, goal, config_path=config_path, robot=robot,
-                                      compare=compare, scenario=scenario, on_update=lambda: bar.update(1)))
+                                      compare=compare, scenario=scenario, task=task,
+                                      on_update=lambda: bar.update(1)))
     rows = [r.as_dict() for r in results]
     if as_json:
         click.echo(_dumps(rows))

@@ -14,9 +14,10 @@ from .robot import goal_from_offset, home_state, shared_robot
 
 
 def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solver=None, config_path=None,
-                   scenario=None, iterations=50, robot=None):
+                   scenario=None, iterations=50, robot=None, task=None):
     """Run SQP to convergence from home; returns (summary dict, plan, mpc). robot: a robot
-    file or shipped robot's name (None: the default)."""
+    file or shipped robot's name (None: the default); task: a task file whose reference at
+    t = 0 is planned for instead of the goal (distances then to the reference's last node)."""
     robot = shared_robot(robot)
     arr = load_arrangement(resolve_arrangement(arrangement))
     cfg = load_config(config_path, mode=mode, solver=solver)
@@ -29,7 +30,15 @@ def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solv
         obstacles = sc.controller_obstacles(cfg.projectile.constraint)
         q_home = sc.start(robot)
     r_d = goal_from_offset(robot, goal, q_home)
+    run = None
+    if task is not None:
+        from .tasks import start_task
+
+        run, cfg = start_task(task, robot, cfg, q_home)
     mpc = MPC(robot, arr, cfg, r_d, obstacles)
+    if run is not None:
+        mpc.set_reference(*run.reference(0.0))
+        r_d = mpc.r_dw_w.copy()
     x0 = home_state(robot, q_home)
     plan, results = mpc.plan(x0, max_iterations=iterations)
     if plan is None:
@@ -42,6 +51,7 @@ def plan_from_home(arrangement="bottle", mode=None, goal=(2.0, 0.0, -0.25), solv
     tilt = np.degrees(np.arccos(np.clip(ee.C_we[:, 2, 2], -1, 1)))
     summary = {
         "robot": robot.name, "arrangement": arr.name, "constraints": cfg.mode, "solver": mpc.solver_name, "goal": list(goal),
+        "task": run.task.source if run is not None else None,
         "converged": bool(mpc.converged(results)),
         "iterations": len(results), "costs": [r.cost for r in results],
         "initial_distance_m": float(dist[0]), "final_distance_m": float(dist[-1]),

@@ -27,6 +27,9 @@ Outputs in DIR/report/ (each written to a new temporary file and renamed into pl
   disturbance of :data:`DISTURBANCES` away from nominal, and the undisturbed runs of the same
   cells as every sweep's nominal point): drop rate and object error against each level;
   disturbed runs are kept out of Fig. 5;
+- ``paths.png`` when there are runs along tray paths (``ee_path`` tasks): tracking error and
+  object error against the path's speed, per arrangement and mode (task runs are cells of their
+  task, goal ``task:<name>``, and are not in Fig. 5);
 - ``index.html``: self-contained, the warnings, the grouped table, the figures, the skipped
   logs and the runs.
 

@@ -19,7 +19,8 @@ from .campaigns import campaign_warnings
 from .robustness import plot_robustness, robustness_runs, robustness_table
 from .rows import collect_runs
 from .table_text import write_csv
-from .tables import fig5_runs, fig7_runs, figure_series, summarise
+from .paths import plot_paths
+from .tables import fig5_runs, fig7_runs, figure_series, path_runs, summarise
 
 
 class NoRunsError(UprightError):
@@ -138,6 +139,7 @@ def write_report(root: str | Path) -> Report:
     plan5 = figure_series(fig5_runs(runs), "fig5")
     plan7 = figure_series(fig7_runs(runs), "fig7")
     robust = robustness_table(runs)
+    along = path_runs(runs)
     warnings = campaign_warnings(runs, root)
 
     outputs = [_Output("summary.csv", "csv", lambda t: write_csv(runs, t["summary.csv"]))]
@@ -170,6 +172,12 @@ def write_report(root: str | Path) -> Report:
         figures["robustness"], captions["robustness"] = "robustness.png", \
             "Robustness: drop rate and object error against each disturbance, swept alone"
         drawn["robustness.png"] = {"lines": lines, "runs": list(robustness_runs(runs)["file"])}
+
+    if not along.empty:
+        points = {}
+        outputs.append(_Output("paths.png", "paths", lambda t: points.update(plot_paths(along, t["paths.png"]))))
+        figures["paths"], captions["paths"] = "paths.png", "Balancing versus speed along tray paths"
+        drawn["paths.png"] = {"lines": points, "runs": list(along["file"])}
 
     def page(t: dict[str, Path]) -> None:  # last: it embeds the figures drawn before it
         text = _html(f"upright report: {root}", table, runs, skipped,

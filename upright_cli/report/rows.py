@@ -42,8 +42,11 @@ def _run_row(rel: str, cfg, s: SimSummary) -> dict:
         label = f"{label} real time"
     scenario = c.opt("scenario", str)
     mu_noise = opts.num("mu_noise", default=None, null=True)
+    task = c.opt("task", str)
     row = {"file": rel, "robot": robot, "arrangement": c.text("arrangement"), "mode": c.text("mode"),
-           "goal": OPTIONS["goal"].text(goal),
+           # a task's runs are cells of their task, not of the goal their options carry unused
+           "goal": f"task:{Path(task).stem}" if task else OPTIONS["goal"].text(goal),
+           "task": Path(task).stem if task else "",
            "scenario": Path(scenario).stem if scenario else "", "config": label,
            "duration_s": opts.num("duration", minimum=0),
            "solver": c.opt("solver", str),
@@ -51,7 +54,7 @@ def _run_row(rel: str, cfg, s: SimSummary) -> dict:
            "seed": c.opt("seed", int), "mu_noise": None if math.isnan(mu_noise) else mu_noise,
            "latency": opts.opt("latency", str, int, float),
            "compensate_latency": opts.flag("compensate_latency", False),
-           "controller_id": _controller_id(cfg.get("controller"))}
+           "controller_id": _controller_id(cfg.get("controller"), bool(task))}
     row.update(_disturbance_of(opts.d))
     cms = s.compute_ms
     row.update({
@@ -64,6 +67,7 @@ def _run_row(rel: str, cfg, s: SimSummary) -> dict:
     row.update({f"error_{n}_mm": 1e3 * e for n, e in s.max_error_m.items()})
     row.update(_scenario_columns(s.scenario))
     row.update(_realtime_columns(s.realtime))
+    row.update(_task_columns(s.task))
     row["vibration_measured"] = _measured_level(s.disturbances)
     return row
 
@@ -75,6 +79,21 @@ def _realtime_columns(rt: dict | None) -> dict:
         return {}
     return {"deadline_miss_pct": 100.0 * rt["deadline_misses"] / max(1, rt["updates"]),
             "state_age_p99_ms": _nan(rt["state_age_ms"]["p99"]), "watchdog_stops": rt["watchdog_stops"]}
+
+
+def _task_columns(task: dict | None) -> dict:
+    """A task's progress (none without a task): its kind, a tray path's nominal speed [m/s], the
+    tracking error's mean, p95 and max [mm] (a joint path's tray error), the waypoints reached of
+    how many, and when the task was complete [s] (NaN: never)."""
+    if task is None:
+        return {}
+    track = task.get("tracking_error_m") or {}
+    out = {"task_kind": task["kind"], "path_speed_mps": _nan(task.get("path_speed_mps")),
+           "time_to_complete_s": _nan(task.get("time_to_complete_s"))}
+    out.update({f"tracking_{k}_mm": 1e3 * _nan(track.get(k)) for k in ("mean", "p95", "max")})
+    if "waypoints" in task:
+        out.update(waypoints_reached=task["waypoints_reached"], waypoints=task["waypoints"])
+    return out
 
 
 def _campaign_columns(u: Fields) -> dict:
@@ -183,15 +202,23 @@ def _disturbance_of(opts: dict) -> dict:
     return {"disturbance": key, "level": float(v) if _is_number(v) else math.nan}
 
 
-def _controller_id(controller) -> str:
+#: The weights a task sets for its run (upright_cli.sim.simulation._task_run): the task's, not
+#: the controller's, so they leave a task run's controller digest alone.
+TASK_WEIGHTS = ("ee_position", "joint_position")
+
+
+def _controller_id(controller, task: bool = False) -> str:
     """A short digest of the resolved controller configuration a log records ("" if none),
-    without the constraint mode (a bar of every figure) and the solver (labelled on its own)."""
+    without the constraint mode (a bar of every figure), the solver (labelled on its own) and,
+    for a task's run, the weights the task set (:data:`TASK_WEIGHTS`)."""
     import hashlib
     import json
 
     if not isinstance(controller, dict):
         return ""
     rest = {k: v for k, v in controller.items() if k not in ("mode", "solver")}
+    if task and isinstance(rest.get("weights"), dict):
+        rest["weights"] = {k: v for k, v in rest["weights"].items() if k not in TASK_WEIGHTS}
     return hashlib.sha1(json.dumps(rest, sort_keys=True, default=str).encode()).hexdigest()[:6]
 
 

@@ -56,8 +56,15 @@ def figure_series(df, prefix: str):
 
 def fig5_runs(df):
     """The runs Fig. 5 may show: free space only (no scenario; a throw or an obstacle run is
-    another experiment, whatever its goal) and no disturbance."""
-    return df[(df["scenario"] == "") & (df["disturbance"] == "")] if len(df) else df
+    another experiment, whatever its goal), no disturbance and no task (a goal point)."""
+    return df[(df["scenario"] == "") & (df["disturbance"] == "") & (df["task"] == "")] if len(df) else df
+
+
+def path_runs(df):
+    """The runs along a tray path (an ``ee_path`` task): the speed figure's."""
+    if df.empty or "task_kind" not in df:
+        return df.iloc[0:0]
+    return df[df["task_kind"] == "ee_path"]
 
 
 def fig7_runs(df):
@@ -73,8 +80,9 @@ def summarise(df):
     (NaN when every run dropped one); dropping runs; compute: mean over the runs of each run's
     mean update and the slowest single update [ms]; final EE distance to the goal (mean) [m];
     wall time mean [s]; with real-time runs, their deadline misses (mean share [%]), the largest
-    p99 state age [ms] and the watchdog's stops (sum; NaN for synchronous rows). Free-space runs
-    are listed with scenario ``-``."""
+    p99 state age [ms] and the watchdog's stops (sum; NaN for synchronous rows); with task runs,
+    their tracking error's p95 (mean) [mm] and time to complete (mean) [s]. Free-space runs are
+    listed with scenario ``-``."""
     import pandas as pd
 
     if df.empty:
@@ -87,6 +95,8 @@ def summarise(df):
     if "deadline_miss_pct" in d:  # real-time runs among them
         timing = {"deadline_miss_pct": ("deadline_miss_pct", "mean"), "state_age_p99_ms": ("state_age_p99_ms", "max"),
                   "watchdog_stops": ("watchdog_stops", lambda x: x.sum(min_count=1))}
+    if "tracking_p95_mm" in d:  # task runs among them
+        timing |= {"tracking_p95_mm": ("tracking_p95_mm", "mean"), "time_to_complete_s": ("time_to_complete_s", "mean")}
     out = g.agg(runs=("file", "count"), error_mean_mm=("kept_error_mm", "mean"), error_min_mm=("kept_error_mm", "min"),
                 error_max_mm=("kept_error_mm", "max"), dropped_runs=("dropped", "sum"),
                 compute_mean_ms=("compute_mean_ms", "mean"), compute_max_ms=("compute_max_ms", "max"),

@@ -29,6 +29,7 @@ it normally.
 from __future__ import annotations
 
 import math
+import os
 import signal
 import sys
 import threading
@@ -38,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import UprightError
+from ..lifetime import die_with_parent
 from ..sim.commands import Commands
 from ..sim.loop import jerk_from_plan, jerks_of_plans, mpc_stats
 from . import protocol as P
@@ -84,7 +86,7 @@ class PolicyProcess:
         self._conn, child = ctx.Pipe()
         self.goal = mpc.problem.r_dw_w.copy()
         self.fallbacks = 0
-        self._proc = ctx.Process(target=_serve_policy, args=(mpc, child), name="upright-mpc", daemon=True)
+        self._proc = ctx.Process(target=_serve_policy, args=(mpc, child, os.getpid()), name="upright-mpc", daemon=True)
         self._proc.start()
         child.close()
 
@@ -118,10 +120,15 @@ class PolicyProcess:
             self._proc.kill()
 
 
-def _serve_policy(mpc, conn) -> None:
+def _serve_policy(mpc, conn, parent: int) -> None:
     import signal as _signal
 
     _signal.signal(_signal.SIGINT, _signal.SIG_IGN)  # the controller's own process handles Ctrl-C
+    # a SIGKILLed controller cannot close the pipe, and a forked child holds the controller's end
+    # of it too, so no EOF would ever come: it dies with its parent instead (a test's killed
+    # controller left its MPC process running)
+    _signal.signal(_signal.SIGTERM, _signal.SIG_DFL)
+    die_with_parent(parent)
     while True:
         try:
             msg = conn.recv()

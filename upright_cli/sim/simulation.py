@@ -21,6 +21,7 @@ from ..errors import UprightError
 from ..files import check_output_dir
 from ..friction import level_balance
 from ..robot_file import input_warnings
+from ..tasks import start_task
 from .loop import simulate
 from .options import SimOptions, check_options, log_identity
 from .summary import SimSummary
@@ -79,11 +80,11 @@ class Simulation:
         self.r_d = goal_from_offset(robot, opt.goal, self.q_home)
         self.task = None
         if opt.task:
-            self.task, cfg = _task_run(opt.task, robot, cfg, self.q_home)
+            self.task, cfg = start_task(opt.task, robot, cfg, self.q_home)
             self.cfg = cfg
             self.r_d = self.task.final_point
         self.mpc = MPC(robot, arr, cfg, self.r_d, self.obstacles)
-        if self.task is not None:
+        if self.task is not None:  # the warm-up's QP is then the first update's
             self.mpc.set_reference(*self.task.reference(0.0))
         self.mpc.warm_up(home_state(robot, self.q_home))
         self.disturbances = opt.disturbances()
@@ -122,22 +123,6 @@ class Simulation:
             raise UprightError(f"cannot write the run's log '{log or self.opt.out}': {exc.strerror or exc}") from None
         finally:
             self.world.close()  # idempotent; the run closes it too
-
-
-def _task_run(path: str, robot, cfg, q0: np.ndarray):
-    """The run's :class:`~upright_cli.tasks.TaskRun` and the configuration it runs with: a joint
-    path's ``joint_weight`` as the joint-position weight (which otherwise regularises to zero), a
-    tray path's ``tray_weight`` as the EE-position weight (docs/design.md §Tasks)."""
-    from ..robot import goal_from_offset
-    from ..tasks import TaskRun, load_task
-
-    task = load_task(path)
-    weights = {"joint_path": {"joint_position": getattr(task.spec, "joint_weight", None)},
-               "ee_path": {"ee_position": getattr(task.spec, "tray_weight", None)}}.get(task.kind)
-    if weights:
-        cfg = cfg.model_copy(update={"weights": cfg.weights.model_copy(update=weights)})
-    taus = np.arange(cfg.n_nodes + 1) * cfg.dt
-    return TaskRun(task, robot, q0, goal_from_offset(robot, (0.0, 0.0, 0.0), q0), taus), cfg
 
 
 def run_simulation(opt: SimOptions, on_progress=None, write_to: str | Path | None = None) -> SimSummary:

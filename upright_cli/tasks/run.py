@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..robot import joint_kind
-from .files import EEPathTask, JointPathTask, TaskError, TaskFile, WaypointsTask
+from ..robot import goal_from_offset, joint_kind
+from .files import EEPathTask, JointPathTask, TaskError, TaskFile, WaypointsTask, load_task
 from .paths import JointTrajectory, nominal_duration, nominal_speed, offsets, progress
 
 
@@ -157,6 +157,21 @@ class TaskRun:
             out |= {"tracking_error_rad": _stats(self.errors_rad), "path_end_s": self.end_time,
                     "joint_weight": self.spec.joint_weight}
         return out
+
+
+def start_task(path, robot, cfg, q0: np.ndarray) -> tuple[TaskRun, object]:
+    """A run's task from the file at ``path`` for ``robot`` starting at q0 (nq,), and the
+    controller configuration ``cfg`` it runs with: a joint path's ``joint_weight`` as the
+    joint-position weight (which otherwise regularises to zero), a tray path's ``tray_weight``
+    as the EE-position weight (docs/design.md §Tasks). The one place ``sim``, ``plan`` and
+    ``bench`` set a task up."""
+    task = load_task(path)
+    weights = {"joint_path": {"joint_position": getattr(task.spec, "joint_weight", None)},
+               "ee_path": {"ee_position": getattr(task.spec, "tray_weight", None)}}.get(task.kind)
+    if weights:
+        cfg = cfg.model_copy(update={"weights": cfg.weights.model_copy(update=weights)})
+    taus = np.arange(cfg.n_nodes + 1) * cfg.dt
+    return TaskRun(task, robot, q0, goal_from_offset(robot, (0.0, 0.0, 0.0), q0), taus), cfg
 
 
 def _bind_joint_path(task: TaskFile, robot) -> JointTrajectory:
