@@ -61,3 +61,23 @@ def test_a_bad_message_survives_pickling():
 def test_robot_digest_tells_robots_apart():
     assert P.robot_digest(["a", "b"]) != P.robot_digest(["b", "a"])
     assert P.robot_digest(["a", "b"]) == P.robot_digest(("a", "b"))
+
+
+def test_a_task_carries_its_text_whatever_the_robot():
+    text = "kind: waypoints\nwaypoints: [{position: [0.5, 0, 0]}]  # ±, é\n"
+    buf = P.encode_text(P.Kind.TASK, 7, 1.25, text)
+    assert len(buf) == P.HEADER.size + len(text.encode())
+    for nq in (None, 9, 6):
+        m = P.decode(buf, nq)
+        assert (m.kind, m.seq, m.stamp, m.text, m.arrays, m.flags) == (P.Kind.TASK, 7, 1.25, text, (), len(text.encode()))
+    for broken, reason in ((buf[:-1], "size"), (buf + b"x", "size"),
+                           (P.HEADER.pack(P.MAGIC, P.VERSION, int(P.Kind.TASK), 0, 1, 2, 0.0) + b"\xff\xfe", "size"),
+                           (P.HEADER.pack(P.MAGIC, P.VERSION, int(P.Kind.TASK), 3, 1, 0, 0.0), "size"),
+                           (P.HEADER.pack(P.MAGIC, P.VERSION, int(P.Kind.TASK), 0, 1, 0, math.inf), "non_finite")):
+        with pytest.raises(P.BadMessage) as e:
+            P.decode(broken)
+        assert e.value.reason == reason
+    with pytest.raises(ValueError, match="at most"):
+        P.encode_text(P.Kind.TASK, 1, 0.0, "x" * (P.MAX_TEXT + 1))
+    with pytest.raises(ValueError, match="carries no text"):
+        P.encode_text(P.Kind.GOAL, 1, 0.0, "x")

@@ -286,3 +286,54 @@ def test_a_goal_message_moves_the_running_controller_s_goal(tmp_path, address):
     q = _joints(read_run(s["log"]).frame("/robot/state"), "q")
     start, end = robot.ee_pose(q[0])[0], robot.ee_pose(q[-1])[0]
     assert end[0] - start[0] > 0.5 and abs(end[1] - start[1]) < 0.1  # on its way to 1 m along x
+
+
+def test_a_task_message_is_followed_from_where_the_robot_is(tmp_path, address):
+    """`upright task`: a waypoint task given to a running controller (started with a goal of
+    where it stands) is followed from the state it came at; a tray path, whose weight the
+    controller's QP does not have, is refused by the controller with the reason, and the run
+    goes on."""
+    robot = shared_robot()
+    hop = tmp_path / "hop.yaml"
+    hop.write_text("kind: waypoints\nwaypoints:\n  - {position: [0.0, 0.4, 0.0], tolerance: 0.03, dwell: 0.2}\n")
+    circle = tmp_path / "circle.yaml"
+    circle.write_text("kind: ee_path\npath: {shape: circle, radius: 0.3, period: 4}\n")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("kind: waypoints\nwaypoints: [{position: [0, .nan, 0]}]\n")
+    r = subprocess.run(UPRIGHT + ["task", str(bad), "--address", address], capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "bad.yaml: waypoint #1: field 'position.1'" in r.stderr
+    server = _server(tmp_path, address, 9)
+    control = _control(tmp_path, address, "--goal", "0,0,0")
+    _moving(server, 1.0)
+    r = subprocess.run(UPRIGHT + ["task", str(circle), "--address", address], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr  # passed on, and refused by the controller (below)
+    r = subprocess.run(UPRIGHT + ["task", str(hop), "--address", address], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    rc_s, s, err_s = _summary(server)
+    rc_c, c, err_c = _summary(control, 30)
+    assert rc_s == 0 and rc_c == 0 and s["goals"] == 2, (err_s, err_c)
+    assert "task from message ignored: a ee_path task needs other weights" in err_c
+    t = c["task"]
+    assert t["kind"] == "waypoints" and t["waypoints_reached"] == 1 and t["time_to_complete_s"] < 6, t
+    ev = read_run(c["log"]).frame("/runtime/events")
+    assert list(ev["event"]) == ["task ignored", "task"]
+    q = _joints(read_run(s["log"]).frame("/robot/state"), "q")
+    start, end = robot.ee_pose(q[0])[0], robot.ee_pose(q[-1])[0]
+    np.testing.assert_allclose(end - start, [0.0, 0.4, 0.0], atol=0.03)  # the offset from where it stood
+
+
+def test_sim_realtime_follows_a_task(tmp_path):
+    from click.testing import CliRunner
+
+    from upright_cli.cli import main
+
+    task = tmp_path / "two.yaml"
+    task.write_text("kind: waypoints\nwaypoints:\n  - {position: [0.4, 0, 0], dwell: 0.2}\n"
+                    "  - {position: [0.4, 0.4, 0], dwell: 0.2}\n")
+    r = CliRunner().invoke(main, ["sim", "--realtime", "--task", str(task), "--duration", "7", "--out",
+                                  str(tmp_path / "runs"), "--json"])
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.stdout)
+    assert s["task"]["waypoints_reached"] == 2 and not s["dropped"] and s["goal_distance_m"] < 0.03
+    ref = read_run(s["log"]).frame("/task/reference")  # the controller's, merged into the run's log
+    assert len(ref) > 100 and np.array(ref["r_d"].iloc[0]).shape == (21, 3)

@@ -517,7 +517,8 @@ def sim(as_json, **options):
         _echo(f"log: {summary.log}")
         _echo(_table([{"object": n, "max error [mm]": f"{e * 1e3:.2f}", "dropped": "yes" if n in summary.dropped else "no"}
                            for n, e in summary.max_error_m.items()]), lines=True)
-        _echo(f"distance to goal: {summary.goal_distance_m:.3f} m")
+        end = "the task's end" if summary.task else "goal"
+        _echo(f"distance to {end}: {summary.goal_distance_m:.3f} m")
         _echo(_compute_line(summary))
         from .disturbances import Disturbances
 
@@ -537,6 +538,8 @@ def sim(as_json, **options):
                   f"{rt['period_ms']['p99']:.2f}), {rt['deadline_misses']} of {rt['updates']} deadlines missed; state "
                   f"age p99 {rt['state_age_ms']['p99']:.2f} ms; command gaps p99 {rt['command_gaps_ms']['p99']:.2f} ms; "
                   f"watchdog stops {rt['watchdog_stops']}")
+        if summary.task:
+            _echo(_task_line(summary.task))
         sc = summary.scenario or {}
         for n, d in sc.get("obstacle_clearance_m", {}).items():
             if d is not None:
@@ -548,6 +551,21 @@ def sim(as_json, **options):
                        + ("HIT the tray or objects" if p["hit_tray_or_objects"] else "missed the tray and objects"))
     if summary.interrupted:
         raise click.exceptions.Exit(130)
+
+
+def _task_line(task: dict) -> str:
+    """The summary's task line: progress, completion and the tracking error [mm] (and [rad])."""
+    done = task["time_to_complete_s"]
+    parts = [f"task {task['name']} ({task['kind']})"]
+    if "waypoints" in task:
+        parts.append(f"{task['waypoints_reached']} of {task['waypoints']} waypoints")
+    parts.append("not complete" if done is None else f"complete at {done:.2f} s")
+    for key, unit, scale in (("tracking_error_m", "mm", 1e3), ("tracking_error_rad", "rad", 1.0)):
+        e = task.get(key)
+        if e:
+            parts.append(f"tracking error mean {e['mean'] * scale:.3g} / p95 {e['p95'] * scale:.3g} / max "
+                         f"{e['max'] * scale:.3g} {unit}")
+    return "; ".join(parts)
 
 
 def _compute_line(summary) -> str:
@@ -791,7 +809,8 @@ LOG_FILE_OPTION = click.option("--log-file", type=click.Path(dir_okay=False), de
 #: The robot server's run options (the disturbances of `upright sim` among them).
 SERVER_OPTIONS = ("robot", "arrangement", "goal", "duration", "out", "name", "seed", "mu_noise", "mu_scale",
                   "mass_error", "com_error", "pose_error", "vibration", "tracking_lag", "gui")
-CONTROL_OPTIONS = ("robot", "arrangement", "mode", "goal", "solver", "config_path", "control_period", "out", "name")
+CONTROL_OPTIONS = ("robot", "arrangement", "mode", "goal", "task", "solver", "config_path", "control_period", "out",
+                   "name")
 
 
 def _address(address) -> str:
@@ -896,12 +915,17 @@ def control(address, keys, command_rate, log_file, as_json, **options):
         raise click.exceptions.Exit(130)
 
 
+def _to_the_server(f):
+    """The options of a command that sends the running controller something through the robot
+    server: its address, the keys, and how long to wait for its answer."""
+    f = click.option("--timeout", default=2.0, show_default=True, type=click.FloatRange(0.1, 60.0),
+                     help="How long to wait for the robot server's answer [s].")(f)
+    return ADDRESS_OPTION(KEYS_OPTION(f))
+
+
 @main.command("goal")
 @click.argument("offset", metavar="DX,DY,DZ")
-@ADDRESS_OPTION
-@KEYS_OPTION
-@click.option("--timeout", default=2.0, show_default=True, type=click.FloatRange(0.1, 60.0),
-              help="How long to wait for the robot server's answer [s].")
+@_to_the_server
 @translate_errors
 def goal(offset, address, keys, timeout):
     """Give the running controller a new goal: the end effector's offset DX,DY,DZ [m, world
@@ -921,6 +945,35 @@ def goal(offset, address, keys, timeout):
         raise click.BadParameter(problem, param_hint="'DX,DY,DZ'")
     send_goal(_address(address), g, keys, timeout)
     _echo(f"goal offset {option.text(g)} passed to the controller at {_address(address)}")
+
+
+@main.command("task")
+@click.argument("file", type=click.Path(dir_okay=False))
+@_to_the_server
+@translate_errors
+def task(file, address, keys, timeout):
+    """Give the running controller a task to follow from where the robot is now (docs/design.md
+    §Tasks): a task file (waypoints, a tray path, a joint path with its points) or a joint
+    path's CSV.
+
+    Checked here first (a bad file: one line, exit 2), then sent to the robot server at
+    --address, which passes it to its active controller. The controller takes a waypoint task
+    whatever it was started with; a tray or joint path only if it was started with a task of
+    that kind (`upright control --task`: their weights are part of its QP), else it says why
+    and carries on. Exits 0 once the server has passed the task on.
+    """
+    from .files import read_text
+    from .errors import InputProblem
+    from .runtime.client import send_task
+    from .tasks.files import parse_task
+
+    try:
+        text = read_text(file)
+    except InputProblem as p:
+        raise UserError(f"{file}: {p.problem}") from None
+    parse_task(text, file)  # a bad task fails here, not in the controller
+    send_task(_address(address), text, keys, timeout)
+    _echo(f"task {file} passed to the controller at {_address(address)}")
 
 
 @main.command()

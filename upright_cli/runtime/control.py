@@ -90,9 +90,10 @@ class PolicyProcess:
         self._proc.start()
         child.close()
 
-    def send(self, t: float, x_hat: np.ndarray) -> None:
-        """Start an update from x̂ (3 nq,) at robot time t [s]."""
-        self._conn.send(("update", t, x_hat))
+    def send(self, t: float, x_hat: np.ndarray, reference=None) -> None:
+        """Start an update from x̂ (3 nq,) at robot time t [s]; ``reference``: a task's per-node
+        reference for it (:meth:`upright_cli.mpc.MPC.set_reference`'s arguments), or None."""
+        self._conn.send(("update", t, x_hat, reference))
 
     def ready(self, timeout: float) -> bool:
         """Whether the update's result has come, waiting up to ``timeout`` [s] for it."""
@@ -140,6 +141,8 @@ def _serve_policy(mpc, conn, parent: int) -> None:
             mpc.set_goal(msg[1])
             continue
         try:
+            if msg[3] is not None:
+                mpc.set_reference(*msg[3])
             res = mpc.update(msg[1], msg[2])
             conn.send(("ok", res, mpc.plan_ if res.success else None, mpc.fallbacks))
         except Exception as exc:  # never lose the run to one update
@@ -174,6 +177,7 @@ class Controller:
         self.stopping: str | None = None  # a signal's name: brake, then leave
         self.pending_goal: tuple[np.ndarray, str] | None = None  # r_dw_w (3,) [m] and what it was given as
         self.q0 = robot.home  # where the robot was when this controller took over (goals are offsets from it)
+        self.task, self.configs = None, None  # a TaskRun or None; (config as given, the MPC's): what a task must fit
         # what the run measures
         self.updates: list[tuple[float, float]] = []  # (robot time, wall time [s]) of every update
         self.failures = self.misses = self.stale_states = self.commands_sent = self.resets = 0
@@ -204,8 +208,9 @@ class Controller:
                 continue
             if msg.kind == P.Kind.STOP:
                 return False
-            if msg.kind == P.Kind.GOAL:
-                set_goal_offset(self, tuple(float(x) for x in msg.arrays[0]), "message")
+            if msg.kind in (P.Kind.GOAL, P.Kind.TASK):
+                _ = set_task(self, msg.text, "message") if msg.kind == P.Kind.TASK else \
+                    set_goal_offset(self, tuple(float(x) for x in msg.arrays[0]), "message")
                 continue
             if msg.kind != P.Kind.STATE:
                 continue
@@ -308,13 +313,14 @@ class Controller:
     def _start_update(self, due: float, now: float):
         with self.lock:
             goal, self.pending_goal = self.pending_goal, None
-        if goal is not None:
+        if goal is not None:  # a goal ends a task
+            stop_task(self, now - self.offset)
             self.mpc.set_goal(goal[0])
             if self.log is not None:
                 t = now - self.offset
                 self.log.write("/runtime/events", t, {"t": t, "source": "controller", "event": "goal", "detail": goal[1]})
         stamp, q, v, _ = self.state
-        self.mpc.send(stamp, np.r_[q, v, self.cmd.a])
+        self.mpc.send(stamp, np.r_[q, v, self.cmd.a], task_reference(self, stamp, q))
         return (due, now, stamp, max(0.0, (now - self.offset) - stamp))  # < 0: the leaky offset a little high
 
     def _result(self, busy):
@@ -360,6 +366,19 @@ class Controller:
 
 
 
+def task_reference(self, stamp: float, q: np.ndarray):
+    """The task's reference for the update from the state measured at robot time ``stamp`` [s]
+    (the task's time: 0 when the controller took over), its progress observed at the measured
+    q (nq,) first and the reference logged; None without a task."""
+    if self.task is None or self.task.stopped_at is not None:
+        return None
+    self.task.observe(stamp, self.robot.ee_pose(q)[0], q)
+    reference = self.task.reference(stamp)
+    if self.log is not None:
+        self.log.write("/task/reference", stamp, self.task.log_message(stamp, reference[0], reference[1]))
+    return reference
+
+
 def set_goal_offset(self, offset: tuple[float, float, float], source: str) -> bool:
     """A new goal for the EE, as an offset (3,) [m, world] from where it was when this
     controller took over (``--goal``'s meaning), taken by the next update; ``source``
@@ -377,6 +396,56 @@ def set_goal_offset(self, offset: tuple[float, float, float], source: str) -> bo
         self.pending_goal = (goal_from_offset(self.robot, offset, self.q0), f"{text} from {source}")
     self.say(f"new goal offset {text} (from {source})")
     return True
+
+
+def set_task(self, text: str, source: str) -> bool:
+    """A task's text (a TASK message's) to follow from the robot's newest state on, from the
+    next update; ``source`` is logged with it. False (and a line saying why, also logged) when
+    it does not parse or needs other weights than the MPC's (a joint path's joint weight, a tray
+    path's tray weight: constant parts of the QP, fixed when the controller started — start it
+    with a task of that kind, ``upright control --task``)."""
+    from ..tasks import start_task
+    from ..tasks.files import parse_task
+
+    stamp, q = (self.state[0], self.state[1]) if self.state is not None else (0.0, self.q0)
+    given, running = self.configs
+    try:
+        run, cfg = start_task(parse_task(text, f"task from {source}"), self.robot, given, q, t0=stamp)
+        if cfg.weights != running.weights:
+            raise UprightError(f"a {run.spec.kind} task needs other weights than this controller's MPC has "
+                               f"({cfg.weights} against {running.weights}); start `upright control --task` with one")
+    except UprightError as exc:
+        self.say(f"task from {source} ignored: {exc}")
+        _event(self, stamp, "task ignored", str(exc))
+        return False
+    stop_task(self, stamp)
+    self.task = run
+    self.say(f"new {run.spec.kind} task from {source}, from t = {stamp:.2f} s")
+    _event(self, stamp, "task", f"{run.spec.kind} from {source}")
+    return True
+
+
+def _event(self, t: float, event: str, detail: str) -> None:
+    """A controller's ``/runtime/events`` record at robot time t [s] (none without a log)."""
+    if self.log is not None:
+        self.log.write("/runtime/events", t, {"t": t, "source": "controller", "event": event, "detail": detail})
+
+
+def stop_task(self, t: float) -> None:
+    """The task (if any) stops at robot time t [s]: a goal given meanwhile replaces it."""
+    if self.task is not None and self.task.stopped_at is None:
+        self.task.stopped_at = t
+        self.say(f"task {self.task.task.source} stopped at {t:.2f} s: a goal replaces it")
+
+
+def _task_summary(self) -> dict:
+    """The summary's ``task`` block and the tray's distance from where the task ends, at the
+    last measured state [m] (the server's own goal distance is its --goal's); empty without a task."""
+    if self.task is None:
+        return {}
+    q = self.state[1] if self.state is not None else self.q0
+    return {"task": self.task.summary(), "task_distance_m": float(np.linalg.norm(self.robot.ee_pose(q)[0]
+                                                                                - self.task.final_point))}
 
 
 def connect(self) -> np.ndarray:
@@ -417,6 +486,7 @@ def controller_summary(self) -> dict:
         "end": self.end, "updates": len(self.updates), "failed_updates": self.failures,
         "fallback_updates": self.mpc.fallbacks, "compute_ms": compute_ms, "compute_ms_all": compute_ms_all,
         "goal_w": self.mpc.goal.tolist(),
+        **_task_summary(self),
         "realtime": {
             "period_ms": spread(np.diff(self.starts) * 1e3), "deadline_misses": self.misses,
             "updates": len(self.updates), "state_age_ms": spread(np.array(self.ages) * 1e3),

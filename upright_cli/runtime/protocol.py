@@ -28,6 +28,11 @@ Kinds and their payloads (nq: the robot's joint count, in the header):
   meaning). The server forwards it to the active controller and answers the sender with the
   same GOAL, or REFUSED (:attr:`Refusal.NO_CONTROLLER`) when no controller is active. Its
   header's nq is 3, whatever the robot's.
+- ``TASK`` (any peer → server → the active controller): a task file's text (UTF-8: a task's
+  YAML, or a joint path's CSV; docs/design.md §Tasks), to follow from where the robot is when
+  it comes; forwarded and echoed like GOAL. Its header's nq is 0 and its flags the text's
+  length in bytes (at most :data:`MAX_TEXT`); the controller answers nothing of its own and
+  logs whether it took the task (``/runtime/events``).
 
 A message whose magic, version, kind or size is wrong, or whose numbers are not finite, is
 refused by :func:`decode` (:class:`BadMessage`, with the reason a receiver counts it under).
@@ -64,6 +69,7 @@ class Kind(enum.IntEnum):
     BYE = 6
     STOP = 7
     GOAL = 8
+    TASK = 9
 
 
 class Refusal(enum.IntEnum):
@@ -76,9 +82,13 @@ class Refusal(enum.IntEnum):
 
 #: How many arrays of nq numbers each kind carries.
 ARRAYS = {Kind.HELLO: 0, Kind.WELCOME: 1, Kind.REFUSED: 0, Kind.STATE: 2, Kind.COMMAND: 1, Kind.BYE: 0, Kind.STOP: 0,
-          Kind.GOAL: 1}
+          Kind.GOAL: 1, Kind.TASK: 0}
 #: Kinds whose arrays have a fixed length instead of the robot's nq.
 WIDTH = {Kind.GOAL: 3}
+#: Kinds that carry a text instead of arrays (its length in bytes in the flags).
+TEXT = {Kind.TASK}
+#: The longest text a message carries [bytes]: the longest input file (upright_cli.files).
+MAX_TEXT = 1 << 20
 
 
 class BadMessage(UprightError):
@@ -94,13 +104,15 @@ class BadMessage(UprightError):
 
 
 class Message(NamedTuple):
-    """A decoded message: kind, seq, flags, stamp [s] and its arrays (each (nq,))."""
+    """A decoded message: kind, seq, flags, stamp [s] and its arrays (each (nq,)), or for a
+    :data:`TEXT` kind its text."""
 
     kind: Kind
     seq: int
     flags: int
     stamp: float
     arrays: tuple[np.ndarray, ...]
+    text: str = ""
 
 
 def robot_digest(joint_names) -> int:
@@ -121,6 +133,15 @@ def encode(kind: Kind, seq: int, stamp: float, *arrays, flags: int = 0, nq: int 
         b"".join(a.tobytes() for a in arrs)
 
 
+def encode_text(kind: Kind, seq: int, stamp: float, text: str) -> bytes:
+    """One message of a :data:`TEXT` kind carrying ``text`` (UTF-8, at most :data:`MAX_TEXT` bytes)."""
+    data = text.encode()
+    if kind not in TEXT or len(data) > MAX_TEXT:
+        raise ValueError(f"{kind.name} carries no text" if kind not in TEXT else
+                         f"a text of {len(data)} bytes; at most {MAX_TEXT}")
+    return HEADER.pack(MAGIC, VERSION, int(kind), 0, seq & 0xFFFFFFFF, len(data), float(stamp)) + data
+
+
 def decode(buf: bytes, nq: int | None = None) -> Message:
     """The message in ``buf``; raises :class:`BadMessage` for one of another format, another
     version, an unknown kind, a size that is not its kind's (with ``nq`` given: for that many
@@ -136,6 +157,8 @@ def decode(buf: bytes, nq: int | None = None) -> Message:
         kind = Kind(kind)
     except ValueError:
         raise BadMessage("kind", f"unknown message kind {kind}") from None
+    if kind in TEXT:
+        return _text(kind, buf, n, seq, flags, stamp)
     if kind in WIDTH:
         if n != WIDTH[kind]:
             raise BadMessage("size", f"{kind.name} of {n} numbers, expected {WIDTH[kind]}")
@@ -148,3 +171,16 @@ def decode(buf: bytes, nq: int | None = None) -> Message:
     if not math.isfinite(stamp) or not all(np.isfinite(a).all() for a in arrays):
         raise BadMessage("non_finite", f"{kind.name} with a number that is not finite")
     return Message(kind, seq, flags, stamp, arrays)
+
+
+def _text(kind: Kind, buf: bytes, n: int, seq: int, flags: int, stamp: float) -> Message:
+    """A :data:`TEXT` kind's message: its header's nq 0, its flags the text's length."""
+    if n != 0 or flags > MAX_TEXT or len(buf) != HEADER.size + flags:
+        raise BadMessage("size", f"{kind.name} of {len(buf)} bytes, its header says {flags} of text and nq {n}")
+    if not math.isfinite(stamp):
+        raise BadMessage("non_finite", f"{kind.name} with a stamp that is not finite")
+    try:
+        text = buf[HEADER.size:].decode()
+    except UnicodeDecodeError:
+        raise BadMessage("size", f"{kind.name} whose text is not UTF-8") from None
+    return Message(kind, seq, flags, stamp, (), text)

@@ -24,7 +24,7 @@ from ..files import check_output_dir
 from ..lifetime import die_with_parent
 
 #: The controller's topics in the merged log; every other topic comes from the server.
-CONTROLLER_TOPICS = ("/mpc/stats", "/controller/command", "/runtime/events")
+CONTROLLER_TOPICS = ("/mpc/stats", "/controller/command", "/runtime/events", "/task/reference")
 
 
 def _args(opt, names) -> list[str]:
@@ -46,7 +46,7 @@ def _args(opt, names) -> list[str]:
 
 _SERVER = ("robot", "arrangement", "goal", "seed", "mu_noise", "mu_scale", "mass_error", "com_error", "pose_error",
            "vibration", "tracking_lag", "gui")
-_CONTROL = ("robot", "arrangement", "mode", "goal", "solver", "config_path", "control_period")
+_CONTROL = ("robot", "arrangement", "mode", "goal", "solver", "config_path", "control_period", "task")
 
 
 def run_realtime(opt, on_progress=None, write_to=None):
@@ -155,7 +155,8 @@ def _summary(opt, path, s, c, machine, command_s):
     if s["watchdog_stops"]:
         warnings.append(f"the server's watchdog stopped the robot {s['watchdog_stops']} times")
     return SimSummary(
-        log=str(path), max_error_m=d["max_error_m"], dropped=d["dropped"], goal_distance_m=s["goal_distance_m"],
+        log=str(path), max_error_m=d["max_error_m"], dropped=d["dropped"],
+        goal_distance_m=c.get("task_distance_m", s["goal_distance_m"]), task=c.get("task"),
         compute_ms=c["compute_ms"], compute_ms_all=c["compute_ms_all"], sim_s=s["duration_s"], wall_s=s["wall_s"],
         updates=c["updates"], failed_updates=c["failed_updates"], warnings=warnings,
         fallback_updates=c["fallback_updates"], disturbances=d["disturbances"], realtime=rt)
@@ -193,7 +194,7 @@ def merge_logs(server_log: Path, controller_log: Path, final: Path, summary: dic
                                 "joint_names": c.get("joint_names"), "goal_offset": list(opt.goal),
                                 "goal_w": c.get("goal_w"), "solver": c.get("solver"), "controller": c.get("controller"),
                                 "seed": opt.seed, "realtime": {"server": configs.get("server"), "controller": c},
-                                "obstacles": [], "scenario": None})
+                                "obstacles": [], "scenario": None, "task": opt.task})
         for a in attachments:
             log.attach(a.name, a.media_type, a.data)
         for ns, topic, data in messages:

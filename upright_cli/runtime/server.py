@@ -82,7 +82,7 @@ class ServerStats:
     resume_refused: int = 0
     stale_injected: int = 0  # stale states sent on purpose (--echo-stale)
     controllers: int = 0  # controllers welcomed
-    goals: int = 0  # new goals forwarded to the controller
+    goals: int = 0  # new goals and tasks forwarded to the controller
     dropped: dict[str, int] = field(default_factory=dict)  # messages dropped, by reason
     events: list[dict] = field(default_factory=list)  # watchdog stops: when they fired, how long and far they braked
 
@@ -135,7 +135,7 @@ class RobotServer:
                 continue
             if msg.kind == P.Kind.HELLO:
                 _hello(self, peer, msg, now)
-            elif msg.kind == P.Kind.GOAL:
+            elif msg.kind in (P.Kind.GOAL, P.Kind.TASK):
                 _goal(self, peer, msg)
             elif peer != self.active:
                 self._drop("not_active")
@@ -327,21 +327,28 @@ def _braked(self, ended: str) -> None:
 
 
 def _goal(self, peer: bytes, msg: P.Message) -> None:
-    """A new goal from any peer (a goal client, or the controller's own user): forwarded to the
-    active controller and echoed to the sender, or refused when no controller is active."""
+    """A new goal or task from any peer (a goal or task client, or the controller's own user):
+    forwarded to the active controller and echoed to the sender, or refused when no controller
+    is active."""
     if self.active is None:
         self._drop("no_controller")
         self.sock.send(peer, P.encode(P.Kind.REFUSED, 0, self.t, flags=P.Refusal.NO_CONTROLLER, nq=self.nq))
         return
     self.stats.goals += 1
-    from ..sim.options import OPTIONS
+    if msg.kind == P.Kind.TASK:
+        self.say(f"t={self.t:.3f} s: a task ({len(msg.text)} characters) for the controller")
+        self._event("task", f"{len(msg.text)} characters")
+        frames = [P.encode_text(P.Kind.TASK, self.seq + 1, self.t, msg.text)]
+    else:
+        from ..sim.options import OPTIONS
 
-    g = OPTIONS["goal"].text(msg.arrays[0])
-    self.say(f"t={self.t:.3f} s: new goal offset {g} for the controller")
-    self._event("goal", g)
-    self._send(self.active, P.Kind.GOAL, msg.arrays[0])
-    if peer != self.active:
-        self._send(peer, P.Kind.GOAL, msg.arrays[0])
+        g = OPTIONS["goal"].text(msg.arrays[0])
+        self.say(f"t={self.t:.3f} s: new goal offset {g} for the controller")
+        self._event("goal", g)
+        frames = [P.encode(P.Kind.GOAL, self.seq + 1, self.t, msg.arrays[0], nq=self.nq)]
+    self.seq += 1
+    for to in {self.active, peer}:
+        self.sock.send(to, frames[0])
 
 
 def _record(self) -> None:

@@ -296,9 +296,6 @@ def option_problems(opt: SimOptions) -> list[tuple[str, str]]:
         ratio = c / h
         if round(ratio) < 1 or abs(ratio - round(ratio)) >= 1e-6:
             bad.append(("control_period", f"must be a whole number of physics_dt ({h:g} s) (got {short_repr(c)})"))
-    if opt.task and opt.realtime is True:
-        bad.append(("task", "a task runs in the synchronous simulation only, not with realtime (yet): the real-time "
-                    "controller follows goals (`upright goal`)"))
     if opt.campaign is not None and not isinstance(opt.campaign, CampaignTag):
         bad.append(("campaign", f"must be a CampaignTag or None (got {short_repr(opt.campaign)})"))
     return bad

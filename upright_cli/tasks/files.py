@@ -193,6 +193,22 @@ def load_task(path: str | Path) -> TaskFile:
         text = _read(source)
         return TaskFile(source, text, JointPathTask(kind="joint_path", file=Path(source).name), parse_csv(text, source))
     text, raw = inputs.read_document(KINDS["waypoints"], path)
+    return _task(text, raw, source)
+
+
+def parse_task(text: str, source: str) -> TaskFile:
+    """A task given as text (a task message's): a joint path's CSV when it starts with ``t,``,
+    else a task's YAML, which must be self-contained (a joint path's ``points``, not a ``file``)."""
+    if text.startswith("t,"):
+        return TaskFile(source, text, JointPathTask(kind="joint_path", file=source), parse_csv(text, source))
+    raw = inputs.parse_document(KINDS["waypoints"], text, source)
+    if raw.get("kind") == "joint_path" and raw.get("file") is not None:
+        raise TaskError(source, None, "file", "a task sent as text names no file: give its `points`, or send the CSV")
+    return _task(text, raw, source)
+
+
+def _task(text: str, raw: dict, source: str) -> TaskFile:
+    """The task of a YAML document ``raw`` (its ``text``)."""
     kind = raw.get("kind")
     if kind not in SCHEMAS:
         raise TaskError(source, None, "kind", f"must be one of {', '.join(SCHEMAS)} (got {short_repr(kind)})")

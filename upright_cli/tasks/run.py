@@ -36,15 +36,18 @@ def _segment_distance(r: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
 
 class TaskRun:
     """One run's task. robot: its RobotModel; q0 (nq,): the start; r0 (3,) [m]: the tray's start
-    position, world frame; taus (N+1,): the horizon's node offsets [s]. Raises :class:`TaskError`
-    for a joint path that does not fit the robot (its joints, their limits)."""
+    position, world frame; taus (N+1,): the horizon's node offsets [s]; t0: the run's time [s] at
+    which the task starts (0 in a simulation; a task sent to a running controller starts when it
+    comes), the times it reports being from then. Raises :class:`TaskError` for a joint path that
+    does not fit the robot (its joints, their limits)."""
 
-    def __init__(self, task: TaskFile, robot, q0: np.ndarray, r0: np.ndarray, taus: np.ndarray):
-        self.task, self.spec, self.robot = task, task.spec, robot
+    def __init__(self, task: TaskFile, robot, q0: np.ndarray, r0: np.ndarray, taus: np.ndarray, t0: float = 0.0):
+        self.task, self.spec, self.robot, self.t0 = task, task.spec, robot, float(t0)
         self.r0, self.taus = np.asarray(r0, float), np.asarray(taus, float)
         self.errors_m: list[float] = []
         self.errors_rad: list[float] = []
         self.completed_at: float | None = None
+        self.stopped_at: float | None = None  # when something else replaced the task (a real-time goal) [s]
         self.warnings: list[str] = []
         self.active = 0  # the waypoint being approached
         self._within_since: float | None = None  # since when the tray has been within its tolerance
@@ -83,7 +86,7 @@ class TaskRun:
         the MPC holds a jerk per node interval, and the path's own jerk changes inside one when
         the update's time is not on the path's samples (sampling it at the nodes kept the tray
         of a replayed plan 2.5 cm off)."""
-        times = t + self.taus
+        times = t - self.t0 + self.taus
         if isinstance(self.spec, JointPathTask):
             q_d, v_d, a_d = self.trajectory(times)
             u_d = np.zeros_like(a_d)
@@ -101,8 +104,9 @@ class TaskRun:
     # ---- progress and measurement --------------------------------------------------------------
 
     def observe(self, t: float, r_ew_w: np.ndarray, q: np.ndarray) -> None:
-        """At a control step at time t [s]: the tray at r_ew_w (3,) [m], the joints at q (nq,)."""
+        """At a control step at the run's time t [s]: the tray at r_ew_w (3,) [m], the joints at q (nq,)."""
         r = np.asarray(r_ew_w, float)
+        t = t - self.t0
         if isinstance(self.spec, WaypointsTask):
             self._waypoints(t, r)
             return
@@ -146,7 +150,7 @@ class TaskRun:
         """The summary's ``task`` block."""
         out = {"kind": self.spec.kind, "file": self.task.source, "name": self.task.name,
                "tracking_error_m": _stats(self.errors_m),
-               "time_to_complete_s": self.completed_at}
+               "time_to_complete_s": self.completed_at, "stopped_at_s": self.stopped_at}
         if isinstance(self.spec, WaypointsTask):
             out |= {"waypoints_reached": len(self.reached), "waypoints": len(self.targets),
                     "reached_at_s": list(self.reached)}
@@ -159,19 +163,20 @@ class TaskRun:
         return out
 
 
-def start_task(path, robot, cfg, q0: np.ndarray) -> tuple[TaskRun, object]:
-    """A run's task from the file at ``path`` for ``robot`` starting at q0 (nq,), and the
+def start_task(path, robot, cfg, q0: np.ndarray, t0: float = 0.0) -> tuple[TaskRun, object]:
+    """A run's task from the file at ``path`` (or a loaded :class:`TaskFile`) for ``robot``
+    starting at q0 (nq,) at the run's time t0 [s], and the
     controller configuration ``cfg`` it runs with: a joint path's ``joint_weight`` as the
     joint-position weight (which otherwise regularises to zero), a tray path's ``tray_weight``
     as the EE-position weight (docs/design.md §Tasks). The one place ``sim``, ``plan`` and
     ``bench`` set a task up."""
-    task = load_task(path)
+    task = path if isinstance(path, TaskFile) else load_task(path)
     weights = {"joint_path": {"joint_position": getattr(task.spec, "joint_weight", None)},
                "ee_path": {"ee_position": getattr(task.spec, "tray_weight", None)}}.get(task.kind)
     if weights:
         cfg = cfg.model_copy(update={"weights": cfg.weights.model_copy(update=weights)})
     taus = np.arange(cfg.n_nodes + 1) * cfg.dt
-    return TaskRun(task, robot, q0, goal_from_offset(robot, (0.0, 0.0, 0.0), q0), taus), cfg
+    return TaskRun(task, robot, q0, goal_from_offset(robot, (0.0, 0.0, 0.0), q0), taus, t0), cfg
 
 
 def _bind_joint_path(task: TaskFile, robot) -> JointTrajectory:
