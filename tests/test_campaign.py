@@ -315,16 +315,20 @@ def test_tasks_replace_the_goals_and_last_their_own_duration(tmp_path):
     _write(tmp_path / "t", "kind: waypoints\nduration: 12\nwaypoints: [{position: [0.5, 0, 0]}]\n", "hop.yaml")
     _write(tmp_path / "t", "kind: ee_path\npath: {shape: line, to: [0.5, 0, 0], period: 4}\n", "line.yaml")
     f = _write(tmp_path, "name: tk\narrangements: [bottle]\nmodes: [robust, full]\ngoals: [[1, 0, 0]]\n"
-                         "tasks: [null, t/hop.yaml, t/line.yaml, t/missing.yaml]\nexclude:\n  - {mode: full}\n")
+                         "tasks: [null, t/hop.yaml, t/line.yaml, t/missing.yaml]\nexclude:\n  - {mode: full}\n"
+                         "  - {goal: [1, 0, 0], mode: robust, arrangement: bottle}\n")
     _, runs = load_campaign(f, tmp_path)
     by_id = {r.run_id: r for r in runs}
-    assert sorted(by_id) == ["bottle-robust-g1_0_0-r0", "bottle-robust-thop-r0", "bottle-robust-tline-r0",
-                             "bottle-robust-tmissing-r0"]
-    assert by_id["bottle-robust-g1_0_0-r0"].options.task is None and by_id["bottle-robust-g1_0_0-r0"].options.duration == 10
+    # the goal's cell excluded, the tasks' not (they carry the first goal, unused)
+    assert sorted(by_id) == ["bottle-robust-thop-r0", "bottle-robust-tline-r0", "bottle-robust-tmissing-r0"]
     assert by_id["bottle-robust-thop-r0"].options.task == str(tmp_path / "t" / "hop.yaml")  # relative to the file
     assert by_id["bottle-robust-thop-r0"].options.duration == 12  # the task's own
     assert by_id["bottle-robust-tline-r0"].options.duration == pytest.approx(4 + 1 + 3)  # path, ramp, settling
     assert "missing.yaml" in by_id["bottle-robust-tmissing-r0"].invalid and not by_id["bottle-robust-thop-r0"].invalid
+    (goal_run,) = load_campaign(_write(tmp_path, "name: tk3\narrangements: [bottle]\nmodes: [robust]\ngoals: [[1, 0, 0]]\n"
+                                               "tasks: [null]\n", "goal.yaml"), tmp_path)[1]
+    assert goal_run.run_id == "bottle-robust-g1_0_0-r0" and goal_run.options.task is None
+    assert goal_run.options.duration == 10
     fixed = _write(tmp_path, "name: tk2\narrangements: [bottle]\nmodes: [robust]\ntasks: [t/hop.yaml]\nduration: 3\n",
                    "fixed.yaml")
     (run,) = load_campaign(fixed, tmp_path)[1]  # no goals needed; a given duration wins

@@ -93,9 +93,10 @@ class Exclusion(Strict):
     scenario: str | None = None
 
     def matches(self, arrangement: str, mode: str, goal, scenario: str | None) -> bool:
+        """Whether the cell is left out; ``goal`` None for a task's cell (no goal excludes it)."""
         return ((self.arrangement is None or self.arrangement == arrangement)
                 and (self.mode is None or self.mode == mode)
-                and (self.goal is None or [float(g) for g in self.goal] == [float(g) for g in goal])
+                and (self.goal is None or goal is not None and [float(g) for g in self.goal] == [float(g) for g in goal])
                 and (self.scenario is None or self.scenario == scenario))
 
 
@@ -244,7 +245,7 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
         for arr in spec.arrangements:
             for goal, task in targets:
                 for mode in spec.modes:
-                    if any(ex.matches(arr, mode, goal, scenario) for ex in spec.exclude):
+                    if any(ex.matches(arr, mode, None if task else goal, scenario) for ex in spec.exclude):
                         continue
                     for tag, values in points:
                         for r in range(spec.repeats):
