@@ -12,7 +12,7 @@ from upright_cli.vocabulary import MODES
 from upright_cli.errors import UprightError
 
 ARR = Path(__file__).resolve().parent.parent / "arrangements"
-SHIPPED = ["bottle", "arch", "cups", "dice", "box", "wedge"]
+SHIPPED = ["bottle", "arch", "cups", "dice", "box", "wedge", "stack3"]
 G = 9.81
 
 
@@ -295,3 +295,50 @@ def test_force_fit_of_a_frictionless_box_misses_exactly_the_tangential_weight():
     assert list(exact.found) == [False, True]
     assert bc.static_forces(KinematicState.at_rest(Ry(theta))) is None
     np.testing.assert_allclose(bc.balance_residual(KinematicState.at_rest(Ry(theta))), lsq.residual[:1], rtol=1e-9)
+
+
+def _sampled_forces(bc, rng, n: int) -> np.ndarray:
+    """n force vectors (n, n_xi), each with its own badness k in [0, 1] (cubed: most are mild):
+    normal forces in [0.1, 2] less up to 1.5 k (below 0: pulling), tangential forces a random
+    point of the pyramid's diamond scaled by up to 1 + 0.6 k (past 1: outside that point's
+    pyramid). Other forces may still balance the same wrenches: the LP decides."""
+    lay = bc.layout
+    k = rng.uniform(0, 1, n) ** 3
+    xi = np.zeros((n, bc.n_xi))
+    for i, d, mu in zip(lay.index, lay.dim, lay.mu):
+        fn = rng.uniform(0.1, 2.0, n) - k * rng.uniform(0, 1.5, n)
+        xi[:, i] = fn
+        if d == 3:
+            u = rng.uniform(-1, 1, (n, 2))
+            u /= np.maximum(np.abs(u).sum(axis=1, keepdims=True), 1e-12)
+            xi[:, i + 1 : i + 3] = u * (mu * np.abs(fn) * rng.uniform(0.0, 1 + 0.6 * k))[:, None]
+    return xi
+
+
+@pytest.mark.parametrize("name", ["bottle", "box", "cups", "wedge", "dice", "stack3"])
+@pytest.mark.parametrize("mode", ["robust", "full"])
+def test_assembly_wrench_cone_agrees_with_an_lp_on_2000_wrenches(arrangements, name, mode):
+    """The facets of the contact graph's edge cones, mapped to the object wrenches (stacks
+    included: DR6), say a wrench is balanced exactly when forces in the pyramids exist with
+    F xi equal to it (an exact feasibility QP, which does not use the cone): 2,000 wrenches
+    F xi of sampled forces, those within 1e-6 of the cone's boundary left out."""
+    from upright_cli.balancing import contact_wrench_cone
+    from upright_cli.feasibility import fit_forces
+
+    bc = balancing_constraints(arrangements[name], mode)
+    H = contact_wrench_cone(bc)
+    rng = np.random.default_rng(11)
+    W = _sampled_forces(bc, rng, 2000) @ bc.F.T
+    margin = (W @ H.T).max(axis=1) / np.linalg.norm(W, axis=1)
+    keep = np.abs(margin) > 1e-6
+    fit = fit_forces(bc.F, bc.D, W[keep], exact=True)
+    feasible = fit.residual < 1e-7 * np.linalg.norm(W[keep], axis=1)
+    np.testing.assert_array_equal(margin[keep] <= 0, feasible)
+    assert keep.sum() > 1500 and 0.05 < feasible.mean() < 0.95, (keep.sum(), feasible.mean())  # both answers
+
+
+def test_a_loop_of_contacts_has_no_wrench_cone(arrangements):
+    from upright_cli.balancing import contact_wrench_cone
+
+    with pytest.raises(UprightError, match="close a loop"):
+        contact_wrench_cone(balancing_constraints(arrangements["arch"], "robust"))

@@ -52,7 +52,7 @@ def test_an_error_raised_in_a_worker_reaches_the_parent_intact(tmp_path):
     outcomes = {o.run_id: o for o in run_campaign(runs, jobs=2)}
     assert outcomes["bottle-robust-g0_0_0-r0"].status == "done"
     bad = outcomes["arch-full-g0_0_0-r0"]
-    assert bad.status == "failed" and "UprightError: " in bad.detail and "object 'block1' shares a contact" in bad.detail
+    assert bad.status == "failed" and "UprightError: " in bad.detail and "its contacts close a loop" in bad.detail
 
 
 @pytest.mark.parametrize("override,needle", [

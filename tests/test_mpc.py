@@ -123,17 +123,21 @@ def test_soft_robust_mode_moves_stacks(robot, name):
     assert d["soft"][-1] < 0.3 * d["soft"][0]
 
 
+@pytest.mark.parametrize("name", ["bottle", "stack3", "dice"])
 @pytest.mark.parametrize("mode", ["robust", "full"])
-def test_force_and_cone_formulations_plan_alike(robot, arrangements, mode):
+def test_force_and_cone_formulations_plan_alike(robot, arrangements, mode, name):
     """Eliminating the forces through wrench cones is exact: with the force weight (the only
-    term the cone formulation drops) made negligible, both formulations find the same plan."""
+    term the cone formulation drops) made negligible, both formulations find the same plan —
+    single objects, and stacks through their contact graph's cones (DR6)."""
     from upright_cli.mpc.config import Weights
 
+    if name not in arrangements:
+        arrangements = dict(arrangements, **{name: load_arrangement(ARR / f"{name}.yaml")})
     plans = {}
     for form in ("forces", "cone"):
-        mpc = make_mpc(robot, arrangements["bottle"], mode, balancing=form, weights=Weights(force=1e-9).model_dump())
+        mpc = make_mpc(robot, arrangements[name], mode, balancing=form, weights=Weights(force=1e-9).model_dump())
         assert mpc.cone == (form == "cone")
-        plans[form], results = mpc.plan(home_state(robot), tol=1e-6)
+        plans[form], results = mpc.plan(home_state(robot), max_iterations=200, tol=1e-6)
         assert mpc.converged(results, tol=1e-6)
     # states agree to 2e-3 (accelerations are up to 10 rad/s², where the flat optimum leaves ~1e-3)
     np.testing.assert_allclose(plans["forces"].X, plans["cone"].X, atol=2e-3)

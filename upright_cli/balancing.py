@@ -458,48 +458,99 @@ def split_equalities(bc: BalancingConstraints, samples: int = 64, seed: int = 0,
 
 
 def contact_wrench_cone(bc: BalancingConstraints) -> np.ndarray:
-    """Facets H (n_facets, n_eq) of every object's contact wrench cone: ``H GI ≤ 0`` holds exactly
-    when forces exist in the friction cones with ``F xi`` equal to GI along range F.
+    """Facets H (n_facets, n_eq) of the arrangement's contact wrench cone: ``H GI ≤ 0`` holds
+    exactly when forces exist in the friction cones with ``F xi`` equal to GI along range F
+    (docs/design.md DR1, DR6).
 
-    The contact wrenches an object can receive, ``{F_o xi : xi in the pyramids}``, form the cone
-    spanned by ``F_o`` applied to the pyramids' edge rays (or the normals, for frictionless
-    points). Its facets, found once with qhull in the span of the generators, turn force
-    variables and their equalities into a few kinematic inequalities; the equalities across the
-    span's complement are those of :func:`split_equalities`. Only for objects that share no
-    contact with another balanced object (their cones would live in a joint space).
+    The contacts are grouped into *edges* of a graph whose nodes are the balanced objects and
+    the ground (the tray and the fixtures, one node): an edge is every contact between two of
+    them. Each edge e carries a wrench W_e, the one its forces put on its *child* (the end
+    farther from the ground), in the cone spanned by the child's rows of F applied to the
+    pyramids' edge rays (the normals, for frictionless points); qhull finds each edge's facets
+    H_e in the span B_e of its generators, W_e = B_e y_e. When the graph is a tree (every object
+    rests on one chain of supports down to the ground: single objects, stacks, dice), the object
+    wrenches are a constant, injective linear map of the edge wrenches, GI = M y, so
+    ``y = M⁺ GI`` and the facets are ``blockdiag(H_e) M⁺``: no force variables at all. For
+    objects that touch only the ground, M is block diagonal and this is each object's own cone.
+    A graph with a loop (the arch's top block on two pillars) has wrenches no equation fixes and
+    raises :class:`UprightError` (the forces stay variables).
     """
     from scipy.spatial import ConvexHull, QhullError
 
-    names = [b.name for b in bc.arrangement.balanced_bodies]
-    lay = bc.layout
-    blocks = []
-    for o, name in enumerate(names):
-        rows = slice(6 * o, 6 * o + 6)
+    arr, lay, F = bc.arrangement, bc.layout, bc.F
+    balanced = [b.name for b in arr.balanced_bodies]
+    edges = _contact_edges(arr, lay.contact, balanced)
+    blocks, columns = [], []
+    for (child, _), points in edges.items():
+        rows = slice(6 * balanced.index(child), 6 * balanced.index(child) + 6)
+        cols = np.concatenate([np.arange(lay.index[p], lay.index[p] + lay.dim[p]) for p in points])
         gens = []
-        for p in range(len(lay.dim)):
-            c = bc.arrangement.contacts[lay.contact[p]]
-            if name not in c.pair:
-                continue
-            if c.first in names and c.second in names:
-                raise UprightError(f"{bc.arrangement.source}: object '{name}' shares a contact with another object, so it "
-                                   "has no wrench cone of its own: `balancing: cone` in the controller configuration "
-                                   "needs objects that touch only the tray or fixtures (use auto or forces)")
+        for p in points:
             i, d, mu = lay.index[p], lay.dim[p], lay.mu[p]
-            cols = bc.F[rows, i : i + d]
-            edges = [[1.0]] if d == 1 else [[1, mu, 0], [1, -mu, 0], [1, 0, mu], [1, 0, -mu]]
-            gens += [cols @ np.array(e) for e in edges]
+            rays = [[1.0]] if d == 1 else [[1, mu, 0], [1, -mu, 0], [1, 0, mu], [1, 0, -mu]]
+            gens += [F[rows, i : i + d] @ np.array(r) for r in rays]
         G = np.array(gens)
         U, sv, _ = np.linalg.svd(G.T)
         r = int(np.sum(sv > 1e-9 * sv.max()))
-        basis = U[:, :r]  # span of the generators, (6, r)
+        basis = U[:, :r]  # span of the edge's wrenches on its child, (6, r)
         Gr = G @ basis / np.linalg.norm(G, axis=1, keepdims=True)
         try:
             eq = ConvexHull(np.vstack([np.zeros(r), Gr])).equations
         except QhullError as exc:
-            raise UprightError(f"object '{name}': contact wrench cone could not be computed ({exc})") from None
+            raise UprightError(f"contact {list(_)} of '{child}': its wrench cone could not be computed ({exc})") from None
         facets = eq[np.abs(eq[:, -1]) < 1e-9, :-1]
-        facets = np.unique(np.round(facets / np.linalg.norm(facets, axis=1, keepdims=True), 10), axis=0)
-        H = np.zeros((len(facets), bc.F.shape[0]))
-        H[:, rows] = facets @ basis.T
-        blocks.append(H)
-    return np.vstack(blocks)
+        blocks.append(np.unique(np.round(facets / np.linalg.norm(facets, axis=1, keepdims=True), 10), axis=0))
+        # what a child wrench B_e y does to every object: B_e y to the child, the same forces as its
+        # support sees them to the other end (nothing to the ground)
+        col = F[:, cols] @ np.linalg.pinv(F[rows, cols]) @ basis
+        col[rows] = basis
+        columns.append((rows, basis, col))
+    if len(edges) == len(balanced) and all(pair[0] == "" for _, pair in edges):  # on the ground alone: DR1's cones
+        return np.vstack([_on_rows(b @ basis.T, rows, F.shape[0]) for b, (rows, basis, _) in zip(blocks, columns)])
+    M = np.hstack([c for *_, c in columns])
+    sv = np.linalg.svd(M, compute_uv=False)
+    if len(edges) != len(balanced) or sv.min(initial=np.inf) <= 1e-9 * sv.max(initial=1.0):
+        raise UprightError(f"{arr.source}: its contacts close a loop (an object resting on two supports, say), so "
+                           "some contact wrenches are fixed by no equation and there is no wrench cone of the "
+                           "objects' motion alone: `balancing: cone` needs every object on one chain of supports "
+                           "(use auto or forces)")
+    H = np.zeros((sum(len(b) for b in blocks), M.shape[1]))
+    r0 = c0 = 0
+    for b in blocks:
+        H[r0 : r0 + len(b), c0 : c0 + b.shape[1]] = b
+        r0, c0 = r0 + len(b), c0 + b.shape[1]
+    return H @ np.linalg.pinv(M)
+
+
+def _on_rows(H: np.ndarray, rows: slice, n: int) -> np.ndarray:
+    """H (k, 6) placed on the object rows ``rows`` of a (k, n) matrix."""
+    out = np.zeros((len(H), n))
+    out[:, rows] = H
+    return out
+
+
+def _contact_edges(arr: Arrangement, contact_of_point: np.ndarray, balanced: list[str]) -> dict:
+    """The contact graph's edges, {(child, (node, node)): its contact points (indices of the force
+    layout's points)}: contacts grouped by the pair of nodes they join (the ground — every body
+    not in ``balanced`` — as the node ""), each edge's child its end farther from the ground
+    (breadth first from it; where both ends are as far, a loop the caller refuses, either)."""
+    def node(name: str) -> str:
+        return name if name in balanced else ""
+
+    by_pair: dict[tuple[str, str], list[int]] = {}
+    for p, ci in enumerate(contact_of_point):
+        a, b = sorted(node(n) for n in arr.contacts[int(ci)].pair)
+        if a != b:  # a contact between two fixtures (or the tray and a fixture) carries nothing of ours
+            by_pair.setdefault((a, b), []).append(p)
+    depth, frontier = {"": 0}, [""]
+    while frontier:
+        nxt = []
+        for n in frontier:
+            for a, b in by_pair:
+                for x, y in ((a, b), (b, a)):
+                    if x == n and y not in depth:
+                        depth[y] = depth[n] + 1
+                        nxt.append(y)
+        frontier = nxt
+    far = lambda n: depth.get(n, len(balanced) + 1)  # noqa: E731  (unreachable: farthest)
+    return {(max(pair, key=far), pair): pts for pair, pts in by_pair.items()}

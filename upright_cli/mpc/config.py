@@ -115,9 +115,9 @@ class ControllerConfig(Strict):
     the joint velocities, so a large step leaves their linearisation: with a far goal full steps
     break balancing (docs/design.md §Far goals and the step of an update).
     balancing: how full/robust balancing enters the QP — ``forces`` (contact-force variables,
-    as in the paper), ``cone`` (forces eliminated through each object's contact wrench cone;
-    only for objects that share no contact with another object) or ``auto`` (cone where
-    possible).
+    as in the paper), ``cone`` (forces eliminated through the contacts' wrench cones; for
+    contacts that form a tree, every object on one chain of supports: docs/design.md DR6) or
+    ``auto`` (cone where possible).
     """
 
     horizon: float = Field(2.0, gt=0, le=MAX_HORIZON)
