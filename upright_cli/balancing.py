@@ -457,6 +457,10 @@ def split_equalities(bc: BalancingConstraints, samples: int = 64, seed: int = 0,
     return EqualitySplit(Q_F.T * w, lin.T @ T * w, quad.T @ T * w)
 
 
+class ContactLoop(UprightError):
+    """The contacts close a loop, so the arrangement has no wrench cone of its motion alone."""
+
+
 def contact_wrench_cone(bc: BalancingConstraints) -> np.ndarray:
     """Facets H (n_facets, n_eq) of the arrangement's contact wrench cone: ``H GI ≤ 0`` holds
     exactly when forces exist in the friction cones with ``F xi`` equal to GI along range F
@@ -473,7 +477,7 @@ def contact_wrench_cone(bc: BalancingConstraints) -> np.ndarray:
     ``y = M⁺ GI`` and the facets are ``blockdiag(H_e) M⁺``: no force variables at all. For
     objects that touch only the ground, M is block diagonal and this is each object's own cone.
     A graph with a loop (the arch's top block on two pillars) has wrenches no equation fixes and
-    raises :class:`UprightError` (the forces stay variables).
+    raises :class:`ContactLoop` (the forces stay variables).
     """
     from scipy.spatial import ConvexHull, QhullError
 
@@ -510,16 +514,31 @@ def contact_wrench_cone(bc: BalancingConstraints) -> np.ndarray:
     M = np.hstack([c for *_, c in columns])
     sv = np.linalg.svd(M, compute_uv=False)
     if len(edges) != len(balanced) or sv.min(initial=np.inf) <= 1e-9 * sv.max(initial=1.0):
-        raise UprightError(f"{arr.source}: its contacts close a loop (an object resting on two supports, say), so "
-                           "some contact wrenches are fixed by no equation and there is no wrench cone of the "
-                           "objects' motion alone: `balancing: cone` needs every object on one chain of supports "
-                           "(use auto or forces)")
+        raise ContactLoop(f"{arr.source}: its contacts close a loop (an object resting on two supports, say), so "
+                          "some contact wrenches are fixed by no equation and there is no wrench cone of the "
+                          "objects' motion alone: `balancing: cone` needs every object on one chain of supports "
+                          "(use auto or forces)")
     H = np.zeros((sum(len(b) for b in blocks), M.shape[1]))
     r0 = c0 = 0
     for b in blocks:
         H[r0 : r0 + len(b), c0 : c0 + b.shape[1]] = b
         r0, c0 = r0 + len(b), c0 + b.shape[1]
     return H @ np.linalg.pinv(M)
+
+
+def formulation_of(arr: Arrangement, mode: str) -> dict:
+    """How ``balancing: auto`` puts an arrangement's ``mode`` (full or robust) into the QP, as
+    ``upright inspect`` reports it: ``cone`` with its facet rows and no force variables, or
+    ``forces`` with their count and why (the contacts close a loop)."""
+    bc = balancing_constraints(arr, mode)
+    try:
+        H = contact_wrench_cone(bc)
+    except ContactLoop:
+        why = "the contacts close a loop: some contact wrenches are fixed by no equation of the motion"
+        return {"formulation": "forces", "facet_rows": 0, "force_variables": bc.n_xi, "why": why}
+    except UprightError as exc:  # qhull failed on an edge's generators
+        return {"formulation": "forces", "facet_rows": 0, "force_variables": bc.n_xi, "why": str(exc)}
+    return {"formulation": "cone", "facet_rows": len(H), "force_variables": 0, "why": None}
 
 
 def _on_rows(H: np.ndarray, rows: slice, n: int) -> np.ndarray:

@@ -254,9 +254,11 @@ def inspect(file, as_json):
 
     Objects: mass [kg], CoM [m] and inertia about the CoM [kg m²] in the tray frame, parent.
     Contacts: pair, contact points [m] (after the support inset), normal, mu and mu after
-    the margin.
+    the margin. Balancing: how full and robust mode enter the MPC's QP (wrench-cone facet rows,
+    or contact-force variables and why).
     """
     from .arrangement import load_arrangement
+    from .balancing import formulation_of
     from .friction import level_balance
 
     arr = load_arrangement(file)
@@ -273,10 +275,12 @@ def inspect(file, as_json):
          "normal": c.normal.tolist(), "mu": c.mu, "mu_after_margin": c.mu - c.mu_margin, "support_inset": c.inset}
         for c in arr.contacts
     ]
+    balancing = {mode: formulation_of(arr, mode) for mode in ("robust", "full")} if level.balanceable else {}
     if as_json:
         click.echo(_dumps({"arrangement": arr.name, "description": arr.description,
                                "objects": objects, "contacts": contacts,
-                               "balanceable": level.balanceable, "reason": level.reason or None}))
+                               "balanceable": level.balanceable, "reason": level.reason or None,
+                               "balancing": balancing}))
         return
     _echo(f"{arr.name}: {arr.description}".rstrip(": "))
     click.echo("\nObjects (tray frame)")
@@ -299,6 +303,10 @@ def inspect(file, as_json):
     click.echo(_table(rows))
     _echo("\nbalanceable at rest on a level tray: " + ("yes (with enough friction; see `upright min-friction`)"
                                                      if level.balanceable else f"NO - {level.reason}"), lines=True)
+    for mode, f in balancing.items():
+        _echo(f"{mode} balancing in the QP: " + (f"wrench-cone facets, {f['facet_rows']} rows, no force variables"
+                                                 if f["formulation"] == "cone" else
+                                                 f"{f['force_variables']} contact-force variables ({f['why']})"))
 
 
 @main.command("min-friction")
