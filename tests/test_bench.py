@@ -59,3 +59,17 @@ def test_bench_refuses_a_bad_scenario_in_one_line(tmp_path):
     r = CliRunner().invoke(main, ["bench", "-a", "bottle", "-c", "robust", "--scenario", str(bad), "--updates", "10"])
     lines = r.output.strip().splitlines()
     assert r.exit_code == 2 and len(lines) == 1 and lines[0].startswith("Error: ") and str(bad) in lines[0]
+
+
+def test_bench_times_the_eliminated_forces_against_the_force_variables():
+    """--compare-balancing forces: the second controller keeps the paper's force variables (a
+    stack now has none by default, DR6); without --compare it is a one-line error."""
+    r = CliRunner().invoke(main, ["bench", "-a", "dice", "-c", "robust", "--updates", "12", "--compare", "piqp",
+                                  "--compare-balancing", "forces", "--json"])
+    assert r.exit_code == 0, r.output
+    (row,) = json.loads(r.stdout)
+    assert (row["balancing"], row["solver"]) == ("cone", "daqp")
+    assert (row["compare"]["balancing"], row["compare"]["solver"]) == ("forces", "piqp")
+    assert row["failures"] == 0 and row["compare"]["failures"] == 0
+    r = CliRunner().invoke(main, ["bench", "-a", "dice", "--compare-balancing", "forces"])
+    assert r.exit_code == 2 and "give --compare too" in r.output

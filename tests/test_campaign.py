@@ -43,8 +43,8 @@ def test_one_bad_arrangement_fails_alone(tmp_path):
 
 
 def test_an_error_raised_in_a_worker_reaches_the_parent_intact(tmp_path):
-    # the arch's blocks share contacts, so the cone formulation is refused when the MPC is built:
-    # the UprightError is raised in the worker process and pickled back
+    # the arch's contacts close a loop, so the cone formulation is refused when the MPC is built:
+    # the ContactLoop (an UprightError) is raised in the worker process and pickled back
     cfg = _write(tmp_path, "balancing: cone\n", "cone.yaml")
     f = _write(tmp_path, GRID.format(name="w") + "runs:\n  - {arrangement: arch, mode: full, goal: [0, 0, 0], "
                f"overrides: {{config_path: {cfg}}}}}\n")
@@ -52,7 +52,7 @@ def test_an_error_raised_in_a_worker_reaches_the_parent_intact(tmp_path):
     outcomes = {o.run_id: o for o in run_campaign(runs, jobs=2)}
     assert outcomes["bottle-robust-g0_0_0-r0"].status == "done"
     bad = outcomes["arch-full-g0_0_0-r0"]
-    assert bad.status == "failed" and "UprightError: " in bad.detail and "its contacts close a loop" in bad.detail
+    assert bad.status == "failed" and "ContactLoop: " in bad.detail and "its contacts close a loop" in bad.detail
 
 
 @pytest.mark.parametrize("override,needle", [

@@ -15,6 +15,8 @@ seen — the worst case of an active-set solver — is timed too.
 ``compare``: a second controller with another QP solver is updated from the same states at
 the same times, each warm-started from its own plans, and timed alongside (so both see the
 same machine load); ``ratio`` is this solver's median total over the other's.
+``compare_balancing``: the second controller's balancing formulation (``forces``: the paper's
+contact-force variables; None: the case's own), so a formulation is timed against another.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ class BenchResult:
     resolves: np.ndarray | None = None  # per update (daqp's solves after its first)
     fallbacks: int = 0
     compare: "BenchResult | None" = None
+    balancing: str = ""  # the formulation: cone (forces eliminated), forces, or none (a mode without forces)
 
     def stats(self) -> dict:
         out = {}
@@ -56,12 +59,13 @@ class BenchResult:
     def as_dict(self) -> dict:
         res = self.resolves if self.resolves is not None else np.zeros(len(self.times_ms), int)
         out = {"robot": self.robot, "arrangement": self.arrangement, "constraints": self.constraints, "solver": self.solver,
+               "balancing": self.balancing,
                "updates": int(len(self.times_ms)), **self.stats(), "failures": self.failures,
                "qp_iterations_median": self.qp_iterations_median,
                "resolves": {"total": int(res.sum()), "max": int(res.max(initial=0))}, "fallbacks": self.fallbacks}
         if self.compare is not None:
             other = self.compare.stats()["total_ms"]
-            out["compare"] = {"solver": self.compare.solver, "total_ms": other,
+            out["compare"] = {"solver": self.compare.solver, "balancing": self.compare.balancing, "total_ms": other,
                               "ratio": self.stats()["total_ms"]["median"] / other["median"],
                               "failures": self.compare.failures}
         return out
@@ -69,7 +73,8 @@ class BenchResult:
 
 def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: int = 200,
                goal=(2.0, 0.0, -0.25), control_period: float = 0.01, config_path=None, on_update=None,
-               robot=None, compare: str | None = None, scenario=None, seed: int = 0, task=None) -> BenchResult:
+               robot=None, compare: str | None = None, scenario=None, seed: int = 0, task=None,
+               compare_balancing: str | None = None) -> BenchResult:
     """Time ``updates`` policy updates of one case (see the module docstring); robot: a robot
     file or shipped robot's name (None: the default); compare: a second QP solver timed on the
     same updates; scenario: a scenario file whose obstacles and balls are avoided (seed: of
@@ -92,11 +97,12 @@ def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: 
 
         run, cfg = start_task(task, robot, cfg, q0)
 
-    def controller(name=None):
+    def controller(name=None, balancing=None):
         obstacles = sc.controller_obstacles(cfg.projectile.constraint) if sc is not None else ()
-        return MPC(robot, arr, cfg, goal_from_offset(robot, goal, q0), obstacles, solver=name)
+        c = cfg if balancing is None else cfg.model_copy(update={"balancing": balancing})
+        return MPC(robot, arr, c, goal_from_offset(robot, goal, q0), obstacles, solver=name)
 
-    mpcs = [controller()] + ([controller(compare)] if compare is not None else [])
+    mpcs = [controller()] + ([controller(compare, compare_balancing)] if compare is not None else [])
     x = home_state(robot, q0)
     for mpc in mpcs:
         mpc.warm_up(x)  # one-off set-up, untimed
@@ -123,7 +129,8 @@ def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: 
         if on_update:
             on_update()
     results = [BenchResult(arr.name, cfg.mode, m.solver_name, np.array(rows[j]) * 1e3, failures[j],
-                           float(np.median(iters[j])), robot.name, np.array(resolves[j]), m.fallbacks)
+                           float(np.median(iters[j])), robot.name, np.array(resolves[j]), m.fallbacks,
+                           balancing="cone" if m.cone else "forces" if m.nf else "none")
                for j, m in enumerate(mpcs)]
     return dataclasses.replace(results[0], compare=results[1]) if compare is not None else results[0]
 

@@ -751,13 +751,17 @@ def campaign(file, out, jobs, dry_run, engine, address):
 @ROBOT_OPTION
 @click.option("--compare", type=SOLVER_CHOICE, default=None,
               help="Time a second QP solver on the same updates, in the same run, and print the ratio.")
+@click.option("--compare-balancing", type=click.Choice(["forces", "cone", "auto"]), default=None,
+              help="The second controller's balancing formulation [default: the case's own]; forces: the "
+                   "paper's contact-force variables, to time the eliminated forces against them.")
 @click.option("--scenario", type=click.Path(dir_okay=False), default=None,
               help="Scenario file: start where it starts and avoid its obstacles and thrown balls (each ball "
                    "known exactly once visible), so sudden events are timed.")
 @run_option("task", help="Task file the rollout follows instead of --goal (docs/design.md §Tasks).")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON list, one entry per case.")
 @translate_errors
-def bench(arrangements, modes, solver, updates, goal, config_path, robot, compare, scenario, task, as_json):
+def bench(arrangements, modes, solver, updates, goal, config_path, robot, compare, compare_balancing, scenario, task,
+          as_json):
     """Time the MPC policy update on a closed-loop rollout of the model (per arrangement x mode).
 
     Prints median, p95 and max [ms] of the whole update and of each stage (linearise,
@@ -766,6 +770,8 @@ def bench(arrangements, modes, solver, updates, goal, config_path, robot, compar
     from .bench import STAGES, bench_case
     from .robot import shared_robot
 
+    if compare_balancing is not None and compare is None:
+        raise UserError("--compare-balancing names the formulation of the --compare controller: give --compare too")
     shared_robot(robot)  # a bad robot or scenario file fails before the progress bar
     if scenario is not None:
         from .scenario import load_scenario
@@ -780,7 +786,7 @@ def bench(arrangements, modes, solver, updates, goal, config_path, robot, compar
     with click.progressbar(length=len(cases) * updates, label="benchmarking", file=sys.stderr) as bar:
         for a, m in cases:
             results.append(bench_case(a, m, solver, updates, goal, config_path=config_path, robot=robot,
-                                      compare=compare, scenario=scenario, task=task,
+                                      compare=compare, compare_balancing=compare_balancing, scenario=scenario, task=task,
                                       on_update=lambda: bar.update(1)))
     rows = [r.as_dict() for r in results]
     if as_json:
@@ -788,7 +794,8 @@ def bench(arrangements, modes, solver, updates, goal, config_path, robot, compar
         return
     table = []
     for r in rows:
-        entry = {"arrangement": r["arrangement"], "constraints": r["constraints"], "solver": r["solver"]}
+        entry = {"arrangement": r["arrangement"], "constraints": r["constraints"], "solver": r["solver"],
+                 "balancing": r["balancing"]}
         for stage in STAGES:
             s = r[f"{stage}_ms"]
             entry[f"{stage} med/p95/max [ms]"] = f"{s['median']:.2f} / {s['p95']:.2f} / {s['max']:.2f}"
@@ -797,7 +804,7 @@ def bench(arrangements, modes, solver, updates, goal, config_path, robot, compar
         entry["fallbacks"] = r["fallbacks"]
         if "compare" in r:
             c = r["compare"]
-            entry[f"vs {c['solver']}: total med/p95/max [ms]"] = \
+            entry[f"vs {c['solver']} ({c['balancing']}): total med/p95/max [ms]"] = \
                 f"{c['total_ms']['median']:.2f} / {c['total_ms']['p95']:.2f} / {c['total_ms']['max']:.2f}"
             entry["ratio"] = f"{c['ratio']:.2f}"
         table.append(entry)
