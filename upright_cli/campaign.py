@@ -222,7 +222,9 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
         if extra.get("robot") and Path(extra["robot"]).suffix in (".yaml", ".yml"):  # a file, not a shipped name
             extra["robot"] = str(_relative_to(path, extra["robot"]))
         fields = {"mu_noise": spec.mu_noise, **extra}
-        duration = spec.duration if "duration" in raw or not task else _task_duration(extra["task"], spec.duration)
+        if task and "duration" not in raw and extra["task"] not in durations:  # each task file read once
+            durations[extra["task"]] = _task_duration(extra["task"], spec.duration)
+        duration = durations[extra["task"]] if task and "duration" not in raw else spec.duration
         opt = SimOptions(arrangement=arr, mode=mode, goal=tuple(float(g) for g in goal), duration=duration,
                          seed=spec.seed + repeat, out=str(folder), log_file=str(folder / f"{run_id}.mcap"),
                          campaign=tag_of_file, **fields)
@@ -235,6 +237,7 @@ def load_campaign(path: str | Path, out: str | Path = "runs") -> tuple[CampaignS
         runs.append(CampaignRun(run_id, opt))
 
     seen: set[str] = set()
+    durations: dict[str, float] = {}  # a task file's own duration [s], by its path
 
     points = _sweep_points(source, spec.sweeps, common)
     # a task replaces the goal: its runs are not repeated once per goal (a campaign of tasks alone

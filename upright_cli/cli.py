@@ -977,15 +977,10 @@ def task(file, address, keys, timeout):
     that kind (`upright control --task`: their weights are part of its QP), else it says why
     and carries on. Exits 0 once the server has passed the task on.
     """
-    from .files import read_text
-    from .errors import InputProblem
     from .runtime.client import send_task
-    from .tasks.files import parse_task
+    from .tasks.files import parse_task, read_task_text
 
-    try:
-        text = read_text(file)
-    except InputProblem as p:
-        raise UserError(f"{file}: {p.problem}") from None
+    text = read_task_text(file)
     parse_task(text, file)  # a bad task fails here, not in the controller
     send_task(_address(address), text, keys, timeout)
     _echo(f"task {file} passed to the controller at {_address(address)}")

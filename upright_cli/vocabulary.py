@@ -20,6 +20,10 @@ DEFAULT_SOLVER = "auto"
 #: The longest run [s]: a run's duration, and any time a scenario names, is at most this.
 LONGEST_RUN_S = 3600.0
 
+#: The farthest the tray is sent from its start [m, per world axis]: a goal offset's and every
+#: offset of a task's path.
+LONGEST_OFFSET_M = 20.0
+
 #: Gravity in the world frame [m/s²].
 GRAVITY_W = np.array([0.0, 0.0, -9.81])
 

@@ -202,15 +202,11 @@ def _disturbance_of(opts: dict) -> dict:
     return {"disturbance": key, "level": float(v) if _is_number(v) else math.nan}
 
 
-#: The weights a task sets for its run (upright_cli.sim.simulation._task_run): the task's, not
-#: the controller's, so they leave a task run's controller digest alone.
-TASK_WEIGHTS = ("ee_position", "joint_position")
-
-
 def _controller_id(controller, task: bool = False) -> str:
     """A short digest of the resolved controller configuration a log records ("" if none),
     without the constraint mode (a bar of every figure), the solver (labelled on its own) and,
-    for a task's run, the weights the task set (:data:`TASK_WEIGHTS`)."""
+    for a task's run, the weights tasks set (:data:`upright_cli.tasks.run.TASK_WEIGHTS`: the
+    task's, not the controller's)."""
     import hashlib
     import json
 
@@ -218,7 +214,10 @@ def _controller_id(controller, task: bool = False) -> str:
         return ""
     rest = {k: v for k, v in controller.items() if k not in ("mode", "solver")}
     if task and isinstance(rest.get("weights"), dict):
-        rest["weights"] = {k: v for k, v in rest["weights"].items() if k not in TASK_WEIGHTS}
+        from ..tasks.run import TASK_WEIGHTS
+
+        set_by_tasks = {weight for weight, _ in TASK_WEIGHTS.values()}
+        rest["weights"] = {k: v for k, v in rest["weights"].items() if k not in set_by_tasks}
     return hashlib.sha1(json.dumps(rest, sort_keys=True, default=str).encode()).hexdigest()[:6]
 
 

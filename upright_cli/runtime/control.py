@@ -209,8 +209,7 @@ class Controller:
             if msg.kind == P.Kind.STOP:
                 return False
             if msg.kind in (P.Kind.GOAL, P.Kind.TASK):
-                _ = set_task(self, msg.text, "message") if msg.kind == P.Kind.TASK else \
-                    set_goal_offset(self, tuple(float(x) for x in msg.arrays[0]), "message")
+                _order(self, msg)
                 continue
             if msg.kind != P.Kind.STATE:
                 continue
@@ -396,6 +395,14 @@ def set_goal_offset(self, offset: tuple[float, float, float], source: str) -> bo
         self.pending_goal = (goal_from_offset(self.robot, offset, self.q0), f"{text} from {source}")
     self.say(f"new goal offset {text} (from {source})")
     return True
+
+
+def _order(self, msg: P.Message) -> None:
+    """A GOAL or TASK message, taken as `upright goal` and `upright task` sent it."""
+    if msg.kind == P.Kind.TASK:
+        set_task(self, msg.text, "message")
+    else:
+        set_goal_offset(self, tuple(float(x) for x in msg.arrays[0]), "message")
 
 
 def set_task(self, text: str, source: str) -> bool:

@@ -129,7 +129,7 @@ def control(opt, address: str, settings, keys: str | None = None, log_file: str 
     from ..mpc import MPC, load_config
     from ..robot import goal_from_offset, home_state, shared_robot
     from ..sim.options import check_options
-    from ..tasks import start_task
+    from ..tasks import load_task, start_task
     from .control import Controller, PolicyProcess, ServerGone, connect, controller_summary, set_goal_offset
     from .keys import controller_keys
     from .transport import ControllerSocket, parse_address
@@ -145,8 +145,9 @@ def control(opt, address: str, settings, keys: str | None = None, log_file: str 
     arr_path = resolve_arrangement(opt.arrangement)
     arr = load_arrangement(arr_path)
     base = cfg = load_config(opt.config_path, mode=opt.mode, solver=opt.solver)
-    if opt.task:  # a task's weights are the MPC's from the start (the QP's constant parts hold them)
-        _, cfg = start_task(opt.task, robot, base, robot.home)
+    task = load_task(opt.task) if opt.task else None
+    if task is not None:  # a task's weights are the MPC's from the start (the QP's constant parts hold them)
+        _, cfg = start_task(task, robot, base, robot.home)
     path = _log_target(opt.out, opt.name or f"control-{arr.name}-{cfg.mode}", log_file)
     mpc = MPC(robot, arr, cfg, goal_from_offset(robot, opt.goal, robot.home))
     mpc.warm_up(home_state(robot, robot.home))
@@ -158,8 +159,8 @@ def control(opt, address: str, settings, keys: str | None = None, log_file: str 
     except BaseException:
         sock.close()
         raise
-    if opt.task:  # from where the robot is: a task's offsets are from there, its time from now
-        controller.task, _ = start_task(opt.task, robot, base, q0)
+    if task is not None:  # from where the robot is: a task's offsets are from there, its time from now
+        controller.task, _ = start_task(task, robot, base, q0)
         mpc.set_reference(*controller.task.reference(0.0))
         mpc.warm_up(home_state(robot, q0))
     elif not np.allclose(q0, robot.home, atol=1e-6):  # the robot is elsewhere: the goal is relative to where it is

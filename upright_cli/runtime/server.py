@@ -338,17 +338,17 @@ def _goal(self, peer: bytes, msg: P.Message) -> None:
     if msg.kind == P.Kind.TASK:
         self.say(f"t={self.t:.3f} s: a task ({len(msg.text)} characters) for the controller")
         self._event("task", f"{len(msg.text)} characters")
-        frames = [P.encode_text(P.Kind.TASK, self.seq + 1, self.t, msg.text)]
+        frame = P.encode_text(P.Kind.TASK, self.seq + 1, self.t, msg.text)
     else:
         from ..sim.options import OPTIONS
 
         g = OPTIONS["goal"].text(msg.arrays[0])
         self.say(f"t={self.t:.3f} s: new goal offset {g} for the controller")
         self._event("goal", g)
-        frames = [P.encode(P.Kind.GOAL, self.seq + 1, self.t, msg.arrays[0], nq=self.nq)]
+        frame = P.encode(P.Kind.GOAL, self.seq + 1, self.t, msg.arrays[0], nq=self.nq)
     self.seq += 1
-    for to in {self.active, peer}:
-        self.sock.send(to, frames[0])
+    for to in {self.active, peer}:  # one message, to the controller and (once) to the sender
+        self.sock.send(to, frame)
 
 
 def _record(self) -> None:

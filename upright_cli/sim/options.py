@@ -29,7 +29,7 @@ from typing import Any
 
 from ..disturbances import NOMINAL, Disturbances
 from ..errors import UprightError, short_repr
-from ..vocabulary import LONGEST_RUN_S, MODES
+from ..vocabulary import LONGEST_OFFSET_M, LONGEST_RUN_S, MODES
 
 
 @dataclass(frozen=True)
@@ -225,7 +225,8 @@ OPTIONS: dict[str, Option] = {o.name: o for o in (
            "Ridgeback + UR10].", nullable=True, want="a robot file or a shipped robot's name"),
     Option("mode", "choice", "Balancing constraints [default: the config's mode, robust].", nullable=True,
            choices=MODES),
-    Option("goal", "goal", "Goal offset of the EE from its initial position, world frame [m].", hi=20.0, unit="m"),
+    Option("goal", "goal", "Goal offset of the EE from its initial position, world frame [m].", hi=LONGEST_OFFSET_M,
+           unit="m"),
     Option("duration", "number", "Simulated time [s] (with --task and no --duration: the task's own).", lo=0.0, hi=LONGEST_RUN_S, lo_open=True, unit="s"),
     Option("solver", "choice", "QP solver [default: the config's, auto: daqp on the condensed QP without "
            "contact-force variables, else piqp]; piqp-ldlt and piqp-multistage fix piqp's KKT solver.",

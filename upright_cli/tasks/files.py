@@ -37,11 +37,12 @@ from pydantic import Field
 from .. import inputs
 from ..errors import FileError, InputProblem, short_repr
 from ..files import read_text
-from ..vocabulary import LONGEST_RUN_S, Strict
+from ..vocabulary import LONGEST_OFFSET_M, LONGEST_RUN_S, Strict
 from .paths import nominal_duration, nominal_speed, path_length
 
-#: Bounds of a task's numbers (docs/design.md §Input files). Offsets are those of ``--goal``.
-MAX_OFFSET = 20.0  # |offset component| [m]
+#: Bounds of a task's numbers (docs/design.md §Input files). Offsets are bounded as ``--goal``'s.
+MAX_OFFSET = LONGEST_OFFSET_M  # |offset component| [m]
+MAX_CSV_BYTES = 64 << 20  # a joint path's CSV: a million rows of a few joints
 MAX_SPEED = 5.0  # nominal path speed [m/s]: past any mobile manipulator carrying a tray
 MAX_WAYPOINTS = 1000
 MAX_PATH_POINTS = 1_000_000  # rows of a joint path
@@ -190,7 +191,7 @@ def load_task(path: str | Path) -> TaskFile:
     """Read and validate a task file (YAML, or a joint path's CSV); raises :class:`TaskError`."""
     source = str(path)
     if source.lower().endswith(".csv"):
-        text = _read(source)
+        text = read_task_text(source)
         return TaskFile(source, text, JointPathTask(kind="joint_path", file=Path(source).name), parse_csv(text, source))
     text, raw = inputs.read_document(KINDS["waypoints"], path)
     return _task(text, raw, source)
@@ -220,11 +221,16 @@ def _task(text: str, raw: dict, source: str) -> TaskFile:
     return TaskFile(source, text, spec, samples)
 
 
-def _read(source: str) -> str:
+def read_task_text(path, named_by: str | None = None) -> str:
+    """The text of a task's file at ``path`` (at most :data:`MAX_CSV_BYTES`); :class:`TaskError`
+    when it cannot be read, naming the task file ``named_by`` (its field ``file``) when the path
+    is the CSV that file names."""
     try:
-        return read_text(source, limit=64 << 20)
+        return read_text(path, limit=MAX_CSV_BYTES)
     except InputProblem as p:
-        raise TaskError(source, None, None, p.problem) from None
+        if named_by is None:
+            raise TaskError(str(path), None, None, p.problem) from None
+        raise TaskError(named_by, None, "file", f"{path}: {p.problem}") from None
 
 
 def _joint_samples(spec: JointPathTask, source: str) -> JointSamples:
@@ -232,11 +238,7 @@ def _joint_samples(spec: JointPathTask, source: str) -> JointSamples:
         raise TaskError(source, None, "file", "a joint path needs exactly one of `file` (a CSV) or `points`")
     if spec.file is not None:
         csv_path = Path(source).parent / spec.file
-        try:
-            text = read_text(csv_path, limit=64 << 20)
-        except InputProblem as p:
-            raise TaskError(source, None, "file", f"{csv_path}: {p.problem}") from None
-        return parse_csv(text, str(csv_path))
+        return parse_csv(read_task_text(csv_path, named_by=source), str(csv_path))
     t = np.array([p.t for p in spec.points])
     nq = len(spec.points[0].q)
     for i, p in enumerate(spec.points):

@@ -76,7 +76,10 @@ class TaskRun:
             return np.tile(self.targets[self.active], (len(times), 1))
         if isinstance(self.spec, EEPathTask):
             return self.r0 + offsets(self.spec.path, progress(times, self.T_n, self.spec.ramp))
-        q_d, v_d, a_d = self.trajectory(times)
+        return self._tray_of(*self.trajectory(times))
+
+    def _tray_of(self, q_d: np.ndarray, v_d: np.ndarray, a_d: np.ndarray) -> np.ndarray:
+        """The tray positions (K, 3) [m, world] of joint-path states, each (K, nq)."""
         return self.robot.ee_kinematics(q_d, v_d, a_d, derivatives=False).r_ew_w
 
     def reference(self, t: float) -> tuple[np.ndarray, ...]:
@@ -91,7 +94,7 @@ class TaskRun:
             q_d, v_d, a_d = self.trajectory(times)
             u_d = np.zeros_like(a_d)
             u_d[:-1] = np.diff(a_d, axis=0) / np.diff(self.taus)[:, None]
-            return self.robot.ee_kinematics(q_d, v_d, a_d, derivatives=False).r_ew_w, q_d, v_d, a_d, u_d
+            return self._tray_of(q_d, v_d, a_d), q_d, v_d, a_d, u_d
         return self.tray_at(times), None, None, None, None
 
     @property
@@ -112,9 +115,12 @@ class TaskRun:
             return
         if t <= self.end_time + 1e-9:  # tracking is along the path; after it the task is to settle
             if isinstance(self.spec, JointPathTask):
-                q_d = self.trajectory(np.array([t]))[0]
-                self.errors_rad.append(float(np.abs(q - q_d[0])[self.revolute].max(initial=0.0)))
-            self.errors_m.append(float(np.linalg.norm(r - self.tray_at(np.array([t]))[0])))
+                state = self.trajectory(np.array([t]))
+                self.errors_rad.append(float(np.abs(q - state[0][0])[self.revolute].max(initial=0.0)))
+                r_d = self._tray_of(*state)[0]
+            else:
+                r_d = self.tray_at(np.array([t]))[0]
+            self.errors_m.append(float(np.linalg.norm(r - r_d)))
         if self.completed_at is None and t >= self.end_time and np.linalg.norm(r - self.final_point) <= self.spec.tolerance:
             self.completed_at = t
 
@@ -163,18 +169,21 @@ class TaskRun:
         return out
 
 
+#: The controller weight each kind of task sets for its run, and the task's key that gives it: a
+#: joint path's joint-position weight (which otherwise regularises to zero), a tray path's
+#: EE-position weight (docs/design.md §Tasks).
+TASK_WEIGHTS = {"joint_path": ("joint_position", "joint_weight"), "ee_path": ("ee_position", "tray_weight")}
+
+
 def start_task(path, robot, cfg, q0: np.ndarray, t0: float = 0.0) -> tuple[TaskRun, object]:
     """A run's task from the file at ``path`` (or a loaded :class:`TaskFile`) for ``robot``
     starting at q0 (nq,) at the run's time t0 [s], and the
-    controller configuration ``cfg`` it runs with: a joint path's ``joint_weight`` as the
-    joint-position weight (which otherwise regularises to zero), a tray path's ``tray_weight``
-    as the EE-position weight (docs/design.md §Tasks). The one place ``sim``, ``plan`` and
-    ``bench`` set a task up."""
+    controller configuration ``cfg`` it runs with (its :data:`TASK_WEIGHTS` weight set). The one
+    place ``sim``, ``plan``, ``bench`` and the real-time controller set a task up."""
     task = path if isinstance(path, TaskFile) else load_task(path)
-    weights = {"joint_path": {"joint_position": getattr(task.spec, "joint_weight", None)},
-               "ee_path": {"ee_position": getattr(task.spec, "tray_weight", None)}}.get(task.kind)
-    if weights:
-        cfg = cfg.model_copy(update={"weights": cfg.weights.model_copy(update=weights)})
+    if task.kind in TASK_WEIGHTS:
+        weight, key = TASK_WEIGHTS[task.kind]
+        cfg = cfg.model_copy(update={"weights": cfg.weights.model_copy(update={weight: getattr(task.spec, key)})})
     taus = np.arange(cfg.n_nodes + 1) * cfg.dt
     return TaskRun(task, robot, q0, goal_from_offset(robot, (0.0, 0.0, 0.0), q0), taus, t0), cfg
 
