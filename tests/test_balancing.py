@@ -202,7 +202,7 @@ def test_wrench_cone_agrees_with_force_feasibility(arrangements, name, mode):
     from upright_cli.balancing import contact_wrench_cone, split_equalities
 
     bc = balancing_constraints(arrangements[name], mode)
-    H = contact_wrench_cone(bc)
+    H = contact_wrench_cone(bc).H
     sp = split_equalities(bc)
     free = np.vstack([sp.kinematic, sp.centripetal])
     rng = np.random.default_rng(3)
@@ -315,30 +315,66 @@ def _sampled_forces(bc, rng, n: int) -> np.ndarray:
     return xi
 
 
-@pytest.mark.parametrize("name", ["bottle", "box", "cups", "wedge", "dice", "stack3"])
+def _cone_margin(cone, W: np.ndarray) -> np.ndarray:
+    """How far inside the cone each wrench W (n, n_eq) is, per unit of its norm: ``−max_f (H w +
+    Z z)_f / ‖w‖`` at the best loop wrench z (an LP in z, at most 1 for a tree: no z to choose)."""
+    from scipy.optimize import linprog
+
+    unit = W / np.linalg.norm(W, axis=1, keepdims=True)
+    if not cone.n_loop:
+        return -(unit @ cone.H.T).max(axis=1)
+    out = np.empty(len(W))
+    A = np.hstack([cone.Z, np.ones((len(cone.Z), 1))])  # H w + Z z + t ≤ 0, maximise t ≤ 1
+    for i, w in enumerate(unit):
+        res = linprog(np.r_[np.zeros(cone.n_loop), -1.0], A_ub=A, b_ub=-cone.H @ w,
+                      bounds=[(None, None)] * cone.n_loop + [(None, 1.0)], method="highs")
+        out[i] = res.x[-1]
+    return out
+
+
+@pytest.mark.parametrize("name", ["bottle", "box", "cups", "wedge", "dice", "stack3", "arch"])
 @pytest.mark.parametrize("mode", ["robust", "full"])
 def test_assembly_wrench_cone_agrees_with_an_lp_on_2000_wrenches(arrangements, name, mode):
     """The facets of the contact graph's edge cones, mapped to the object wrenches (stacks
-    included: DR6), say a wrench is balanced exactly when forces in the pyramids exist with
-    F xi equal to it (an exact feasibility QP, which does not use the cone): 2,000 wrenches
-    F xi of sampled forces, those within 1e-6 of the cone's boundary left out."""
+    included, and the arch's loop with its loop wrenches chosen by an LP: DR6), say a wrench is
+    balanced exactly when forces in the pyramids exist with F xi equal to it (an exact
+    feasibility QP, which does not use the cone): 2,000 wrenches F xi of sampled forces, those
+    within 1e-6 of the cone's boundary left out."""
     from upright_cli.balancing import contact_wrench_cone
     from upright_cli.feasibility import fit_forces
 
     bc = balancing_constraints(arrangements[name], mode)
-    H = contact_wrench_cone(bc)
+    cone = contact_wrench_cone(bc)
     rng = np.random.default_rng(11)
     W = _sampled_forces(bc, rng, 2000) @ bc.F.T
-    margin = (W @ H.T).max(axis=1) / np.linalg.norm(W, axis=1)
+    margin = _cone_margin(cone, W)
     keep = np.abs(margin) > 1e-6
     fit = fit_forces(bc.F, bc.D, W[keep], exact=True)
     feasible = fit.residual < 1e-7 * np.linalg.norm(W[keep], axis=1)
-    np.testing.assert_array_equal(margin[keep] <= 0, feasible)
+    np.testing.assert_array_equal(margin[keep] > 0, feasible)
     assert keep.sum() > 1500 and 0.05 < feasible.mean() < 0.95, (keep.sum(), feasible.mean())  # both answers
 
 
-def test_a_loop_of_contacts_has_no_wrench_cone(arrangements):
+@pytest.mark.parametrize("mode,loop", [("full", 6), ("robust", 3)])
+def test_a_loop_of_contacts_keeps_its_loop_wrenches(arrangements, mode, loop):
+    """The arch's top block on two pillars closes one loop: 6 wrench directions no equation fixes
+    with friction (3 frictionless: normal forces give each edge a force and two torques). Forces
+    in their pyramids, mapped to loop wrenches by Z_xi, meet every facet at their own object
+    wrenches; forces that push the top block's two supports against each other change z alone."""
     from upright_cli.balancing import contact_wrench_cone
 
-    with pytest.raises(UprightError, match="close a loop"):
-        contact_wrench_cone(balancing_constraints(arrangements["arch"], "robust"))
+    bc = balancing_constraints(arrangements["arch"], mode)
+    cone = contact_wrench_cone(bc)
+    assert cone.n_loop == loop and cone.Z_xi.shape == (loop, bc.n_xi)
+    rng = np.random.default_rng(2)
+    xi = _sampled_forces(bc, rng, 500)
+    inside = (xi @ bc.D.T >= 0).all(axis=1)
+    rows = xi[inside] @ bc.F.T @ cone.H.T + xi[inside] @ cone.Z_xi.T @ cone.Z.T
+    assert inside.sum() > 100 and rows.max() < 1e-9
+    # internal forces (F xi = 0: the pillars squeezing the top block, say) are loop wrenches alone,
+    # and they reach every loop direction
+    from scipy.linalg import null_space
+
+    assert np.linalg.matrix_rank(cone.Z_xi @ null_space(bc.F), tol=1e-9) == loop
+    # the trees have no loop wrenches
+    assert contact_wrench_cone(balancing_constraints(arrangements["stack3"], mode)).n_loop == 0

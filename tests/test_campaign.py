@@ -43,16 +43,15 @@ def test_one_bad_arrangement_fails_alone(tmp_path):
 
 
 def test_an_error_raised_in_a_worker_reaches_the_parent_intact(tmp_path):
-    # the arch's contacts close a loop, so the cone formulation is refused when the MPC is built:
-    # the ContactLoop (an UprightError) is raised in the worker process and pickled back
-    cfg = _write(tmp_path, "balancing: cone\n", "cone.yaml")
-    f = _write(tmp_path, GRID.format(name="w") + "runs:\n  - {arrangement: arch, mode: full, goal: [0, 0, 0], "
-               f"overrides: {{config_path: {cfg}}}}}\n")
+    # vibration shakes a mobile base, and the panda has none: the simulation refuses it when it is
+    # built, so the UprightError is raised in the worker process and pickled back
+    f = _write(tmp_path, GRID.format(name="w") + "runs:\n  - {arrangement: bottle, mode: full, goal: [0, 0, 0], "
+               "overrides: {robot: panda, vibration: 0.1}}\n")
     _, runs = load_campaign(f, tmp_path / "runs")
     outcomes = {o.run_id: o for o in run_campaign(runs, jobs=2)}
     assert outcomes["bottle-robust-g0_0_0-r0"].status == "done"
-    bad = outcomes["arch-full-g0_0_0-r0"]
-    assert bad.status == "failed" and "ContactLoop: " in bad.detail and "its contacts close a loop" in bad.detail
+    (bad,) = [o for o in outcomes.values() if o.status != "done"]
+    assert bad.status == "failed" and "UprightError: " in bad.detail and "has a fixed base" in bad.detail
 
 
 @pytest.mark.parametrize("override,needle", [
@@ -175,16 +174,15 @@ def test_ctrl_c_stops_the_campaign_with_130_and_starts_no_queued_run(tmp_path):
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process checks read /proc")
 def test_ctrl_c_with_an_idle_worker_is_quiet(tmp_path):
-    # the arch run fails as its MPC is built (shared contacts and the cone formulation), so its
-    # worker sits idle while the bottle runs: the interruption must not print its traceback
-    cfg = _write(tmp_path, "balancing: cone\n", "cone.yaml")
+    # the panda run fails as its simulation is built (vibration shakes a mobile base; the panda has
+    # none), so its worker sits idle while the bottle runs: the interruption must not print its traceback
     text = ("name: q\narrangements: [bottle]\nmodes: [robust]\ngoals: [[0, 0, 0]]\nduration: 60\n"
-            f"runs:\n  - {{arrangement: arch, mode: full, goal: [0, 0, 0], overrides: {{config_path: {cfg}}}}}\n")
+            "runs:\n  - {arrangement: bottle, mode: full, goal: [0, 0, 0], overrides: {robot: panda, vibration: 0.1}}\n")
     proc, folder = _start(tmp_path, text, logs=1)
     workers = [p for p in _children(proc.pid) if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text()]
     assert len(workers) == 2
     idle = _wait_idle(workers)  # the arch run failed and its worker waits for work (none is queued)
-    assert idle is not None, "no worker went idle: the arch run did not fail"
+    assert idle is not None, "no worker went idle: the panda run did not fail"
     assert len(list(folder.glob("*.mcap"))) == 1  # the failed run left no log; the bottle runs on
     workers = _children(proc.pid)
     os.killpg(proc.pid, signal.SIGINT)
@@ -439,12 +437,12 @@ def test_a_stale_log_stays_when_its_rerun_fails(tmp_path):
     _, runs = load_campaign(f, tmp_path / "runs")
     run_campaign(runs, jobs=1)
     old = runs[0].log.read_bytes()
-    # the arch's shared contacts refuse the cone formulation when the MPC is built: the rerun fails
-    cfg = _write(tmp_path, "balancing: cone\n", "cone.yaml")
-    f.write_text(text.replace("[bottle]", "[arch]") + f"overrides: {{config_path: {cfg}}}\n")
-    log = runs[0].log.with_name("arch-robust-g0_0_0-r0.mcap")
-    log.write_bytes(old)  # a complete log of other options in the rerun's place
+    # vibration on the fixed-base panda is refused when the simulation is built: the rerun (other
+    # options, so the complete log in its place is stale) fails
+    f.write_text(text + "overrides: {robot: panda, vibration: 0.1}\n")
+    log = runs[0].log
     _, runs = load_campaign(f, tmp_path / "runs")
+    assert runs[0].log == log
     (o,) = run_campaign(runs, jobs=1)
     assert o.status == "failed" and log.read_bytes() == old and not list(log.parent.glob("*.new"))
 

@@ -76,10 +76,15 @@ def test_inspect_json(run):
     assert c["between"] == ["die1", "die2"] and c["mu_after_margin"] == pytest.approx(0.639)
     assert len(c["points"]) == 4
     # a stack of two: wrench-cone facets (robust: each edge's 4 frictionless facets), no forces (DR6)
-    assert out["balancing"]["robust"] == {"formulation": "cone", "facet_rows": 8, "force_variables": 0, "why": None}
+    assert out["balancing"]["robust"] == {"formulation": "cone", "facet_rows": 8, "loop_variables": 0,
+                                          "force_variables": 0, "why": None}
     assert out["balancing"]["full"]["formulation"] == "cone" and out["balancing"]["full"]["facet_rows"] > 8
-    arch = json.loads(run("inspect", ARR / "arch.yaml", "--json").output)["balancing"]["full"]
-    assert arch["formulation"] == "forces" and arch["force_variables"] == 48 and "loop" in arch["why"]
+    # the arch's loop: 6 loop wrenches per node with friction, 3 frictionless (robust)
+    r = run("inspect", ARR / "arch.yaml", "--json")
+    arch = json.loads(r.output)["balancing"]
+    assert [arch[m]["loop_variables"] for m in ("full", "robust")] == [6, 3]
+    assert arch["full"]["formulation"] == "cone" and arch["full"]["force_variables"] == 0
+    assert "6 loop-wrench variables" in run("inspect", ARR / "arch.yaml").output
 
 
 def test_inspect_table(run):

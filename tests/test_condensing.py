@@ -152,7 +152,7 @@ def test_the_condensed_qp_is_the_sparse_qp_with_the_states_eliminated(arrangemen
     np.testing.assert_allclose(cq.lo[m:], lb, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("arrangement, mode", [("bottle", "robust"), ("cups", "full"), ("arch", "robust")])
+@pytest.mark.parametrize("arrangement, mode", [("bottle", "robust"), ("cups", "full"), ("arch", "robust"), ("arch", "full")])
 def test_daqp_gives_the_sparse_qps_optimum_over_a_rollout(arrangement, mode):
     """30 closed-loop updates: each daqp step within 1e-6 (relative) of piqp solving the same
     sparse QP to 1e-11, and its objective no worse than piqp's at the controller's tolerance."""
@@ -202,15 +202,16 @@ def test_bench_compare_reports_both_solvers_and_their_ratio():
     assert row["fallbacks"] == 0 and row["resolves"]["max"] <= 3
 
 
-@pytest.mark.parametrize("arrangement, mode, chosen", [("bottle", "robust", "daqp"), ("cups", "full", "daqp"),
-                                                        ("arch", "none", "daqp"), ("arch", "robust", "piqp"),
-                                                        ("arch", "full", "piqp")])
-def test_auto_condenses_only_qps_without_contact_forces(arrangement, mode, chosen):
+@pytest.mark.parametrize("arrangement, mode, balancing, chosen, nf", [
+    ("bottle", "robust", "auto", "daqp", 0), ("cups", "full", "auto", "daqp", 0), ("arch", "none", "auto", "daqp", 0),
+    ("arch", "robust", "auto", "daqp", 3), ("arch", "full", "auto", "daqp", 6),  # loop wrenches, not forces
+    ("arch", "full", "forces", "piqp", 48), ("dice", "robust", "forces", "piqp", 8)])
+def test_auto_condenses_only_qps_without_contact_forces(arrangement, mode, balancing, chosen, nf):
     robot = shared_robot()
-    mpc = MPC(robot, load_arrangement(arrangement), load_config(None, mode=mode, solver="auto"),
+    mpc = MPC(robot, load_arrangement(arrangement), load_config(None, mode=mode, solver="auto", balancing=balancing),
               goal_from_offset(robot, (2.0, 0.0, -0.25)))
     assert mpc.solver_name == chosen and (mpc.condenser is not None) == (chosen == "daqp")
-    assert (mpc.nf == 0) == (chosen == "daqp")
+    assert mpc.nf == nf and mpc.problem.forces == (chosen == "piqp")
 
 
 def test_both_rows_of_a_band_are_screened_together():

@@ -45,7 +45,7 @@ def _ideal_rollout(goal, duration: float, period: float = 0.01):
         ee = robot.ee_kinematics(X[:, :nq], X[:, nq:2 * nq], X[:, 2 * nq:], derivatives=False)
         GI = mpc.bc.gravito_inertial(KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e))
         needed.append(np.linalg.norm(GI[:, :2], axis=1) / GI[:, 2])
-        cone.append((-GI @ mpc.problem.H_cone.T).min())
+        cone.append((-GI @ mpc.problem.cone_facets.H.T).min())
         x = plan.state(t + period)
     return np.concatenate(needed), np.array(cone), mpc
 

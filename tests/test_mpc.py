@@ -123,12 +123,13 @@ def test_soft_robust_mode_moves_stacks(robot, name):
     assert d["soft"][-1] < 0.3 * d["soft"][0]
 
 
-@pytest.mark.parametrize("name", ["bottle", "stack3", "dice"])
+@pytest.mark.parametrize("name", ["bottle", "stack3", "dice", "arch"])
 @pytest.mark.parametrize("mode", ["robust", "full"])
 def test_force_and_cone_formulations_plan_alike(robot, arrangements, mode, name):
     """Eliminating the forces through wrench cones is exact: with the force weight (the only
     term the cone formulation drops) made negligible, both formulations find the same plan —
-    single objects, and stacks through their contact graph's cones (DR6)."""
+    single objects, stacks through their contact graph's cones, and the arch's loop with its
+    loop wrenches as variables (DR6)."""
     from upright_cli.mpc.config import Weights
 
     if name not in arrangements:
@@ -141,6 +142,30 @@ def test_force_and_cone_formulations_plan_alike(robot, arrangements, mode, name)
         assert mpc.converged(results, tol=1e-6)
     # states agree to 2e-3 (accelerations are up to 10 rad/s², where the flat optimum leaves ~1e-3)
     np.testing.assert_allclose(plans["forces"].X, plans["cone"].X, atol=2e-3)
+
+
+@pytest.mark.parametrize("name,mode", [("arch", "full"), ("arch", "robust"), ("stack3", "robust")])
+def test_force_and_cone_formulations_roll_out_alike(robot, arrangements, name, mode):
+    """30 closed-loop updates (one SQP step each, the real-time iteration) from the same measured
+    states: the cone QP on daqp (loop wrenches for the arch) plans the states the force QP plans on
+    piqp, within 5e-3 at every update, while balancing itself moves them by far more (the
+    unbalanced plan from the same states)."""
+    from upright_cli.mpc.config import Weights
+
+    if name not in arrangements:
+        arrangements = dict(arrangements, **{name: load_arrangement(ARR / f"{name}.yaml")})
+    w = Weights(force=1e-9).model_dump()
+    mpcs = {f: make_mpc(robot, arrangements[name], mode, balancing=f, weights=w) for f in ("forces", "cone")}
+    mpcs["none"] = make_mpc(robot, arrangements[name], "none", weights=w)
+    assert mpcs["cone"].solver_name == "daqp" and mpcs["forces"].solver_name == "piqp"
+    x, worst, apart = home_state(robot), 0.0, 0.0
+    for i in range(30):
+        t = 0.01 * i
+        assert all(m.update(t, x).success for m in mpcs.values())
+        worst = max(worst, np.abs(mpcs["forces"].plan_.X - mpcs["cone"].plan_.X).max())
+        apart = max(apart, np.abs(mpcs["forces"].plan_.X - mpcs["none"].plan_.X).max())
+        x = mpcs["forces"].plan_.state(t + 0.01)
+    assert worst < 5e-3 and apart > 20 * worst, (worst, apart)
 
 
 def test_none_mode_plan_violates_balancing(robot, arrangements):
@@ -346,7 +371,8 @@ def test_soft_equalities_move_force_free_rows_into_least_squares(robot):
 
 @pytest.mark.parametrize("name,mode,equalities,balancing", [
     ("bottle", "robust", "soft", "auto"),     # wrench-cone facets
-    ("arch", "robust", "exact", "auto"),      # exact force-free rows and scalar forces
+    ("arch", "robust", "exact", "forces"),    # exact force-free rows and scalar forces
+    ("arch", "full", "soft", "auto"),         # wrench-cone facets and loop wrenches
     ("cups", "full", "soft", "forces"),       # friction pyramids
 ])
 def test_balancing_and_collision_rows_never_share_a_slack(robot, name, mode, equalities, balancing):

@@ -457,35 +457,52 @@ def split_equalities(bc: BalancingConstraints, samples: int = 64, seed: int = 0,
     return EqualitySplit(Q_F.T * w, lin.T @ T * w, quad.T @ T * w)
 
 
-class ContactLoop(UprightError):
-    """The contacts close a loop, so the arrangement has no wrench cone of its motion alone."""
+class WrenchConeFacets(NamedTuple):
+    """The contact wrench cone of an arrangement: balanced exactly when some z has
+    ``H GI + Z z ≤ 0`` (docs/design.md DR1, DR6).
+
+    H: facets on the object wrenches, shape (n_facets, n_eq)
+    Z: facets on the loop wrenches z, shape (n_facets, n_loop) (n_loop = 0 for a tree of contacts)
+    Z_xi: the loop wrenches of contact forces, ``z = Z_xi xi``, shape (n_loop, n_xi)
+    """
+
+    H: np.ndarray
+    Z: np.ndarray
+    Z_xi: np.ndarray
+
+    @property
+    def n_loop(self) -> int:
+        return self.Z.shape[1]
 
 
-def contact_wrench_cone(bc: BalancingConstraints) -> np.ndarray:
-    """Facets H (n_facets, n_eq) of the arrangement's contact wrench cone: ``H GI ≤ 0`` holds
-    exactly when forces exist in the friction cones with ``F xi`` equal to GI along range F
-    (docs/design.md DR1, DR6).
+def contact_wrench_cone(bc: BalancingConstraints) -> WrenchConeFacets:
+    """Facets of the arrangement's contact wrench cone: ``H GI + Z z ≤ 0`` holds for some loop
+    wrench z exactly when forces exist in the friction cones with ``F xi`` equal to GI along
+    range F (docs/design.md DR1, DR6).
 
     The contacts are grouped into *edges* of a graph whose nodes are the balanced objects and
     the ground (the tray and the fixtures, one node): an edge is every contact between two of
     them. Each edge e carries a wrench W_e, the one its forces put on its *child* (the end
     farther from the ground), in the cone spanned by the child's rows of F applied to the
     pyramids' edge rays (the normals, for frictionless points); qhull finds each edge's facets
-    H_e in the span B_e of its generators, W_e = B_e y_e. When the graph is a tree (every object
-    rests on one chain of supports down to the ground: single objects, stacks, dice), the object
-    wrenches are a constant, injective linear map of the edge wrenches, GI = M y, so
-    ``y = M⁺ GI`` and the facets are ``blockdiag(H_e) M⁺``: no force variables at all. For
-    objects that touch only the ground, M is block diagonal and this is each object's own cone.
-    A graph with a loop (the arch's top block on two pillars) has wrenches no equation fixes and
-    raises :class:`ContactLoop` (the forces stay variables).
+    H_e in the span B_e of its generators, W_e = B_e y_e. The object wrenches are a constant
+    linear map of the edge wrenches, GI = M y. When the graph is a tree (every object rests on
+    one chain of supports down to the ground: single objects, stacks, dice), M is injective, so
+    ``y = M⁺ GI`` and the facets are ``blockdiag(H_e) M⁺``: no variables at all. For objects
+    that touch only the ground, M is block diagonal and this is each object's own cone. Each
+    loop of the graph (the arch's top block on two pillars) adds wrenches no equation fixes —
+    the null space of M, orthonormal basis N: ``y = M⁺ GI + N z`` with z the *loop wrenches*,
+    kept as variables (6 per loop with friction), and ``Z = blockdiag(H_e) N``. Every object
+    reaches the ground through its contacts (an arrangement lists one with each object's parent).
     """
+    from scipy.linalg import block_diag, null_space
     from scipy.spatial import ConvexHull, QhullError
 
     arr, lay, F = bc.arrangement, bc.layout, bc.F
     balanced = [b.name for b in arr.balanced_bodies]
     edges = _contact_edges(arr, lay.contact, balanced)
     blocks, columns = [], []
-    for (child, _), points in edges.items():
+    for (child, pair), points in edges.items():
         rows = slice(6 * balanced.index(child), 6 * balanced.index(child) + 6)
         cols = np.concatenate([np.arange(lay.index[p], lay.index[p] + lay.dim[p]) for p in points])
         gens = []
@@ -501,44 +518,41 @@ def contact_wrench_cone(bc: BalancingConstraints) -> np.ndarray:
         try:
             eq = ConvexHull(np.vstack([np.zeros(r), Gr])).equations
         except QhullError as exc:
-            raise UprightError(f"contact {list(_)} of '{child}': its wrench cone could not be computed ({exc})") from None
+            raise UprightError(f"contact {list(pair)} of '{child}': its wrench cone could not be computed ({exc})") from None
         facets = eq[np.abs(eq[:, -1]) < 1e-9, :-1]
         blocks.append(np.unique(np.round(facets / np.linalg.norm(facets, axis=1, keepdims=True), 10), axis=0))
         # what a child wrench B_e y does to every object: B_e y to the child, the same forces as its
         # support sees them to the other end (nothing to the ground)
         col = F[:, cols] @ np.linalg.pinv(F[rows, cols]) @ basis
         col[rows] = basis
-        columns.append((rows, basis, col))
+        # the edge's coordinates of contact forces: y_e = B_eᵀ (the child's rows of F xi)
+        Y = np.zeros((r, bc.n_xi))
+        Y[:, cols] = basis.T @ F[rows, cols]
+        columns.append((rows, basis, col, Y))
     if len(edges) == len(balanced) and all(pair[0] == "" for _, pair in edges):  # on the ground alone: DR1's cones
-        return np.vstack([_on_rows(b @ basis.T, rows, F.shape[0]) for b, (rows, basis, _) in zip(blocks, columns)])
-    M = np.hstack([c for *_, c in columns])
-    sv = np.linalg.svd(M, compute_uv=False)
-    if len(edges) != len(balanced) or sv.min(initial=np.inf) <= 1e-9 * sv.max(initial=1.0):
-        raise ContactLoop(f"{arr.source}: its contacts close a loop (an object resting on two supports, say), so "
-                          "some contact wrenches are fixed by no equation and there is no wrench cone of the "
-                          "objects' motion alone: `balancing: cone` needs every object on one chain of supports "
-                          "(use auto or forces)")
-    H = np.zeros((sum(len(b) for b in blocks), M.shape[1]))
-    r0 = c0 = 0
-    for b in blocks:
-        H[r0 : r0 + len(b), c0 : c0 + b.shape[1]] = b
-        r0, c0 = r0 + len(b), c0 + b.shape[1]
-    return H @ np.linalg.pinv(M)
+        H = np.vstack([_on_rows(b @ basis.T, rows, F.shape[0]) for b, (rows, basis, *_) in zip(blocks, columns)])
+        return WrenchConeFacets(H, np.zeros((len(H), 0)), np.zeros((0, bc.n_xi)))
+    M = np.hstack([c[2] for c in columns])
+    N = null_space(M, rcond=1e-9)  # the loop wrenches' directions, (Σ r_e, n_loop)
+    Hb = block_diag(*blocks)
+    Z = Hb @ N
+    Z[np.abs(Z) < 1e-14] = 0.0
+    Z_xi = N.T @ np.vstack([c[3] for c in columns])
+    return WrenchConeFacets(Hb @ np.linalg.pinv(M, rcond=1e-9), Z, Z_xi)
 
 
 def formulation_of(arr: Arrangement, mode: str) -> dict:
     """How ``balancing: auto`` puts an arrangement's ``mode`` (full or robust) into the QP, as
-    ``upright inspect`` reports it: ``cone`` with its facet rows and no force variables, or
-    ``forces`` with their count and why (the contacts close a loop)."""
+    ``upright inspect`` reports it: ``cone`` with its facet rows and loop-wrench variables per
+    node (none for a tree of contacts), or ``forces`` with their count and why."""
     bc = balancing_constraints(arr, mode)
     try:
-        H = contact_wrench_cone(bc)
-    except ContactLoop:
-        why = "the contacts close a loop: some contact wrenches are fixed by no equation of the motion"
-        return {"formulation": "forces", "facet_rows": 0, "force_variables": bc.n_xi, "why": why}
+        cone = contact_wrench_cone(bc)
     except UprightError as exc:  # qhull failed on an edge's generators
-        return {"formulation": "forces", "facet_rows": 0, "force_variables": bc.n_xi, "why": str(exc)}
-    return {"formulation": "cone", "facet_rows": len(H), "force_variables": 0, "why": None}
+        return {"formulation": "forces", "facet_rows": 0, "loop_variables": 0, "force_variables": bc.n_xi,
+                "why": str(exc)}
+    return {"formulation": "cone", "facet_rows": len(cone.H), "loop_variables": cone.n_loop, "force_variables": 0,
+            "why": None}
 
 
 def _on_rows(H: np.ndarray, rows: slice, n: int) -> np.ndarray:
@@ -552,7 +566,8 @@ def _contact_edges(arr: Arrangement, contact_of_point: np.ndarray, balanced: lis
     """The contact graph's edges, {(child, (node, node)): its contact points (indices of the force
     layout's points)}: contacts grouped by the pair of nodes they join (the ground — every body
     not in ``balanced`` — as the node ""), each edge's child its end farther from the ground
-    (breadth first from it; where both ends are as far, a loop the caller refuses, either)."""
+    (breadth first from it; where both ends are as far, in a loop, either: the loop's wrenches
+    are variables whichever end the edge's are written on)."""
     def node(name: str) -> str:
         return name if name in balanced else ""
 

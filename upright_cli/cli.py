@@ -304,7 +304,8 @@ def inspect(file, as_json):
     _echo("\nbalanceable at rest on a level tray: " + ("yes (with enough friction; see `upright min-friction`)"
                                                      if level.balanceable else f"NO - {level.reason}"), lines=True)
     for mode, f in balancing.items():
-        _echo(f"{mode} balancing in the QP: " + (f"wrench-cone facets, {f['facet_rows']} rows, no force variables"
+        loops = f" and {f['loop_variables']} loop-wrench variables per node (a loop of contacts)" if f["loop_variables"] else ""
+        _echo(f"{mode} balancing in the QP: " + (f"wrench-cone facets, {f['facet_rows']} rows{loops}, no force variables"
                                                  if f["formulation"] == "cone" else
                                                  f"{f['force_variables']} contact-force variables ({f['why']})"))
 

@@ -126,8 +126,8 @@ def plot_plan(mpc: MPC, plan, path) -> dict:
     weight = float(real.mass.sum()) * abs(GRAVITY_W[2])
     unbalanced = ~(residual <= 1e-4 * weight)  # inf (the QP failed) counts as unbalanced
     # the plan's own forces when it has them (robust's are frictionless, soft rows and all)
-    bc, source = (mpc.bc, "planned") if mpc.nf else (real, "recovered")
-    if mpc.nf:
+    bc, source = (mpc.bc, "planned") if mpc.problem.forces else (real, "recovered")
+    if mpc.problem.forces:
         XI = np.asarray(plan.XI, float)
     normal = np.einsum("npi,pi->np", bc.layout.forces_e(XI), bc.layout.basis[:, :, 0])
 

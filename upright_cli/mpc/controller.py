@@ -161,7 +161,7 @@ class MPC:
     def __init__(self, robot, arrangement: Arrangement, config: ControllerConfig, r_dw_w, obstacles=(), mu_min=None,
                  solver: str | None = None):
         self.problem = Transcription(robot, arrangement, config, r_dw_w, obstacles, mu_min)
-        self.solver_name = resolve(solver or config.solver, self.nf > 0)
+        self.solver_name = resolve(solver or config.solver, self.problem.forces)
         self.backend = make_backend(self.solver_name, self.problem, config.qp_tolerance)
         self.fallbacks = 0  # updates daqp could not solve (piqp solved them)
         # whether the EE has been farther from the goal than the tracking cost's knee this run: a
@@ -184,7 +184,7 @@ class MPC:
             xi = self.bc.static_forces(kin)
             if xi is None:  # not balanceable here: least-squares forces are the best start
                 xi = np.linalg.lstsq(self.bc.F, self.bc.gravito_inertial(kin)[0], rcond=None)[0][None]
-            XI[:] = xi[0]
+            XI[:] = xi[0] if self.problem.forces else self.problem.cone_facets.Z_xi @ xi[0]  # forces' loop wrenches
         return self.problem.pack(X, U, XI, np.zeros((self.N + 1, self.problem.ns)))
 
     def shifted(self, plan: Plan, t: float) -> np.ndarray:

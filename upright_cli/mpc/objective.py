@@ -78,7 +78,9 @@ class Objective:
             self.sl_Px = Pb.add(L.xo, L.xo, np.ones((NQ, NQ), bool))
             Pb.add(L.xo + NQ, L.xo + NQ, np.eye(2 * NQ, dtype=bool), np.diag(self.Px_diag[NQ:]))
         Pb.add(L.uo, L.uo, np.eye(NU, dtype=bool), np.eye(NU) * w.jerk * dt)
-        if nf:
+        if nf and not self.residual.forces:  # loop wrenches (DR6): the same small weight at every node
+            Pb.add(L.fo, L.fo, np.eye(nf, dtype=bool), np.eye(nf) * w.force * dt)
+        elif nf:
             Wf = np.eye(nf) * w.force * dt
             Pb.add(L.fo[1:], L.fo[1:], np.eye(nf, dtype=bool), Wf)
             F = self.bc.F
@@ -139,7 +141,7 @@ class Objective:
             hc[0] = 0.0
             gx = gx + sl.quadratic * np.einsum("nri,nr->ni", Jc, hc)
         c = L.pack(gx, dt * w.jerk * (U - ref.u_d[:-1]), dt * w.force * XI, sl.linear + sl.quadratic * S)
-        if L.nf:
+        if self.residual.forces:
             c[L.fo[0] : L.fo[0] + L.nf] += -sl.initial_balance * self.bc.F.T @ self._h0(p)
         return c, Jr, Jc
 
@@ -158,7 +160,7 @@ class Objective:
         if self.least_squares:
             hc = self.residual.value(p)[1:] @ self.T_c.T
             J += 0.5 * sl.quadratic * float(np.sum(hc**2))
-        if self.L.nf:
+        if self.residual.forces:
             h0 = self._h0(p)
             J += 0.5 * sl.initial_balance * float(h0 @ h0)
         return float(J)

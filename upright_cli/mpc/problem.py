@@ -52,8 +52,9 @@ class Transcription:
         self.A, self.B = discrete_dynamics(self.dt, self.nq)
         self.bc = balancing_constraints(arrangement, config.mode, mu_min)
         f = formulate(self.bc, config, robot, self.obstacles)
-        self.blocks, self.nf, self.H_cone, self.T_c, self.residual = f.blocks, f.nf, f.H_cone, f.T_c, f.residual
-        self.cone = f.H_cone is not None
+        self.blocks, self.nf, self.cone_facets, self.T_c, self.residual = f.blocks, f.nf, f.cone, f.T_c, f.residual
+        self.cone = f.cone is not None  # forces eliminated (DR1, DR6)
+        self.forces = f.residual.forces  # the free variables are contact forces
         self.layout = build_layout(self.N, self.nq, self.nf, self.blocks, config.slack.grouping)
         self.nz, self.ns = self.layout.nz, self.layout.ns
         L = self.layout  # each block's nodes and first rows, fixed by the layout

@@ -127,16 +127,24 @@ class FrictionPyramid(Block):
 
 
 class WrenchCone(ResidualRows):
-    """``−H GI(x) + s ≥ 0`` at nodes 1…N: the facets of each object's contact wrench cone, with
-    the forces eliminated (``balancing: cone``). H: (rows, n_eq); the rows are the residual's
-    projection by −H."""
+    """``−H GI(x) − Z z + s ≥ 0`` at nodes 1…N: the facets of the arrangement's contact wrench
+    cone, with the forces eliminated (``balancing: cone``); z the loop wrenches of the contact
+    graph, the free variables of each node (none for a tree of contacts). cone:
+    :class:`~upright_cli.balancing.WrenchConeFacets`; the rows are the residual's projection by
+    −H, less Z z (force Jacobian −Z)."""
 
     name = "wrench cone"
     slack = "balancing"
 
-    def __init__(self, residual: BalancingResidual, H: np.ndarray):
-        super().__init__(residual, -H)
-        self.H = H
+    def __init__(self, residual: BalancingResidual, cone):
+        super().__init__(residual, -cone.H)
+        self.H, self.Z = cone.H, cone.Z
+        if cone.n_loop:
+            self.force_jacobian = -cone.Z
+
+    def value(self, p: Point) -> np.ndarray:
+        g = super().value(p)
+        return g - p.XI @ self.Z.T if self.Z.shape[1] else g
 
 
 class AlignedNormal(Block):

@@ -23,8 +23,8 @@ _QPSOLVERS_SETTINGS = {"clarabel": clarabel.SETTINGS, "proxqp": proxsuite.SETTIN
 
 def resolve(name: str, has_forces: bool) -> str:
     """The backend a solver name stands for: ``auto`` is daqp on the condensed QP where the
-    problem has no contact-force variables (condensing pays where w is the jerks and slacks
-    alone), piqp on the sparse QP where it has; any other name itself."""
+    problem has no contact-force variables (condensing pays where w is the jerks, slacks and at
+    most a few loop wrenches per node), piqp on the sparse QP where it has; any other name itself."""
     if name == "auto":
         return "piqp" if has_forces else "daqp"
     if name not in BACKENDS:
@@ -34,7 +34,7 @@ def resolve(name: str, has_forces: bool) -> str:
 
 def make_backend(name: str, problem, tolerance: float) -> Backend:
     """The backend ``name`` (after :func:`resolve`) of a transcription."""
-    return BACKENDS[resolve(name, problem.nf > 0)](problem, tolerance)
+    return BACKENDS[resolve(name, problem.forces)](problem, tolerance)
 
 
 def make_solver(name: str, tolerance: float = 1e-7, stages: int = 21) -> QPSolver:
