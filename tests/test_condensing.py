@@ -181,11 +181,30 @@ def test_daqp_gives_the_sparse_qps_optimum_over_a_rollout(arrangement, mode):
 
 def test_a_daqp_failure_falls_back_to_piqp_and_is_counted():
     mpc, x = _rolled("cups", "full", solver="daqp", updates=1)
-    mpc.backend.active_set.max_resolves = 0
+    mpc.backend.active_set.max_resolves = mpc.backend.active_set.cold_resolves = 0
     mpc.backend.active_set.reset()  # cold, and no re-solve allowed: the first screened solve breaks rows
     r = mpc.update(0.01, x)
     assert r.success and r.fallback and "fallback" in r.status and mpc.fallbacks == 1
     assert r.resolves == 0
+
+
+def test_rows_close_to_their_bound_join_the_working_set():
+    """The wedge's robust rollout, 60 updates from home: keeping the rows that were within 1e-3 of
+    a bound in the previous solution halves the re-solves at least (rows that become active next
+    are mostly those), and the cold warm-up solve, allowed its own re-solves, leaves update 0
+    nothing to fall back for. Counts, not times: the same on any machine."""
+    counts = {}
+    for near in (0.0, 1e-3):
+        mpc, x = _rolled("wedge", "robust", solver="daqp", updates=0)
+        mpc.backend.active_set.near = near
+        res = []
+        for i in range(60):
+            r = mpc.update(0.01 * i, x)
+            assert r.success and not r.fallback, (i, r.status)
+            res.append(r.resolves)
+            x = mpc.plan_.state(0.01 * (i + 1))
+        counts[near] = sum(res)
+    assert counts[1e-3] <= 0.5 * counts[0.0] and counts[0.0] >= 10, counts
 
 
 def test_bench_compare_reports_both_solvers_and_their_ratio():

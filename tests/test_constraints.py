@@ -22,7 +22,8 @@ ROOT = Path(__file__).resolve().parent.parent
 PROBLEMS = [
     ("bottle", "robust", {}, None),                                          # wrench cone, ground, self-collision
     ("arch", "full", {"balancing": "forces", "slack": {"equalities": "exact"}}, None),  # forces, pyramids, band
-    ("arch", "robust", {"slack": {"equalities": "exact"}}, None),            # scalar forces, force-free band
+    ("arch", "robust", {"balancing": "forces", "slack": {"equalities": "exact"}}, None),  # scalar forces, band
+    ("arch", "full", {}, None),                                              # wrench cone with loop wrenches
     ("bottle", "aligned", {}, None),
     ("cups", "upward", {}, None),
     ("bottle", "robust", {}, "static"),                                      # static obstacles

@@ -16,7 +16,11 @@ The rows handed to daqp are *screened*: the equalities, the rows active in the p
 solution (warm-started at the same bound), the rows active or broken at the current iterate
 (w = 0) and, for a band ``|g| ≤ s``, both of its rows. The solution is then checked against
 every row of the QP; any row it violates by more than ``tolerance (1 + |bound|)`` is added and
-the problem re-solved, at most ``max_resolves`` times. So what is returned is the optimum of
+the problem re-solved, at most ``max_resolves`` times (``cold_resolves`` for a solve without an
+active set to start from: the warm-up's, or the first after a failure, which may need 4–5 where a
+warm one needs at most 3). The working set also keeps the rows that were within ``near`` of a
+bound in the previous solution: rows about to become active (the wedge's robust rollout: 136
+re-solves in 200 updates without them, 19 with). So what is returned is the optimum of
 the whole QP, to that tolerance, or a failure (the controller then solves the sparse QP with
 its fallback).
 """
@@ -55,12 +59,15 @@ class ActiveSetSolver:
 
     name = "daqp"
 
-    def __init__(self, tolerance: float = 1e-9, max_resolves: int = 3, iter_limit: int = 2000):
+    def __init__(self, tolerance: float = 1e-9, max_resolves: int = 3, iter_limit: int = 2000, near: float = 1e-3,
+                 cold_resolves: int = 10):
         import daqp
 
         self._daqp = daqp
-        self.tolerance, self.max_resolves, self.iter_limit = tolerance, max_resolves, iter_limit
+        self.tolerance, self.max_resolves, self.iter_limit, self.near = tolerance, max_resolves, iter_limit, near
+        self.cold_resolves = cold_resolves
         self._active: np.ndarray | None = None  # rows active in the last solution (bool, m)
+        self._close: np.ndarray | None = None  # rows inactive in it but within `near` of a bound (bool, m)
         self._lower: np.ndarray | None = None  # ... at their lower bound
         self._factors: dict = {}  # Cholesky factors of H's blocks, by the block's id (constant ones recur)
 
@@ -79,14 +86,20 @@ class ActiveSetSolver:
         u = R.solve_t(q.f)
         work = q.eq | (np.minimum(-q.lo, q.hi) <= 0.0)  # equalities, rows active or broken at w = 0
         warm = self._active is not None and len(self._active) == m
+        limit = self.max_resolves if warm else self.cold_resolves
         active, lower = (self._active, self._lower) if warm else (np.zeros(m, bool), np.zeros(m, bool))
+        if warm:
+            work |= self._close
         work = _with_partners(work | active, q.partner)
         tol_lo = self.tolerance * (1.0 + np.abs(q.lo))  # infinite for an open side, which then cannot break
         tol_hi = self.tolerance * (1.0 + np.abs(q.hi))
         iterations, resolves = 0, 0
+        rows, M = np.zeros(0, int), np.zeros((0, n))
         while True:
-            rows = np.flatnonzero(work)
-            M = R.right_inverse(q.C.take(rows))  # C R⁻¹
+            # C R⁻¹ of the working rows: a re-solve adds rows, so only theirs are computed
+            more = np.flatnonzero(work & ~_mask(rows, m))
+            if len(more):
+                rows, M = np.concatenate([rows, more]), np.vstack([M, R.right_inverse(q.C.take(more))])
             shift = M @ u
             sense = np.where(q.eq[rows], 5, 0).astype(np.int32)
             if warm:  # warm start: the active rows at the same bound (daqp: 1 active, 2 lower)
@@ -112,13 +125,21 @@ class ActiveSetSolver:
             violated = ~(((q.lo - Cw) <= tol_lo) & ((Cw - q.hi) <= tol_hi))  # NaN counts as violated
             if not violated.any():
                 self._active, self._lower = active, lower
+                self._close = ~active & ((Cw - q.lo <= self.near) | (q.hi - Cw <= self.near))
                 return ActiveSetResult(w, "solved", iterations, resolves, len(rows), time.perf_counter() - t0, Cw)
-            if resolves >= self.max_resolves:
+            if resolves >= limit:
                 self._active = None
                 return ActiveSetResult(None, f"daqp: rows still violated after {resolves} re-solves", iterations,
                                        resolves, len(rows), time.perf_counter() - t0)
             work = _with_partners(work | violated, q.partner)
             resolves += 1
+
+
+def _mask(rows: np.ndarray, m: int) -> np.ndarray:
+    """The rows (indices) as a boolean mask of m."""
+    out = np.zeros(m, bool)
+    out[rows] = True
+    return out
 
 
 def _with_partners(work: np.ndarray, partner: np.ndarray | None) -> np.ndarray:
