@@ -124,6 +124,7 @@ def test_the_condensed_qp_is_the_sparse_qp_with_the_states_eliminated(arrangemen
     ref = dataclasses.replace(ref, H_blocks=(ref.H[np.ix_(perm, perm)],), f=ref.f[perm], C=ref.C[:, perm])
     scale = 1.0 + np.abs(ref.H).max()
     np.testing.assert_allclose(cq.H, ref.H, rtol=0, atol=1e-12 * scale)
+    assert np.array_equal(cq.H_blocks[0], cq.H_blocks[0].T)  # the jerks' block symmetric to the bit
     np.testing.assert_allclose(cq.f, ref.f, rtol=0, atol=1e-12 * (1 + np.abs(ref.f).max()))
     m = cd.m_eq + cd.m_in  # the equality and inequality rows are numbered alike in both
     C = cq.C.dense()

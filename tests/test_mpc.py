@@ -497,8 +497,9 @@ def _objective_point(robot, name, mode, balancing, reference=False):
 
 def _node_residuals(tr, z) -> list[np.ndarray]:
     """The objective as 0.5 ‖r‖² + rho_1 Σ s, r written out here node by node: EE error, joint
-    positions, velocities, accelerations, jerks, forces, slacks (weights dt w / rho_2), the
-    least-squares balancing rows (nodes 1…N) and node 0's balancing (its forces')."""
+    positions, velocities, accelerations, jerks, forces (or loop wrenches), slacks (weights dt w /
+    rho_2), the least-squares balancing rows (nodes 1…N) and node 0's balancing (its forces', in
+    the force formulation)."""
     cfg = tr.cfg
     w, sl, dt = cfg.weights, cfg.slack, cfg.dt
     p = tr.point(z, 0.0, derivatives=False)
@@ -514,7 +515,7 @@ def _node_residuals(tr, z) -> list[np.ndarray]:
                  np.sqrt(dt * w.jerk) * (p.U[k] - ref.u_d[k]) if k < tr.N else np.zeros(0),
                  np.sqrt(dt * w.force) * p.XI[k],
                  np.sqrt(sl.quadratic) * p.S[k], np.sqrt(sl.quadratic) * hc[k] if k else np.zeros(0)]
-        if k == 0 and tr.nf:
+        if k == 0 and tr.forces:  # node 0's balance on its forces (loop wrenches have none)
             kin0 = type(p.kin)(*(c[:1] for c in p.kin))
             parts.append(np.sqrt(sl.initial_balance) * tr.bc.equality(kin0, p.XI[:1])[0])
         out.append(np.concatenate(parts))
@@ -551,6 +552,7 @@ def test_objective_gradient_and_gauss_newton_hessian_match_finite_differences(ro
     ``reference``: a task's per-node reference and a joint-position weight."""
     tr, x, z = _objective_point(robot, name, mode, balancing, reference)
     assert len(tr.T_c) or tr.nf  # least-squares rows (arch, bottle) or node 0's force penalty (cups)
+    assert tr.nf == {"arch": 3, "cups": 84, "bottle": 0}[name]  # the arch's loop wrenches, the cups' forces
     p = tr.point(z, 0.0)
     qp = tr.assemble(p, x)
     r, J = _fd_residual_jacobian(tr, z)

@@ -192,7 +192,9 @@ class RobotModel:
         if spheres:
             joints = self._sphere_joints[0]
             H = np.empty((N, len(joints), 4, 4))
-            oMi = data.oMi
+            # references into data.oMi, which every forward pass updates in place: indexing the
+            # vector per node and joint cost as much as reading the placements (0.16 -> 0.07 ms)
+            placed = [data.oMi[j] for j in joints]
         if not derivatives:
             vel = np.empty((N, 6))
             acc = np.empty((N, 6))
@@ -202,8 +204,7 @@ class RobotModel:
                 vel[k] = pin.getFrameVelocity(model, data, fid, pin.LOCAL).vector
                 acc[k] = pin.getFrameAcceleration(model, data, fid, pin.LOCAL).vector
                 if spheres:  # the same pass places the spheres' joints (a merit needs no second one)
-                    for i, j in enumerate(joints):
-                        H[k, i] = oMi[j].homogeneous
+                    H[k] = [M.homogeneous for M in placed]
             r, C = He[:, :3, 3], He[:, :3, :3]
             v_lin, omega = vel[:, :3], vel[:, 3:]
             sph = self._spheres_from(H[..., :3, :3], H[..., :3, 3], None) if spheres else None
@@ -217,8 +218,7 @@ class RobotModel:
             He[k] = pin.updateFramePlacement(model, data, fid).homogeneous
             if spheres:  # one homogeneous-matrix copy per joint: the cheapest read here
                 Jw[k] = data.J
-                for i, j in enumerate(joints):
-                    H[k, i] = oMi[j].homogeneous
+                H[k] = [M.homogeneous for M in placed]
         dv_dq, da_dq, da_dv, J = D
         r, C = He[:, :3, 3], He[:, :3, :3]
         vel = (J @ v[..., None])[..., 0]

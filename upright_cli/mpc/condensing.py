@@ -176,7 +176,7 @@ class Condenser:
         Gk = np.zeros((N + 1, 3, N))
         for k in range(1, N + 1):
             Gk[k, :, :k] = g[k - 1 :: -1].T
-        self.Gk = Gk
+        self.Gk, self._g = Gk, g
         # Phi ((N+1) 3, (N+1) 3): block (k, j) is A3^(k-j) for j ≤ k (j = 0: the initial state)
         Phi = np.zeros((N + 1, 3, N + 1, 3))
         powers = [np.eye(3)]
@@ -187,6 +187,7 @@ class Condenser:
                 Phi[k, :, j] = powers[k - j]
         self._Phi = Phi.reshape((N + 1) * 3, (N + 1) * 3)
         self._GkT = np.ascontiguousarray(Gk.transpose(0, 2, 1)[:, None])  # (N+1, 1, N, 3)
+        self._W, self._H_index = _hessian_maps(powers, g, nq)
         # constant pieces: the Hessian on w without the states, the rows' w columns
         P = tr.pat_P
         vals = P.values.copy()
@@ -316,14 +317,40 @@ class Condenser:
 
     def hessian(self, F: np.ndarray) -> tuple[np.ndarray, ...]:
         """H's diagonal blocks for the state Hessians ``diag(D) + F_kᵀ F_k`` (F (N+1, r, nx)):
-        the jerks' — the constant part plus ``Σ_k (F_k Γ_k)ᵀ (F_k Γ_k)``, one product of the
-        folded rows of nodes 1…N with themselves (node 0's state is fixed: Γ_0 = 0; numpy
-        computes ``Aᵀ A`` as a symmetric rank-k update, exactly symmetric) — and the constant
-        block of the forces and slacks (if any)."""
-        Fu = self._fold(F)[1:].reshape(-1, self.nu)
-        H_uu = Fu.T @ Fu
+        the jerks' — the constant part plus ``Σ_k Γ_kᵀ Q_k Γ_k``, Q_k = F_kᵀ F_k over nodes 1…N
+        (node 0's state is fixed: Γ_0 = 0) — and the constant block of the forces and slacks (if any).
+
+        The jerks' block (j, l), j ≤ l, is ``Σ_{k>l} (A^{k-1-j} B)ᵀ Q_k A^{k-1-l} B = (A^{l-j} B)ᵀ
+        R_l`` with ``R_l = Σ_{k>l} (A^{k-1-l})ᵀ Q_k A^{k-1-l} B``: every R_l in one product of a
+        constant map with the Q_k, then every block from the N vectors g_m = A3^m b3, so the cost
+        grows as N² rather than the N³ of multiplying the folded rows out (0.19 -> 0.15 ms for the
+        robust dice, N = 20, nq = 9). Blocks (l, j) are the transposes, so H is exactly symmetric."""
+        N, nq = self.L.N, self.nq
+        F1 = F[1:]
+        Q = np.matmul(F1.transpose(0, 2, 1), F1).reshape(N, 3, nq, 3, nq)  # (k, c, p, d, q)
+        R = self._W @ Q.transpose(0, 1, 3, 2, 4).reshape(N * 9, nq * nq)  # (l a, p q)
+        T = self._g @ R.reshape(N, 3, nq * nq).transpose(1, 0, 2).reshape(3, N * nq * nq)  # (m, l p q)
+        H_uu = T.ravel()[self._H_index]
         H_uu += self._H_uu
         return (H_uu,) + self._H_rest
+
+
+def _hessian_maps(powers: list, g: np.ndarray, nq: int) -> tuple[np.ndarray, np.ndarray]:
+    """The constants of :meth:`Condenser.hessian` for N = len(g) intervals: W (3 N, 9 N), with
+    ``W[(l, a), (k-1, c, d)] = (A3^m)[c, a] g_m[d]``, m = k-1-l ≥ 0 (else 0), so that
+    ``R_l[a] = Σ_{k,c,d} W Q_k[c, ·, d, ·]``; and the index (N nq, N nq) of each entry of the
+    jerks' block in T (m = l-j, l, p, q) — the transposed entry below the diagonal, and on the
+    diagonal blocks too, so that H is symmetric to the bit."""
+    N = len(g)
+    W = np.zeros((N, 3, N, 3, 3))
+    for l in range(N):
+        for k in range(l + 1, N + 1):
+            m = k - 1 - l
+            W[l, :, k - 1] = np.einsum("ca,d->acd", powers[m], g[m])
+    j, p, l, q = np.meshgrid(np.arange(N), np.arange(nq), np.arange(N), np.arange(nq), indexing="ij")
+    upper = (j < l) | ((j == l) & (p <= q))
+    index = np.where(upper, ((l - j) * N + l) * nq * nq + p * nq + q, ((j - l) * N + j) * nq * nq + q * nq + p)
+    return W.reshape(3 * N, 9 * N), index.reshape(N * nq, N * nq)
 
 
 def _dense(pattern, values) -> np.ndarray:
