@@ -24,6 +24,7 @@ from upright_cli.sim import SimOptions, friction_assignment, is_dropped, run_sim
 ROOT = Path(__file__).resolve().parent.parent
 ARR = ROOT / "arrangements"
 TOPICS = {"/robot/state", "/robot/command", "/ee/pose", "/objects/pose", "/objects/error", "/mpc/stats", "/run/summary",
+          "/mpc/forces",
           "/obstacles/pose", "/ball/estimate",
           "/robot_description", "/robot/tf_static", "/robot/tf", "/scene",  # the 3-D content, see test_log.py
           "/controller/command", "/runtime/events",  # a real-time run's (declared in every log)
@@ -81,6 +82,29 @@ def test_error_is_settling_noise_when_the_robot_holds_still(name):
     assert m.err == pytest.approx(last, abs=1e-12)
 
 
+@pytest.mark.parametrize("balancing", ["auto", "forces"])
+def test_logged_contact_forces_carry_the_weights_when_the_tray_holds_still(tmp_path, balancing):
+    """The arch told to stay where it is (goal offset 0): every /mpc/forces message (10 Hz) has
+    the tray's eight points carry the three blocks' weight, 3 × 0.18 kg × g, and the top block's
+    eight carry its own, 0.18 kg × g, within 2 %, with next to no tangential force — fitted to the
+    plan (recovered) without force variables, the plan's own with them (planned)."""
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(f"balancing: {balancing}\n")
+    s = run_simulation(SimOptions(arrangement="arch", mode="full", goal=(0.0, 0.0, 0.0), duration=0.35,
+                                  out=str(tmp_path), config_path=str(cfg)))
+    msgs = read_run(s.log, topics=("/mpc/forces",)).frame("/mpc/forces")
+    assert list(msgs["t"]) == pytest.approx([0.0, 0.1, 0.2, 0.3])
+    g = 9.81
+    for _, m in msgs.iterrows():
+        assert m["source"] == ("recovered" if balancing == "auto" else "planned") and not m["unbalanced"]
+        by = {tuple(c["between"]): c for c in m["contacts"]}
+        on_tray = sum(sum(by[("tray", b)]["normal_N"]) for b in ("block1", "block2"))
+        on_top = sum(sum(by[(b, "top")]["normal_N"]) for b in ("block1", "block2"))
+        assert on_tray == pytest.approx(3 * 0.18 * g, rel=0.02) and on_top == pytest.approx(0.18 * g, rel=0.02)
+        net_t = np.sum([np.sum(c["tangential_N"], axis=0) for c in m["contacts"][:2]], axis=0)
+        assert np.linalg.norm(net_t) < 0.02 * 3 * 0.18 * g
+
+
 def test_official_mcap_reader_opens_the_log(robust_run):
     from mcap.reader import make_reader
 
@@ -92,6 +116,7 @@ def test_official_mcap_reader_opens_the_log(robust_run):
         topic_of = {c.id: c.topic for c in summary.channels.values()}
         by_topic = {topic_of[i]: n for i, n in counts.items()}
         assert by_topic["/robot/state"] == 200 and by_topic["/objects/pose"] == 200 and by_topic["/run/summary"] == 1
+        assert by_topic["/mpc/forces"] == 20  # every tenth update
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
         cfg = {k: json.loads(v) for k, v in meta["config"].items()}
         assert cfg["mode"] == "robust" and cfg["arrangement"] == "bottle" and cfg["seed"] == 0

@@ -26,6 +26,10 @@ Topics (one message per control step, 100 Hz, unless said otherwise):
   when the plan took effect (``applied_at``) and the time it planned for (``planned_for``),
   daqp's re-solves and whether piqp solved the update instead (``fallback``); in a real-time run
   also the age of the state it planned from (``state_age_ms``) and ``deadline_missed``
+- ``/mpc/forces`` (synchronous runs, 10 Hz): t, node_t, source, residual, unbalanced, and per
+  contact pair its points' normal_N and tangential_N (t1, t2) [N]: the contact forces at the
+  plan's node 1, the plan's own or fitted to its motion with the real friction
+  (:func:`upright_cli.sim.loop.forces_message`)
 - ``/controller/command`` (real-time runs, 125 Hz): t, v, a (nq): the velocity the controller
   sent and its commanded acceleration; ``braking``: no plan covered the time
 - ``/runtime/events`` (real-time runs): t, source (``server`` / ``controller``), event, detail:
@@ -176,6 +180,13 @@ SCHEMAS = {
         "planned_for": {"type": "number"},
         "resolves": {"type": "integer"}, "fallback": {"type": "boolean"},
         "state_age_ms": {"type": "number"}, "deadline_missed": {"type": "boolean"}}}),
+    "/mpc/forces": ("upright.ContactForces", {"type": "object", "properties": {
+        "t": {"type": "number"}, "node_t": {"type": "number"}, "source": {"type": "string"},
+        "residual": {"type": ["number", "null"]}, "unbalanced": {"type": "boolean"},
+        "contacts": {"type": "array", "items": {"type": "object", "properties": {
+            "between": {"type": "array", "items": {"type": "string"}},
+            "normal_N": {"type": "array", "items": {"type": "number"}},
+            "tangential_N": {"type": "array", "items": _vec(2)}}}}}}),
     "/controller/command": ("upright.ControllerCommand", {"type": "object", "properties": {
         "t": {"type": "number"}, "v": _JOINTS, "a": _JOINTS, "braking": {"type": "boolean"}}}),
     "/runtime/events": ("upright.RuntimeEvent", {"type": "object", "properties": {

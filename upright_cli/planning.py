@@ -109,27 +109,12 @@ def plot_plan(mpc: MPC, plan, path) -> dict:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    from .balancing import KinematicState, balancing_constraints
-    from .feasibility import fit_forces
-    from .vocabulary import GRAVITY_W
+    from .mpc.forces import plan_forces
 
-    robot = mpc.robot
-    ee = robot.ee_kinematics(*split_state(plan.X), derivatives=False)
+    forces = plan_forces(mpc, plan)
+    ee, source, residual, unbalanced = forces.ee, forces.source, forces.residual, forces.unbalanced
     t = plan.t0 + np.arange(len(plan.X)) * plan.dt
-    kin = KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)
-    real = balancing_constraints(mpc.arr, "full")
-    b = real.gravito_inertial(kin)
-    # the least-squares fit: an exact feasibility test would fail on a solver-tolerance
-    # residual and leave the node blank
-    fit = fit_forces(real.F, real.D, b, exact=False)
-    XI, residual = fit.xi, fit.residual
-    weight = float(real.mass.sum()) * abs(GRAVITY_W[2])
-    unbalanced = ~(residual <= 1e-4 * weight)  # inf (the QP failed) counts as unbalanced
-    # the plan's own forces when it has them (robust's are frictionless, soft rows and all)
-    bc, source = (mpc.bc, "planned") if mpc.problem.forces else (real, "recovered")
-    if mpc.problem.forces:
-        XI = np.asarray(plan.XI, float)
-    normal = np.einsum("npi,pi->np", bc.layout.forces_e(XI), bc.layout.basis[:, :, 0])
+    normal = forces.normal_N
 
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 8.5), sharex=True, layout="constrained")
     for i, lbl in enumerate("xyz"):
@@ -144,7 +129,7 @@ def plot_plan(mpc: MPC, plan, path) -> dict:
     legend = []
     ax = axes[2]
     for ci, c in enumerate(mpc.arr.contacts):
-        pts = np.flatnonzero(bc.layout.contact == ci)
+        pts = np.flatnonzero(forces.layout.contact == ci)
         for p in pts:
             ax.plot(t, normal[:, p], ".-", ms=2, lw=0.8, color=f"C{ci % 10}")
         legend.append(Line2D([], [], color=f"C{ci % 10}", label=f"{c.first}–{c.second} ({len(pts)} points)"))

@@ -254,6 +254,8 @@ class _ControlLoop:
             self.log.write("/task/reference", t, task.log_message(t, reference[0], reference[1]))
         _log_control_step(self.log, t, q, v, self.cmd.a, self.world, self.r_ew_w, self.C_we, res, wall, apply_at,
                           self.metrics.err, self.dropped, t_plan)
+        if res.success and step % (FORCES_EVERY * self.steps_per_update) == 0:  # after the update's timing
+            self.log.write("/mpc/forces", t, forces_message(t, self.mpc, self.mpc.plan_))
 
     def _lead(self) -> float:
         """How far ahead [s] an update plans with latency compensation: the fixed latency, or
@@ -403,6 +405,29 @@ def _log_control_step(log, t, q, v, a_cmd, world, r_ew_w, C_we, res, wall, apply
     log_truth(log, t, world, r_ew_w, C_we, err, dropped)
     log.write("/mpc/stats", t, mpc_stats(t, res, wall, apply_at, t_plan))
     log.flush()
+
+
+#: Every how many updates ``/mpc/forces`` is logged (10: at 10 Hz): a least-squares force fit
+#: per message where the plan has no force variables, a millisecond or two.
+FORCES_EVERY = 10
+
+
+def forces_message(t: float, mpc, plan) -> dict:
+    """The ``/mpc/forces`` message of the update at time t [s]: the contact forces at the plan's
+    node 1 (the first the plan chooses; :func:`~upright_cli.mpc.forces.plan_forces`), per contact
+    pair its points' normal and tangential (t1, t2) forces [N], whether they are the plan's own
+    (``planned``) or fitted to its motion with the real friction (``recovered``), and that fit's
+    residual (``unbalanced``: no real forces balance the node)."""
+    from ..mpc.forces import plan_forces
+
+    f = plan_forces(mpc, plan, slice(1, 2))
+    normal, tangential = f.normal_N[0], f.tangential_N[0]
+    contacts = []
+    for ci, c in enumerate(mpc.arr.contacts):
+        pts = np.flatnonzero(f.layout.contact == ci)
+        contacts.append({"between": list(c.pair), "normal_N": normal[pts], "tangential_N": tangential[pts]})
+    return {"t": t, "node_t": plan.t0 + plan.dt, "source": f.source, "residual": float(f.residual[0]),
+            "unbalanced": bool(f.unbalanced[0]), "contacts": contacts}
 
 
 def mpc_stats(t: float, res, wall: float, applied_at: float, planned_for: float, **extra) -> dict:
