@@ -249,8 +249,9 @@ def _cli_text(o, v) -> str:
 
 
 def _campaign(tmp_path, name, value):
-    if o_is_goal := OPTIONS[name].kind == "goal":
+    if OPTIONS[name].kind == "goal":  # a vector (the goal, a CoM offset) as a YAML list
         value = list(value)
+    o_is_goal = name == "goal"
     text = (f"name: b\narrangements: [bottle]\nmodes: [robust]\n"
             f"goals: [{value if o_is_goal else [0, 0, 0]}]\n")
     text += f"{name}: {value!r}\n" if name in GRID_KEYS else f"overrides: {{{name}: {value!r}}}\n" if not o_is_goal else ""
@@ -287,7 +288,7 @@ def test_every_bound_is_seen_alike_by_the_api_the_cli_and_campaigns(tmp_path, o)
             f = _campaign(tmp_path, o.name, bad)
             with pytest.raises(CampaignError) as e:
                 load_campaign(f, tmp_path / "runs")
-            field = "goals.0" if o.kind == "goal" else o.name
+            field = "goals.0" if o.name == "goal" else o.name
             assert str(e.value).startswith(f"{f}: ") and f"field '{field}': must be {o.requirement()}" in str(e.value)
 
 

@@ -66,6 +66,48 @@ def test_mass_and_com_errors_change_the_simulated_body_not_the_model(tmp_path):
         nominal.world.close()
 
 
+@pytest.mark.parametrize("target", ["top", None])
+def test_com_offset_and_inertia_scale_put_the_simulated_body_where_asked(tmp_path, target):
+    """The arch with --com-offset 0.01,-0.02,0.03 (on the top block, or on every block) and
+    --inertia-scale 0.5: the CoM PyBullet simulates, in each body's own frame, is the nominal one
+    moved by exactly that offset (no random part: com_error is 0), the others' stay, the
+    principal inertias are half the nominal ones, the masses unchanged — and the controller plans
+    with the file's bodies."""
+    offset = np.array([0.01, -0.02, 0.03])
+    opt = SimOptions(arrangement="arch", duration=0.01, out=str(tmp_path), com_offset=tuple(offset),
+                     com_offset_object=target, inertia_scale=0.5)
+    sim, nominal = Simulation(opt), Simulation(SimOptions(arrangement="arch", duration=0.01, out=str(tmp_path)))
+    try:
+        for b in sim.arr.bodies:
+            info = sim.world.p.getDynamicsInfo(sim.world.bodies[b.name], -1, physicsClientId=sim.world.cid)
+            ref = nominal.world.p.getDynamicsInfo(nominal.world.bodies[b.name], -1, physicsClientId=nominal.world.cid)
+            moved = target in (None, b.name)
+            np.testing.assert_allclose(np.array(info[3]) - np.array(ref[3]), offset if moved else 0.0, atol=1e-12)
+            assert info[0] == ref[0] == b.mass
+            np.testing.assert_allclose(info[2], 0.5 * np.array(ref[2]), rtol=1e-12)
+        bc = sim.mpc.bc
+        np.testing.assert_array_equal(bc.com_e, nominal.mpc.bc.com_e)
+        np.testing.assert_array_equal(bc.inertia_e, nominal.mpc.bc.inertia_e)
+        drawn = sim.body_errors.as_dict()
+        assert drawn["com_offset_m"]["top"] == pytest.approx(offset.tolist())
+        assert drawn["inertia_factor"] == {"block1": 0.5, "block2": 0.5, "top": 0.5}
+    finally:
+        sim.world.close()
+        nominal.world.close()
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--com-offset", "0,0,0.01", "--com-offset-object", "lid"], "option 'com_offset_object': no object 'lid'"),
+    (["--com-offset", "0,0.01"], "3 finite numbers within ±0.1 m"),
+    (["--com-offset", "0,0,0.5"], "3 finite numbers within ±0.1 m"),
+    (["--inertia-scale", "0"], "--inertia-scale"),
+])
+def test_bad_exact_body_options_exit_2(tmp_path, args, needle):
+    r = CliRunner().invoke(main, ["sim", "-a", "arch", "-d", "0.01", "--out", str(tmp_path), *args])
+    assert r.exit_code == 2 and needle in r.output and "Traceback" not in r.output, r.output
+    assert not list(tmp_path.glob("*.mcap"))
+
+
 def test_pose_error_moves_each_object_with_its_support(tmp_path):
     opt = SimOptions(arrangement="stack3", duration=0.01, out=str(tmp_path), pose_error=0.005, seed=3)
     sim, nominal = Simulation(opt), Simulation(SimOptions(arrangement="stack3", duration=0.01, out=str(tmp_path)))

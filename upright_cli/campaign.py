@@ -60,8 +60,9 @@ from .vocabulary import Mode, Strict
 #: The grid's typed keys: each is the run option's own declaration (upright_cli.sim.options).
 Goal = pydantic_type("goal")
 #: Options a campaign may sweep, one at a time (``sweeps:``), and their nominal values
-#: (``realtime: [true]``: every cell both in the synchronous loop and in real time).
-SWEEPABLE = {**SWEPT, "mu_noise": None, "realtime": False}
+#: (``realtime: [true]``: every cell both in the synchronous loop and in real time); a CoM
+#: offset is a point, not a level: it is set per run (``runs:`` overrides).
+SWEEPABLE = {**{k: v for k, v in SWEPT.items() if k != "com_offset"}, "mu_noise": None, "realtime": False}
 #: Run options a campaign may override: every run option but what the grid sets and what
 #: says where a run goes or how it is watched.
 OVERRIDABLE = set(OPTIONS) - {"arrangement", "mode", "goal", "duration", "seed", "out", "name", "gui", "log_file",

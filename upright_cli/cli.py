@@ -165,6 +165,7 @@ class OptionType(click.ParamType):
         return v
 
 
+from .disturbances import NOMINAL  # noqa: E402 (the disturbance options, listed once there)
 from .vocabulary import LONGEST_RUN_S  # noqa: E402 (beside the table it bounds)
 
 
@@ -201,8 +202,10 @@ def run_option(name: str, *, help: str | None = None, **extra):
         kw["type"] = click.Path(file_okay=False)
     if name == "robot":
         kw["metavar"] = "FILE|NAME"
-    if o.kind == "goal":  # shown and typed as on the command line
+    if o.kind == "goal" and default is not None:  # shown and typed as on the command line
         kw["default"] = o.text(default)
+    if o.kind == "goal":
+        kw["metavar"] = "DX,DY,DZ"
     if default is not None and o.kind != "flag":
         kw["show_default"] = True
     kw.update(extra)
@@ -214,8 +217,8 @@ SOLVER_CHOICE = click.Choice(list(OPTIONS["solver"].options()))
 MODE_CHOICE = click.Choice(list(OPTIONS["mode"].options()))
 ROBOT_OPTION = run_option("robot")
 #: The options of ``upright sim`` beyond :func:`run_options`, in the order --help lists them.
-SIM_OPTIONS = ("task", "duration", "out", "name", "seed", "mu_noise", "latency", "compensate_latency", "mu_scale", "mass_error",
-               "com_error", "pose_error", "vibration", "tracking_lag", "gui", "realtime")
+SIM_OPTIONS = ("task", "duration", "out", "name", "seed", "mu_noise", "latency", "compensate_latency", *NOMINAL, "gui",
+               "realtime")
 
 
 #: Most SQP iterations ``upright plan`` runs.
@@ -823,8 +826,7 @@ KEYS_OPTION = click.option("--keys", "keys", type=click.Path(file_okay=False), d
                            help="Folder of CURVE keys made by `upright keys DIR` (authenticated connection).")
 LOG_FILE_OPTION = click.option("--log-file", type=click.Path(dir_okay=False), default=None, hidden=True)
 #: The robot server's run options (the disturbances of `upright sim` among them).
-SERVER_OPTIONS = ("robot", "arrangement", "goal", "duration", "out", "name", "seed", "mu_noise", "mu_scale",
-                  "mass_error", "com_error", "pose_error", "vibration", "tracking_lag", "gui")
+SERVER_OPTIONS = ("robot", "arrangement", "goal", "duration", "out", "name", "seed", "mu_noise", *NOMINAL, "gui")
 CONTROL_OPTIONS = ("robot", "arrangement", "mode", "goal", "task", "solver", "config_path", "control_period", "out",
                    "name")
 

@@ -9,6 +9,11 @@ nominal values throughout, as it would with real objects.
   uniformly from [−D, D] (object frame).
 - ``pose_error`` D [m]: each object starts off its nominal placement by a horizontal offset
   (tray frame x, y) drawn uniformly from [−D, D], on top of its parent's.
+- ``com_offset`` (DX, DY, DZ) [m]: each object's true CoM is moved by exactly this offset (object
+  frame), or only that of ``com_offset_object`` when it names one; added to any ``com_error``
+  draw. A chosen point, where ``com_error`` draws a random one.
+- ``inertia_scale`` S: each object's true inertia about its CoM is S × nominal (its mass is
+  not changed: the mass distribution is more, or less, concentrated).
 - ``vibration`` A [m/s²]: a band-limited (5–30 Hz) horizontal velocity disturbance of the base
   whose size grows with the base's speed: at 1 m/s it gives the EE an RMS acceleration of about
   A (a base-to-EE gain adapted on the EE's measured level; see :class:`BaseVibration`).
@@ -59,17 +64,23 @@ class Disturbances:
     pose_error: float = 0.0  # [m]
     vibration: float = 0.0  # [m/s²] RMS EE acceleration at 1 m/s base speed
     tracking_lag: float | None = None  # [s]; None: ideal tracking at the physics rate
+    com_offset: tuple[float, float, float] | None = None  # [m], object frame; None: none
+    com_offset_object: str | None = None  # the one object com_offset moves; None: every object
+    inertia_scale: float = 1.0
 
     def as_dict(self) -> dict:
         return {"mu_scale": self.mu_scale, "mass_error": self.mass_error, "com_error_m": self.com_error,
-                "pose_error_m": self.pose_error, "vibration_mps2": self.vibration, "tracking_lag_s": self.tracking_lag}
+                "pose_error_m": self.pose_error, "vibration_mps2": self.vibration, "tracking_lag_s": self.tracking_lag,
+                "com_offset_m": None if self.com_offset is None else list(self.com_offset),
+                "com_offset_object": self.com_offset_object, "inertia_scale": self.inertia_scale}
 
 
 #: The disturbance run options (``SimOptions`` fields of the same names) and their nominal values.
 NOMINAL = {f.name: f.default for f in dataclasses.fields(Disturbances)}
 #: What a robustness study varies: the disturbances and a fixed latency (the run option
-#: ``latency`` as a delay in seconds), with their nominal values.
-SWEPT = {**NOMINAL, "latency": "none"}
+#: ``latency`` as a delay in seconds), with their nominal values; ``com_offset_object`` says
+#: which object ``com_offset`` moves, and is no disturbance of its own.
+SWEPT = {**{k: v for k, v in NOMINAL.items() if k != "com_offset_object"}, "latency": "none"}
 
 
 @dataclass(frozen=True)
@@ -80,11 +91,13 @@ class BodyErrors:
     mass_factor: dict[str, float] = field(default_factory=dict)
     com_offset_o: dict[str, np.ndarray] = field(default_factory=dict)
     pose_offset_e: dict[str, np.ndarray] = field(default_factory=dict)
+    inertia_factor: dict[str, float] = field(default_factory=dict)  # on top of the mass factor
 
     def as_dict(self) -> dict:
         return {"mass_factor": dict(self.mass_factor),
                 "com_offset_m": {n: v.tolist() for n, v in self.com_offset_o.items()},
-                "pose_offset_m": {n: v.tolist() for n, v in self.pose_offset_e.items()}}
+                "pose_offset_m": {n: v.tolist() for n, v in self.pose_offset_e.items()},
+                "inertia_factor": dict(self.inertia_factor)}
 
 
 def _rng(seed: int, stream: str) -> np.random.Generator:
@@ -92,16 +105,27 @@ def _rng(seed: int, stream: str) -> np.random.Generator:
 
 
 def draw_body_errors(d: Disturbances, names: list[str], parents: dict[str, str], seed: int) -> BodyErrors:
-    """Draw every object's true mass, CoM and placement for a run (zero errors when off).
-    ``names`` in placement order (parents first); ``parents`` maps each to its parent."""
+    """Draw every object's true mass, CoM and placement for a run (zero errors when off), and
+    add the exact CoM offset and inertia scale. ``names`` in placement order (parents first);
+    ``parents`` maps each to its parent. Raises UprightError when ``com_offset_object`` names
+    no object of the arrangement."""
+    from .errors import UprightError
+
+    if d.com_offset_object is not None and d.com_offset_object not in names:
+        raise UprightError(f"option 'com_offset_object': no object '{d.com_offset_object}' in the arrangement "
+                           f"(objects: {', '.join(names)})")
     rm, rc, rp = _rng(seed, "mass"), _rng(seed, "com"), _rng(seed, "pose")
     mass = {n: float(1.0 + d.mass_error * rm.uniform(-1, 1)) for n in names}
     com = {n: d.com_error * rc.uniform(-1, 1, 3) for n in names}
+    if d.com_offset is not None:
+        for n in names:
+            if d.com_offset_object in (None, n):
+                com[n] = com[n] + np.asarray(d.com_offset, float)
     pose: dict[str, np.ndarray] = {}
     for n in names:
         own = d.pose_error * rp.uniform(-1, 1, 2)
         pose[n] = own + pose.get(parents.get(n, ""), np.zeros(2))  # an object moves with its support
-    return BodyErrors(mass, com, pose)
+    return BodyErrors(mass, com, pose, {n: float(d.inertia_scale) for n in names})
 
 
 def multisine(t: float, freqs: np.ndarray, phases: np.ndarray, senses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -54,7 +54,8 @@ def robustness_table(df):
 DISTURBANCE_AXES = {"mu_scale": ("friction scale [× the file's mu]", 1.0), "mass_error": ("mass error [± %]", 100.0),
                     "com_error": ("CoM error [± mm]", 1e3), "pose_error": ("placement error [± mm]", 1e3),
                     "vibration": ("vibration [m/s² RMS at the EE per m/s of base speed]", 1.0),
-                    "tracking_lag": ("joint tracking lag [ms]", 1e3), "latency": ("fixed latency [ms]", 1e3)}
+                    "tracking_lag": ("joint tracking lag [ms]", 1e3), "latency": ("fixed latency [ms]", 1e3),
+                    "inertia_scale": ("inertia scale [× nominal]", 1.0)}
 
 
 def plot_robustness(table, path: Path) -> dict:

@@ -19,6 +19,7 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
+from ..disturbances import NOMINAL
 from ..errors import UprightError
 from ..files import check_output_dir
 from ..lifetime import die_with_parent
@@ -44,8 +45,7 @@ def _args(opt, names) -> list[str]:
     return out
 
 
-_SERVER = ("robot", "arrangement", "goal", "seed", "mu_noise", "mu_scale", "mass_error", "com_error", "pose_error",
-           "vibration", "tracking_lag", "gui")
+_SERVER = ("robot", "arrangement", "goal", "seed", "mu_noise", *NOMINAL, "gui")  # the disturbances are the server's
 _CONTROL = ("robot", "arrangement", "mode", "goal", "solver", "config_path", "control_period", "task")
 
 

@@ -51,8 +51,9 @@ class SimOptions:
     coefficients (0: none); physics_dt, control_period [s]. latency: "none", "measured" or a
     fixed delay [s] between an update's state and its plan taking effect; compensate_latency:
     each update plans from the state predicted for the time its plan will take effect.
-    mu_scale, mass_error, com_error [m], pose_error [m], vibration [m/s²], tracking_lag [s]:
-    the simulator-only disturbances of :mod:`upright_cli.disturbances`. campaign: the
+    mu_scale, mass_error, com_error [m], pose_error [m], vibration [m/s²], tracking_lag [s],
+    com_offset [m] (of com_offset_object, or every object), inertia_scale: the simulator-only
+    disturbances of :mod:`upright_cli.disturbances`. campaign: the
     campaign the run is part of (None for a single run); it is provenance, not an option of
     the run's physics (:func:`options_digest` leaves it out). Bounds: :data:`OPTIONS`.
     """
@@ -81,6 +82,9 @@ class SimOptions:
     pose_error: float = 0.0
     vibration: float = 0.0
     tracking_lag: float | None = None
+    com_offset: tuple[float, float, float] | None = None
+    com_offset_object: str | None = None
+    inertia_scale: float = 1.0
     campaign: CampaignTag | None = None
     realtime: bool = False  # robot server and controller as two processes on the wall clock (upright_cli.runtime)
     task: str | None = None  # a task file (upright_cli.tasks): waypoints or a path instead of the goal
@@ -148,7 +152,7 @@ class Option:
         if self.kind == "integer":
             return f"{null}a whole number in [{self.lo:g}, {self.hi:.0f}]"
         if self.kind == "goal":
-            return f"3 finite numbers within ±{self.hi:g} {self.unit}"
+            return f"{null}3 finite numbers within ±{self.hi:g} {self.unit}"
         if self.kind == "latency":
             return f"one of {', '.join(LATENCIES)} or a delay in {self.range_text()}"
         if self.kind == "choice":
@@ -262,6 +266,12 @@ OPTIONS: dict[str, Option] = {o.name: o for o in (
     Option("tracking_lag", "number", _DISTURBANCE + "joints follow the velocity command (sent at 125 Hz) through a "
            "first-order lag of this time constant [s] [default: ideal tracking].", lo=0.0, hi=1.0, unit="s",
            nullable=True),
+    Option("com_offset", "goal", _DISTURBANCE + "every object's true CoM (or --com-offset-object's) is moved by "
+           "exactly DX,DY,DZ in its own frame [m], on top of --com-error.", hi=0.1, unit="m", nullable=True),
+    Option("com_offset_object", "text", "The one object --com-offset moves [default: every object].", nullable=True,
+           want="an object's name"),
+    Option("inertia_scale", "number", _DISTURBANCE + "each object's true inertia about its CoM is this times the "
+           "nominal (its mass unchanged).", lo=0.01, hi=10.0),
     Option("realtime", "flag", "Run the robot server (PyBullet on the wall clock) and the controller as two processes "
            "on loopback, as on a robot; the summary adds a realtime block (docs/design.md §Runtime)."),
     Option("task", "path", "Task file instead of --goal: waypoints, a tray path or a joint-space path (tasks/*.yaml, "
@@ -324,7 +334,7 @@ def pydantic_type(name: str) -> Any:
         option = OPTIONS[name]  # looked up when used: the table is the one place
         if not option.accepts(value):
             raise PydanticCustomError("run_option", "must be {want}", {"want": option.requirement()})
-        return tuple(value) if option.kind == "goal" else value
+        return tuple(value) if option.kind == "goal" and value is not None else value
 
     return Annotated[Any, BeforeValidator(check)]
 

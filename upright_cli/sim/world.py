@@ -128,8 +128,9 @@ class World:
         p, pc = self.p, self.pc
         col, vis = self._shapes(b)
         f = errors.mass_factor.get(b.name, 1.0) if errors is not None else 1.0  # true mass and inertia: f × nominal
+        s = errors.inertia_factor.get(b.name, 1.0) if errors is not None else 1.0  # and the inertia's own scale
         # principal axes of the inertia about the CoM, in the object frame
-        I_o = f * (b.C_eo.T @ b.inertia_e @ b.C_eo)
+        I_o = f * s * (b.C_eo.T @ b.inertia_e @ b.C_eo)
         lam, R = np.linalg.eigh(I_o)
         if np.linalg.det(R) < 0:
             R[:, 0] *= -1
