@@ -255,7 +255,10 @@ class _ControlLoop:
         _log_control_step(self.log, t, q, v, self.cmd.a, self.world, self.r_ew_w, self.C_we, res, wall, apply_at,
                           self.metrics.err, self.dropped, t_plan)
         if res.success and step % (FORCES_EVERY * self.steps_per_update) == 0:  # after the update's timing
-            self.log.write("/mpc/forces", t, forces_message(t, self.mpc, self.mpc.plan_))
+            try:
+                self.log.write("/mpc/forces", t, forces_message(t, self.mpc, self.mpc.plan_))
+            except Exception:  # noqa: BLE001 (a diagnostic's failure must not end a run: the message is left out)
+                pass
 
     def _lead(self) -> float:
         """How far ahead [s] an update plans with latency compensation: the fixed latency, or
