@@ -378,3 +378,59 @@ def test_a_loop_of_contacts_keeps_its_loop_wrenches(arrangements, mode, loop):
     assert np.linalg.matrix_rank(cone.Z_xi @ null_space(bc.F), tol=1e-9) == loop
     # the trees have no loop wrenches
     assert contact_wrench_cone(balancing_constraints(arrangements["stack3"], mode)).n_loop == 0
+
+
+def _boxed(box):
+    return parse_arrangement(f"""
+objects:
+  - {{name: box, shape: cuboid, side_lengths: [0.06, 0.06, 0.2], mass: 0.5, parent: tray, com_box: {box}}}
+contacts:
+  - {{between: [tray, box], mu: 1.0}}
+""")
+
+
+@pytest.mark.parametrize("mode", ["full", "robust"])
+def test_a_com_box_balances_every_corner(mode):
+    """A 6 × 6 × 20 cm box at rest on a tilted tray tips over its lower edge at tan θ = (a/2) / h_c:
+    16.70° with its CoM at the centre (3 cm from the edge, 10 cm up), 9.46° with a CoM box of ±1 cm
+    across and ±2 cm up (the worst corner 2 cm from the edge, 12 cm up). So at 13° the box is
+    balanced and its boxed self is not, at 9° both are; the boxed box is the box at its 8 corners."""
+    from upright_cli.balancing import com_corners
+
+    plain, boxed = tall_box(mu=1.0), _boxed([0.01, 0.01, 0.02])
+    corners = com_corners(boxed)
+    assert len(corners.bodies) == 8 and len(corners.contacts) == 8 and com_corners(plain) is plain
+    np.testing.assert_allclose(sorted({tuple(b.com_e) for b in corners.bodies}),
+                               sorted((x, y, 0.1 + z) for x in (-0.01, 0.01) for y in (-0.01, 0.01) for z in (-0.02, 0.02)),
+                               atol=1e-12)
+    ok = lambda arr, deg: balancing_constraints(arr, mode).static_forces(KinematicState.at_rest(Ry(deg))) is not None  # noqa: E731
+    if mode == "robust":  # frictionless: the tray must stay level, where every corner rests on its base
+        assert ok(plain, 0.0) and ok(boxed, 0.0) and not ok(plain, 2.0)
+        return
+    assert ok(plain, 13.0) and not ok(boxed, 13.0)
+    assert ok(plain, 9.0) and ok(boxed, 9.0)
+    assert ok(plain, 16.6) and not ok(plain, 16.8) and ok(boxed, 9.4) and not ok(boxed, 9.6)  # the thresholds
+
+
+@pytest.mark.parametrize("obj,box,needle", [
+    ("box", "[0.04, 0, 0]", "corners outside the object"),
+    ("box", "[-0.01, 0, 0]", "com_box"),
+    ("lid", "[0.01, 0, 0]", "only for an object that rests on the tray with nothing resting on it"),
+    ("box", "[0.01, 0, 0]", "only for an object that rests on the tray with nothing resting on it"),
+])
+def test_a_com_box_out_of_bounds_or_under_another_object_is_refused(obj, box, needle):
+    from upright_cli.errors import ArrangementError
+
+    text = f"""
+objects:
+  - {{name: box, shape: cuboid, side_lengths: [0.06, 0.06, 0.2], mass: 0.5, parent: tray{', com_box: ' + box if obj == 'box' else ''}}}
+  - {{name: lid, shape: cuboid, side_lengths: [0.06, 0.06, 0.01], mass: 0.05, parent: box{', com_box: ' + box if obj == 'lid' else ''}}}
+contacts:
+  - {{between: [tray, box], mu: 1.0}}
+  - {{between: [box, lid], mu: 1.0}}
+"""
+    if needle.startswith("corners") or needle == "com_box":  # a lone box: only the box's own bounds
+        text = text.replace("  - {name: lid", "#").replace("  - {between: [box, lid], mu: 1.0}", "")
+    with pytest.raises(ArrangementError, match="com_box") as e:
+        parse_arrangement(text, "t.yaml")
+    assert needle in str(e.value) and "object '" in str(e.value)

@@ -168,6 +168,34 @@ def test_force_and_cone_formulations_roll_out_alike(robot, arrangements, name, m
     assert worst < 5e-3 and apart > 20 * worst, (worst, apart)
 
 
+def test_a_com_box_plan_is_balanced_at_every_corner(robot):
+    """A tall box whose CoM may be ±1 cm across and ±2 cm up from its centre, planned to
+    convergence in full mode: with the box (its 8 corners, docs/design.md §CoM-robust balancing)
+    every node balances the box at every corner with the real friction; planned for the centre
+    alone, some nodes do not (the plan leans on the centre's margins)."""
+    import dataclasses
+
+    from upright_cli.arrangement import parse_arrangement
+
+    boxed = parse_arrangement("""
+objects:
+  - {name: box, shape: cuboid, side_lengths: [0.06, 0.06, 0.2], mass: 0.5, parent: tray, com_box: [0.01, 0.01, 0.02]}
+contacts:
+  - {between: [tray, box], mu: 0.5, mu_margin: 0.05}
+""")
+    plain = dataclasses.replace(boxed, bodies=tuple(dataclasses.replace(b, com_box=None) for b in boxed.bodies))
+    corners = balancing_constraints(boxed, "full")
+    worst = {}
+    for name, arr in (("boxed", boxed), ("plain", plain)):
+        mpc = make_mpc(robot, arr, "full")
+        plan, results = mpc.plan(home_state(robot))
+        assert mpc.converged(results)
+        ee = robot.ee_kinematics(plan.X[:, :NQ], plan.X[:, NQ : 2 * NQ], plan.X[:, 2 * NQ :], derivatives=False)
+        kin = KinematicState(*(a[1:] for a in (ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)))
+        worst[name] = corners.balance_residual(kin).max()
+    assert worst["boxed"] < 1e-5 and worst["plain"] > 1e-2, worst
+
+
 def test_none_mode_plan_violates_balancing(robot, arrangements):
     arr = arrangements["bottle"]
     mpc = make_mpc(robot, arr, "none")

@@ -77,6 +77,7 @@ class ObjectSpec(Strict):
     offset: Annotated[list[Length], Field(min_length=2, max_length=2)] = [0.0, 0.0]
     orientation: list[float] = [0.0, 0.0, 0.0, 1.0]
     fixture: bool = False
+    com_box: Annotated[list[inputs.length(MAX_LENGTH, 0.0)], Field(min_length=3, max_length=3)] | None = None
 
     @field_validator("orientation")
     @classmethod
@@ -148,6 +149,9 @@ class Body:
     com_e: centre of mass, shape (3,) [m]
     inertia_e: inertia about the CoM, shape (3, 3) [kg m²]
     poly: contact polyhedron in e
+    com_box: half-widths of the box, in the object's frame and centred on the CoM, that balancing
+        must allow the CoM to be anywhere in, shape (3,) [m] (None: the CoM is known;
+        :func:`upright_cli.balancing.com_corners`)
     """
 
     name: str
@@ -161,6 +165,7 @@ class Body:
     com_e: np.ndarray
     inertia_e: np.ndarray
     poly: geometry.Polyhedron
+    com_box: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -367,7 +372,9 @@ def _place_bodies(source: str, spec: ArrangementSpec) -> dict[str, Body]:
         poly = poly_o.transformed(C_eo, r_oe_e)
         com_e = r_oe_e + C_eo @ (mp.centroid + np.asarray(o.com_offset))
         I_o = _inertia(source, o, mp.inertia_unit)
-        body = Body(o.name, o.shape, dims, o.mass, o.parent, o.fixture, C_eo, r_oe_e, com_e, C_eo @ I_o @ C_eo.T, poly)
+        box = _com_box(source, o, spec, poly_o, mp.centroid + np.asarray(o.com_offset))
+        body = Body(o.name, o.shape, dims, o.mass, o.parent, o.fixture, C_eo, r_oe_e, com_e, C_eo @ I_o @ C_eo.T, poly,
+                    box)
         for other_name in overlaps.near(poly):
             sep, _ = geometry.separation(frames[other_name][2], poly)
             if sep < -geometry.TOUCH_TOL:
@@ -376,6 +383,28 @@ def _place_bodies(source: str, spec: ArrangementSpec) -> dict[str, Body]:
         overlaps.add(o.name, poly)
         bodies[o.name] = body
     return bodies
+
+
+def _com_box(source: str, o: ObjectSpec, spec: ArrangementSpec, poly_o: geometry.Polyhedron,
+             com_o: np.ndarray) -> np.ndarray | None:
+    """An object's CoM uncertainty box (half-widths, object frame), checked: every corner inside
+    the object's bounding box, and the object resting on the tray alone with nothing on it — the
+    corners are copies of the object (balancing.com_corners), which a support would carry eight
+    times over."""
+    if o.com_box is None:
+        return None
+    item = f"object '{o.name}'"
+    h = np.asarray(o.com_box, float)
+    if o.fixture:
+        raise ArrangementError(source, item, "com_box", "a fixture is welded to the tray: its CoM needs no box")
+    if o.parent != TRAY or any(other.parent == o.name for other in spec.objects):
+        raise ArrangementError(source, item, "com_box", "only for an object that rests on the tray with nothing "
+                               "resting on it (its corners are copies of the whole object)")
+    lo, hi = poly_o.vertices.min(axis=0), poly_o.vertices.max(axis=0)
+    if np.any(com_o - h < lo - 1e-12) or np.any(com_o + h > hi + 1e-12):
+        raise ArrangementError(source, item, "com_box", f"corners outside the object: the CoM ± {list(o.com_box)} m "
+                               f"leaves its bounding box [{', '.join(f'{a:g}..{b:g}' for a, b in zip(lo, hi))}] m")
+    return h
 
 
 class _Overlaps:

@@ -313,16 +313,55 @@ def mode_mu(arr: Arrangement, mode: str, mu_min=None) -> list[float]:
     return [0.0 for _ in arr.contacts]
 
 
+def com_corners(arr: Arrangement) -> Arrangement:
+    """``arr`` with every object that has a CoM box (``com_box``) replaced by eight copies, one
+    per corner of the box: the same shape, mass, inertia about its CoM and contact with the tray,
+    its CoM moved to the corner; named ``<object>@<corner>``, the corner as signs, e.g. ``box@+-+``
+    (docs/design.md §CoM-robust balancing). Balancing every copy is balancing the object with its
+    CoM at each corner. ``arr`` itself when no object has a box."""
+    import dataclasses
+    from itertools import product
+
+    if all(b.com_box is None for b in arr.bodies):
+        return arr
+    bodies, names = [], {}
+    for b in arr.bodies:
+        if b.com_box is None:
+            bodies.append(b)
+            continue
+        names[b.name] = []
+        for signs in product((1.0, -1.0), repeat=3):
+            tag = "".join("+" if x > 0 else "-" for x in signs)
+            shift_e = b.C_eo @ (np.array(signs) * b.com_box)
+            copy = dataclasses.replace(b, name=f"{b.name}@{tag}", com_e=b.com_e + shift_e, com_box=None)
+            bodies.append(copy)
+            names[b.name].append(copy.name)
+    contacts = []
+    for c in arr.contacts:
+        boxed = [n for n in c.pair if n in names]
+        if not boxed:
+            contacts.append(c)
+            continue
+        (n,) = boxed  # a boxed object touches the tray alone (the arrangement's rule)
+        contacts += [dataclasses.replace(c, first=copy if c.first == n else c.first,
+                                         second=copy if c.second == n else c.second) for copy in names[n]]
+    return dataclasses.replace(arr, bodies=tuple(bodies), contacts=tuple(contacts))
+
+
 def balancing_constraints(arr: Arrangement, mode: str, mu_min=None) -> BalancingConstraints:
     """Build the constraints of ``arr`` in ``mode`` (one of :data:`MODES`).
 
     ``full`` uses mu - mu_margin; ``robust`` the minimum statically-feasible mu per contact
-    (scalar forces where it is 0). Both use the inset contact points.
+    (scalar forces where it is 0). Both use the inset contact points. In these two, objects with
+    a CoM box are balanced at each of its corners (:func:`com_corners`); ``mu_min`` is then per
+    contact of the corner copies.
     """
     if mode not in MODES:
         raise UprightError(f"unknown constraint mode '{mode}' (choose from {', '.join(MODES)})")
     family = FAMILIES[mode]
     force_mode = family.has_forces
+    if force_mode:
+        arr = com_corners(arr)
     # modes without forces get an empty layout (zip over no coefficients)
     layout = force_layout(arr, mode_mu(arr, mode, mu_min) if force_mode else [], inset=True)
     bodies = arr.balanced_bodies

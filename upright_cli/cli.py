@@ -270,7 +270,8 @@ def inspect(file, as_json):
     level = level_balance(arr)
     objects = [
         {"name": b.name, "shape": b.shape, "mass": b.mass, "parent": b.parent, "fixture": b.fixture,
-         "com": b.com_e.tolist(), "inertia": b.inertia_e.tolist()}
+         "com": b.com_e.tolist(), "inertia": b.inertia_e.tolist(),
+         "com_box": None if b.com_box is None else b.com_box.tolist()}
         for b in arr.bodies
     ]
     contacts = [
@@ -306,6 +307,10 @@ def inspect(file, as_json):
     click.echo(_table(rows))
     _echo("\nbalanceable at rest on a level tray: " + ("yes (with enough friction; see `upright min-friction`)"
                                                      if level.balanceable else f"NO - {level.reason}"), lines=True)
+    for o in objects:
+        if o["com_box"] is not None:
+            _echo(f"CoM box of {o['name']}: ±{_vec(o['com_box'], 1e3, 1)} mm about its CoM, in its frame; full and "
+                  "robust balancing hold at the box's 8 corners")
     for mode, f in balancing.items():
         loops = f" and {f['loop_variables']} loop-wrench variables per node (a loop of contacts)" if f["loop_variables"] else ""
         _echo(f"{mode} balancing in the QP: " + (f"wrench-cone facets, {f['facet_rows']} rows{loops}, no force variables"

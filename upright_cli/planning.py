@@ -128,7 +128,7 @@ def plot_plan(mpc: MPC, plan, path) -> dict:
     axes[1].set_ylabel("tray tilt [deg]")
     legend = []
     ax = axes[2]
-    for ci, c in enumerate(mpc.arr.contacts):
+    for ci, c in enumerate(forces.contacts):
         pts = np.flatnonzero(forces.layout.contact == ci)
         for p in pts:
             ax.plot(t, normal[:, p], ".-", ms=2, lw=0.8, color=f"C{ci % 10}")

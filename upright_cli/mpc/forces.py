@@ -19,6 +19,8 @@ class PlanForces(NamedTuple):
 
     source: ``planned`` (the plan's own force variables) or ``recovered`` (fitted to its motion)
     layout: the :class:`~upright_cli.contacts.ContactForceLayout` xi is laid out in
+    contacts: the contacts its points belong to (``layout.contact`` indexes them: the
+        arrangement's, or its CoM-box corner copies', :func:`~upright_cli.balancing.com_corners`)
     xi: forces, shape (nodes, n_xi) [N]
     residual: ``min ‖GI − F xi‖`` over forces in the real friction pyramids, per node [N and N m
         mixed, as the rows of GI]; unbalanced: residual above 1e-4 of the objects' weight (bool)
@@ -27,6 +29,7 @@ class PlanForces(NamedTuple):
 
     source: str
     layout: object
+    contacts: tuple
     xi: np.ndarray
     residual: np.ndarray
     unbalanced: np.ndarray
@@ -57,5 +60,6 @@ def plan_forces(mpc, plan, nodes=slice(None)) -> PlanForces:
     weight = float(real.mass.sum()) * abs(GRAVITY_W[2])
     unbalanced = ~(fit.residual <= 1e-4 * weight)  # inf (the QP failed) counts as unbalanced
     if mpc.problem.forces:  # robust's are frictionless, soft rows and all
-        return PlanForces("planned", mpc.bc.layout, np.asarray(plan.XI[nodes], float), fit.residual, unbalanced, ee)
-    return PlanForces("recovered", real.layout, fit.xi, fit.residual, unbalanced, ee)
+        return PlanForces("planned", mpc.bc.layout, mpc.bc.arrangement.contacts, np.asarray(plan.XI[nodes], float),
+                          fit.residual, unbalanced, ee)
+    return PlanForces("recovered", real.layout, real.arrangement.contacts, fit.xi, fit.residual, unbalanced, ee)

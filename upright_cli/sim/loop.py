@@ -426,7 +426,7 @@ def forces_message(t: float, mpc, plan) -> dict:
     f = plan_forces(mpc, plan, slice(1, 2))
     normal, tangential = f.normal_N[0], f.tangential_N[0]
     contacts = []
-    for ci, c in enumerate(mpc.arr.contacts):
+    for ci, c in enumerate(f.contacts):
         pts = np.flatnonzero(f.layout.contact == ci)
         contacts.append({"between": list(c.pair), "normal_N": normal[pts], "tangential_N": tangential[pts]})
     return {"t": t, "node_t": plan.t0 + plan.dt, "source": f.source, "residual": float(f.residual[0]),
