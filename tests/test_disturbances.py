@@ -98,8 +98,8 @@ def test_com_offset_and_inertia_scale_put_the_simulated_body_where_asked(tmp_pat
 
 @pytest.mark.parametrize("args,needle", [
     (["--com-offset", "0,0,0.01", "--com-offset-object", "lid"], "option 'com_offset_object': no object 'lid'"),
-    (["--com-offset", "0,0.01"], "3 finite numbers within ±0.1 m"),
-    (["--com-offset", "0,0,0.5"], "3 finite numbers within ±0.1 m"),
+    (["--com-offset", "0,0.01"], "3 finite numbers within ±1 m"),
+    (["--com-offset", "0,0,1.5"], "3 finite numbers within ±1 m"),
     (["--inertia-scale", "0"], "--inertia-scale"),
 ])
 def test_bad_exact_body_options_exit_2(tmp_path, args, needle):

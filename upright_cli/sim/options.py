@@ -267,7 +267,7 @@ OPTIONS: dict[str, Option] = {o.name: o for o in (
            "first-order lag of this time constant [s] [default: ideal tracking].", lo=0.0, hi=1.0, unit="s",
            nullable=True),
     Option("com_offset", "goal", _DISTURBANCE + "every object's true CoM (or --com-offset-object's) is moved by "
-           "exactly DX,DY,DZ in its own frame [m], on top of --com-error.", hi=0.1, unit="m", nullable=True),
+           "exactly DX,DY,DZ in its own frame [m], on top of --com-error.", hi=1.0, unit="m", nullable=True),
     Option("com_offset_object", "text", "The one object --com-offset moves [default: every object].", nullable=True,
            want="an object's name"),
     Option("inertia_scale", "number", _DISTURBANCE + "each object's true inertia about its CoM is this times the "

@@ -1,0 +1,6 @@
+# analysis/tools/inertial.py: a 40 cm box, the planner's CoM boxed
+description: 15 x 15 x 40 cm box, 1 kg, CoM boxed
+objects:
+  - {name: box, shape: cuboid, side_lengths: [0.15, 0.15, 0.4], mass: 1.0, parent: tray, com_offset: [0, 0, 0], com_box: [0.06, 0.06, 0.16]}
+contacts:
+  - {between: [tray, box], mu: 0.2}
