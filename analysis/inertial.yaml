@@ -84,6 +84,21 @@ runs:
   - {arrangement: analysis/inertial/box30_centre.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 12, overrides: {com_offset: [-0.06, 0.06, -0.12]}}
   - {arrangement: analysis/inertial/box30_centre.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 13, overrides: {com_offset: [-0.06, -0.06, 0.12]}}
   - {arrangement: analysis/inertial/box30_centre.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 14, overrides: {com_offset: [-0.06, -0.06, -0.12]}}
+  - {arrangement: analysis/inertial/box30_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 0, overrides: {com_offset: [0.0, 0.0, 0.0]}}
+  - {arrangement: analysis/inertial/box30_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 1, overrides: {com_offset: [0.06, 0, 0.0]}}
+  - {arrangement: analysis/inertial/box30_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 2, overrides: {com_offset: [-0.06, 0, 0.0]}}
+  - {arrangement: analysis/inertial/box30_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 3, overrides: {com_offset: [0, 0.06, 0.0]}}
+  - {arrangement: analysis/inertial/box30_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 4, overrides: {com_offset: [0, -0.06, 0.0]}}
+  - {arrangement: analysis/inertial/box30_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 5, overrides: {com_offset: [0, 0, 0.12]}}
+  - {arrangement: analysis/inertial/box30_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 6, overrides: {com_offset: [0, 0, -0.12]}}
+  - {arrangement: analysis/inertial/box30_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 7, overrides: {com_offset: [0.06, 0.06, 0.12]}}
+  - {arrangement: analysis/inertial/box30_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 8, overrides: {com_offset: [0.06, 0.06, -0.12]}}
+  - {arrangement: analysis/inertial/box30_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 9, overrides: {com_offset: [0.06, -0.06, 0.12]}}
+  - {arrangement: analysis/inertial/box30_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 10, overrides: {com_offset: [0.06, -0.06, -0.12]}}
+  - {arrangement: analysis/inertial/box30_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 11, overrides: {com_offset: [-0.06, 0.06, 0.12]}}
+  - {arrangement: analysis/inertial/box30_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 12, overrides: {com_offset: [-0.06, 0.06, -0.12]}}
+  - {arrangement: analysis/inertial/box30_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 13, overrides: {com_offset: [-0.06, -0.06, 0.12]}}
+  - {arrangement: analysis/inertial/box30_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 14, overrides: {com_offset: [-0.06, -0.06, -0.12]}}
   - {arrangement: analysis/inertial/box40_centre.yaml, mode: robust, goal: [2.0, 0.0, -0.25], repeat: 0, overrides: {com_offset: [0.0, 0.0, 0.0]}}
   - {arrangement: analysis/inertial/box40_centre.yaml, mode: robust, goal: [2.0, 0.0, -0.25], repeat: 1, overrides: {com_offset: [0.06, 0, 0.0]}}
   - {arrangement: analysis/inertial/box40_centre.yaml, mode: robust, goal: [2.0, 0.0, -0.25], repeat: 2, overrides: {com_offset: [-0.06, 0, 0.0]}}
@@ -159,6 +174,21 @@ runs:
   - {arrangement: analysis/inertial/box40_centre.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 12, overrides: {com_offset: [-0.06, 0.06, -0.16]}}
   - {arrangement: analysis/inertial/box40_centre.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 13, overrides: {com_offset: [-0.06, -0.06, 0.16]}}
   - {arrangement: analysis/inertial/box40_centre.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 14, overrides: {com_offset: [-0.06, -0.06, -0.16]}}
+  - {arrangement: analysis/inertial/box40_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 0, overrides: {com_offset: [0.0, 0.0, 0.0]}}
+  - {arrangement: analysis/inertial/box40_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 1, overrides: {com_offset: [0.06, 0, 0.0]}}
+  - {arrangement: analysis/inertial/box40_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 2, overrides: {com_offset: [-0.06, 0, 0.0]}}
+  - {arrangement: analysis/inertial/box40_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 3, overrides: {com_offset: [0, 0.06, 0.0]}}
+  - {arrangement: analysis/inertial/box40_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 4, overrides: {com_offset: [0, -0.06, 0.0]}}
+  - {arrangement: analysis/inertial/box40_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 5, overrides: {com_offset: [0, 0, 0.16]}}
+  - {arrangement: analysis/inertial/box40_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 6, overrides: {com_offset: [0, 0, -0.16]}}
+  - {arrangement: analysis/inertial/box40_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 7, overrides: {com_offset: [0.06, 0.06, 0.16]}}
+  - {arrangement: analysis/inertial/box40_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 8, overrides: {com_offset: [0.06, 0.06, -0.16]}}
+  - {arrangement: analysis/inertial/box40_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 9, overrides: {com_offset: [0.06, -0.06, 0.16]}}
+  - {arrangement: analysis/inertial/box40_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 10, overrides: {com_offset: [0.06, -0.06, -0.16]}}
+  - {arrangement: analysis/inertial/box40_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 11, overrides: {com_offset: [-0.06, 0.06, 0.16]}}
+  - {arrangement: analysis/inertial/box40_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 12, overrides: {com_offset: [-0.06, 0.06, -0.16]}}
+  - {arrangement: analysis/inertial/box40_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 13, overrides: {com_offset: [-0.06, -0.06, 0.16]}}
+  - {arrangement: analysis/inertial/box40_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 14, overrides: {com_offset: [-0.06, -0.06, -0.16]}}
   - {arrangement: analysis/inertial/box50_centre.yaml, mode: robust, goal: [2.0, 0.0, -0.25], repeat: 0, overrides: {com_offset: [0.0, 0.0, 0.0]}}
   - {arrangement: analysis/inertial/box50_centre.yaml, mode: robust, goal: [2.0, 0.0, -0.25], repeat: 1, overrides: {com_offset: [0.06, 0, 0.0]}}
   - {arrangement: analysis/inertial/box50_centre.yaml, mode: robust, goal: [2.0, 0.0, -0.25], repeat: 2, overrides: {com_offset: [-0.06, 0, 0.0]}}
@@ -234,6 +264,21 @@ runs:
   - {arrangement: analysis/inertial/box50_centre.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 12, overrides: {com_offset: [-0.06, 0.06, -0.2]}}
   - {arrangement: analysis/inertial/box50_centre.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 13, overrides: {com_offset: [-0.06, -0.06, 0.2]}}
   - {arrangement: analysis/inertial/box50_centre.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 14, overrides: {com_offset: [-0.06, -0.06, -0.2]}}
+  - {arrangement: analysis/inertial/box50_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 0, overrides: {com_offset: [0.0, 0.0, 0.0]}}
+  - {arrangement: analysis/inertial/box50_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 1, overrides: {com_offset: [0.06, 0, 0.0]}}
+  - {arrangement: analysis/inertial/box50_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 2, overrides: {com_offset: [-0.06, 0, 0.0]}}
+  - {arrangement: analysis/inertial/box50_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 3, overrides: {com_offset: [0, 0.06, 0.0]}}
+  - {arrangement: analysis/inertial/box50_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 4, overrides: {com_offset: [0, -0.06, 0.0]}}
+  - {arrangement: analysis/inertial/box50_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 5, overrides: {com_offset: [0, 0, 0.2]}}
+  - {arrangement: analysis/inertial/box50_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 6, overrides: {com_offset: [0, 0, -0.2]}}
+  - {arrangement: analysis/inertial/box50_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 7, overrides: {com_offset: [0.06, 0.06, 0.2]}}
+  - {arrangement: analysis/inertial/box50_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 8, overrides: {com_offset: [0.06, 0.06, -0.2]}}
+  - {arrangement: analysis/inertial/box50_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 9, overrides: {com_offset: [0.06, -0.06, 0.2]}}
+  - {arrangement: analysis/inertial/box50_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 10, overrides: {com_offset: [0.06, -0.06, -0.2]}}
+  - {arrangement: analysis/inertial/box50_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 11, overrides: {com_offset: [-0.06, 0.06, 0.2]}}
+  - {arrangement: analysis/inertial/box50_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 12, overrides: {com_offset: [-0.06, 0.06, -0.2]}}
+  - {arrangement: analysis/inertial/box50_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 13, overrides: {com_offset: [-0.06, -0.06, 0.2]}}
+  - {arrangement: analysis/inertial/box50_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 14, overrides: {com_offset: [-0.06, -0.06, -0.2]}}
   - {arrangement: analysis/inertial/box60_centre.yaml, mode: robust, goal: [2.0, 0.0, -0.25], repeat: 0, overrides: {com_offset: [0.0, 0.0, 0.0]}}
   - {arrangement: analysis/inertial/box60_centre.yaml, mode: robust, goal: [2.0, 0.0, -0.25], repeat: 1, overrides: {com_offset: [0.06, 0, 0.0]}}
   - {arrangement: analysis/inertial/box60_centre.yaml, mode: robust, goal: [2.0, 0.0, -0.25], repeat: 2, overrides: {com_offset: [-0.06, 0, 0.0]}}
@@ -309,3 +354,18 @@ runs:
   - {arrangement: analysis/inertial/box60_centre.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 12, overrides: {com_offset: [-0.06, 0.06, -0.24]}}
   - {arrangement: analysis/inertial/box60_centre.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 13, overrides: {com_offset: [-0.06, -0.06, 0.24]}}
   - {arrangement: analysis/inertial/box60_centre.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 14, overrides: {com_offset: [-0.06, -0.06, -0.24]}}
+  - {arrangement: analysis/inertial/box60_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 0, overrides: {com_offset: [0.0, 0.0, 0.0]}}
+  - {arrangement: analysis/inertial/box60_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 1, overrides: {com_offset: [0.06, 0, 0.0]}}
+  - {arrangement: analysis/inertial/box60_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 2, overrides: {com_offset: [-0.06, 0, 0.0]}}
+  - {arrangement: analysis/inertial/box60_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 3, overrides: {com_offset: [0, 0.06, 0.0]}}
+  - {arrangement: analysis/inertial/box60_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 4, overrides: {com_offset: [0, -0.06, 0.0]}}
+  - {arrangement: analysis/inertial/box60_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 5, overrides: {com_offset: [0, 0, 0.24]}}
+  - {arrangement: analysis/inertial/box60_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 6, overrides: {com_offset: [0, 0, -0.24]}}
+  - {arrangement: analysis/inertial/box60_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 7, overrides: {com_offset: [0.06, 0.06, 0.24]}}
+  - {arrangement: analysis/inertial/box60_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 8, overrides: {com_offset: [0.06, 0.06, -0.24]}}
+  - {arrangement: analysis/inertial/box60_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 9, overrides: {com_offset: [0.06, -0.06, 0.24]}}
+  - {arrangement: analysis/inertial/box60_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 10, overrides: {com_offset: [0.06, -0.06, -0.24]}}
+  - {arrangement: analysis/inertial/box60_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 11, overrides: {com_offset: [-0.06, 0.06, 0.24]}}
+  - {arrangement: analysis/inertial/box60_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 12, overrides: {com_offset: [-0.06, 0.06, -0.24]}}
+  - {arrangement: analysis/inertial/box60_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 13, overrides: {com_offset: [-0.06, -0.06, 0.24]}}
+  - {arrangement: analysis/inertial/box60_boxed.yaml, mode: full, goal: [2.0, 0.0, -0.25], repeat: 14, overrides: {com_offset: [-0.06, -0.06, -0.24]}}

@@ -3,15 +3,15 @@
 
     python analysis/tools/inertial.py write           # analysis/inertial/*.yaml and analysis/inertial.yaml
     upright campaign analysis/inertial.yaml --out runs/v25 -j 2
-    python analysis/tools/inertial.py table runs/v25/inertial
+    python analysis/tools/inertial.py table runs/v25/inertial   # and analysis/figures/inertial.png
 
 The protocol (Heins & Schoellig's follow-up, as far as it is ours to choose, docs/design.md
 §CoM-robust balancing): 15 × 15 cm boxes of 1 kg, 30/40/50/60 cm tall, μ = 0.2 with the tray;
 the true CoM at 15 points of a box ±6 cm across and ±0.4 h up from the centre (the centre, the 6
 face centres, the 8 corners); one goal, Fig. 5's (2, 0, −0.25), 6 s. Methods: robust mode
 planned with the CoM at the centre, at the top or at the bottom of the box (the baselines),
-robust mode with the CoM box (``com_box``, balanced at its 8 corners), and full mode with the CoM
-at the centre. Each method has its own arrangement file; a run's true CoM is put at its point
+robust mode with the CoM box (``com_box``, balanced at its 8 corners, frictionless), full mode
+with the CoM at the centre, and full mode with the CoM box (its corners with the friction μ). Each method has its own arrangement file; a run's true CoM is put at its point
 with ``--com-offset`` (relative to the file's CoM), and its repeat index is the point's number.
 """
 
@@ -29,7 +29,13 @@ GOAL, DURATION = (2.0, 0.0, -0.25), 6.0
 #: method: (arrangement suffix, mode, the planner's CoM as a fraction of the box's half-height, boxed)
 METHODS = {"centre": ("centre", "robust", 0.0, False), "top": ("top", "robust", 1.0, False),
            "bottom": ("bottom", "robust", -1.0, False), "com box": ("boxed", "robust", 0.0, True),
-           "full": ("centre", "full", 0.0, False)}
+           "full": ("centre", "full", 0.0, False), "com box, full": ("boxed", "full", 0.0, True)}
+
+
+#: What each method is, for the figure.
+LABELS = {"centre": "robust, CoM at the centre", "top": "robust, CoM at the top", "bottom": "robust, CoM at the bottom",
+          "com box": "robust, CoM box (frictionless corners)", "full": "full, CoM at the centre",
+          "com box, full": "full, CoM box (corners with mu)"}
 
 
 def points(h: float) -> list[tuple[float, float, float]]:
@@ -82,7 +88,8 @@ def _method(arrangement: str, mode: str) -> str:
 
 def table(folder: Path) -> None:
     """Per method and height: kept runs of 15, the points dropped, the kept runs' largest object
-    error [mm] and mean compute [ms]; Markdown on stdout."""
+    error [mm], the median distance to the goal at the end [mm] and mean compute [ms]; Markdown
+    on stdout."""
     import pandas as pd
 
     from upright_cli.log import read_run
@@ -90,11 +97,14 @@ def table(folder: Path) -> None:
     rows = []
     for path in sorted(Path(folder).glob("*.mcap")):
         run = read_run(path, topics=())
+        if not run.complete:  # a run still going (or killed): not counted
+            continue
         s, cfg = run.summary, run.config
         stem = Path(cfg["arrangement_file"]).stem
         rows.append({"height_cm": int(stem[3:5]), "method": _method(stem, cfg["mode"]),
                      "point": int(path.stem.rsplit("-r", 1)[1]), "dropped": bool(s["dropped"]),
-                     "error_mm": 1e3 * max(s["max_error_m"].values()), "compute_ms": s["compute_ms"]["mean"]})
+                     "error_mm": 1e3 * max(s["max_error_m"].values()), "compute_ms": s["compute_ms"]["mean"],
+                     "goal_m": s["goal_distance_m"]})
     df = pd.DataFrame(rows)
     print("| method | " + " | ".join(f"{h} cm" for h in sorted(df.height_cm.unique())) + " |")
     print("|---|" + "---|" * df.height_cm.nunique())
@@ -106,15 +116,51 @@ def table(folder: Path) -> None:
             lost = ",".join(str(k) for k in sorted(g[g.dropped].point))
             err = f"{kept.error_mm.max():.2g} mm" if len(kept) else "—"
             cells.append(f"{len(kept)}/{len(g)} kept{f' (lost {lost})' if lost else ''}; {err}; "
-                         f"{g.compute_ms.mean():.1f} ms")
+                         f"goal {1e3 * g.goal_m.median():.0f} mm; {g.compute_ms.mean():.1f} ms")
         print(f"| {m} | " + " | ".join(cells) + " |")
     return df
+
+
+def figure(df, path: Path) -> None:
+    """Kept runs of 15 against the box's height, a line per method; beside it, which CoM points
+    each method lost at the tallest box (a row per method, a column per point)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    heights = sorted(df.height_cm.unique())
+    fig, (ax, grid) = plt.subplots(1, 2, figsize=(11, 4), layout="constrained", gridspec_kw={"width_ratios": [1, 1.4]})
+    for i, m in enumerate(METHODS):
+        kept = [int((~df[(df.method == m) & (df.height_cm == h)].dropped).sum()) for h in heights]
+        # a small vertical shift per planner, so that lines on the same counts stay apart
+        ax.plot(heights, np.array(kept) + 0.12 * (i - 2.5), "o-" if i % 2 == 0 else "s--", label=LABELS[m])
+    ax.set_xlabel("box height [cm]")
+    ax.set_ylabel("runs that kept the box (of 15 CoM points)")
+    ax.set_ylim(-0.5, 15.5)
+    ax.set_xticks(heights)
+    ax.legend(title="planner", fontsize=8)
+    ax.set_title(f"15 x 15 cm boxes, mu {MU}, true CoM at 15 points, goal {GOAL}\n(lines shifted by up to "
+                 "±0.3 runs to keep equal counts apart)", fontsize=9)
+    tall = heights[-1]
+    lost = np.array([[bool(df[(df.method == m) & (df.height_cm == tall) & (df.point == k)].dropped.any())
+                      for k in range(15)] for m in METHODS])
+    grid.imshow(lost, cmap="Reds", vmin=0, vmax=1.4, aspect="auto")
+    grid.set_yticks(range(len(METHODS)), [LABELS[m] for m in METHODS], fontsize=8)
+    labels = ["centre", "+x", "-x", "+y", "-y", "top", "bottom"] + [
+        "".join(c) for c in itertools.product("+-", repeat=3)]
+    grid.set_xticks(range(15), labels, rotation=60, fontsize=7)
+    grid.set_xlabel("true CoM point (faces; corners as the signs of x, y, z)")
+    grid.set_title(f"{tall} cm box: runs that dropped it (red)", fontsize=9)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["write"]:
         write()
     elif sys.argv[1:2] == ["table"] and len(sys.argv) == 3:
-        table(Path(sys.argv[2]))
+        figure(table(Path(sys.argv[2])), ROOT / "analysis" / "figures" / "inertial.png")
     else:
         raise SystemExit(__doc__)
