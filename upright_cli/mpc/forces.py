@@ -8,7 +8,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..balancing import KinematicState, balancing_constraints
+from ..balancing import KinematicState
 from ..feasibility import fit_forces
 from ..vocabulary import GRAVITY_W
 from .model import split_state
@@ -54,7 +54,7 @@ def plan_forces(mpc, plan, nodes=slice(None)) -> PlanForces:
     Either way ``residual`` is that fit's, so a node no real forces balance is ``unbalanced``."""
     ee = mpc.robot.ee_kinematics(*split_state(plan.X[nodes]), derivatives=False)
     kin = KinematicState(ee.C_we, ee.omega_e, ee.alpha_e, ee.a_e)
-    real = balancing_constraints(mpc.arr, "full")
+    real = mpc.problem.real_balancing
     # least squares: an exact feasibility test would fail on a solver-tolerance residual
     fit = fit_forces(real.F, real.D, real.gravito_inertial(kin), exact=False)
     weight = float(real.mass.sum()) * abs(GRAVITY_W[2])

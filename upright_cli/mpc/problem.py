@@ -16,6 +16,8 @@ Problem (times t_k = t + k dt, k = 0…N), objective in :mod:`.objective`:
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import math
 from typing import NamedTuple
 
@@ -64,6 +66,13 @@ class Transcription:
         self.objective = Objective(config, self.layout, self.residual, self.T_c, self.reference)
         self._tau = np.arange(self.N + 1) * self.dt
         self._build_patterns()
+
+    @cached_property
+    def real_balancing(self):
+        """The objects' balancing with their real friction (``full``: mu − margin, whatever this
+        problem's mode): what a plan's forces are fitted to (:func:`~.forces.plan_forces`), made
+        once rather than at every fit."""
+        return balancing_constraints(self.arr, "full")
 
     @property
     def r_dw_w(self) -> np.ndarray:
