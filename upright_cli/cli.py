@@ -217,8 +217,8 @@ SOLVER_CHOICE = click.Choice(list(OPTIONS["solver"].options()))
 MODE_CHOICE = click.Choice(list(OPTIONS["mode"].options()))
 ROBOT_OPTION = run_option("robot")
 #: The options of ``upright sim`` beyond :func:`run_options`, in the order --help lists them.
-SIM_OPTIONS = ("task", "duration", "out", "name", "seed", "mu_noise", "latency", "compensate_latency", *NOMINAL, "gui",
-               "realtime")
+SIM_OPTIONS = ("task", "duration", "out", "name", "seed", "mu_noise", "latency", "compensate_latency", *NOMINAL,
+               "physics", "gui", "realtime")
 
 
 #: Most SQP iterations ``upright plan`` runs.
@@ -843,8 +843,8 @@ def _address(address) -> str:
 
 
 @main.command("robot-server")
-@click.option("--driver", default="pybullet", show_default=True, metavar="kinematic|pybullet|MODULE:CLASS",
-              help="The robot: the PyBullet stand-in, the exact kinematic one, or your own driver class.")
+@click.option("--driver", default="pybullet", show_default=True, metavar="kinematic|pybullet|mujoco|MODULE:CLASS",
+              help="The robot: the PyBullet or MuJoCo stand-in, the exact kinematic one, or your own driver class.")
 @ADDRESS_OPTION
 @KEYS_OPTION
 @named_options(SERVER_OPTIONS)

@@ -19,7 +19,7 @@ import platform
 from pathlib import Path
 
 #: Distributions whose versions decide a run's numbers (pip names).
-NUMERIC_PACKAGES = ("numpy", "scipy", "pin", "pybullet", "piqp", "daqp", "qpsolvers", "clarabel", "osqp", "proxsuite",
+NUMERIC_PACKAGES = ("numpy", "scipy", "pin", "pybullet", "mujoco-core", "piqp", "daqp", "qpsolvers", "clarabel", "osqp", "proxsuite",
                     "example-robot-data")
 
 _PACKAGE = Path(__file__).resolve().parent

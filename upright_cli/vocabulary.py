@@ -11,6 +11,8 @@ from pydantic import BaseModel, ConfigDict
 #: Balancing constraint modes (docs/design.md §Balancing), in the order reports list them.
 Mode = Literal["none", "upward", "full", "robust", "aligned"]
 MODES: tuple[str, ...] = get_args(Mode)
+#: The physics engines a run can simulate in (docs/design.md §Two physics engines); the first is the default.
+PHYSICS: tuple[str, ...] = ("pybullet", "mujoco")
 
 #: The QP solver a configuration gets without a ``solver`` key: daqp on the condensed QP when the
 #: problem has no contact-force variables, piqp on the sparse QP when it has (docs/design.md

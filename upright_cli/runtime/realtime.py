@@ -69,7 +69,7 @@ def run_realtime(opt, on_progress=None, write_to=None):
         p.unlink(missing_ok=True)
     py = [sys.executable, "-m", "upright_cli.cli"]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    server_cmd = py + ["robot-server", "--driver", "pybullet", "--address", address, "--duration", f"{opt.duration:g}",
+    server_cmd = py + ["robot-server", "--driver", opt.physics, "--address", address, "--duration", f"{opt.duration:g}",
                        "--log-file", str(part["server"]), "--json", "--wait", "120"] + _args(opt, _SERVER)
     control_cmd = py + ["control", "--address", address, "--log-file", str(part["controller"]),
                         "--json"] + _args(opt, _CONTROL)

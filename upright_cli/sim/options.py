@@ -29,7 +29,7 @@ from typing import Any
 
 from ..disturbances import NOMINAL, Disturbances
 from ..errors import UprightError, short_repr
-from ..vocabulary import LONGEST_OFFSET_M, LONGEST_RUN_S, MODES
+from ..vocabulary import LONGEST_OFFSET_M, LONGEST_RUN_S, MODES, PHYSICS
 
 
 @dataclass(frozen=True)
@@ -71,6 +71,7 @@ class SimOptions:
     seed: int = 0
     mu_noise: float = 0.0
     gui: bool = False
+    physics: str = PHYSICS[0]  # the simulator: pybullet or mujoco (docs/design.md §Two physics engines)
     latency: str | float = "none"
     compensate_latency: bool = False  # plan from the state predicted for when the plan takes effect
     physics_dt: float = 0.001
@@ -245,6 +246,8 @@ OPTIONS: dict[str, Option] = {o.name: o for o in (
     Option("mu_noise", "number", "Relative std. dev. of seeded perturbations of the simulated friction coefficients.",
            lo=0.0, hi=1.0),
     Option("gui", "flag", "Watch in the PyBullet window (needs a display)."),
+    Option("physics", "choice", "Physics engine: pybullet, or mujoco (the optional extra upright-cli[mujoco]; "
+           "docs/design.md §Two physics engines).", choices=PHYSICS),
     Option("latency", "latency", "none: plans apply at once (as in the paper's simulations); measured: after their "
            "compute time; a number: after that fixed delay [s].", lo=0.0, hi=1.0, unit="s"),
     Option("compensate_latency", "flag", "Plan each update from the state predicted for when its plan takes effect "
@@ -298,8 +301,8 @@ MAX_LATENCY = OPTIONS["latency"].hi  # a fixed delay [s]
 
 def option_problems(opt: SimOptions) -> list[tuple[str, str]]:
     """(option, problem) for every option of ``opt`` that is out of its type or bounds (empty if
-    none), each checked by its :data:`OPTIONS` entry, and the one rule between two options:
-    control_period is a whole number of physics_dt. Checks values only; the files they name
+    none), each checked by its :data:`OPTIONS` entry, and the rules between two options:
+    control_period is a whole number of physics_dt; no gui with MuJoCo. Checks values only; the files they name
     are read when the run is set up."""
     bad = [(name, p) for name, o in OPTIONS.items() if (p := o.problem(getattr(opt, name))) is not None]
     c, h = opt.control_period, opt.physics_dt
@@ -307,6 +310,10 @@ def option_problems(opt: SimOptions) -> list[tuple[str, str]]:
         ratio = c / h
         if round(ratio) < 1 or abs(ratio - round(ratio)) >= 1e-6:
             bad.append(("control_period", f"must be a whole number of physics_dt ({h:g} s) (got {short_repr(c)})"))
+    if opt.gui is True and opt.physics == "mujoco":
+        from .mujoco_world import NO_GUI  # no MuJoCo import: the message only
+
+        bad.append(("gui", NO_GUI))
     if opt.campaign is not None and not isinstance(opt.campaign, CampaignTag):
         bad.append(("campaign", f"must be a CampaignTag or None (got {short_repr(opt.campaign)})"))
     return bad
@@ -355,6 +362,8 @@ def options_digest(opt) -> str:
     for later in ("realtime", "task"):  # logs from before an option existed keep their digest
         if not d.get(later):
             d.pop(later, None)
+    if d.get("physics") == PHYSICS[0]:
+        d.pop("physics")
     for k, v in d.items():
         kind = OPTIONS[k].kind if k in OPTIONS else ""
         if kind == "goal" and isinstance(v, (list, tuple)):

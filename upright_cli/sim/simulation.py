@@ -25,7 +25,7 @@ from ..tasks import start_task
 from .loop import simulate
 from .options import SimOptions, check_options, log_identity
 from .summary import SimSummary
-from .world import World, simulated_friction
+from .world import make_world, simulated_friction
 
 
 def _check_display() -> None:
@@ -105,8 +105,8 @@ class Simulation:
         # the objects' true bodies: the controller keeps the file's (its MPC is built above)
         self.body_errors = draw_body_errors(self.disturbances, [b.name for b in arr.bodies],
                                             {b.name: b.parent for b in arr.bodies}, opt.seed)
-        self.world = World(arr, robot.urdf_path, self.q_home, robot.joint_names, opt.gui, opt.physics_dt, mu,
-                           self.body_errors)
+        self.world = make_world(opt.physics, arr, robot.urdf_path, self.q_home, robot.joint_names, opt.gui,
+                                opt.physics_dt, mu, self.body_errors)
         if self.scenario is not None:
             for o in self.scenario.static + self.scenario.sudden:
                 self.world.add_marker(o.name, o.radius, o.position(0.0))

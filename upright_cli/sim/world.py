@@ -1,4 +1,4 @@
-"""The PyBullet world: ground, robot and objects, and the friction PyBullet is given
+"""The PyBullet world, and the choice of engine (:func:`make_world`): ground, robot and objects, and the friction PyBullet is given
 (docs/design.md §Simulation).
 
 - PyBullet at 1 kHz, headless unless ``gui``; the robot is loaded from the same generated URDF
@@ -29,6 +29,7 @@ from ..arrangement import Arrangement
 from ..errors import UprightError
 from ..palette import BALL_RGBA, CYLINDER_RGBA, OBJECT_RGBA, OBSTACLE_RGBA
 from ..shapes import SHAPES, Box, Cylinder, Mesh
+from .bodies import true_inertial
 
 FAR_MARKER = (0.0, 0.0, -50.0)  # where an absent obstacle's marker waits [m]
 
@@ -127,23 +128,12 @@ class World:
 
         p, pc = self.p, self.pc
         col, vis = self._shapes(b)
-        f = errors.mass_factor.get(b.name, 1.0) if errors is not None else 1.0  # true mass and inertia: f × nominal
-        s = errors.inertia_factor.get(b.name, 1.0) if errors is not None else 1.0  # and the inertia's own scale
-        # principal axes of the inertia about the CoM, in the object frame
-        I_o = f * s * (b.C_eo.T @ b.inertia_e @ b.C_eo)
-        lam, R = np.linalg.eigh(I_o)
-        if np.linalg.det(R) < 0:
-            R[:, 0] *= -1
-        c_o = b.C_eo.T @ (b.com_e - b.r_oe_e)
-        r_oe_e = b.r_oe_e
-        if errors is not None:
-            c_o = c_o + errors.com_offset_o.get(b.name, np.zeros(3))
-            shift = errors.pose_offset_e.get(b.name, np.zeros(2))
-            r_oe_e = r_oe_e + np.array([shift[0], shift[1], 0.0])
-        r_w = r_ew_w + C_we @ r_oe_e
+        t = true_inertial(b, errors)
+        c_o, lam, R = t.com_o, t.principal, t.C_oi
+        r_w = r_ew_w + C_we @ t.r_oe_e
         C_wo = C_we @ b.C_eo
         body = p.createMultiBody(
-            baseMass=f * b.mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+            baseMass=t.mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
             basePosition=r_w.tolist(), baseOrientation=Rotation.from_matrix(C_wo).as_quat().tolist(),
             baseInertialFramePosition=c_o.tolist(), baseInertialFrameOrientation=Rotation.from_matrix(R).as_quat().tolist(),
             **pc)
@@ -261,6 +251,18 @@ class World:
             self.p.disconnect(**self.pc)
         except Exception:  # already gone (GUI closed by the user)
             pass
+
+
+def make_world(physics: str, arr: Arrangement, urdf: Path, q0: np.ndarray, joint_names, gui: bool = False,
+               physics_dt: float = 0.001, mu: dict[str, float] | None = None, errors=None):
+    """The world of ``physics`` (:data:`~upright_cli.vocabulary.PHYSICS`): this module's PyBullet
+    :class:`World`, or :class:`~upright_cli.sim.mujoco_world.MujocoWorld` (same arguments, same
+    interface)."""
+    if physics == "mujoco":
+        from .mujoco_world import MujocoWorld
+
+        return MujocoWorld(arr, urdf, q0, joint_names, gui, physics_dt, mu, errors)
+    return World(arr, urdf, q0, joint_names, gui, physics_dt, mu, errors)
 
 
 def log_truth(log, t: float, world: World, r_ew_w: np.ndarray, C_we: np.ndarray, err: dict, dropped) -> None:

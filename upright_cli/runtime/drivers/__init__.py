@@ -1,5 +1,5 @@
 """Robot drivers for the robot server (docs/design.md §Runtime): the protocol
-(:class:`~.base.Driver`), the shipped ``kinematic`` and ``pybullet`` drivers, and a user's own
+(:class:`~.base.Driver`), the shipped ``kinematic``, ``pybullet`` and ``mujoco`` drivers, and a user's own
 given as ``MODULE:CLASS``."""
 
 from __future__ import annotations
@@ -11,7 +11,8 @@ from .base import Driver, DriverSetup
 
 #: The shipped drivers: name -> "module:class" (imported when chosen: pybullet is heavy).
 SHIPPED = {"kinematic": "upright_cli.runtime.drivers.kinematic:KinematicDriver",
-           "pybullet": "upright_cli.runtime.drivers.pybullet:PyBulletDriver"}
+           "pybullet": "upright_cli.runtime.drivers.simulated:PyBulletDriver",
+           "mujoco": "upright_cli.runtime.drivers.simulated:MujocoDriver"}
 
 
 def driver_class(name: str) -> type[Driver]:

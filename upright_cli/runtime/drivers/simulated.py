@@ -1,5 +1,5 @@
-"""The stand-in robot: the PyBullet world of ``upright sim`` stepped on the wall clock
-(docs/design.md §Runtime, §Simulation).
+"""The stand-in robot: the world of ``upright sim`` (PyBullet, or MuJoCo with the ``mujoco``
+driver) stepped on the wall clock (docs/design.md §Runtime, §Simulation, §Two physics engines).
 
 The same world, friction, drawn bodies and servo references as the synchronous simulator
 (:mod:`upright_cli.sim`): the robot, the arrangement's objects as free rigid bodies, the
@@ -16,12 +16,15 @@ import numpy as np
 from ...disturbances import draw_body_errors, measured_vibration
 from ...sim.metrics import ObjectMetrics
 from ...sim.servo import ServoReferences
-from ...sim.world import World, log_truth, simulated_friction
+from ...sim.world import log_truth, make_world, simulated_friction
 from .base import Driver, DriverSetup
 
 
-class PyBulletDriver(Driver):
+class SimulatedDriver(Driver):
+    """A simulated robot in the engine :attr:`physics` names."""
+
     simulated = True
+    physics = "pybullet"
 
     def __init__(self, setup: DriverSetup):
         from ...arrangement import load_arrangement, resolve_arrangement
@@ -33,8 +36,8 @@ class PyBulletDriver(Driver):
         self.mu, self.warnings = simulated_friction(self.arr, opt.mu_scale, opt.mu_noise, rng)
         self.body_errors = draw_body_errors(opt.disturbances(), [b.name for b in self.arr.bodies],
                                             {b.name: b.parent for b in self.arr.bodies}, opt.seed)
-        self.world = World(self.arr, robot.urdf_path, setup.q0, robot.joint_names, opt.gui, setup.tick, self.mu,
-                           self.body_errors)
+        self.world = make_world(self.physics, self.arr, robot.urdf_path, setup.q0, robot.joint_names, opt.gui,
+                                setup.tick, self.mu, self.body_errors)
         self.servo = ServoReferences(opt.tracking_lag, opt.vibration, opt.seed, setup.tick, setup.q0, robot.planar)
         self.v_cmd = np.zeros(robot.nq)
         self.q_cmd = np.array(setup.q0, dtype=float)  # the held commands' integral: the servos' position reference
@@ -86,3 +89,15 @@ class PyBulletDriver(Driver):
 
     def close(self) -> None:
         self.world.close()
+
+
+class PyBulletDriver(SimulatedDriver):
+    """The robot in PyBullet (``--driver pybullet``)."""
+
+    physics = "pybullet"
+
+
+class MujocoDriver(SimulatedDriver):
+    """The robot in MuJoCo (``--driver mujoco``, the optional extra ``upright-cli[mujoco]``)."""
+
+    physics = "mujoco"
