@@ -614,3 +614,19 @@ def test_a_file_the_report_did_not_write_is_not_overwritten(tmp_path):
     (tmp_path / "report" / "index.html").unlink()
     first = write_report(tmp_path).files
     assert write_report(tmp_path).files == first  # replaced: its own files
+
+
+def test_another_physics_engine_is_another_series(tmp_path):
+    """A MuJoCo run of a cell is its own series (never averaged with PyBullet's); logs from
+    before the option read as PyBullet's."""
+    write_log(tmp_path / "a.mcap", summary__max_error_m={"bottle": 1e-5})
+    write_log(tmp_path / "b.mcap", config__options__physics="mujoco", summary__max_error_m={"bottle": 3e-4})
+    write_log(tmp_path / "c.mcap", config__options__physics="pybullet", summary__max_error_m={"bottle": 3e-5})
+    rep = write_report(tmp_path)
+    runs = rep.runs.set_index("file")
+    assert list(runs.loc[["a.mcap", "b.mcap", "c.mcap"], "physics"]) == ["pybullet", "mujoco", "pybullet"]
+    assert runs.loc["b.mcap", "config"] == "default in mujoco"
+    assert runs.loc["a.mcap", "config"] == runs.loc["c.mcap", "config"] == "default"
+    cell = ("bottle", "2,0,-0.25", "robust")
+    assert rep.figures["fig5.png"]["cells"][cell]["error_mm"] == pytest.approx((0.02, 0.01, 0.03))
+    assert rep.figures["fig5_default-in-mujoco_10s.png"]["cells"][cell]["error_mm"][0] == pytest.approx(0.3)

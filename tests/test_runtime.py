@@ -239,13 +239,17 @@ def test_the_machine_s_load_is_the_share_of_all_cores_time():
     assert now is None or (0 <= now[0] <= now[2] and 0 <= now[1] <= now[2])
 
 
-def test_sim_realtime_writes_one_log_of_both_sides_and_the_report_keeps_it_apart(tmp_path):
+@pytest.mark.parametrize("physics", ["pybullet", "mujoco"])
+def test_sim_realtime_writes_one_log_of_both_sides_and_the_report_keeps_it_apart(tmp_path, physics):
     from click.testing import CliRunner
 
     from upright_cli.cli import main
     from upright_cli.report import write_report
 
-    r = CliRunner().invoke(main, ["sim", "--realtime", "--duration", "1.5", "--out", str(tmp_path / "runs"), "--json"])
+    if physics == "mujoco":
+        pytest.importorskip("mujoco")
+    r = CliRunner().invoke(main, ["sim", "--realtime", "--duration", "1.5", "--out", str(tmp_path / "runs"), "--json",
+                                  "--physics", physics])
     assert r.exit_code == 0, r.output
     s = json.loads(r.stdout)
     rt = s["realtime"]
@@ -258,7 +262,8 @@ def test_sim_realtime_writes_one_log_of_both_sides_and_the_report_keeps_it_apart
     assert len(log.frame("/robot/state")) > 100 and len(log.frame("/objects/error")) > 100  # the server's truth
     rep = write_report(tmp_path / "runs")
     row = rep.runs.iloc[0]
-    assert row["config"] == "default real time"
+    assert row["config"] == "default real time" + ("" if physics == "pybullet" else f" in {physics}")
+    assert row["physics"] == physics
     assert row["deadline_miss_pct"] == pytest.approx(100 * rt["deadline_misses"] / rt["updates"])
 
 

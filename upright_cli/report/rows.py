@@ -10,7 +10,7 @@ from ..errors import UprightError
 from ..robot_file import DEFAULT_ROBOT
 from ..sim.options import OPTIONS
 from ..sim.summary import Fields, MalformedRecord, SimSummary
-from ..vocabulary import DEFAULT_SOLVER
+from ..vocabulary import DEFAULT_SOLVER, PHYSICS
 from .logs import find_logs, read_log
 
 #: The label of runs made with the shipped controller configuration (no ``--config`` file).
@@ -40,10 +40,13 @@ def _run_row(rel: str, cfg, s: SimSummary) -> dict:
         label = f"{label} on {robot}"
     if opts.flag("realtime", False):  # real timing is another experiment than the synchronous loop's
         label = f"{label} real time"
+    physics = opts.opt("physics", str) or PHYSICS[0]  # older logs: PyBullet's
+    if physics != PHYSICS[0]:  # another contact model is another experiment, never averaged with PyBullet's
+        label = f"{label} in {physics}"
     scenario = c.opt("scenario", str)
     mu_noise = opts.num("mu_noise", default=None, null=True)
     task = c.opt("task", str)
-    row = {"file": rel, "robot": robot, "arrangement": c.text("arrangement"), "mode": c.text("mode"),
+    row = {"file": rel, "robot": robot, "physics": physics, "arrangement": c.text("arrangement"), "mode": c.text("mode"),
            # a task's runs are cells of their task, not of the goal their options carry unused
            "goal": f"task:{Path(task).stem}" if task else OPTIONS["goal"].text(goal),
            "task": Path(task).stem if task else "",
