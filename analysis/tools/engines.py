@@ -1,0 +1,130 @@
+"""The same campaigns in PyBullet and MuJoCo, side by side (analysis/README.md §Two engines).
+
+    python analysis/tools/engines.py fig5 runs/v25/fig5 runs/v25/fig5_mujoco
+    python analysis/tools/engines.py drops runs/v25/robustness_engines runs/v25/robustness_engines_mujoco
+    python analysis/tools/engines.py figure runs/v25/fig5 runs/v25/fig5_mujoco analysis/figures/engines.png
+
+``fig5``: per arrangement, goal and mode, each engine's dropped runs, the median and range of
+the kept runs' object error [mm] and the largest final distance to the goal [m], and whether
+the engines agree on the drops. ``drops``: the first-drop table of ``robustness.py`` for each
+engine in one table, with the latest time any run dropped. ``figure``: each run's object error in
+MuJoCo against the same run (arrangement, mode, goal, seed) in PyBullet.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from upright_cli.log import read_run
+from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, collect_runs, robustness_table
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from robustness import first_drops  # noqa: E402  (the one first-drop rule, beside this script)
+
+ENGINES = ("pybullet", "mujoco")
+
+
+def load(pybullet: str, mujoco: str) -> pd.DataFrame:
+    frames = []
+    for folder, engine in zip((pybullet, mujoco), ENGINES):
+        df, skipped = collect_runs(folder)
+        if skipped:
+            print(f"{folder}: skipped {len(skipped)} logs", file=sys.stderr)
+        if set(df["physics"]) != {engine}:
+            raise SystemExit(f"{folder}: expected runs in {engine}, found {sorted(set(df['physics']))}")
+        df["folder"] = folder
+        frames.append(df)
+    return pd.concat(frames, ignore_index=True)
+
+
+def _cell(d: pd.DataFrame) -> str:
+    kept = d[~d.dropped.astype(bool)]
+    parts = [f"dropped {int(d.dropped.sum())}/{len(d)}"] if d.dropped.any() else []
+    if len(kept):
+        e = kept.error_max_mm
+        parts.append(f"{e.median():.3g} mm ({e.min():.3g}–{e.max():.3g})" if len(kept) > 1 else f"{e.iloc[0]:.3g} mm")
+        parts.append(f"{kept.goal_distance_m.max():.3f} m")
+    return "; ".join(parts)
+
+
+def fig5_table(df: pd.DataFrame) -> str:
+    modes = [m for m in ("none", "upward", "full", "robust") if m in set(df["mode"])]
+    lines = ["| arrangement | goal | mode | PyBullet | MuJoCo | drops agree |", "|---|---|---|---|---|---|"]
+    agree = total = 0
+    for a in [a for a in ARRANGEMENT_ORDER if a in set(df["arrangement"])]:
+        for g in GOAL_ORDER:
+            for m in modes:
+                d = df[(df.arrangement == a) & (df.goal == g) & (df["mode"] == m)]
+                by = {e: d[d.physics == e] for e in ENGINES}
+                same = int(by["pybullet"].dropped.sum()) == int(by["mujoco"].dropped.sum())
+                agree, total = agree + same, total + 1
+                lines.append(f"| {a} | ({g.replace(',', ', ')}) | {m} | {_cell(by['pybullet'])} | "
+                             f"{_cell(by['mujoco'])} | {'yes' if same else '**no**'} |")
+    lines.append(f"\nDrop counts agree in {agree} of {total} cells.")
+    return "\n".join(lines)
+
+
+def _latest_drop(df: pd.DataFrame) -> float:
+    """The latest time [s] any object of the dropped runs fell (read from their logs)."""
+    times = [t for f, folder in zip(df[df.dropped.astype(bool)].file, df[df.dropped.astype(bool)].folder)
+             for t in read_run(Path(folder) / f).summary.get("dropped_at", {}).values()]
+    return max(times) if times else float("nan")
+
+
+def drops_table(df: pd.DataFrame) -> str:
+    rows = {e: first_drops(robustness_table(df[df.physics == e])) for e in ENGINES}
+    key = {(r["disturbance"], r["arrangement"]): r for r in rows["mujoco"]}
+    lines = ["| disturbance | arrangement | full: PyBullet | full: MuJoCo | robust: PyBullet | robust: MuJoCo |",
+             "|---|---|---|---|---|---|"]
+    for r in rows["pybullet"]:
+        m = key.get((r["disturbance"], r["arrangement"]), {})
+        lines.append(f"| {r['disturbance']} | {r['arrangement']} | {r.get('full', '-')} | {m.get('full', '-')} | "
+                     f"{r.get('robust', '-')} | {m.get('robust', '-')} |")
+    for e in ENGINES:
+        lines.append(f"\n{e}: latest drop at {_latest_drop(df[df.physics == e]):.2f} s of the runs' "
+                     f"{df.duration_s.max():g} s.")
+    return "\n".join(lines)
+
+
+def figure(df: pd.DataFrame, out: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from upright_cli.report.fig5 import MODE_COLOURS
+
+    keys = ["arrangement", "mode", "goal", "seed"]
+    pair = df[df.physics == "pybullet"].merge(df[df.physics == "mujoco"], on=keys, suffixes=("_pb", "_mj"))
+    fig, ax = plt.subplots(figsize=(6.4, 5.6))
+    floor = 1e-3  # [mm]: a kept run's error is plotted at least here, a dropped one at the top
+    top = 10 ** np.ceil(np.log10(max(pair[["error_max_mm_pb", "error_max_mm_mj"]].max().max(), 10)))
+    for mode in [m for m in ("none", "upward", "full", "robust") if m in set(pair["mode"])]:
+        p = pair[pair["mode"] == mode]
+        x = np.where(p.dropped_pb.astype(bool), top, np.maximum(p.error_max_mm_pb, floor))
+        y = np.where(p.dropped_mj.astype(bool), top, np.maximum(p.error_max_mm_mj, floor))
+        ax.scatter(x, y, s=22, alpha=0.75, color=MODE_COLOURS.get(mode), label=f"{mode} ({len(p)} runs)")
+    ax.plot([floor, top], [floor, top], color="0.6", lw=0.8, ls="--", label="same error")
+    ax.set(xscale="log", yscale="log", xlim=(floor * 0.7, top * 1.6), ylim=(floor * 0.7, top * 1.6),
+           xlabel="object error in PyBullet [mm] (dropped: top edge)",
+           ylabel="object error in MuJoCo [mm] (dropped: top edge)",
+           title=f"Fig. 5 grid in two engines: the same {len(pair)} runs\n(default controller, 10 s, "
+                 "seeded 5 % friction noise)")
+    ax.legend(loc="upper left", fontsize=8)
+    ax.grid(True, which="major", lw=0.3)
+    fig.tight_layout()
+    fig.savefig(out, dpi=130)
+    print(f"wrote {out}: {len(pair)} paired runs")
+
+
+if __name__ == "__main__":
+    kind, pb, mj = sys.argv[1], sys.argv[2], sys.argv[3]
+    data = load(pb, mj)
+    if kind == "figure":
+        figure(data, sys.argv[4])
+    else:
+        print({"fig5": fig5_table, "drops": drops_table}[kind](data))
