@@ -434,3 +434,27 @@ contacts:
     with pytest.raises(ArrangementError, match="com_box") as e:
         parse_arrangement(text, "t.yaml")
     assert needle in str(e.value) and "object '" in str(e.value)
+
+
+def test_a_frictionless_com_box_with_height_forbids_accelerating_along_the_tray():
+    """Robust mode's corners are frictionless: a level tray accelerating at a along x balances the
+    plain box with the tilting angular acceleration α_y = −a / h_c (its CoM's tangential
+    gravito-inertial acceleration then vanishes), but no α_y balances corners 4 cm apart in
+    height; with no height to the box the corners stay balanceable. Only the tall box is flagged."""
+    from upright_cli.balancing import com_box_warnings, unmovable_com_boxes
+
+    plain, tall, flat = tall_box(mu=1.0), _boxed([0.01, 0.01, 0.02]), _boxed([0.01, 0.01, 0.0])
+    a, h_c = 0.5, 0.1
+
+    def ok(arr, alpha_y):
+        state = KinematicState(np.eye(3)[None], np.zeros((1, 3)), np.array([[0.0, alpha_y, 0.0]]),
+                               np.array([[a, 0.0, 0.0]]))
+        return balancing_constraints(arr, "robust").static_forces(state) is not None
+
+    assert ok(plain, -a / h_c) and not ok(plain, 0.0)
+    assert not any(ok(tall, al) for al in np.linspace(-2 * a / h_c, 0.0, 41))
+    assert ok(flat, -a / h_c)
+    assert unmovable_com_boxes(tall, balancing_constraints(tall, "robust")) == ["box"]
+    assert unmovable_com_boxes(tall, balancing_constraints(tall, "full")) == []
+    assert unmovable_com_boxes(flat, balancing_constraints(flat, "robust")) == []
+    assert len(com_box_warnings(tall, balancing_constraints(tall, "robust"))) == 1

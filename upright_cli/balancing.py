@@ -348,6 +348,30 @@ def com_corners(arr: Arrangement) -> Arrangement:
     return dataclasses.replace(arr, bodies=tuple(bodies), contacts=tuple(contacts))
 
 
+def unmovable_com_boxes(arr: Arrangement, bc: BalancingConstraints) -> list[str]:
+    """The objects of ``arr`` whose CoM box, as ``bc`` balances it, forbids moving the tray along
+    itself (docs/design.md §CoM-robust balancing): a box with height (hz > 0) whose corner copies
+    are frictionless (robust mode where the minimum friction is 0). Frictionless, each corner c
+    needs its tangential gravito-inertial acceleration a_t + [α × c + ω × (ω × c)]_t to vanish;
+    two corners a height d apart along the normal n differ in it by d (α × n) + O(ω²), so α must
+    stay along n: the tray can never start tilting, and a level tray at rest then never
+    accelerates in its plane. Every horizontal motion violates these rows."""
+    if not bc.has_forces:
+        return []
+    contacts = bc.arrangement.contacts
+    frictionless = {n for ci in set(bc.layout.contact[bc.layout.mu == 0].tolist()) for n in contacts[ci].pair}
+    return [b.name for b in arr.bodies if b.com_box is not None and b.com_box[2] > 0
+            and any(n.startswith(b.name + "@") for n in frictionless)]
+
+
+def com_box_warnings(arr: Arrangement, bc: BalancingConstraints) -> list[str]:
+    """One warning per object of :func:`unmovable_com_boxes`, saying what to do instead."""
+    return [f"object '{n}': in {bc.mode} mode its CoM box's corners are frictionless and at different heights, "
+            "which no motion along the tray can balance (the tray may never start tilting): expect the balancing "
+            "rows violated and the goal missed; use full mode, whose corners have the planning mu "
+            "(docs/design.md §CoM-robust balancing)" for n in unmovable_com_boxes(arr, bc)]
+
+
 def balancing_constraints(arr: Arrangement, mode: str, mu_min=None) -> BalancingConstraints:
     """Build the constraints of ``arr`` in ``mode`` (one of :data:`MODES`).
 
@@ -376,7 +400,7 @@ def balancing_constraints(arr: Arrangement, mode: str, mu_min=None) -> Balancing
 __all__ = [
     "KinematicState", "KinematicJacobians", "BalancingConstraints", "NoBalancing", "UpwardTray", "AlignedTray",
     "ContactForces", "FAMILIES",
-    "balancing_constraints", "residual_scale",
+    "balancing_constraints", "com_box_warnings", "residual_scale", "unmovable_com_boxes",
     "split_equalities",
 ]
 

@@ -261,13 +261,14 @@ def inspect(file, as_json):
     or contact-force variables and why).
     """
     from .arrangement import load_arrangement
-    from .balancing import formulation_of
+    from .balancing import balancing_constraints, com_box_warnings, formulation_of
     from .friction import level_balance
 
     arr = load_arrangement(file)
-    for w in arr.warnings:
-        _echo(f"warning: {w}", err=True)
     level = level_balance(arr)
+    boxed = level.balanceable and any(b.com_box is not None for b in arr.bodies)
+    for w in arr.warnings + (com_box_warnings(arr, balancing_constraints(arr, "robust")) if boxed else []):
+        _echo(f"warning: {w}", err=True)
     objects = [
         {"name": b.name, "shape": b.shape, "mass": b.mass, "parent": b.parent, "fixture": b.fixture,
          "com": b.com_e.tolist(), "inertia": b.inertia_e.tolist(),

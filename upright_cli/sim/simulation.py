@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..arrangement import load_arrangement, resolve_arrangement
+from ..balancing import com_box_warnings
 from ..disturbances import draw_body_errors
 from ..errors import UprightError
 from ..files import check_output_dir
@@ -90,6 +91,7 @@ class Simulation:
         self.disturbances = opt.disturbances()
         mu, self.warnings = simulated_friction(arr, opt.mu_scale, opt.mu_noise, self.rng)
         self.warnings += input_warnings(robot.description, arr)
+        self.warnings += com_box_warnings(arr, self.mpc.bc)
         if self.task is not None:
             self.warnings += self.task.warnings
         level = level_balance(arr)
