@@ -267,7 +267,7 @@ def inspect(file, as_json):
     arr = load_arrangement(file)
     level = level_balance(arr)
     boxed = level.balanceable and any(b.com_box is not None for b in arr.bodies)
-    for w in arr.warnings + (com_box_warnings(arr, balancing_constraints(arr, "robust")) if boxed else []):
+    for w in [*arr.warnings, *(com_box_warnings(arr, balancing_constraints(arr, "robust")) if boxed else [])]:
         _echo(f"warning: {w}", err=True)
     objects = [
         {"name": b.name, "shape": b.shape, "mass": b.mass, "parent": b.parent, "fixture": b.fixture,
