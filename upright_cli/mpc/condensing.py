@@ -177,15 +177,12 @@ class Condenser:
         for k in range(1, N + 1):
             Gk[k, :, :k] = g[k - 1 :: -1].T
         self.Gk, self._g = Gk, g
-        # Phi ((N+1) 3, (N+1) 3): block (k, j) is A3^(k-j) for j ≤ k (j = 0: the initial state)
-        Phi = np.zeros((N + 1, 3, N + 1, 3))
         powers = [np.eye(3)]
         for _ in range(N):
             powers.append(A3 @ powers[-1])
-        for k in range(N + 1):
-            for j in range(k + 1):
-                Phi[k, :, j] = powers[k - j]
-        self._Phi = Phi.reshape((N + 1) * 3, (N + 1) * 3)
+        # the model's rollout, ((N+1) 3, 3 + N) @ [x_0 (3, nq); U (N, nq)] = X ((N+1) 3, nq):
+        # the powers A3^k beside the fold
+        self._rollout = np.concatenate([np.reshape(powers, (-1, 3)), Gk.reshape(-1, N)], axis=1)
         self._GkT = np.ascontiguousarray(Gk.transpose(0, 2, 1)[:, None])  # (N+1, 1, N, 3)
         self._W, self._H_index = _hessian_maps(powers, g, nq)
         # constant pieces: the Hessian on w without the states, the rows' w columns
@@ -246,13 +243,14 @@ class Condenser:
         M = _dense(pattern, vals)
         return M[:, self.free] if M.shape[0] else np.zeros((0, self.nw))
 
-    def offset(self, b0: np.ndarray, b_dyn: np.ndarray) -> np.ndarray:
-        """d_k (N+1, nx): the states the initial-state rows b0 (nx,) and dynamics rows b_dyn
-        (N, nx) give with w = 0: ``d_k = A^k b0 + Σ_{j<k} A^{k-1-j} b_j``, one product with the
-        constant powers of A3 (the dynamics act alike on every joint)."""
+    def offset(self, x_hat: np.ndarray, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """d_k (N+1, nx): the states the initial-state rows ``b_0 = x̂ − X_0`` and the dynamics
+        rows ``b_j = A X_{j-1} + B U_{j-1} − X_j`` give with w = 0, ``d_k = A^k b_0 + Σ_{1≤j≤k}
+        A^{k-j} b_j``. The sum telescopes to ``A^k x̂ + Σ_{j<k} A^{k-1-j} B U_j − X_k``: the
+        model's rollout from x̂ (3 nq,) under the jerks U (N, nq) less the states X (N+1, 3 nq),
+        one product with a constant matrix (the dynamics act alike on every joint)."""
         N, nq = self.L.N, self.nq
-        b = np.concatenate([b0[None], b_dyn]).reshape((N + 1) * 3, nq)
-        return (self._Phi @ b).reshape(N + 1, self.nx)
+        return (self._rollout @ np.concatenate([x_hat.reshape(3, nq), U])).reshape(N + 1, self.nx) - X
 
     def assemble(self, p, x_hat) -> tuple[CondensedQP, float]:
         """The condensed QP at a linearisation point, and the constant its objective omits
@@ -260,7 +258,7 @@ class Condenser:
         as :meth:`~.problem.Transcription.assemble`."""
         tr, L, nq = self.tr, self.L, self.nq
         c, F = tr.objective.factored(p)  # each node's state Hessian: diag(D) + F_kᵀ F_k
-        d = self.offset(x_hat - p.X[0], -tr.dynamics_defect(p.X, p.U))
+        d = self.offset(x_hat, p.X, p.U)
         # objective: f = c_w + Γᵀ (Px d + c_x), const = ½ dᵀ Px d + c_xᵀ d
         cx = c[L.ix]
         Fd = (F @ d[..., None])[..., 0]
@@ -368,7 +366,8 @@ class CondensedStep:
     const: float
     free: np.ndarray
     rows: int  # the rows of C that are constraint rows (the rest bound entries of z)
-    known: tuple[np.ndarray, np.ndarray] | None = None  # (w, C w) the solver already computed
+    # (w, C w, tol): a solution the solver already checked against every row to tol (1 + |bound|)
+    known: tuple[np.ndarray, np.ndarray, float] | None = None
 
     def objective(self, z: np.ndarray) -> float:
         w = z[self.free]
@@ -384,6 +383,8 @@ class CondensedStep:
         w = z[self.free]
         m = self.rows
         known = self.known is not None and np.array_equal(self.known[0], w)
+        if known and self.known[2] <= rtol:  # met to tol (1 + |bound|): within rtol (1 + |bound| + max|w|) too
+            return ""
         Cw = (self.known[1] if known else self.q.C.dot(w))[:m]
         wmax = float(np.abs(w).max(initial=0.0))
         lo, hi = self.q.lo[:m], self.q.hi[:m]

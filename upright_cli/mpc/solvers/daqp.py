@@ -223,7 +223,7 @@ class DaqpBackend(Backend):
             return Step(problem, rejected(bad), t1 - t0, 0.0)
         r = self.active_set.solve(cq)
         if r.w is not None:
-            problem = dataclasses.replace(problem, known=(r.w, r.Cw))
+            problem = dataclasses.replace(problem, known=(r.w, r.Cw, self.active_set.tolerance))
             sol = QPSolution(cd.expand(r.w, cq.d), "solved", r.iterations, r.solve_time, r.resolves)
             return Step(problem, sol, t1 - t0, time.perf_counter() - t1)
         qp = self.problem.assemble(p, x_hat)
