@@ -30,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.linalg import blas, lapack
@@ -66,14 +67,16 @@ class ActiveSetSolver:
         self._daqp = daqp
         self.tolerance, self.max_resolves, self.iter_limit, self.near = tolerance, max_resolves, iter_limit, near
         self.cold_resolves = cold_resolves
-        self._active: np.ndarray | None = None  # rows active in the last solution (bool, m)
+        # daqp's sense of every row in the last solution (int32, m): 5 an equality, 1 active at
+        # its upper bound, 3 at its lower, 0 inactive — how a warm start hands each row back
+        self._sense: np.ndarray | None = None
         self._close: np.ndarray | None = None  # rows inactive in it but within `near` of a bound (bool, m)
-        self._lower: np.ndarray | None = None  # ... at their lower bound
         self._factors: dict = {}  # Cholesky factors of H's blocks, by the block's id (constant ones recur)
+        self._simple = None  # (key, rows): :meth:`_simple_bounds` of the last structure
 
     def reset(self) -> None:
         """Forget the active set (the next solve starts cold)."""
-        self._active = None
+        self._sense = None
 
     def solve(self, q: CondensedQP) -> ActiveSetResult:
         t0 = time.perf_counter()
@@ -84,62 +87,85 @@ class ActiveSetSolver:
             return ActiveSetResult(None, "daqp: Hessian not positive definite", 0, 0, 0, time.perf_counter() - t0)
         self._factors = R.factors
         u = R.solve_t(q.f)
-        work = q.eq | (np.minimum(-q.lo, q.hi) <= 0.0)  # equalities, rows active or broken at w = 0
-        warm = self._active is not None and len(self._active) == m
+        srows, svars, perm, simple = self._simple_bounds(q, R)
+        cold = np.where(q.eq, 5, 0).astype(np.int32)  # the senses without an active set: equalities alone
+        work = q.eq | (np.minimum(-q.lo, q.hi) <= 0.0) | simple  # equalities, rows active or broken at w = 0
+        warm = self._sense is not None and len(self._sense) == m
         limit = self.max_resolves if warm else self.cold_resolves
-        active, lower = (self._active, self._lower) if warm else (np.zeros(m, bool), np.zeros(m, bool))
+        sense = self._sense if warm else cold
         if warm:
-            work |= self._close
-        work = _with_partners(work | active, q.partner)
+            work |= self._close | (sense != 0)
+        work = _with_partners(work, q.partner)
         tol_lo = self.tolerance * (1.0 + np.abs(q.lo))  # infinite for an open side, which then cannot break
         tol_hi = self.tolerance * (1.0 + np.abs(q.hi))
+        # the simple bounds lo ≤ w_j ≤ hi as bounds of v_j = R_jj w_j + u_j (R_jj > 0), first in daqp's order
+        scale, up = R.diagonal[svars], u[perm]
+        s_lo, s_hi = q.lo[srows] * scale + u[svars], q.hi[srows] * scale + u[svars]
         iterations, resolves = 0, 0
-        rows, M = np.zeros(0, int), np.zeros((0, n))
+        rows = np.flatnonzero(work & ~simple)  # the rows daqp takes whole
+        M = R.right_inverse(q.C.take(rows))[:, perm]  # C R⁻¹ of the working rows, columns in daqp's order
+        handed = np.concatenate([srows, rows])
         while True:
-            # C R⁻¹ of the working rows: a re-solve adds rows, so only theirs are computed
-            more = np.flatnonzero(work & ~_mask(rows, m))
-            if len(more):
-                rows, M = np.concatenate([rows, more]), np.vstack([M, R.right_inverse(q.C.take(more))])
-            shift = M @ u
-            sense = np.where(q.eq[rows], 5, 0).astype(np.int32)
-            if warm:  # warm start: the active rows at the same bound (daqp: 1 active, 2 lower)
-                act = active[rows] & ~q.eq[rows]
-                sense[act] = np.where(lower[rows][act], 3, 1)
-            v, _, flag, info = self._daqp.solve(None, None, M, q.hi[rows] + shift, q.lo[rows] + shift, sense,
-                                                iter_limit=self.iter_limit, primal_tol=self.tolerance)
+            shift = M @ up
+            v, _, flag, info = self._daqp.solve(None, None, M, np.concatenate([s_hi, q.hi[rows] + shift]),
+                                                np.concatenate([s_lo, q.lo[rows] + shift]),
+                                                (sense if warm else cold)[handed], iter_limit=self.iter_limit,
+                                                primal_tol=self.tolerance)
             iterations += int(info["iterations"])
-            w = R.solve(v - u) if flag == 1 else None
+            w = None
+            if flag == 1:
+                v_w = np.empty(n)
+                v_w[perm] = v
+                w = R.solve(v_w - u)
             if w is None or not np.all(np.isfinite(w)):
                 if warm:  # a warm active set daqp could not use (degenerate rows): once more, cold
                     warm = False
                     continue
-                self._active = None
+                self._sense = None
                 why = f"exit flag {flag}" if flag != 1 else "solution not finite"
-                return ActiveSetResult(None, f"daqp: {why}", iterations, resolves, len(rows), time.perf_counter() - t0)
+                return ActiveSetResult(None, f"daqp: {why}", iterations, resolves, len(handed), time.perf_counter() - t0)
             lam = info["lam"]
-            active, lower = np.zeros(m, bool), np.zeros(m, bool)
-            active[rows[lam != 0]] = True
-            lower[rows[lam < 0]] = True
+            sense = cold.copy()  # the rows active at this solution, at the bound of their multiplier's sign
+            sense[handed] = np.maximum(cold[handed], np.where(lam < 0, 3, np.where(lam > 0, 1, 0)))
             warm = True
             Cw = q.C.dot(w)
             violated = ~(((q.lo - Cw) <= tol_lo) & ((Cw - q.hi) <= tol_hi))  # NaN counts as violated
             if not violated.any():
-                self._active, self._lower = active, lower
-                self._close = ~active & ((Cw - q.lo <= self.near) | (q.hi - Cw <= self.near))
-                return ActiveSetResult(w, "solved", iterations, resolves, len(rows), time.perf_counter() - t0, Cw)
+                self._sense = sense
+                self._close = (sense == 0) & ((Cw - q.lo <= self.near) | (q.hi - Cw <= self.near))
+                return ActiveSetResult(w, "solved", iterations, resolves, len(handed), time.perf_counter() - t0, Cw)
             if resolves >= limit:
-                self._active = None
+                self._sense = None
                 return ActiveSetResult(None, f"daqp: rows still violated after {resolves} re-solves", iterations,
-                                       resolves, len(rows), time.perf_counter() - t0)
-            work = _with_partners(work | violated, q.partner)
+                                       resolves, len(handed), time.perf_counter() - t0)
+            # C R⁻¹ of the rows a re-solve adds: only theirs are computed
+            more = np.flatnonzero(_with_partners(work | violated, q.partner) & ~work)
+            work[more] = True
+            rows = np.concatenate([rows, more])
+            M = np.vstack([M, R.right_inverse(q.C.take(more))[:, perm]])
+            handed = np.concatenate([srows, rows])
             resolves += 1
 
-
-def _mask(rows: np.ndarray, m: int) -> np.ndarray:
-    """The rows (indices) as a boolean mask of m."""
-    out = np.zeros(m, bool)
-    out[rows] = True
-    return out
+    def _simple_bounds(self, q: CondensedQP, R: "_BlockCholesky"):
+        """The rows of C that bound one entry of w in a diagonal block of H (the slacks', with
+        the forces' and slacks' block diag(rho_2, ...)): since v_j = R_jj w_j + u_j there, they are
+        bounds of v_j alone, which daqp takes as simple bounds — on its first variables, without
+        a dense row or the triangular solve of one (the slacks at zero: most of an active set).
+        (rows (k,), their entries of w (k,), the order of v with those first (n,), the rows as a
+        mask (m,)), made once per structure of C and H."""
+        C = q.C
+        key = (id(C.w_bounded), C.shape, R.diagonal_key)
+        if self._simple is None or self._simple[0] != key:
+            wb = C.w_bounded
+            inside = R.in_diagonal[wb]
+            srows = C.m_b + C.m_x + np.flatnonzero(inside)
+            svars = wb[inside]
+            rest = np.ones(C.shape[1], bool)
+            rest[svars] = False
+            mask = np.zeros(C.shape[0], bool)
+            mask[srows] = True
+            self._simple = (key, (srows, svars, np.r_[svars, np.flatnonzero(rest)], mask))
+        return self._simple[1]
 
 
 def _with_partners(work: np.ndarray, partner: np.ndarray | None) -> np.ndarray:
@@ -162,20 +188,34 @@ class _BlockCholesky:
         known = known or {}
         self.cuts, self.R, self.factors = [], [], {}
         start = 0
+        flags = []
         for B in blocks:
             n = len(B)
             self.cuts.append((start, start + n))
             start += n
             hit = known.get(id(B))
             if hit is not None and hit[0] is B:
-                R = hit[1]
+                R, diagonal = hit[1], hit[2]
             else:
                 # B is symmetric: its transpose is the Fortran-ordered array LAPACK takes, uncopied
                 R, info = lapack.dpotrf(B.T, lower=0, clean=1)
                 if info != 0:
                     raise np.linalg.LinAlgError("not positive definite")
+                diagonal = np.count_nonzero(B) == np.count_nonzero(np.diagonal(B))
             self.R.append(R)
-            self.factors[id(B)] = (B, R)
+            self.factors[id(B)] = (B, R, diagonal)
+            flags.append(diagonal)
+        self.diagonal_key = tuple(flags)  # which blocks are diagonal
+
+    @cached_property
+    def in_diagonal(self) -> np.ndarray:
+        """Whether each entry of w (n,) lies in a diagonal block of H."""
+        return np.concatenate([np.full(b - a, d) for d, (a, b) in zip(self.diagonal_key, self.cuts)])
+
+    @cached_property
+    def diagonal(self) -> np.ndarray:
+        """R's diagonal (n,)."""
+        return np.concatenate([np.diagonal(R) for R in self.R])
 
     def solve_t(self, f: np.ndarray) -> np.ndarray:
         """R⁻ᵀ f (n,)."""
@@ -188,6 +228,8 @@ class _BlockCholesky:
     def right_inverse(self, C: np.ndarray) -> np.ndarray:
         """C R⁻¹ (r, n): Rᵀ Y = Cᵀ solved for Y = (C R⁻¹)ᵀ, on Fortran-ordered views."""
         out = np.empty_like(C)
+        if not len(C):
+            return out
         for R, (a, b) in zip(self.R, self.cuts):
             out[:, a:b] = blas.dtrsm(1.0, R, np.asfortranarray(C[:, a:b].T), side=0, lower=0, trans_a=1, overwrite_b=1).T
         return out
