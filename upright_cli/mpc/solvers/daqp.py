@@ -201,7 +201,8 @@ class _BlockCholesky:
                 R, info = lapack.dpotrf(B.T, lower=0, clean=1)
                 if info != 0:
                     raise np.linalg.LinAlgError("not positive definite")
-                diagonal = np.count_nonzero(B) == np.count_nonzero(np.diagonal(B))
+                # the first row decides at once for the jerks' dense block, factored at every update
+                diagonal = not B[0, 1:].any() and np.count_nonzero(B) == np.count_nonzero(np.diagonal(B))
             self.R.append(R)
             self.factors[id(B)] = (B, R, diagonal)
             flags.append(diagonal)
