@@ -42,7 +42,8 @@ class CondensedRows:
     order:
 
     - the block rows (m_b): ``K_b w + J_i · dX_{node_i}``, K_b (m_b, nw) their constant part (the
-      forces' and slacks' columns, dense and CSR), J (m_b, nx) each row's state Jacobian at its
+      forces' and slacks' columns: zero on the jerks' first N nq, so ``K_b w`` is a product
+      with ``K_w = K_b[:, N nq:]`` alone), J (m_b, nx) each row's state Jacobian at its
       node (zero for a row without state; a row on the q of ``x = [q, v, a]`` alone has zeros
       on v, a), node (m_b,);
     - the state bounds of nodes 1…N, every component: ``dX_k``;
@@ -52,9 +53,9 @@ class CondensedRows:
     ``Gk[k, :, j] = g_{k-1-j}`` (zero for j ≥ k). So a product with every row costs m_b nx + m,
     not m nw, and only the rows a solver asks for are ever made dense (:meth:`take`)."""
 
-    def __init__(self, K_b: np.ndarray, K_b_csr, J: np.ndarray, node: np.ndarray, Gk: np.ndarray,
+    def __init__(self, K_b: np.ndarray, K_w: np.ndarray, J: np.ndarray, node: np.ndarray, Gk: np.ndarray,
                  w_bounded: np.ndarray):
-        self.K_b, self.K_b_csr, self.J, self.node, self.Gk, self.w_bounded = K_b, K_b_csr, J, node, Gk, w_bounded
+        self.K_b, self.K_w, self.J, self.node, self.Gk, self.w_bounded = K_b, K_w, J, node, Gk, w_bounded
         self.nq = J.shape[1] // 3
         self.N = Gk.shape[2]
         self.nu = self.N * self.nq
@@ -97,7 +98,7 @@ class CondensedRows:
     def dot(self, w: np.ndarray, dX: np.ndarray | None = None) -> np.ndarray:
         """C w (m,), from dX = :meth:`states` (w) if already at hand."""
         dX = self.states(w) if dX is None else dX
-        blocks = self.K_b_csr @ w + np.einsum("rc,rc->r", self.J, dX[self.node])
+        blocks = self.K_w @ w[self.nu :] + np.einsum("rc,rc->r", self.J, dX[self.node])
         return np.concatenate([blocks, dX[1:].ravel(), w[self.w_bounded]])
 
 
@@ -214,7 +215,7 @@ class Condenser:
             raise NotImplementedError("condensing: a constraint block with jerk columns")
         if not np.all(np.isfinite(self._K)):
             raise NotImplementedError("condensing: a constant constraint coefficient is not finite")
-        self._K_csr = sparse.csr_matrix(self._K)
+        self._K_w = np.ascontiguousarray(self._K[:, self.nu :])
         m_b = self.m_eq + self.m_in
         m = m_b + N * self.nx + len(self.w_bounded)
         self._eq_mask = np.zeros(m, bool)
@@ -259,13 +260,13 @@ class Condenser:
         tr, L, nq = self.tr, self.L, self.nq
         c, F = tr.objective.factored(p)  # each node's state Hessian: diag(D) + F_kᵀ F_k
         d = self.offset(x_hat, p.X, p.U)
-        # objective: f = c_w + Γᵀ (Px d + c_x), const = ½ dᵀ Px d + c_xᵀ d
+        # objective: f = c_w + Γᵀ v, v = Px d + c_x; const = ½ dᵀ Px d + c_xᵀ d = ½ dᵀ (v + c_x)
         cx = c[L.ix]
         Fd = (F @ d[..., None])[..., 0]
         v = self._D * d + (Fd[:, None, :] @ F)[:, 0] + cx
         f = c[self.free]
         f[self.ucols] += (self.Gk.reshape(-1, L.N).T @ v.reshape(-1, nq)).ravel()  # Σ_k Γ_kᵀ v_k
-        const = float(0.5 * (np.sum(self._D * d * d) + np.sum(Fd * Fd)) + np.sum(cx * d))
+        const = 0.5 * float(np.vdot(d, v + cx))
         H_blocks = self.hessian(F)
         # rows: each block row's state Jacobian at its node, and its constant side
         J_all = np.zeros((self.m_eq + self.m_in, self.nx))
@@ -296,7 +297,7 @@ class Condenser:
                              ub[L.is_].ravel()])
         z_d = np.zeros(L.nz)
         z_d[L.ix] = d
-        C = CondensedRows(self._K, self._K_csr, J_all, self._node, self.Gk, self.w_bounded)
+        C = CondensedRows(self._K, self._K_w, J_all, self._node, self.Gk, self.w_bounded)
         return CondensedQP(H_blocks, f, C, lo, hi, self._eq_mask, z_d, self.partner, lb, ub), const
 
     def expand(self, w: np.ndarray, d: np.ndarray) -> np.ndarray:

@@ -27,7 +27,6 @@ its fallback).
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass
 from functools import cached_property
@@ -87,7 +86,7 @@ class ActiveSetSolver:
             return ActiveSetResult(None, "daqp: Hessian not positive definite", 0, 0, 0, time.perf_counter() - t0)
         self._factors = R.factors
         u = R.solve_t(q.f)
-        srows, svars, perm, simple = self._simple_bounds(q, R)
+        srows, svars, perm, simple, scale = self._simple_bounds(q, R)
         cold = np.where(q.eq, 5, 0).astype(np.int32)  # the senses without an active set: equalities alone
         work = q.eq | (np.minimum(-q.lo, q.hi) <= 0.0) | simple  # equalities, rows active or broken at w = 0
         warm = self._sense is not None and len(self._sense) == m
@@ -99,7 +98,7 @@ class ActiveSetSolver:
         tol_lo = self.tolerance * (1.0 + np.abs(q.lo))  # infinite for an open side, which then cannot break
         tol_hi = self.tolerance * (1.0 + np.abs(q.hi))
         # the simple bounds lo ≤ w_j ≤ hi as bounds of v_j = R_jj w_j + u_j (R_jj > 0), first in daqp's order
-        scale, up = R.diagonal[svars], u[perm]
+        up = u[perm]
         s_lo, s_hi = q.lo[srows] * scale + u[svars], q.hi[srows] * scale + u[svars]
         iterations, resolves = 0, 0
         rows = np.flatnonzero(work & ~simple)  # the rows daqp takes whole
@@ -152,10 +151,13 @@ class ActiveSetSolver:
         bounds of v_j alone, which daqp takes as simple bounds — on its first variables, without
         a dense row or the triangular solve of one (the slacks at zero: most of an active set).
         (rows (k,), their entries of w (k,), the order of v with those first (n,), the rows as a
-        mask (m,)), made once per structure of C and H."""
+        mask (m,), those entries' R_jj (k,)), made once per structure of C and factor of the
+        diagonal blocks (the key holds the factors: no other array can take their ids)."""
         C = q.C
-        key = (id(C.w_bounded), C.shape, R.diagonal_key)
-        if self._simple is None or self._simple[0] != key:
+        key = (C.w_bounded, C.shape, R.diagonal_factors)
+        old = self._simple[0] if self._simple is not None else None
+        if old is None or old[0] is not key[0] or old[1] != key[1] or len(old[2]) != len(key[2]) or \
+                any(a is not b for a, b in zip(old[2], key[2])):
             wb = C.w_bounded
             inside = R.in_diagonal[wb]
             srows = C.m_b + C.m_x + np.flatnonzero(inside)
@@ -164,7 +166,8 @@ class ActiveSetSolver:
             rest[svars] = False
             mask = np.zeros(C.shape[0], bool)
             mask[srows] = True
-            self._simple = (key, (srows, svars, np.r_[svars, np.flatnonzero(rest)], mask))
+            scale = np.concatenate([np.diagonal(R) for R in R.R])[svars]
+            self._simple = (key, (srows, svars, np.r_[svars, np.flatnonzero(rest)], mask, scale))
         return self._simple[1]
 
 
@@ -207,16 +210,12 @@ class _BlockCholesky:
             self.factors[id(B)] = (B, R, diagonal)
             flags.append(diagonal)
         self.diagonal_key = tuple(flags)  # which blocks are diagonal
+        self.diagonal_factors = tuple(R for R, d in zip(self.R, flags) if d)
 
     @cached_property
     def in_diagonal(self) -> np.ndarray:
         """Whether each entry of w (n,) lies in a diagonal block of H."""
         return np.concatenate([np.full(b - a, d) for d, (a, b) in zip(self.diagonal_key, self.cuts)])
-
-    @cached_property
-    def diagonal(self) -> np.ndarray:
-        """R's diagonal (n,)."""
-        return np.concatenate([np.diagonal(R) for R in self.R])
 
     def solve_t(self, f: np.ndarray) -> np.ndarray:
         """R⁻ᵀ f (n,)."""
@@ -266,7 +265,7 @@ class DaqpBackend(Backend):
             return Step(problem, rejected(bad), t1 - t0, 0.0)
         r = self.active_set.solve(cq)
         if r.w is not None:
-            problem = dataclasses.replace(problem, known=(r.w, r.Cw, self.active_set.tolerance))
+            problem = CondensedStep(cq, const, cd.free, problem.rows, (r.w, r.Cw, self.active_set.tolerance))
             sol = QPSolution(cd.expand(r.w, cq.d), "solved", r.iterations, r.solve_time, r.resolves)
             return Step(problem, sol, t1 - t0, time.perf_counter() - t1)
         qp = self.problem.assemble(p, x_hat)
