@@ -26,7 +26,7 @@ from .errors import UprightError
 from .robot_file import (BASE_LINK, EE_LINK, WORLD_LINK, CollisionSphere, RobotDescription,  # noqa: F401 (re-exported)
                          load_robot_file)
 from .urdf import urdf_path
-from .vocabulary import skew
+from .vocabulary import skew, skew_times
 
 #: Largest tilt of the tray at home [deg]: the objects are placed on a level tray.
 MAX_HOME_TILT_DEG = 1.0
@@ -224,8 +224,8 @@ class RobotModel:
         vel = (J @ v[..., None])[..., 0]
         acc = (J @ a[..., None] + 0.5 * (da_dv @ v[..., None]))[..., 0]
         v_lin, omega = vel[:, :3], vel[:, 3:]
-        a_e = acc[:, :3] + _cross(omega, v_lin)
         W, V = skew(omega), skew(v_lin)
+        a_e = acc[:, :3] + (W @ v_lin[..., None])[..., 0]  # omega × v_lin
         Jl, Ja = J[:, :3], J[:, 3:]
         d = EEDerivatives(
             dr_dq=C @ Jl,
@@ -250,8 +250,8 @@ class RobotModel:
         p = np.einsum("nsij,sj->nsi", R, self._sphere_local) + t
         if Jw is None:
             return p, None
-        Jl, Ja = Jw[:, None, :3], Jw[:, None, 3:]
-        return p, (Jl - skew(p) @ Ja) * self._sphere_mask[None, :, None, :]
+        Jl, Ja = Jw[:, None, :3], Jw[:, 3:]
+        return p, (Jl - skew_times(p, Ja)) * self._sphere_mask[None, :, None, :]
 
 
     def sphere_positions(self, q, jacobians: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
