@@ -26,7 +26,7 @@ from .errors import UprightError
 from .robot_file import (BASE_LINK, EE_LINK, WORLD_LINK, CollisionSphere, RobotDescription,  # noqa: F401 (re-exported)
                          load_robot_file)
 from .urdf import urdf_path
-from .vocabulary import skew, skew_times
+from .vocabulary import skew
 
 #: Largest tilt of the tray at home [deg]: the objects are placed on a level tray.
 MAX_HOME_TILT_DEG = 1.0
@@ -250,8 +250,8 @@ class RobotModel:
         p = np.einsum("nsij,sj->nsi", R, self._sphere_local) + t
         if Jw is None:
             return p, None
-        Jl, Ja = Jw[:, None, :3], Jw[:, 3:]
-        return p, (Jl - skew_times(p, Ja)) * self._sphere_mask[None, :, None, :]
+        Jl, Ja = Jw[:, None, :3], Jw[:, None, 3:]
+        return p, (Jl - skew(p) @ Ja) * self._sphere_mask[None, :, None, :]
 
 
     def sphere_positions(self, q, jacobians: bool = True) -> tuple[np.ndarray, np.ndarray | None]:

@@ -43,16 +43,6 @@ def skew(v: np.ndarray) -> np.ndarray:
     return (v.reshape(-1, 3) @ _SKEW).reshape(v.shape[:-1] + (3, 3))
 
 
-def skew_times(v: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """[v_s]× M of S vectors against one matrix per batch: v (N, S, 3), M (N, 3, c) ->
-    (N, S, 3, c). With ``[v]× = Σ_k v_k E_k`` (E_k the ±1 patterns of :data:`_SKEW`), the
-    products ``E_k M`` are made once per batch and weighted by v: two batched products of N
-    matrices where ``skew(v) @ M`` is N S."""
-    N, S, _ = v.shape
-    EM = _SKEW.reshape(9, 3) @ M  # (N, (k, i), c): E_k M, row i
-    return (v @ EM.reshape(N, 3, -1)).reshape(N, S, 3, M.shape[-1])
-
-
 class Strict(BaseModel):
     """Base of every schema parsed from a user's file: unknown keys are errors, the result is
     immutable, and non-finite numbers are bad input."""
