@@ -191,13 +191,13 @@ class MPC:
         """Warm start at time t: the plan sampled at t + k dt (jerk held; forces interpolated)."""
         N, dt = self.N, self.dt
         tau = t - plan.t0 + np.arange(N + 1) * dt
-        j = np.clip(np.floor(tau / dt + 1e-9).astype(int), 0, N)
+        j = np.minimum(np.maximum(np.floor(tau / dt + 1e-9).astype(int), 0), N)  # np.clip's checks cost more
         sigma = tau - j * dt
         Uext = np.vstack([plan.U, np.zeros((1, self.nq))])
         X = integrate(plan.X[j], Uext[j], sigma)
         U = Uext[j[:N]]
         jn = np.minimum(j + 1, N)
-        frac = np.clip(sigma / dt, 0, 1)[:, None]
+        frac = np.minimum(np.maximum(sigma / dt, 0), 1)[:, None]
         XI = plan.XI[j] + frac * (plan.XI[jn] - plan.XI[j])
         return self.problem.pack(X, U, XI, np.zeros((N + 1, self.problem.ns)))
 

@@ -164,9 +164,10 @@ class Transcription:
         slacks (n, 1 or rows) — None for an equality)."""
         for i, blk in enumerate(self.blocks):
             nodes, rows = self.placed[i]
-            J = blk.state_jacobian(p)[nodes] if blk.state else None
-            s = None if blk.kind == "equality" else self._slack_of(i, p.S)[nodes]
-            yield i, blk, nodes, rows, blk.value(p)[nodes], J, s
+            at = slice(blk.first_node, None)  # the nodes first_node…N: views, not copies
+            J = blk.state_jacobian(p)[at] if blk.state else None
+            s = None if blk.kind == "equality" else self._slack_of(i, p.S)[at]
+            yield i, blk, nodes, rows, blk.value(p)[at], J, s
 
     def step_bounds(self, p: Point) -> tuple[np.ndarray, np.ndarray]:
         """lb, ub (nz,) of the step: the robot's limits on the states of nodes 1…N and on the
