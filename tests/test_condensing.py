@@ -248,3 +248,31 @@ def test_both_rows_of_a_band_are_screened_together():
         r = mpc.update(0.01 * i, x)
         assert r.success and not r.fallback, r.status
         x = mpc.plan_.state(0.01 * (i + 1))
+
+
+def test_the_slacks_bounds_are_daqps_simple_bounds():
+    """The slacks' block of H is diagonal, so each bound ``s ≥ 0`` is a bound of one entry of
+    v = R w + u, scaled by R_jj = √H_jj: daqp takes those rows as simple bounds, never as dense
+    rows. The robust dice's slacks sit at zero, so they are most of its active set; solved so or
+    with every row dense, the step is the same, and so is the active set that warm-starts the next."""
+    from upright_cli.mpc.solvers.daqp import ActiveSetSolver, _BlockCholesky
+
+    mpc, x = _rolled("dice", "robust", solver="daqp", updates=2)
+    cd = mpc.condenser
+    cq, _ = cd.assemble(mpc.problem.point(mpc.shifted(mpc.plan_, 0.02), 0.02), x)
+    solver = ActiveSetSolver()
+    srows, svars, perm, simple, scale = solver._simple_bounds(cq, _BlockCholesky(cq.H_blocks))
+    slacks = np.flatnonzero(np.isin(cd.free, mpc.problem.layout.is_))
+    assert len(slacks) and np.array_equal(np.sort(svars), slacks)
+    np.testing.assert_array_equal(cq.C.take(np.sort(srows)), np.eye(cd.nw)[np.sort(svars)])
+    np.testing.assert_allclose(scale, np.sqrt(np.diag(cq.H)[svars]), rtol=1e-15)
+    assert np.array_equal(perm[: len(svars)], svars) and np.array_equal(np.sort(perm), np.arange(cd.nw))
+    assert simple.sum() == len(srows) and simple[srows].all()
+
+    dense = ActiveSetSolver()  # every row through C R⁻¹: no entry is taken as simple
+    nothing = np.zeros(0, int)
+    dense._simple_bounds = lambda q, R: (nothing, nothing, np.arange(q.C.shape[1]), np.zeros(q.C.shape[0], bool), np.zeros(0))
+    a, b = solver.solve(cq), dense.solve(cq)
+    assert a.status == b.status == "solved"
+    np.testing.assert_allclose(a.w, b.w, rtol=0, atol=1e-9 * (1 + np.abs(b.w).max()))
+    assert np.array_equal(solver._sense != 0, dense._sense != 0) and (solver._sense[srows] != 0).any()

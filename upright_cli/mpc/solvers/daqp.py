@@ -10,7 +10,12 @@ into a least-distance problem,
 which daqp solves with an identity Hessian (``H=None``): the triangular solves for M are
 BLAS's, and only for the rows handed to daqp. H is block diagonal (the jerks, then the forces
 and slacks: ``CondensedQP.H_blocks``), so R is too: each block is factored on its own, and the
-constant one once.
+constant one once. Where a block is diagonal (the forces' and slacks' weights), a row of C
+that bounds one of its entries, ``lo ≤ w_j ≤ hi``, is a bound of one entry of v,
+``lo R_jj + u_j ≤ v_j ≤ hi R_jj + u_j``: those rows (the slacks' ``s ≥ 0``) are daqp's simple
+bounds, on its first variables, with no dense row, no triangular solve and no LDL update of
+their own. They are always handed over (they cost next to nothing), and in the robust modes
+they are most of an active set: the slacks sit at zero.
 
 The rows handed to daqp are *screened*: the equalities, the rows active in the previous
 solution (warm-started at the same bound), the rows active or broken at the current iterate
