@@ -98,7 +98,7 @@ class CondensedRows:
     def dot(self, w: np.ndarray, dX: np.ndarray | None = None) -> np.ndarray:
         """C w (m,), from dX = :meth:`states` (w) if already at hand."""
         dX = self.states(w) if dX is None else dX
-        blocks = self.K_w @ w[self.nu :] + np.einsum("rc,rc->r", self.J, dX[self.node])
+        blocks = self.K_w @ w[self.nu :] + np.einsum("rc,rc->r", self.J, np.take(dX, self.node, axis=0))
         return np.concatenate([blocks, dX[1:].ravel(), w[self.w_bounded]])
 
 
@@ -287,7 +287,7 @@ class Condenser:
                 li[rows + blk.rows] = -(-g + s).ravel()
                 if Jr is not None:
                     J_all[r + blk.rows, : Jr.shape[1]] = -Jr
-        Jd = np.einsum("rc,rc->r", J_all, d[self._node])  # the block rows at the states d
+        Jd = np.einsum("rc,rc->r", J_all, np.take(d, self._node, axis=0))  # the block rows at the states d
         # bounds: states of nodes 1…N (C w = dX there), then jerks and slacks
         lb, ub = tr.step_bounds(p)
         d_x = d[1:].ravel()
@@ -329,7 +329,7 @@ class Condenser:
         Q = np.matmul(F1.transpose(0, 2, 1), F1).reshape(N, 3, nq, 3, nq)  # (k, c, p, d, q)
         R = self._W @ Q.transpose(0, 1, 3, 2, 4).reshape(N * 9, nq * nq)  # (l a, p q)
         T = self._g @ R.reshape(N, 3, nq * nq).transpose(1, 0, 2).reshape(3, N * nq * nq)  # (m, l p q)
-        H_uu = T.ravel()[self._H_index]
+        H_uu = np.take(T, self._H_index)  # (take: a third faster than indexing on this many)
         H_uu += self._H_uu
         return (H_uu,) + self._H_rest
 

@@ -77,6 +77,7 @@ class ActiveSetSolver:
         self._close: np.ndarray | None = None  # rows inactive in it but within `near` of a bound (bool, m)
         self._factors: dict = {}  # Cholesky factors of H's blocks, by the block's id (constant ones recur)
         self._simple = None  # (key, rows): :meth:`_simple_bounds` of the last structure
+        self._cold = None  # (eq, senses): the senses of a cold start for the equality mask eq
 
     def reset(self) -> None:
         """Forget the active set (the next solve starts cold)."""
@@ -92,7 +93,9 @@ class ActiveSetSolver:
         self._factors = R.factors
         u = R.solve_t(q.f)
         srows, svars, perm, simple, scale = self._simple_bounds(q, R)
-        cold = np.where(q.eq, 5, 0).astype(np.int32)  # the senses without an active set: equalities alone
+        if self._cold is None or self._cold[0] is not q.eq:  # the condenser's one mask, update after update
+            self._cold = (q.eq, np.where(q.eq, 5, 0).astype(np.int32))
+        cold = self._cold[1]  # the senses without an active set: equalities alone (never written)
         work = q.eq | (np.minimum(-q.lo, q.hi) <= 0.0) | simple  # equalities, rows active or broken at w = 0
         warm = self._sense is not None and len(self._sense) == m
         limit = self.max_resolves if warm else self.cold_resolves
