@@ -327,8 +327,8 @@ class Condenser:
         N, nq = self.L.N, self.nq
         F1 = F[1:]
         Q = np.matmul(F1.transpose(0, 2, 1), F1).reshape(N, 3, nq, 3, nq)  # (k, c, p, d, q)
-        R = self._W @ Q.transpose(0, 1, 3, 2, 4).reshape(N * 9, nq * nq)  # (l a, p q)
-        T = self._g @ R.reshape(N, 3, nq * nq).transpose(1, 0, 2).reshape(3, N * nq * nq)  # (m, l p q)
+        R = self._W @ Q.transpose(0, 1, 3, 2, 4).reshape(N * 9, nq * nq)  # (a l, p q)
+        T = self._g @ R.reshape(3, N * nq * nq)  # (m, l p q)
         H_uu = np.take(T, self._H_index)  # (take: a third faster than indexing on this many)
         H_uu += self._H_uu
         return (H_uu,) + self._H_rest
@@ -336,7 +336,8 @@ class Condenser:
 
 def _hessian_maps(powers: list, g: np.ndarray, nq: int) -> tuple[np.ndarray, np.ndarray]:
     """The constants of :meth:`Condenser.hessian` for N = len(g) intervals: W (3 N, 9 N), with
-    ``W[(l, a), (k-1, c, d)] = (A3^m)[c, a] g_m[d]``, m = k-1-l ≥ 0 (else 0), so that
+    ``W[(a, l), (k-1, c, d)] = (A3^m)[c, a] g_m[d]``, m = k-1-l ≥ 0 (else 0; a outermost, so the
+    R_l[a] come out in the order the product with the g_m takes), so that
     ``R_l[a] = Σ_{k,c,d} W Q_k[c, ·, d, ·]``; and the index (N nq, N nq) of each entry of the
     jerks' block in T (m = l-j, l, p, q) — the transposed entry below the diagonal, and on the
     diagonal blocks too, so that H is symmetric to the bit."""
@@ -349,7 +350,7 @@ def _hessian_maps(powers: list, g: np.ndarray, nq: int) -> tuple[np.ndarray, np.
     j, p, l, q = np.meshgrid(np.arange(N), np.arange(nq), np.arange(N), np.arange(nq), indexing="ij")
     upper = (j < l) | ((j == l) & (p <= q))
     index = np.where(upper, ((l - j) * N + l) * nq * nq + p * nq + q, ((j - l) * N + j) * nq * nq + q * nq + p)
-    return W.reshape(3 * N, 9 * N), index.reshape(N * nq, N * nq)
+    return W.transpose(1, 0, 2, 3, 4).reshape(3 * N, 9 * N), index.reshape(N * nq, N * nq)
 
 
 def _dense(pattern, values) -> np.ndarray:
