@@ -56,8 +56,8 @@ class QPSolution:
 def bound_violation(lb: np.ndarray, ub: np.ndarray, z: np.ndarray, rtol: float) -> float:
     """How far z (n,) is outside ``lb ≤ z ≤ ub`` beyond ``rtol (1 + |bound|)`` at worst (≤ 0:
     within; infinite bounds are open)."""
-    # an infinite bound's entry is −inf (or NaN for a bound of the wrong sign's infinity, as a NaN
-    # bound's is), which the NaN-skipping maximum passes over: no masks to build
+    # an open side's term is −inf, and NaN for a NaN bound or one infinite the wrong way (what the
+    # masks of finite bounds left out): the NaN-skipping maxima pass over both, so no mask is built
     with np.errstate(invalid="ignore"):
         over = np.fmax((lb - z) - rtol * (1 + np.abs(lb)), (z - ub) - rtol * (1 + np.abs(ub)))
     return float(np.fmax.reduce(over, initial=-1.0))
