@@ -224,8 +224,8 @@ class RobotModel:
         vel = (J @ v[..., None])[..., 0]
         acc = (J @ a[..., None] + 0.5 * (da_dv @ v[..., None]))[..., 0]
         v_lin, omega = vel[:, :3], vel[:, 3:]
-        a_e = acc[:, :3] + _cross(omega, v_lin)
         W, V = skew(omega), skew(v_lin)
+        a_e = acc[:, :3] + (W @ v_lin[..., None])[..., 0]  # omega × v_lin
         Jl, Ja = J[:, :3], J[:, 3:]
         d = EEDerivatives(
             dr_dq=C @ Jl,

@@ -42,7 +42,8 @@ class CondensedRows:
     order:
 
     - the block rows (m_b): ``K_b w + J_i · dX_{node_i}``, K_b (m_b, nw) their constant part (the
-      forces' and slacks' columns, dense and CSR), J (m_b, nx) each row's state Jacobian at its
+      forces' and slacks' columns: zero on the jerks' first N nq, so ``K_b w`` is a product
+      with ``K_w = K_b[:, N nq:]`` alone), J (m_b, nx) each row's state Jacobian at its
       node (zero for a row without state; a row on the q of ``x = [q, v, a]`` alone has zeros
       on v, a), node (m_b,);
     - the state bounds of nodes 1…N, every component: ``dX_k``;
@@ -52,9 +53,9 @@ class CondensedRows:
     ``Gk[k, :, j] = g_{k-1-j}`` (zero for j ≥ k). So a product with every row costs m_b nx + m,
     not m nw, and only the rows a solver asks for are ever made dense (:meth:`take`)."""
 
-    def __init__(self, K_b: np.ndarray, K_b_csr, J: np.ndarray, node: np.ndarray, Gk: np.ndarray,
+    def __init__(self, K_b: np.ndarray, K_w: np.ndarray, J: np.ndarray, node: np.ndarray, Gk: np.ndarray,
                  w_bounded: np.ndarray):
-        self.K_b, self.K_b_csr, self.J, self.node, self.Gk, self.w_bounded = K_b, K_b_csr, J, node, Gk, w_bounded
+        self.K_b, self.K_w, self.J, self.node, self.Gk, self.w_bounded = K_b, K_w, J, node, Gk, w_bounded
         self.nq = J.shape[1] // 3
         self.N = Gk.shape[2]
         self.nu = self.N * self.nq
@@ -97,7 +98,7 @@ class CondensedRows:
     def dot(self, w: np.ndarray, dX: np.ndarray | None = None) -> np.ndarray:
         """C w (m,), from dX = :meth:`states` (w) if already at hand."""
         dX = self.states(w) if dX is None else dX
-        blocks = self.K_b_csr @ w + np.einsum("rc,rc->r", self.J, dX[self.node])
+        blocks = self.K_w @ w[self.nu :] + np.einsum("rc,rc->r", self.J, np.take(dX, self.node, axis=0))
         return np.concatenate([blocks, dX[1:].ravel(), w[self.w_bounded]])
 
 
@@ -177,15 +178,12 @@ class Condenser:
         for k in range(1, N + 1):
             Gk[k, :, :k] = g[k - 1 :: -1].T
         self.Gk, self._g = Gk, g
-        # Phi ((N+1) 3, (N+1) 3): block (k, j) is A3^(k-j) for j ≤ k (j = 0: the initial state)
-        Phi = np.zeros((N + 1, 3, N + 1, 3))
         powers = [np.eye(3)]
         for _ in range(N):
             powers.append(A3 @ powers[-1])
-        for k in range(N + 1):
-            for j in range(k + 1):
-                Phi[k, :, j] = powers[k - j]
-        self._Phi = Phi.reshape((N + 1) * 3, (N + 1) * 3)
+        # the model's rollout, ((N+1) 3, 3 + N) @ [x_0 (3, nq); U (N, nq)] = X ((N+1) 3, nq):
+        # the powers A3^k beside the fold
+        self._rollout = np.concatenate([np.reshape(powers, (-1, 3)), Gk.reshape(-1, N)], axis=1)
         self._GkT = np.ascontiguousarray(Gk.transpose(0, 2, 1)[:, None])  # (N+1, 1, N, 3)
         self._W, self._H_index = _hessian_maps(powers, g, nq)
         # constant pieces: the Hessian on w without the states, the rows' w columns
@@ -217,7 +215,7 @@ class Condenser:
             raise NotImplementedError("condensing: a constraint block with jerk columns")
         if not np.all(np.isfinite(self._K)):
             raise NotImplementedError("condensing: a constant constraint coefficient is not finite")
-        self._K_csr = sparse.csr_matrix(self._K)
+        self._K_w = np.ascontiguousarray(self._K[:, self.nu :])
         m_b = self.m_eq + self.m_in
         m = m_b + N * self.nx + len(self.w_bounded)
         self._eq_mask = np.zeros(m, bool)
@@ -246,13 +244,14 @@ class Condenser:
         M = _dense(pattern, vals)
         return M[:, self.free] if M.shape[0] else np.zeros((0, self.nw))
 
-    def offset(self, b0: np.ndarray, b_dyn: np.ndarray) -> np.ndarray:
-        """d_k (N+1, nx): the states the initial-state rows b0 (nx,) and dynamics rows b_dyn
-        (N, nx) give with w = 0: ``d_k = A^k b0 + Σ_{j<k} A^{k-1-j} b_j``, one product with the
-        constant powers of A3 (the dynamics act alike on every joint)."""
+    def offset(self, x_hat: np.ndarray, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """d_k (N+1, nx): the states the initial-state rows ``b_0 = x̂ − X_0`` and the dynamics
+        rows ``b_j = A X_{j-1} + B U_{j-1} − X_j`` give with w = 0, ``d_k = A^k b_0 + Σ_{1≤j≤k}
+        A^{k-j} b_j``. The sum telescopes to ``A^k x̂ + Σ_{j<k} A^{k-1-j} B U_j − X_k``: the
+        model's rollout from x̂ (3 nq,) under the jerks U (N, nq) less the states X (N+1, 3 nq),
+        one product with a constant matrix (the dynamics act alike on every joint)."""
         N, nq = self.L.N, self.nq
-        b = np.concatenate([b0[None], b_dyn]).reshape((N + 1) * 3, nq)
-        return (self._Phi @ b).reshape(N + 1, self.nx)
+        return (self._rollout @ np.concatenate([x_hat.reshape(3, nq), U])).reshape(N + 1, self.nx) - X
 
     def assemble(self, p, x_hat) -> tuple[CondensedQP, float]:
         """The condensed QP at a linearisation point, and the constant its objective omits
@@ -260,14 +259,14 @@ class Condenser:
         as :meth:`~.problem.Transcription.assemble`."""
         tr, L, nq = self.tr, self.L, self.nq
         c, F = tr.objective.factored(p)  # each node's state Hessian: diag(D) + F_kᵀ F_k
-        d = self.offset(x_hat - p.X[0], -tr.dynamics_defect(p.X, p.U))
-        # objective: f = c_w + Γᵀ (Px d + c_x), const = ½ dᵀ Px d + c_xᵀ d
+        d = self.offset(x_hat, p.X, p.U)
+        # objective: f = c_w + Γᵀ v, v = Px d + c_x; const = ½ dᵀ Px d + c_xᵀ d = ½ dᵀ (v + c_x)
         cx = c[L.ix]
         Fd = (F @ d[..., None])[..., 0]
         v = self._D * d + (Fd[:, None, :] @ F)[:, 0] + cx
         f = c[self.free]
         f[self.ucols] += (self.Gk.reshape(-1, L.N).T @ v.reshape(-1, nq)).ravel()  # Σ_k Γ_kᵀ v_k
-        const = float(0.5 * (np.sum(self._D * d * d) + np.sum(Fd * Fd)) + np.sum(cx * d))
+        const = 0.5 * float(np.vdot(d, v + cx))
         H_blocks = self.hessian(F)
         # rows: each block row's state Jacobian at its node, and its constant side
         J_all = np.zeros((self.m_eq + self.m_in, self.nx))
@@ -288,7 +287,7 @@ class Condenser:
                 li[rows + blk.rows] = -(-g + s).ravel()
                 if Jr is not None:
                     J_all[r + blk.rows, : Jr.shape[1]] = -Jr
-        Jd = np.einsum("rc,rc->r", J_all, d[self._node])  # the block rows at the states d
+        Jd = np.einsum("rc,rc->r", J_all, np.take(d, self._node, axis=0))  # the block rows at the states d
         # bounds: states of nodes 1…N (C w = dX there), then jerks and slacks
         lb, ub = tr.step_bounds(p)
         d_x = d[1:].ravel()
@@ -298,7 +297,7 @@ class Condenser:
                              ub[L.is_].ravel()])
         z_d = np.zeros(L.nz)
         z_d[L.ix] = d
-        C = CondensedRows(self._K, self._K_csr, J_all, self._node, self.Gk, self.w_bounded)
+        C = CondensedRows(self._K, self._K_w, J_all, self._node, self.Gk, self.w_bounded)
         return CondensedQP(H_blocks, f, C, lo, hi, self._eq_mask, z_d, self.partner, lb, ub), const
 
     def expand(self, w: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -328,16 +327,17 @@ class Condenser:
         N, nq = self.L.N, self.nq
         F1 = F[1:]
         Q = np.matmul(F1.transpose(0, 2, 1), F1).reshape(N, 3, nq, 3, nq)  # (k, c, p, d, q)
-        R = self._W @ Q.transpose(0, 1, 3, 2, 4).reshape(N * 9, nq * nq)  # (l a, p q)
-        T = self._g @ R.reshape(N, 3, nq * nq).transpose(1, 0, 2).reshape(3, N * nq * nq)  # (m, l p q)
-        H_uu = T.ravel()[self._H_index]
+        R = self._W @ Q.transpose(0, 1, 3, 2, 4).reshape(N * 9, nq * nq)  # (a l, p q)
+        T = self._g @ R.reshape(3, N * nq * nq)  # (m, l p q)
+        H_uu = np.take(T, self._H_index)  # (take: a third faster than indexing on this many)
         H_uu += self._H_uu
         return (H_uu,) + self._H_rest
 
 
 def _hessian_maps(powers: list, g: np.ndarray, nq: int) -> tuple[np.ndarray, np.ndarray]:
     """The constants of :meth:`Condenser.hessian` for N = len(g) intervals: W (3 N, 9 N), with
-    ``W[(l, a), (k-1, c, d)] = (A3^m)[c, a] g_m[d]``, m = k-1-l ≥ 0 (else 0), so that
+    ``W[(a, l), (k-1, c, d)] = (A3^m)[c, a] g_m[d]``, m = k-1-l ≥ 0 (else 0; a outermost, so the
+    R_l[a] come out in the order the product with the g_m takes), so that
     ``R_l[a] = Σ_{k,c,d} W Q_k[c, ·, d, ·]``; and the index (N nq, N nq) of each entry of the
     jerks' block in T (m = l-j, l, p, q) — the transposed entry below the diagonal, and on the
     diagonal blocks too, so that H is symmetric to the bit."""
@@ -350,7 +350,7 @@ def _hessian_maps(powers: list, g: np.ndarray, nq: int) -> tuple[np.ndarray, np.
     j, p, l, q = np.meshgrid(np.arange(N), np.arange(nq), np.arange(N), np.arange(nq), indexing="ij")
     upper = (j < l) | ((j == l) & (p <= q))
     index = np.where(upper, ((l - j) * N + l) * nq * nq + p * nq + q, ((j - l) * N + j) * nq * nq + q * nq + p)
-    return W.reshape(3 * N, 9 * N), index.reshape(N * nq, N * nq)
+    return W.transpose(1, 0, 2, 3, 4).reshape(3 * N, 9 * N), index.reshape(N * nq, N * nq)
 
 
 def _dense(pattern, values) -> np.ndarray:
@@ -368,7 +368,8 @@ class CondensedStep:
     const: float
     free: np.ndarray
     rows: int  # the rows of C that are constraint rows (the rest bound entries of z)
-    known: tuple[np.ndarray, np.ndarray] | None = None  # (w, C w) the solver already computed
+    # (w, C w, tol): a solution the solver already checked against every row to tol (1 + |bound|)
+    known: tuple[np.ndarray, np.ndarray, float] | None = None
 
     def objective(self, z: np.ndarray) -> float:
         w = z[self.free]
@@ -384,6 +385,8 @@ class CondensedStep:
         w = z[self.free]
         m = self.rows
         known = self.known is not None and np.array_equal(self.known[0], w)
+        if known and self.known[2] <= rtol:  # met to tol (1 + |bound|): within rtol (1 + |bound| + max|w|) too
+            return ""
         Cw = (self.known[1] if known else self.q.C.dot(w))[:m]
         wmax = float(np.abs(w).max(initial=0.0))
         lo, hi = self.q.lo[:m], self.q.hi[:m]
