@@ -2,6 +2,7 @@
 the true bodies it simulates (while the controller keeps the file's), the joints' lag, and a
 fixed latency."""
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -234,3 +235,39 @@ def test_disturbance_bounds(field, value):
 
     with pytest.raises(UprightError, match=f"option '{field}'"):
         check_options(SimOptions(**{field: value}))
+
+
+def test_a_placement_that_starts_objects_inside_each_other_is_warned_about():
+    """Two cups (r = 25 mm) drawn 9.2 mm into each other are reported with that depth, computed
+    as circles; boxes by their polyhedra; objects moved together, or apart, are not."""
+    from upright_cli.arrangement import load_arrangement, resolve_arrangement
+    from upright_cli.disturbances import BodyErrors, placement_overlaps
+
+    cups = load_arrangement(resolve_arrangement("cups"))
+    a, b = cups.bodies[0], cups.bodies[1]
+    gap = np.linalg.norm((a.r_oe_e - b.r_oe_e)[:2]) - 0.05  # the file's clearance between the two rims
+    toward = (b.r_oe_e - a.r_oe_e)[:2] / np.linalg.norm((b.r_oe_e - a.r_oe_e)[:2])
+
+    def errors(shift_b):
+        names = [x.name for x in cups.bodies]
+        return BodyErrors({n: 1.0 for n in names}, {n: np.zeros(3) for n in names},
+                          {n: (np.asarray(shift_b) if n == b.name else np.zeros(2)) for n in names},
+                          {n: 1.0 for n in names})
+
+    (w,) = placement_overlaps(cups, errors(-(gap + 0.0092) * toward))
+    assert f"'{a.name}' and '{b.name}' start 9.2 mm inside each other" in w
+    assert placement_overlaps(cups, errors(+0.01 * toward)) == []
+    assert placement_overlaps(cups, errors(-(gap - 0.001) * toward)) == []  # 1 mm short of touching
+    arch = load_arrangement(resolve_arrangement("arch"))
+    names = [x.name for x in arch.bodies]
+    same = BodyErrors({n: 1.0 for n in names}, {n: np.zeros(3) for n in names},
+                      {n: np.array([0.03, -0.02]) for n in names}, {n: 1.0 for n in names})
+    assert placement_overlaps(arch, same) == []  # the whole arch moved as one
+    from upright_cli import geometry
+
+    b1, b2 = arch.body("block1"), arch.body("block2")
+    apart, _ = geometry.separation(b1.poly, b2.poly)  # the file's gap between the two supports
+    unit = (b1.r_oe_e - b2.r_oe_e)[:2] / np.linalg.norm((b1.r_oe_e - b2.r_oe_e)[:2])
+    pushed = dataclasses.replace(same, pose_offset_e={**same.pose_offset_e,
+                                                      "block2": same.pose_offset_e["block2"] + (apart + 0.005) * unit})
+    assert any("'block1' and 'block2'" in w for w in placement_overlaps(arch, pushed))

@@ -7,7 +7,7 @@
 ``fig5``: per arrangement, goal and mode, each engine's dropped runs, the median and range of
 the kept runs' object error [mm] and the largest final distance to the goal [m], and whether
 the engines agree on the drops. ``drops``: the first-drop table of ``robustness.py`` for each
-engine in one table, with the latest time any run dropped. ``figure``: each run's object error in
+engine in one table, with the latest time a dropped run lost its first object. ``figure``: each run's object error in
 MuJoCo against the same run (arrangement, mode, goal, seed) in PyBullet.
 """
 
@@ -68,10 +68,11 @@ def fig5_table(df: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def _latest_drop(df: pd.DataFrame) -> float:
-    """The latest time [s] any object of the dropped runs fell (read from their logs)."""
-    times = [t for f, folder in zip(df[df.dropped.astype(bool)].file, df[df.dropped.astype(bool)].folder)
-             for t in read_run(Path(folder) / f).summary.get("dropped_at", {}).values()]
+def _latest_first_drop(df: pd.DataFrame) -> float:
+    """The latest time [s] at which a dropped run lost its first object (read from the logs):
+    how long the runs must last to see every drop."""
+    d = df[df.dropped.astype(bool)]
+    times = [min(read_run(Path(folder) / f).summary["dropped_at"].values()) for f, folder in zip(d.file, d.folder)]
     return max(times) if times else float("nan")
 
 
@@ -85,8 +86,8 @@ def drops_table(df: pd.DataFrame) -> str:
         lines.append(f"| {r['disturbance']} | {r['arrangement']} | {r.get('full', '-')} | {m.get('full', '-')} | "
                      f"{r.get('robust', '-')} | {m.get('robust', '-')} |")
     for e in ENGINES:
-        lines.append(f"\n{e}: latest drop at {_latest_drop(df[df.physics == e]):.2f} s of the runs' "
-                     f"{df.duration_s.max():g} s.")
+        lines.append(f"\n{e}: every dropped run lost its first object by {_latest_first_drop(df[df.physics == e]):.2f} s "
+                     f"of its {df.duration_s.max():g} s.")
     return "\n".join(lines)
 
 

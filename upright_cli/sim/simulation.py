@@ -17,7 +17,7 @@ import numpy as np
 
 from ..arrangement import load_arrangement, resolve_arrangement
 from ..balancing import com_box_warnings
-from ..disturbances import draw_body_errors
+from ..disturbances import draw_body_errors, placement_overlaps
 from ..errors import UprightError
 from ..files import check_output_dir
 from ..friction import level_balance
@@ -107,6 +107,7 @@ class Simulation:
         # the objects' true bodies: the controller keeps the file's (its MPC is built above)
         self.body_errors = draw_body_errors(self.disturbances, [b.name for b in arr.bodies],
                                             {b.name: b.parent for b in arr.bodies}, opt.seed)
+        self.warnings += placement_overlaps(arr, self.body_errors)
         self.world = make_world(opt.physics, arr, robot.urdf_path, self.q_home, robot.joint_names, opt.gui,
                                 opt.physics_dt, mu, self.body_errors)
         if self.scenario is not None:

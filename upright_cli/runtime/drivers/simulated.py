@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...disturbances import draw_body_errors, measured_vibration
+from ...disturbances import draw_body_errors, measured_vibration, placement_overlaps
 from ...sim.metrics import ObjectMetrics
 from ...sim.servo import ServoReferences
 from ...sim.world import log_truth, make_world, simulated_friction
@@ -36,6 +36,7 @@ class SimulatedDriver(Driver):
         self.mu, self.warnings = simulated_friction(self.arr, opt.mu_scale, opt.mu_noise, rng)
         self.body_errors = draw_body_errors(opt.disturbances(), [b.name for b in self.arr.bodies],
                                             {b.name: b.parent for b in self.arr.bodies}, opt.seed)
+        self.warnings += placement_overlaps(self.arr, self.body_errors)
         self.world = make_world(self.physics, self.arr, robot.urdf_path, setup.q0, robot.joint_names, opt.gui,
                                 setup.tick, self.mu, self.body_errors)
         self.servo = ServoReferences(opt.tracking_lag, opt.vibration, opt.seed, setup.tick, setup.q0, robot.planar)
