@@ -241,7 +241,8 @@ def test_a_placement_that_starts_objects_inside_each_other_is_warned_about():
     """Two cups (r = 25 mm) drawn 9.2 mm into each other are reported with that depth, computed
     as circles; boxes by their polyhedra; objects moved together, or apart, are not."""
     from upright_cli.arrangement import load_arrangement, resolve_arrangement
-    from upright_cli.disturbances import BodyErrors, placement_overlaps
+    from upright_cli.disturbances import BodyErrors
+    from upright_cli.sim.bodies import placement_overlaps
 
     cups = load_arrangement(resolve_arrangement("cups"))
     a, b = cups.bodies[0], cups.bodies[1]

@@ -128,38 +128,6 @@ def draw_body_errors(d: Disturbances, names: list[str], parents: dict[str, str],
     return BodyErrors(mass, com, pose, {n: float(d.inertia_scale) for n in names})
 
 
-def placement_overlaps(arr, errors: BodyErrors, tol: float = 1e-4) -> list[str]:
-    """A warning for every two objects that a drawn placement error starts inside each other
-    by more than ``tol`` [m] (the engine then pushes them apart at the start, which can throw
-    one off the tray: a drop the controller had no part in). Upright cylinders are compared as
-    circles, everything else by the separating-axis test of their polyhedra."""
-    from itertools import combinations
-
-    from . import geometry
-    from .shapes import SHAPES, Cylinder
-
-    out = []
-    for a, b in combinations(arr.bodies, 2):
-        da, db = errors.pose_offset_e.get(a.name, np.zeros(2)), errors.pose_offset_e.get(b.name, np.zeros(2))
-        if np.allclose(da, db):  # moved together (or not at all): as the file placed them
-            continue
-        pa, pb = SHAPES[a.shape].primitive(a.dims), SHAPES[b.shape].primitive(b.dims)
-        ra, rb = a.r_oe_e + np.r_[da, 0.0], b.r_oe_e + np.r_[db, 0.0]
-        upright = all(abs(abs(x.C_eo[2, 2]) - 1.0) < 1e-9 for x in (a, b))
-        if isinstance(pa, Cylinder) and isinstance(pb, Cylinder) and upright:
-            vertical = (pa.height + pb.height) / 2 - abs(ra[2] - rb[2])
-            depth = min(pa.radius + pb.radius - float(np.linalg.norm((ra - rb)[:2])), vertical)
-        else:
-            A = a.poly.transformed(np.eye(3), np.r_[da, 0.0])
-            B = b.poly.transformed(np.eye(3), np.r_[db, 0.0])
-            depth = -geometry.separation(A, B)[0]
-        if depth > tol:
-            out.append(f"objects '{a.name}' and '{b.name}' start {1e3 * depth:.1f} mm inside each other after the "
-                       "drawn placement error: the engine pushes them apart at the start, and a drop then is the "
-                       "placement's, not the controller's (use a smaller --pose-error or another --seed)")
-    return out
-
-
 def multisine(t: float, freqs: np.ndarray, phases: np.ndarray, senses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A horizontal random-phase multisine of circular tones and its time integral at time t [s]:
     a(t) = Σ_k ŝ (sin θ_k, σ_k cos θ_k) with θ_k = 2π f_k t + φ_k, and

@@ -1,5 +1,6 @@
-"""An object's true body in a run, the one rule both engines build their objects from
-(docs/design.md §Disturbances, §Two physics engines)."""
+"""An object's true body in a run, the one rule both engines build their objects from, and
+whether a run's drawn placements start objects inside each other (docs/design.md
+§Disturbances, §Two physics engines)."""
 
 from __future__ import annotations
 
@@ -40,3 +41,36 @@ def true_inertial(b, errors) -> TrueInertial:
         shift = errors.pose_offset_e.get(b.name, np.zeros(2))
         r_oe_e = r_oe_e + np.array([shift[0], shift[1], 0.0])
     return TrueInertial(f * b.mass, c_o, lam, R, r_oe_e)
+
+
+def placement_overlaps(arr, errors, tol: float = 1e-4) -> list[str]:
+    """A warning for every two objects that a drawn placement error (``errors``, the run's
+    :class:`~upright_cli.disturbances.BodyErrors`) starts inside each other
+    by more than ``tol`` [m] (the engine then pushes them apart at the start, which can throw
+    one off the tray: a drop the controller had no part in). Upright cylinders are compared as
+    circles, everything else by the separating-axis test of their polyhedra."""
+    from itertools import combinations
+
+    from .. import geometry
+    from ..shapes import SHAPES, Cylinder
+
+    out = []
+    for a, b in combinations(arr.bodies, 2):
+        da, db = errors.pose_offset_e.get(a.name, np.zeros(2)), errors.pose_offset_e.get(b.name, np.zeros(2))
+        if np.allclose(da, db):  # moved together (or not at all): as the file placed them
+            continue
+        pa, pb = SHAPES[a.shape].primitive(a.dims), SHAPES[b.shape].primitive(b.dims)
+        ra, rb = a.r_oe_e + np.r_[da, 0.0], b.r_oe_e + np.r_[db, 0.0]
+        upright = all(abs(abs(x.C_eo[2, 2]) - 1.0) < 1e-9 for x in (a, b))
+        if isinstance(pa, Cylinder) and isinstance(pb, Cylinder) and upright:
+            vertical = (pa.height + pb.height) / 2 - abs(ra[2] - rb[2])
+            depth = min(pa.radius + pb.radius - float(np.linalg.norm((ra - rb)[:2])), vertical)
+        else:
+            A = a.poly.transformed(np.eye(3), np.r_[da, 0.0])
+            B = b.poly.transformed(np.eye(3), np.r_[db, 0.0])
+            depth = -geometry.separation(A, B)[0]
+        if depth > tol:
+            out.append(f"objects '{a.name}' and '{b.name}' start {1e3 * depth:.1f} mm inside each other after the "
+                       "drawn placement error: the engine pushes them apart at the start, and a drop then is the "
+                       "placement's, not the controller's (use a smaller --pose-error or another --seed)")
+    return out

@@ -17,12 +17,13 @@ import numpy as np
 
 from ..arrangement import load_arrangement, resolve_arrangement
 from ..balancing import com_box_warnings
-from ..disturbances import draw_body_errors, placement_overlaps
+from ..disturbances import draw_body_errors
 from ..errors import UprightError
 from ..files import check_output_dir
 from ..friction import level_balance
 from ..robot_file import input_warnings
 from ..tasks import start_task
+from .bodies import placement_overlaps
 from .loop import simulate
 from .options import SimOptions, check_options, log_identity
 from .summary import SimSummary

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...disturbances import draw_body_errors, measured_vibration, placement_overlaps
+from ...disturbances import draw_body_errors, measured_vibration
+from ...sim.bodies import placement_overlaps
 from ...sim.metrics import ObjectMetrics
 from ...sim.servo import ServoReferences
 from ...sim.world import log_truth, make_world, simulated_friction
