@@ -147,8 +147,8 @@ def figure(df, path: Path, engine: str = "") -> None:
     ax.set_ylim(-0.5, 15.5)
     ax.set_xticks(heights)
     ax.legend(title="planner", fontsize=8)
-    ax.set_title(f"15 x 15 cm boxes, mu {MU}, true CoM at 15 points, goal {GOAL}, {engine or 'pybullet'}\n"
-                 "(lines shifted by up to ±0.3 runs to keep equal counts apart)", fontsize=9)
+    ax.set_title(f"{engine or 'pybullet'}: 15 x 15 cm boxes, mu {MU}, true CoM at 15 points,\ngoal {GOAL}; "
+                 "lines shifted by up to ±0.3 runs\nto keep equal counts apart", fontsize=9)
     tall = heights[-1]
     lost = np.array([[bool(df[(df.method == m) & (df.height_cm == tall) & (df.point == k)].dropped.any())
                       for k in range(15)] for m in METHODS])
