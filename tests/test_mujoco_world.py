@@ -82,7 +82,7 @@ def test_listed_contacts_get_the_pybullet_worlds_friction():
     for i, c in enumerate(arr.contacts):
         assert m.pair_friction[i, 0] == pytest.approx(0.7 * c.mu, rel=1e-9)
         assert m.pair_dim[i] == 3
-        assert m.nexclude == len(arr.contacts)
+    assert m.nexclude == len(arr.contacts)
 
 
 def test_com_offset_and_inertia_scale_move_the_engine_body_exactly(tmp_path):

@@ -197,8 +197,7 @@ class MujocoWorld:
             r_oe_e = true_inertial(b, errors).r_oe_e
             adr = self.model.jnt_qposadr[self.model.joint(f"free:{b.name}").id]
             self.data.qpos[adr:adr + 3] = r_ew_w + C_we @ r_oe_e
-            self.data.qpos[adr + 3:adr + 7] = _quat_wxyz(C_we @ b.C_eo)
-            self.data.qvel[self.model.jnt_dofadr[self.model.joint(f"free:{b.name}").id]:][:6] = 0.0
+            self.data.qpos[adr + 3:adr + 7] = _quat_wxyz(C_we @ b.C_eo)  # at rest: a new MjData's qvel is 0
 
     def _index(self) -> None:
         """Addresses into the compiled model (again after a recompile)."""
