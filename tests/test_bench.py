@@ -73,3 +73,23 @@ def test_bench_times_the_eliminated_forces_against_the_force_variables():
     assert row["failures"] == 0 and row["compare"]["failures"] == 0
     r = CliRunner().invoke(main, ["bench", "-a", "dice", "--compare-balancing", "forces"])
     assert r.exit_code == 2 and "give --compare too" in r.output
+
+
+def test_a_comparison_hands_both_controllers_the_same_updates(monkeypatch):
+    """Two identical controllers compared: the second replays the first's times, states and task
+    references block by block, so every update's cost agrees to the bit, and the schedule (blocks
+    of 20, or alternating every update) changes no result, only the timing."""
+    from upright_cli import bench
+
+    def costs(block):
+        monkeypatch.setattr(bench, "BLOCK", block)
+        r = bench.bench_case("bottle", "robust", solver="auto", compare="auto", updates=45, task="tasks/line.yaml")
+        return r.costs, r.compare.costs
+
+    a, b = costs(20)  # two full blocks and a part
+    assert len(a) == 45 and np.all(np.isfinite(a))
+    assert np.ptp(a) > 1e-3 * np.abs(a).max()  # the plan moves along the path: the costs differ
+    np.testing.assert_array_equal(a, b)
+    a1, b1 = costs(1)
+    np.testing.assert_array_equal(a1, a)
+    np.testing.assert_array_equal(b1, b)

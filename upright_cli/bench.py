@@ -13,8 +13,11 @@ ballistic state, as a perfect estimator would give it) from when it rises above 
 seen — the worst case of an active-set solver — is timed too.
 
 ``compare``: a second controller with another QP solver is updated from the same states at
-the same times, each warm-started from its own plans, and timed alongside (so both see the
-same machine load); ``ratio`` is this solver's median total over the other's.
+the same times (and, with a task, the same references), each warm-started from its own plans;
+``ratio`` is this solver's median total over the other's. The two alternate in blocks of
+:data:`BLOCK` updates, so both see the same machine load within a fraction of a second while
+each runs as it would on a robot, alone between its own updates: alternating every update
+charged the lighter controller for the other's (docs/design.md §Timing a comparison).
 ``compare_balancing``: the second controller's balancing formulation (``forces``: the paper's
 contact-force variables; None: the case's own), so a formulation is timed against another.
 """
@@ -30,6 +33,7 @@ from .arrangement import load_arrangement, resolve_arrangement
 from .mpc import MPC, load_config
 from .robot import goal_from_offset, home_state, shared_robot
 
+BLOCK = 20  # updates per block of a comparison
 STAGES = ("total", "linearise", "assemble", "solve", "line_search")
 
 
@@ -48,6 +52,7 @@ class BenchResult:
     fallbacks: int = 0
     compare: "BenchResult | None" = None
     balancing: str = ""  # the formulation: cone (forces eliminated), forces, or none (a mode without forces)
+    costs: np.ndarray | None = None  # per update: the QP model's cost of the new plan (UpdateResult.cost)
 
     def stats(self) -> dict:
         out = {}
@@ -109,28 +114,45 @@ def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: 
     mpc = mpcs[0]
     rows = [[] for _ in mpcs]
     failures, iters, resolves = [0] * len(mpcs), [[] for _ in mpcs], [[] for _ in mpcs]
-    for i in range(updates):
-        t = i * control_period
-        for m in mpcs:
-            _see_balls(m, throws, t)
+    costs = [[] for _ in mpcs]
+
+    def timed(j, m, t, x):
+        r = m.update(t, x)
+        rows[j].append((r.t_total, r.t_linearise, r.t_assemble, r.t_solve, r.t_line_search))
+        failures[j] += not r.success
+        iters[j].append(r.qp_iterations)
+        resolves[j].append(r.resolves)
+        costs[j].append(r.cost)
+
+    def inputs(m, t, ref):
+        _see_balls(m, throws, t)
+        if ref is not None:
+            m.set_reference(*ref)
+
+    # the first controller drives the rollout for BLOCK updates; each other one then takes the
+    # same times, states and references in the same order (docs/design.md §Timing a comparison)
+    for start in range(0, updates, BLOCK):
+        seen = []
+        for i in range(start, min(start + BLOCK, updates)):
+            t = i * control_period
+            ref = run.reference(t) if run is not None else None
+            seen.append((t, x, ref))
+            inputs(mpc, t, ref)
+            timed(0, mpc, t, x)
+            # the model follows the first controller's plan in force; with none yet, it holds still
+            x = mpc.plan_.state(t + control_period) if mpc.plan_ is not None else x
             if run is not None:
-                m.set_reference(*run.reference(t))
-        for j, m in enumerate(mpcs):  # the same state and time for each
-            r = m.update(t, x)
-            rows[j].append((r.t_total, r.t_linearise, r.t_assemble, r.t_solve, r.t_line_search))
-            failures[j] += not r.success
-            iters[j].append(r.qp_iterations)
-            resolves[j].append(r.resolves)
-        # the model follows the first controller's plan in force; with none yet, it holds still
-        x = mpc.plan_.state(t + control_period) if mpc.plan_ is not None else x
-        if run is not None:
-            q = x[: robot.nq]
-            run.observe(t + control_period, robot.ee_pose(q)[0], q)
-        if on_update:
-            on_update()
+                q = x[: robot.nq]
+                run.observe(t + control_period, robot.ee_pose(q)[0], q)
+            if on_update:
+                on_update()
+        for j, m in enumerate(mpcs[1:], 1):
+            for t, x_i, ref in seen:
+                inputs(m, t, ref)
+                timed(j, m, t, x_i)
     results = [BenchResult(arr.name, cfg.mode, m.solver_name, np.array(rows[j]) * 1e3, failures[j],
                            float(np.median(iters[j])), robot.name, np.array(resolves[j]), m.fallbacks,
-                           balancing="cone" if m.cone else "forces" if m.nf else "none")
+                           balancing="cone" if m.cone else "forces" if m.nf else "none", costs=np.array(costs[j]))
                for j, m in enumerate(mpcs)]
     return dataclasses.replace(results[0], compare=results[1]) if compare is not None else results[0]
 
