@@ -630,3 +630,15 @@ def test_another_physics_engine_is_another_series(tmp_path):
     cell = ("bottle", "2,0,-0.25", "robust")
     assert rep.figures["fig5.png"]["cells"][cell]["error_mm"] == pytest.approx((0.02, 0.01, 0.03))
     assert rep.figures["fig5_default-in-mujoco_10s.png"]["cells"][cell]["error_mm"][0] == pytest.approx(0.3)
+
+
+def test_a_com_offset_is_a_disturbance_but_no_sweep(tmp_path):
+    """A CoM offset is a point, not a level: its runs stay out of Fig. 5 and out of the
+    robustness figure, and the report is written (it raised KeyError on the follow-up study)."""
+    write_log(tmp_path / "nominal.mcap")
+    write_log(tmp_path / "high.mcap", config__options__com_offset=[0.0, 0.0, 0.02])
+    rep = write_report(tmp_path)
+    kinds = rep.runs.set_index("file")["disturbance"]
+    assert kinds["high.mcap"] == "com_offset" and kinds["nominal.mcap"] == ""
+    assert rep.figures["fig5.png"]["runs"] == ["nominal.mcap"]
+    assert "robustness.png" not in rep.figures and "robustness" not in rep.files

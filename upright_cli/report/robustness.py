@@ -11,10 +11,11 @@ from .tables import ARRANGEMENT_ORDER, MODE_ORDER, _ordered
 
 def robustness_runs(df):
     """The runs of disturbance sweeps: those with one disturbance, and the undisturbed runs of
-    the same cells (arrangement, goal, mode, series), which are every sweep's nominal point."""
-    if df.empty or not (df["disturbance"].isin(list(DISTURBANCES))).any():
+    the same cells (arrangement, goal, mode, series), which are every sweep's nominal point. A
+    disturbance without a level (a CoM offset is a point, not a level) is no sweep."""
+    swept = df[df["disturbance"].isin(list(DISTURBANCES)) & df["level"].notna()] if not df.empty else df
+    if swept.empty:
         return df.iloc[0:0]
-    swept = df[df["disturbance"].isin(list(DISTURBANCES))]
     cell = ["arrangement", "goal", "mode", "config", "duration_s", "scenario"]
     keys = set(map(tuple, swept[cell].to_numpy()))
     nominal = df[(df["disturbance"] == "") & df[cell].apply(tuple, axis=1).isin(keys)]
