@@ -1,14 +1,13 @@
-"""The same campaigns in PyBullet and MuJoCo, side by side (analysis/README.md §Two engines).
+"""The same campaigns in PyBullet and MuJoCo, side by side (analysis/README.md §Two engines),
+rendered by analysis/render.py from the results of ``fig5`` / ``fig5_mujoco`` and
+``robustness_engines`` / ``robustness_engines_mujoco``.
 
-    python analysis/tools/engines.py fig5 runs/v25/fig5 runs/v25/fig5_mujoco
-    python analysis/tools/engines.py drops runs/v25/robustness_engines runs/v25/robustness_engines_mujoco
-    python analysis/tools/engines.py figure runs/v25/fig5 runs/v25/fig5_mujoco analysis/figures/engines.png
-
-``fig5``: per arrangement, goal and mode, each engine's dropped runs, the median and range of
-the kept runs' object error [mm] and the largest final distance to the goal [m], and whether
-the engines agree on the drops. ``drops``: the first-drop table of ``robustness.py`` for each
-engine in one table, with the latest time a dropped run lost its first object. ``figure``: each run's object error in
-MuJoCo against the same run (arrangement, mode, goal, seed) in PyBullet.
+``fig5_table``: per arrangement, goal and mode, each engine's dropped runs, the median and range
+of the kept runs' object error [mm] and the largest final distance to the goal [m], and whether
+the engines agree on the drops. ``drops_table``: the first-drop table of ``robustness.py`` for
+each engine in one table, with the latest time a dropped run lost its first object.
+``figure``: each run's object error in MuJoCo against the same run (arrangement, mode, goal,
+seed) in PyBullet.
 """
 
 from __future__ import annotations
@@ -19,8 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from upright_cli.log import read_run
-from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, collect_runs, robustness_table
+from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, robustness_table
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from robustness import first_drops  # noqa: E402  (the one first-drop rule, beside this script)
@@ -28,17 +26,12 @@ from robustness import first_drops  # noqa: E402  (the one first-drop rule, besi
 ENGINES = ("pybullet", "mujoco")
 
 
-def load(pybullet: str, mujoco: str) -> pd.DataFrame:
-    frames = []
-    for folder, engine in zip((pybullet, mujoco), ENGINES):
-        df, skipped = collect_runs(folder)
-        if skipped:
-            print(f"{folder}: skipped {len(skipped)} logs", file=sys.stderr)
+def both(pybullet: pd.DataFrame, mujoco: pd.DataFrame) -> pd.DataFrame:
+    """The two campaigns' runs in one table, each checked to be the engine it claims."""
+    for df, engine in zip((pybullet, mujoco), ENGINES):
         if set(df["physics"]) != {engine}:
-            raise SystemExit(f"{folder}: expected runs in {engine}, found {sorted(set(df['physics']))}")
-        df["folder"] = folder
-        frames.append(df)
-    return pd.concat(frames, ignore_index=True)
+            raise ValueError(f"expected runs in {engine}, found {sorted(set(df['physics']))}")
+    return pd.concat([pybullet, mujoco], ignore_index=True)
 
 
 def _cell(d: pd.DataFrame) -> str:
@@ -69,11 +62,9 @@ def fig5_table(df: pd.DataFrame) -> str:
 
 
 def _latest_first_drop(df: pd.DataFrame) -> float:
-    """The latest time [s] at which a dropped run lost its first object (read from the logs):
-    how long the runs must last to see every drop."""
-    d = df[df.dropped.astype(bool)]
-    times = [min(read_run(Path(folder) / f).summary["dropped_at"].values()) for f, folder in zip(d.file, d.folder)]
-    return max(times) if times else float("nan")
+    """The latest time [s] at which a dropped run lost its first object: how long the runs must
+    last to see every drop."""
+    return float(df.loc[df.dropped.astype(bool), "first_drop_s"].max())
 
 
 def drops_table(df: pd.DataFrame) -> str:
@@ -91,7 +82,7 @@ def drops_table(df: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def figure(df: pd.DataFrame, out: str) -> None:
+def figure(df: pd.DataFrame, out) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -119,13 +110,4 @@ def figure(df: pd.DataFrame, out: str) -> None:
     ax.grid(True, which="major", lw=0.3)
     fig.tight_layout()
     fig.savefig(out, dpi=130)
-    print(f"wrote {out}: {len(pair)} paired runs")
-
-
-if __name__ == "__main__":
-    kind, pb, mj = sys.argv[1], sys.argv[2], sys.argv[3]
-    data = load(pb, mj)
-    if kind == "figure":
-        figure(data, sys.argv[4])
-    else:
-        print({"fig5": fig5_table, "drops": drops_table}[kind](data))
+    plt.close(fig)

@@ -2,8 +2,8 @@
 (analysis/README.md §Uncertain inertial parameters).
 
     python analysis/tools/inertial.py write           # analysis/inertial/*.yaml, analysis/inertial{,_mujoco}.yaml
-    upright campaign analysis/inertial.yaml --out runs/v25 -j 2
-    python analysis/tools/inertial.py table runs/v25/inertial   # and analysis/figures/inertial.png
+    upright campaign analysis/inertial.yaml --out runs/final -j 2
+    python analysis/render.py --from-runs runs/final && python analysis/render.py   # tables, figures
 
 ``inertial_mujoco.yaml`` is the same campaign in MuJoCo (its figure ``inertial_mujoco.png``).
 
@@ -91,45 +91,42 @@ def _method(arrangement: str, mode: str) -> str:
     return next(m for m, (sfx, md, _, _) in METHODS.items() if sfx == suffix and md == mode)
 
 
-def table(folder: Path) -> None:
-    """Per method and height: kept runs of 15, the points dropped, the kept runs' largest object
-    error [mm], the median distance to the goal at the end [mm] and mean compute [ms]; Markdown
-    on stdout."""
+def frame(runs):
+    """The campaign's runs (a results table: ``upright report``'s columns) as height_cm, method,
+    point (the true CoM's number, the run's repeat), dropped, error_mm, compute_ms, goal_m."""
     import pandas as pd
 
-    from upright_cli.log import read_run
+    return pd.DataFrame({"height_cm": runs.arrangement.map(lambda a: int(a[3:5])),
+                         "method": [_method(a, m) for a, m in zip(runs.arrangement, runs["mode"])],
+                         "point": runs.file.map(lambda f: int(Path(f).stem.rsplit("-r", 1)[1])),
+                         "dropped": runs.dropped.astype(bool), "error_mm": runs.error_max_mm,
+                         "compute_ms": runs.compute_mean_ms, "goal_m": runs.goal_distance_m})
 
-    rows = []
-    for path in sorted(Path(folder).glob("*.mcap")):
-        run = read_run(path, topics=())
-        if not run.complete:  # a run still going (or killed): not counted
-            continue
-        s, cfg = run.summary, run.config
-        stem = Path(cfg["arrangement_file"]).stem
-        rows.append({"height_cm": int(stem[3:5]), "method": _method(stem, cfg["mode"]),
-                     "point": int(path.stem.rsplit("-r", 1)[1]), "dropped": bool(s["dropped"]),
-                     "error_mm": 1e3 * max(s["max_error_m"].values()), "compute_ms": s["compute_ms"]["mean"],
-                     "goal_m": s["goal_distance_m"]})
-    df = pd.DataFrame(rows)
-    print("| method | " + " | ".join(f"{h} cm" for h in sorted(df.height_cm.unique())) + " |")
-    print("|---|" + "---|" * df.height_cm.nunique())
+
+def table(df) -> str:
+    """Per method and height (``df``: :func:`frame`): kept runs of 15, the points dropped, the
+    kept runs' largest object error [mm], the median distance to the goal at the end [mm] and
+    mean compute [ms], as Markdown."""
+    heights = sorted(df.height_cm.unique())
+    lines = ["| method | " + " | ".join(f"{h} cm" for h in heights) + " |", "|---|" + "---|" * len(heights)]
     for m in METHODS:
         cells = []
-        for h in sorted(df.height_cm.unique()):
+        for h in heights:
             g = df[(df.method == m) & (df.height_cm == h)]
             kept = g[~g.dropped]
             lost = ",".join(str(k) for k in sorted(g[g.dropped].point))
             err = f"{kept.error_mm.max():.2g} mm" if len(kept) else "—"
             cells.append(f"{len(kept)}/{len(g)} kept{f' (lost {lost})' if lost else ''}; {err}; "
                          f"goal {1e3 * g.goal_m.median():.0f} mm; {g.compute_ms.mean():.1f} ms")
-        print(f"| {m} | " + " | ".join(cells) + " |")
-    return df
+        lines.append(f"| {m} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
-def figure(df, path: Path, engine: str = "") -> None:
+def figure(df, path: Path, engine: str = "", setting: str = "") -> None:
     """Kept runs of 15 against the box's height, a line per method; beside it, which CoM points
     each method lost at the tallest box (a row per method, a column per point); ``engine``
-    named in the title (empty: PyBullet)."""
+    (empty: PyBullet) and the runs' ``setting`` (``upright_cli.report.setting_text``) named in
+    the title."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -159,6 +156,8 @@ def figure(df, path: Path, engine: str = "") -> None:
     grid.set_xticks(range(15), labels, rotation=60, fontsize=7)
     grid.set_xlabel("true CoM point (faces; corners as the signs of x, y, z)")
     grid.set_title(f"{tall} cm box: runs that dropped it (red)", fontsize=9)
+    if setting:
+        fig.suptitle(f"Uncertain CoM in {engine or 'pybullet'}: {setting}", fontsize=10)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -166,8 +165,5 @@ def figure(df, path: Path, engine: str = "") -> None:
 if __name__ == "__main__":
     if sys.argv[1:2] == ["write"]:
         write()
-    elif sys.argv[1:2] == ["table"] and len(sys.argv) == 3:
-        folder = Path(sys.argv[2])
-        figure(table(folder), ROOT / "analysis" / "figures" / f"{folder.name}.png", folder.name.partition("_")[2])
     else:
         raise SystemExit(__doc__)

@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 
 from ..sim.summary import COMPUTE_WINDOW_S
-from .tables import ARRANGEMENT_ORDER, GOAL_ORDER, MODE_ORDER, _ordered
+from .tables import ARRANGEMENT_ORDER, GOAL_ORDER, MODE_ORDER, ordered, setting_text
 
 MODE_COLOURS = {"none": "#9e9e9e", "upward": "#e69f00", "full": "#56b4e9", "robust": "#009e73", "aligned": "#cc79a7"}
 
@@ -50,15 +50,16 @@ def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: 
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    arrs = _ordered(df["arrangement"], ARRANGEMENT_ORDER)
-    goals = _ordered(df["goal"], GOAL_ORDER)
-    modes = _ordered(df["mode"], MODE_ORDER)
+    arrs = ordered(df["arrangement"], ARRANGEMENT_ORDER)
+    goals = ordered(df["goal"], GOAL_ORDER)
+    modes = ordered(df["mode"], MODE_ORDER)
     cells = fig5_cells(df)
     # errors span four decades (0.01 mm for robust, tens of mm for none surviving): log axis
     # from the decade below the smallest run that kept its objects to the decade above the largest
     kept = df["error_max_mm"][~df["dropped"].astype(bool) & (df["error_max_mm"] > 0)]
     top = 10 ** math.ceil(math.log10(1.25 * kept.max())) if len(kept) else 100.0
-    bottom = 10 ** math.floor(math.log10(kept.min())) if len(kept) else top / 1e4
+    # at least a factor 2 below the smallest: a bar just above a decade would be a sliver on it
+    bottom = 10 ** math.floor(math.log10(kept.min() / 2)) if len(kept) else top / 1e4
     top = max(top, 10 * bottom)
     width = 0.8 / max(1, len(modes))
     window = min(COMPUTE_WINDOW_S, float(df["duration_s"].max()))
@@ -110,8 +111,7 @@ def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: 
     max_handle = Line2D([], [], marker="o", color="k", ls="none", ms=3, label="slowest single update")
     caption_error = "object error: mean over runs, whiskers min / max run (log scale)"
     caption_compute = f"compute over the first {window:g} s: bar mean of the runs' mean update"
-    n = len(df)
-    head = f"Fig. 5: {label}, {n} run{'s' if n != 1 else ''}" if label else f"Fig. 5: {n} run{'s' if n != 1 else ''}"
+    head = f"Fig. 5: {label + ' — ' if label else ''}{setting_text(df)}"
 
     def finish(fig, handles, caption, path):
         # constrained layout keeps the title, the panel titles and the legend (below) apart

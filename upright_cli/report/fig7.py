@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .tables import _ordered
+from .tables import ordered
 
 
 def plot_fig7(df, path: Path, label: str = "") -> dict:
@@ -24,7 +24,7 @@ def plot_fig7(df, path: Path, label: str = "") -> dict:
     from matplotlib.lines import Line2D
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(8.4, 4.0), gridspec_kw={"width_ratios": [1, 2]})
-    scen = _ordered(df["scenario"])
+    scen = ordered(df["scenario"])
     rng = np.random.default_rng(0)  # fixed jitter: the same logs give the same picture
     stats = {}
 

@@ -16,7 +16,7 @@ from ..files import read_bytes, starts_with, write_files
 from .fig5 import plot_fig5
 from .fig7 import plot_fig7
 from .campaigns import campaign_warnings
-from .robustness import plot_robustness, robustness_runs, robustness_table
+from .robustness import plot_robustness, robustness_runs, robustness_table, robustness_title
 from .rows import collect_runs
 from .table_text import write_csv
 from .paths import plot_paths
@@ -167,7 +167,8 @@ def write_report(root: str | Path) -> Report:
     if not robust.empty:
         lines = {}
         outputs += [_Output("robustness.png", "robustness",
-                            lambda t: lines.update(plot_robustness(robust, t["robustness.png"]))),
+                            lambda t: lines.update(plot_robustness(robust, t["robustness.png"],
+                                                                   robustness_title(robustness_runs(runs))))),
                     _Output("robustness.csv", "robustness_csv", lambda t: write_csv(robust, t["robustness.csv"]))]
         figures["robustness"], captions["robustness"] = "robustness.png", \
             "Robustness: drop rate and object error against each disturbance, swept alone"

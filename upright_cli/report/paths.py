@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .fig5 import MODE_COLOURS
-from .tables import ARRANGEMENT_ORDER, _ordered
+from .tables import ARRANGEMENT_ORDER, ordered
 
 _MARKERS = "osD^v<>"
 
@@ -28,7 +28,7 @@ def plot_paths(df, path: Path) -> dict:
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9.6, 4.2), layout="constrained")
     drawn = {}
-    arrangements = _ordered(df["arrangement"], ARRANGEMENT_ORDER)
+    arrangements = ordered(df["arrangement"], ARRANGEMENT_ORDER)
     top = max(1.0, float(np.nanmax(df["error_max_mm"]))) if len(df) else 1.0
     for (arr, mode), d in df.groupby(["arrangement", "mode"], sort=False):
         style = {"marker": _MARKERS[arrangements.index(arr) % len(_MARKERS)], "color": MODE_COLOURS.get(mode, "k")}

@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 
 from .rows import DISTURBANCES
-from .tables import ARRANGEMENT_ORDER, MODE_ORDER, _ordered
+from .tables import ARRANGEMENT_ORDER, MODE_ORDER, ordered, setting_text
 
 
 def robustness_runs(df):
@@ -59,57 +59,83 @@ DISTURBANCE_AXES = {"mu_scale": ("friction scale [× the file's mu]", 1.0), "mas
                     "inertia_scale": ("inertia scale [× nominal]", 1.0)}
 
 
-def plot_robustness(table, path: Path) -> dict:
-    """One row per disturbance: drop rate (left) and object error of the runs that kept their
-    objects (right, log scale) against the level; a colour per arrangement, a line style per
-    mode. Returns {disturbance: {(arrangement, mode): [(level, drop rate, error)]}}."""
+#: Each disturbance's name in a title.
+DISTURBANCE_NAMES = {"mu_scale": "Less friction", "mass_error": "Mass error", "com_error": "CoM error",
+                     "pose_error": "Placement error", "vibration": "Vibration", "tracking_lag": "Joint tracking lag",
+                     "latency": "Fixed latency", "inertia_scale": "Inertia scale"}
+
+
+def robustness_title(runs) -> str:
+    """What a robustness figure shows, from its runs (``robustness_runs``): the controller
+    series, its setting (:func:`~.tables.setting_text`) and the runs per level."""
+    series = ", ".join(sorted(set(runs["config"])))
+    seeds = runs.groupby(["disturbance", "arrangement", "mode", "level"], dropna=False).size().max()
+    return f"Robustness, each disturbance swept alone: controller {series}; {setting_text(runs)}, {seeds} per level"
+
+
+def plot_robustness(table, path: Path, title: str = "") -> dict:
+    """One row per disturbance: on the left, which runs dropped an object, as a map of
+    arrangement and mode against the level (the share of runs in colour, "k/n" written in each
+    cell); on the right, the object error of the runs that kept their objects (log scale)
+    against the level, a colour per arrangement, a line style per mode. ``title`` above all.
+    Returns {disturbance: {(arrangement, mode): [(level, drop rate, error)]}}."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import numpy as np
 
     dists = list(dict.fromkeys(table["disturbance"]))
-    arrs = _ordered(table["arrangement"], ARRANGEMENT_ORDER)
+    arrs = ordered(table["arrangement"], ARRANGEMENT_ORDER)
     colours = dict(zip(arrs, plt.rcParams["axes.prop_cycle"].by_key()["color"] * 3))
     styles = {"full": "-", "robust": "--", "aligned": ":", "none": "-.", "upward": (0, (1, 1))}
-    height = 2.8 * len(dists) + 0.5  # [in]: the rows and a strip for the legend
-    fig, axes = plt.subplots(len(dists), 2, figsize=(10, height), squeeze=False)
-    out = {}
     keys = sorted(set(zip(table["arrangement"], table["mode"])),
                   key=lambda k: (arrs.index(k[0]), MODE_ORDER.index(k[1]) if k[1] in MODE_ORDER else len(MODE_ORDER)))
-    spread = 1.2 * (len(keys) - 1) / 2  # [percentage points] the outermost lines' lift
+    row_h = max(2.8, 0.28 * len(keys) + 1.2)  # [in]: a map row per arrangement and mode
+    height = row_h * len(dists) + 0.9  # and strips for the title and the legend
+    fig, axes = plt.subplots(len(dists), 2, figsize=(11, height), squeeze=False,
+                             gridspec_kw={"width_ratios": [1.15, 1]})
+    out = {}
     for row, dist in zip(axes, dists):
         part = table[table["disturbance"] == dist]
         label, factor = DISTURBANCE_AXES[dist]
+        name = DISTURBANCE_NAMES.get(dist, dist)
+        levels = sorted(set(part["level"]), reverse=dist == "mu_scale")  # less friction to the right
+        rate = np.full((len(keys), len(levels)), np.nan)
         out[dist] = {}
         for (arr, mode), g in part.groupby(["arrangement", "mode"], sort=False):
             g = g.sort_values("level")
-            kw = dict(color=colours[arr], linestyle=styles.get(mode, "-"), marker="o", ms=3, label=f"{arr} {mode}")
-            # lines at the same drop rate would hide each other: each is lifted by its own
-            # fraction of a percentage point
-            lift = 1.2 * keys.index((arr, mode)) - spread
-            row[0].plot(factor * g["level"], 100 * g["drop_rate"] + lift, **kw)
-            row[1].plot(factor * g["level"], g["error_mean_mm"], **kw)
+            i = keys.index((arr, mode))
+            for lv, dr, n in zip(g["level"], g["drop_rate"], g["runs"]):
+                j = levels.index(lv)
+                rate[i, j] = dr
+                k = int(round(dr * n))
+                row[0].text(j, i, f"{k}/{n}", ha="center", va="center", fontsize=6.5,
+                            color="white" if dr > 0.6 else "black")
+            row[1].plot(factor * g["level"], g["error_mean_mm"], color=colours[arr], linestyle=styles.get(mode, "-"),
+                        marker="o", ms=3, label=f"{arr} {mode}")
             out[dist][(arr, mode)] = list(zip(g["level"], g["drop_rate"], g["error_mean_mm"]))
-        for ax in row:
-            ax.set_xlabel(label)
-            ax.grid(alpha=0.3)
-        if dist == "mu_scale":  # less friction to the right
-            for ax in row:
-                ax.invert_xaxis()
-        row[0].set_ylabel(f"runs that dropped [%]\n(lines offset ±{spread:.1f} to stay apart)")
-        row[0].set_ylim(-5, 105)
-        row[1].set_ylabel("object error [mm]\n(runs that kept all)")
+        row[0].imshow(np.ma.masked_invalid(rate), cmap="Reds", vmin=0, vmax=1, aspect="auto")
+        row[0].set_xticks(range(len(levels)), [f"{factor * lv:g}" for lv in levels], fontsize=8)
+        row[0].set_yticks(range(len(keys)), [f"{a} {m}" for a, m in keys], fontsize=8)
+        row[0].set_xlabel(label)
+        row[0].set_title(f"{name}: runs that dropped an object (dropped/runs)", fontsize=10)
+        row[1].set_xlabel(label)
+        row[1].grid(alpha=0.3)
+        if dist == "mu_scale":
+            row[1].invert_xaxis()
+        row[1].set_ylabel("object error [mm]\n(mean of the runs that kept all)")
         row[1].set_yscale("log")
-        row[0].set_title(f"{dist}: drop rate", fontsize=10)
-        row[1].set_title(f"{dist}: object error", fontsize=10)
+        row[1].set_title(f"{name}: object error", fontsize=10)
     legend = {}
-    for ax in axes[:, 0]:  # every line, in the order of the keys, whichever rows it is in
+    for ax in axes[:, 1]:  # every line, in the order of the keys, whichever rows it is in
         legend.update(zip(*reversed(ax.get_legend_handles_labels())))
     labels = [f"{a} {m}" for a, m in keys if f"{a} {m}" in legend]
-    fig.legend([legend[lb] for lb in labels], labels, loc="upper center", ncol=min(5, len(labels)), fontsize=8,
-               frameon=False)
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.6 / height))
+    fig.legend([legend[lb] for lb in labels], labels, loc="upper right", ncol=min(5, len(labels)), fontsize=8,
+               frameon=False, bbox_to_anchor=(1.0, 1 - 0.45 / height))
+    if title:
+        fig.suptitle(title, fontsize=11, x=0.01, ha="left", y=1 - 0.12 / height)
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.85 / height))
     fig.savefig(path, dpi=110, format="png")
     plt.close(fig)
     return out

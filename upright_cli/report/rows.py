@@ -27,9 +27,10 @@ def config_label(config_path) -> str:
     return f"{p.parent.name}/{p.stem}" if p.parent.name else p.stem
 
 
-def _run_row(rel: str, cfg, s: SimSummary) -> dict:
+def _run_row(rel: str, cfg, s: SimSummary, dropped_at: dict | None = None) -> dict:
     """One table row from a log's configuration and its summary (read by
-    :meth:`SimSummary.from_dict`); raises :class:`MalformedRecord` (with the field at fault) on
+    :meth:`SimSummary.from_dict`) and the time each dropped object fell (``dropped_at``, written
+    beside the summary; None in older logs); raises :class:`MalformedRecord` (with the field at fault) on
     a configuration the report could not use, so one bad log cannot abort the report."""
     c = Fields("config", cfg)
     goal = c.vector("goal_offset", 3)
@@ -57,7 +58,8 @@ def _run_row(rel: str, cfg, s: SimSummary) -> dict:
            "seed": c.opt("seed", int), "mu_noise": None if math.isnan(mu_noise) else mu_noise,
            "latency": opts.opt("latency", str, int, float),
            "compensate_latency": opts.flag("compensate_latency", False),
-           "controller_id": _controller_id(cfg.get("controller"), bool(task))}
+           "controller_id": _controller_id(cfg.get("controller"), bool(task)),
+           "slack_model": _slack_model(cfg.get("controller"))}
     row.update(_disturbance_of(opts.d))
     cms = s.compute_ms
     row.update({
@@ -66,7 +68,11 @@ def _run_row(rel: str, cfg, s: SimSummary) -> dict:
         "dropped_objects": ";".join(s.dropped),
         "compute_mean_ms": cms["mean"], "compute_p95_ms": cms["p95"], "compute_max_ms": cms["max"],
         "compute_min_ms": cms["min"], "goal_distance_m": s.goal_distance_m, "failed_updates": s.failed_updates,
-        "wall_s": s.wall_s})
+        "wall_s": s.wall_s, "updates": s.updates, "fallback_updates": s.fallback_updates,
+        "compute_all_mean_ms": _nan((s.compute_ms_all or {}).get("mean")),
+        "compute_all_max_ms": _nan((s.compute_ms_all or {}).get("max")),
+        "commands_limited_s": s.commands_limited_s, "braking_s": s.braking_s,
+        "first_drop_s": _first_drop(dropped_at)})
     row.update({f"error_{n}_mm": 1e3 * e for n, e in s.max_error_m.items()})
     row.update(_scenario_columns(s.scenario))
     row.update(_realtime_columns(s.realtime))
@@ -141,6 +147,13 @@ def _nan(v) -> float:
     return math.nan if v is None else float(v)
 
 
+def _first_drop(dropped_at) -> float:
+    """When the first object fell [s] (NaN: none fell, or the log does not say)."""
+    times = [t for t in (dropped_at or {}).values() if _is_number(t) and math.isfinite(t)] \
+        if isinstance(dropped_at, dict) else []
+    return float(min(times)) if times else math.nan
+
+
 def collect_runs(root: str | Path):
     """(DataFrame with one row per complete, well-formed run, [(file, reason)] of the logs
     skipped). Columns: see :func:`_run_row`; errors in mm, compute times in ms, durations in s."""
@@ -170,7 +183,7 @@ def collect_runs(root: str | Path):
             if summary.interrupted:
                 skipped.append((rel, f"interrupted after {summary.sim_s:.2f} s of simulated time"))
                 continue
-            row = _run_row(rel, run.config, summary) | _campaign_columns(Fields("metadata 'upright'", run.upright))
+            row = _run_row(rel, run.config, summary, run.summary.get("dropped_at")) | _campaign_columns(Fields("metadata 'upright'", run.upright))
         except MalformedRecord as exc:
             skipped.append((rel, f"malformed log: {exc}"))
             continue
@@ -222,6 +235,14 @@ def _controller_id(controller, task: bool = False) -> str:
         set_by_tasks = {weight for weight, _ in TASK_WEIGHTS.values()}
         rest["weights"] = {k: v for k, v in rest["weights"].items() if k not in set_by_tasks}
     return hashlib.sha1(json.dumps(rest, sort_keys=True, default=str).encode()).hexdigest()[:6]
+
+
+def _slack_model(controller) -> str:
+    """How the run's controller softened its QP, in words ("" where the log does not say)."""
+    slack = controller.get("slack") if isinstance(controller, dict) else None
+    if not isinstance(slack, dict) or not {"equalities", "grouping"} <= set(slack):
+        return ""
+    return f"{slack['equalities']} equalities, a slack per {slack['grouping']}"
 
 
 def _solver_setting(c: Fields) -> str | None:

@@ -4,8 +4,8 @@ A spreadsheet reads a cell that begins with ``=``, ``+``, ``-`` or ``@`` (and, i
 or a carriage return) as a formula, so a run, configuration or scenario named ``=2+5`` (a file
 name the user chose) would become a live formula in summary.csv. Every text cell beginning
 with one of those characters is written with a single quote ``'`` in front, which spreadsheets
-take as "this is text" (and show without the quote); strip a leading ``'`` when reading such a
-cell back with another tool. Numbers are numbers and stay as they are, and so does text that is
+take as "this is text" (and show without the quote); :func:`read_csv` strips it again when
+reading a table back. Numbers are numbers and stay as they are, and so does text that is
 only a signed number or a comma-separated list of them (a goal offset ``-2,1,0``): no
 spreadsheet evaluates that into anything but itself.
 """
@@ -30,12 +30,34 @@ def spreadsheet_text(cell):
     return cell
 
 
-def write_csv(df, path: Path) -> None:
-    """``df`` as CSV at ``path`` (no index), its text cells made safe (:func:`spreadsheet_text`)."""
+def write_csv(df, path: Path, missing: str = "") -> None:
+    """``df`` as CSV at ``path`` (no index), its text cells made safe (:func:`spreadsheet_text`);
+    a missing value (NaN, None) written as ``missing`` ("" for a spreadsheet; ``nan`` where the
+    table is read back by :func:`read_csv`, so that an empty text cell stays distinct)."""
     from pandas.api.types import is_numeric_dtype
 
     safe = df.copy()
     for col in safe.columns:
         if not is_numeric_dtype(safe[col]):  # text, or mixed (a latency: "none" or 0.05 s)
             safe[col] = safe[col].map(spreadsheet_text)
-    safe.to_csv(path, index=False)
+    safe.to_csv(path, index=False, na_rep=missing)
+
+
+def read_csv(path: Path, missing: str = "nan"):
+    """A table :func:`write_csv` wrote with ``missing``, as the DataFrame it was: the quote
+    :func:`spreadsheet_text` put before a formula character taken off again, ``missing`` read as
+    NaN, an empty cell as the empty text it was, numbers and booleans as themselves."""
+    import pandas as pd
+    from pandas.api.types import is_numeric_dtype
+
+    df = pd.read_csv(path, keep_default_na=False, na_values=[missing], low_memory=False)
+    for col in df.columns:
+        if not is_numeric_dtype(df[col]):
+            df[col] = df[col].map(_unquoted)
+    return df
+
+
+def _unquoted(cell):
+    if isinstance(cell, str) and cell.startswith("'") and cell[1:].startswith(FORMULA_STARTS):
+        return cell[1:]
+    return cell

@@ -16,12 +16,25 @@ GOAL_ORDER = ["-2,1,0", "2,0,-0.25", "0,-2,0.25"]
 SERIES_KEYS = ["scenario", "config", "duration_s"]
 
 
-def _ordered(values, order=None):
+def ordered(values, order=None):
     """Distinct values in order of appearance, those listed in ``order`` first, in that order."""
     seen = list(dict.fromkeys(values))
     if order:
         return [v for v in order if v in seen] + [v for v in seen if v not in order]
     return seen
+
+
+def setting_text(df) -> str:
+    """What a figure's runs were, for its title: the solver asked for (and the ones that solved,
+    where they differ), the slack model, the run length and the number of runs."""
+    def distinct(col):
+        return sorted({str(v) for v in df[col].dropna() if str(v)}) if col in df else []
+
+    asked, used = distinct("solver_setting"), distinct("solver")
+    solver = "solver " + "/".join(asked) + (f" ({'/'.join(used)})" if used and used != asked else "") if asked else ""
+    seconds = ", ".join(f"{d:g}" for d in sorted(set(df["duration_s"]))) + " s runs"
+    n = len(df)
+    return "; ".join(p for p in (solver, "/".join(distinct("slack_model")), seconds, f"{n} run{'s' if n != 1 else ''}") if p)
 
 
 def series_label(config: str, duration_s: float) -> str:
@@ -103,10 +116,10 @@ def summarise(df):
                 goal_distance_m=("goal_distance_m", "mean"), wall_mean_s=("wall_s", "mean"), **timing).reset_index()
     out["dropped_runs"] = out["dropped_runs"].astype(int)
     out["scenario"] = out["scenario"].replace("", "-")
-    cat = {"scenario": _ordered(sorted(out["scenario"]), ["-"]),
-           "config": _ordered(sorted(out["config"]), [DEFAULT_CONFIG]),
-           "arrangement": _ordered(d["arrangement"], ARRANGEMENT_ORDER), "goal": _ordered(d["goal"], GOAL_ORDER),
-           "mode": _ordered(out["mode"], MODE_ORDER)}
+    cat = {"scenario": ordered(sorted(out["scenario"]), ["-"]),
+           "config": ordered(sorted(out["config"]), [DEFAULT_CONFIG]),
+           "arrangement": ordered(d["arrangement"], ARRANGEMENT_ORDER), "goal": ordered(d["goal"], GOAL_ORDER),
+           "mode": ordered(out["mode"], MODE_ORDER)}
     for col, order in cat.items():
         out[col] = pd.Categorical(out[col], order, ordered=True)
     out = out.sort_values(["scenario", "config", "duration_s", "disturbance", "level", "arrangement", "goal", "mode"]).reset_index(drop=True)

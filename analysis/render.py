@@ -1,0 +1,307 @@
+"""The write-up regenerated from its committed results (docs/design.md §The write-up, regenerated).
+
+    python analysis/render.py                       # rewrite every generated block and figure
+    python analysis/render.py --check               # exit 1 if any is out of date with the results
+    python analysis/render.py --from-runs runs/final   # refresh analysis/results/ from run logs
+
+``analysis/results/<campaign>.csv`` holds one row per run of a campaign (the columns of
+``upright report``'s summary.csv, missing values written ``nan``), made from the campaign's logs
+by ``--from-runs``. Every output registered in :data:`OUTPUTS` is made from those tables alone:
+
+- a **block**: the text between ``<!-- render: NAME -->`` and ``<!-- /render -->`` in
+  analysis/README.md, a table with the numbers quoted about it. ``--check`` compares the text.
+- a **figure**: a PNG in analysis/figures/ carrying, in its ``upright-render`` text chunk, the
+  digest of what it was drawn from: its name and the bytes of its results tables. ``--check``
+  compares the digest, so a figure is out of date when one cell of its tables changes, and the
+  check does not depend on how another machine's fonts rasterise. The drawing code is not in the
+  digest (each change to it would re-commit every figure): after changing it, ``--force``
+  redraws them all.
+
+Figures the README shows that no output makes yet are listed by ``--check`` (HAND_MADE) until
+their campaigns are rerun into results.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import re
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE / "tools"))
+
+DIGEST_KEY = "upright-render"
+BLOCK = re.compile(r"<!-- render: (?P<name>[\w.-]+) -->\n(?P<body>.*?)<!-- /render -->", re.S)
+IMAGE = re.compile(r"\]\(figures/(?P<file>[^)\s]+)\)")
+
+
+class RenderError(Exception):
+    """A results table missing or malformed, or the README's markers broken: one line."""
+
+
+class Results:
+    """The results tables of an analysis directory (``root/results/<name>.csv``), each read once."""
+
+    def __init__(self, root: Path):
+        self.dir = root / "results"
+        self._frames: dict = {}
+
+    def path(self, name: str) -> Path:
+        return self.dir / f"{name}.csv"
+
+    def __getitem__(self, name: str):
+        if name not in self._frames:
+            from upright_cli.report.table_text import read_csv
+
+            p = self.path(name)
+            if not p.is_file():
+                raise RenderError(f"{p}: no such results table (python analysis/render.py --from-runs DIR makes it)")
+            self._frames[name] = read_csv(p)
+        return self._frames[name].copy()
+
+
+@dataclass(frozen=True)
+class Block:
+    """A generated block of analysis/README.md: ``make(results)`` is its Markdown."""
+
+    name: str
+    sources: tuple[str, ...]
+    make: Callable[[Results], str]
+
+
+@dataclass(frozen=True)
+class Figure:
+    """A generated figure, analysis/figures/<file>: ``make(results, path)`` draws it at path."""
+
+    file: str
+    sources: tuple[str, ...]
+    make: Callable[[Results, Path], None]
+
+
+def figure_digest(fig: Figure, results: Results) -> str:
+    """The digest a figure drawn now from ``results`` would carry."""
+    h = hashlib.sha256(fig.file.encode() + b"\0")
+    for name in fig.sources:
+        p = results.path(name)
+        if not p.is_file():
+            raise RenderError(f"{p}: no such results table (needed by figures/{fig.file})")
+        h.update(name.encode() + b"\0" + p.read_bytes())
+    return h.hexdigest()[:32]
+
+
+def stamped_digest(path: Path) -> str | None:
+    """The digest a figure file carries (None: no file, or not one this command drew)."""
+    from PIL import Image
+
+    if not path.is_file():
+        return None
+    with Image.open(path) as im:
+        return getattr(im, "text", {}).get(DIGEST_KEY)
+
+
+def _stamp(path: Path, digest: str) -> None:
+    from PIL import Image, PngImagePlugin
+
+    with Image.open(path) as im:
+        im.load()
+        info = PngImagePlugin.PngInfo()
+        for k, v in getattr(im, "text", {}).items():
+            info.add_text(k, v)
+        info.add_text(DIGEST_KEY, digest)
+        im.save(path, pnginfo=info)
+
+
+def blocks_of(text: str, readme: Path) -> dict[str, str]:
+    found: dict[str, str] = {}
+    for m in BLOCK.finditer(text):
+        if m["name"] in found:
+            raise RenderError(f"{readme}: block '{m['name']}' appears twice")
+        found[m["name"]] = m["body"]
+    opened = len(re.findall(r"<!-- render: ", text))
+    if opened != len(found) or text.count("<!-- /render -->") != opened:
+        raise RenderError(f"{readme}: {opened} '<!-- render: NAME -->' markers but {text.count('<!-- /render -->')} "
+                          f"'<!-- /render -->', or a name that is not [A-Za-z0-9_.-]")
+    return found
+
+
+def check(root: Path, outputs=None) -> list[str]:
+    """What is out of date in the analysis directory ``root`` (empty: nothing)."""
+    outputs = OUTPUTS if outputs is None else outputs
+    results, readme = Results(root), root / "README.md"
+    text = readme.read_text(encoding="utf-8")
+    have = blocks_of(text, readme)
+    problems = []
+    blocks = [o for o in outputs if isinstance(o, Block)]
+    for b in blocks:
+        if b.name not in have:
+            problems.append(f"{readme}: no block '{b.name}' (add '<!-- render: {b.name} -->' … '<!-- /render -->')")
+        elif have[b.name] != _body(b.make(results)):
+            problems.append(f"{readme}: block '{b.name}' is out of date with results {', '.join(b.sources)}")
+    known = {b.name for b in blocks}
+    problems += [f"{readme}: block '{n}' is made by no output of render.py" for n in have if n not in known]
+    figures = [o for o in outputs if isinstance(o, Figure)]
+    for f in figures:
+        path = root / "figures" / f.file
+        if stamped_digest(path) != figure_digest(f, results):
+            problems.append(f"{path}: out of date with results {', '.join(f.sources)}")
+    made = {f.file for f in figures}
+    for m in IMAGE.finditer(text):
+        if m["file"] not in made and m["file"] not in HAND_MADE:
+            problems.append(f"{readme}: figures/{m['file']} is made by no output of render.py")
+    return problems
+
+
+def _body(markdown: str) -> str:
+    return markdown.strip("\n") + "\n"
+
+
+def render(root: Path, outputs=None, force: bool = False) -> list[str]:
+    """Rewrite every block and figure of ``root`` that is out of date (every figure with
+    ``force``); the ones rewritten."""
+    outputs = OUTPUTS if outputs is None else outputs
+    results, readme = Results(root), root / "README.md"
+    text = readme.read_text(encoding="utf-8")
+    have = blocks_of(text, readme)
+    done = []
+    for b in (o for o in outputs if isinstance(o, Block)):
+        if b.name not in have:
+            raise RenderError(f"{readme}: no block '{b.name}' (add '<!-- render: {b.name} -->' … '<!-- /render -->')")
+        body = _body(b.make(results))
+        if have[b.name] != body:
+            text = text.replace(f"<!-- render: {b.name} -->\n{have[b.name]}<!-- /render -->",
+                                f"<!-- render: {b.name} -->\n{body}<!-- /render -->")
+            done.append(f"block {b.name}")
+    readme.write_text(text, encoding="utf-8")
+    for f in (o for o in outputs if isinstance(o, Figure)):
+        path = root / "figures" / f.file
+        digest = figure_digest(f, results)
+        if force or stamped_digest(path) != digest:
+            path.parent.mkdir(exist_ok=True)
+            f.make(results, path)
+            _stamp(path, digest)
+            done.append(f"figures/{f.file}")
+    return done
+
+
+def from_runs(runs: Path, root: Path) -> list[str]:
+    """Write ``root/results/<name>.csv`` for every campaign file ``root/<file>.yaml`` whose runs
+    are in ``runs/<name>/``; the tables written, with a note per campaign whose logs disagree."""
+    import yaml
+
+    from upright_cli.report import collect_runs
+    from upright_cli.report.campaigns import campaign_warnings
+    from upright_cli.report.table_text import write_csv
+
+    out = root / "results"
+    out.mkdir(exist_ok=True)
+    written = []
+    for f in sorted(root.glob("*.yaml")):
+        name = (yaml.safe_load(f.read_text(encoding="utf-8")) or {}).get("name")
+        folder = runs / str(name)
+        if not name or not folder.is_dir():
+            continue
+        df, skipped = collect_runs(folder)
+        if df.empty:
+            continue
+        df = df.sort_values("file", ignore_index=True)
+        write_csv(df, out / f"{name}.csv", missing="nan")
+        notes = [f"{len(skipped)} logs skipped"] if skipped else []
+        notes += campaign_warnings(df, folder)
+        written.append(f"results/{name}.csv: {len(df)} runs" + (f" ({'; '.join(notes)})" if notes else ""))
+    return written
+
+
+# ---- the outputs -------------------------------------------------------------------------------
+
+def _report_fig5_error(df, path: Path, label: str) -> None:
+    """The report's Fig. 5, its error row alone (the whole figure drawn beside it and dropped)."""
+    import tempfile
+
+    from upright_cli.report import fig5_runs
+    from upright_cli.report.fig5 import plot_fig5
+
+    with tempfile.TemporaryDirectory() as tmp:
+        plot_fig5(fig5_runs(df), Path(tmp) / "all.png", path, Path(tmp) / "compute.png", label=label)
+
+
+def _report_robustness(df, path: Path) -> None:
+    from upright_cli.report import plot_robustness, robustness_runs, robustness_table, robustness_title
+
+    title = robustness_title(robustness_runs(df))
+    plot_robustness(robustness_table(df), path, f"{title}, in {'/'.join(sorted(set(df.physics)))}")
+
+
+def _outputs():
+    from upright_cli.report import setting_text
+
+    import engines
+    import inertial
+    import stacks
+
+    def two(a, b):
+        return lambda r: engines.both(r[a], r[b])
+
+    fig5s, drops = two("fig5", "fig5_mujoco"), two("robustness_engines", "robustness_engines_mujoco")
+    return (
+        Block("stacks", ("stacks", "stacks_forces"), lambda r: stacks.table(r["stacks"], r["stacks_forces"])),
+        Block("engines_fig5", ("fig5", "fig5_mujoco"), lambda r: engines.fig5_table(fig5s(r))),
+        Block("engines_drops", ("robustness_engines", "robustness_engines_mujoco"),
+              lambda r: engines.drops_table(drops(r))),
+        Figure("engines.png", ("fig5", "fig5_mujoco"), lambda r, p: engines.figure(fig5s(r), p)),
+        Figure("fig5_error_mujoco.png", ("fig5_mujoco",),
+               lambda r, p: _report_fig5_error(r["fig5_mujoco"], p, "default in mujoco")),
+        Figure("robustness_engines_pybullet.png", ("robustness_engines",),
+               lambda r, p: _report_robustness(r["robustness_engines"], p)),
+        Figure("robustness_engines_mujoco.png", ("robustness_engines_mujoco",),
+               lambda r, p: _report_robustness(r["robustness_engines_mujoco"], p)),
+        *(x for name, engine in (("inertial", ""), ("inertial_mujoco", "mujoco")) for x in (
+            Block(name, (name,), lambda r, n=name: inertial.table(inertial.frame(r[n]))),
+            Figure(f"{name}.png", (name,), lambda r, p, n=name, e=engine: inertial.figure(
+                inertial.frame(r[n]), p, e, setting_text(r[n]))))),
+    )
+
+
+OUTPUTS: tuple = _outputs()
+#: Figures the README shows that are not yet made from results: their campaigns are still to be
+#: rerun into analysis/results/ (analysis/rerun.sh).
+HAND_MADE = frozenset({"fig5_error.png", "plan_bottle_none_goal1.png", "plan_bottle_none_goal2.png", "fig5_compute.png",
+                       "fig5_compute_auto.png", "fig7.png", "robustness.png", "fig5_realtime.png", "paths.png"})
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--check", action="store_true", help="exit 1 if a block or figure is out of date")
+    ap.add_argument("--from-runs", metavar="DIR", type=Path, help="refresh results/ from DIR/<campaign>/ logs")
+    ap.add_argument("--force", action="store_true", help="redraw every figure (after a change to the drawing code)")
+    ap.add_argument("--root", type=Path, default=HERE, help="the analysis directory [default: this file's]")
+    a = ap.parse_args(argv)
+    try:
+        if a.from_runs is not None:
+            if not a.from_runs.is_dir():
+                raise RenderError(f"{a.from_runs}: not a directory of campaign folders")
+            for line in from_runs(a.from_runs, a.root):
+                print(line)
+            return 0
+        if a.check:
+            problems = check(a.root)
+            for p in problems:
+                print(p)
+            hand = sorted(HAND_MADE & {m["file"] for m in IMAGE.finditer((a.root / "README.md").read_text("utf-8"))})
+            if hand:
+                print(f"note: {len(hand)} figures are still hand-made: {', '.join(hand)}", file=sys.stderr)
+            return 1 if problems else 0
+        for line in render(a.root, force=a.force):
+            print(f"rewrote {line}")
+        return 0
+    except RenderError as exc:
+        print(f"Error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
