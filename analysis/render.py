@@ -221,11 +221,13 @@ def _report_fig5_error(df, path: Path, label: str) -> None:
     """The report's Fig. 5, its error row alone (the whole figure drawn beside it and dropped)."""
     import tempfile
 
-    from upright_cli.report import fig5_runs
+    from upright_cli.report import fig5_runs, series_label
     from upright_cli.report.fig5 import plot_fig5
 
+    runs = fig5_runs(df)
     with tempfile.TemporaryDirectory() as tmp:
-        plot_fig5(fig5_runs(df), Path(tmp) / "all.png", path, Path(tmp) / "compute.png", label=label)
+        plot_fig5(runs, Path(tmp) / "all.png", path, Path(tmp) / "compute.png",
+                  label=series_label(label, float(runs.duration_s.max())))
 
 
 def _report_robustness(df, path: Path) -> None:

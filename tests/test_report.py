@@ -661,3 +661,56 @@ def test_a_results_table_reads_back_as_it_was_written(tmp_path):
     pd.testing.assert_frame_equal(back, runs, check_dtype=False)
     assert [str(back[c].dtype) for c in runs.columns] == [str(runs[c].dtype) for c in runs.columns]
     assert set(back["file"]) == {"=2+5.mcap", "plain.mcap"}
+
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync", "--hide-scrollbars"]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(CHROMIUM is None, reason="needs Debian's chromium (apt-get install chromium)")
+def test_the_html_report_shows_its_key_columns_in_a_1400_px_window(tmp_path):
+    """A report of a Fig. 5 grid plus a robustness sweep, in headless Chromium at 1400 px: the
+    page itself does not scroll sideways, and the summary's dropped_runs, error and
+    goal_distance_m columns and the runs table's dropped, error_max_mm and goal_distance_m end
+    inside the window (measured by a script appended to a copy of the page). The screenshot is
+    left beside it for a reader to look at."""
+    import json
+    import re
+    import subprocess
+
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    for arr in ("bottle", "arch", "cups"):
+        for mode in ("none", "upward", "full", "robust"):
+            for goal in ([-2, 1, 0], [2, 0, -0.25], [0, -2, 0.25]):
+                name = f"{arr}-{mode}-g{'_'.join(map(str, goal))}-a-long-campaign-run-name-r0.mcap"
+                write_log(runs / name, config__arrangement=arr, config__mode=mode, config__goal_offset=goal,
+                          summary__max_error_m={arr: 1e-4}, summary__dropped=[arr] if mode == "none" else [])
+    for level in (0.8, 0.6, 0.4):
+        write_log(runs / f"bottle-robust-mu{level}.mcap", config__options__mu_scale=level)
+    rep = write_report(runs)
+    page = tmp_path / "page.html"
+    probe = """<script>
+const vw = window.innerWidth, out = {vw: vw, scroll: document.documentElement.scrollWidth, cols: {}};
+for (const table of document.querySelectorAll('table')) {
+  const heads = [...table.querySelectorAll('th')].map(th => [th.textContent.trim(), th.getBoundingClientRect().right]);
+  for (const [name, right] of heads) { out.cols[name] = Math.max(out.cols[name] || 0, right); }
+  if (table.closest('details')) break;
+}
+const pre = document.createElement('pre'); pre.id = 'probe'; pre.textContent = JSON.stringify(out);
+document.body.appendChild(pre);
+</script></body>"""
+    page.write_text(rep.files["html"].read_text(encoding="utf-8").replace("</body>", probe), encoding="utf-8")
+    common = [CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1400,1000"]
+    dom = subprocess.run([*common, "--dump-dom", page.as_uri()], capture_output=True, text=True, timeout=120).stdout
+    m = re.search(r'<pre id="probe">(.*?)</pre>', dom)
+    assert m, dom[-500:]
+    got = json.loads(m.group(1).replace("&quot;", '"'))
+    assert got["vw"] == 1400 and got["scroll"] <= got["vw"], got
+    for col in ("dropped_runs", "error_mean_mm", "error_max_mm", "goal_distance_m", "dropped"):
+        assert 0 < got["cols"][col] <= got["vw"], (col, got["cols"])
+    subprocess.run([*common, f"--screenshot={tmp_path / 'report.png'}", rep.files["html"].as_uri()],
+                   capture_output=True, timeout=120)
+    assert (tmp_path / "report.png").read_bytes()[:4] == b"\x89PNG"

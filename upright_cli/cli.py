@@ -637,7 +637,9 @@ def report(directory, as_json):
     if as_json:
         click.echo(rep.runs.to_json(orient="records", indent=2))
     else:
-        t = rep.table.copy()
+        from .report.tables import without_unswept
+
+        t = without_unswept(rep.table).copy()
         for c in t.columns:
             if t[c].dtype.kind == "f":
                 t[c] = t[c].map(lambda x: f"{x:.3g}")

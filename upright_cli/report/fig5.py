@@ -63,8 +63,15 @@ def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: 
     top = max(top, 10 * bottom)
     width = 0.8 / max(1, len(modes))
     window = min(COMPUTE_WINDOW_S, float(df["duration_s"].max()))
+    # the compute axis shows the bars: it ends at 2.5x the tallest, and a slowest update past
+    # that is drawn at the top as a triangle with its value written (one preempted update of
+    # 150 ms would otherwise flatten 3 ms bars to a few pixels)
+    means = [c["compute_mean_ms"] for c in cells.values()]
+    cap = 2.5 * max(means) if means and max(means) > 0 else None
+    off_scale = False
 
     def draw(axes_row, what):
+        nonlocal off_scale
         for ax, arr in zip(axes_row, arrs):
             for j, mode in enumerate(modes):
                 colour = MODE_COLOURS.get(mode, "k")
@@ -75,7 +82,13 @@ def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: 
                     x = i + (j - (len(modes) - 1) / 2) * width
                     if what == "compute":
                         ax.bar(x, c["compute_mean_ms"], width, color=colour)
-                        ax.plot(x, c["compute_max_ms"], "o", color="k", ms=3, zorder=3)
+                        slowest = c["compute_max_ms"]
+                        if cap is not None and slowest > cap:
+                            off_scale = True
+                            ax.plot(x, 0.97 * cap, "^", color="k", ms=4, zorder=3, clip_on=False)
+                            ax.text(x, 0.92 * cap, f"{slowest:.0f}", rotation=90, ha="center", va="top", fontsize=6)
+                        else:
+                            ax.plot(x, slowest, "o", color="k", ms=3, zorder=3)
                     elif c["dropped"]:
                         # exactly the axis height (not past it: the bar would cover the title)
                         ax.bar(x, top - bottom, width, bottom=bottom, color=colour, hatch="////", edgecolor="k",
@@ -98,7 +111,7 @@ def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: 
                 ax.set_yscale("log")
                 ax.set_ylim(bottom, top)
             else:
-                ax.set_ylim(0, None)
+                ax.set_ylim(0, cap)
             ax.grid(axis="y", lw=0.3)
             ax.set_axisbelow(True)
         axes_row[0].set_ylabel("object error [mm]" if what == "error" else "compute time [ms]")
@@ -109,9 +122,11 @@ def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: 
     kept_handle = Line2D([], [], marker="D", mfc="white", mec="k", ls="none", ms=4,
                          label="mean error of the runs that kept every object")
     max_handle = Line2D([], [], marker="o", color="k", ls="none", ms=3, label="slowest single update")
+    off_handle = Line2D([], [], marker="^", color="k", ls="none", ms=4,
+                        label="slowest update above the axis (its ms written)")
     caption_error = "object error: mean over runs, whiskers min / max run (log scale)"
     caption_compute = f"compute over the first {window:g} s: bar mean of the runs' mean update"
-    head = f"Fig. 5: {label + ' — ' if label else ''}{setting_text(df)}"
+    head = f"Fig. 5: {label} — {setting_text(df, duration=False)}" if label else f"Fig. 5: {setting_text(df)}"
 
     def finish(fig, handles, caption, path):
         # constrained layout keeps the title, the panel titles and the legend (below) apart
@@ -127,7 +142,7 @@ def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: 
     # the drop entries only where the figure has such cells
     drop_handles = [dropped_handle] * any(c["dropped"] for c in cells.values()) + \
         [kept_handle] * any(0 < c["dropped"] < c["runs"] for c in cells.values())
-    finish(fig, mode_handles + drop_handles + [max_handle],
+    finish(fig, mode_handles + drop_handles + [max_handle] + [off_handle] * off_scale,
            f"{caption_error}; {caption_compute}, dot the slowest single update", path_all)
     for path, what in ((path_error, "error"), (path_compute, "compute")):
         if path is None:
@@ -138,5 +153,6 @@ def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: 
         if what == "error":
             finish(fig, mode_handles + drop_handles, caption_error, path)
         else:
-            finish(fig, mode_handles + [max_handle], caption_compute + ", dot the slowest single update", path)
+            finish(fig, mode_handles + [max_handle] + [off_handle] * off_scale,
+                   caption_compute + ", dot the slowest single update", path)
     return cells

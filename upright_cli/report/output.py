@@ -20,7 +20,7 @@ from .robustness import plot_robustness, robustness_runs, robustness_table, robu
 from .rows import collect_runs
 from .table_text import write_csv
 from .paths import plot_paths
-from .tables import fig5_runs, fig7_runs, figure_series, path_runs, summarise
+from .tables import without_unswept, fig5_runs, fig7_runs, figure_series, path_runs, summarise
 
 
 class NoRunsError(UprightError):
@@ -68,34 +68,72 @@ def _output_dir(root: Path) -> Path:
     return out
 
 
-def _img(name: str, path: Path) -> str:
-    """The PNG at ``path`` embedded as a data URL (``name``: the file it is written as)."""
+def _img(alt: str, path: Path) -> str:
+    """The PNG at ``path`` embedded as a data URL, described by ``alt``."""
     data = read_bytes(path, limit=MAX_FIGURE_BYTES)
-    return f'<img alt="{html.escape(name)}" src="data:image/png;base64,{base64.b64encode(data).decode()}">'
+    return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{base64.b64encode(data).decode()}">'
+
+
+#: The summary's columns a reader looks for first, in this order; the others follow.
+SUMMARY_FIRST = ["disturbance", "level", "arrangement", "goal", "mode", "runs", "dropped_runs", "error_mean_mm",
+                 "error_min_mm", "error_max_mm", "goal_distance_m", "compute_mean_ms", "compute_max_ms"]
+#: The runs table's columns shown at once (all of them under "every column").
+RUN_FIRST = ["file", "arrangement", "mode", "goal", "config", "dropped", "dropped_objects", "error_max_mm",
+             "goal_distance_m", "compute_mean_ms", "failed_updates"]
+
+
+def _table(df, digits: int) -> str:
+    """A table in a box of its own that scrolls sideways if it must, not the page."""
+    return (f'<div class="scroll">{df.to_html(index=False, float_format=lambda x: f"{x:.{digits}g}", na_rep="")}'
+            "</div>")
+
+
+def _summary_html(table) -> str:
+    """The summary, one table per series (scenario × configuration × duration, a heading each),
+    its key columns first; the disturbance columns only where a sweep has rows."""
+    parts = []
+    for (scenario, config, duration), part in table.groupby(["scenario", "config", "duration_s"], sort=False):
+        part = without_unswept(part.drop(columns=["scenario", "config", "duration_s"]))
+        first = [c for c in SUMMARY_FIRST if c in part]
+        part = part[first + [c for c in part.columns if c not in first]]
+        where = "free space" if scenario == "-" else f"scenario {scenario}"
+        parts.append(f"<h3>{html.escape(where)}, controller {html.escape(config)}, {duration:g} s runs</h3>"
+                     + _table(part, 3))
+    return "".join(parts)
+
+
+def _runs_html(runs) -> str:
+    """The runs, their key columns at once and every column under a disclosure."""
+    first = [c for c in RUN_FIRST if c in runs]
+    return (_table(runs[first], 4) + "<details><summary>every column</summary>"
+            + _table(runs[first + [c for c in runs.columns if c not in first]], 4) + "</details>")
 
 
 def _html(title: str, table, runs, skipped, figures: dict[str, tuple[str, Path]], captions: dict[str, str],
           warnings: list[str]) -> str:
-    """index.html; figures: per key, (file name, where its PNG is now)."""
+    """index.html, readable in a 1400 px window: the tables' key columns first, each table
+    scrolling in its own box; figures: per key, (file name, where its PNG is now), each
+    described by its caption."""
     skipped_html = ("<ul>" + "".join(f"<li><code>{html.escape(f)}</code>: {html.escape(r)}</li>" for f, r in skipped)
                     + "</ul>") if skipped else "<p>none</p>"
     warnings_html = ("<h2>Warnings</h2><ul>" + "".join(f"<li>{html.escape(w)}</li>" for w in warnings)
                      + "</ul>") if warnings else ""
-    figs = "".join(f"<figure>{_img(name, p)}<figcaption>{html.escape(captions.get(k, ''))}</figcaption></figure>"
-                   for k, (name, p) in figures.items())
+    figs = "".join(f"<figure>{_img(captions.get(k) or name, p)}<figcaption>{html.escape(captions.get(k, ''))}"
+                   "</figcaption></figure>" for k, (name, p) in figures.items())
     return f"""<!doctype html><html><head><meta charset="utf-8"><title>{html.escape(title)}</title>
-<style>body{{font-family:sans-serif;margin:2em;max-width:1200px}} table{{border-collapse:collapse;font-size:12px}}
-td,th{{border:1px solid #ccc;padding:2px 6px;text-align:right}} img{{max-width:100%}}</style></head><body>
+<style>body{{font-family:sans-serif;margin:1.5em;max-width:1340px}} table{{border-collapse:collapse;font-size:12px}}
+td,th{{border:1px solid #ccc;padding:2px 5px;text-align:right}} th{{background:#f3f3f3}} img{{max-width:100%}}
+.scroll{{max-width:100%;overflow-x:auto}} h3{{font-size:14px;margin:1.2em 0 0.3em}}</style></head><body>
 <h1>{html.escape(title)}</h1>
 <p>{len(runs)} runs read, {len(skipped)} skipped. Runs of different scenarios, controller configurations
-or durations are never averaged together (scenario "-": free space).</p>
+or durations are never averaged together.</p>
 {warnings_html}
 {figs}
-<h2>Summary by scenario, configuration, duration, arrangement, goal and mode</h2>
-{table.to_html(index=False, float_format=lambda x: f"{x:.3g}")}
+<h2>Summary by series, arrangement, goal and mode</h2>
+{_summary_html(table)}
 <h2>Skipped logs</h2>{skipped_html}
 <h2>Runs</h2>
-{runs.to_html(index=False, float_format=lambda x: f"{x:.4g}")}
+{_runs_html(runs)}
 </body></html>"""
 
 

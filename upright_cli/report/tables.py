@@ -24,15 +24,16 @@ def ordered(values, order=None):
     return seen
 
 
-def setting_text(df) -> str:
+def setting_text(df, duration: bool = True) -> str:
     """What a figure's runs were, for its title: the solver asked for (and the ones that solved,
-    where they differ), the slack model, the run length and the number of runs."""
+    where they differ), the slack model, the run length (unless ``duration`` is False: a series
+    label says it already) and the number of runs."""
     def distinct(col):
         return sorted({str(v) for v in df[col].dropna() if str(v)}) if col in df else []
 
     asked, used = distinct("solver_setting"), distinct("solver")
     solver = "solver " + "/".join(asked) + (f" ({'/'.join(used)})" if used and used != asked else "") if asked else ""
-    seconds = ", ".join(f"{d:g}" for d in sorted(set(df["duration_s"]))) + " s runs"
+    seconds = ", ".join(f"{d:g}" for d in sorted(set(df["duration_s"]))) + " s runs" if duration else ""
     n = len(df)
     return "; ".join(p for p in (solver, "/".join(distinct("slack_model")), seconds, f"{n} run{'s' if n != 1 else ''}") if p)
 
@@ -85,6 +86,14 @@ def fig7_runs(df):
     if df.empty or "projectile" not in df:
         return df.iloc[0:0]
     return df[df["projectile"].notna()]
+
+
+def without_unswept(table):
+    """The summary without its disturbance and level columns when no row has a disturbance
+    (what the terminal and the HTML show; summary.csv keeps every column)."""
+    if "disturbance" in table and (table["disturbance"] == "").all():
+        return table.drop(columns=[c for c in ("disturbance", "level") if c in table])
+    return table
 
 
 def summarise(df):
