@@ -217,8 +217,8 @@ def from_runs(runs: Path, root: Path) -> list[str]:
 
 # ---- the outputs -------------------------------------------------------------------------------
 
-def _report_fig5_error(df, path: Path, label: str) -> None:
-    """The report's Fig. 5, its error row alone (the whole figure drawn beside it and dropped)."""
+def _report_fig5(df, path: Path, row: str, label: str = "default") -> None:
+    """One row of the report's Fig. 5 (``row``: error or compute) of a campaign's free-space runs."""
     import tempfile
 
     from upright_cli.report import fig5_runs, series_label
@@ -226,7 +226,9 @@ def _report_fig5_error(df, path: Path, label: str) -> None:
 
     runs = fig5_runs(df)
     with tempfile.TemporaryDirectory() as tmp:
-        plot_fig5(runs, Path(tmp) / "all.png", path, Path(tmp) / "compute.png",
+        t = Path(tmp)
+        plot_fig5(runs, t / "all.png", path if row == "error" else t / "error.png",
+                  path if row == "compute" else t / "compute.png",
                   label=series_label(label, float(runs.duration_s.max())))
 
 
@@ -241,6 +243,7 @@ def _outputs():
     from upright_cli.report import setting_text
 
     import engines
+    import fig5
     import inertial
     import stacks
 
@@ -249,13 +252,17 @@ def _outputs():
 
     fig5s, drops = two("fig5", "fig5_mujoco"), two("robustness_engines", "robustness_engines_mujoco")
     return (
+        Figure("fig5_error.png", ("fig5",), lambda r, p: _report_fig5(r["fig5"], p, "error")),
+        Figure("fig5_compute.png", ("fig5",), lambda r, p: _report_fig5(r["fig5"], p, "compute")),
+        *(Block(f"fig5_{name}", ("fig5",), lambda r, f=f: f(r["fig5"])) for name, f in (
+            ("table", fig5.table), ("claim1", fig5.claim1), ("claim2", fig5.claim2), ("claim3", fig5.claim3))),
         Block("stacks", ("stacks", "stacks_forces"), lambda r: stacks.table(r["stacks"], r["stacks_forces"])),
         Block("engines_fig5", ("fig5", "fig5_mujoco"), lambda r: engines.fig5_table(fig5s(r))),
         Block("engines_drops", ("robustness_engines", "robustness_engines_mujoco"),
               lambda r: engines.drops_table(drops(r))),
         Figure("engines.png", ("fig5", "fig5_mujoco"), lambda r, p: engines.figure(fig5s(r), p)),
         Figure("fig5_error_mujoco.png", ("fig5_mujoco",),
-               lambda r, p: _report_fig5_error(r["fig5_mujoco"], p, "default in mujoco")),
+               lambda r, p: _report_fig5(r["fig5_mujoco"], p, "error", "default in mujoco")),
         Figure("robustness_engines_pybullet.png", ("robustness_engines",),
                lambda r, p: _report_robustness(r["robustness_engines"], p)),
         Figure("robustness_engines_mujoco.png", ("robustness_engines_mujoco",),
@@ -270,8 +277,8 @@ def _outputs():
 OUTPUTS: tuple = _outputs()
 #: Figures the README shows that are not yet made from results: their campaigns are still to be
 #: rerun into analysis/results/ (analysis/rerun.sh).
-HAND_MADE = frozenset({"fig5_error.png", "plan_bottle_none_goal1.png", "plan_bottle_none_goal2.png", "fig5_compute.png",
-                       "fig5_compute_auto.png", "fig7.png", "robustness.png", "fig5_realtime.png", "paths.png"})
+HAND_MADE = frozenset({"plan_bottle_none_goal1.png", "plan_bottle_none_goal2.png", "fig5_compute_auto.png", "fig7.png",
+                       "robustness.png", "fig5_realtime.png", "paths.png"})
 
 
 def main(argv=None) -> int:
