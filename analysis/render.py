@@ -208,6 +208,12 @@ def from_runs(runs: Path, root: Path) -> list[str]:
         if df.empty:
             continue
         df = df.sort_values("file", ignore_index=True)
+        extract = EXTRACTORS.get(str(name))
+        if extract is not None:  # what only a log's messages tell, a few columns per run
+            import pandas as pd
+
+            extra = pd.DataFrame([extract(folder / f) for f in df["file"]])
+            df = pd.concat([df, extra], axis=1)
         write_csv(df, out / f"{name}.csv", missing="nan")
         notes = [f"{len(skipped)} logs skipped"] if skipped else []
         notes += campaign_warnings(df, folder)
@@ -232,6 +238,13 @@ def _report_fig5(df, path: Path, row: str, label: str = "default") -> None:
                   label=series_label(label, float(runs.duration_s.max())))
 
 
+def _report_paths(df, path: Path) -> None:
+    from upright_cli.report.tables import path_runs
+    from upright_cli.report.paths import plot_paths
+
+    plot_paths(path_runs(df), path)
+
+
 def _report_robustness(df, path: Path) -> None:
     from upright_cli.report import plot_robustness, robustness_runs, robustness_table, robustness_title
 
@@ -245,6 +258,7 @@ def _outputs():
     import engines
     import fig5
     import inertial
+    import paths
     import stacks
 
     def two(a, b):
@@ -256,6 +270,9 @@ def _outputs():
         Figure("fig5_compute.png", ("fig5",), lambda r, p: _report_fig5(r["fig5"], p, "compute")),
         *(Block(f"fig5_{name}", ("fig5",), lambda r, f=f: f(r["fig5"])) for name, f in (
             ("table", fig5.table), ("claim1", fig5.claim1), ("claim2", fig5.claim2), ("claim3", fig5.claim3))),
+        Block("paths_square", ("paths",), lambda r: paths.square(r["paths"])),
+        Block("paths_circles", ("paths",), lambda r: paths.circles(r["paths"])),
+        Figure("paths.png", ("paths",), lambda r, p: _report_paths(r["paths"], p)),
         Block("stacks", ("stacks", "stacks_forces"), lambda r: stacks.table(r["stacks"], r["stacks_forces"])),
         Block("engines_fig5", ("fig5", "fig5_mujoco"), lambda r: engines.fig5_table(fig5s(r))),
         Block("engines_drops", ("robustness_engines", "robustness_engines_mujoco"),
@@ -274,11 +291,19 @@ def _outputs():
     )
 
 
+def _extractors() -> dict:
+    import paths
+
+    return {"paths": paths.metrics}
+
+
 OUTPUTS: tuple = _outputs()
+#: Per campaign, a function from one run's log to the columns it adds (time series reduced to numbers).
+EXTRACTORS: dict = _extractors()
 #: Figures the README shows that are not yet made from results: their campaigns are still to be
 #: rerun into analysis/results/ (analysis/rerun.sh).
 HAND_MADE = frozenset({"plan_bottle_none_goal1.png", "plan_bottle_none_goal2.png", "fig5_compute_auto.png", "fig7.png",
-                       "robustness.png", "fig5_realtime.png", "paths.png"})
+                       "robustness.png", "fig5_realtime.png"})
 
 
 def main(argv=None) -> int:

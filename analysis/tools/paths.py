@@ -1,16 +1,15 @@
-"""Where along a tray path the tracking error is (analysis/README.md §Paths).
+"""Where along a tray path the tracking error is (analysis/README.md §Paths; campaign
+``paths``). Rendered by analysis/render.py.
 
-    python analysis/tools/paths.py runs/paths
-
-For every run of an ``ee_path`` task under the folder: the tracking error (the tray's distance
-from node 0 of each update's reference, at every control step) split into the first 2 s (the
-speed ramp and what follows it) and the rest of the path, and the tray's largest vertical
-excursion from its start height [mm]. Prints a Markdown table.
+:func:`metrics` reads one run's log (``render.py --from-runs`` adds its columns to
+results/paths.csv): for an ``ee_path`` task, the tracking error (the tray's distance from node 0
+of each update's reference, at every control step) split into the first 2 s (the speed ramp and
+what follows it) and the rest of the path, and the tray's lowest and highest excursion from its
+start height [mm]. :func:`circles` and :func:`square` make the section's tables from the results.
 """
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -19,13 +18,18 @@ from upright_cli.log import read_run
 from upright_cli.sim.summary import SimSummary
 
 
-def split(path: Path, start_s: float = 2.0) -> dict | None:
+def metrics(path: Path, start_s: float = 2.0) -> dict:
+    """The per-run columns of a run along a tray path (empty for any other run)."""
     run = read_run(path, topics=("/task/reference", "/ee/pose"))
     s = SimSummary.from_dict(run.summary)
-    if s.task is None or s.task["kind"] != "ee_path":
-        return None
-    ref = run.frame("/task/reference")
+    if s.task is None:
+        return {}
     pose = run.frame("/ee/pose")
+    z = 1e3 * (pose["r_z"].to_numpy() - pose["r_z"].to_numpy()[0])
+    out = {"tray_z_min_mm": float(z.min()), "tray_z_max_mm": float(z.max())}
+    if s.task["kind"] != "ee_path":
+        return out
+    ref = run.frame("/task/reference")
     t = ref["t"].to_numpy()
     r_d = np.stack(ref["r_d"].map(lambda a: np.asarray(a)[0]).to_numpy())
     at = pose.assign(t=pose["t"].round(6)).drop_duplicates("t").set_index("t")  # both logged at the control step
@@ -33,20 +37,44 @@ def split(path: Path, start_s: float = 2.0) -> dict | None:
     on = t <= s.task["path_end_s"]
     e = 1e3 * np.linalg.norm(r - r_d, axis=1)
     first, rest = on & (t < start_s), on & (t >= start_s)
-    z = 1e3 * (pose["r_z"].to_numpy() - pose["r_z"].to_numpy()[0])
-    return {"run": path.stem, "speed": s.task["path_speed_mps"], "first_p95": np.percentile(e[first], 95),
-            "rest_p95": np.percentile(e[rest], 95), "rest_max": e[rest].max(), "z_min": z.min(), "z_max": z.max(),
-            "error_mm": 1e3 * max(s.max_error_m.values())}
+    return out | {"track_first_p95_mm": float(np.percentile(e[first], 95)),
+                  "track_after_p95_mm": float(np.percentile(e[rest], 95)), "track_after_max_mm": float(e[rest].max())}
 
 
-def main(folder: str) -> None:
-    rows = [r for p in sorted(Path(folder).glob("*.mcap")) if (r := split(p)) is not None]
-    print("| run | speed [m/s] | tracking p95, first 2 s [mm] | p95 after [mm] | max after [mm] | tray z min / max [mm] | object error [mm] |")
-    print("|---|---|---|---|---|---|---|")
-    for r in sorted(rows, key=lambda r: (r["run"].split("-")[0], r["speed"])):
-        print(f"| {r['run']} | {r['speed']:.2f} | {r['first_p95']:.1f} | {r['rest_p95']:.1f} | {r['rest_max']:.1f} | "
-              f"{r['z_min']:.0f} / {r['z_max']:.0f} | {r['error_mm']:.3f} |")
+def _cells(df, col: str, fmt: str) -> str:
+    return " / ".join(format(v, fmt) for v in df[col])
 
 
-if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "runs/paths")
+def circles(runs) -> str:
+    """Per arrangement and mode, the circle runs at their three speeds (slowest first)."""
+    from upright_cli.report import ARRANGEMENT_ORDER, ordered
+
+    d = runs[runs.task_kind == "ee_path"].sort_values("path_speed_mps")
+    lines = ["| run | speed [m/s] | p95, first 2 s [mm] | p95 after [mm] | max after [mm] | tray height min / max [mm] "
+             "| object error [mm] |", "|---|---|---|---|---|---|---|"]
+    for a in ordered(d.arrangement, ARRANGEMENT_ORDER):
+        for m in ("full", "robust"):
+            g = d[(d.arrangement == a) & (d["mode"] == m)]
+            if g.empty:
+                continue
+            z = f"{g.tray_z_min_mm.max():.0f}…{g.tray_z_min_mm.min():.0f} / +{g.tray_z_max_mm.min():.0f}…+{g.tray_z_max_mm.max():.0f}"
+            err = " / ".join(f"{e:.3f}" + (" (dropped)" if dr else "") for e, dr in zip(g.error_max_mm, g.dropped))
+            lines.append(f"| {a} {m} | {_cells(g, 'path_speed_mps', '.2f')} | {_cells(g, 'track_first_p95_mm', '.1f')} | "
+                         f"{_cells(g, 'track_after_p95_mm', '.1f')} | {_cells(g, 'track_after_max_mm', '.1f')} | {z} | "
+                         f"{err} |")
+    lines.append(f"\n{int(d.dropped.sum())} of {len(d)} circle runs dropped an object; "
+                 f"{int(d.failed_updates.sum())} updates failed; mean compute per update "
+                 f"{d.compute_mean_ms.min():.1f}–{d.compute_mean_ms.max():.1f} ms (one worker).")
+    return "\n".join(lines)
+
+
+def square(runs) -> str:
+    """The waypoint runs: waypoints reached, time to complete, object error, tray height span."""
+    d = runs[runs.task_kind == "waypoints"]
+    lines = ["| run | waypoints reached | complete at [s] | object error [mm] | tray height min / max [mm] |",
+             "|---|---|---|---|---|"]
+    for r in d.sort_values(["arrangement", "mode"]).itertuples():
+        lines.append(f"| {r.arrangement} {r.mode} | {int(r.waypoints_reached)} of {int(r.waypoints)} | "
+                     f"{r.time_to_complete_s:.1f} | {r.error_max_mm:.3f}{' (dropped)' if r.dropped else ''} | "
+                     f"{r.tray_z_min_mm:.0f} / +{r.tray_z_max_mm:.0f} |")
+    return "\n".join(lines)
