@@ -255,6 +255,7 @@ def _report_robustness(df, path: Path) -> None:
 def _outputs():
     from upright_cli.report import setting_text
 
+    import campaigns
     import engines
     import fig5
     import inertial
@@ -266,6 +267,7 @@ def _outputs():
 
     fig5s, drops = two("fig5", "fig5_mujoco"), two("robustness_engines", "robustness_engines_mujoco")
     return (
+        Block("campaigns", (), lambda r: campaigns.table(r.dir.parent, r.dir)),
         Figure("fig5_error.png", ("fig5",), lambda r, p: _report_fig5(r["fig5"], p, "error")),
         Figure("fig5_compute.png", ("fig5",), lambda r, p: _report_fig5(r["fig5"], p, "compute")),
         *(Block(f"fig5_{name}", ("fig5",), lambda r, f=f: f(r["fig5"])) for name, f in (
