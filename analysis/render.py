@@ -89,7 +89,7 @@ def figure_digest(fig: Figure, results: Results) -> str:
         p = results.path(name)
         if not p.is_file():
             raise RenderError(f"{p}: no such results table (needed by figures/{fig.file})")
-        h.update(name.encode() + b"\0" + p.read_bytes())
+        h.update(name.encode() + b"\0" + p.read_bytes().replace(b"\r\n", b"\n"))  # a checkout's line endings
     return h.hexdigest()[:32]
 
 
@@ -139,8 +139,9 @@ def check(root: Path, outputs=None) -> list[str]:
     for b in blocks:
         if b.name not in have:
             problems.append(f"{readme}: no block '{b.name}' (add '<!-- render: {b.name} -->' … '<!-- /render -->')")
-        elif have[b.name] != _body(b.make(results)):
-            problems.append(f"{readme}: block '{b.name}' is out of date with results {', '.join(b.sources)}")
+        elif have[b.name] != _body(_made(b, results)):
+            what = f"results {', '.join(b.sources)}" if b.sources else "the campaign files"
+            problems.append(f"{readme}: block '{b.name}' is out of date with {what}")
     known = {b.name for b in blocks}
     problems += [f"{readme}: block '{n}' is made by no output of render.py" for n in have if n not in known]
     figures = [o for o in outputs if isinstance(o, Figure)]
@@ -148,11 +149,56 @@ def check(root: Path, outputs=None) -> list[str]:
         path = root / "figures" / f.file
         if stamped_digest(path) != figure_digest(f, results):
             problems.append(f"{path}: out of date with results {', '.join(f.sources)}")
+    problems += stale_results(root, {n for o in outputs for n in o.sources})
     made = {f.file for f in figures}
     for m in IMAGE.finditer(text):
         if m["file"] not in made and m["file"] not in HAND_MADE:
             problems.append(f"{readme}: figures/{m['file']} is made by no output of render.py")
     return problems
+
+
+def stale_results(root: Path, names) -> list[str]:
+    """Results tables that are not the whole of their campaign file as it is now: rows made by
+    another version of the file (by the campaign digest each log records), or fewer rows than
+    the file makes."""
+    import tempfile
+
+    import yaml
+
+    from upright_cli.campaign import load_campaign
+
+    results, problems = Results(root), []
+    files = {}
+    for f in sorted(root.glob("*.yaml")):
+        name = (yaml.safe_load(f.read_text(encoding="utf-8")) or {}).get("name")
+        files[str(name)] = f
+    with tempfile.TemporaryDirectory() as out:
+        for name in sorted(names):
+            if name not in files or not results.path(name).is_file():
+                continue
+            _, runs = load_campaign(files[name], out)
+            digest = runs[0].options.campaign.digest if runs else ""
+            df = results[name]
+            other = df[df["campaign_digest"] != digest]
+            if len(other):
+                problems.append(f"{results.path(name)}: {len(other)} of {len(df)} runs were made by another version of "
+                                f"{files[name].name} (digest {', '.join(sorted(set(other.campaign_digest)))}; the file's "
+                                f"is {digest}): rerun the campaign, then --from-runs")
+            elif len(df) != len(runs):
+                problems.append(f"{results.path(name)}: {len(df)} runs, {files[name].name} makes {len(runs)}")
+    return problems
+
+
+def _made(output, results: Results):
+    """An output's Markdown, or its figure drawn (a figure's ``make`` is called with a path by
+    the caller): a failure to make it from the results is one line naming it."""
+    try:
+        return output.make(results)
+    except RenderError:
+        raise
+    except Exception as exc:  # a table without the rows a block needs: say which, not a traceback
+        raise RenderError(f"block '{output.name}' cannot be made from results {', '.join(output.sources) or '(none)'}: "
+                          f"{type(exc).__name__}: {exc}") from None
 
 
 def _body(markdown: str) -> str:
@@ -170,7 +216,7 @@ def render(root: Path, outputs=None, force: bool = False) -> list[str]:
     for b in (o for o in outputs if isinstance(o, Block)):
         if b.name not in have:
             raise RenderError(f"{readme}: no block '{b.name}' (add '<!-- render: {b.name} -->' … '<!-- /render -->')")
-        body = _body(b.make(results))
+        body = _body(_made(b, results))
         if have[b.name] != body:
             text = text.replace(f"<!-- render: {b.name} -->\n{have[b.name]}<!-- /render -->",
                                 f"<!-- render: {b.name} -->\n{body}<!-- /render -->")
@@ -181,7 +227,11 @@ def render(root: Path, outputs=None, force: bool = False) -> list[str]:
         digest = figure_digest(f, results)
         if force or stamped_digest(path) != digest:
             path.parent.mkdir(exist_ok=True)
-            f.make(results, path)
+            try:
+                f.make(results, path)
+            except Exception as exc:
+                raise RenderError(f"figures/{f.file} cannot be drawn from results {', '.join(f.sources)}: "
+                                  f"{type(exc).__name__}: {exc}") from None
             _stamp(path, digest)
             done.append(f"figures/{f.file}")
     return done

@@ -9,11 +9,11 @@ out=${OUT:-runs/final}
 status=0
 jobs=${JOBS:-2}
 mkdir -p "$out"
-for c in fig5 projectile stacks stacks_forces paths static sudden sudden_piqp projectile_piqp \
+for c in fig5 stacks stacks_forces inertial projectile paths static sudden sudden_piqp projectile_piqp \
          slack_exact slack_soft slack_authors slack_soft_unscaled slippery latency_guard \
          latency_compensated latency_compensated_lag guards_off guards_off_projectile projectile_nodes \
          projectile_path projectile_authors projectile_authors_05mm robustness_engines \
-         robustness_engines_mujoco inertial inertial_mujoco fig5_mujoco fig5_piqp robustness; do
+         robustness_engines_mujoco inertial_mujoco fig5_mujoco fig5_piqp robustness; do
     start=$(date +%s)
     # a campaign with a failed run exits 1: note it and go on (a rerun of this script retries it)
     upright campaign "analysis/$c.yaml" --out "$out" -j "$jobs" || { status=1; echo "$c: some runs failed"; }

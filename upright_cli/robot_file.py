@@ -86,7 +86,7 @@ class _Limits(Strict):
     jerk: Rate
 
     @model_validator(mode="after")
-    def ordered(self):
+    def _ordered(self):
         if self.position is not None:
             lo, hi = self.position
             if not lo < hi:
