@@ -237,9 +237,10 @@ def render(root: Path, outputs=None, force: bool = False) -> list[str]:
     return done
 
 
-def from_runs(runs: Path, root: Path) -> list[str]:
+def from_runs(runs: Path, root: Path, only=()) -> list[str]:
     """Write ``root/results/<name>.csv`` for every campaign file ``root/<file>.yaml`` whose runs
-    are in ``runs/<name>/``; the tables written, with a note per campaign whose logs disagree."""
+    are in ``runs/<name>/`` (only those named in ``only``, if any); the tables written, with a
+    note per campaign whose logs disagree."""
     import yaml
 
     from upright_cli.report import collect_runs
@@ -252,7 +253,7 @@ def from_runs(runs: Path, root: Path) -> list[str]:
     for f in sorted(root.glob("*.yaml")):
         name = (yaml.safe_load(f.read_text(encoding="utf-8")) or {}).get("name")
         folder = runs / str(name)
-        if not name or not folder.is_dir():
+        if not name or not folder.is_dir() or (only and name not in only):
             continue
         df, skipped = collect_runs(folder)
         if df.empty:
@@ -363,6 +364,8 @@ def main(argv=None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--check", action="store_true", help="exit 1 if a block or figure is out of date")
     ap.add_argument("--from-runs", metavar="DIR", type=Path, help="refresh results/ from DIR/<campaign>/ logs")
+    ap.add_argument("--campaign", metavar="NAME", action="append", default=[],
+                    help="with --from-runs: only this campaign (repeat for several)")
     ap.add_argument("--force", action="store_true", help="redraw every figure (after a change to the drawing code)")
     ap.add_argument("--root", type=Path, default=HERE, help="the analysis directory [default: this file's]")
     a = ap.parse_args(argv)
@@ -370,7 +373,7 @@ def main(argv=None) -> int:
         if a.from_runs is not None:
             if not a.from_runs.is_dir():
                 raise RenderError(f"{a.from_runs}: not a directory of campaign folders")
-            for line in from_runs(a.from_runs, a.root):
+            for line in from_runs(a.from_runs, a.root, a.campaign):
                 print(line)
             return 0
         if a.check:

@@ -24,6 +24,11 @@ def copy(tmp_path):
     root = tmp_path / "analysis"
     root.mkdir()
     shutil.copy(ANALYSIS / "README.md", root / "README.md")
+    for f in ANALYSIS.glob("*.yaml"):  # the campaign files: their digests and run counts are checked too
+        shutil.copy(f, root / f.name)
+    for d in ("inertial", "arrangements", "scenarios", "slack", "projectile", "guards", "bench"):
+        if (ANALYSIS / d).is_dir():  # what the campaign files name
+            shutil.copytree(ANALYSIS / d, root / d)
     shutil.copytree(ANALYSIS / "results", root / "results")
     shutil.copytree(ANALYSIS / "figures", root / "figures")
     return root
@@ -37,8 +42,9 @@ def test_the_committed_write_up_is_up_to_date_with_its_results():
 def _change_one_cell(path: Path, column: str) -> None:
     with open(path, newline="", encoding="utf-8") as f:
         rows = list(csv.reader(f))
-    i = rows[0].index(column)
-    rows[1][i] = repr(float(rows[1][i]) * 3 + 1.0)
+    i, kept = rows[0].index(column), rows[0].index("dropped")
+    k = next(k for k in range(1, len(rows)) if rows[k][kept] == "False")  # a kept run's error shows in the table
+    rows[k][i] = repr(float(rows[k][i]) * 3 + 1.0)
     with open(path, "w", newline="", encoding="utf-8") as f:
         csv.writer(f, lineterminator="\n").writerows(rows)
 

@@ -26,12 +26,20 @@ from robustness import first_drops  # noqa: E402  (the one first-drop rule, besi
 ENGINES = ("pybullet", "mujoco")
 
 
+#: What makes two runs in the two engines the same run.
+SAME_RUN = ["arrangement", "mode", "goal", "seed", "disturbance", "level"]
+
+
 def both(pybullet: pd.DataFrame, mujoco: pd.DataFrame) -> pd.DataFrame:
-    """The two campaigns' runs in one table, each checked to be the engine it claims."""
+    """The runs the two campaigns share (the same arrangement, mode, goal, seed and disturbance:
+    a campaign with more repeats contributes only the ones the other has), in one table, each
+    checked to be the engine it claims."""
     for df, engine in zip((pybullet, mujoco), ENGINES):
         if set(df["physics"]) != {engine}:
             raise ValueError(f"expected runs in {engine}, found {sorted(set(df['physics']))}")
-    return pd.concat([pybullet, mujoco], ignore_index=True)
+    keys = [k for k in SAME_RUN if k in pybullet and k in mujoco]
+    common = pybullet[keys].merge(mujoco[keys]).drop_duplicates()
+    return pd.concat([pybullet.merge(common), mujoco.merge(common)], ignore_index=True)
 
 
 def _cell(d: pd.DataFrame) -> str:
