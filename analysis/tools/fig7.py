@@ -11,6 +11,7 @@ import pandas as pd
 PAPER = {"avoided": "19 of 20 (one drop from aggressive motion)", "react": "< 0.75 s",
          "initial": "in every throw but one", "actual": "\"not always completely out of collision\"",
          "error": "32 mm (ignoring the failure)", "compute": "max 20 ms (8-core laptop)"}
+PAPER_AVOIDED = 19 / 20
 
 
 def table(runs: pd.DataFrame) -> str:
@@ -35,6 +36,10 @@ def table(runs: pd.DataFrame) -> str:
              PAPER["compute"])]
     lines = [f"| | ours ({n} simulated throws) | paper (20 throws on hardware) |", "|---|---|---|"]
     lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+    share = ok.mean() if n else float("nan")
+    verdict = "**Reproduced**" if share >= PAPER_AVOIDED else "**Not reproduced**"
+    lines.append(f"\n{verdict}: {int(ok.sum())} of {n} throws avoided without a drop ({100 * share:.0f} %) against "
+                 f"the paper's {100 * PAPER_AVOIDED:.0f} %.")
     return "\n".join(lines)
 
 

@@ -49,8 +49,8 @@ def table(cone: pd.DataFrame, forces: pd.DataFrame) -> str:
                 lines.append(f"| {a} | {mode} | ({g.replace(',', ', ')}) | {int(d.dropped_c.sum())} / {int(d.dropped_f.sum())} | "
                              f"{err} | {1e3 * d.goal_distance_m_c.max():.1f} / {1e3 * d.goal_distance_m_f.max():.1f} | "
                              f"{d.compute_mean_ms_c.mean():.1f} / {d.compute_mean_ms_f.mean():.1f} |")
-    drops_equal = int((p.groupby(["arrangement_c", "mode_c", "goal_c"])
-                       .apply(lambda d: d.dropped_c.sum() == d.dropped_f.sum(), include_groups=False)).sum())
+    per_cell = p.groupby(["arrangement_c", "mode_c", "goal_c"])[["dropped_c", "dropped_f"]].sum()
+    drops_equal = int((per_cell.dropped_c == per_cell.dropped_f).sum())
     goal_gap = 1e3 * (p.goal_distance_m_c - p.goal_distance_m_f).abs()
     robust = p[p.mode_c == "robust"]
     far = {a: 1e3 * robust[robust.arrangement_c == a].goal_distance_m_c.max() for a in sorted(set(robust.arrangement_c))}
