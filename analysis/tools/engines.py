@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, robustness_table
+from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, MODE_ORDER, goal_label, ordered, robustness_table
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from robustness import first_drops  # noqa: E402  (the one first-drop rule, beside this script)
@@ -53,17 +53,19 @@ def _cell(d: pd.DataFrame) -> str:
 
 
 def fig5_table(df: pd.DataFrame) -> str:
-    modes = [m for m in ("none", "upward", "full", "robust") if m in set(df["mode"])]
+    modes = ordered(df["mode"], MODE_ORDER)
     lines = ["| arrangement | goal | mode | PyBullet | MuJoCo | drops agree |", "|---|---|---|---|---|---|"]
     agree = total = 0
     for a in [a for a in ARRANGEMENT_ORDER if a in set(df["arrangement"])]:
         for g in GOAL_ORDER:
             for m in modes:
                 d = df[(df.arrangement == a) & (df.goal == g) & (df["mode"] == m)]
+                if d.empty:  # a cell neither campaign ran: nothing to agree on
+                    continue
                 by = {e: d[d.physics == e] for e in ENGINES}
                 same = int(by["pybullet"].dropped.sum()) == int(by["mujoco"].dropped.sum())
                 agree, total = agree + same, total + 1
-                lines.append(f"| {a} | ({g.replace(',', ', ')}) | {m} | {_cell(by['pybullet'])} | "
+                lines.append(f"| {a} | {goal_label(g)} | {m} | {_cell(by['pybullet'])} | "
                              f"{_cell(by['mujoco'])} | {'yes' if same else '**no**'} |")
     lines.append(f"\nDrop counts agree in {agree} of {total} cells.")
     return "\n".join(lines)
@@ -85,8 +87,9 @@ def drops_table(df: pd.DataFrame) -> str:
         lines.append(f"| {r['disturbance']} | {r['arrangement']} | {r.get('full', '-')} | {m.get('full', '-')} | "
                      f"{r.get('robust', '-')} | {m.get('robust', '-')} |")
     for e in ENGINES:
-        lines.append(f"\n{e}: every dropped run lost its first object by {_latest_first_drop(df[df.physics == e]):.2f} s "
-                     f"of its {df.duration_s.max():g} s.")
+        last = _latest_first_drop(df[df.physics == e])
+        lines.append(f"\n{e}: no run dropped an object." if np.isnan(last) else
+                     f"\n{e}: every dropped run lost its first object by {last:.2f} s of its {df.duration_s.max():g} s.")
     return "\n".join(lines)
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, MODE_ORDER, fig5_runs, ordered
+from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, MODE_ORDER, SERIES_KEYS, fig5_runs, goal_label, ordered
 
 ALPHA = 0.05
 TIE = 0.01  # relative: medians this close are equal
@@ -47,6 +47,9 @@ def cells(runs: pd.DataFrame) -> pd.DataFrame:
     (``errors_mm``, an array), their median and range [mm], the median final distance to the
     goal [m], the mean compute [ms]."""
     df = fig5_runs(runs)
+    series = df[SERIES_KEYS].drop_duplicates()
+    if len(series) > 1:  # no cell averages two controllers, scenarios or run lengths
+        raise ValueError(f"{len(series)} series of runs ({', '.join(sorted(set(df.config)))}): one campaign, one series")
     rows = []
     for (a, g, m), d in df.groupby(["arrangement", "goal", "mode"]):
         kept = d.error_max_mm[~d.dropped.astype(bool)].to_numpy(float)
@@ -65,12 +68,12 @@ def cells(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def _goal(g: str) -> str:
-    return f"({g.replace(',', ', ')})"
+    return goal_label(g)
 
 
 def _goal_name(g: str) -> str:
     """``goal k (x, y, z)``, k its place in the paper's order."""
-    return f"goal {GOAL_ORDER.index(g) + 1} {_goal(g)}" if g in GOAL_ORDER else f"goal {_goal(g)}"
+    return goal_label(g, numbered=True)
 
 
 def _error(c) -> str:

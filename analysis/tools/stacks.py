@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, ordered
+from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, goal_label, ordered
 
 
 TOL = 1e-3  # relative: two error ranges closer than this overlap
@@ -46,7 +46,7 @@ def table(cone: pd.DataFrame, forces: pd.DataFrame) -> str:
                 if len(kc) and len(kf):  # to 0.1 %: repeats that agree to 1e-6 mm are one value
                     overlap += bool(kc.min() <= kf.max() * (1 + TOL) and kf.min() <= kc.max() * (1 + TOL))
                 err = f"{_range(kc) if len(kc) else '—'} / {_range(kf) if len(kf) else '—'}"
-                lines.append(f"| {a} | {mode} | ({g.replace(',', ', ')}) | {int(d.dropped_c.sum())} / {int(d.dropped_f.sum())} | "
+                lines.append(f"| {a} | {mode} | {goal_label(g)} | {int(d.dropped_c.sum())} / {int(d.dropped_f.sum())} | "
                              f"{err} | {1e3 * d.goal_distance_m_c.max():.1f} / {1e3 * d.goal_distance_m_f.max():.1f} | "
                              f"{d.compute_mean_ms_c.mean():.1f} / {d.compute_mean_ms_f.mean():.1f} |")
     per_cell = p.groupby(["arrangement_c", "mode_c", "goal_c"])[["dropped_c", "dropped_f"]].sum()

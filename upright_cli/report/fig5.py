@@ -6,15 +6,9 @@ import math
 from pathlib import Path
 
 from ..sim.summary import COMPUTE_WINDOW_S
-from .tables import ARRANGEMENT_ORDER, GOAL_ORDER, MODE_ORDER, ordered, setting_text
+from .tables import ARRANGEMENT_ORDER, GOAL_ORDER, MODE_ORDER, goal_label, ordered, setting_text
 
 MODE_COLOURS = {"none": "#9e9e9e", "upward": "#e69f00", "full": "#56b4e9", "robust": "#009e73", "aligned": "#cc79a7"}
-
-
-def _goal_label(goal: str) -> str:
-    """Tick label: the paper's goal number for its three goals, else just the offset."""
-    g = goal.replace(",", ", ")
-    return f"goal {GOAL_ORDER.index(goal) + 1}\n({g})" if goal in GOAL_ORDER else f"({g})"
 
 
 def fig5_cells(df) -> dict:
@@ -104,7 +98,7 @@ def plot_fig5(df, path_all: Path, path_error: Path | None = None, path_compute: 
                         ax.bar(x, max(mean, bottom) - bottom, width, bottom=bottom, color=colour,
                                yerr=[[mean - lo], [hi - mean]], capsize=2, error_kw={"elinewidth": 0.8})
             ax.set_xticks(range(len(goals)))
-            ax.set_xticklabels([_goal_label(g) for g in goals], fontsize=7)
+            ax.set_xticklabels([goal_label(g, numbered=True, sep="\n") for g in goals], fontsize=7)
             ax.set_xlim(-0.5, len(goals) - 0.5)
             ax.set_title(arr)
             if what == "error":

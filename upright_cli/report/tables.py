@@ -24,6 +24,13 @@ def ordered(values, order=None):
     return seen
 
 
+def goal_label(goal: str, numbered: bool = False, sep: str = " ") -> str:
+    """A goal offset as a reader sees it, ``(x, y, z)``; ``numbered``: led by its number among
+    the paper's three goals (``goal 2 (2, 0, -0.25)``; just the offset for any other goal)."""
+    g = f"({goal.replace(',', ', ')})"
+    return f"goal {GOAL_ORDER.index(goal) + 1}{sep}{g}" if numbered and goal in GOAL_ORDER else g
+
+
 def setting_text(df, duration: bool = True) -> str:
     """What a figure's runs were, for its title: the solver asked for (and the ones that solved,
     where they differ), the slack model, the run length (unless ``duration`` is False: a series
