@@ -161,31 +161,21 @@ def stale_results(root: Path, names) -> list[str]:
     """Results tables that are not the whole of their campaign file as it is now: rows made by
     another version of the file (by the campaign digest each log records), or fewer rows than
     the file makes."""
-    import tempfile
-
-    import yaml
-
-    from upright_cli.campaign import load_campaign
+    from campaigns import campaign_files
 
     results, problems = Results(root), []
-    files = {}
-    for f in sorted(root.glob("*.yaml")):
-        name = (yaml.safe_load(f.read_text(encoding="utf-8")) or {}).get("name")
-        files[str(name)] = f
-    with tempfile.TemporaryDirectory() as out:
-        for name in sorted(names):
-            if name not in files or not results.path(name).is_file():
-                continue
-            _, runs = load_campaign(files[name], out)
-            digest = runs[0].options.campaign.digest if runs else ""
-            df = results[name]
-            other = df[df["campaign_digest"] != digest]
-            if len(other):
-                problems.append(f"{results.path(name)}: {len(other)} of {len(df)} runs were made by another version of "
-                                f"{files[name].name} (digest {', '.join(sorted(set(other.campaign_digest)))}; the file's "
-                                f"is {digest}): rerun the campaign, then --from-runs")
-            elif len(df) != len(runs):
-                problems.append(f"{results.path(name)}: {len(df)} runs, {files[name].name} makes {len(runs)}")
+    files = campaign_files(root)
+    for name in sorted(names):
+        if name not in files or not results.path(name).is_file():
+            continue
+        c, df = files[name], results[name]
+        other = df[df["campaign_digest"] != c.digest]
+        if len(other):
+            problems.append(f"{results.path(name)}: {len(other)} of {len(df)} runs were made by another version of "
+                            f"{c.path.name} (digest {', '.join(sorted(set(other.campaign_digest)))}; the file's is "
+                            f"{c.digest}): rerun the campaign, then --from-runs")
+        elif len(df) != c.runs:
+            problems.append(f"{results.path(name)}: {len(df)} runs, {c.path.name} makes {c.runs}")
     return problems
 
 
@@ -318,7 +308,7 @@ def _outputs():
 
     fig5s, drops = two("fig5", "fig5_mujoco"), two("robustness_engines", "robustness_engines_mujoco")
     return (
-        Block("campaigns", (), lambda r: campaigns.table(r.dir.parent, r.dir)),
+        Block("campaigns", (), lambda r: campaigns.table(r.dir.parent, lambda n: len(r[n]) if r.path(n).is_file() else None)),
         Figure("fig5_error.png", ("fig5",), lambda r, p: _report_fig5(r["fig5"], p, "error")),
         Figure("fig5_compute.png", ("fig5",), lambda r, p: _report_fig5(r["fig5"], p, "compute")),
         *(Block(f"fig5_{name}", ("fig5",), lambda r, f=f: f(r["fig5"])) for name, f in (

@@ -3,26 +3,45 @@
 
 from __future__ import annotations
 
+import functools
 import tempfile
 from pathlib import Path
+from typing import NamedTuple
 
 
-def table(root: Path, results_dir: Path) -> str:
-    """Per campaign file: its description, the runs it makes, and the rows of its results table
-    (— where none is committed yet): a campaign whose results hold fewer rows than it makes was
-    run in an earlier, smaller version or not yet rerun."""
+class CampaignFile(NamedTuple):
+    """A campaign file: its path, the digest its runs' logs record, the runs it makes, its
+    description (one line)."""
+
+    path: Path
+    digest: str
+    runs: int
+    description: str
+
+
+@functools.lru_cache(maxsize=4)
+def campaign_files(root: Path) -> dict[str, CampaignFile]:
+    """Every ``root/*.yaml`` campaign file by its campaign name, each loaded once."""
     import yaml
 
     from upright_cli.campaign import load_campaign
-    from upright_cli.report.table_text import read_csv
 
-    lines = ["| file | experiment | runs | results rows |", "|---|---|---|---|"]
-    with tempfile.TemporaryDirectory() as out:
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
         for f in sorted(root.glob("*.yaml")):
             raw = yaml.safe_load(f.read_text(encoding="utf-8")) or {}
-            spec, runs = load_campaign(f, out)
-            csv = results_dir / f"{spec.name}.csv"
-            rows = len(read_csv(csv)) if csv.is_file() else None
-            description = " ".join(str(raw.get("description", "")).split())
-            lines.append(f"| `{f.name}` | {description} | {len(runs)} | {'—' if rows is None else rows} |")
+            spec, runs = load_campaign(f, tmp)
+            digest = runs[0].options.campaign.digest if runs else ""
+            out[spec.name] = CampaignFile(f, digest, len(runs), " ".join(str(raw.get("description", "")).split()))
+    return out
+
+
+def table(root: Path, rows_of) -> str:
+    """Per campaign file: its description, the runs it makes, and the rows of its results table
+    (``rows_of(name)``, None where none is committed: "—"): a campaign whose results hold fewer
+    rows than it makes was run in an earlier, smaller version or not yet rerun."""
+    lines = ["| file | experiment | runs | results rows |", "|---|---|---|---|"]
+    for name, c in sorted(campaign_files(root).items(), key=lambda kv: kv[1].path.name):
+        rows = rows_of(name)
+        lines.append(f"| `{c.path.name}` | {c.description} | {c.runs} | {'—' if rows is None else rows} |")
     return "\n".join(lines)
