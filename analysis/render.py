@@ -279,6 +279,16 @@ def _report_fig5(df, path: Path, row: str, label: str = "default") -> None:
                   label=series_label(label, float(runs.duration_s.max())))
 
 
+def _report_fig7(df, path: Path) -> None:
+    from upright_cli.report import series_label, setting_text
+    from upright_cli.report.fig7 import plot_fig7
+    from upright_cli.report.tables import fig7_runs
+
+    runs = fig7_runs(df)
+    plot_fig7(runs, path, f"{series_label('default', float(runs.duration_s.max()))} — {setting_text(runs, duration=False)}",
+              names={"throw_front": "head-on (throw_front)", "throw_side": "side-on (throw_side)"})
+
+
 def _report_paths(df, path: Path) -> None:
     from upright_cli.report.tables import path_runs
     from upright_cli.report.paths import plot_paths
@@ -299,7 +309,9 @@ def _outputs():
     import campaigns
     import engines
     import fig5
+    import fig7
     import inertial
+    import obstacles
     import paths
     import stacks
 
@@ -313,6 +325,9 @@ def _outputs():
         Figure("fig5_compute.png", ("fig5",), lambda r, p: _report_fig5(r["fig5"], p, "compute")),
         *(Block(f"fig5_{name}", ("fig5",), lambda r, f=f: f(r["fig5"])) for name, f in (
             ("table", fig5.table), ("claim1", fig5.claim1), ("claim2", fig5.claim2), ("claim3", fig5.claim3))),
+        Block("fig7_table", ("projectile",), lambda r: fig7.table(r["projectile"])),
+        Figure("fig7.png", ("projectile",), lambda r, p: _report_fig7(r["projectile"], p)),
+        Block("obstacles", ("static", "sudden"), lambda r: obstacles.table({n: r[n] for n in ("static", "sudden")})),
         Block("paths_square", ("paths",), lambda r: paths.square(r["paths"])),
         Block("paths_circles", ("paths",), lambda r: paths.circles(r["paths"])),
         Figure("paths.png", ("paths",), lambda r, p: _report_paths(r["paths"], p)),
@@ -345,7 +360,7 @@ OUTPUTS: tuple = _outputs()
 EXTRACTORS: dict = _extractors()
 #: Figures the README shows that are not yet made from results: their campaigns are still to be
 #: rerun into analysis/results/ (analysis/rerun.sh).
-HAND_MADE = frozenset({"plan_bottle_none_goal1.png", "plan_bottle_none_goal2.png", "fig5_compute_auto.png", "fig7.png",
+HAND_MADE = frozenset({"plan_bottle_none_goal1.png", "plan_bottle_none_goal2.png", "fig5_compute_auto.png",
                        "robustness.png", "fig5_realtime.png"})
 
 

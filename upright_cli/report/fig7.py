@@ -9,7 +9,7 @@ import numpy as np
 from .tables import ordered
 
 
-def plot_fig7(df, path: Path, label: str = "") -> dict:
+def plot_fig7(df, path: Path, label: str = "", names: dict | None = None) -> dict:
     """The paper's Fig. 7 for projectile runs of one series: left, the time the controller had
     between first seeing the ball and the collision that would have happened had the robot not
     moved [s]; right, the largest penetration of the ball's and the tray's collision spheres
@@ -50,7 +50,9 @@ def plot_fig7(df, path: Path, label: str = "") -> dict:
     ax2.set_xticks([0, 1])
     ax2.set_xticklabels(["initial (robot still)", "actual"])
     ax2.set_ylabel("max penetration [mm]")
-    handles = [Line2D([], [], marker="o", ls="none", color=f"C{i}", alpha=0.6, ms=4, label=s) for i, s in enumerate(scen)]
+    names = names or {}  # a scenario's name in the legend (default: its file's stem)
+    handles = [Line2D([], [], marker="o", ls="none", color=f"C{i}", alpha=0.6, ms=4, label=names.get(s, s))
+               for i, s in enumerate(scen)]
     handles += [Line2D([], [], marker="o", color="red", ms=5, label="mean ± 1 std"),
                 Line2D([], [], marker="o", ls="none", color="blue", ms=4, label="min and max")]
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)

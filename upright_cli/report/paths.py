@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .fig5 import MODE_COLOURS
-from .tables import ARRANGEMENT_ORDER, ordered
+from .tables import ARRANGEMENT_ORDER, ordered, setting_text
 
 _MARKERS = "osD^v<>"
 
@@ -58,9 +58,9 @@ def plot_paths(df, path: Path) -> dict:
         ax.yaxis.set_minor_formatter(NullFormatter())
         ax.grid(True, which="both", alpha=0.3)
     ax1.legend(fontsize=8)
-    n, dropped = len(df), int(df["dropped"].astype(bool).sum())
-    fig.suptitle(f"Balancing versus speed along tray paths: {n} run{'s' if n != 1 else ''}, {dropped} dropped an "
-                 "object", fontsize=10)
+    dropped = int(df["dropped"].astype(bool).sum())
+    setting = setting_text(df, duration=False)  # a task's run lasts its task: no one run length
+    fig.suptitle(f"Balancing versus speed along tray paths: {setting}, {dropped} dropped an object", fontsize=10)
     fig.savefig(path, dpi=120, format="png")
     plt.close(fig)
     return drawn
