@@ -91,7 +91,9 @@ def test_a_killed_controller_makes_the_watchdog_brake_the_robot_to_rest(tmp_path
     assert rc == 0, err
     assert s["watchdog_stops"] >= 1 and "watchdog" in err  # (hiccups of this machine may add one before)
     event = [e for e in s["events"] if e["why"] == "watchdog"][-1]
-    assert event["ended"] == "at rest" and event["t"] > 1.5
+    # the kill's stop: 1.5 s of wall time after the take-over, 50 ms of watchdog; in robot time,
+    # which may fall behind the wall clock on a loaded machine (1.49 s seen in CI), so > 1.0 s
+    assert event["ended"] == "at rest" and event["t"] > 1.0
     log = read_run(s["log"])
     cmd = log.frame("/robot/command")
     t = cmd["t"].to_numpy()
