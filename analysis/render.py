@@ -55,12 +55,13 @@ class Results:
 
     def __getitem__(self, name: str):
         if name not in self._frames:
+            from upright_cli.report.rows import MIXED_COLUMNS
             from upright_cli.report.table_text import read_csv
 
             p = self.path(name)
             if not p.is_file():
                 raise RenderError(f"{p}: no such results table (python analysis/render.py --from-runs DIR makes it)")
-            self._frames[name] = read_csv(p)
+            self._frames[name] = read_csv(p, mixed=MIXED_COLUMNS)
         return self._frames[name].copy()
 
 

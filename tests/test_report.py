@@ -646,18 +646,22 @@ def test_a_com_offset_is_a_disturbance_but_no_sweep(tmp_path):
 
 def test_a_results_table_reads_back_as_it_was_written(tmp_path):
     """write_csv with missing="nan" and read_csv: formula-like names lose their quote again, an
-    empty text cell stays "", a missing number is NaN and a missing text NaN, the dtypes hold
-    (analysis/results/ is read this way by analysis/render.py)."""
+    empty text cell stays "", a missing number is NaN and a missing text NaN, a latency column of
+    numbers and words keeps both, the dtypes hold (analysis/results/ is read this way by
+    analysis/render.py)."""
+    from upright_cli.report.rows import MIXED_COLUMNS
     from upright_cli.report.table_text import read_csv, write_csv
 
     write_log(tmp_path / "=2+5.mcap", config__options__config_path="=2+5.yaml", summary__dropped=["bottle"],
               summary__max_error_m={"bottle": 3e-3}, summary__dropped_at={"bottle": 1.25})
-    write_log(tmp_path / "plain.mcap")
+    write_log(tmp_path / "plain.mcap", config__options__latency=0.05)
     runs = write_report(tmp_path).runs.sort_values("file", ignore_index=True)
     assert runs["task"].eq("").all() and list(runs["dropped_objects"]) == ["bottle", ""]
+    assert runs["latency"].iloc[1] == 0.05 and isinstance(runs["latency"].iloc[0], str)
     assert runs["first_drop_s"].iloc[0] == 1.25 and math.isnan(runs["first_drop_s"].iloc[1])
     write_csv(runs, tmp_path / "r.csv", missing="nan")
-    back = read_csv(tmp_path / "r.csv")
+    back = read_csv(tmp_path / "r.csv", mixed=MIXED_COLUMNS)
+    assert read_csv(tmp_path / "r.csv")["latency"].iloc[1] == "0.05"  # what CSV alone gives back
     pd.testing.assert_frame_equal(back, runs, check_dtype=False)
     assert [str(back[c].dtype) for c in runs.columns] == [str(runs[c].dtype) for c in runs.columns]
     assert set(back["file"]) == {"=2+5.mcap", "plain.mcap"}

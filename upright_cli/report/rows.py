@@ -193,6 +193,9 @@ def collect_runs(root: str | Path):
 
 #: The disturbances a sweep varies, with their nominal values (the run options of that name).
 DISTURBANCES = SWEPT
+#: columns of a run's row whose cells are a number or a word (a latency: 0.05 [s], "none",
+#: "measured"); :func:`upright_cli.report.table_text.read_csv` reads them back as such
+MIXED_COLUMNS = ("latency",)
 
 
 def _is_number(v) -> bool:

@@ -43,10 +43,14 @@ def write_csv(df, path: Path, missing: str = "") -> None:
     safe.to_csv(path, index=False, na_rep=missing)
 
 
-def read_csv(path: Path, missing: str = "nan"):
+def read_csv(path: Path, missing: str = "nan", mixed: tuple[str, ...] = ()):
     """A table :func:`write_csv` wrote with ``missing``, as the DataFrame it was: the quote
     :func:`spreadsheet_text` put before a formula character taken off again, ``missing`` read as
-    NaN, an empty cell as the empty text it was, numbers and booleans as themselves."""
+    NaN, an empty cell as the empty text it was, numbers and booleans as themselves.
+
+    mixed: columns whose cells are numbers or words (a latency: 0.05 or "none"); CSV cannot say
+    which, so pandas reads the whole column as text, and their numbers are made floats again.
+    Only these: elsewhere a text of digits (a digest) is text."""
     import pandas as pd
     from pandas.api.types import is_numeric_dtype
 
@@ -54,7 +58,16 @@ def read_csv(path: Path, missing: str = "nan"):
     for col in df.columns:
         if not is_numeric_dtype(df[col]):
             df[col] = df[col].map(_unquoted)
+    for col in mixed:
+        if col in df.columns and not is_numeric_dtype(df[col]):
+            df[col] = df[col].map(_number_or_text).astype(object)
     return df
+
+
+def _number_or_text(cell):
+    if isinstance(cell, str) and re.fullmatch(_NUMBER, cell):
+        return float(cell)
+    return cell
 
 
 def _unquoted(cell):
