@@ -67,20 +67,43 @@ class Results:
 
 @dataclass(frozen=True)
 class Block:
-    """A generated block of analysis/README.md: ``make(results)`` is its Markdown."""
+    """A generated block of analysis/README.md: ``make(*tables)`` is its Markdown, called with the
+    frames of ``sources`` in order (a block of no tables, the campaign list, is made from the
+    :class:`Results` themselves)."""
 
     name: str
     sources: tuple[str, ...]
-    make: Callable[[Results], str]
+    make: Callable[..., str]
+
+    def markdown(self, results: Results) -> str:
+        """The block's text as the results make it now; a failure is one line naming the block."""
+        try:
+            md = self.make(*(results[n] for n in self.sources)) if self.sources else self.make(results)
+        except RenderError:
+            raise
+        except Exception as exc:  # a table without the rows a block needs: say which, not a traceback
+            raise RenderError(f"block '{self.name}' cannot be made from results {', '.join(self.sources) or '(none)'}: "
+                              f"{type(exc).__name__}: {exc}") from None
+        return md.strip("\n") + "\n"
 
 
 @dataclass(frozen=True)
 class Figure:
-    """A generated figure, analysis/figures/<file>: ``make(results, path)`` draws it at path."""
+    """A generated figure, analysis/figures/<file>: ``make(*tables, path)`` draws it at path, called
+    with the frames of ``sources`` in order."""
 
     file: str
     sources: tuple[str, ...]
-    make: Callable[[Results, Path], None]
+    make: Callable[..., None]
+
+    def draw(self, results: Results, path: Path) -> None:
+        try:
+            self.make(*(results[n] for n in self.sources), path)
+        except RenderError:
+            raise
+        except Exception as exc:
+            raise RenderError(f"figures/{self.file} cannot be drawn from results {', '.join(self.sources)}: "
+                              f"{type(exc).__name__}: {exc}") from None
 
 
 def figure_digest(fig: Figure, results: Results) -> str:
@@ -129,32 +152,51 @@ def blocks_of(text: str, readme: Path) -> dict[str, str]:
     return found
 
 
+class _State:
+    """An analysis directory's README and results, and which outputs are out of date."""
+
+    def __init__(self, root: Path, outputs):
+        self.root, self.results, self.readme = root, Results(root), root / "README.md"
+        self.text = self.readme.read_text(encoding="utf-8")
+        self.have = blocks_of(self.text, self.readme)
+        self.blocks = [o for o in outputs if isinstance(o, Block)]
+        self.figures = [o for o in outputs if isinstance(o, Figure)]
+        self.sources = {n for o in outputs for n in o.sources}
+
+    def missing_blocks(self) -> list[str]:
+        return [f"{self.readme}: no block '{b.name}' (add '<!-- render: {b.name} -->' … '<!-- /render -->')"
+                for b in self.blocks if b.name not in self.have]
+
+    def stale_blocks(self):
+        """(block, its text now) for every block whose README text differs."""
+        return [(b, md) for b in self.blocks if b.name in self.have
+                for md in [b.markdown(self.results)] if self.have[b.name] != md]
+
+    def stale_figures(self, force: bool = False):
+        """(figure, path, digest now) for every figure whose stamped digest differs (all: ``force``)."""
+        out = []
+        for f in self.figures:
+            path, digest = self.root / "figures" / f.file, figure_digest(f, self.results)
+            if force or stamped_digest(path) != digest:
+                out.append((f, path, digest))
+        return out
+
+
 def check(root: Path, outputs=None) -> list[str]:
     """What is out of date in the analysis directory ``root`` (empty: nothing)."""
-    outputs = OUTPUTS if outputs is None else outputs
-    results, readme = Results(root), root / "README.md"
-    text = readme.read_text(encoding="utf-8")
-    have = blocks_of(text, readme)
-    problems = []
-    blocks = [o for o in outputs if isinstance(o, Block)]
-    for b in blocks:
-        if b.name not in have:
-            problems.append(f"{readme}: no block '{b.name}' (add '<!-- render: {b.name} -->' … '<!-- /render -->')")
-        elif have[b.name] != _body(_made(b, results)):
-            what = f"results {', '.join(b.sources)}" if b.sources else "the campaign files"
-            problems.append(f"{readme}: block '{b.name}' is out of date with {what}")
-    known = {b.name for b in blocks}
-    problems += [f"{readme}: block '{n}' is made by no output of render.py" for n in have if n not in known]
-    figures = [o for o in outputs if isinstance(o, Figure)]
-    for f in figures:
-        path = root / "figures" / f.file
-        if stamped_digest(path) != figure_digest(f, results):
-            problems.append(f"{path}: out of date with results {', '.join(f.sources)}")
-    problems += stale_results(root, {n for o in outputs for n in o.sources})
-    made = {f.file for f in figures}
-    for m in IMAGE.finditer(text):
+    st = _State(root, OUTPUTS if outputs is None else outputs)
+    problems = st.missing_blocks()
+    for b, _ in st.stale_blocks():
+        what = f"results {', '.join(b.sources)}" if b.sources else "the campaign files"
+        problems.append(f"{st.readme}: block '{b.name}' is out of date with {what}")
+    known = {b.name for b in st.blocks}
+    problems += [f"{st.readme}: block '{n}' is made by no output of render.py" for n in st.have if n not in known]
+    problems += [f"{path}: out of date with results {', '.join(f.sources)}" for f, path, _ in st.stale_figures()]
+    problems += stale_results(root, st.sources)
+    made = {f.file for f in st.figures}
+    for m in IMAGE.finditer(st.text):
         if m["file"] not in made and m["file"] not in HAND_MADE:
-            problems.append(f"{readme}: figures/{m['file']} is made by no output of render.py")
+            problems.append(f"{st.readme}: figures/{m['file']} is made by no output of render.py")
     return problems
 
 
@@ -180,51 +222,25 @@ def stale_results(root: Path, names) -> list[str]:
     return problems
 
 
-def _made(output, results: Results):
-    """An output's Markdown, or its figure drawn (a figure's ``make`` is called with a path by
-    the caller): a failure to make it from the results is one line naming it."""
-    try:
-        return output.make(results)
-    except RenderError:
-        raise
-    except Exception as exc:  # a table without the rows a block needs: say which, not a traceback
-        raise RenderError(f"block '{output.name}' cannot be made from results {', '.join(output.sources) or '(none)'}: "
-                          f"{type(exc).__name__}: {exc}") from None
-
-
-def _body(markdown: str) -> str:
-    return markdown.strip("\n") + "\n"
-
-
 def render(root: Path, outputs=None, force: bool = False) -> list[str]:
     """Rewrite every block and figure of ``root`` that is out of date (every figure with
-    ``force``); the ones rewritten."""
-    outputs = OUTPUTS if outputs is None else outputs
-    results, readme = Results(root), root / "README.md"
-    text = readme.read_text(encoding="utf-8")
-    have = blocks_of(text, readme)
-    done = []
-    for b in (o for o in outputs if isinstance(o, Block)):
-        if b.name not in have:
-            raise RenderError(f"{readme}: no block '{b.name}' (add '<!-- render: {b.name} -->' … '<!-- /render -->')")
-        body = _body(_made(b, results))
-        if have[b.name] != body:
-            text = text.replace(f"<!-- render: {b.name} -->\n{have[b.name]}<!-- /render -->",
-                                f"<!-- render: {b.name} -->\n{body}<!-- /render -->")
-            done.append(f"block {b.name}")
-    readme.write_text(text, encoding="utf-8")
-    for f in (o for o in outputs if isinstance(o, Figure)):
-        path = root / "figures" / f.file
-        digest = figure_digest(f, results)
-        if force or stamped_digest(path) != digest:
-            path.parent.mkdir(exist_ok=True)
-            try:
-                f.make(results, path)
-            except Exception as exc:
-                raise RenderError(f"figures/{f.file} cannot be drawn from results {', '.join(f.sources)}: "
-                                  f"{type(exc).__name__}: {exc}") from None
-            _stamp(path, digest)
-            done.append(f"figures/{f.file}")
+    ``force``); the ones rewritten. The README is written only if a block changed."""
+    st = _State(root, OUTPUTS if outputs is None else outputs)
+    missing = st.missing_blocks()
+    if missing:
+        raise RenderError(missing[0])
+    text, done = st.text, []
+    for b, md in st.stale_blocks():
+        text = text.replace(f"<!-- render: {b.name} -->\n{st.have[b.name]}<!-- /render -->",
+                            f"<!-- render: {b.name} -->\n{md}<!-- /render -->")
+        done.append(f"block {b.name}")
+    if done:
+        st.readme.write_text(text, encoding="utf-8")
+    for f, path, digest in st.stale_figures(force):
+        path.parent.mkdir(exist_ok=True)
+        f.draw(st.results, path)
+        _stamp(path, digest)
+        done.append(f"figures/{f.file}")
     return done
 
 
@@ -314,39 +330,36 @@ def _outputs():
     import inertial
     import obstacles
     import paths
+    import plans
     import stacks
 
-    def two(a, b):
-        return lambda r: engines.both(r[a], r[b])
-
-    fig5s, drops = two("fig5", "fig5_mujoco"), two("robustness_engines", "robustness_engines_mujoco")
+    fig5s, drops = ("fig5", "fig5_mujoco"), ("robustness_engines", "robustness_engines_mujoco")
     return (
         Block("campaigns", (), lambda r: campaigns.table(r.dir.parent, lambda n: len(r[n]) if r.path(n).is_file() else None)),
-        Figure("fig5_error.png", ("fig5",), lambda r, p: _report_fig5(r["fig5"], p, "error")),
-        Figure("fig5_compute.png", ("fig5",), lambda r, p: _report_fig5(r["fig5"], p, "compute")),
-        *(Block(f"fig5_{name}", ("fig5",), lambda r, f=f: f(r["fig5"])) for name, f in (
-            ("table", fig5.table), ("claim1", fig5.claim1), ("claim2", fig5.claim2), ("claim3", fig5.claim3))),
-        Block("fig7_table", ("projectile",), lambda r: fig7.table(r["projectile"])),
-        Figure("fig7.png", ("projectile",), lambda r, p: _report_fig7(r["projectile"], p)),
-        Block("obstacles", ("static", "sudden"), lambda r: obstacles.table({n: r[n] for n in ("static", "sudden")})),
-        Block("paths_square", ("paths",), lambda r: paths.square(r["paths"])),
-        Block("paths_circles", ("paths",), lambda r: paths.circles(r["paths"])),
-        Figure("paths.png", ("paths",), lambda r, p: _report_paths(r["paths"], p)),
-        Block("stacks", ("stacks", "stacks_forces"), lambda r: stacks.table(r["stacks"], r["stacks_forces"])),
-        Block("engines_fig5", ("fig5", "fig5_mujoco"), lambda r: engines.fig5_table(fig5s(r))),
-        Block("engines_drops", ("robustness_engines", "robustness_engines_mujoco"),
-              lambda r: engines.drops_table(drops(r))),
-        Figure("engines.png", ("fig5", "fig5_mujoco"), lambda r, p: engines.figure(fig5s(r), p)),
-        Figure("fig5_error_mujoco.png", ("fig5_mujoco",),
-               lambda r, p: _report_fig5(r["fig5_mujoco"], p, "error", "default in mujoco")),
-        Figure("robustness_engines_pybullet.png", ("robustness_engines",),
-               lambda r, p: _report_robustness(r["robustness_engines"], p)),
-        Figure("robustness_engines_mujoco.png", ("robustness_engines_mujoco",),
-               lambda r, p: _report_robustness(r["robustness_engines_mujoco"], p)),
+        Figure("fig5_error.png", ("fig5",), lambda df, p: _report_fig5(df, p, "error")),
+        Figure("fig5_compute.png", ("fig5",), lambda df, p: _report_fig5(df, p, "compute")),
+        Block("fig5_table", ("fig5",), fig5.table),
+        Block("fig5_claim1", ("fig5",), fig5.claim1),
+        Block("fig5_claim2", ("fig5",), fig5.claim2),
+        Block("fig5_claim3", ("fig5",), fig5.claim3),
+        Block("plans", ("plans",), plans.table),
+        *(Figure(file, ("plans",), lambda df, p, f=file: plans.figure(df, f, p)) for file in plans.FIGURES),
+        Block("fig7_table", ("projectile",), fig7.table),
+        Figure("fig7.png", ("projectile",), _report_fig7),
+        Block("obstacles", ("static", "sudden"), lambda static, sudden: obstacles.table({"static": static, "sudden": sudden})),
+        Block("paths_square", ("paths",), paths.square),
+        Block("paths_circles", ("paths",), paths.circles),
+        Figure("paths.png", ("paths",), _report_paths),
+        Block("stacks", ("stacks", "stacks_forces"), stacks.table),
+        Block("engines_fig5", fig5s, lambda a, b: engines.fig5_table(engines.both(a, b))),
+        Block("engines_drops", drops, lambda a, b: engines.drops_table(engines.both(a, b))),
+        Figure("engines.png", fig5s, lambda a, b, p: engines.figure(engines.both(a, b), p)),
+        Figure("fig5_error_mujoco.png", ("fig5_mujoco",), lambda df, p: _report_fig5(df, p, "error", "default in mujoco")),
+        Figure("robustness_engines_pybullet.png", ("robustness_engines",), _report_robustness),
+        Figure("robustness_engines_mujoco.png", ("robustness_engines_mujoco",), _report_robustness),
         *(x for name, engine in (("inertial", ""), ("inertial_mujoco", "mujoco")) for x in (
-            Block(name, (name,), lambda r, n=name: inertial.table(inertial.frame(r[n]))),
-            Figure(f"{name}.png", (name,), lambda r, p, n=name, e=engine: inertial.figure(
-                inertial.frame(r[n]), p, e, setting_text(r[n]))))),
+            Block(name, (name,), lambda df: inertial.table(inertial.frame(df))),
+            Figure(f"{name}.png", (name,), lambda df, p, e=engine: inertial.figure(inertial.frame(df), p, e, setting_text(df))))),
     )
 
 
@@ -361,8 +374,7 @@ OUTPUTS: tuple = _outputs()
 EXTRACTORS: dict = _extractors()
 #: Figures the README shows that are not yet made from results: their campaigns are still to be
 #: rerun into analysis/results/ (analysis/rerun.sh).
-HAND_MADE = frozenset({"plan_bottle_none_goal1.png", "plan_bottle_none_goal2.png", "fig5_compute_auto.png",
-                       "robustness.png", "fig5_realtime.png"})
+HAND_MADE = frozenset({"fig5_compute_auto.png", "robustness.png", "fig5_realtime.png"})
 
 
 def main(argv=None) -> int:

@@ -398,23 +398,30 @@ def test_dropping_runs_are_counted_not_averaged(tmp_path):
 @pytest.mark.parametrize("mode,unbalanced", [("robust", False), ("none", True)])
 def test_plan_plot_forces_cover_the_horizon(tmp_path, mode, unbalanced):
     """The plan plot's forces (wrench-cone plans carry none) are recovered with the real
-    friction at every node; a node no forces balance is shaded and named in the legend."""
-    from upright_cli.planning import plan_from_home, plot_plan
+    friction at every node; a node no forces balance is shaded and named in the legend; the
+    drawing reads back from its long table (analysis/results/plans.csv) as it was."""
+    from upright_cli.planning import PlanDrawing, draw_plan, plan_drawing, plan_from_home
 
     _, plan, mpc = plan_from_home("bottle", mode, (2.0, 0.0, -0.25))
-    drawn = plot_plan(mpc, plan, tmp_path / "plan.png")
+    drawn = plan_drawing(mpc, plan, (2.0, 0.0, -0.25))
+    legend = draw_plan(drawn, tmp_path / "plan.png")
     assert (tmp_path / "plan.png").read_bytes()[:4] == b"\x89PNG"
-    assert drawn["source"] == "recovered" and drawn["normal_N"].shape == (len(plan.X), 4)
-    assert np.isfinite(drawn["normal_N"]).all()  # no node left blank
+    assert drawn.title.startswith(f"bottle, {mode}, goal 2 (2, 0, -0.25): plan from home")
+    assert drawn.source == "recovered" and drawn.normal_N.shape == (len(plan.X), 4)
+    assert np.isfinite(drawn.normal_N).all()  # no node left blank
     # at home, at rest on the (0.06° rolled) tray, the four normal forces carry the bottle's weight
     weight = sum(b.mass for b in mpc.arr.balanced_bodies) * 9.81
-    assert drawn["normal_N"][0].sum() == pytest.approx(weight, rel=1e-3)
-    assert drawn["legend"][0] == "tray–bottle (4 points)"
+    assert drawn.normal_N[0].sum() == pytest.approx(weight, rel=1e-3)
+    assert legend[0] == "tray–bottle (4 points)"
     if unbalanced:  # the unconstrained plan accelerates harder than friction allows, early on
-        assert drawn["unbalanced_s"] and max(drawn["unbalanced_s"]) < 1.0
-        assert drawn["legend"][-1].startswith("no forces balance the node")
+        assert drawn.unbalanced_s and max(drawn.unbalanced_s) < 1.0
+        assert legend[-1].startswith("no forces balance the node")
     else:
-        assert drawn["unbalanced_s"] == [] and drawn["residual"].max() < 1e-4 * weight
+        assert drawn.unbalanced_s == [] and drawn.residual.max() < 1e-4 * weight
+    back = PlanDrawing.from_frame(drawn.to_frame().sample(frac=1.0, random_state=0))  # rows in any order
+    for field in ("t", "r_ew_w", "r_dw_w", "tilt_deg", "normal_N", "point_contact", "residual", "unbalanced"):
+        np.testing.assert_array_equal(getattr(back, field), getattr(drawn, field), err_msg=field)
+    assert (back.title, back.contacts, back.source) == (drawn.title, drawn.contacts, drawn.source)
 
 
 def test_solver_latency_and_controller_contents_are_separate_series(tmp_path):

@@ -442,9 +442,9 @@ def plan(robot, arrangement, mode, goal, solver, config_path, scenario, iteratio
     summary, plan_, mpc = plan_from_home(arrangement, mode, goal, solver, config_path, scenario, iterations, robot=robot,
                                          task=task)
     if plot_path:
-        from .planning import plot_plan
+        from .planning import draw_plan, plan_drawing
 
-        plot_plan(mpc, plan_, plot_path)
+        draw_plan(plan_drawing(mpc, plan_, None if task else goal), plot_path)
         summary["plot"] = plot_path
     if export_path:
         from .planning import export_plan

@@ -1,5 +1,5 @@
 """The words every module shares (docs/design.md §Conventions): the balancing modes, the default
-solver, gravity, the skew-symmetric matrix, and the strict base of every input file's schema."""
+solver, the paper's goals, gravity, the skew-symmetric matrix, and the strict base of every input file's schema."""
 
 from __future__ import annotations
 
@@ -25,6 +25,17 @@ LONGEST_RUN_S = 3600.0
 #: The farthest the tray is sent from its start [m, per world axis]: a goal offset's and every
 #: offset of a task's path.
 LONGEST_OFFSET_M = 20.0
+
+#: The paper's three goals, offsets of the tray from its start (``x,y,z`` [m]), in its order.
+GOAL_ORDER = ["-2,1,0", "2,0,-0.25", "0,-2,0.25"]
+
+
+def goal_label(goal: str, numbered: bool = False, sep: str = " ") -> str:
+    """A goal offset (``x,y,z``) as a reader sees it, ``(x, y, z)``; ``numbered``: led by its
+    number among the paper's three goals (``goal 2 (2, 0, -0.25)``; just the offset for any other)."""
+    g = f"({goal.replace(',', ', ')})"
+    return f"goal {GOAL_ORDER.index(goal) + 1}{sep}{g}" if numbered and goal in GOAL_ORDER else g
+
 
 #: Gravity in the world frame [m/s²].
 GRAVITY_W = np.array([0.0, 0.0, -9.81])

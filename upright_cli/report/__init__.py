@@ -57,8 +57,9 @@ from .fig7 import plot_fig7
 from .output import NoRunsError, Report, write_report
 from .robustness import DISTURBANCE_AXES, plot_robustness, robustness_runs, robustness_table, robustness_title
 from .rows import DEFAULT_CONFIG, DISTURBANCES, collect_runs, config_label
-from .tables import ARRANGEMENT_ORDER, GOAL_ORDER, MODE_ORDER, SERIES_KEYS, fig5_runs, fig7_runs, figure_series, \
-    goal_label, ordered, series_label, setting_text, summarise
+from ..vocabulary import GOAL_ORDER, goal_label
+from .tables import ARRANGEMENT_ORDER, MODE_ORDER, SERIES_KEYS, fig5_runs, fig7_runs, figure_series, ordered, \
+    series_label, setting_text, summarise
 
 __all__ = ["ARRANGEMENT_ORDER", "DEFAULT_CONFIG", "DISTURBANCES", "DISTURBANCE_AXES", "GOAL_ORDER", "MODE_COLOURS",
            "MODE_ORDER", "NoRunsError", "Report", "SERIES_KEYS", "collect_runs", "config_label", "fig5_cells",

@@ -6,7 +6,8 @@ import math
 from pathlib import Path
 
 from ..sim.summary import COMPUTE_WINDOW_S
-from .tables import ARRANGEMENT_ORDER, GOAL_ORDER, MODE_ORDER, goal_label, ordered, setting_text
+from ..vocabulary import GOAL_ORDER, goal_label
+from .tables import ARRANGEMENT_ORDER, MODE_ORDER, ordered, setting_text
 
 MODE_COLOURS = {"none": "#9e9e9e", "upward": "#e69f00", "full": "#56b4e9", "robust": "#009e73", "aligned": "#cc79a7"}
 

@@ -30,17 +30,18 @@ def spreadsheet_text(cell):
     return cell
 
 
-def write_csv(df, path: Path, missing: str = "") -> None:
+def write_csv(df, path: Path, missing: str = "", float_format: str | None = None) -> None:
     """``df`` as CSV at ``path`` (no index), its text cells made safe (:func:`spreadsheet_text`);
     a missing value (NaN, None) written as ``missing`` ("" for a spreadsheet; ``nan`` where the
-    table is read back by :func:`read_csv`, so that an empty text cell stays distinct)."""
+    table is read back by :func:`read_csv`, so that an empty text cell stays distinct);
+    ``float_format`` (e.g. ``%.7g``) for a large table whose last digits nobody reads."""
     from pandas.api.types import is_numeric_dtype
 
     safe = df.copy()
     for col in safe.columns:
         if not is_numeric_dtype(safe[col]):  # text, or mixed (a latency: "none" or 0.05 s)
             safe[col] = safe[col].map(spreadsheet_text)
-    safe.to_csv(path, index=False, na_rep=missing)
+    safe.to_csv(path, index=False, na_rep=missing, float_format=float_format)
 
 
 def read_csv(path: Path, missing: str = "nan", mixed: tuple[str, ...] = ()):

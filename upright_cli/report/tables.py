@@ -5,13 +5,12 @@ from __future__ import annotations
 import hashlib
 import re
 
-from ..vocabulary import MODES
+from ..vocabulary import GOAL_ORDER, MODES
 from .rows import DEFAULT_CONFIG
 
 MODE_ORDER = list(MODES)
-#: The paper's order of arrangements and goals (others follow in order of appearance).
+#: The paper's order of arrangements (others follow in order of appearance).
 ARRANGEMENT_ORDER = ["bottle", "arch", "cups"]
-GOAL_ORDER = ["-2,1,0", "2,0,-0.25", "0,-2,0.25"]
 #: The columns that identify a series (see the package docstring).
 SERIES_KEYS = ["scenario", "config", "duration_s"]
 
@@ -22,13 +21,6 @@ def ordered(values, order=None):
     if order:
         return [v for v in order if v in seen] + [v for v in seen if v not in order]
     return seen
-
-
-def goal_label(goal: str, numbered: bool = False, sep: str = " ") -> str:
-    """A goal offset as a reader sees it, ``(x, y, z)``; ``numbered``: led by its number among
-    the paper's three goals (``goal 2 (2, 0, -0.25)``; just the offset for any other goal)."""
-    g = f"({goal.replace(',', ', ')})"
-    return f"goal {GOAL_ORDER.index(goal) + 1}{sep}{g}" if numbered and goal in GOAL_ORDER else g
 
 
 def setting_text(df, duration: bool = True) -> str:
