@@ -324,6 +324,7 @@ def _outputs():
     from upright_cli.report import setting_text
 
     import campaigns
+    import dodges
     import engines
     import fig5
     import fig7
@@ -331,6 +332,7 @@ def _outputs():
     import obstacles
     import paths
     import plans
+    import solvers
     import stacks
 
     fig5s, drops = ("fig5", "fig5_mujoco"), ("robustness_engines", "robustness_engines_mujoco")
@@ -346,6 +348,12 @@ def _outputs():
         *(Figure(file, ("plans",), lambda df, p, f=file: plans.figure(df, f, p)) for file in plans.FIGURES),
         Block("fig7_table", ("projectile",), fig7.table),
         Figure("fig7.png", ("projectile",), _report_fig7),
+        Block("projectile_variants", tuple(PROJECTILE_VARIANTS.values()),
+              lambda *dfs: fig7.variants(dict(zip(PROJECTILE_VARIANTS, dfs)))),
+        Block("projectile_dodges", tuple(PROJECTILE_VARIANTS.values()),
+              lambda *dfs: dodges.table(dict(zip(PROJECTILE_VARIANTS, dfs)))),
+        Block("fig5_solvers", ("fig5", "fig5_piqp"), solvers.paired),
+        Block("solvers", SOLVER_PAIRS, lambda *dfs: solvers.table(dict(zip(SOLVER_PAIRS, dfs)))),
         Block("obstacles", ("static", "sudden"), lambda static, sudden: obstacles.table({"static": static, "sudden": sudden})),
         Block("paths_square", ("paths",), paths.square),
         Block("paths_circles", ("paths",), paths.circles),
@@ -363,10 +371,17 @@ def _outputs():
     )
 
 
+#: The campaigns run with the default solver and again with piqp (§Compute)
+SOLVER_PAIRS = ("sudden", "sudden_piqp", "projectile", "projectile_piqp")
+#: The projectile formulations compared on the same 40 throws: variant -> campaign
+PROJECTILE_VARIANTS = {v: f"projectile_{v}" for v in ("nodes", "path", "authors", "authors_05mm")}
+
+
 def _extractors() -> dict:
+    import dodges
     import paths
 
-    return {"paths": paths.metrics}
+    return {"paths": paths.metrics, **{c: dodges.metrics for c in PROJECTILE_VARIANTS.values()}}
 
 
 OUTPUTS: tuple = _outputs()
@@ -374,7 +389,7 @@ OUTPUTS: tuple = _outputs()
 EXTRACTORS: dict = _extractors()
 #: Figures the README shows that are not yet made from results: their campaigns are still to be
 #: rerun into analysis/results/ (analysis/rerun.sh).
-HAND_MADE = frozenset({"fig5_compute_auto.png", "robustness.png", "fig5_realtime.png"})
+HAND_MADE = frozenset({"robustness.png", "fig5_realtime.png"})
 
 
 def main(argv=None) -> int:
@@ -385,6 +400,8 @@ def main(argv=None) -> int:
     ap.add_argument("--campaign", metavar="NAME", action="append", default=[],
                     help="with --from-runs: only this campaign (repeat for several)")
     ap.add_argument("--force", action="store_true", help="redraw every figure (after a change to the drawing code)")
+    ap.add_argument("--only", metavar="NAME", action="append", default=[],
+                    help="render only this block or figure file (repeat for several); the others are left as they are")
     ap.add_argument("--root", type=Path, default=HERE, help="the analysis directory [default: this file's]")
     a = ap.parse_args(argv)
     try:
@@ -402,7 +419,13 @@ def main(argv=None) -> int:
             if hand:
                 print(f"note: {len(hand)} figures are still hand-made: {', '.join(hand)}", file=sys.stderr)
             return 1 if problems else 0
-        for line in render(a.root, force=a.force):
+        outputs = OUTPUTS
+        if a.only:
+            outputs = tuple(o for o in OUTPUTS if getattr(o, "name", getattr(o, "file", None)) in a.only)
+            unknown = set(a.only) - {getattr(o, "name", getattr(o, "file", None)) for o in outputs}
+            if unknown:
+                raise RenderError(f"--only {', '.join(sorted(unknown))}: no such block or figure")
+        for line in render(a.root, outputs, force=a.force):
             print(f"rewrote {line}")
         return 0
     except RenderError as exc:

@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, MODE_ORDER, goal_label, ordered, robustness_table
+from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, MODE_ORDER, goal_label, ordered, robustness_table, \
+    setting_text
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from robustness import first_drops  # noqa: E402  (the one first-drop rule, beside this script)
@@ -115,7 +116,7 @@ def figure(df: pd.DataFrame, out) -> None:
     ax.set(xscale="log", yscale="log", xlim=(floor * 0.7, top * 1.6), ylim=(floor * 0.7, top * 1.6),
            xlabel="object error in PyBullet [mm] (dropped: top edge)",
            ylabel="object error in MuJoCo [mm] (dropped: top edge)",
-           title=f"Fig. 5 grid in two engines: the same {len(pair)} runs\n(default controller, 10 s, "
+           title=f"Fig. 5 grid in two engines: the same runs\n({setting_text(df[df.physics == 'pybullet'])} each, "
                  "seeded 5 % friction noise)")
     ax.legend(loc="upper left", fontsize=8)
     ax.grid(True, which="major", lw=0.3)
