@@ -324,20 +324,28 @@ def _outputs():
     from upright_cli.report import setting_text
 
     import campaigns
+    import compare
     import dodges
     import engines
+    import latency
     import fig5
     import fig7
     import inertial
     import obstacles
     import paths
     import plans
+    import robustness
     import solvers
     import stacks
+    import workarounds
 
     fig5s, drops = ("fig5", "fig5_mujoco"), ("robustness_engines", "robustness_engines_mujoco")
     return (
         Block("campaigns", (), lambda r: campaigns.table(r.dir.parent, lambda n: len(r[n]) if r.path(n).is_file() else None)),
+        Block("slack", SLACK, lambda *dfs: compare.slack_table(dict(zip(("exact", "soft", "authors"), dfs)))),
+        Block("slack_unscaled", ("slack_soft", "slack_soft_unscaled"),
+              lambda a, b: compare.slack_table({"soft": a, "soft_unscaled": b})),
+        Block("slippery", ("slippery",), compare.slippery_table),
         Figure("fig5_error.png", ("fig5",), lambda df, p: _report_fig5(df, p, "error")),
         Figure("fig5_compute.png", ("fig5",), lambda df, p: _report_fig5(df, p, "compute")),
         Block("fig5_table", ("fig5",), fig5.table),
@@ -354,6 +362,14 @@ def _outputs():
               lambda *dfs: dodges.table(dict(zip(PROJECTILE_VARIANTS, dfs)))),
         Block("fig5_solvers", ("fig5", "fig5_piqp"), solvers.paired),
         Block("solvers", SOLVER_PAIRS, lambda *dfs: solvers.table(dict(zip(SOLVER_PAIRS, dfs)))),
+        Block("guards", GUARDS, lambda soft, off, nodes, off_p: "\n\n".join([workarounds.table({
+            "free space, rows on (`slack_soft.yaml`: bottle, arch, cups)": _free(soft, off),
+            "free space, rows off (`guards_off.yaml`)": off, "40 throws, rows on (`projectile_nodes.yaml`)": nodes,
+            "the same 40 throws, rows off (`guards_off_projectile.yaml`)": off_p}),
+            workarounds.paired(_free(soft, off), off, "Free space"), workarounds.paired(nodes, off_p, "Throws")])),
+        Block("latency_guard", ("latency_guard",), latency.guard),
+        Block("latency_compensated", ("latency_compensated",), latency.compensated),
+        Block("latency_compensated_lag", ("latency_compensated_lag",), latency.lagged),
         Block("obstacles", ("static", "sudden"), lambda static, sudden: obstacles.table({"static": static, "sudden": sudden})),
         Block("paths_square", ("paths",), paths.square),
         Block("paths_circles", ("paths",), paths.circles),
@@ -363,12 +379,25 @@ def _outputs():
         Block("engines_drops", drops, lambda a, b: engines.drops_table(engines.both(a, b))),
         Figure("engines.png", fig5s, lambda a, b, p: engines.figure(engines.both(a, b), p)),
         Figure("fig5_error_mujoco.png", ("fig5_mujoco",), lambda df, p: _report_fig5(df, p, "error", "default in mujoco")),
+        Block("robustness", ("robustness",), robustness.table),
+        Figure("robustness.png", ("robustness",), _report_robustness),
         Figure("robustness_engines_pybullet.png", ("robustness_engines",), _report_robustness),
         Figure("robustness_engines_mujoco.png", ("robustness_engines_mujoco",), _report_robustness),
         *(x for name, engine in (("inertial", ""), ("inertial_mujoco", "mujoco")) for x in (
             Block(name, (name,), lambda df: inertial.table(inertial.frame(df))),
             Figure(f"{name}.png", (name,), lambda df, p, e=engine: inertial.figure(inertial.frame(df), p, e, setting_text(df))))),
     )
+
+
+#: The slack models compared on the same 30 runs
+SLACK = ("slack_exact", "slack_soft", "slack_authors")
+#: The ground and self-collision rows on and off: in free space, then dodging throws
+GUARDS = ("slack_soft", "guards_off", "projectile_nodes", "guards_off_projectile")
+
+
+def _free(on, off):
+    """The runs of ``on`` in the arrangements ``off`` ran."""
+    return on[on.arrangement.isin(set(off.arrangement))]
 
 
 #: The campaigns run with the default solver and again with piqp (§Compute)
@@ -380,8 +409,15 @@ PROJECTILE_VARIANTS = {v: f"projectile_{v}" for v in ("nodes", "path", "authors"
 def _extractors() -> dict:
     import dodges
     import paths
+    import workarounds
 
-    return {"paths": paths.metrics, **{c: dodges.metrics for c in PROJECTILE_VARIANTS.values()}}
+    def both(path):
+        return dodges.metrics(path) | workarounds.metrics(path)
+
+    out = {"paths": paths.metrics, **{c: dodges.metrics for c in PROJECTILE_VARIANTS.values()}}
+    out.update({c: workarounds.metrics for c in ("slack_soft", "guards_off")})
+    out.update({c: both for c in ("projectile_nodes", "guards_off_projectile")})
+    return out
 
 
 OUTPUTS: tuple = _outputs()
@@ -389,7 +425,7 @@ OUTPUTS: tuple = _outputs()
 EXTRACTORS: dict = _extractors()
 #: Figures the README shows that are not yet made from results: their campaigns are still to be
 #: rerun into analysis/results/ (analysis/rerun.sh).
-HAND_MADE = frozenset({"robustness.png", "fig5_realtime.png"})
+HAND_MADE = frozenset({"fig5_realtime.png"})
 
 
 def main(argv=None) -> int:

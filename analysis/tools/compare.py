@@ -1,56 +1,66 @@
-"""Compare campaigns run with different controller configurations, as Markdown tables.
-
-    python analysis/tools/compare.py slack runs/slack_exact runs/slack_soft ...
-
-Each folder is one variant (its name after the first "_" labels it). ``slack``: per arrangement,
-mode and goal, the object error [mm], final distance to the goal [m] and mean compute time over
-the first 6 s [ms] of each variant. (Fig. 5's table is tools/fig5.py's, the projectile
-formulations' tools/fig7.py's, both rendered from results by analysis/render.py.)
+"""The slack models compared on the same runs (analysis/README.md §Slack model), from the results
+of ``slack_exact``, ``slack_soft``, ``slack_authors``, ``slack_soft_unscaled`` and ``slippery``,
+as Markdown tables rendered by analysis/render.py. (Fig. 5's table is tools/fig5.py's, the
+projectile formulations' tools/fig7.py's.)
 """
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import pandas as pd
 
-from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, collect_runs
+from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, goal_label, ordered
 
 
-def load(folders: list[str]) -> pd.DataFrame:
-    frames = []
-    for f in folders:
-        df, skipped = collect_runs(f)
-        if skipped:
-            print(f"{f}: skipped {len(skipped)} logs: {skipped[:3]}", file=sys.stderr)
-        df["variant"] = Path(f).name.split("_", 1)[-1]
-        frames.append(df)
-    return pd.concat(frames, ignore_index=True)
+def _cell(r) -> str:
+    err = "dropped" if r.dropped else f"{r.error_max_mm:.2f}"
+    return f"{err} / {r.goal_distance_m:.3f} / {r.compute_mean_ms:.1f}"
 
 
-def slack_table(df: pd.DataFrame) -> str:
-    variants = list(dict.fromkeys(df["variant"]))
-    arrs = [a for a in ARRANGEMENT_ORDER if a in set(df["arrangement"])] + sorted(set(df["arrangement"]) - set(ARRANGEMENT_ORDER))
-    lines = ["| arrangement | mode | goal | " + " | ".join(f"{v}: error mm / goal m / ms" for v in variants) + " |",
-             "|---|---|---|" + "---|" * len(variants)]
-    for a in arrs:
+def slack_table(frames: dict[str, pd.DataFrame]) -> str:
+    """Per arrangement, mode and goal, each variant's (``frames``: its runs by name) object error
+    [mm], final distance to the goal [m] and mean compute over the first 6 s [ms]; then the
+    stacks' distances to the goal under each variant."""
+    first = next(iter(frames.values()))
+    lines = ["| arrangement | mode | goal | " + " | ".join(f"{v}: error mm / goal m / ms" for v in frames) + " |",
+             "|---|---|---|" + "---|" * len(frames)]
+    for a in ordered(first.arrangement, ARRANGEMENT_ORDER):
         for mode in ("full", "robust"):
             for g in GOAL_ORDER:
                 cells = []
-                for v in variants:
-                    r = df[(df.arrangement == a) & (df["mode"] == mode) & (df.goal == g) & (df.variant == v)]
-                    if r.empty:
-                        cells.append("—")
-                        continue
-                    r = r.iloc[0]
-                    err = "dropped" if r.dropped else f"{r.error_max_mm:.2f}"
-                    cells.append(f"{err} / {r.goal_distance_m:.3f} / {r.compute_mean_ms:.1f}")
-                lines.append(f"| {a} | {mode} | {g} | " + " | ".join(cells) + " |")
+                for df in frames.values():
+                    r = df[(df.arrangement == a) & (df["mode"] == mode) & (df.goal == g)]
+                    cells.append("—" if r.empty else _cell(r.iloc[0]))
+                lines.append(f"| {a} | {mode} | {goal_label(g)} | " + " | ".join(cells) + " |")
+    lines.append("")
+    for a in [a for a in ("arch", "dice", "stack3") if a in set(first.arrangement)]:
+        parts = []
+        for v, df in frames.items():
+            d = df[(df.arrangement == a) & (df["mode"] == "robust")].goal_distance_m
+            parts.append(f"{v} {_mm(d.min())}–{_mm(d.max())}")
+        lines.append(f"- robust {a}, final distance to the goal: " + "; ".join(parts) + ".")
+    for v, df in frames.items():
+        lines.append(f"- {v}: full cups {df[(df.arrangement == 'cups') & (df['mode'] == 'full')].compute_mean_ms.min():.1f}–"
+                     f"{df[(df.arrangement == 'cups') & (df['mode'] == 'full')].compute_mean_ms.max():.1f} ms per update; "
+                     f"{int(df.dropped.astype(bool).sum())} of {len(df)} runs dropped an object.")
     return "\n".join(lines)
 
 
-if __name__ == "__main__":
-    kind, folders = sys.argv[1], sys.argv[2:]
-    data = load(folders)
-    print({"slack": slack_table}[kind](data))
+def _mm(m: float) -> str:
+    """A distance [m] as a reader compares them: mm below 10 cm, else m."""
+    return f"{1e3 * m:.0f} mm" if m < 0.1 else f"{m:.2f} m"
+
+
+def slippery_table(df: pd.DataFrame) -> str:
+    """The slippery dice per goal: error [mm] / final distance to the goal [m] per slack model
+    (the run's ``config``: its slack file, ``slack/<model>``)."""
+    df = df.assign(config=df.config.str.rsplit("/", n=1).str[-1])
+    models = ordered(df.config, ["soft", "soft_unscaled", "exact"])
+    lines = ["| goal | " + " | ".join(f"{m}: error [mm] / goal [m]" for m in models) + " |", "|---|" + "---|" * len(models)]
+    for g in ordered(df.goal, GOAL_ORDER):
+        cells = []
+        for m in models:
+            r = df[(df.goal == g) & (df.config == m)]
+            cells.append("—" if r.empty else ("dropped" if r.iloc[0].dropped else
+                                              f"{r.iloc[0].error_max_mm:.3g} / {r.iloc[0].goal_distance_m:.3f}"))
+        lines.append(f"| {goal_label(g)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)

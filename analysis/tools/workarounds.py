@@ -1,47 +1,73 @@
-"""Did the ground and self-collision rows ever matter? Read run logs and report, per folder,
-the lowest tray height [m] and the smallest clearance between the objects' sphere and the
-forearm, shoulder and base spheres [m] over every control step (computed from the logged
-joint positions with the robot model), and whether each controller had those rows on.
-
-    python analysis/tools/workarounds.py runs/fig5 runs/projectile_nodes ...
-"""
+"""Did the ground and self-collision rows ever matter? :func:`metrics` is the extractor of the
+campaigns that show it (analysis/render.py ``EXTRACTORS``): per run, the lowest tray height [m]
+and the smallest clearance between the objects' sphere and the forearm, shoulder and base
+spheres [m] over the run, computed from the logged joint positions with the robot model.
+:func:`table` is the README's table of them (analysis/README.md §The ground and self-collision
+rows)."""
 
 from __future__ import annotations
 
-import sys
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
-from upright_cli.log import read_run
-from upright_cli.planning import shared_robot
-from upright_cli.robot import SELF_COLLISION_PAIRS
+#: Every how many control steps the tray height is evaluated (its forward kinematics per step
+#: is the slow part; 5 steps are 50 ms, much shorter than any dip).
+HEIGHT_STRIDE = 5
 
 
-def scan(folder: str) -> dict:
+@lru_cache(maxsize=1)
+def _model():
+    from upright_cli.robot import shared_robot
+
     robot = shared_robot()
     names = [s.name for s in robot.spheres]
-    pairs = np.array([(names.index(a), names.index(b)) for a, b in SELF_COLLISION_PAIRS])
+    pairs = np.array([(names.index(a), names.index(b)) for a, b in robot.self_collision])
+    return robot, pairs, [b for _, b in robot.self_collision]
+
+
+def metrics(path: Path) -> dict:
+    """``tray_height_min_m``: the tray's lowest height over the run; ``self_clearance_min_m``:
+    the smallest objects-sphere clearance to the arm and base spheres (negative: overlap),
+    ``self_clearance_sphere`` the sphere it was to (empty for a run without a summary)."""
+    from upright_cli.log import read_run
+
+    robot, pairs, partners = _model()
+    run = read_run(path, topics=("/robot/state",))
+    if run.summary is None:
+        return {}
+    q = run.frame("/robot/state")[[f"q_{i}" for i in range(robot.nq)]].to_numpy(float)
+    r_s, _ = robot.sphere_positions(q, jacobians=False)
     radii = robot.sphere_radii
-    z_min, clear_min, worst, n = np.inf, np.inf, "", 0
-    for path in sorted(Path(folder).glob("*.mcap")):
-        run = read_run(path, topics=("/robot/state",))
-        if run.summary is None:
-            continue
-        q = run.frame("/robot/state")[[f"q_{i}" for i in range(9)]].to_numpy(float)
-        r_s, _ = robot.sphere_positions(q, jacobians=False)
-        z = np.array([robot.ee_pose(qk)[0][2] for qk in q[::5]])
-        d = np.linalg.norm(r_s[:, pairs[:, 0]] - r_s[:, pairs[:, 1]], axis=-1) - radii[pairs[:, 0]] - radii[pairs[:, 1]]
-        n += 1
-        z_min = min(z_min, float(z.min()))
-        if d.min() < clear_min:
-            clear_min, worst = float(d.min()), f"{path.stem} ({SELF_COLLISION_PAIRS[int(np.argmin(d.min(axis=0)))][1]})"
-    return {"folder": folder, "runs": n, "tray_height_min_m": z_min, "self_clearance_min_m": clear_min, "worst": worst}
+    d = np.linalg.norm(r_s[:, pairs[:, 0]] - r_s[:, pairs[:, 1]], axis=-1) - radii[pairs[:, 0]] - radii[pairs[:, 1]]
+    z = np.array([robot.ee_pose(qk)[0][2] for qk in q[::HEIGHT_STRIDE]])
+    return {"tray_height_min_m": float(z.min()), "self_clearance_min_m": float(d.min()),
+            "self_clearance_sphere": partners[int(np.argmin(d.min(axis=0)))]}
 
 
-if __name__ == "__main__":
-    print("| runs | logs | lowest tray height [m] | smallest objects-to-arm/base clearance [m] | where |")
-    print("|---|---|---|---|---|")
-    for f in sys.argv[1:]:
-        r = scan(f)
-        print(f"| {r['folder']} | {r['runs']} | {r['tray_height_min_m']:.3f} | {r['self_clearance_min_m']:.3f} | {r['worst']} |")
+def table(frames: dict[str, pd.DataFrame]) -> str:
+    """Per campaign (``frames``: its runs by label): the lowest tray height, the smallest
+    clearance (and to which sphere), the runs that dropped an object."""
+    lines = ["| runs | lowest tray height [m] | smallest objects-to-arm/base clearance [m] | object dropped |",
+             "|---|---|---|---|"]
+    for label, df in frames.items():
+        worst = df.loc[df.self_clearance_min_m.idxmin()]
+        lines.append(f"| {label}, {len(df)} runs | {df.tray_height_min_m.min():.3f} | "
+                     f"{worst.self_clearance_min_m:.3f} ({worst.self_clearance_sphere}) | "
+                     f"{int(df.dropped.astype(bool).sum())} of {len(df)} |")
+    return "\n".join(lines)
+
+
+def paired(on: pd.DataFrame, off: pd.DataFrame, label: str) -> str:
+    """The same runs with the rows on and off (by arrangement, mode, goal, scenario and seed):
+    drops, and the run whose object error moved most (its two errors [mm])."""
+    keys = ["arrangement", "mode", "goal", "scenario", "seed"]
+    p = on.merge(off, on=keys, suffixes=("_on", "_off"))
+    change = (p.error_max_mm_off / p.error_max_mm_on).map(lambda r: max(r, 1 / r))
+    w = p.loc[change.idxmax()]
+    return (f"{label}, the same {len(p)} runs with the rows on and off: {int(p.dropped_on.astype(bool).sum())} and "
+            f"{int(p.dropped_off.astype(bool).sum())} dropped an object; the object error moved most in {w.arrangement} "
+            f"{w['mode']} toward {w.goal.replace(',', ', ')}{', ' + w.scenario if w.scenario else ''}: "
+            f"{w.error_max_mm_on:.2f} mm on, {w.error_max_mm_off:.2f} mm off.")
