@@ -17,8 +17,7 @@ by ``--from-runs``. Every output registered in :data:`OUTPUTS` is made from thos
   digest (each change to it would re-commit every figure): after changing it, ``--force``
   redraws them all.
 
-Figures the README shows that no output makes yet are listed by ``--check`` (HAND_MADE) until
-their campaigns are rerun into results.
+Every figure the README shows is an output: ``--check`` fails on an image no output makes.
 """
 
 from __future__ import annotations
@@ -195,7 +194,7 @@ def check(root: Path, outputs=None) -> list[str]:
     problems += stale_results(root, st.sources)
     made = {f.file for f in st.figures}
     for m in IMAGE.finditer(st.text):
-        if m["file"] not in made and m["file"] not in HAND_MADE:
+        if m["file"] not in made:
             problems.append(f"{st.readme}: figures/{m['file']} is made by no output of render.py")
     return problems
 
@@ -334,6 +333,7 @@ def _outputs():
     import obstacles
     import paths
     import plans
+    import realtime_cells
     import robustness
     import solvers
     import stacks
@@ -370,6 +370,8 @@ def _outputs():
         Block("latency_guard", ("latency_guard",), latency.guard),
         Block("latency_compensated", ("latency_compensated",), latency.compensated),
         Block("latency_compensated_lag", ("latency_compensated_lag",), latency.lagged),
+        Block("realtime", ("realtime",), realtime_cells.table),
+        Figure("fig5_realtime.png", ("realtime",), realtime_cells.figure),
         Block("obstacles", ("static", "sudden"), lambda static, sudden: obstacles.table({"static": static, "sudden": sudden})),
         Block("paths_square", ("paths",), paths.square),
         Block("paths_circles", ("paths",), paths.circles),
@@ -423,9 +425,6 @@ def _extractors() -> dict:
 OUTPUTS: tuple = _outputs()
 #: Per campaign, a function from one run's log to the columns it adds (time series reduced to numbers).
 EXTRACTORS: dict = _extractors()
-#: Figures the README shows that are not yet made from results: their campaigns are still to be
-#: rerun into analysis/results/ (analysis/rerun.sh).
-HAND_MADE = frozenset({"fig5_realtime.png"})
 
 
 def main(argv=None) -> int:
@@ -451,9 +450,6 @@ def main(argv=None) -> int:
             problems = check(a.root)
             for p in problems:
                 print(p)
-            hand = sorted(HAND_MADE & {m["file"] for m in IMAGE.finditer((a.root / "README.md").read_text("utf-8"))})
-            if hand:
-                print(f"note: {len(hand)} figures are still hand-made: {', '.join(hand)}", file=sys.stderr)
             return 1 if problems else 0
         outputs = OUTPUTS
         if a.only:

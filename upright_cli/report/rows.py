@@ -83,11 +83,14 @@ def _run_row(rel: str, cfg, s: SimSummary, dropped_at: dict | None = None) -> di
 
 def _realtime_columns(rt: dict | None) -> dict:
     """A real-time run's timing (none for a synchronous run): deadline misses as a share of the
-    updates, the state age's p99 [ms], the server watchdog's stops."""
+    updates, the state age's p99 [ms], the server watchdog's stops, and the share of the
+    machine's time the hypervisor stole during the run [%] (NaN where the log does not say)."""
     if rt is None:
         return {}
+    machine = rt.get("machine") if isinstance(rt.get("machine"), dict) else {}
     return {"deadline_miss_pct": 100.0 * rt["deadline_misses"] / max(1, rt["updates"]),
-            "state_age_p99_ms": _nan(rt["state_age_ms"]["p99"]), "watchdog_stops": rt["watchdog_stops"]}
+            "state_age_p99_ms": _nan(rt["state_age_ms"]["p99"]), "watchdog_stops": rt["watchdog_stops"],
+            "steal_pct": _nan(machine.get("steal_pct"))}
 
 
 def _task_columns(task: dict | None) -> dict:

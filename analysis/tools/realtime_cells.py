@@ -1,0 +1,59 @@
+"""Fig. 5's full and robust cells synchronously and in real time (analysis/README.md §Real time),
+from the results of ``realtime``: the table of both ways per cell and the real-time series'
+Fig. 5, rendered by analysis/render.py."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, goal_label, ordered
+
+#: The real-time runs' series (``upright report``'s config label)
+REALTIME = "default real time"
+
+
+def _err(r) -> str:
+    return "dropped" if r.dropped else f"{r.error_max_mm:.3g} mm"
+
+
+def table(df: pd.DataFrame) -> str:
+    """Per cell: the synchronous run's object error and mean compute over the first 6 s, the
+    real-time run's, its deadline misses, state age p99 and final distance to the goal; then the
+    drops, watchdog stops and the hypervisor's steal over the real-time runs."""
+    rt, sync = df[df.config == REALTIME], df[df.config != REALTIME]
+    lines = ["| arrangement | mode | goal | synchronous error, compute | real time error, compute | late | age p99 | "
+             "goal distance (real time) |", "|---|---|---|---|---|---|---|---|"]
+    for a in ordered(df.arrangement, ARRANGEMENT_ORDER):
+        for m in ("full", "robust"):
+            for g in GOAL_ORDER:
+                s = sync[(sync.arrangement == a) & (sync["mode"] == m) & (sync.goal == g)]
+                r = rt[(rt.arrangement == a) & (rt["mode"] == m) & (rt.goal == g)]
+                if s.empty or r.empty:
+                    continue
+                s, r = s.iloc[0], r.iloc[0]
+                lines.append(f"| {a} | {m} | {goal_label(g)} | {_err(s)}, {s.compute_mean_ms:.1f} ms | "
+                             f"{_err(r)}, {r.compute_mean_ms:.1f} ms | {r.deadline_miss_pct:.1f} % | "
+                             f"{r.state_age_p99_ms:.1f} ms | {1e3 * r.goal_distance_m:.1f} mm |")
+    ratio = (rt.set_index(["arrangement", "mode", "goal"]).error_max_mm
+             / sync.set_index(["arrangement", "mode", "goal"]).error_max_mm).dropna()
+    lines.append(f"\nDropped: {int(sync.dropped.astype(bool).sum())} synchronous and {int(rt.dropped.astype(bool).sum())} "
+                 f"real-time runs of {len(rt)} each; watchdog stops {int(rt.watchdog_stops.sum())}; hypervisor steal "
+                 f"{rt.steal_pct.min():.1f}–{rt.steal_pct.max():.1f} % over the real-time runs. Real-time error over "
+                 f"synchronous, per cell: median {ratio.median():.3g}× ({ratio.min():.2g}–{ratio.max():.3g}×); "
+                 f"deadline misses {rt.deadline_miss_pct.min():.1f}–{rt.deadline_miss_pct.max():.1f} %.")
+    return "\n".join(lines)
+
+
+def figure(df: pd.DataFrame, path: Path) -> None:
+    """The real-time runs' Fig. 5 (both rows), drawn by the report."""
+    import tempfile
+
+    from upright_cli.report import fig5_runs, series_label
+    from upright_cli.report.fig5 import plot_fig5
+
+    runs = fig5_runs(df[df.config == REALTIME])
+    with tempfile.TemporaryDirectory() as tmp:
+        t = Path(tmp)
+        plot_fig5(runs, path, t / "error.png", t / "compute.png", label=series_label(REALTIME, float(runs.duration_s.max())))
