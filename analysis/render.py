@@ -50,18 +50,27 @@ class Results:
         self._frames: dict = {}
 
     def path(self, name: str) -> Path:
-        return self.dir / f"{name}.csv"
+        """``<name>.csv``, or ``name`` itself for a record with its own suffix (``bench.json``)."""
+        return self.dir / (name if name.endswith(".json") else f"{name}.csv")
 
     def __getitem__(self, name: str):
+        """A table as a DataFrame (a copy: a block may change it), or a JSON record as it was written."""
         if name not in self._frames:
-            from upright_cli.report.rows import MIXED_COLUMNS
-            from upright_cli.report.table_text import read_csv
-
             p = self.path(name)
             if not p.is_file():
                 raise RenderError(f"{p}: no such results table (python analysis/render.py --from-runs DIR makes it)")
-            self._frames[name] = read_csv(p, mixed=MIXED_COLUMNS)
-        return self._frames[name].copy()
+            if name.endswith(".json"):
+                import json
+
+                self._frames[name] = json.loads(p.read_text(encoding="utf-8"))
+            else:
+                from upright_cli.report.rows import MIXED_COLUMNS
+                from upright_cli.report.table_text import read_csv
+
+                self._frames[name] = read_csv(p, mixed=MIXED_COLUMNS)
+        import copy
+
+        return copy.deepcopy(self._frames[name])
 
 
 @dataclass(frozen=True)
@@ -322,6 +331,7 @@ def _report_robustness(df, path: Path) -> None:
 def _outputs():
     from upright_cli.report import setting_text
 
+    import bench
     import campaigns
     import compare
     import dodges
@@ -361,6 +371,9 @@ def _outputs():
         Block("projectile_dodges", tuple(PROJECTILE_VARIANTS.values()),
               lambda *dfs: dodges.table(dict(zip(PROJECTILE_VARIANTS, dfs)))),
         Block("fig5_solvers", ("fig5", "fig5_piqp"), solvers.paired),
+        Block("bench", ("bench.json",), bench.table),
+        Block("claim3_bench", ("bench.json",), bench.growth),
+        Block("bench_compare", ("bench.json",), bench.compare_table),
         Block("solvers", SOLVER_PAIRS, lambda *dfs: solvers.table(dict(zip(SOLVER_PAIRS, dfs)))),
         Block("guards", GUARDS, lambda soft, off, nodes, off_p: "\n\n".join([workarounds.table({
             "free space, rows on (`slack_soft.yaml`: bottle, arch, cups)": _free(soft, off),
