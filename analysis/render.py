@@ -284,7 +284,27 @@ def from_runs(runs: Path, root: Path, only=()) -> list[str]:
         notes = [f"{len(skipped)} logs skipped"] if skipped else []
         notes += campaign_warnings(df, folder)
         written.append(f"results/{name}.csv: {len(df)} runs" + (f" ({'; '.join(notes)})" if notes else ""))
+    times = runs / "wall_times.txt"
+    if times.is_file():
+        written.append(_wall_times(times, out / "wall_times.csv"))
     return written
+
+
+def _wall_times(src: Path, dst: Path) -> str:
+    """``analysis/rerun.sh``'s wall-time lines (``NAME SECONDS s``) as results/wall_times.csv, a
+    row per campaign: its longest entry (a resumed campaign's later entries time only what was
+    left, so an interrupted campaign's row is a lower bound)."""
+    import pandas as pd
+
+    from upright_cli.report.table_text import write_csv
+
+    rows = {}
+    for line in src.read_text(encoding="utf-8").splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[2] == "s" and parts[1].isdigit():
+            rows[parts[0]] = max(rows.get(parts[0], 0), int(parts[1]))
+    write_csv(pd.DataFrame({"campaign": list(rows), "wall_s": list(rows.values())}), dst, missing="nan")
+    return f"results/{dst.name}: {len(rows)} campaigns"
 
 
 # ---- the outputs -------------------------------------------------------------------------------
@@ -333,6 +353,7 @@ def _outputs():
 
     import bench
     import campaigns
+    import wall_times
     import compare
     import dodges
     import engines
@@ -351,6 +372,7 @@ def _outputs():
 
     fig5s, drops = ("fig5", "fig5_mujoco"), ("robustness_engines", "robustness_engines_mujoco")
     return (
+        Block("wall_times", ("wall_times",), wall_times.text),
         Block("campaigns", (), lambda r: campaigns.table(r.dir.parent, lambda n: len(r[n]) if r.path(n).is_file() else None)),
         Block("slack", SLACK, lambda *dfs: compare.slack_table(dict(zip(("exact", "soft", "authors"), dfs)))),
         Block("slack_unscaled", ("slack_soft", "slack_soft_unscaled"),

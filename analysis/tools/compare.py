@@ -39,8 +39,9 @@ def slack_table(frames: dict[str, pd.DataFrame]) -> str:
             parts.append(f"{v} {_mm(d.min())}–{_mm(d.max())}")
         lines.append(f"- robust {a}, final distance to the goal: " + "; ".join(parts) + ".")
     for v, df in frames.items():
-        lines.append(f"- {v}: full cups {df[(df.arrangement == 'cups') & (df['mode'] == 'full')].compute_mean_ms.min():.1f}–"
-                     f"{df[(df.arrangement == 'cups') & (df['mode'] == 'full')].compute_mean_ms.max():.1f} ms per update; "
+        cups = df[(df.arrangement == "cups") & (df["mode"] == "full")].compute_mean_ms
+        lines.append(f"- {v}: compute per update, median over the runs {df.compute_mean_ms.median():.1f} ms (full cups "
+                     f"{cups.min():.1f}–{cups.max():.1f} ms), solver {'/'.join(sorted(set(df.solver)))}; "
                      f"{int(df.dropped.astype(bool).sum())} of {len(df)} runs dropped an object.")
     return "\n".join(lines)
 
