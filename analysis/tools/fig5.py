@@ -108,19 +108,27 @@ def table(runs: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
+#: "Almost always" in Claim 1: the share of none and upward runs on goals 1 and 3 that must drop.
+ALMOST_ALWAYS = 0.9
+
+
 def claim1(runs: pd.DataFrame) -> str:
     """None and upward: dropped runs per goal, and the cells where some run kept its objects;
-    reproduced when goals 1 and 3 drop every run and goal 2 does not."""
+    reproduced when goals 1 and 3 each drop at least :data:`ALMOST_ALWAYS` of their runs and
+    goal 2 a smaller share."""
     c = cells(runs)
     c = c[c["mode"].isin(["none", "upward"])]
     per_goal = c.groupby("goal", observed=True).agg(runs=("runs", "sum"), dropped=("dropped", "sum"))
     slow = GOAL_ORDER[1]
-    far = per_goal[[g != slow for g in per_goal.index]]
-    near = per_goal[[g == slow for g in per_goal.index]]
-    all_far = bool(len(far) and (far.dropped == far.runs).all())
-    some_near = bool(len(near) and (near.dropped < near.runs).any())
-    verdict = ("**Reproduced**" if all_far and some_near else "**Not reproduced**: goals 1 and 3 keep objects"
-               if not all_far else "**Partly reproduced**: goal 2 drops every run too")
+    rate = per_goal.dropped / per_goal.runs
+    far = rate[[g != slow for g in rate.index]]
+    near = rate[[g == slow for g in rate.index]]
+    almost_far = bool(len(far) and (far >= ALMOST_ALWAYS).all())
+    less_near = bool(len(near) and (near < ALMOST_ALWAYS).all())
+    verdict = ("**Reproduced**" if almost_far and less_near else "**Not reproduced**: goals 1 and 3 keep objects"
+               if not almost_far else "**Partly reproduced**: goal 2 drops as often")
+    verdict += (f" (the rule: goals 1 and 3 each drop at least {ALMOST_ALWAYS:.0%} of their none and upward runs, "
+                "goal 2 fewer)")
     parts = [f"{_goal_name(g)}: {int(r.dropped)} of {int(r.runs)}" for g, r in per_goal.iterrows()]
     survivors = [f"{r.arrangement} {r.mode} on {_goal_name(r.goal)} kept in {r.kept} of {r.runs}"
                  for r in c.itertuples() if r.kept]
