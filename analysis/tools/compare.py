@@ -36,7 +36,8 @@ def slack_table(frames: dict[str, pd.DataFrame]) -> str:
         parts = []
         for v, df in frames.items():
             d = df[(df.arrangement == a) & (df["mode"] == "robust")].goal_distance_m
-            parts.append(f"{v} {_mm(d.min())}–{_mm(d.max())}")
+            lo, hi = _mm(d.min()), _mm(d.max())
+            parts.append(f"{v} {lo}" if lo == hi else f"{v} {lo}–{hi}")
         lines.append(f"- robust {a}, final distance to the goal: " + "; ".join(parts) + ".")
     for v, df in frames.items():
         cups = df[(df.arrangement == "cups") & (df["mode"] == "full")].compute_mean_ms
