@@ -470,6 +470,7 @@ def main(argv=None) -> int:
     ap.add_argument("--campaign", metavar="NAME", action="append", default=[],
                     help="with --from-runs: only this campaign (repeat for several)")
     ap.add_argument("--force", action="store_true", help="redraw every figure (after a change to the drawing code)")
+    ap.add_argument("--list", action="store_true", help="print every block and figure with the results it is made from")
     ap.add_argument("--only", metavar="NAME", action="append", default=[],
                     help="render only this block or figure file (repeat for several); the others are left as they are")
     ap.add_argument("--root", type=Path, default=HERE, help="the analysis directory [default: this file's]")
@@ -480,6 +481,11 @@ def main(argv=None) -> int:
                 raise RenderError(f"{a.from_runs}: not a directory of campaign folders")
             for line in from_runs(a.from_runs, a.root, a.campaign):
                 print(line)
+            return 0
+        if a.list:
+            for o in OUTPUTS:
+                kind, name = ("figure", f"figures/{o.file}") if isinstance(o, Figure) else ("block", o.name)
+                print(f"{kind}\t{name}\t{', '.join(o.sources) or '(the campaign files)'}")
             return 0
         if a.check:
             problems = check(a.root)
