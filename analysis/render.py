@@ -494,8 +494,9 @@ def main(argv=None) -> int:
             return 1 if problems else 0
         outputs = OUTPUTS
         if a.only:
-            outputs = tuple(o for o in OUTPUTS if getattr(o, "name", getattr(o, "file", None)) in a.only)
-            unknown = set(a.only) - {getattr(o, "name", getattr(o, "file", None)) for o in outputs}
+            only = {n.removeprefix("figures/") for n in a.only}  # as --list prints a figure, or its file name
+            outputs = tuple(o for o in OUTPUTS if getattr(o, "name", getattr(o, "file", None)) in only)
+            unknown = only - {getattr(o, "name", getattr(o, "file", None)) for o in outputs}
             if unknown:
                 raise RenderError(f"--only {', '.join(sorted(unknown))}: no such block or figure")
         for line in render(a.root, outputs, force=a.force):

@@ -119,6 +119,11 @@ class PlanDrawing:
     unbalanced: np.ndarray
 
     @property
+    def dt(self) -> float:
+        """The nodes' spacing [s] (a plan has at least two nodes)."""
+        return float(self.t[1] - self.t[0])
+
+    @property
     def unbalanced_s(self) -> list[float]:
         """Times of the nodes no forces balance [s]."""
         return [float(x) for x in self.t[self.unbalanced]]
@@ -127,8 +132,7 @@ class PlanDrawing:
     def title(self) -> str:
         """Arrangement, mode and goal (numbered among the paper's), solver and node spacing."""
         goal = goal_label(self.goal, numbered=True) if self.goal else "a task's reference"
-        dt = float(self.t[1] - self.t[0]) if len(self.t) > 1 else 0.0
-        return f"{self.arrangement}, {self.mode}, {goal}: plan from home (solver {self.solver}, nodes every {dt:g} s)"
+        return f"{self.arrangement}, {self.mode}, {goal}: plan from home (solver {self.solver}, nodes every {self.dt:g} s)"
 
     def to_frame(self):
         """One row per node: the plan's values, the node's (``t_s``, ``ee_x_m``…, ``tilt_deg``,
@@ -216,7 +220,7 @@ def draw_plan(d: PlanDrawing, path) -> list[str]:
         for p in pts:
             ax.plot(t, d.normal_N[:, p], ".-", ms=2, lw=0.8, color=f"C{ci % 10}")
         legend.append(Line2D([], [], color=f"C{ci % 10}", label=f"{c} ({len(pts)} points)"))
-    dt = float(t[1] - t[0]) if len(t) > 1 else 0.1
+    dt = d.dt
     for k in np.flatnonzero(d.unbalanced):
         ax.axvspan(t[k] - dt / 2, t[k] + dt / 2, color="0.85", zorder=0)
     if d.unbalanced.any():

@@ -96,7 +96,7 @@ def compare_table(record: dict) -> str:
     for entry in record["rounds"]:
         for case in entry["compare"]:
             key = (case["arrangement"], case["constraints"])
-            ratios.setdefault(key, []).append(case["total_ms"]["median"] / case["compare"]["total_ms"]["median"])
+            ratios.setdefault(key, []).append(case["compare"]["ratio"])  # as the bench printed it
     best = _best(record, "compare")
     lines = ["| case | ours: solver, median [ms] (linearise / assemble / solve) | paper's formulation on piqp, median [ms] "
              "| ratio, each round | p95 / median (ours) |", "|---|---|---|---|---|"]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import pandas as pd
 
+from spans import span
 from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, goal_label, ordered
 
 
@@ -36,8 +37,7 @@ def slack_table(frames: dict[str, pd.DataFrame]) -> str:
         parts = []
         for v, df in frames.items():
             d = df[(df.arrangement == a) & (df["mode"] == "robust")].goal_distance_m
-            lo, hi = _mm(d.min()), _mm(d.max())
-            parts.append(f"{v} {lo}" if lo == hi else f"{v} {lo}–{hi}")
+            parts.append(f"{v} " + (f"{span(d, '.2f')} m" if d.max() >= 0.1 else span(1e3 * d, '.0f', ' mm')))
         lines.append(f"- robust {a}, final distance to the goal: " + "; ".join(parts) + ".")
     for v, df in frames.items():
         cups = df[(df.arrangement == "cups") & (df["mode"] == "full")].compute_mean_ms
@@ -45,11 +45,6 @@ def slack_table(frames: dict[str, pd.DataFrame]) -> str:
                      f"{cups.min():.1f}–{cups.max():.1f} ms), solver {'/'.join(sorted(set(df.solver)))}; "
                      f"{int(df.dropped.astype(bool).sum())} of {len(df)} runs dropped an object.")
     return "\n".join(lines)
-
-
-def _mm(m: float) -> str:
-    """A distance [m] as a reader compares them: mm below 10 cm, else m."""
-    return f"{1e3 * m:.0f} mm" if m < 0.1 else f"{m:.2f} m"
 
 
 def slippery_table(df: pd.DataFrame) -> str:

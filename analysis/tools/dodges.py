@@ -14,8 +14,8 @@ import numpy as np
 
 from upright_cli.log import read_run
 
-#: The dodge: the first 2 s of a throw run (samples at the 100 Hz control rate).
-DODGE_SAMPLES = 200
+#: The dodge: the first 2 s of a throw run [s].
+DODGE_S = 2.0
 #: An object tilted more than this on the tray during the dodge has started to tip [deg].
 TIPPING_DEG = 1.0
 
@@ -31,8 +31,8 @@ def metrics(path: Path) -> dict:
         return {}
     ee, ob = run.frame("/ee/pose"), run.frame("/objects/pose")
     name = next(iter(run.summary["max_error_m"]))
-    b = ob[ob.frame == name]
-    n = min(len(ee), len(b), DODGE_SAMPLES)
+    ee, b = ee[ee.t <= DODGE_S], ob[(ob.frame == name) & (ob.t <= DODGE_S)]
+    n = min(len(ee), len(b))  # both logged at each control step
     C_we = Rotation.from_quat(ee[["q_x", "q_y", "q_z", "q_w"]].to_numpy(float)[:n]).as_matrix()
     C_wb = Rotation.from_quat(b[["q_x", "q_y", "q_z", "q_w"]].to_numpy(float)[:n]).as_matrix()
     tray = np.degrees(np.arccos(np.clip(C_we[:, 2, 2], -1, 1)))

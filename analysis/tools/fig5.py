@@ -128,7 +128,7 @@ def claim1(runs: pd.DataFrame) -> str:
     verdict = ("**Reproduced**" if almost_far and less_near else "**Not reproduced**: goals 1 and 3 keep objects"
                if not almost_far else "**Partly reproduced**: goal 2 drops as often")
     verdict += (f" (the rule: goals 1 and 3 each drop at least {ALMOST_ALWAYS:.0%} of their none and upward runs, "
-                "goal 2 fewer)")
+                "goal 2 under that)")
     parts = [f"{_goal_name(g)}: {int(r.dropped)} of {int(r.runs)}" for g, r in per_goal.iterrows()]
     survivors = [f"{r.arrangement} {r.mode} on {_goal_name(r.goal)} kept in {r.kept} of {r.runs}"
                  for r in c.itertuples() if r.kept]

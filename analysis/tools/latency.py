@@ -6,18 +6,14 @@ from __future__ import annotations
 
 import pandas as pd
 
+from spans import span
 from upright_cli.report import ARRANGEMENT_ORDER, MODE_ORDER, ordered
+from upright_cli.sim import COMPUTE_WINDOW_S
 
 
 def _latency(df: pd.DataFrame) -> pd.Series:
     """Each run's fixed latency [s] (0 for none)."""
     return pd.to_numeric(df["latency"], errors="coerce").fillna(0.0)
-
-
-def _span(values, fmt: str) -> str:
-    values = list(values)
-    lo, hi = min(values), max(values)
-    return format(lo, fmt) if format(lo, fmt) == format(hi, fmt) else f"{format(lo, fmt)}–{format(hi, fmt)}"
 
 
 def _cells(df: pd.DataFrame):
@@ -36,7 +32,7 @@ def guard(df: pd.DataFrame) -> str:
         for _, r in d.iterrows():
             lines.append(f"| {a} | {m} | {'yes' if r.dropped else 'no'} | {int(r.failed_updates)} | "
                          f"{r.goal_distance_m:.2f} | {r.commands_limited_s:.1f} |")
-    lines.append(f"\nAt {_span(1e3 * lat, '.0f')} ms, uncompensated: {int(df.dropped.astype(bool).sum())} of {len(df)} "
+    lines.append(f"\nAt {span(1e3 * lat, '.0f')} ms, uncompensated: {int(df.dropped.astype(bool).sum())} of {len(df)} "
                  f"cells dropped an object; the commands were at a limit for at most {df.commands_limited_s.max():.1f} s "
                  f"of the {df.duration_s.max():g} s.")
     return "\n".join(lines)
@@ -63,17 +59,17 @@ def compensated(df: pd.DataFrame) -> str:
     extra = delayed.compute_mean_ms.to_numpy() - nominal.reindex(pd.MultiIndex.from_frame(delayed[["arrangement", "mode"]])).to_numpy()
     lines.append(f"\nDropped: {int(delayed.dropped.astype(bool).sum())} of {len(delayed)} delayed runs and "
                  f"{int(df[lat == 0].dropped.astype(bool).sum())} of {int((lat == 0).sum())} nominal ones; failed updates "
-                 f"{int(df.failed_updates.sum())}. Mean compute per update over the first 6 s, delayed minus the cell's "
+                 f"{int(df.failed_updates.sum())}. Mean compute per update over the first {COMPUTE_WINDOW_S:g} s, delayed minus the cell's "
                  f"nominal run: median {pd.Series(extra).median():+.2f} ms (two runs sharing the cores).")
     return "\n".join(lines)
 
 
 def lagged(df: pd.DataFrame) -> str:
-    """Compensated latency with a joint tracking lag: per cell and lag, dropped or the largest
-    object error [mm], and the final distance to the goal [mm]."""
-    lag = df["level"].where(df["disturbance"] == "tracking_lag", 0.0).fillna(0.0)
-    levels = sorted(set(lag[lag > 0]))
-    lines = ["| arrangement | mode | " + " | ".join(f"lag {1e3 * v:.0f} ms: error mm / goal mm" for v in levels) + " |",
+    """Compensated latency with a joint tracking lag: per cell and lag (none, then each swept
+    one), dropped or the largest object error [mm], and the final distance to the goal [mm]."""
+    lag = df["tracking_lag"].fillna(0.0)
+    levels = sorted(set(lag))
+    lines = ["| arrangement | mode | " + " | ".join("no lag" if v == 0 else f"lag {1e3 * v:.0f} ms" for v in levels) + " |",
              "|---|---|" + "---|" * len(levels)]
     for a, m, d in _cells(df):
         dl = lag[d.index]
@@ -81,11 +77,11 @@ def lagged(df: pd.DataFrame) -> str:
         for v in levels:
             g = d[dl == v]
             cells.append("—" if g.empty else "dropped" if g.dropped.any() else
-                         f"{g.error_max_mm.max():.2f} / {1e3 * g.goal_distance_m.max():.0f}")
+                         f"{g.error_max_mm.max():.2f} mm, {1e3 * g.goal_distance_m.max():.0f} mm from the goal")
         lines.append(f"| {a} | {m} | " + " | ".join(cells) + " |")
     drops = df[df.dropped.astype(bool)]
-    lines.append(f"\nDropped: {len(drops)} of {len(df)} runs" +
-                 (" (" + "; ".join(f"{r.arrangement} {r['mode']} at a {1e3 * lag[i]:.0f} ms lag" for i, r in drops.iterrows()) + ")"
-                  if len(drops) else "") + f"; failed updates {int(df.failed_updates.sum())}; the kept runs' largest final "
+    lines.append(f"\nAt a {span(1e3 * _latency(df), '.0f')} ms latency, compensated: {len(drops)} of {len(df)} runs dropped"
+                 + (" (" + "; ".join(f"{r.arrangement} {r['mode']} at a {1e3 * lag[i]:.0f} ms lag" for i, r in drops.iterrows()) + ")"
+                    if len(drops) else "") + f"; failed updates {int(df.failed_updates.sum())}; the kept runs' largest final "
                  f"distance to the goal {1e3 * df.loc[~df.dropped.astype(bool), 'goal_distance_m'].max():.0f} mm.")
     return "\n".join(lines)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from spans import span
 from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, goal_label
 
 RESULTS = Path(__file__).resolve().parents[1] / "results" / "plans.csv"
@@ -26,8 +27,8 @@ FIGURES = {"plan_bottle_none_goal1.png": ("bottle", "none", GOAL_ORDER[0]),
            "plan_bottle_none_goal2.png": ("bottle", "none", GOAL_ORDER[1])}
 
 
-def spans(times: list[float], dt: float = 0.1) -> str:
-    """Consecutive node times as ranges: [0.1, 0.2, 0.3, 0.7] -> '0.1–0.3, 0.7 s' ('none')."""
+def spans(times: list[float], dt: float) -> str:
+    """Consecutive node times (``dt`` [s] apart) as ranges: [0.1, 0.2, 0.3, 0.7] -> '0.1–0.3, 0.7 s' ('none')."""
     if not times:
         return "none"
     out, start, prev = [], times[0], times[0]
@@ -78,20 +79,16 @@ def table(df) -> str:
             cells = []
             for goal in GOAL_ORDER:
                 d = plans[(arr, mode, goal)]
-                cells.append(f"{spans(d.unbalanced_s)} (residual {d.residual.max():.2g})")
+                cells.append(f"{spans(d.unbalanced_s, d.dt)} (residual {d.residual.max():.2g})")
             lines.append(f"| {arr} | {mode} | " + " | ".join(cells) + " |")
+    def over(g, f, fmt):
+        return span((f(plans[(a, m, g)]) for a in ARRANGEMENT_ORDER for m in MODES), fmt)
+
     lines += ["", "(largest residual of the Newton–Euler rows, N and N m mixed.) Unbalanced nodes of the "
               f"{len(next(iter(plans.values())).t) - 1} after the first, per goal over these plans: " + "; ".join(
-                  f"{goal_label(g, numbered=True)}: {_range(len(plans[(a, m, g)].unbalanced_s) for a in ARRANGEMENT_ORDER for m in MODES)}"
-                  f", largest residual {_range((plans[(a, m, g)].residual.max() for a in ARRANGEMENT_ORDER for m in MODES), '.2g')}"
-                  for g in GOAL_ORDER) + "."]
+                  f"{goal_label(g, numbered=True)}: {over(g, lambda d: int(d.unbalanced[1:].sum()), 'd')}, largest "
+                  f"residual {over(g, lambda d: d.residual.max(), '.2g')}" for g in GOAL_ORDER) + "."]
     return "\n".join(lines)
-
-
-def _range(values, fmt: str = "d") -> str:
-    values = list(values)
-    lo, hi = min(values), max(values)
-    return f"{lo:{fmt}}" if f"{lo:{fmt}}" == f"{hi:{fmt}}" else f"{lo:{fmt}}–{hi:{fmt}}"
 
 
 def figure(df, file: str, path: Path) -> None:

@@ -10,8 +10,10 @@ import pandas as pd
 
 from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, goal_label, ordered
 
-#: The real-time runs' series (``upright report``'s config label)
-REALTIME = "default real time"
+def _split(df: pd.DataFrame):
+    """(real-time runs, synchronous runs): a real-time run's row has its deadline misses."""
+    rt = df["deadline_miss_pct"].notna() if "deadline_miss_pct" in df else pd.Series(False, index=df.index)
+    return df[rt], df[~rt]
 
 
 def _err(r) -> str:
@@ -19,10 +21,11 @@ def _err(r) -> str:
 
 
 def table(df: pd.DataFrame) -> str:
-    """Per cell: the synchronous run's object error and mean compute over the first 6 s, the
+    """Per cell: the synchronous run's object error and mean compute over the first 6 s (the
+    report's window), the
     real-time run's, its deadline misses, state age p99 and final distance to the goal; then the
     drops, watchdog stops and the hypervisor's steal over the real-time runs."""
-    rt, sync = df[df.config == REALTIME], df[df.config != REALTIME]
+    rt, sync = _split(df)
     lines = ["| arrangement | mode | goal | synchronous error, compute | real time error, compute | late | age p99 | "
              "goal distance (real time) |", "|---|---|---|---|---|---|---|---|"]
     for a in ordered(df.arrangement, ARRANGEMENT_ORDER):
@@ -36,12 +39,14 @@ def table(df: pd.DataFrame) -> str:
                 lines.append(f"| {a} | {m} | {goal_label(g)} | {_err(s)}, {s.compute_mean_ms:.1f} ms | "
                              f"{_err(r)}, {r.compute_mean_ms:.1f} ms | {r.deadline_miss_pct:.1f} % | "
                              f"{r.state_age_p99_ms:.1f} ms | {1e3 * r.goal_distance_m:.1f} mm |")
-    ratio = (rt.set_index(["arrangement", "mode", "goal"]).error_max_mm
-             / sync.set_index(["arrangement", "mode", "goal"]).error_max_mm).dropna()
+    def kept(d):  # a dropped run's error is how far the object fell, not an error
+        return d[~d.dropped.astype(bool)].set_index(["arrangement", "mode", "goal"]).error_max_mm
+
+    ratio = (kept(rt) / kept(sync)).dropna()
     lines.append(f"\nDropped: {int(sync.dropped.astype(bool).sum())} synchronous and {int(rt.dropped.astype(bool).sum())} "
                  f"real-time runs of {len(rt)} each; watchdog stops {int(rt.watchdog_stops.sum())}; hypervisor steal "
                  f"{rt.steal_pct.min():.1f}–{rt.steal_pct.max():.1f} % over the real-time runs. Real-time error over "
-                 f"synchronous, per cell: median {ratio.median():.3g}× ({ratio.min():.2g}–{ratio.max():.3g}×); "
+                 f"synchronous, per cell kept both ways: median {ratio.median():.3g}× ({ratio.min():.2g}–{ratio.max():.3g}×); "
                  f"deadline misses {rt.deadline_miss_pct.min():.1f}–{rt.deadline_miss_pct.max():.1f} %.")
     return "\n".join(lines)
 
@@ -53,7 +58,8 @@ def figure(df: pd.DataFrame, path: Path) -> None:
     from upright_cli.report import fig5_runs, series_label
     from upright_cli.report.fig5 import plot_fig5
 
-    runs = fig5_runs(df[df.config == REALTIME])
+    runs = fig5_runs(_split(df)[0])
     with tempfile.TemporaryDirectory() as tmp:
         t = Path(tmp)
-        plot_fig5(runs, path, t / "error.png", t / "compute.png", label=series_label(REALTIME, float(runs.duration_s.max())))
+        plot_fig5(runs, path, t / "error.png", t / "compute.png",
+                  label=series_label(runs.config.iloc[0], float(runs.duration_s.max())))

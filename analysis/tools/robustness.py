@@ -57,11 +57,16 @@ def table(runs) -> str:
     if failed.empty:
         lines.append("\nNo policy update failed in any run.")
     else:
-        where = ", ".join(f"{d or 'nominal'} {lv:g}" if lv == lv else (d or "nominal")
-                          for d, lv in sorted(set(zip(failed.disturbance, failed.level))))
+        def where(d, lv):
+            if not d:
+                return "nominal"
+            label, factor = DISTURBANCE_AXES.get(d, (d, 1.0))
+            return label if lv != lv else f"{label} = {lv * factor:g}"
+
+        places = "; ".join(where(d, lv) for d, lv in sorted(set(zip(failed.disturbance, failed.level))))
         after = failed[failed.dropped.astype(bool)]
         lines.append(f"\nPolicy updates failed in {len(failed)} of {len(runs)} runs ({int(failed.failed_updates.sum())} "
-                     f"updates), at {where}; {len(after)} of those runs dropped an object.")
+                     f"updates), at {places}; {len(after)} of those runs dropped an object.")
     vib = tab[(tab.disturbance == "vibration") & (tab.level > 0)]
     if len(vib):
         ratio = vib.realised_level / vib.level

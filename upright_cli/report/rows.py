@@ -58,6 +58,8 @@ def _run_row(rel: str, cfg, s: SimSummary, dropped_at: dict | None = None) -> di
            "seed": c.opt("seed", int), "mu_noise": None if math.isnan(mu_noise) else mu_noise,
            "latency": opts.opt("latency", str, int, float),
            "compensate_latency": opts.flag("compensate_latency", False),
+           # a lag with a latency is "several" disturbances: the lag's own column keeps it
+           "tracking_lag": opts.num("tracking_lag", default=None, null=True),
            "controller_id": _controller_id(cfg.get("controller"), bool(task)),
            "slack_model": _slack_model(cfg.get("controller"))}
     row.update(_disturbance_of(opts.d))

@@ -1,0 +1,11 @@
+"""How the write-up's tables write a range of values: ``lo–hi``, or one value when both ends
+read the same."""
+
+from __future__ import annotations
+
+
+def span(values, fmt: str = "g", unit: str = "") -> str:
+    """``values``' smallest and largest, formatted with ``fmt`` (``unit`` after each end)."""
+    values = list(values)
+    lo, hi = format(min(values), fmt) + unit, format(max(values), fmt) + unit
+    return lo if lo == hi else f"{lo}–{hi}"
