@@ -368,7 +368,6 @@ def _outputs():
     import robustness
     import solvers
     import stacks
-    import workarounds
 
     fig5s, drops = ("fig5", "fig5_mujoco"), ("robustness_engines", "robustness_engines_mujoco")
     return (
@@ -397,11 +396,7 @@ def _outputs():
         Block("claim3_bench", ("bench.json",), bench.growth),
         Block("bench_compare", ("bench.json",), bench.compare_table),
         Block("solvers", SOLVER_PAIRS, lambda *dfs: solvers.table(dict(zip(SOLVER_PAIRS, dfs)))),
-        Block("guards", GUARDS, lambda soft, off, nodes, off_p: "\n\n".join([workarounds.table({
-            "free space, rows on (`slack_soft.yaml`: bottle, arch, cups)": _free(soft, off),
-            "free space, rows off (`guards_off.yaml`)": off, "40 throws, rows on (`projectile_nodes.yaml`)": nodes,
-            "the same 40 throws, rows off (`guards_off_projectile.yaml`)": off_p}),
-            workarounds.paired(_free(soft, off), off, "Free space"), workarounds.paired(nodes, off_p, "Throws")])),
+        Block("guards", GUARDS, _guards),
         Block("latency_guard", ("latency_guard",), latency.guard),
         Block("latency_compensated", ("latency_compensated",), latency.compensated),
         Block("latency_compensated_lag", ("latency_compensated_lag",), latency.lagged),
@@ -432,9 +427,20 @@ SLACK = ("slack_exact", "slack_soft", "slack_authors")
 GUARDS = ("slack_soft", "guards_off", "projectile_nodes", "guards_off_projectile")
 
 
-def _free(on, off):
-    """The runs of ``on`` in the arrangements ``off`` ran."""
-    return on[on.arrangement.isin(set(off.arrangement))]
+def _guards(soft, off, nodes, off_p) -> str:
+    """The rows on and off, in free space (the slack grid's runs of the arrangements
+    ``guards_off`` ran) and dodging throws."""
+    from upright_cli.report import ARRANGEMENT_ORDER, ordered
+
+    import workarounds
+
+    on = soft[soft.arrangement.isin(set(off.arrangement))]
+    arrs = ", ".join(ordered(off.arrangement, ARRANGEMENT_ORDER))
+    return "\n\n".join([
+        workarounds.table({f"free space, rows on (`slack_soft.yaml`: {arrs})": on,
+                           "free space, rows off (`guards_off.yaml`)": off, "throws, rows on (`projectile_nodes.yaml`)": nodes,
+                           "the same throws, rows off (`guards_off_projectile.yaml`)": off_p}),
+        workarounds.paired(on, off, "Free space"), workarounds.paired(nodes, off_p, "Throws")])
 
 
 #: The campaigns run with the default solver and again with piqp (§Compute)

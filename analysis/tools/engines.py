@@ -83,10 +83,15 @@ def drops_table(df: pd.DataFrame) -> str:
     key = {(r["disturbance"], r["arrangement"]): r for r in rows["mujoco"]}
     lines = ["| disturbance | arrangement | full: PyBullet | full: MuJoCo | robust: PyBullet | robust: MuJoCo |",
              "|---|---|---|---|---|---|"]
+    same = total = 0
     for r in rows["pybullet"]:
         m = key.get((r["disturbance"], r["arrangement"]), {})
         lines.append(f"| {r['disturbance']} | {r['arrangement']} | {r.get('full', '-')} | {m.get('full', '-')} | "
                      f"{r.get('robust', '-')} | {m.get('robust', '-')} |")
+        for mode in ("full", "robust"):
+            if mode in r and mode in m:
+                same, total = same + (r[mode] == m[mode]), total + 1
+    lines.append(f"\n{same} of the {total} entries agree.")
     for e in ENGINES:
         last = _latest_first_drop(df[df.physics == e])
         lines.append(f"\n{e}: no run dropped an object." if np.isnan(last) else

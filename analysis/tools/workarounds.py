@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from upright_cli.report import goal_label
+
 #: Every how many control steps the tray height is evaluated (its forward kinematics per step
 #: is the slow part; 5 steps are 50 ms, much shorter than any dip).
 HEIGHT_STRIDE = 5
@@ -50,24 +52,36 @@ def metrics(path: Path) -> dict:
 def table(frames: dict[str, pd.DataFrame]) -> str:
     """Per campaign (``frames``: its runs by label): the lowest tray height, the smallest
     clearance (and to which sphere), the runs that dropped an object."""
-    lines = ["| runs | lowest tray height [m] | smallest objects-to-arm/base clearance [m] | object dropped |",
-             "|---|---|---|---|"]
+    from upright_cli.mpc.config import ControllerConfig
+
+    bound = ControllerConfig.model_fields["min_tray_height"].default  # the shipped row's bound [m]
+    lines = [f"| runs | lowest tray height [m] | runs with the tray below {bound:g} m | smallest objects-to-arm/base "
+             "clearance [m] | runs with the spheres overlapping | object dropped |", "|---|---|---|---|---|---|"]
     for label, df in frames.items():
         worst = df.loc[df.self_clearance_min_m.idxmin()]
         lines.append(f"| {label}, {len(df)} runs | {df.tray_height_min_m.min():.3f} | "
-                     f"{worst.self_clearance_min_m:.3f} ({worst.self_clearance_sphere}) | "
+                     f"{int((df.tray_height_min_m < bound).sum())} | {worst.self_clearance_min_m:.3f} "
+                     f"({worst.self_clearance_sphere}) | {int((df.self_clearance_min_m < -1e-3).sum())} | "
                      f"{int(df.dropped.astype(bool).sum())} of {len(df)} |")
     return "\n".join(lines)
 
 
 def paired(on: pd.DataFrame, off: pd.DataFrame, label: str) -> str:
     """The same runs with the rows on and off (by arrangement, mode, goal, scenario and seed):
-    drops, and the run whose object error moved most (its two errors [mm])."""
+    drops (with the first drop's time), and among the runs kept both ways the one whose object
+    error moved most (its two errors [mm])."""
     keys = ["arrangement", "mode", "goal", "scenario", "seed"]
     p = on.merge(off, on=keys, suffixes=("_on", "_off"))
-    change = (p.error_max_mm_off / p.error_max_mm_on).map(lambda r: max(r, 1 / r))
-    w = p.loc[change.idxmax()]
-    return (f"{label}, the same {len(p)} runs with the rows on and off: {int(p.dropped_on.astype(bool).sum())} and "
-            f"{int(p.dropped_off.astype(bool).sum())} dropped an object; the object error moved most in {w.arrangement} "
-            f"{w['mode']} toward {w.goal.replace(',', ', ')}{', ' + w.scenario if w.scenario else ''}: "
-            f"{w.error_max_mm_on:.2f} mm on, {w.error_max_mm_off:.2f} mm off.")
+    dropped = p.dropped_on.astype(bool) | p.dropped_off.astype(bool)
+    text = (f"{label}, the same {len(p)} runs with the rows on and off: {int(p.dropped_on.astype(bool).sum())} and "
+            f"{int(p.dropped_off.astype(bool).sum())} dropped an object"
+            + "".join(f" ({r.arrangement} {r['mode']}, rows off, at {r.first_drop_s_off:.2f} s)"
+                      for _, r in p[p.dropped_off.astype(bool) & ~p.dropped_on.astype(bool)].iterrows()))
+    kept = p[~dropped]
+    if kept.empty:
+        return text + "."
+    change = (kept.error_max_mm_off / kept.error_max_mm_on).map(lambda r: max(r, 1 / r))
+    w = kept.loc[change.idxmax()]
+    return (text + f"; of the runs kept both ways the object error moved most in {w.arrangement} {w['mode']} toward "
+            f"{goal_label(w.goal)}{', ' + w.scenario if w.scenario else ''}: {w.error_max_mm_on:.2f} mm on, "
+            f"{w.error_max_mm_off:.2f} mm off.")
