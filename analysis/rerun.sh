@@ -2,8 +2,9 @@
 # Every campaign the write-up reads, rerun on this checkout's code into runs/final/<name>/,
 # one after another, the short ones first (analysis/README.md §Regenerating this write-up). Resumable: a campaign
 # skips the runs whose logs are complete, so after an interruption the same command goes on.
-# The real-time campaign goes last: it times the wall clock, so run it on an idle machine
-# (REALTIME=0 leaves it out). Afterwards:
+# The real-time campaign and the bench go last: they time the wall clock, so run them on an idle
+# machine (REALTIME=0 leaves both out). The plans from home (results/plans.csv) are remade too.
+# Afterwards:
 #     python analysis/render.py --from-runs runs/final && python analysis/render.py
 out=${OUT:-runs/final}
 status=0
@@ -19,9 +20,11 @@ for c in fig5 stacks stacks_forces inertial projectile paths static sudden sudde
     upright campaign "analysis/$c.yaml" --out "$out" -j "$jobs" || { status=1; echo "$c: some runs failed"; }
     echo "$c $(( $(date +%s) - start )) s" >> "$out/wall_times.txt"
 done
+python analysis/tools/plans.py || status=1
 if [ "${REALTIME:-1}" != 0 ]; then
     start=$(date +%s)
     upright campaign analysis/realtime.yaml --out "$out" -j 1 || status=1
     echo "realtime $(( $(date +%s) - start )) s" >> "$out/wall_times.txt"
+    python analysis/tools/bench.py || status=1   # results/bench.json, three rounds
 fi
 exit $status
