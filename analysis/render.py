@@ -391,7 +391,6 @@ def _outputs():
               lambda *dfs: fig7.variants(dict(zip(PROJECTILE_VARIANTS, dfs)))),
         Block("projectile_dodges", tuple(PROJECTILE_VARIANTS.values()),
               lambda *dfs: dodges.table(dict(zip(PROJECTILE_VARIANTS, dfs)))),
-        Block("fig5_solvers", ("fig5", "fig5_piqp"), solvers.paired),
         Block("bench", ("bench.json",), bench.table),
         Block("claim3_bench", ("bench.json",), bench.growth),
         Block("bench_compare", ("bench.json",), bench.compare_table),
