@@ -109,7 +109,7 @@ def figure(df: pd.DataFrame, out) -> None:
 
     keys = ["arrangement", "mode", "goal", "seed"]
     pair = df[df.physics == "pybullet"].merge(df[df.physics == "mujoco"], on=keys, suffixes=("_pb", "_mj"))
-    fig, ax = plt.subplots(figsize=(6.4, 5.6))
+    fig, ax = plt.subplots(figsize=(6.8, 6.0))
     floor = 1e-3  # [mm]: a kept run's error is plotted at least here, a dropped one at the top
     top = 10 ** np.ceil(np.log10(max(pair[["error_max_mm_pb", "error_max_mm_mj"]].max().max(), 10)))
     for mode in [m for m in ("none", "upward", "full", "robust") if m in set(pair["mode"])]:
@@ -119,10 +119,10 @@ def figure(df: pd.DataFrame, out) -> None:
         ax.scatter(x, y, s=22, alpha=0.75, color=MODE_COLOURS.get(mode), label=f"{mode} ({len(p)} runs)")
     ax.plot([floor, top], [floor, top], color="0.6", lw=0.8, ls="--", label="same error")
     ax.set(xscale="log", yscale="log", xlim=(floor * 0.7, top * 1.6), ylim=(floor * 0.7, top * 1.6),
-           xlabel="object error in PyBullet [mm] (dropped: top edge)",
-           ylabel="object error in MuJoCo [mm] (dropped: top edge)",
-           title=f"Fig. 5 grid in two engines: the same runs\n({setting_text(df[df.physics == 'pybullet'])} each, "
-                 "seeded 5 % friction noise)")
+           xlabel="object error in PyBullet [mm] (dropped: right edge)",
+           ylabel="object error in MuJoCo [mm] (dropped: top edge)")
+    ax.set_title(f"Fig. 5 grid in two engines, the same runs in each:\n{setting_text(df[df.physics == 'pybullet'])},\n"
+                 "seeded 5 % friction noise", fontsize=10)
     ax.legend(loc="upper left", fontsize=8)
     ax.grid(True, which="major", lw=0.3)
     fig.tight_layout()
