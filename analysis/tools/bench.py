@@ -83,6 +83,9 @@ def table(record: dict) -> str:
         lines.append(f"| {key[0]} {key[1]} | " + " | ".join(cells) + " |")
     fails = sum(c["failures"] for e in record["rounds"] for name in record["configs"] for c in e[name])
     falls = sum(c["fallbacks"] for e in record["rounds"] for name in record["configs"] for c in e[name])
+    worst = max(best["default"].items(), key=lambda kv: kv[1]["total_ms"]["max"])
+    lines.append(f"\nThe default's slowest update in its best rounds: {worst[1]['total_ms']['max']:.2f} ms "
+                 f"({worst[0][0]} {worst[0][1]}).")
     lines.append(f"\n({_setting(record)}; {fails} failed updates and {falls} fallbacks in all rounds; solvers: "
                  + ", ".join(f"{n} {'/'.join(sorted({c['solver'] for c in best[n].values()}))}" for n in record["configs"])
                  + ".)")
