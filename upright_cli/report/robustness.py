@@ -92,7 +92,7 @@ def plot_robustness(table, path: Path, title: str = "") -> dict:
     keys = sorted(set(zip(table["arrangement"], table["mode"])),
                   key=lambda k: (arrs.index(k[0]), MODE_ORDER.index(k[1]) if k[1] in MODE_ORDER else len(MODE_ORDER)))
     row_h = max(2.8, 0.28 * len(keys) + 1.2)  # [in]: a map row per arrangement and mode
-    height = row_h * len(dists) + 0.9  # and strips for the title and the legend
+    height = row_h * len(dists) + 1.1  # and strips for the title (two lines) and the legend
     fig, axes = plt.subplots(len(dists), 2, figsize=(11, height), squeeze=False,
                              gridspec_kw={"width_ratios": [1.15, 1]})
     out = {}
@@ -132,10 +132,12 @@ def plot_robustness(table, path: Path, title: str = "") -> dict:
         legend.update(zip(*reversed(ax.get_legend_handles_labels())))
     labels = [f"{a} {m}" for a, m in keys if f"{a} {m}" in legend]
     fig.legend([legend[lb] for lb in labels], labels, loc="upper right", ncol=min(5, len(labels)), fontsize=8,
-               frameon=False, bbox_to_anchor=(1.0, 1 - 0.45 / height))
+               frameon=False, bbox_to_anchor=(1.0, 1 - 0.62 / height))
     if title:
-        fig.suptitle(title, fontsize=11, x=0.01, ha="left", y=1 - 0.12 / height)
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.85 / height))
+        import textwrap
+
+        fig.suptitle(textwrap.fill(title, 125), fontsize=11, x=0.01, ha="left", va="top", y=1 - 0.08 / height)
+    fig.tight_layout(rect=(0, 0, 1, 1 - 1.02 / height))
     fig.savefig(path, dpi=110, format="png")
     plt.close(fig)
     return out
