@@ -344,8 +344,9 @@ def _report_paths(df, path: Path) -> None:
 def _report_robustness(df, path: Path) -> None:
     from upright_cli.report import plot_robustness, robustness_runs, robustness_table, robustness_title
 
-    title = robustness_title(robustness_runs(df))
-    plot_robustness(robustness_table(df), path, f"{title}, in {'/'.join(sorted(set(df.physics)))}")
+    title, engine = robustness_title(robustness_runs(df)), "/".join(sorted(set(df.physics)))
+    # a MuJoCo series is named "... in mujoco" already; PyBullet's, the default engine, is not
+    plot_robustness(robustness_table(df), path, title if f"in {engine}" in title else f"{title}, in {engine}")
 
 
 def _outputs():
