@@ -110,13 +110,27 @@ def test_an_interrupted_write_leaves_the_old_files_and_no_temporaries(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "b.html"]
 
 
-def test_ctrl_c_during_the_renames_leaves_the_whole_new_set(tmp_path, monkeypatch):
+@pytest.mark.parametrize("taker", ["main thread", "other thread"])
+def test_ctrl_c_during_the_renames_leaves_the_whole_new_set(tmp_path, monkeypatch, taker):
     """SIGINT arriving after the first of three renames: it takes effect once all three are
-    done, so the folder holds the new set, not the first new file beside two old ones (with
-    another thread running, which the kernel may hand the signal to)."""
+    done, so the folder holds the new set, not the first new file beside two old ones. The
+    signal is taken by the main thread, or by another thread (as the kernel may choose for a
+    process-directed signal), whose C-level handler only flags it for the main thread.
+
+    Deterministic on a loaded machine: the signal is sent to one thread (raise_signal to the
+    caller itself, pthread_kill to the other), and for the other thread the rename waits for the
+    byte Python's C handler writes to the wakeup fd, so the signal is flagged before the next
+    rename whatever the scheduler does. The handler and mask are set here, not inherited from
+    whatever ran before in this process."""
+    import select
     import signal
     import threading
 
+    handler = signal.signal(signal.SIGINT, signal.default_int_handler)
+    blocked = signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # the thread below inherits the mask
+    r, w = os.pipe()
+    os.set_blocking(w, False)
+    wakeup = signal.set_wakeup_fd(w)
     stop = threading.Event()
     other = threading.Thread(target=stop.wait, daemon=True)
     other.start()
@@ -130,7 +144,12 @@ def test_ctrl_c_during_the_renames_leaves_the_whole_new_set(tmp_path, monkeypatc
         real(src, dst)
         renamed.append(os.path.basename(dst))
         if len(renamed) == 1:
-            os.kill(os.getpid(), signal.SIGINT)
+            if taker == "main thread":
+                signal.raise_signal(signal.SIGINT)  # delivered to this thread before it returns
+            else:
+                signal.pthread_kill(other.ident, signal.SIGINT)
+                ready, _, _ = select.select([r], [], [], 30.0)
+                assert ready and os.read(r, 16) == bytes([signal.SIGINT])  # the C handler ran
 
     monkeypatch.setattr(os, "replace", replace)
 
@@ -143,6 +162,11 @@ def test_ctrl_c_during_the_renames_leaves_the_whole_new_set(tmp_path, monkeypatc
             write_files(tmp_path, ["a.txt", "b.txt", "c.txt"], write, ours=True)
     finally:
         stop.set()
+        signal.set_wakeup_fd(wakeup)
+        os.close(r)
+        os.close(w)
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+        signal.signal(signal.SIGINT, handler)
     assert renamed == ["a.txt", "b.txt", "c.txt"]
     assert [(tmp_path / f"{n}.txt").read_text() for n in "abc"] == ["new a", "new b", "new c"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.txt", "c.txt"]
