@@ -64,10 +64,10 @@ class Results:
 
                 self._frames[name] = json.loads(p.read_text(encoding="utf-8"))
             else:
-                from upright_cli.report.rows import MIXED_COLUMNS
+                from upright_cli.report.rows import MIXED_COLUMNS, TEXT_COLUMNS
                 from upright_cli.report.table_text import read_csv
 
-                self._frames[name] = read_csv(p, mixed=MIXED_COLUMNS)
+                self._frames[name] = read_csv(p, mixed=MIXED_COLUMNS, text=TEXT_COLUMNS)
         import copy
 
         return copy.deepcopy(self._frames[name])
@@ -200,7 +200,7 @@ def check(root: Path, outputs=None) -> list[str]:
     known = {b.name for b in st.blocks}
     problems += [f"{st.readme}: block '{n}' is made by no output of render.py" for n in st.have if n not in known]
     problems += [f"{path}: out of date with results {', '.join(f.sources)}" for f, path, _ in st.stale_figures()]
-    problems += stale_results(root, st.sources)
+    problems += stale_results(st.results, st.sources)
     made = {f.file for f in st.figures}
     for m in IMAGE.finditer(st.text):
         if m["file"] not in made:
@@ -208,14 +208,14 @@ def check(root: Path, outputs=None) -> list[str]:
     return problems
 
 
-def stale_results(root: Path, names) -> list[str]:
+def stale_results(results: Results, names) -> list[str]:
     """Results tables that are not the whole of their campaign file as it is now: rows made by
     another version of the file (by the campaign digest each log records), or fewer rows than
     the file makes."""
     from campaigns import campaign_files
 
-    results, problems = Results(root), []
-    files = campaign_files(root)
+    problems = []
+    files = campaign_files(results.dir.parent)
     for name in sorted(names):
         if name not in files or not results.path(name).is_file():
             continue
@@ -254,57 +254,75 @@ def render(root: Path, outputs=None, force: bool = False) -> list[str]:
 
 def from_runs(runs: Path, root: Path, only=()) -> list[str]:
     """Write ``root/results/<name>.csv`` for every campaign file ``root/<file>.yaml`` whose runs
-    are in ``runs/<name>/`` (only those named in ``only``, if any); the tables written, with a
-    note per campaign whose logs disagree."""
-    import yaml
+    are in ``runs/<name>/`` (only those named in ``only``, if any, each of which must have its
+    file and its folder); the tables written, with a note per campaign whose logs disagree."""
+    import pandas as pd
+    from campaigns import campaign_files
 
     from upright_cli.report import collect_runs
     from upright_cli.report.campaigns import campaign_warnings
     from upright_cli.report.table_text import write_csv
 
+    files = campaign_files(root)
+    for name in only:
+        if name not in files:
+            raise RenderError(f"--campaign {name}: no campaign file in {root} has that name "
+                              f"(one of: {', '.join(sorted(files))})")
+        if not (runs / name).is_dir():
+            raise RenderError(f"--campaign {name}: no folder {runs / name} of its runs")
     out = root / "results"
     out.mkdir(exist_ok=True)
     written = []
-    for f in sorted(root.glob("*.yaml")):
-        name = (yaml.safe_load(f.read_text(encoding="utf-8")) or {}).get("name")
-        folder = runs / str(name)
-        if not name or not folder.is_dir() or (only and name not in only):
+    for name in sorted(files, key=lambda n: files[n].path.name):
+        folder = runs / name
+        if not folder.is_dir() or (only and name not in only):
             continue
         df, skipped = collect_runs(folder)
         if df.empty:
             continue
         df = df.sort_values("file", ignore_index=True)
-        extract = EXTRACTORS.get(str(name))
+        extract = EXTRACTORS.get(name)
         if extract is not None:  # what only a log's messages tell, a few columns per run
-            import pandas as pd
-
-            extra = pd.DataFrame([extract(folder / f) for f in df["file"]])
-            df = pd.concat([df, extra], axis=1)
+            df = pd.concat([df, pd.DataFrame([_extracted(extract, folder / f) for f in df["file"]])], axis=1)
         write_csv(df, out / f"{name}.csv", missing="nan")
         notes = [f"{len(skipped)} logs skipped"] if skipped else []
         notes += campaign_warnings(df, folder)
         written.append(f"results/{name}.csv: {len(df)} runs" + (f" ({'; '.join(notes)})" if notes else ""))
     times = runs / "wall_times.txt"
     if times.is_file():
-        written.append(_wall_times(times, out / "wall_times.csv"))
+        written.append(_wall_times(times, out / "wall_times.csv", only))
     return written
 
 
-def _wall_times(src: Path, dst: Path) -> str:
-    """``analysis/rerun.sh``'s wall-time lines (``NAME SECONDS s``) as results/wall_times.csv, a
-    row per campaign: its longest entry (a resumed campaign's later entries time only what was
-    left, so an interrupted campaign's row is a lower bound)."""
+def _extracted(extract: Callable[[Path], dict], log: Path) -> dict:
+    try:
+        return extract(log)
+    except Exception as exc:  # a log the extractor cannot read: name it, not a traceback
+        raise RenderError(f"{log}: {getattr(extract, '__module__', '')}.{extract.__name__} failed: "
+                          f"{type(exc).__name__}: {exc}") from None
+
+
+def _wall_times(src: Path, dst: Path, only=()) -> str:
+    """``analysis/rerun.sh``'s wall-time lines (``NAME SECONDS s``) into results/wall_times.csv, a
+    row per campaign (only those in ``only``, if any; the others' rows stay as they were): its
+    longest entry (a resumed campaign's later entries time only what was left, so an
+    interrupted campaign's row is a lower bound)."""
     import pandas as pd
 
-    from upright_cli.report.table_text import write_csv
+    from upright_cli.report.table_text import read_csv, write_csv
 
     rows = {}
+    if dst.is_file():
+        old = read_csv(dst)
+        rows = dict(zip(old["campaign"].astype(str), old["wall_s"].astype(int)))
+    new: dict[str, int] = {}
     for line in src.read_text(encoding="utf-8").splitlines():
         parts = line.split()
-        if len(parts) == 3 and parts[2] == "s" and parts[1].isdigit():
-            rows[parts[0]] = max(rows.get(parts[0], 0), int(parts[1]))
+        if len(parts) == 3 and parts[2] == "s" and parts[1].isdigit() and (not only or parts[0] in only):
+            new[parts[0]] = max(new.get(parts[0], 0), int(parts[1]))
+    rows.update(new)
     write_csv(pd.DataFrame({"campaign": list(rows), "wall_s": list(rows.values())}), dst, missing="nan")
-    return f"results/{dst.name}: {len(rows)} campaigns"
+    return f"results/{dst.name}: {len(new)} campaigns updated, {len(rows)} in all"
 
 
 # ---- the outputs -------------------------------------------------------------------------------
@@ -374,7 +392,7 @@ def _outputs():
     return (
         Block("wall_times", ("wall_times",), wall_times.text),
         Block("campaigns", (), lambda r: campaigns.table(r.dir.parent, lambda n: len(r[n]) if r.path(n).is_file() else None)),
-        Block("slack", SLACK, lambda *dfs: compare.slack_table(dict(zip(("exact", "soft", "authors"), dfs)))),
+        Block("slack", SLACK, lambda *dfs: compare.slack_table(dict(zip((c.removeprefix("slack_") for c in SLACK), dfs)))),
         Block("slack_unscaled", ("slack_soft", "slack_soft_unscaled"),
               lambda a, b: compare.slack_table({"soft": a, "soft_unscaled": b})),
         Block("slippery", ("slippery",), compare.slippery_table),
@@ -396,6 +414,7 @@ def _outputs():
         Block("claim3_bench", ("bench.json",), bench.growth),
         Block("bench_compare", ("bench.json",), bench.compare_table),
         Block("solvers", SOLVER_PAIRS, lambda *dfs: solvers.table(dict(zip(SOLVER_PAIRS, dfs)))),
+        Block("solvers_fig5", ("fig5", "fig5_piqp"), solvers.fig5_pair),
         Block("guards", GUARDS, _guards),
         Block("latency_guard", ("latency_guard",), latency.guard),
         Block("latency_compensated", ("latency_compensated",), latency.compensated),
@@ -481,6 +500,8 @@ def main(argv=None) -> int:
                     help="render only this block or figure file (repeat for several); the others are left as they are")
     ap.add_argument("--root", type=Path, default=HERE, help="the analysis directory [default: this file's]")
     a = ap.parse_args(argv)
+    from upright_cli.errors import UprightError
+
     try:
         if a.from_runs is not None:
             if not a.from_runs.is_dir():
@@ -510,6 +531,12 @@ def main(argv=None) -> int:
         return 0
     except RenderError as exc:
         print(f"Error: {exc}", file=sys.stderr)
+        return 2
+    except UprightError as exc:  # a campaign file or a log upright cannot read
+        print(f"Error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # --root or --from-runs somewhere that cannot be read
+        print(f"Error: {f'{exc.filename}: ' if exc.filename else ''}{exc.strerror or exc}", file=sys.stderr)
         return 2
 
 

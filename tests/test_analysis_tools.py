@@ -104,3 +104,43 @@ def test_render_lists_every_figure_and_refuses_an_unknown_only():
     assert {f"figures/{m}" for m in re.findall(r"\]\(figures/([^)\s]+)\)", readme)} <= figures
     r = _render("--only", "no_such_block", "--root", str(ANALYSIS))
     assert r.returncode == 2 and "no_such_block" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_render_refuses_bad_arguments_in_one_line(tmp_path):
+    """A mistyped campaign, a campaign without runs, a missing analysis directory: one line
+    naming it and exit 2 (not 1, which --check means as "out of date"), nothing written."""
+    (tmp_path / "runs").mkdir()
+    cases = [(("--from-runs", str(tmp_path / "runs"), "--campaign", "fig5_typo"), "fig5_typo"),
+             (("--from-runs", str(tmp_path / "runs"), "--campaign", "fig5"), str(tmp_path / "runs" / "fig5")),
+             (("--check", "--root", str(tmp_path / "nowhere")), str(tmp_path / "nowhere"))]
+    before = sorted(p.name for p in (ANALYSIS / "results").iterdir())
+    for args, named in cases:
+        r = _render(*args)
+        assert r.returncode == 2, (args, r.stderr)
+        assert named in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert sorted(p.name for p in (ANALYSIS / "results").iterdir()) == before
+    assert not (tmp_path / "nowhere").exists()
+
+
+def test_the_first_drop_tables_share_one_layout():
+    """The robustness block and the two-engine block name a disturbance by its figure label and
+    give its levels in the figure's units: a CoM error of 0.015 m is "15" under "CoM error [± mm]",
+    and less friction counts down."""
+    import engines
+    import robustness
+
+    levels = [0.0, 0.005, 0.015]
+    df = _runs(arrangement=["cups"] * 6, mode=["full"] * 6, disturbance=["com_error"] * 3 + ["mu_scale"] * 3,
+               level=levels + [1.0, 0.6, 0.3], dropped=[False, False, True, False, False, True], seed=[0] * 6,
+               realised_level=[math.nan] * 6, first_drop_s=[math.nan, math.nan, 1.0, math.nan, math.nan, 2.0],
+               config=["default"] * 6, scenario=[""] * 6, vibration_measured=[math.nan] * 6)
+    from upright_cli.report import robustness_table
+
+    rows = robustness.first_drop_rows(robustness_table(df))
+    assert [(r["disturbance"], r["full"]) for r in rows] == [("mu_scale", "0.3 (1/1)"), ("com_error", "15 (1/1)")]
+    md = robustness.table(df)
+    assert "| CoM error [± mm] | cups | 15 (1/1) |" in md
+    both = pd.concat([df.assign(physics="pybullet"), df.assign(physics="mujoco", dropped=[False] * 6)])
+    two = engines.drops_table(both)
+    assert "| CoM error [± mm] | cups | 15 (1/1) | none up to 15 |" in two
+    assert "none down to 0.3" in two

@@ -674,6 +674,25 @@ def test_a_results_table_reads_back_as_it_was_written(tmp_path):
     assert set(back["file"]) == {"=2+5.mcap", "plain.mcap"}
 
 
+def test_a_digest_of_digits_reads_back_as_the_text_it_was(tmp_path):
+    """A hex digest can be all digits (``0123456``) or digits and one ``e`` (``12e4``): CSV
+    alone reads both as numbers (leading zero lost, 12e4 = 120000.0); the row's text columns
+    read back as written."""
+    import pandas as pd
+
+    from upright_cli.report.rows import TEXT_COLUMNS
+    from upright_cli.report.table_text import read_csv, write_csv
+
+    df = pd.DataFrame({"campaign_digest": ["0123456", "12e4"], "options_digest": ["1e10", "abc"],
+                       "controller_id": ["007", ""], "error_max_mm": [1.5, 2.0]})
+    write_csv(df, tmp_path / "d.csv", missing="nan")
+    assert read_csv(tmp_path / "d.csv")["campaign_digest"].tolist() == [123456.0, 120000.0]  # the trap
+    back = read_csv(tmp_path / "d.csv", text=TEXT_COLUMNS)
+    assert back["campaign_digest"].tolist() == ["0123456", "12e4"]
+    assert back["options_digest"].tolist() == ["1e10", "abc"] and back["controller_id"].tolist() == ["007", ""]
+    assert back["error_max_mm"].tolist() == [1.5, 2.0]
+
+
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync", "--hide-scrollbars"]

@@ -53,6 +53,7 @@ class BenchResult:
     compare: "BenchResult | None" = None
     balancing: str = ""  # the formulation: cone (forces eliminated), forces, or none (a mode without forces)
     costs: np.ndarray | None = None  # per update: the QP model's cost of the new plan (UpdateResult.cost)
+    contact_points: int = 0  # the arrangement's (what the QP grows with)
 
     def stats(self) -> dict:
         out = {}
@@ -64,7 +65,7 @@ class BenchResult:
     def as_dict(self) -> dict:
         res = self.resolves if self.resolves is not None else np.zeros(len(self.times_ms), int)
         out = {"robot": self.robot, "arrangement": self.arrangement, "constraints": self.constraints, "solver": self.solver,
-               "balancing": self.balancing,
+               "balancing": self.balancing, "contact_points": self.contact_points,
                "updates": int(len(self.times_ms)), **self.stats(), "failures": self.failures,
                "qp_iterations_median": self.qp_iterations_median,
                "resolves": {"total": int(res.sum()), "max": int(res.max(initial=0))}, "fallbacks": self.fallbacks}
@@ -152,7 +153,8 @@ def bench_case(arrangement: str, mode: str, solver: str | None = None, updates: 
                 timed(j, m, t, x_i)
     results = [BenchResult(arr.name, cfg.mode, m.solver_name, np.array(rows[j]) * 1e3, failures[j],
                            float(np.median(iters[j])), robot.name, np.array(resolves[j]), m.fallbacks,
-                           balancing="cone" if m.cone else "forces" if m.nf else "none", costs=np.array(costs[j]))
+                           balancing="cone" if m.cone else "forces" if m.nf else "none", costs=np.array(costs[j]),
+                           contact_points=sum(len(c.points) for c in arr.contacts))
                for j, m in enumerate(mpcs)]
     return dataclasses.replace(results[0], compare=results[1]) if compare is not None else results[0]
 

@@ -178,14 +178,13 @@ def plan_drawing(mpc: MPC, plan, goal=None) -> PlanDrawing:
     cannot be balanced by any contact forces with the real friction (the objects would slip
     or tip)."""
     from .mpc.forces import plan_forces
-
     from .sim.options import OPTIONS
 
     forces = plan_forces(mpc, plan)
     ee = forces.ee
     return PlanDrawing(
-        mpc.arr.name, mpc.bc.mode, mpc.solver_name, "" if goal is None else OPTIONS["goal"].text(goal), plan.t0 + np.arange(len(plan.X)) * plan.dt,
-        np.asarray(ee.r_ew_w), np.asarray(mpc.r_dw_w, float).copy(),
+        mpc.arr.name, mpc.bc.mode, mpc.solver_name, "" if goal is None else OPTIONS["goal"].text(goal),
+        plan.t0 + np.arange(len(plan.X)) * plan.dt, np.asarray(ee.r_ew_w), np.asarray(mpc.r_dw_w, float).copy(),
         np.degrees(np.arccos(np.clip(ee.C_we[:, 2, 2], -1, 1))), forces.normal_N, np.asarray(forces.layout.contact),
         tuple(f"{c.first}–{c.second}" for c in forces.contacts), forces.source, np.asarray(forces.residual),
         np.asarray(forces.unbalanced, bool))

@@ -1,6 +1,7 @@
 """The policy update timed (analysis/README.md §Compute): ``upright bench`` per controller
-configuration, three rounds, into ``analysis/results/bench.json``; :func:`table` and
-:func:`compare_table` are the README's tables of it, rendered by analysis/render.py.
+configuration, three rounds, into ``analysis/results/bench.json``; :func:`table`,
+:func:`compare_table` and :func:`growth` (Claim 3) are the README's tables of it, rendered by
+analysis/render.py.
 
     python analysis/tools/bench.py [--rounds 3] [--out analysis/results/bench.json]
 
@@ -30,6 +31,9 @@ CONFIGS = {"default": None, "forces": "bench/forces.yaml", "exact": "slack/exact
 #: The second table: the default against the paper's formulation (contact-force variables on piqp)
 #: on the same updates, in the same run (``upright bench --compare``).
 COMPARE = ["--compare", "piqp", "--compare-balancing", "forces"]
+#: The paper's slowest policy update in its projectile experiment (§V-C: at most 20 ms, on an
+#: 8-core laptop with generated C++) [ms].
+PAPER_MAX_UPDATE_MS = 20.0
 
 
 def _bench(args: list[str]) -> list[dict]:
@@ -84,8 +88,9 @@ def table(record: dict) -> str:
     fails = sum(c["failures"] for e in record["rounds"] for name in record["configs"] for c in e[name])
     falls = sum(c["fallbacks"] for e in record["rounds"] for name in record["configs"] for c in e[name])
     worst = max(best["default"].items(), key=lambda kv: kv[1]["total_ms"]["max"])
-    lines.append(f"\nThe default's slowest update in its best rounds: {worst[1]['total_ms']['max']:.2f} ms "
-                 f"({worst[0][0]} {worst[0][1]}).")
+    slowest = worst[1]["total_ms"]["max"]
+    lines.append(f"\nThe default's slowest update in its best rounds: {slowest:.2f} ms ({worst[0][0]} {worst[0][1]}), "
+                 f"{'inside' if slowest <= PAPER_MAX_UPDATE_MS else 'beyond'} the paper's {PAPER_MAX_UPDATE_MS:g} ms.")
     lines.append(f"\n({_setting(record)}; {fails} failed updates and {falls} fallbacks in all rounds; solvers: "
                  + ", ".join(f"{n} {'/'.join(sorted({c['solver'] for c in best[n].values()}))}" for n in record["configs"])
                  + ".)")
@@ -113,21 +118,16 @@ def compare_table(record: dict) -> str:
     return "\n".join(lines)
 
 
-if __name__ == "__main__":
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--out", type=Path, default=RESULTS)
-    a = ap.parse_args()
-    run(a.rounds, a.out)
-
-
 def growth(record: dict) -> str:
-    """Claim 3 in the bench: the median update from the bottle (4 contact points) to the cups
-    (28), full and robust, in the paper's formulation and in the default."""
+    """Claim 3 in the bench: the median update from the bottle to the cups (with the contact
+    points each has, as the record states them), full and robust, in the paper's formulation and
+    in the default."""
     parts = []
-    for name, label in (("forces", "in the paper's formulation, contact forces as variables (`bench/forces.yaml`)"),
-                        ("default", "in the default (forces eliminated, daqp)")):
+    for name in ("forces", "default"):
         best = _best(record, name)
+        solvers = "/".join(sorted({c["solver"] for c in best.values()}))
+        label = ("in the paper's formulation, contact forces as variables (`bench/forces.yaml`)" if name == "forces"
+                 else f"in the default (forces eliminated, {solvers})")
         cells = []
         for mode in ("full", "robust"):
             b, c = best[("bottle", mode)]["total_ms"]["median"], best[("cups", mode)]["total_ms"]["median"]
@@ -136,4 +136,14 @@ def growth(record: dict) -> str:
         if name == "forces":
             arch = best[("arch", "full")]["total_ms"]["median"], best[("arch", "robust")]["total_ms"]["median"]
             parts[-1] += f"; the arch full {arch[0]:.1f} against robust {arch[1]:.1f} ms"
-    return "From bottle (4 contact points) to cups (28), `upright bench` gives " + "; ".join(parts) + f" ({_setting(record)})."
+    points = {a: best[(a, "full")]["contact_points"] for a in ("bottle", "cups")}
+    return (f"From bottle ({points['bottle']} contact points) to cups ({points['cups']}), "
+            "`upright bench` gives " + "; ".join(parts) + f" ({_setting(record)}).")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--out", type=Path, default=RESULTS)
+    a = ap.parse_args()
+    run(a.rounds, a.out)

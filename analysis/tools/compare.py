@@ -19,8 +19,8 @@ def _cell(r) -> str:
 
 def slack_table(frames: dict[str, pd.DataFrame]) -> str:
     """Per arrangement, mode and goal, each variant's (``frames``: its runs by name) object error
-    [mm], final distance to the goal [m] and mean compute over the first 6 s [ms]; then the
-    stacks' distances to the goal under each variant."""
+    [mm], final distance to the goal [m] and mean compute over the report's window [ms]; then
+    the robust arch's and stacks' distances to the goal and each variant's compute and drops."""
     first = next(iter(frames.values()))
     lines = ["| arrangement | mode | goal | " + " | ".join(f"{v}: error mm / goal m / ms" for v in frames) + " |",
              "|---|---|---|" + "---|" * len(frames)]
@@ -42,7 +42,7 @@ def slack_table(frames: dict[str, pd.DataFrame]) -> str:
     for v, df in frames.items():
         cups = df[(df.arrangement == "cups") & (df["mode"] == "full")].compute_mean_ms
         lines.append(f"- {v}: compute per update, median over the runs {df.compute_mean_ms.median():.1f} ms (full cups "
-                     f"{cups.min():.1f}–{cups.max():.1f} ms), solver {'/'.join(sorted(set(df.solver)))}; "
+                     f"{span(cups, '.1f')} ms), solver {'/'.join(sorted(set(df.solver)))}; "
                      f"{int(df.dropped.astype(bool).sum())} of {len(df)} runs dropped an object.")
     return "\n".join(lines)
 

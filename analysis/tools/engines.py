@@ -22,13 +22,11 @@ from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, MODE_ORDER, goal_l
     setting_text
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from robustness import first_drops  # noqa: E402  (the one first-drop rule, beside this script)
+from robustness import disturbance_label, first_drop_rows  # noqa: E402  (the one first-drop rule, beside this script)
+from pairs import SAME_RUN, same_runs  # noqa: E402
+from spans import median_span, span  # noqa: E402
 
 ENGINES = ("pybullet", "mujoco")
-
-
-#: What makes two runs in the two engines the same run.
-SAME_RUN = ["arrangement", "mode", "goal", "seed", "disturbance", "level"]
 
 
 def both(pybullet: pd.DataFrame, mujoco: pd.DataFrame) -> pd.DataFrame:
@@ -48,7 +46,7 @@ def _cell(d: pd.DataFrame) -> str:
     parts = [f"dropped {int(d.dropped.sum())}/{len(d)}"] if d.dropped.any() else []
     if len(kept):
         e = kept.error_max_mm
-        parts.append(f"{e.median():.3g} mm ({e.min():.3g}–{e.max():.3g})" if len(kept) > 1 else f"{e.iloc[0]:.3g} mm")
+        parts.append(median_span(e.median(), e.min(), e.max(), len(e), unit=" mm") if len(kept) > 1 else f"{e.iloc[0]:.3g} mm")
         parts.append(f"{kept.goal_distance_m.max():.3f} m")
     return "; ".join(parts)
 
@@ -79,14 +77,17 @@ def _latest_first_drop(df: pd.DataFrame) -> float:
 
 
 def drops_table(df: pd.DataFrame) -> str:
-    rows = {e: first_drops(robustness_table(df[df.physics == e])) for e in ENGINES}
+    rows = {e: first_drop_rows(robustness_table(df[df.physics == e])) for e in ENGINES}
     key = {(r["disturbance"], r["arrangement"]): r for r in rows["mujoco"]}
     lines = ["| disturbance | arrangement | full: PyBullet | full: MuJoCo | robust: PyBullet | robust: MuJoCo |",
              "|---|---|---|---|---|---|"]
     same = total = 0
+    last = None
     for r in rows["pybullet"]:
         m = key.get((r["disturbance"], r["arrangement"]), {})
-        lines.append(f"| {r['disturbance']} | {r['arrangement']} | {r.get('full', '-')} | {m.get('full', '-')} | "
+        name = disturbance_label(r["disturbance"]) if r["disturbance"] != last else ""
+        last = r["disturbance"]
+        lines.append(f"| {name} | {r['arrangement']} | {r.get('full', '-')} | {m.get('full', '-')} | "
                      f"{r.get('robust', '-')} | {m.get('robust', '-')} |")
         for mode in ("full", "robust"):
             if mode in r and mode in m:
@@ -107,8 +108,7 @@ def figure(df: pd.DataFrame, out) -> None:
 
     from upright_cli.report.fig5 import MODE_COLOURS
 
-    keys = ["arrangement", "mode", "goal", "seed"]
-    pair = df[df.physics == "pybullet"].merge(df[df.physics == "mujoco"], on=keys, suffixes=("_pb", "_mj"))
+    pair = same_runs(df[df.physics == "pybullet"], df[df.physics == "mujoco"], ("_pb", "_mj"))
     fig, ax = plt.subplots(figsize=(6.8, 6.0))
     floor = 1e-3  # [mm]: a kept run's error is plotted at least here, a dropped one at the top
     top = 10 ** np.ceil(np.log10(max(pair[["error_max_mm_pb", "error_max_mm_mj"]].max().max(), 10)))
@@ -122,7 +122,7 @@ def figure(df: pd.DataFrame, out) -> None:
            xlabel="object error in PyBullet [mm] (dropped: right edge)",
            ylabel="object error in MuJoCo [mm] (dropped: top edge)")
     ax.set_title(f"Fig. 5 grid in two engines, the same runs in each:\n{setting_text(df[df.physics == 'pybullet'])},\n"
-                 "seeded 5 % friction noise", fontsize=10)
+                 f"seeded {span(100 * df.mu_noise, 'g')} % friction noise", fontsize=10)
     ax.legend(loc="upper left", fontsize=8)
     ax.grid(True, which="major", lw=0.3)
     fig.tight_layout()

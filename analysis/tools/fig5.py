@@ -17,7 +17,9 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from spans import median_span
 from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, MODE_ORDER, SERIES_KEYS, fig5_runs, goal_label, ordered
+from upright_cli.sim.summary import COMPUTE_WINDOW_S
 
 ALPHA = 0.05
 TIE = 0.01  # relative: medians this close are equal
@@ -82,7 +84,7 @@ def _error(c) -> str:
         return "—"
     if c.kept == 1:
         return f"{c.error_median_mm:.3g} (1 kept)"
-    return f"{c.error_median_mm:.3g} ({c.error_min_mm:.3g}–{c.error_max_mm:.3g})"
+    return median_span(c.error_median_mm, c.error_min_mm, c.error_max_mm, c.kept)
 
 
 def table(runs: pd.DataFrame) -> str:
@@ -104,7 +106,7 @@ def table(runs: pd.DataFrame) -> str:
         lines.append(f"| {a} | {_goal(g)} | " + " | ".join(text) + " |")
     lines.append(f"\nEach cell: runs that dropped an object (of {int(c.runs.max())}); the kept runs' median object "
                  "error and its range [mm]; the median final distance to the goal [mm]; the mean compute per update "
-                 "over the first 6 s [ms] (two runs sharing the cores).")
+                 f"over the first {COMPUTE_WINDOW_S:g} s [ms] (two runs sharing the cores).")
     return "\n".join(lines)
 
 

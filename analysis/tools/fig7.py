@@ -6,6 +6,9 @@ Rendered by analysis/render.py."""
 from __future__ import annotations
 
 import pandas as pd
+from spans import span
+
+from upright_cli.sim.summary import COMPUTE_WINDOW_S
 
 #: The paper's column, as its §V-C reports 20 throws on hardware.
 PAPER = {"avoided": "19 of 20 (one drop from aggressive motion)", "react": "< 0.75 s",
@@ -26,12 +29,12 @@ def table(runs: pd.DataFrame) -> str:
     touched = "no ball touched the tray or bottle" if not hit.any() else f"{int(hit.sum())} touched the tray or bottle"
     r, pi, pa = d.reaction_time_s, d.penetration_initial_mm, d.penetration_actual_mm
     rows = [("avoided without dropping the bottle", f"**{int(ok.sum())} of {n}**, {touched}", PAPER["avoided"]),
-            ("time to react (first sighting → collision)", f"{r.min():.2f}–{r.max():.2f} s (mean {r.mean():.2f} s)",
+            ("time to react (first sighting → collision)", f"{span(r, '.2f')} s (mean {r.mean():.2f} s)",
              PAPER["react"]),
-            ("penetration, initial", f"{pi.min():.0f}–{pi.max():.0f} mm (mean {pi.mean():.0f} mm)", PAPER["initial"]),
-            ("penetration, actual", f"{pa.min():.0f}–{pa.max():.0f} mm (mean {pa.mean():.0f} mm)", PAPER["actual"]),
+            ("penetration, initial", f"{span(pi, '.0f')} mm (mean {pi.mean():.0f} mm)", PAPER["initial"]),
+            ("penetration, actual", f"{span(pa, '.0f')} mm (mean {pa.mean():.0f} mm)", PAPER["actual"]),
             ("max object error", f"{d[~drop].error_max_mm.max():.2f} mm", PAPER["error"]),
-            ("compute, mean over the first 6 s / max",
+            (f"compute, mean over the first {COMPUTE_WINDOW_S:g} s / max",
              f"{d.compute_mean_ms.mean():.1f} / {d.compute_max_ms.max():.1f} ms (2 runs sharing 2 cores)",
              PAPER["compute"])]
     lines = [f"| | ours ({n} simulated throws) | paper (20 throws on hardware) |", "|---|---|---|"]
@@ -59,8 +62,7 @@ def variants(frames: dict[str, pd.DataFrame]) -> str:
             label = v if sc is None else f"{v}, {sc}"
             lines.append(
                 f"| {label} | {len(d)} | {int(ok.sum())} | {int((hit & ~drop).sum())} | {int(drop.sum())} | "
-                f"{d.reaction_time_s.min():.2f}–{d.reaction_time_s.max():.2f} | "
-                f"{d.penetration_initial_mm.min():.0f}–{d.penetration_initial_mm.max():.0f} | "
+                f"{span(d.reaction_time_s, '.2f')} | {span(d.penetration_initial_mm, '.0f')} | "
                 f"{d.penetration_actual_mm.max():.0f} | {d[ok].error_max_mm.max():.2f} | "
                 f"{d.compute_mean_ms.mean():.1f} / {d.compute_max_ms.max():.1f} |")
     return "\n".join(lines)

@@ -69,12 +69,13 @@ def circles(runs) -> str:
 
 
 def square(runs) -> str:
-    """The waypoint runs: waypoints reached, time to complete, object error, tray height span."""
+    """The waypoint runs: waypoints reached, time to complete, object error, the tray's p95
+    distance from the straight segment it is on (the task's tracking error), tray height span."""
     d = runs[runs.task_kind == "waypoints"]
-    lines = ["| run | waypoints reached | complete at [s] | object error [mm] | tray height min / max [mm] |",
-             "|---|---|---|---|---|"]
+    lines = ["| run | waypoints reached | complete at [s] | object error [mm] | distance from the segment, p95 [mm] "
+             "| tray height min / max [mm] |", "|---|---|---|---|---|---|"]
     for r in d.sort_values(["arrangement", "mode"]).itertuples():
         lines.append(f"| {r.arrangement} {r.mode} | {int(r.waypoints_reached)} of {int(r.waypoints)} | "
                      f"{r.time_to_complete_s:.1f} | {r.error_max_mm:.3f}{' (dropped)' if r.dropped else ''} | "
-                     f"{r.tray_z_min_mm:.0f} / +{r.tray_z_max_mm:.0f} |")
+                     f"{r.tracking_p95_mm:.0f} | {r.tray_z_min_mm:.0f} / +{r.tray_z_max_mm:.0f} |")
     return "\n".join(lines)

@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pandas as pd
+from spans import span
 
 from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, goal_label, ordered
 
@@ -21,9 +22,8 @@ def _err(r) -> str:
 
 
 def table(df: pd.DataFrame) -> str:
-    """Per cell: the synchronous run's object error and mean compute over the first 6 s (the
-    report's window), the
-    real-time run's, its deadline misses, state age p99 and final distance to the goal; then the
+    """Per cell: the synchronous run's object error and mean compute over the report's window,
+    the real-time run's, its deadline misses, state age p99 and final distance to the goal; then the
     drops, watchdog stops and the hypervisor's steal over the real-time runs."""
     rt, sync = _split(df)
     lines = ["| arrangement | mode | goal | synchronous error, compute | real time error, compute | late | age p99 | "
@@ -45,9 +45,9 @@ def table(df: pd.DataFrame) -> str:
     ratio = (kept(rt) / kept(sync)).dropna()
     lines.append(f"\nDropped: {int(sync.dropped.astype(bool).sum())} synchronous and {int(rt.dropped.astype(bool).sum())} "
                  f"real-time runs of {len(rt)} each; watchdog stops {int(rt.watchdog_stops.sum())}; hypervisor steal "
-                 f"{rt.steal_pct.min():.1f}–{rt.steal_pct.max():.1f} % over the real-time runs. Real-time error over "
-                 f"synchronous, per cell kept both ways: median {ratio.median():.3g}× ({ratio.min():.2g}–{ratio.max():.3g}×); "
-                 f"deadline misses {rt.deadline_miss_pct.min():.1f}–{rt.deadline_miss_pct.max():.1f} %.")
+                 f"{span(rt.steal_pct, '.1f')} % over the real-time runs. Real-time error over "
+                 f"synchronous, per cell kept both ways: median {ratio.median():.3g}× ({span(ratio, '.3g')}×); "
+                 f"deadline misses {span(rt.deadline_miss_pct, '.1f')} %.")
     return "\n".join(lines)
 
 

@@ -4,27 +4,33 @@
 
 Reads the campaign's logs, or (:func:`table`, analysis/render.py) its results
 (``upright_cli.report.robustness_table``): for every disturbance, arrangement and mode, the
-mildest swept level at which at least one run dropped an object, or "none up to L" with L the
-most severe level run. Levels run from nominal toward severe: down for ``mu_scale``, up for the
-others.
+mildest swept level at which at least one run dropped an object, or "none up to L" (for less
+friction "none down to L") with L the most severe level run.
 """
 
 from __future__ import annotations
 
 import sys
 
+from spans import span
+
 from upright_cli.report import collect_runs, robustness_table
+from upright_cli.report.robustness import SEVERE_DOWNWARD
 
 
 def first_drops(table) -> list[dict]:
+    """Per disturbance and arrangement of ``table`` (``robustness_table``'s, in its order), each
+    mode's first level that dropped anything (``level (k/n)``) or ``none up to L`` (``down to``
+    where less is more severe)."""
     rows = []
     for (dist, arr), part in table.groupby(["disturbance", "arrangement"], sort=False):
         row = {"disturbance": dist, "arrangement": arr}
+        down = dist in SEVERE_DOWNWARD
         for mode, g in part.groupby("mode"):
-            g = g.sort_values("level", ascending=(dist != "mu_scale"))
+            g = g.sort_values("level", ascending=not down)
             dropped = g[g["drop_rate"] > 0]
             if dropped.empty:
-                row[mode] = f"none {'down' if dist == 'mu_scale' else 'up'} to {g['level'].iloc[-1]:g}"
+                row[mode] = f"none {'down' if down else 'up'} to {g['level'].iloc[-1]:g}"
             else:
                 first = dropped.iloc[0]
                 row[mode] = f"{first['level']:g} ({first['drop_rate'] * first['runs']:.0f}/{first['runs']:.0f})"
@@ -32,24 +38,43 @@ def first_drops(table) -> list[dict]:
     return rows
 
 
+def _axis(dist: str) -> tuple[str, float]:
+    """A disturbance's figure axis: its label with the unit, and the factor from the run
+    option's unit to the axis's (a disturbance the figure does not know: its name, 1)."""
+    from upright_cli.report import DISTURBANCE_AXES
+
+    return DISTURBANCE_AXES.get(dist, (dist, 1.0))
+
+
+def disturbance_label(dist: str) -> str:
+    """A disturbance as the figure's axis names it, with its unit."""
+    return _axis(dist)[0]
+
+
+def first_drop_rows(tab) -> list[dict]:
+    """:func:`first_drops` of ``robustness_table``'s ``tab``, levels in the figure's units
+    (``DISTURBANCE_AXES``), disturbances in the figure's order and arrangements in the paper's."""
+    from upright_cli.report import ARRANGEMENT_ORDER, DISTURBANCE_AXES, ordered
+
+    order = {d: i for i, d in enumerate(DISTURBANCE_AXES)}
+    arrs = {a: i for i, a in enumerate(ordered(tab.arrangement, ARRANGEMENT_ORDER))}
+    scaled = tab.assign(level=tab.level * tab.disturbance.map(lambda d: _axis(d)[1]),
+                        _order=tab.disturbance.map(lambda d: order.get(d, len(order))), _arr=tab.arrangement.map(arrs))
+    return first_drops(scaled.sort_values(["_order", "_arr", "mode", "level"], kind="stable"))
+
+
 def table(runs) -> str:
     """Markdown: the first-drop table (levels in the figure's units), then what the runs' failed
     updates and the realised vibration say."""
-
-    from upright_cli.report import ARRANGEMENT_ORDER, DISTURBANCE_AXES, MODE_ORDER, ordered
+    from upright_cli.report import MODE_ORDER, ordered
 
     tab = robustness_table(runs)
-    order = {d: i for i, d in enumerate(DISTURBANCE_AXES)}
-    arrs = {a: i for i, a in enumerate(ordered(tab.arrangement, ARRANGEMENT_ORDER))}
-    scaled = tab.assign(level=tab.level * tab.disturbance.map(lambda d: DISTURBANCE_AXES.get(d, ("", 1.0))[1]),
-                        _order=tab.disturbance.map(lambda d: order.get(d, len(order))), _arr=tab.arrangement.map(arrs))
-    rows = first_drops(scaled.sort_values(["_order", "_arr", "mode", "level"], kind="stable"))
+    rows = first_drop_rows(tab)
     modes = ordered({k for r in rows for k in r} - {"disturbance", "arrangement"}, MODE_ORDER)
     lines = ["| disturbance | arrangement | " + " | ".join(modes) + " |", "|---|---|" + "---|" * len(modes)]
     last = None
     for r in rows:
-        name = DISTURBANCE_AXES.get(r["disturbance"], (r["disturbance"], 1.0))[0]
-        lines.append(f"| {name if r['disturbance'] != last else ''} | {r['arrangement']} | "
+        lines.append(f"| {disturbance_label(r['disturbance']) if r['disturbance'] != last else ''} | {r['arrangement']} | "
                      + " | ".join(r.get(m, "") for m in modes) + " |")
         last = r["disturbance"]
     lines.append("\n(\"k/n\": k of the n runs at that level dropped an object.)")
@@ -60,7 +85,7 @@ def table(runs) -> str:
         def where(d, lv):
             if not d:
                 return "nominal"
-            label, factor = DISTURBANCE_AXES.get(d, (d, 1.0))
+            label, factor = _axis(d)
             return label if lv != lv else f"{label} = {lv * factor:g}"
 
         places = "; ".join(where(d, lv) for d, lv in sorted(set(zip(failed.disturbance, failed.level))))
@@ -72,7 +97,7 @@ def table(runs) -> str:
         ratio = vib.realised_level / vib.level
         ok = ratio[(vib.drop_rate < 1)]
         lines.append(f"\nVibration as realised at the EE (median of a cell's runs) over the level asked for: "
-                     f"{ok.min():.2f}–{ok.max():.2f} in the {len(ok)} cells where some run kept its objects"
+                     f"{span(ok, '.2f')} in the {len(ok)} cells where some run kept its objects"
                      + (f"; {ratio[vib.drop_rate == 1].max():.1f} at most where every run dropped (a falling object's "
                         "impacts on the tray count as vibration)." if (vib.drop_rate == 1).any() else "."))
     return "\n".join(lines)
@@ -82,12 +107,7 @@ def main(folder: str) -> None:
     runs, skipped = collect_runs(folder)
     if skipped:
         print(f"{folder}: skipped {len(skipped)} logs (unfinished runs among them)", file=sys.stderr)
-    rows = first_drops(robustness_table(runs))
-    modes = sorted({k for r in rows for k in r} - {"disturbance", "arrangement"})
-    print("| disturbance | arrangement | " + " | ".join(modes) + " |")
-    print("|---|---|" + "---|" * len(modes))
-    for r in rows:
-        print(f"| {r['disturbance']} | {r['arrangement']} | " + " | ".join(r.get(m, "-") for m in modes) + " |")
+    print(table(runs))
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 """Did the ground and self-collision rows ever matter? :func:`metrics` is the extractor of the
 campaigns that show it (analysis/render.py ``EXTRACTORS``): per run, the lowest tray height [m]
 and the smallest clearance between the objects' sphere and the forearm, shoulder and base
-spheres [m] over the run, computed from the logged joint positions with the robot model.
+spheres [m] over the run: the controller's ground and self-collision rows evaluated at the logged
+states.
 :func:`table` is the README's table of them (analysis/README.md §The ground and self-collision
 rows)."""
 
@@ -12,22 +13,23 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from pairs import same_runs
 
 from upright_cli.report import goal_label
 
-#: Every how many control steps the tray height is evaluated (its forward kinematics per step
-#: is the slow part; 5 steps are 50 ms, much shorter than any dip).
-HEIGHT_STRIDE = 5
+#: An overlap of the spheres the table counts [m]: shallower is the soft row's slack at work.
+OVERLAP_M = 1e-3
 
 
 @lru_cache(maxsize=1)
 def _model():
+    from upright_cli.mpc.constraints.collision import SelfCollision, TrayAboveGround
     from upright_cli.robot import shared_robot
 
     robot = shared_robot()
-    names = [s.name for s in robot.spheres]
-    pairs = np.array([(names.index(a), names.index(b)) for a, b in robot.self_collision])
-    return robot, pairs, [b for _, b in robot.self_collision]
+    # the controller's own constraint blocks, evaluated at the logged states: the ground row
+    # with a bound of 0 is the tray's height itself
+    return robot, SelfCollision.of(robot), TrayAboveGround(0.0)
 
 
 def metrics(path: Path) -> dict:
@@ -35,18 +37,20 @@ def metrics(path: Path) -> dict:
     the smallest objects-sphere clearance to the arm and base spheres (negative: overlap),
     ``self_clearance_sphere`` the sphere it was to (empty for a run without a summary)."""
     from upright_cli.log import read_run
+    from upright_cli.mpc.constraints.base import Point
 
-    robot, pairs, partners = _model()
+    robot, self_collision, height = _model()
     run = read_run(path, topics=("/robot/state",))
     if run.summary is None:
         return {}
-    q = run.frame("/robot/state")[[f"q_{i}" for i in range(robot.nq)]].to_numpy(float)
-    r_s, _ = robot.sphere_positions(q, jacobians=False)
-    radii = robot.sphere_radii
-    d = np.linalg.norm(r_s[:, pairs[:, 0]] - r_s[:, pairs[:, 1]], axis=-1) - radii[pairs[:, 0]] - radii[pairs[:, 1]]
-    z = np.array([robot.ee_pose(qk)[0][2] for qk in q[::HEIGHT_STRIDE]])
-    return {"tray_height_min_m": float(z.min()), "self_clearance_min_m": float(d.min()),
-            "self_clearance_sphere": partners[int(np.argmin(d.min(axis=0)))]}
+    state = run.frame("/robot/state")
+    q, v, a = (state[[f"{c}_{i}" for i in range(robot.nq)]].to_numpy(float) for c in "qva")
+    ee = robot.ee_kinematics(q, v, a, derivatives=False, spheres=True)
+    p = Point(np.hstack([q, v, a]), None, None, None, ee, robot, 0.0, state.t.to_numpy(float))
+    d = self_collision.value(p)  # (steps, pairs) [m]
+    partner = robot.self_collision[int(np.argmin(d.min(axis=0)))][1]
+    return {"tray_height_min_m": float(height.value(p).min()), "self_clearance_min_m": float(d.min()),
+            "self_clearance_sphere": partner}
 
 
 def table(frames: dict[str, pd.DataFrame]) -> str:
@@ -56,22 +60,22 @@ def table(frames: dict[str, pd.DataFrame]) -> str:
 
     bound = ControllerConfig.model_fields["min_tray_height"].default  # the shipped row's bound [m]
     lines = [f"| runs | lowest tray height [m] | runs with the tray below {bound:g} m | smallest objects-to-arm/base "
-             "clearance [m] | runs with the spheres overlapping | object dropped |", "|---|---|---|---|---|---|"]
+             f"clearance [m] | runs with the spheres overlapping by more than {1e3 * OVERLAP_M:g} mm | object dropped |",
+             "|---|---|---|---|---|---|"]
     for label, df in frames.items():
         worst = df.loc[df.self_clearance_min_m.idxmin()]
         lines.append(f"| {label}, {len(df)} runs | {df.tray_height_min_m.min():.3f} | "
                      f"{int((df.tray_height_min_m < bound).sum())} | {worst.self_clearance_min_m:.3f} "
-                     f"({worst.self_clearance_sphere}) | {int((df.self_clearance_min_m < -1e-3).sum())} | "
+                     f"({worst.self_clearance_sphere}) | {int((df.self_clearance_min_m < -OVERLAP_M).sum())} | "
                      f"{int(df.dropped.astype(bool).sum())} of {len(df)} |")
     return "\n".join(lines)
 
 
 def paired(on: pd.DataFrame, off: pd.DataFrame, label: str) -> str:
-    """The same runs with the rows on and off (by arrangement, mode, goal, scenario and seed):
+    """The same runs with the rows on and off (``pairs.SAME_RUN``):
     drops (with the first drop's time), and among the runs kept both ways the one whose object
     error moved most (its two errors [mm])."""
-    keys = ["arrangement", "mode", "goal", "scenario", "seed"]
-    p = on.merge(off, on=keys, suffixes=("_on", "_off"))
+    p = same_runs(on, off, ("_on", "_off"))
     dropped = p.dropped_on.astype(bool) | p.dropped_off.astype(bool)
     text = (f"{label}, the same {len(p)} runs with the rows on and off: {int(p.dropped_on.astype(bool).sum())} and "
             f"{int(p.dropped_off.astype(bool).sum())} dropped an object"

@@ -55,7 +55,6 @@ def formulate(bc: BalancingConstraints, cfg: ControllerConfig, robot, obstacles=
     residual = BalancingResidual(bc, forces=force_mode and cone is None, cone=cone is not None)
     names = [sp.name for sp in robot.spheres]
     radii = robot.sphere_radii
-    pairs = [(names.index(a), names.index(b)) for a, b in robot.self_collision]
     candidates = [
         BalancingEquality(residual, T_f),
         FrictionPyramid(bc.D) if residual.forces else None,
@@ -63,6 +62,6 @@ def formulate(bc: BalancingConstraints, cfg: ControllerConfig, robot, obstacles=
         AlignedNormal(bc) if isinstance(bc, AlignedTray) else WrenchCone(residual, cone) if cone is not None else None,
         ObstacleClearance(obstacles, radii, names) if obstacles else None,
         TrayAboveGround(cfg.min_tray_height) if cfg.min_tray_height is not None else None,
-        SelfCollision(np.array(pairs).reshape(-1, 2), radii) if cfg.self_collision else None,
+        SelfCollision.of(robot) if cfg.self_collision else None,
     ]
     return Formulation([b for b in candidates if b is not None and b.rows > 0], nf, cone, T_c, residual)

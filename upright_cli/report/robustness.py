@@ -59,6 +59,10 @@ DISTURBANCE_AXES = {"mu_scale": ("friction scale [× the file's mu]", 1.0), "mas
                     "inertia_scale": ("inertia scale [× nominal]", 1.0)}
 
 
+#: The disturbances that grow more severe as their level falls (less friction); the others
+#: as it rises.
+SEVERE_DOWNWARD = frozenset({"mu_scale"})
+
 #: Each disturbance's name in a title.
 DISTURBANCE_NAMES = {"mu_scale": "Less friction", "mass_error": "Mass error", "com_error": "CoM error",
                      "pose_error": "Placement error", "vibration": "Vibration", "tracking_lag": "Joint tracking lag",
@@ -100,7 +104,7 @@ def plot_robustness(table, path: Path, title: str = "") -> dict:
         part = table[table["disturbance"] == dist]
         label, factor = DISTURBANCE_AXES[dist]
         name = DISTURBANCE_NAMES.get(dist, dist)
-        levels = sorted(set(part["level"]), reverse=dist == "mu_scale")  # less friction to the right
+        levels = sorted(set(part["level"]), reverse=dist in SEVERE_DOWNWARD)  # more severe to the right
         rate = np.full((len(keys), len(levels)), np.nan)
         out[dist] = {}
         for (arr, mode), g in part.groupby(["arrangement", "mode"], sort=False):
@@ -122,7 +126,7 @@ def plot_robustness(table, path: Path, title: str = "") -> dict:
         row[0].set_title(f"{name}: runs that dropped an object (dropped/runs)", fontsize=10)
         row[1].set_xlabel(label)
         row[1].grid(alpha=0.3)
-        if dist == "mu_scale":
+        if dist in SEVERE_DOWNWARD:
             row[1].invert_xaxis()
         row[1].set_ylabel("object error [mm]\n(mean of the runs that kept all)")
         row[1].set_yscale("log")

@@ -201,6 +201,8 @@ DISTURBANCES = SWEPT
 #: columns of a run's row whose cells are a number or a word (a latency: 0.05 [s], "none",
 #: "measured"); :func:`upright_cli.report.table_text.read_csv` reads them back as such
 MIXED_COLUMNS = ("latency",)
+#: columns of a run's row that are text even when every cell is digits (hex digests)
+TEXT_COLUMNS = ("campaign_digest", "options_digest", "controller_id")
 
 
 def _is_number(v) -> bool:

@@ -44,18 +44,20 @@ def write_csv(df, path: Path, missing: str = "", float_format: str | None = None
     safe.to_csv(path, index=False, na_rep=missing, float_format=float_format)
 
 
-def read_csv(path: Path, missing: str = "nan", mixed: tuple[str, ...] = ()):
+def read_csv(path: Path, missing: str = "nan", mixed: tuple[str, ...] = (), text: tuple[str, ...] = ()):
     """A table :func:`write_csv` wrote with ``missing``, as the DataFrame it was: the quote
     :func:`spreadsheet_text` put before a formula character taken off again, ``missing`` read as
     NaN, an empty cell as the empty text it was, numbers and booleans as themselves.
 
     mixed: columns whose cells are numbers or words (a latency: 0.05 or "none"); CSV cannot say
     which, so pandas reads the whole column as text, and their numbers are made floats again.
-    Only these: elsewhere a text of digits (a digest) is text."""
+    text: columns that are text whatever their cells look like (a hex digest may be all digits,
+    or digits and one ``e``, which pandas would read as a number)."""
     import pandas as pd
     from pandas.api.types import is_numeric_dtype
 
-    df = pd.read_csv(path, keep_default_na=False, na_values=[missing], low_memory=False)
+    df = pd.read_csv(path, keep_default_na=False, na_values=[missing], low_memory=False,
+                     dtype={c: str for c in text})
     for col in df.columns:
         if not is_numeric_dtype(df[col]):
             df[col] = df[col].map(_unquoted)

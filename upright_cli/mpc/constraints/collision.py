@@ -60,6 +60,13 @@ class SelfCollision(Block):
         self.pairs, self.radii = np.asarray(pairs, int).reshape(-1, 2), np.asarray(radii, float)
         self.rows = len(self.pairs)
 
+    @classmethod
+    def of(cls, robot) -> "SelfCollision":
+        """The block for ``robot.self_collision``'s pairs of sphere names."""
+        names = [sp.name for sp in robot.spheres]
+        pairs = [(names.index(a), names.index(b)) for a, b in robot.self_collision]
+        return cls(np.array(pairs, int).reshape(-1, 2), robot.sphere_radii)
+
     def value(self, p: Point) -> np.ndarray:
         i, j = self.pairs.T
         r_s = p.spheres[0]
