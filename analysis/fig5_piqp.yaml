@@ -1,7 +1,8 @@
-# The Fig. 5 grid of analysis/fig5.yaml (same arrangements, modes, goals, repeats, seeds and
-# friction perturbations) with solver piqp on every problem: the default before the condensed
-# QP (auto: daqp wherever the QP has no contact-force variables). The closed-loop check that
-# the faster backend changes nothing a reader of Fig. 5 sees (analysis/README.md §Compute).
+# The Fig. 5 grid of analysis/fig5.yaml (same arrangements, modes, goals, seeds and friction
+# perturbations; its first 3 repeats of 10) with solver piqp on every problem: the default
+# before the condensed QP (auto: daqp wherever the QP has no contact-force variables). The
+# closed-loop check that the faster backend changes nothing a reader of Fig. 5 sees
+# (analysis/README.md §Compute).
 name: fig5_piqp
 description: Fig. 5 with solver piqp everywhere (the default before auto)
 arrangements: [bottle, arch, cups]
