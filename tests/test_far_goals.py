@@ -91,14 +91,26 @@ def test_robust_mode_keeps_the_bottle_toward_a_far_goal(tmp_path, goal):
     assert s.fallback_updates == 0
 
 
-def test_fallback_updates_are_a_warning(tmp_path):
-    """Updates piqp solved after daqp failed are not failed updates, but the summary says so:
-    the full steps and the quadratic cost toward 5 m fall back within 0.3 s."""
-    old = tmp_path / "full_steps.yaml"
-    old.write_text("line_search: false\ntracking_saturation: null\n")
+def test_fallback_updates_are_a_warning(tmp_path, monkeypatch):
+    """Updates piqp solved after daqp failed are not failed updates, but the summary says so.
+
+    daqp is made to fail for real: the active-set solver is allowed no re-solve, so an update
+    whose first screened solve leaves a row of the QP broken is a daqp failure (the first one,
+    started cold, does). Toward 5 m with full steps daqp used to fail of itself within 0.3 s,
+    but only on some CPUs: on an AMD EPYC host it did not, and the test tested nothing."""
+    from upright_cli.mpc.solvers.daqp import ActiveSetSolver
+
+    built = ActiveSetSolver.__init__
+
+    def no_resolves(self, *args, **kwargs):
+        built(self, *args, **kwargs)
+        self.max_resolves = self.cold_resolves = 0
+
+    monkeypatch.setattr(ActiveSetSolver, "__init__", no_resolves)
     s = run_simulation(SimOptions(arrangement="bottle", mode="robust", goal=(5.0, 0.0, 0.0), duration=0.3,
-                                  config_path=str(old), out=str(tmp_path)))
+                                  out=str(tmp_path)))
     assert s.fallback_updates >= 1 and s.failed_updates == 0
+    assert s.dropped == []
     assert any(w.startswith(f"{s.fallback_updates} of {s.updates} policy updates were solved by the fallback solver "
                             "piqp after daqp failed") for w in s.warnings), s.warnings
 

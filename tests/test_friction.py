@@ -62,21 +62,28 @@ def test_measured_mu_below_the_minimum_is_reported_infeasible():
     assert minimum_friction(parse_arrangement(f"objects:{objects}contacts:{contacts}")).feasible_with_measured_mu
 
 
-def test_two_wedges_share_one_tilt():
-    """Wedges of 10° and 20° side by side share the tray's pitch -φ. Tray contacts need tan φ,
-    the boxes tan(10° - φ) and tan(20° - φ); the largest is smallest at φ = 10°, giving
-    mu_min = tan 10° — and there the 10° box needs no friction at all (its slope is level)."""
-    o1, c1 = wedge_with_box(10.0, y=-0.07, name="w1", block="b1")
-    o2, c2 = wedge_with_box(20.0, y=0.07, name="w2", block="b2")
-    r = minimum_friction(parse_arrangement(f"objects:{o1}{o2}contacts:{c1}{c2}"))
-    t10 = math.tan(math.radians(10))
-    exact = np.array([t10, 0.0, t10, t10])
-    # the optimum is degenerate (at φ = 10° the 10° box needs exactly nothing, the rest exactly
-    # tan 10°), so the solver's tolerance moves the split by up to ~1e-6, but never below what
-    # is needed: a coefficient under the minimum would let robust mode plan with too little
-    assert np.all(np.asarray(r.mu_per_contact) >= exact - 1e-8), r.mu_per_contact
-    np.testing.assert_allclose(r.mu_per_contact, exact, atol=1e-6)
-    assert math.degrees(r.pitch) == pytest.approx(-10.0, abs=1e-4)
+@pytest.mark.parametrize("cone", ["pyramid", "exact"])
+@pytest.mark.parametrize("low,high", [(10, 20), (5, 20), (15, 20), (10, 30), (20, 30), (2, 8), (14, 28), (6, 12), (3, 6)])
+def test_two_wedges_share_one_tilt(low, high, cone):
+    """Wedges of slopes a < b side by side share the tray's pitch -φ. The tray contacts need
+    tan φ, the boxes tan|a - φ| and tan|b - φ|; the largest is smallest at φ = b/2, giving
+    mu_min = tan(b/2). Capped in file order, the tray pairs and the steep box then hold φ at
+    b/2, so the shallow box needs only tan|a - b/2| (nothing at all for a = b/2, where its
+    slope is level). Each value is at most MU_MARGIN plus round-off above the analytic one,
+    never below it (a coefficient under the minimum would let robust mode plan with too
+    little). The bisection of yes/no feasibility answers left the shallow box up to 0.18 too
+    high on one CPU (0.083 for the 10° box, which needs 0) while passing on another."""
+    from upright_cli.friction import MU_MARGIN
+
+    o1, c1 = wedge_with_box(float(low), y=-0.07, name="w1", block="b1")
+    o2, c2 = wedge_with_box(float(high), y=0.07, name="w2", block="b2")
+    r = minimum_friction(parse_arrangement(f"objects:{o1}{o2}contacts:{c1}{c2}"), cone)
+    half = math.tan(math.radians(high / 2))
+    exact = np.array([half, math.tan(math.radians(abs(low - high / 2))), half, half])
+    err = np.asarray(r.mu_per_contact) - exact
+    assert err.min() >= -1e-8 and err.max() <= MU_MARGIN + 1e-8, err
+    assert r.mu_min == pytest.approx(half, abs=MU_MARGIN + 1e-8)
+    assert math.degrees(r.pitch) == pytest.approx(-high / 2, abs=1e-4)
 
 
 def test_exact_cone_never_needs_more_than_the_pyramid():

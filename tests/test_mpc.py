@@ -148,15 +148,21 @@ def test_force_and_cone_formulations_plan_alike(robot, arrangements, mode, name)
 def test_force_and_cone_formulations_roll_out_alike(robot, arrangements, name, mode):
     """30 closed-loop updates (one SQP step each, the real-time iteration) from the same measured
     states: the cone QP on daqp (loop wrenches for the arch) plans the states the force QP plans on
-    piqp, within 5e-3 at every update, while balancing itself moves them by far more (the
-    unbalanced plan from the same states)."""
+    piqp, within 5e-4 at every update, while balancing itself moves them by far more (the
+    unbalanced plan from the same states).
+
+    The QPs are solved to 1e-10, not the default 1e-7: the cost is nearly flat in the last
+    nodes' accelerations, where piqp's 1e-7 alone moved the plans apart by up to 1.1e-2 on one
+    CPU and 3e-3 on another; at 1e-10 the worst of the three cases is 4.7e-5. The test is of
+    the formulations, not of a solver's tolerance."""
     from upright_cli.mpc.config import Weights
 
     if name not in arrangements:
         arrangements = dict(arrangements, **{name: load_arrangement(ARR / f"{name}.yaml")})
     w = Weights(force=1e-9).model_dump()
-    mpcs = {f: make_mpc(robot, arrangements[name], mode, balancing=f, weights=w) for f in ("forces", "cone")}
-    mpcs["none"] = make_mpc(robot, arrangements[name], "none", weights=w)
+    tight = {"weights": w, "qp_tolerance": 1e-10}
+    mpcs = {f: make_mpc(robot, arrangements[name], mode, balancing=f, **tight) for f in ("forces", "cone")}
+    mpcs["none"] = make_mpc(robot, arrangements[name], "none", **tight)
     assert mpcs["cone"].solver_name == "daqp" and mpcs["forces"].solver_name == "piqp"
     x, worst, apart = home_state(robot), 0.0, 0.0
     for i in range(30):
@@ -165,7 +171,7 @@ def test_force_and_cone_formulations_roll_out_alike(robot, arrangements, name, m
         worst = max(worst, np.abs(mpcs["forces"].plan_.X - mpcs["cone"].plan_.X).max())
         apart = max(apart, np.abs(mpcs["forces"].plan_.X - mpcs["none"].plan_.X).max())
         x = mpcs["forces"].plan_.state(t + 0.01)
-    assert worst < 5e-3 and apart > 20 * worst, (worst, apart)
+    assert worst < 5e-4 and apart > 200 * worst, (worst, apart)
 
 
 def test_a_com_box_plan_is_balanced_at_every_corner(robot):

@@ -15,6 +15,11 @@ which is quasi-convex in mu and handled by bisection:
    the others capped at their current values. Each step keeps a feasible point, so the final
    per-pair values are *jointly* feasible — robust mode can use them together.
 
+Each bisection step asks for the largest margin s by which all friction rows can hold
+(:meth:`StaticFeasibility.margin`; balancing iff s ≥ 0) rather than for feasibility, and each
+value found is raised by :data:`MU_MARGIN`, so that no later question sits exactly on an
+earlier boundary (docs/design.md §Minimum statically-feasible friction says why).
+
 The cones hold ``f_n ≥ 0`` at mu = 0 by rows of their own: the pyramid's rows and the circular
 cone ``‖f_t‖ ≤ mu f_n`` imply it only for mu > 0, and at mu = 0 nothing else would stop a
 "balance" from pulling the object down at one edge (negative normal forces).
@@ -50,6 +55,14 @@ Cone = Literal["pyramid", "exact"]
 G = -float(GRAVITY_W[2])  # [m/s²], the one gravity of vocabulary
 #: Bisection stops when the bracket on a coefficient is narrower than this.
 MU_TOL = 1e-9
+#: Added to each coefficient the bisection finds (not to an exact 0), so that the next contact's
+#: problem is not held on the boundary of this one's: there the set of balancing tilts can be a
+#: single tilt, and the solver's round-off decides it (seen: 0.083 for a contact that needs 0,
+#: on one CPU and not another). Far below any friction that can be measured.
+MU_MARGIN = 1e-8
+#: Weight of ½|(xi, d)|² in the margin LP's cost (forces [N], tilt [-]): it keeps the
+#: solution set bounded, and lowers s* (never raises it) by half of it times |(xi, d)|² at most.
+MARGIN_REGULARISATION = 1e-10
 #: Above this no friction coefficient makes the arrangement balance at rest.
 MU_MAX = 1e3
 
@@ -165,6 +178,9 @@ class StaticFeasibility:
         self.n_x = n_xi + 2
         # least tilt among feasible points; a tiny force weight keeps the QP strictly convex
         self.P = sparse.diags(np.r_[np.full(n_xi, 1e-8), 1.0, 1.0]).tocsc()
+        # the margin LP's forces and tilt are otherwise free in directions the cost does not
+        # see, where Clarabel has called a feasible LP primal infeasible (clarabel 0.11)
+        self._P_margin = sparse.diags(np.r_[np.full(self.n_x, MARGIN_REGULARISATION), 0.0]).tocsc()
         self.settings = clarabel.DefaultSettings()
         self.settings.verbose = False
         # the bisection asks feasibility right at the boundary: at Clarabel's default 1e-8 a
@@ -172,33 +188,81 @@ class StaticFeasibility:
         self.settings.tol_feas = self.settings.tol_gap_abs = self.settings.tol_gap_rel = 1e-10
 
     def _cone_rows(self, mu_points: np.ndarray):
+        """The cone rows on x = (xi, d) for the coefficients of the points: ``A x + z = 0``, z in
+        ``cones``, shape (m, n_x); and e (m,), 1 on the rows whose z is a friction margin (a
+        pyramid face ``mu f_n - ±f_t1 - ±f_t2``, a circular cone's ``mu f_n``, or ``f_n`` of a
+        frictionless point), 0 elsewhere. A frictionless point's ``f_t = 0`` are equalities:
+        written as the pyramid's four faces they would leave no interior at all."""
+        cl = self._clarabel
         lay = dataclasses.replace(self.layout, mu=mu_points)
-        # f_n ≥ 0 where mu = 0: where mu > 0 the cone implies it, and leaving those rows out keeps
-        # the problem (and the bisection's answers) exactly as without this rule
-        free = self._normal[mu_points == 0]
-        normal = -np.hstack([free, np.zeros((len(free), 2))])
+        free = mu_points == 0
+        zero = np.zeros((0, self.n_x))
+        for i in lay.index[free]:
+            rows = np.zeros((2, self.n_x))
+            rows[0, i + 1] = rows[1, i + 2] = 1.0  # f_t1 = f_t2 = 0
+            zero = np.vstack([zero, rows])
+        # f_n ≥ 0 where mu = 0: where mu > 0 the cone implies it
+        nonneg = -np.hstack([self._normal[free], np.zeros((int(free.sum()), 2))])
+        soc = []
         if self.cone == "pyramid":
-            D = pyramid_matrix(lay)
-            A = -np.hstack([D, np.zeros((len(D), 2))])
-            return np.vstack([A, normal]), [self._clarabel.NonnegativeConeT(len(D) + len(normal))]
-        rows = [normal]
-        for i, mu in zip(lay.index, lay.mu):
-            R = np.zeros((3, self.n_x))
-            R[0, i], R[1, i + 1], R[2, i + 2] = -mu, -1.0, -1.0  # s = (mu f_n, f_t1, f_t2) ∈ SOC
-            rows.append(R)
-        cones = [self._clarabel.NonnegativeConeT(len(normal))] if len(normal) else []
-        return np.vstack(rows), cones + [self._clarabel.SecondOrderConeT(3) for _ in rows[1:]]
+            D = pyramid_matrix(lay)[np.repeat(~free, 4)]  # four faces per point (all are 3-D here)
+            nonneg = np.vstack([nonneg, -np.hstack([D, np.zeros((len(D), 2))])])
+        else:
+            for i, mu in zip(lay.index[~free], lay.mu[~free]):
+                R = np.zeros((3, self.n_x))
+                R[0, i], R[1, i + 1], R[2, i + 2] = -mu, -1.0, -1.0  # z = (mu f_n, f_t1, f_t2) ∈ SOC
+                soc.append(R)
+        cones = [cl.ZeroConeT(len(zero))] if len(zero) else []
+        cones += [cl.NonnegativeConeT(len(nonneg))] if len(nonneg) else []
+        cones += [cl.SecondOrderConeT(3) for _ in soc]
+        e = np.r_[np.zeros(len(zero)), np.ones(len(nonneg)), np.tile([1.0, 0.0, 0.0], len(soc))]
+        return np.vstack([zero, nonneg, *soc]), cones, e
+
+    def margin(self, mu_per_contact) -> tuple[float, np.ndarray | None]:
+        """(s*, d): the largest s [N] such that some tilt and forces balance everything with every
+        friction margin (``_cone_rows``' e) at least s, and that tilt's (d_x, d_y).
+
+        The coefficients balance the arrangement iff s* ≥ 0. Unlike the yes/no of a feasibility
+        problem, this LP (an SOCP with circular cones) always has an interior, so it solves to
+        Clarabel's full accuracy right at the boundary, where s* crosses 0 continuously.
+        -inf and None when the solver fails (counted as not balancing)."""
+        cl, sp = self._clarabel, self._sparse
+        mu_points = np.asarray(mu_per_contact, float)[self.layout.contact]
+        A_cone, cones, e = self._cone_rows(mu_points)
+        n = self.n_x + 1  # (xi, d, s)
+        cap = np.zeros((1, n))
+        cap[0, -1] = 1.0  # s ≤ the weight: bounded however far the coefficients exceed the need
+        A = sp.csc_matrix(np.vstack([np.hstack([self.A_eq, np.zeros((self.n_eq, 1))]),
+                                     np.hstack([A_cone, e[:, None]]), cap]))
+        b = np.r_[self.b_eq, np.zeros(len(A_cone)), np.abs(self.b_eq).sum()]
+        q = np.zeros(n)
+        q[-1] = -1.0
+        sol = cl.DefaultSolver(self._P_margin, q, A, b, [cl.ZeroConeT(self.n_eq), *cones, cl.NonnegativeConeT(1)],
+                               self.settings).solve()
+        if sol.status not in (cl.SolverStatus.Solved, cl.SolverStatus.AlmostSolved):
+            return -math.inf, None
+        x = np.array(sol.x)
+        return float(x[-1]), x[-3:-1]
+
+    def feasible(self, mu_per_contact) -> bool:
+        """Some tilt and forces balance everything with these per-contact coefficients."""
+        return self.margin(mu_per_contact)[0] >= 0.0
 
     def solve(self, mu_per_contact) -> np.ndarray | None:
         """(d_x, d_y) of the least tilt balancing everything, or None if none does."""
+        s_star, d_margin = self.margin(mu_per_contact)
+        if s_star < 0.0:
+            return None
         mu_points = np.asarray(mu_per_contact, float)[self.layout.contact]
-        A_cone, cones = self._cone_rows(mu_points)
+        A_cone, cones, _ = self._cone_rows(mu_points)
         A = self._sparse.csc_matrix(np.vstack([self.A_eq, A_cone]))
         b = np.r_[self.b_eq, np.zeros(A_cone.shape[0])]
-        cones = [self._clarabel.ZeroConeT(self.n_eq)] + cones
+        cones = [self._clarabel.ZeroConeT(self.n_eq), *cones]
         sol = self._clarabel.DefaultSolver(self.P, np.zeros(self.n_x), A, b, cones, self.settings).solve()
         ok = sol.status in (self._clarabel.SolverStatus.Solved, self._clarabel.SolverStatus.AlmostSolved)
-        return np.array(sol.x[-2:]) if ok else None
+        # at the boundary the set may be a single tilt, where the least-tilt QP can stall: then
+        # the margin LP's tilt is that one
+        return np.array(sol.x[-2:]) if ok else d_margin
 
 
 def _bisect(feasible, lo: float, hi: float) -> float:
@@ -225,26 +289,27 @@ def minimum_friction(arr: Arrangement, cone: Cone = "pyramid") -> MinFriction:
         return MinFriction(arr.name, cone, 0.0, (0.0,) * n, 0.0, 0.0, True, LevelBalance(True))
     level = level_balance(arr)
     prob = StaticFeasibility(arr, cone)
-    measured_ok = prob.solve([c.mu for c in arr.contacts]) is not None
-    if n == 0 or prob.solve([0.0] * n) is not None:
+    measured_ok = prob.feasible([c.mu for c in arr.contacts])
+    if n == 0 or prob.feasible([0.0] * n):
         common = 0.0
     else:
         hi = 0.5
-        while prob.solve([hi] * n) is None:
+        while not prob.feasible([hi] * n):
             hi *= 2
             if hi > MU_MAX:
                 inf = math.inf
                 return MinFriction(arr.name, cone, inf, (inf,) * n, math.nan, math.nan, measured_ok, level)
-        common = _bisect(lambda t: prob.solve([t] * n) is not None, 0.0, hi)
+        common = _bisect(lambda t: prob.feasible([t] * n), 0.0, hi) + MU_MARGIN
     mus = [common] * n
     if common > 0:
         for k in range(n):
             def ok(t, k=k):
                 trial = list(mus)
                 trial[k] = t
-                return prob.solve(trial) is not None
+                return prob.feasible(trial)
 
-            mus[k] = _bisect(ok, 0.0, mus[k])
+            found = _bisect(ok, 0.0, mus[k])
+            mus[k] = found if found == 0.0 else min(found + MU_MARGIN, mus[k])
     d = prob.solve(mus)
     roll, pitch = tilt_from_d(d)
     return MinFriction(arr.name, cone, max(mus, default=0.0), tuple(mus), roll, pitch, measured_ok, level)
