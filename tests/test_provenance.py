@@ -11,7 +11,7 @@ import pytest
 
 from upright_cli import __version__
 from upright_cli.errors import UprightError
-from upright_cli.provenance import _PACKAGE, NUMERIC_PACKAGES, differences, software, source_digest
+from upright_cli.provenance import _PACKAGE, NUMERIC_PACKAGES, differences, machine, software, source_digest
 
 
 def test_the_source_digest_changes_with_any_file_and_only_with_its_contents(tmp_path):
@@ -58,6 +58,22 @@ def test_every_log_records_the_software_that_wrote_it(tmp_path):
     with open(tmp_path / "run.mcap", "rb") as f:
         meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
     assert json.loads(meta["upright"]["software"]) == software()
+    assert json.loads(meta["upright"]["machine"]) == machine()
+
+
+def test_the_machine_names_the_cpu_and_the_blas_kernel_numpy_runs_on():
+    """The BLAS entry is threadpoolctl's view of the libraries loaded, so numpy's own is in it,
+    with the kernel it dispatched to (what makes two CPUs' last bits differ)."""
+    from threadpoolctl import threadpool_info
+
+    m = machine()
+    assert set(m) == {"cpu", "blas"} and m["cpu"] and m["cpu"] != "unknown"
+    numpy_blas = [i for i in threadpool_info() if i.get("user_api") == "blas" and "numpy" in i["filepath"]]
+    assert numpy_blas and m["blas"] != "unknown"  # a wheel of numpy carries its OpenBLAS
+    for i in numpy_blas:
+        assert f"{i['internal_api']} {i['version']}" in m["blas"]
+        if i.get("architecture"):
+            assert f"{i['internal_api']} {i['version']} {i['architecture']}" in m["blas"]
 
 
 def test_a_worker_with_other_software_than_its_driver_refuses_the_run(tmp_path):

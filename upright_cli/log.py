@@ -262,10 +262,11 @@ class RunLogWriter:
                               use_chunking=True, enable_crcs=True, enable_data_crcs=True)
         self._writer.start(profile="", library="upright")
         from . import __version__
-        from .provenance import software
+        from .provenance import machine, software
 
         self._channels: dict[str, int] = {}
-        self.metadata("upright", {"log_schema": LOG_SCHEMA, "version": __version__, "software": software(), **(upright or {})})
+        self.metadata("upright", {"log_schema": LOG_SCHEMA, "version": __version__, "software": software(),
+                                  "machine": machine(), **(upright or {})})
         for topic, (name, schema) in SCHEMAS.items():
             sid = self._writer.register_schema(name, "jsonschema", json.dumps(schema).encode())
             self._channels[topic] = self._writer.register_channel(topic, "json", sid)

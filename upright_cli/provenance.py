@@ -2,10 +2,10 @@
 Python's version and the versions of the packages whose numbers end up in a run (the solvers,
 the simulator, the kinematics, the linear algebra).
 
-Two machines whose :func:`software` agree compute the same runs bit for bit (the same CPU
-family and BLAS build assumed); the version string alone would not show a node running a
-different checkout of the same version. Every log records it (metadata ``upright``), and a Ray
-campaign refuses to run on a node whose software differs from the driver's
+Two machines whose :func:`software` agree compute the same runs bit for bit if their CPUs and
+BLAS kernels agree too (:func:`machine`); the version string alone would not show a node running
+a different checkout of the same version. Every log records both (metadata ``upright``), and a
+Ray campaign refuses to run on a node whose software differs from the driver's
 (docs/design.md §Campaigns on a Ray cluster).
 """
 
@@ -54,6 +54,35 @@ def software() -> dict[str, str]:
     out = {"python": platform.python_version(), "upright": __version__, "upright_source": source_digest()}
     out.update({name: _version(name) for name in NUMERIC_PACKAGES})
     return out
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.partition(":")[2].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
+
+
+@functools.lru_cache(maxsize=1)
+def machine() -> dict[str, str]:
+    """{"cpu": the CPU's model name, "blas": each BLAS library loaded, as "openblas 0.3.30
+    SkylakeX" (its name, version and the kernel it chose for this CPU), ";"-separated}.
+
+    Recorded beside :func:`software`, not compared with it: equal software on two CPUs has given
+    runs that differ in their last bits, which a closed loop can grow into a different outcome
+    (docs/design.md §Campaigns on a Ray cluster), but a cluster of mixed machines is legitimate."""
+    from threadpoolctl import threadpool_info
+
+    import numpy  # noqa: F401  (loads numpy's BLAS, and scipy's below, for threadpoolctl to see)
+    import scipy.linalg  # noqa: F401
+
+    blas = sorted({" ".join(str(i[k]) for k in ("internal_api", "version", "architecture") if i.get(k))
+                   for i in threadpool_info() if i.get("user_api") == "blas"})
+    return {"cpu": _cpu_model(), "blas": "; ".join(blas) or "unknown"}
 
 
 def differences(mine: dict[str, str], theirs: dict[str, str]) -> list[str]:
