@@ -13,6 +13,8 @@ import pytest
 
 ANALYSIS = Path(__file__).resolve().parents[1] / "analysis"
 sys.path.insert(0, str(ANALYSIS / "tools"))
+sys.path.insert(0, str(ANALYSIS))
+import render  # noqa: E402  (analysis/render.py: its patterns, not a second copy of them)
 
 
 def _runs(**columns) -> pd.DataFrame:
@@ -99,9 +101,8 @@ def test_render_lists_every_figure_and_refuses_an_unknown_only():
     assert listed.returncode == 0
     figures = {line.split("\t")[1] for line in listed.stdout.splitlines() if line.startswith("figure")}
     readme = (ANALYSIS / "README.md").read_text(encoding="utf-8")
-    import re
-
-    assert {f"figures/{m}" for m in re.findall(r"\]\(figures/([^)\s]+)\)", readme)} <= figures
+    shown = {f"figures/{m['file']}" for m in render.IMAGE.finditer(readme)}
+    assert shown and shown <= figures
     r = _render("--only", "no_such_block", "--root", str(ANALYSIS))
     assert r.returncode == 2 and "no_such_block" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import pandas as pd
 
 from spans import span
-from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, goal_label, ordered
+from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, MODE_ORDER, goal_label, ordered
 
 
 def _cell(r) -> str:
@@ -25,7 +25,7 @@ def slack_table(frames: dict[str, pd.DataFrame]) -> str:
     lines = ["| arrangement | mode | goal | " + " | ".join(f"{v}: error mm / goal m / ms" for v in frames) + " |",
              "|---|---|---|" + "---|" * len(frames)]
     for a in ordered(first.arrangement, ARRANGEMENT_ORDER):
-        for mode in ("full", "robust"):
+        for mode in ordered(first["mode"], MODE_ORDER):
             for g in GOAL_ORDER:
                 cells = []
                 for df in frames.values():

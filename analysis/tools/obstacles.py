@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from upright_cli.report import ARRANGEMENT_ORDER, ordered
+from upright_cli.report import ARRANGEMENT_ORDER, MODE_ORDER, ordered
 
 
 def table(frames: dict[str, pd.DataFrame]) -> str:
@@ -18,7 +18,7 @@ def table(frames: dict[str, pd.DataFrame]) -> str:
     everyone = pd.concat(frames.values(), ignore_index=True)
     for name, df in frames.items():
         for a in ordered(df.arrangement, ARRANGEMENT_ORDER):
-            for m in ("full", "robust"):
+            for m in ordered(df["mode"], MODE_ORDER):
                 d = df[(df.arrangement == a) & (df["mode"] == m)]
                 if d.empty:
                     continue

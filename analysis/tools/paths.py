@@ -47,13 +47,13 @@ def _cells(df, col: str, fmt: str) -> str:
 
 def circles(runs) -> str:
     """Per arrangement and mode, the circle runs at their three speeds (slowest first)."""
-    from upright_cli.report import ARRANGEMENT_ORDER, ordered
+    from upright_cli.report import ARRANGEMENT_ORDER, MODE_ORDER, ordered
 
     d = runs[runs.task_kind == "ee_path"].sort_values("path_speed_mps")
     lines = ["| run | speed [m/s] | p95, first 2 s [mm] | p95 after [mm] | max after [mm] | tray height min / max [mm] "
              "| object error [mm] |", "|---|---|---|---|---|---|---|"]
     for a in ordered(d.arrangement, ARRANGEMENT_ORDER):
-        for m in ("full", "robust"):
+        for m in ordered(d["mode"], MODE_ORDER):
             g = d[(d.arrangement == a) & (d["mode"] == m)]
             if g.empty:
                 continue

@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 from spans import span
 
-from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, goal_label, ordered
+from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, MODE_ORDER, goal_label, ordered
 
 def _split(df: pd.DataFrame):
     """(real-time runs, synchronous runs): a real-time run's row has its deadline misses."""
@@ -29,7 +29,7 @@ def table(df: pd.DataFrame) -> str:
     lines = ["| arrangement | mode | goal | synchronous error, compute | real time error, compute | late | age p99 | "
              "goal distance (real time) |", "|---|---|---|---|---|---|---|---|"]
     for a in ordered(df.arrangement, ARRANGEMENT_ORDER):
-        for m in ("full", "robust"):
+        for m in ordered(df["mode"], MODE_ORDER):
             for g in GOAL_ORDER:
                 s = sync[(sync.arrangement == a) & (sync["mode"] == m) & (sync.goal == g)]
                 r = rt[(rt.arrangement == a) & (rt["mode"] == m) & (rt.goal == g)]

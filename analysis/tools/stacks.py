@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, goal_label, ordered
+from upright_cli.report import ARRANGEMENT_ORDER, GOAL_ORDER, MODE_ORDER, goal_label, ordered
 
 
 TOL = 1e-3  # relative: two error ranges closer than this overlap
@@ -36,7 +36,7 @@ def table(cone: pd.DataFrame, forces: pd.DataFrame) -> str:
              "|---|---|---|---|---|---|---|"]
     overlap = cells = 0
     for a in ordered(p.arrangement_c, ARRANGEMENT_ORDER):
-        for mode in ("full", "robust"):
+        for mode in ordered(p.mode_c, MODE_ORDER):
             for g in ordered(p.goal_c, GOAL_ORDER):
                 d = p[(p.arrangement_c == a) & (p.mode_c == mode) & (p.goal_c == g)]
                 if d.empty:
