@@ -61,10 +61,7 @@ def test_claim1_is_decided_by_its_stated_rate():
     moved across the line changes the verdict."""
     import fig5
 
-    from upright_cli.report.rows import MIXED_COLUMNS
-    from upright_cli.report.table_text import read_csv
-
-    runs = read_csv(ANALYSIS / "results" / "fig5.csv", mixed=MIXED_COLUMNS)
+    runs = render.Results(ANALYSIS)["fig5"]  # read as render.py reads it
     weak = runs["mode"].isin(["none", "upward"])
     assert fig5.claim1(runs).startswith("**Reproduced**")
     every = runs.assign(dropped=runs.dropped | weak)  # goal 2 now drops every run too
@@ -81,9 +78,8 @@ def test_committed_plans_read_back_with_their_own_point_counts():
     4 contact points, the cups' more, and no plan takes another's NaN columns."""
     import plans
 
-    from upright_cli.report.table_text import read_csv
-
-    drawn = plans.drawings(read_csv(plans.RESULTS))
+    assert render.Results(ANALYSIS).path("plans") == plans.RESULTS
+    drawn = plans.drawings(render.Results(ANALYSIS)["plans"])
     assert len(drawn) == 18
     bottle, cups = drawn[("bottle", "none", plans.GOAL_ORDER[0])], drawn[("cups", "none", plans.GOAL_ORDER[0])]
     assert bottle.normal_N.shape == (len(bottle.t), 4) and cups.normal_N.shape[1] > 4

@@ -52,9 +52,11 @@ def _truncated_stl(tmp_path: Path) -> Path:
 
 @pytest.mark.parametrize("which", ["passwd", "truncated"])
 def test_a_bad_mesh_is_one_line_exit_2_and_nothing_is_written(tmp_path, which):
-    mesh = "/etc/passwd" if which == "passwd" else str(_truncated_stl(tmp_path))
-    if not Path(mesh).is_file():
-        pytest.skip("no /etc/passwd")
+    if which == "passwd":  # a text file with no extension, as /etc/passwd is
+        (tmp_path / "passwd").write_text("root:x:0:0:root:/root:/bin/bash\n", encoding="utf-8")
+        mesh = str(tmp_path / "passwd")
+    else:
+        mesh = str(_truncated_stl(tmp_path))
     robot = _robot_with_mesh(tmp_path, "forearm_link", mesh)
     out = tmp_path / "out"
     expected = (f"Error: {robot}: arm: field 'urdf': collision mesh '{mesh}' of link 'forearm_link' ({mesh}): "
